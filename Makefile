@@ -1,0 +1,45 @@
+# labkit — the two commands a newcomer needs are `make lab` and `make test`.
+# Both build .venv from environment.txt on first use (and again whenever
+# environment.txt or pyproject.toml change).
+
+PYTHON ?= $(shell command -v python3.11 || command -v python3)
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.labkit-installed
+# Small matrices: a multithreaded BLAS only adds overhead (see benchmarks/).
+export OMP_NUM_THREADS ?= 1
+export OPENBLAS_NUM_THREADS ?= 1
+export MPLBACKEND ?= Agg
+
+NBVAL := --nbval-lax --nbval-current-env --nbval-sanitize-with tests/nbval_sanitize.cfg
+
+.PHONY: lab test unit notebooks bench lint clean
+
+$(STAMP): environment.txt pyproject.toml
+	@test -n "$(PYTHON)" || { echo "make: Python 3.11 is needed (python3.11 or python3 on PATH)"; exit 1; }
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -r environment.txt
+	$(BIN)/python -m pip install --quiet --no-deps -e .
+	@touch $@
+
+lab: $(STAMP)  ## open JupyterLab on the notebooks (recorded data by default)
+	MPLBACKEND=module://matplotlib_inline.backend_inline $(BIN)/jupyter lab notebooks/
+
+test: $(STAMP)  ## every test: unit tests, then nbval over every notebook
+	$(BIN)/python -m pytest tests notebooks exercises solutions $(NBVAL)
+
+unit: $(STAMP)
+	$(BIN)/python -m pytest tests
+
+notebooks: $(STAMP)
+	$(BIN)/python -m pytest notebooks exercises solutions $(NBVAL)
+
+bench: $(STAMP)  ## speed against python-control, scipy and peers, as ratios
+	@for b in benchmarks/bench_*.py; do echo "== $$b"; $(BIN)/python $$b || exit 1; done
+
+lint: $(STAMP)
+	$(BIN)/ruff check .
+
+clean:
+	rm -rf $(VENV) .pytest_cache

@@ -1,0 +1,93 @@
+"""Argument checks shared by labkit's public functions.
+
+Each check raises ``ValueError`` with a message that names the argument, what
+was wrong with it and, where it helps, where (which sample) it went wrong, so
+a student sees the cause instead of a traceback from deep inside numpy.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = ["positive", "finite", "nonnegative", "time_vector", "uniform_step", "signal"]
+
+
+def finite(name: str, value, *, where: str = "") -> float:
+    """Return ``value`` as a float, or raise if it is not a finite number."""
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{_prefix(where)}{name} must be a number, got {value!r}") from None
+    if not math.isfinite(x):
+        raise ValueError(f"{_prefix(where)}{name} must be finite, got {x}")
+    return x
+
+
+def positive(name: str, value, *, where: str = "") -> float:
+    """Return ``value`` as a float, or raise if it is not finite and > 0."""
+    x = finite(name, value, where=where)
+    if x <= 0:
+        raise ValueError(f"{_prefix(where)}{name} must be > 0, got {x}")
+    return x
+
+
+def nonnegative(name: str, value, *, where: str = "") -> float:
+    """Return ``value`` as a float, or raise if it is not finite and >= 0."""
+    x = finite(name, value, where=where)
+    if x < 0:
+        raise ValueError(f"{_prefix(where)}{name} must be >= 0, got {x}")
+    return x
+
+
+def time_vector(t, *, name: str = "t", min_len: int = 2) -> np.ndarray:
+    """Check a time vector: 1-D, finite, strictly increasing, long enough."""
+    t = np.asarray(t, dtype=float)
+    if t.ndim != 1:
+        raise ValueError(f"{name} must be a 1-D array of times (s), got shape {t.shape}")
+    if t.size < min_len:
+        raise ValueError(f"{name} needs at least {min_len} samples, got {t.size}")
+    bad = np.flatnonzero(~np.isfinite(t))
+    if bad.size:
+        raise ValueError(f"{name}[{bad[0]}] is {t[bad[0]]}: times must be finite")
+    steps = np.diff(t)
+    bad = np.flatnonzero(steps <= 0)
+    if bad.size:
+        k = bad[0]
+        raise ValueError(
+            f"{name} must be strictly increasing, but {name}[{k + 1}] = {t[k + 1]:g} s "
+            f"follows {name}[{k}] = {t[k]:g} s"
+        )
+    return t
+
+
+def uniform_step(t: np.ndarray, *, name: str = "t", rtol: float = 1e-6) -> float:
+    """Return the sample time of a uniformly sampled time vector, or raise."""
+    steps = np.diff(t)
+    dt = (t[-1] - t[0]) / (t.size - 1)
+    worst = int(np.argmax(np.abs(steps - dt)))
+    if abs(steps[worst] - dt) > rtol * dt:
+        raise ValueError(
+            f"{name} must be uniformly sampled: step {worst} is {steps[worst]:g} s "
+            f"but the mean step is {dt:g} s"
+        )
+    return float(dt)
+
+
+def signal(name: str, value, n: int) -> np.ndarray:
+    """Broadcast a scalar or check a length-``n`` finite 1-D signal."""
+    x = np.asarray(value, dtype=float)
+    if x.ndim == 0:
+        x = np.full(n, float(x))
+    if x.shape != (n,):
+        raise ValueError(f"{name} must be a scalar or have one value per time sample ({n}), "
+                         f"got shape {x.shape}")
+    bad = np.flatnonzero(~np.isfinite(x))
+    if bad.size:
+        raise ValueError(f"{name}[{bad[0]}] is {x[bad[0]]}: signals must be finite")
+    return x
+
+
+def _prefix(where: str) -> str:
+    return f"{where}: " if where else ""

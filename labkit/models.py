@@ -1,0 +1,353 @@
+"""First-principles plant models.
+
+Conventions
+-----------
+* SI units throughout: volts (V), amperes (A), ohms, henries (H), kg·m²,
+  N·m·s/rad, N·m/A, V·s/rad, seconds, rad/s, rad.
+* The armature-controlled DC motor (see the source papers' eqs.)::
+
+      L di/dt = v − R i − Kb ω          (electrical: Kirchhoff's voltage law)
+      J dω/dt = K i − b ω − τ_f(ω)      (mechanical: Newton, with friction τ_f)
+      dθ/dt   = ω
+
+  which, for τ_f = 0, gives the speed transfer function
+
+      ω(s)/V(s) = K / ((J s + b)(L s + R) + K Kb)
+
+  and θ(s)/V(s) = ω(s)/(s V(s)).
+* State order is always ``(i, ω)`` for speed models and ``(i, ω, θ)`` when the
+  position is wanted, both in the linear ``ss()`` and in :meth:`DCMotor.simulate`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from types import MappingProxyType
+
+import control as ct
+import numpy as np
+from scipy.linalg import expm
+
+from . import _validate as check
+
+__all__ = ["DCMotor", "MotorRun", "PRESETS", "DiscreteMotor"]
+
+
+@dataclass(frozen=True)
+class DCMotor:
+    """An armature-controlled permanent-magnet or separately excited DC motor.
+
+    Parameters
+    ----------
+    R : float
+        Armature resistance (Ω), > 0.
+    L : float
+        Armature inductance (H), > 0.
+    J : float
+        Rotor (plus load) inertia (kg·m²), > 0.
+    b : float
+        Viscous friction coefficient (N·m·s/rad), >= 0.
+    K : float
+        Torque constant Kt (N·m/A), > 0.
+    Kb : float, optional
+        Back-emf constant (V·s/rad); defaults to ``K`` (equal in SI units for an
+        ideal machine).
+    v_max : float, optional
+        Drive voltage limit (V): the applied voltage is clipped to ±v_max.
+        ``None`` (default) means no limit.
+    coulomb : float
+        Coulomb (kinetic) friction torque (N·m), >= 0, opposing motion.
+    static : float, optional
+        Static (breakaway) friction torque (N·m), >= ``coulomb``; defaults to
+        ``coulomb``. A stopped rotor stays stopped until ``K i`` exceeds it.
+    dead_zone : float
+        Drive dead zone (V), >= 0: inputs with ``|v| <= dead_zone`` give no
+        voltage and larger ones lose ``dead_zone`` (an H-bridge that needs a
+        minimum PWM duty to switch).
+    name, source : str
+        A short label and where the numbers come from (for tables and plots).
+
+    Notes
+    -----
+    The linear objects (:meth:`speed_tf`, :meth:`position_tf`, :meth:`ss`)
+    ignore ``v_max``, ``coulomb``, ``static`` and ``dead_zone``;
+    :meth:`simulate` and :func:`labkit.sim.closed_loop` include them.
+
+    Examples
+    --------
+    >>> m = DCMotor.preset("datadriven_pmdc")
+    >>> m.speed_tf()                                   # doctest: +SKIP
+    1000 / (s^2 + 11 s + 1010)
+    """
+
+    R: float
+    L: float
+    J: float
+    b: float
+    K: float
+    Kb: float | None = None
+    v_max: float | None = None
+    coulomb: float = 0.0
+    static: float | None = None
+    dead_zone: float = 0.0
+    name: str = ""
+    source: str = field(default="", compare=False)
+
+    def __post_init__(self) -> None:
+        where = f"DCMotor({self.name})" if self.name else "DCMotor"
+        for attr in ("R", "L", "J", "K"):
+            object.__setattr__(self, attr, check.positive(attr, getattr(self, attr), where=where))
+        object.__setattr__(self, "b", check.nonnegative("b", self.b, where=where))
+        kb = self.K if self.Kb is None else check.positive("Kb", self.Kb, where=where)
+        object.__setattr__(self, "Kb", kb)
+        if self.v_max is not None:
+            object.__setattr__(self, "v_max", check.positive("v_max", self.v_max, where=where))
+        coulomb = check.nonnegative("coulomb", self.coulomb, where=where)
+        object.__setattr__(self, "coulomb", coulomb)
+        static = coulomb if self.static is None else check.nonnegative(
+            "static", self.static, where=where)
+        if static < coulomb:
+            raise ValueError(f"{where}: static friction ({static} N·m) must be >= "
+                             f"Coulomb friction ({coulomb} N·m)")
+        object.__setattr__(self, "static", static)
+        object.__setattr__(self, "dead_zone",
+                           check.nonnegative("dead_zone", self.dead_zone, where=where))
+
+    # ------------------------------------------------------------------ presets
+    @classmethod
+    def preset(cls, name: str, **changes) -> DCMotor:
+        """Return a named parameter set from :data:`PRESETS`, optionally changed.
+
+        >>> DCMotor.preset("separately_excited", v_max=240).v_max
+        240.0
+        """
+        try:
+            motor = PRESETS[name]
+        except KeyError:
+            known = ", ".join(sorted(PRESETS))
+            raise KeyError(f"no motor preset {name!r}; known presets: {known}") from None
+        if "coulomb" in changes and "static" not in changes and motor.static == motor.coulomb:
+            changes["static"] = None  # static defaulted to coulomb: keep following it
+        return replace(motor, **changes) if changes else motor
+
+    # ------------------------------------------------------------ linear models
+    @property
+    def is_linear(self) -> bool:
+        """True when no voltage limit, friction or dead zone is set."""
+        return (self.v_max is None and self.coulomb == 0 and self.static == 0
+                and self.dead_zone == 0)
+
+    def linear(self) -> DCMotor:
+        """The same motor without voltage limit, Coulomb/static friction or dead zone."""
+        return replace(self, v_max=None, coulomb=0.0, static=None, dead_zone=0.0)
+
+    def speed_tf(self) -> ct.TransferFunction:
+        """Voltage → speed transfer function ω(s)/V(s) in (rad/s)/V."""
+        den = np.polymul([self.J, self.b], [self.L, self.R])
+        den[-1] += self.K * self.Kb
+        # Normalise to a monic denominator, as the papers write it (eq. 8 of 001).
+        return ct.tf([self.K / den[0]], den / den[0], inputs="v", outputs="omega",
+                     name=self.name or None)
+
+    def position_tf(self) -> ct.TransferFunction:
+        """Voltage → angle transfer function θ(s)/V(s) in rad/V."""
+        g = self.speed_tf()
+        return ct.tf(g.num[0][0], np.polymul(g.den[0][0], [1.0, 0.0]),
+                     inputs="v", outputs="theta", name=self.name or None)
+
+    def ss(self, output: str = "speed") -> ct.StateSpace:
+        """State-space model with states (i, ω) or, for ``output="position"``, (i, ω, θ).
+
+        Parameters
+        ----------
+        output : {"speed", "position"}
+            Which measured output: ω in rad/s or θ in rad.
+        """
+        a, b, c = self._abc(with_position=output == "position", output=output)
+        states = ["i", "omega", "theta"][: a.shape[0]]
+        return ct.ss(a, b[:, :1], c, 0.0, inputs="v", outputs=_output_name(output),
+                     states=states, name=self.name or None)
+
+    def poles(self) -> np.ndarray:
+        """Poles of the speed transfer function (rad/s)."""
+        return np.linalg.eigvals(self._abc(False, "speed")[0])
+
+    def _abc(self, with_position: bool, output: str):
+        """(A, B, C) with inputs (v, τ_load) and the chosen output row."""
+        if output not in ("speed", "position"):
+            raise ValueError(f"output must be 'speed' or 'position', got {output!r}")
+        n = 3 if with_position else 2
+        a = np.zeros((n, n))
+        a[0, 0], a[0, 1] = -self.R / self.L, -self.Kb / self.L
+        a[1, 0], a[1, 1] = self.K / self.J, -self.b / self.J
+        if with_position:
+            a[2, 1] = 1.0
+        b = np.zeros((n, 2))
+        b[0, 0] = 1.0 / self.L
+        b[1, 1] = 1.0 / self.J
+        c = np.zeros((1, n))
+        c[0, 1 if output == "speed" else 2] = 1.0
+        return a, b, c
+
+    # --------------------------------------------------------- nonlinear model
+    def drive(self, v) -> np.ndarray:
+        """Voltage that reaches the armature for a commanded voltage ``v`` (V).
+
+        The command is clipped to ±``v_max``, then the dead zone is removed.
+        """
+        v = np.asarray(v, dtype=float)
+        if self.v_max is not None:
+            v = np.clip(v, -self.v_max, self.v_max)
+        if self.dead_zone > 0:
+            v = np.sign(v) * np.maximum(np.abs(v) - self.dead_zone, 0.0)
+        return v
+
+    def discretize(self, h: float) -> DiscreteMotor:
+        """Exact zero-order-hold step of length ``h`` (s) for :meth:`simulate`."""
+        return DiscreteMotor(self, check.positive("h", h, where="DCMotor.discretize"))
+
+    def simulate(self, t, v, *, load_torque=0.0, x0=None, substeps: int = 1) -> MotorRun:
+        """Open-loop nonlinear simulation with a voltage held between samples.
+
+        Parameters
+        ----------
+        t : array_like, shape (n,)
+            Uniformly spaced sample times (s).
+        v : float or array_like, shape (n,)
+            Commanded voltage (V), held constant from ``t[k]`` to ``t[k+1]``.
+        load_torque : float or array_like, shape (n,)
+            External load torque (N·m) opposing positive motion.
+        x0 : array_like, shape (3,), optional
+            Initial (i, ω, θ) in (A, rad/s, rad); at rest by default.
+        substeps : int
+            Integration steps per sample. The linear part is exact for any step;
+            friction and its stick/slip switching are evaluated once per step.
+
+        Returns
+        -------
+        MotorRun
+            Time, commanded and applied voltage, current, speed and angle.
+        """
+        t = check.time_vector(t)
+        dt = check.uniform_step(t)
+        v = check.signal("v", v, t.size)
+        tau = check.signal("load_torque", load_torque, t.size)
+        if int(substeps) != substeps or substeps < 1:
+            raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
+        step = self.discretize(dt / substeps)
+        x = np.zeros((1, 3)) if x0 is None else np.asarray(x0, float).reshape(1, 3).copy()
+        stuck = np.array([self.static > 0 and x[0, 1] == 0.0])
+        out = np.empty((t.size, 3))
+        applied = self.drive(v)
+        for k in range(t.size):
+            out[k] = x[0]
+            for _ in range(substeps):
+                x, stuck = step.step(x, applied[k : k + 1], stuck, tau[k : k + 1])
+        return MotorRun(t=t, v=v, v_applied=applied, i=out[:, 0], omega=out[:, 1],
+                        theta=out[:, 2])
+
+
+class DiscreteMotor:
+    """One exact ZOH step of a :class:`DCMotor`, batched over leading axes.
+
+    The linear electrical and mechanical dynamics are integrated exactly for a
+    held voltage and friction torque; friction is a Coulomb torque opposing the
+    speed, plus stiction: a rotor whose speed crosses zero in a step stops
+    there, and a stopped rotor breaks away only when the motor torque exceeds
+    the static friction. This is the usual "stick–slip" switching model; it is
+    written here because neither python-control nor scipy offers a fixed-step
+    friction model, and an adaptive ODE solver stalls at the discontinuity.
+    """
+
+    def __init__(self, motor: DCMotor, h: float) -> None:
+        self.motor, self.h = motor, h
+        a, b, _ = motor._abc(with_position=True, output="speed")
+        phi, gam = _zoh(a, b, h)
+        self._phiT, self._gamT = phi.T, gam.T  # row-vector states: x @ phi.T
+        # Electrical-only step for a stuck rotor: L di/dt = v − R i, ω = 0.
+        self._ei = np.exp(-motor.R * h / motor.L)
+        self._frictional = motor.static > 0 or motor.coulomb > 0
+
+    def step(self, x: np.ndarray, v: np.ndarray, stuck: np.ndarray,
+             load: np.ndarray | float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """Advance states ``x`` (…, 3) by one step under applied voltage ``v`` (…,).
+
+        Returns the new states and the new "stuck" mask (rotor held by stiction).
+        """
+        m = self.motor
+        if not self._frictional:
+            u = np.stack([v, -np.broadcast_to(load, v.shape)], axis=-1)
+            return x @ self._phiT + u @ self._gamT, stuck
+        omega = x[..., 1]
+        drive_torque = m.K * x[..., 0] - np.broadcast_to(load, v.shape)
+        direction = np.where(omega != 0, np.sign(omega), np.sign(drive_torque))
+        friction = m.coulomb * direction
+        u = np.stack([v, -(friction + load)], axis=-1)
+        moving = x @ self._phiT + u @ self._gamT
+        crossed = (moving[..., 1] * direction <= 0) & ~stuck
+        held = x.copy()
+        held[..., 0] = x[..., 0] * self._ei + (1 - self._ei) * v / m.R
+        held[..., 1] = 0.0
+        new = np.where((stuck | crossed)[..., None], held, moving)
+        # A held rotor breaks away once the motor torque beats static friction.
+        breakaway = np.abs(m.K * new[..., 0] - load) > m.static
+        new_stuck = (stuck | crossed) & ~breakaway
+        return new, new_stuck
+
+
+@dataclass(frozen=True)
+class MotorRun:
+    """Result of :meth:`DCMotor.simulate`: arrays in V, A, rad/s and rad."""
+
+    t: np.ndarray
+    v: np.ndarray
+    v_applied: np.ndarray
+    i: np.ndarray
+    omega: np.ndarray
+    theta: np.ndarray
+
+
+def _zoh(a: np.ndarray, b: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact zero-order-hold discretisation (Φ, Γ) by one matrix exponential.
+
+    scipy's ``cont2discrete`` does the same for one system; this form also takes
+    stacked (batch, n, n) matrices, which the batched simulator needs.
+    """
+    n, m = a.shape[-1], b.shape[-1]
+    big = np.zeros(a.shape[:-2] + (n + m, n + m))
+    big[..., :n, :n] = a * h
+    big[..., :n, n:] = b * h
+    e = expm(big)
+    return e[..., :n, :n], e[..., :n, n:]
+
+
+def _output_name(output: str) -> str:
+    return {"speed": "omega", "position": "theta"}[output]
+
+
+PRESETS = MappingProxyType({
+    "datadriven_pmdc": DCMotor(
+        R=1.0, L=0.1, J=0.01, b=0.01, K=1.0, name="datadriven_pmdc",
+        source=("'Data-driven Modeling and Control Strategy for DC Motor Performance "
+                "Enhancement' (2025), Table 2: J = 0.01 kg·m², β = 0.01 N·m·s/rad, "
+                "L = 0.1 H, R = 1 Ω, K = 1; speed TF 1000/(s²+11s+1010), its eq. 8."),
+    ),
+    "separately_excited": DCMotor(
+        R=8.2, L=0.1215, J=0.02215, b=0.002953, K=1.28, Kb=1.28,
+        name="separately_excited",
+        source=("'GA-tuned PID speed control of a separately excited DC motor' "
+                "(Institute of Technology of Cambodia), Table I: La = 0.1215 H, "
+                "Ra = 8.2 Ω, Jm = 0.02215 kg·m², Bm = 0.002953 N·m·s/rad, "
+                "Km = Kb = 1.28; rated 240 V, 1500 rpm."),
+    ),
+    "lab_pmdc_12v": DCMotor(
+        R=2.5, L=1.0e-3, J=5.0e-6, b=1.0e-6, K=0.024, v_max=12.0,
+        coulomb=1.5e-3, static=2.0e-3, dead_zone=0.4, name="lab_pmdc_12v",
+        source=("labkit's own: a small 12 V PMDC motor chosen to behave like the "
+                "Transcoil tachometer motor of 'Comparative Analysis of Real Time "
+                "Discrete PID Controller Design using First Principles and Data Driven "
+                "Model' (about 4500 rpm no-load at 12 V, 1 ms sampling). Not from a "
+                "datasheet: friction and dead zone are typical values for such motors."),
+    ),
+})
+"""Named motor parameter sets. Each preset's ``source`` says where its numbers come from."""

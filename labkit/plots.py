@@ -1,0 +1,95 @@
+"""The standard figures, in one report style (``labkit.mplstyle``).
+
+Every function draws on axes you pass or on a new figure made with
+:func:`figure` (a plain :class:`matplotlib.figure.Figure`, not a pyplot one, so
+dashboards can redraw it without pyplot's bookkeeping), and returns the figure.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import matplotlib as mpl
+import numpy as np
+from matplotlib.figure import Figure
+
+__all__ = ["STYLE", "use_style", "figure", "response_figure", "pole_map", "UNSTABLE_COLOR"]
+
+STYLE = Path(__file__).with_name("labkit.mplstyle")
+"""Path of the matplotlib style file every labkit figure uses."""
+
+UNSTABLE_COLOR = "#B00020"
+
+
+def use_style() -> None:
+    """Make labkit's style the default for pyplot figures too (notebooks call this once)."""
+    mpl.style.use(STYLE)
+
+
+def figure(nrows: int = 1, ncols: int = 1, *, figsize=None, sharex=False, **kw):
+    """A new styled :class:`~matplotlib.figure.Figure` and its axes."""
+    with mpl.style.context(STYLE):
+        fig = Figure(figsize=figsize, layout="constrained")
+        axes = fig.subplots(nrows, ncols, sharex=sharex, squeeze=False, **kw)
+    return fig, axes
+
+
+def response_figure(responses: Sequence, axes=None, *, title: str | None = None,
+                    show_reference: bool = True, **line_kw) -> Figure:
+    """Output and reference (top) and control signal (bottom) of closed-loop responses.
+
+    Parameters
+    ----------
+    responses : sequence of labkit.sim.Response
+        One line each, labelled by ``Response.label``.
+    axes : (Axes, Axes), optional
+        Where to draw; a new two-row figure by default.
+    title : str, optional
+        Figure title.
+    show_reference : bool
+        Draw the reference of the first response as a dashed black line.
+
+    An unstable response is drawn up to where it diverged and its message is
+    written on the plot in red.
+    """
+    if axes is None:
+        fig, grid = figure(2, 1, figsize=(8, 5), sharex=True, height_ratios=[2, 1])
+        ax_y, ax_u = grid[:, 0]
+    else:
+        ax_y, ax_u = axes
+        fig = ax_y.figure
+    first = responses[0]
+    if show_reference and first.r is not None:
+        ax_y.plot(first.t, first.r, "k--", lw=1.2, label="reference r")
+    warnings = []
+    for resp in responses:
+        (line,) = ax_y.plot(resp.t, resp.y, label=resp.label or None, **line_kw)
+        ax_u.plot(resp.t, resp.u, color=line.get_color(), **line_kw)
+        if not resp.stable:
+            warnings.append(f"{resp.label}: {resp.message}" if resp.label else resp.message)
+    ax_y.set_ylabel(first.y_label)
+    ax_u.set_ylabel(first.u_label)
+    ax_u.set_xlabel("time t (s)")
+    if any(r.label for r in responses) or (show_reference and first.r is not None):
+        ax_y.legend(loc="best")
+    if warnings:
+        ax_y.text(0.02, 0.95, "UNSTABLE — " + "\n".join(warnings), transform=ax_y.transAxes,
+                  color=UNSTABLE_COLOR, va="top", fontsize=9, wrap=True)
+    if title:
+        ax_y.set_title(title)
+    return fig
+
+
+def pole_map(ax, poles: np.ndarray, *, label: str = "", marker: str = "x", **kw):
+    """Poles on the complex plane (rad/s), with the imaginary axis drawn.
+
+    Returns the scatter artist, so a dashboard can move it with ``set_offsets``.
+    """
+    poles = np.asarray(poles, dtype=complex)
+    art = ax.scatter(poles.real, poles.imag, marker=marker, s=60, label=label or None, **kw)
+    ax.axvline(0.0, color="0.4", lw=0.8)
+    ax.axhline(0.0, color="0.4", lw=0.8)
+    ax.set_xlabel("real part (1/s)")
+    ax.set_ylabel("imaginary part (rad/s)")
+    return art

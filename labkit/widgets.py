@@ -1,0 +1,288 @@
+"""Slider dashboards for the notebooks.
+
+Why not ``ipywidgets.interact`` with the inline backend? It builds a new figure
+and a tight-bbox PNG on every slider step (about 120 ms in the kernel on a
+2-core machine), which a student sees as lag. A :class:`Dashboard` keeps one
+figure, moves only the line data, and sends the PNG to an ``ipywidgets.Image``:
+the whole simulate-and-redraw stays well under 50 ms (``benchmarks/``).
+"""
+
+from __future__ import annotations
+
+import io
+import math
+import time
+from dataclasses import replace
+
+import ipywidgets as w
+import numpy as np
+import PIL.Image
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+from .controllers import PID
+from .metrics import MetricsError
+from .models import DCMotor
+from .plots import UNSTABLE_COLOR, figure, pole_map
+from .sim import Response, closed_loop, open_loop
+
+__all__ = ["Dashboard", "MotorDashboard"]
+
+
+class Dashboard:
+    """One reusable figure redrawn from a set of controls.
+
+    Subclasses build ``self.fig``, the controls and the artists that move
+    (passed as ``animated``), then implement :meth:`redraw`, which receives the
+    current control values as keyword arguments and updates those artists.
+    Rendering blits: the static part of the figure (axes, ticks, labels) is
+    drawn once and only the moving artists are drawn on each step. When data
+    leaves the axes, :meth:`fit` widens the limits and the next render redraws
+    everything. :meth:`update` returns the seconds one step took, so benchmarks
+    measure exactly what a slider step costs.
+    """
+
+    dpi = 72
+
+    def __init__(self, controls: dict[str, w.ValueWidget], fig, animated, *,
+                 footer: str = "") -> None:
+        self.controls = controls
+        self.fig = fig
+        self.animated = list(animated)
+        for artist in self.animated:
+            artist.set_animated(True)
+        self.image = w.Image(format="png", layout=w.Layout(width="100%"))
+        self.status = w.HTML()
+        self._setting = False
+        self._canvas: FigureCanvasAgg | None = None
+        self._background = None
+        self.full_redraws = 0  # renders that redrew ticks and labels (after a rescale)
+        for c in controls.values():
+            c.observe(self._on_change, names="value")
+        self.widget = w.VBox([w.HBox(list(controls.values()),
+                                     layout=w.Layout(flex_flow="row wrap")),
+                              self.image, self.status, w.HTML(footer)])
+
+    def values(self) -> dict:
+        """Current value of every control."""
+        return {name: c.value for name, c in self.controls.items()}
+
+    def update(self, **changes) -> float:
+        """Set controls, redraw once, and return the seconds it took (simulate + render)."""
+        start = time.perf_counter()
+        self._setting = True
+        try:
+            for name, value in changes.items():
+                self.controls[name].value = value
+        finally:
+            self._setting = False
+        self.redraw(**self.values())
+        self.image.value = self.render()
+        return time.perf_counter() - start
+
+    def fit(self, ax, axis: str, lo: float, hi: float, *, fill: float = 0.3,
+            headroom: float = 0.25) -> None:
+        """Keep ``lo..hi`` in view on ``ax``'s x or y axis, rescaling only when needed.
+
+        Limits change only when the data leaves the view or fills less than
+        ``fill`` of it, and then leave ``headroom`` (a fraction of the data's
+        span) on each side, so a slider drag rescales rarely: a rescale redraws
+        the whole figure on the next render (ticks and labels), a normal step
+        only the moving artists.
+        """
+        if not (np.isfinite(lo) and np.isfinite(hi)):
+            return
+        get, set_ = (ax.get_ylim, ax.set_ylim) if axis == "y" else (ax.get_xlim, ax.set_xlim)
+        cur_lo, cur_hi = get()
+        span = max(hi - lo, 1e-12 * max(1.0, abs(hi)))
+        inside = cur_lo <= lo and hi <= cur_hi
+        if inside and span >= fill * (cur_hi - cur_lo):
+            return
+        # Pad only the sides where the data does not sit on zero (keeps 0 as an edge).
+        pad = headroom * span
+        set_(lo - (pad if lo < 0 else 0.05 * span), hi + (pad if hi > 0 else 0.05 * span))
+        self._background = None
+
+    def render(self) -> bytes:
+        """The figure as PNG bytes (blitted when the static part is unchanged)."""
+        if self._canvas is None:
+            self.fig.set_dpi(self.dpi)
+            self._canvas = FigureCanvasAgg(self.fig)
+            # Lay the figure out once, then freeze it: constrained layout on every
+            # redraw would double the cost of a slider step.
+            self._canvas.draw()
+            self.fig.set_layout_engine("none")
+        canvas = self._canvas
+        if self._background is None:
+            self.full_redraws += 1
+            canvas.draw()  # animated artists are left out of this
+            self._background = canvas.copy_from_bbox(self.fig.bbox)
+        else:
+            canvas.restore_region(self._background)
+        for artist in self.animated:
+            if artist.get_visible():
+                artist.axes.draw_artist(artist)
+        rgba = np.asarray(canvas.buffer_rgba())
+        buf = io.BytesIO()
+        PIL.Image.fromarray(rgba).save(buf, format="png", compress_level=1)
+        return buf.getvalue()
+
+    def redraw(self, **values) -> None:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def _on_change(self, _change) -> None:
+        if not self._setting:
+            self.update()
+
+    def _ipython_display_(self) -> None:
+        from IPython.display import display
+
+        if not self.image.value:
+            self.update()
+        display(self.widget)
+
+
+def _log_slider(name: str, nominal: float, unit: str, decades: float = 1.0) -> w.FloatLogSlider:
+    center = math.log10(nominal)
+    return w.FloatLogSlider(value=nominal, base=10, min=center - decades, max=center + decades,
+                            step=0.02, description=f"{name} ({unit})", readout_format=".3g",
+                            continuous_update=True, style={"description_width": "initial"})
+
+
+class MotorDashboard(Dashboard):
+    """Notebook 01: how R, L, J, b, K and a P/PI controller shape a motor's speed response.
+
+    The left panel shows the speed step response (open loop: a 1 V step; P/PI:
+    a unit speed-reference step) next to the nominal motor's in grey, the middle
+    one the voltage, the right one the poles: the motor's (o) and, in closed
+    loop, the loop's (x).
+
+    Parameters
+    ----------
+    motor : DCMotor
+        The nominal motor; sliders span a decade either side of each parameter.
+    mode : {"open loop", "P", "PI"}
+        Initial controller.
+    kp, ki : float
+        Initial gains (V per rad/s, and per second).
+    t_end : float, optional
+        Simulated time (s); by default long enough for the nominal closed loop.
+    n : int
+        Number of time samples.
+    """
+
+    def __init__(self, motor: DCMotor, *, mode: str = "PI", kp: float = 1.0, ki: float = 10.0,
+                 t_end: float | None = None, n: int = 600) -> None:
+        self.nominal = motor.linear()
+        controls = {
+            "R": _log_slider("R", motor.R, "Ω"),
+            "L": _log_slider("L", motor.L, "H"),
+            "J": _log_slider("J", motor.J, "kg·m²"),
+            "b": _log_slider("b", max(motor.b, 1e-9), "N·m·s/rad"),
+            "K": _log_slider("K", motor.K, "N·m/A"),
+            "mode": w.ToggleButtons(options=["open loop", "P", "PI"], value=mode,
+                                    description="control"),
+            "kp": _log_slider("kp", kp, "V·s/rad", decades=2),
+            "ki": _log_slider("ki", ki, "V/rad", decades=2),
+        }
+        if t_end is None:
+            slowest = min(abs(p.real) for p in self._loop_poles(self.nominal, mode, kp, ki))
+            t_end = min(8.0 / slowest, 100.0)
+        self.t = np.linspace(0.0, t_end, n)
+        fig, axes = figure(1, 3, figsize=(12, 3.6), width_ratios=[2.2, 1.4, 1.2])
+        self.ax_y, self.ax_u, self.ax_p = axes[0]
+        ref = self._simulate(self.nominal, mode, kp, ki)
+        (self.nominal_y,) = self.ax_y.plot(self.t, ref.y, color="0.7", lw=2.5,
+                                           label="nominal motor")
+        (self.nominal_u,) = self.ax_u.plot(self.t, ref.u, color="0.7", lw=2.5)
+        (self.line_y,) = self.ax_y.plot(self.t, ref.y, label="with sliders")
+        (self.line_u,) = self.ax_u.plot(self.t, ref.u)
+        (self.line_r,) = self.ax_y.plot(self.t, np.ones_like(self.t), "k--", lw=1,
+                                        label="reference")
+        self.ax_y.set_xlabel("time t (s)")
+        self.ax_y.set_ylabel("speed ω (rad/s)")
+        self.ax_y.set_title(" ")  # reserve the title's space in the frozen layout
+        self.ax_u.set_xlabel("time t (s)")
+        self.ax_u.set_ylabel("voltage u (V)")
+        self.ax_y.legend(loc="lower right")
+        motor_poles = self.nominal.poles()
+        pole_map(self.ax_p, motor_poles, marker="o", label="nominal motor", color="0.6")
+        self.motor_pts = pole_map(self.ax_p, motor_poles, marker="o", label="motor",
+                                  facecolors="none", edgecolors="C0")
+        self.loop_pts = pole_map(self.ax_p, motor_poles, marker="x", label="closed loop",
+                                 color="C1")
+        self.ax_p.legend(loc="upper center", bbox_to_anchor=(0.5, -0.22), ncol=3, fontsize=8,
+                         handletextpad=0.2, columnspacing=0.8)
+        self.warning = self.ax_y.text(0.02, 0.95, "", transform=self.ax_y.transAxes,
+                                      color=UNSTABLE_COLOR, va="top")
+        moving = [self.nominal_y, self.nominal_u, self.line_y, self.line_u, self.line_r,
+                  self.motor_pts, self.loop_pts, self.warning]
+        super().__init__(controls, fig, moving, footer=(
+            "<i>Look for:</i> R and K move the speed the motor reaches per volt; J sets "
+            "how fast it gets there; L matters only when it is large. In closed loop, "
+            "kp trades steady-state error for overshoot; ki removes the error."))
+        self.update()
+
+    # -- the model ------------------------------------------------------------
+    def motor_for(self, R, L, J, b, K) -> DCMotor:
+        """The nominal motor with slider values (Kb follows K, as for an ideal machine)."""
+        return replace(self.nominal, R=R, L=L, J=J, b=b, K=K, Kb=K)
+
+    def _simulate(self, motor: DCMotor, mode: str, kp: float, ki: float) -> Response:
+        if mode == "open loop":
+            return open_loop(motor, self.t, 1.0)
+        return closed_loop(motor, PID(kp, ki if mode == "PI" else 0.0), self.t)
+
+    @staticmethod
+    def _loop_poles(motor: DCMotor, mode: str, kp: float, ki: float) -> np.ndarray:
+        g = motor.speed_tf()
+        if mode == "open loop":
+            return g.poles()
+        num, den = g.num[0][0], g.den[0][0]
+        if mode == "P":
+            return np.roots(np.polyadd(den, kp * num))
+        return np.roots(np.polyadd(np.polymul(den, [1.0, 0.0]), np.polymul([kp, ki], num)))
+
+    # -- drawing ---------------------------------------------------------------
+    def redraw(self, R, L, J, b, K, mode, kp, ki) -> None:
+        motor = self.motor_for(R, L, J, b, K)
+        resp = self._simulate(motor, mode, kp, ki)
+        ref = self._simulate(self.nominal, mode, kp, ki)
+        closed = mode != "open loop"
+        self.line_y.set_ydata(resp.y)
+        self.line_u.set_ydata(resp.u)
+        self.nominal_y.set_ydata(ref.y)
+        self.nominal_u.set_ydata(ref.u)
+        self.line_r.set_visible(closed)
+        title = "closed loop: unit speed-reference step" if closed else "open loop: 1 V step"
+        if self.ax_y.get_title() != title:
+            self.ax_y.set_title(title)
+            self._background = None
+        y_all = np.concatenate([resp.y, ref.y, [1.0] if closed else []])
+        self.fit(self.ax_y, "y", min(0.0, np.nanmin(y_all)), np.nanmax(y_all))
+        u_all = np.concatenate([resp.u, ref.u])
+        self.fit(self.ax_u, "y", min(0.0, np.nanmin(u_all)), np.nanmax(u_all))
+        poles = self._loop_poles(motor, mode, kp, ki)
+        self.motor_pts.set_offsets(np.c_[motor.poles().real, motor.poles().imag])
+        self.loop_pts.set_offsets(np.c_[poles.real, poles.imag] if closed else np.empty((0, 2)))
+        every = np.concatenate([poles, motor.poles(), self.nominal.poles()])
+        self.fit(self.ax_p, "x", min(every.real.min(), 0.0), max(every.real.max(), 0.0),
+                 fill=0.1)
+        reach = max(np.abs(every.imag).max(), 0.1 * np.abs(every).max())
+        self.fit(self.ax_p, "y", -reach, reach, fill=0.1)
+        self.warning.set_text("" if resp.stable else "UNSTABLE: " + resp.message)
+        self.status.value = self._summary(resp, closed, poles)
+
+    @staticmethod
+    def _summary(resp: Response, closed: bool, poles: np.ndarray) -> str:
+        if not resp.stable:
+            return f"<b style='color:{UNSTABLE_COLOR}'>{resp.message}</b>"
+        try:
+            m = resp.metrics()
+        except MetricsError as exc:
+            return f"<b>{exc}</b>"
+        slowest = min(abs(p.real) for p in poles)
+        text = (f"rise {m.rise_time * 1e3:.1f} ms · settling {m.settling_time * 1e3:.1f} ms · "
+                f"overshoot {m.overshoot:.1f} % · final {m.y_final:.3g} rad/s")
+        if closed:
+            text += f" · steady-state error {m.steady_state_error:.3g} rad/s"
+        return text + f" · slowest pole {slowest:.3g} 1/s"
