@@ -115,9 +115,13 @@ class PID:
         """
         kp, ki, kd = self.gains
         if kd == 0 or self.N is None:
-            # kd s^2 + kp s + ki over s
+            if ki == 0:  # no integrator: kd s + kp, without a cancelling s/s
+                return ct.tf([kd, kp] if kd else [kp], [1.0], inputs="e", outputs="u")
             return ct.tf([kd, kp, ki], [1.0, 0.0], inputs="e", outputs="u")
         n = self.N
+        if ki == 0:
+            # kp + kd N s/(s+N) = ((kp + kd N) s + kp N) / (s + N)
+            return ct.tf([kp + kd * n, kp * n], [1.0, n], inputs="e", outputs="u")
         # (kp + ki/s + kd N s/(s+N)) = ((kp + kd N) s^2 + (kp N + ki) s + ki N) / (s (s + N))
         return ct.tf([kp + kd * n, kp * n + ki, ki * n], [1.0, n, 0.0], inputs="e", outputs="u")
 

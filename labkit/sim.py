@@ -45,7 +45,8 @@ from scipy.signal import fftconvolve
 from . import _validate as check
 from .controllers import PID, pid_update
 from .metrics import StepMetrics, integral_errors, step_metrics
-from .models import DCMotor, _zoh
+from ._linalg import zoh
+from .models import DCMotor
 
 __all__ = ["Response", "BatchResponse", "UnstableLoopError", "closed_loop", "closed_loop_batch",
            "open_loop"]
@@ -128,8 +129,8 @@ class BatchResponse:
     gains : numpy.ndarray, shape (n, 3)
         The (kp, ki, kd) of each row.
     y, u : numpy.ndarray, shape (n, n_t)
-        Outputs and controller outputs; rows of unstable loops are NaN after
-        the divergence (all NaN for the exact method).
+        Outputs and controller outputs; in rows of unstable loops the samples
+        from the divergence on are NaN.
     stable : numpy.ndarray of bool, shape (n,)
     messages : list of str
         Per row: why it is unstable, or "".
@@ -260,7 +261,7 @@ def open_loop(plant, t, u=1.0, *, output: str = "speed", label: str = "") -> Res
     u = check.signal("u", u, t.size)
     loop = _Plant.of(plant, output)
     if loop.linear:
-        phi, gam = _zoh(loop.a[None], loop.b[None], dt)
+        phi, gam = zoh(loop.a[None], loop.b[None], dt)
         y = _lti_batch(phi, gam, loop.c[None], np.full((1, 1, 1), loop.d), u[None])[0, 0]
     else:
         run = plant.simulate(t, u)
@@ -379,7 +380,7 @@ def _exact(loop: _Plant, pid: PID, gains: np.ndarray, dt: float, r: np.ndarray,
     A_modes[ki == 0, nx, nx] = -1.0
     poles = np.linalg.eigvals(A_modes)
     stable, msgs = _stability_from_poles(poles, continuous=True)
-    phi, gam = _zoh(A, B, dt)
+    phi, gam = zoh(A, B, dt)
     out = _lti_batch(phi, gam, C, D, np.stack([r, dist]))
     return _mask_diverged(out[:, 0], out[:, 1], r, stable, msgs)
 
@@ -465,7 +466,7 @@ def _lsim_tf(num, den, t, u, drop_impulse=False):
     if not np.any(rem):
         return direct * u
     sys = ct.ss(ct.tf(rem, den))
-    phi, gam = _zoh(np.asarray(sys.A)[None], np.asarray(sys.B)[None], t[1] - t[0])
+    phi, gam = zoh(np.asarray(sys.A)[None], np.asarray(sys.B)[None], t[1] - t[0])
     out = _lti_batch(phi, gam, np.asarray(sys.C)[None], np.zeros((1, 1, 1)), u[None])
     return out[0, 0] + direct * u
 
@@ -491,7 +492,7 @@ def _sampled(loop: _Plant, pid: PID, gains: np.ndarray, t, dt: float, r, dist):
         stuck = np.full(n, motor.static > 0)
         out_index = 1 if loop.output == "speed" else 2
     else:
-        phi, gam = _zoh(loop.a, loop.b, dt)
+        phi, gam = zoh(loop.a, loop.b, dt)
         phiT, gamT = phi.T, gam[:, 0]
         x = np.zeros((n, loop.a.shape[0]))
         c_row = loop.c[0]
@@ -532,7 +533,7 @@ def _sampled_linear_stability(loop: _Plant, pid: PID, gains, ts: float):
     :mod:`labkit.controllers` is linear in z, so its spectral radius decides.
     """
     n = gains.shape[0]
-    phi, gam = _zoh(loop.a, loop.b, ts)
+    phi, gam = zoh(loop.a, loop.b, ts)
     c = loop.c[0]
     nx = phi.shape[0]
     kp, ki, kd = gains.T

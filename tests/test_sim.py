@@ -341,9 +341,8 @@ def test_sampled_linear_loop_matches_discrete_closed_loop(case, hold):
     expected = _fr(loop, t[ks], r[ks])
     _close(res.y[ks], expected, 1e-8)
     # The controller output is held for `hold` grid steps.
-    np.testing.assert_array_equal(res.u.reshape(-1)[: (t.size // hold) * hold]
-                                  .reshape(-1, hold), np.repeat(res.u[ks][: t.size // hold, None],
-                                                                hold, axis=1))
+    blocks = res.u[: (t.size // hold) * hold].reshape(-1, hold)
+    np.testing.assert_array_equal(blocks, np.repeat(blocks[:, :1], hold, axis=1))
 
 
 def test_sampled_approaches_exact_as_ts_shrinks():

@@ -1,4 +1,4 @@
-"""First-principles plant models.
+"""The armature-controlled DC motor: linear models, nonlinear simulation, presets.
 
 Conventions
 -----------
@@ -26,9 +26,8 @@ from types import MappingProxyType
 
 import control as ct
 import numpy as np
-from scipy.linalg import expm
-
-from . import _validate as check
+from .. import _validate as check
+from .._linalg import zoh
 
 __all__ = ["DCMotor", "MotorRun", "PRESETS", "DiscreteMotor"]
 
@@ -126,8 +125,11 @@ class DCMotor:
         except KeyError:
             known = ", ".join(sorted(PRESETS))
             raise KeyError(f"no motor preset {name!r}; known presets: {known}") from None
+        # Defaults that follow another parameter keep following it.
         if "coulomb" in changes and "static" not in changes and motor.static == motor.coulomb:
-            changes["static"] = None  # static defaulted to coulomb: keep following it
+            changes["static"] = None
+        if "K" in changes and "Kb" not in changes and motor.Kb == motor.K:
+            changes["Kb"] = None
         return replace(motor, **changes) if changes else motor
 
     # ------------------------------------------------------------ linear models
@@ -235,7 +237,13 @@ class DCMotor:
         if int(substeps) != substeps or substeps < 1:
             raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
         step = self.discretize(dt / substeps)
-        x = np.zeros((1, 3)) if x0 is None else np.asarray(x0, float).reshape(1, 3).copy()
+        if x0 is None:
+            x = np.zeros((1, 3))
+        else:
+            x = np.array(x0, dtype=float).reshape(1, -1)
+            if x.shape != (1, 3) or not np.all(np.isfinite(x)):
+                raise ValueError(f"x0 must be three finite numbers (i in A, ω in rad/s, θ in "
+                                 f"rad), got {x0!r}")
         stuck = np.array([self.static > 0 and x[0, 1] == 0.0])
         out = np.empty((t.size, 3))
         applied = self.drive(v)
@@ -262,7 +270,7 @@ class DiscreteMotor:
     def __init__(self, motor: DCMotor, h: float) -> None:
         self.motor, self.h = motor, h
         a, b, _ = motor._abc(with_position=True, output="speed")
-        phi, gam = _zoh(a, b, h)
+        phi, gam = zoh(a, b, h)
         self._phiT, self._gamT = phi.T, gam.T  # row-vector states: x @ phi.T
         # Electrical-only step for a stuck rotor: L di/dt = v − R i, ω = 0.
         self._ei = np.exp(-motor.R * h / motor.L)
@@ -305,20 +313,6 @@ class MotorRun:
     i: np.ndarray
     omega: np.ndarray
     theta: np.ndarray
-
-
-def _zoh(a: np.ndarray, b: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact zero-order-hold discretisation (Φ, Γ) by one matrix exponential.
-
-    scipy's ``cont2discrete`` does the same for one system; this form also takes
-    stacked (batch, n, n) matrices, which the batched simulator needs.
-    """
-    n, m = a.shape[-1], b.shape[-1]
-    big = np.zeros(a.shape[:-2] + (n + m, n + m))
-    big[..., :n, :n] = a * h
-    big[..., :n, n:] = b * h
-    e = expm(big)
-    return e[..., :n, :n], e[..., :n, n:]
 
 
 def _output_name(output: str) -> str:

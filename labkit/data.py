@@ -1,0 +1,509 @@
+"""Recorded input/output datasets: one documented on-disk format, loading, saving, checking.
+
+The file format (``.csv``)
+--------------------------
+A recording is one UTF-8 text file: a header of ``# key: value`` lines whose
+values are JSON, then a CSV table with a header row::
+
+    # labkit-dataset: 1
+    # name: "pmdc_step"
+    # description: "speed step response of the lab PMDC motor"
+    # sample_time: 0.001
+    # units: {"t": "s", "u": "V", "y": "rad/s", "r": "rad/s"}
+    # source: "labkit virtual rig (simulated)"
+    # how: "python data/generate.py pmdc_step (seed 1)"
+    # rig: {"tachometer": "1.9 V per 1000 rpm", "adc_bits": 10}
+    t,u,y,r
+    0,0,0,0
+    0.001,6,0,300
+    ...
+
+* Columns: ``t`` (time, s), ``u`` (input), ``y`` (measured output) are
+  required; ``r`` (reference) is optional; any further column is kept as an
+  extra channel (``Dataset.extra``). Every column needs a unit in ``units``.
+* Samples are uniform: the time step must equal ``sample_time`` (within
+  0.1 %) on every line. Nothing is resampled, interpolated or dropped: a file
+  that breaks a rule raises :class:`DatasetError` naming the file, the line
+  (1-based, as an editor shows it) or column, and what is wrong.
+* ``labkit-dataset`` is the format version; ``name``, ``description``,
+  ``source`` (where the data came from), ``how`` (how it was made, enough to
+  make it again) and ``rig`` (rig settings) are free text or JSON objects;
+  other keys are kept in ``Dataset.meta``.
+
+A :class:`DatasetWriter` writes the same format one sample at a time, flushing
+every line, so a recording cut short by a crash or an unplugged rig is still
+a readable file holding everything received.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+import os
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+__all__ = ["Dataset", "DatasetError", "DatasetWriter", "load", "list_datasets", "DATA_DIR",
+           "UNITS"]
+
+FORMAT_VERSION = 1
+DATA_DIR = Path(os.environ.get("LABKIT_DATA", Path(__file__).resolve().parent.parent / "data"))
+"""Folder of the datasets shipped with labkit (override with ``$LABKIT_DATA``)."""
+
+UNITS = {
+    "time": ("s",),
+    "signal": ("V", "A", "N", "N·m", "%", "rad/s", "rpm", "rad", "deg", "m", "mm", "in",
+               "m/s", "mm/s", "in/s", "counts", "1"),
+}
+"""Units a dataset may declare: time must be in seconds; signals in one of these."""
+
+_REQUIRED = ("t", "u", "y")
+_TIME_RTOL = 1e-3
+
+
+class DatasetError(ValueError):
+    """A dataset file or array breaks the format; the message says where and what."""
+
+    def __init__(self, message: str, *, path=None, line: int | None = None,
+                 column: str | None = None) -> None:
+        self.path, self.line, self.column, self.reason = path, line, column, message
+        where = []
+        if path is not None:
+            where.append(str(path))
+        if line is not None:
+            where.append(f"line {line}")
+        if column is not None:
+            where.append(f"column '{column}'")
+        super().__init__((", ".join(where) + ": " if where else "") + message)
+
+
+@dataclass
+class Dataset:
+    """A uniformly sampled input/output recording.
+
+    Parameters
+    ----------
+    t : array_like, shape (n,)
+        Sample times (s), strictly increasing and uniform.
+    u : array_like, shape (n,)
+        Input (e.g. drive voltage in V), applied from ``t[k]`` to ``t[k+1]``.
+    y : array_like, shape (n,)
+        Measured output (e.g. speed in rad/s) at ``t[k]``.
+    r : array_like, shape (n,), optional
+        Reference, for closed-loop recordings.
+    units : dict
+        Unit of each column, e.g. ``{"t": "s", "u": "V", "y": "rad/s"}``.
+    name, description, source, how : str
+        Identification and provenance (see the module docstring).
+    rig : dict
+        Rig settings at recording time.
+    extra : dict of str → array
+        Further recorded channels (current, encoder counts, …), same length.
+    meta : dict
+        Any other metadata.
+    """
+
+    t: np.ndarray
+    u: np.ndarray
+    y: np.ndarray
+    r: np.ndarray | None = None
+    units: dict = field(default_factory=lambda: {"t": "s", "u": "V", "y": "rad/s"})
+    name: str = ""
+    description: str = ""
+    source: str = ""
+    how: str = ""
+    rig: dict = field(default_factory=dict)
+    extra: dict = field(default_factory=dict)
+    meta: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        columns = {"t": self.t, "u": self.u, "y": self.y}
+        if self.r is not None:
+            columns["r"] = self.r
+        columns.update(self.extra)
+        arrays = _check_columns(columns, self.units, path=None, first_line=None)
+        self.t, self.u, self.y = arrays["t"], arrays["u"], arrays["y"]
+        self.r = arrays.get("r")
+        self.extra = {k: arrays[k] for k in self.extra}
+
+    # -------------------------------------------------------------- properties
+    @property
+    def sample_time(self) -> float:
+        """Time step (s)."""
+        return float((self.t[-1] - self.t[0]) / (self.t.size - 1))
+
+    @property
+    def duration(self) -> float:
+        """Time from the first to the last sample (s)."""
+        return float(self.t[-1] - self.t[0])
+
+    def __len__(self) -> int:
+        return self.t.size
+
+    def columns(self) -> dict[str, np.ndarray]:
+        """Every column by name, in file order."""
+        out = {"t": self.t, "u": self.u, "y": self.y}
+        if self.r is not None:
+            out["r"] = self.r
+        out.update(self.extra)
+        return out
+
+    def to_frame(self) -> pd.DataFrame:
+        """The samples as a DataFrame indexed by time."""
+        return pd.DataFrame(self.columns()).set_index("t")
+
+    # --------------------------------------------------------------- slicing
+    def __getitem__(self, index: slice) -> Dataset:
+        """A contiguous part of the recording, e.g. ``data[1000:2000]`` (samples)."""
+        if not isinstance(index, slice) or index.step not in (None, 1):
+            raise TypeError("a Dataset is sliced by a contiguous range of samples, "
+                            "e.g. data[100:500]")
+        cols = {k: v[index] for k, v in self.columns().items()}
+        if cols["t"].size < 2:
+            raise DatasetError(f"the slice {index} leaves fewer than 2 samples")
+        return replace(self, t=cols["t"], u=cols["u"], y=cols["y"], r=cols.get("r"),
+                       extra={k: cols[k] for k in self.extra})
+
+    def window(self, t_start: float, t_end: float) -> Dataset:
+        """The samples with ``t_start <= t < t_end`` (s)."""
+        k0, k1 = np.searchsorted(self.t, [t_start, t_end])
+        return self[int(k0):int(k1)]
+
+    def split(self, fraction: float = 0.7) -> tuple[Dataset, Dataset]:
+        """Contiguous estimation and validation parts: the first ``fraction`` and the rest.
+
+        Contiguous, not shuffled: a dynamic model is validated on a later stretch
+        of the same experiment, as the System Identification Toolbox does.
+        """
+        if not 0 < fraction < 1:
+            raise ValueError(f"fraction must be between 0 and 1, got {fraction}")
+        k = int(round(fraction * len(self)))
+        return self[:k], self[k:]
+
+    # ------------------------------------------------------------------ disk
+    def header(self) -> dict:
+        """The metadata written above the table."""
+        head = {"labkit-dataset": FORMAT_VERSION, "name": self.name,
+                "description": self.description, "sample_time": _round_time(self.sample_time),
+                "units": self.units, "source": self.source, "how": self.how, "rig": self.rig}
+        head.update(self.meta)
+        return head
+
+    def save(self, path) -> Path:
+        """Write the recording in labkit's format (see the module docstring); returns the path.
+
+        Numbers are written with 10 significant digits, so the same data gives
+        the same bytes on every machine.
+        """
+        path = Path(path)
+        cols = self.columns()
+        with DatasetWriter(path, list(cols), self.header()) as writer:
+            writer.write_block(np.column_stack(list(cols.values())))
+        return path
+
+    def plot(self, axes=None):
+        """Input (bottom) and output with reference (top) against time; returns the figure."""
+        from .plots import figure
+
+        if axes is None:
+            fig, grid = figure(2, 1, figsize=(8, 4.5), sharex=True, height_ratios=[2, 1])
+            ax_y, ax_u = grid[:, 0]
+        else:
+            ax_y, ax_u = axes
+            fig = ax_y.figure
+        if self.r is not None:
+            ax_y.plot(self.t, self.r, "k--", lw=1.2, label="reference r")
+        ax_y.plot(self.t, self.y, lw=1.0, label="measured y")
+        ax_u.plot(self.t, self.u, lw=1.0, color="C1")
+        ax_y.set_ylabel(f"y ({self.units.get('y', '')})")
+        ax_u.set_ylabel(f"u ({self.units.get('u', '')})")
+        ax_u.set_xlabel("time t (s)")
+        ax_y.set_title(self.name or "dataset")
+        ax_y.legend(loc="best")
+        return fig
+
+    def __repr__(self) -> str:
+        cols = ", ".join(f"{k} ({self.units.get(k, '?')})" for k in self.columns())
+        return (f"Dataset({self.name!r}: {len(self)} samples at {self.sample_time:g} s, "
+                f"{self.duration:g} s; columns {cols})")
+
+
+class DatasetWriter:
+    """Write a recording sample by sample, each line flushed to disk as it arrives.
+
+    >>> with DatasetWriter("run.csv", ["t", "u", "y"], header) as w:   # doctest: +SKIP
+    ...     w.write(0.0, 1.0, 0.0)
+    """
+
+    def __init__(self, path, columns: list[str], header: dict) -> None:
+        missing = [c for c in _REQUIRED if c not in columns]
+        if missing:
+            raise DatasetError(f"columns must include {', '.join(_REQUIRED)}; "
+                               f"missing {', '.join(missing)}", path=path)
+        self.path, self.columns = Path(path), list(columns)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._file = self.path.open("w", encoding="utf-8", newline="\n")
+        for key, value in header.items():
+            self._file.write(f"# {key}: {json.dumps(value, ensure_ascii=False)}\n")
+        self._file.write(",".join(self.columns) + "\n")
+        self._file.flush()
+        self.rows = 0
+
+    def write(self, *values: float) -> None:
+        """Append one sample (one value per column) and flush it."""
+        if len(values) != len(self.columns):
+            raise ValueError(f"expected {len(self.columns)} values ({', '.join(self.columns)}), "
+                             f"got {len(values)}")
+        self._file.write(",".join(_fmt(v) for v in values) + "\n")
+        self._file.flush()
+        self.rows += 1
+
+    def write_block(self, rows: np.ndarray) -> None:
+        """Append many samples at once (shape (n, columns)) and flush."""
+        rows = np.asarray(rows, dtype=float)
+        buf = io.StringIO()
+        np.savetxt(buf, rows, fmt="%.10g", delimiter=",")
+        self._file.write(buf.getvalue().replace("e+", "e"))
+        self._file.flush()
+        self.rows += rows.shape[0]
+
+    def close(self) -> None:
+        """Flush and close the file (safe to call twice)."""
+        if not self._file.closed:
+            self._file.flush()
+            os.fsync(self._file.fileno())
+            self._file.close()
+
+    def __enter__(self) -> DatasetWriter:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+# ---------------------------------------------------------------------- loading
+def list_datasets() -> list[str]:
+    """Names accepted by :func:`load`: the recordings in ``data/`` plus the EMPS benchmark."""
+    shipped = sorted(p.stem for p in DATA_DIR.glob("*.csv")) if DATA_DIR.is_dir() else []
+    from .public_data import PUBLIC
+
+    return shipped + sorted(PUBLIC)
+
+
+def load(name_or_path, **kwargs) -> Dataset:
+    """Load a recording by name (see :func:`list_datasets`) or from a file path.
+
+    Parameters
+    ----------
+    name_or_path : str or path
+        ``"pmdc_step"`` (a file in ``data/``), ``"emps"`` (the EMPS benchmark,
+        see :mod:`labkit.public_data`) or a path to a labkit ``.csv`` file.
+    **kwargs
+        Passed to the benchmark loader (e.g. ``folder=``).
+
+    Raises
+    ------
+    DatasetError
+        If the file breaks the format; the message names the file, line or
+        column, and what is wrong.
+    FileNotFoundError
+        If there is no such name or file.
+    """
+    from .public_data import PUBLIC
+
+    key = str(name_or_path)
+    if key in PUBLIC:
+        return PUBLIC[key](**kwargs)
+    path = Path(name_or_path)
+    if not path.suffix and not path.exists():
+        path = DATA_DIR / f"{key}.csv"
+    if not path.exists():
+        known = ", ".join(list_datasets()) or "(none)"
+        raise FileNotFoundError(f"no dataset {key!r}: not a file, and not one of {known}")
+    return _read(path)
+
+
+def _read(path: Path) -> Dataset:
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise DatasetError(f"not a UTF-8 text file ({exc.reason} at byte {exc.start})",
+                           path=path) from None
+    lines = text.splitlines()
+    if not text.strip():
+        raise DatasetError("the file is empty", path=path)
+    head, k = {}, 0
+    while k < len(lines) and lines[k].startswith("#"):
+        head.update(_parse_header_line(lines[k], path, k + 1))
+        k += 1
+    if "labkit-dataset" not in head:
+        raise DatasetError("no '# labkit-dataset: 1' header line: not a labkit dataset (see "
+                           "labkit.data for the format)", path=path, line=1)
+    if head["labkit-dataset"] != FORMAT_VERSION:
+        raise DatasetError(f"format version {head['labkit-dataset']!r} is not supported "
+                           f"(this labkit reads version {FORMAT_VERSION})", path=path, line=1)
+    if k >= len(lines) or not lines[k].strip():
+        raise DatasetError("no column header row after the metadata", path=path, line=k + 1)
+    names = [c.strip() for c in lines[k].split(",")]
+    header_line = k + 1
+    _check_names(names, head.get("units"), path, header_line)
+    if header_line >= len(lines):
+        raise DatasetError("the table has a header but no samples", path=path, line=header_line)
+    body = "\n".join(lines[header_line:])
+    try:
+        raw = pd.read_csv(io.StringIO(body), header=None, names=names, dtype=str,
+                          keep_default_na=False, skip_blank_lines=False, engine="c")
+    except pd.errors.ParserError as exc:
+        raise DatasetError(_parser_message(str(exc), header_line), path=path) from None
+    arrays = {}
+    for col in names:
+        text_col = raw[col].str.strip()
+        values = pd.to_numeric(text_col, errors="coerce").to_numpy(dtype=float)
+        bad = np.flatnonzero(~np.isfinite(values))
+        if bad.size:
+            i = int(bad[0])
+            cell = text_col.iloc[i]
+            what = ("is empty" if cell == "" else
+                    f"is {cell!r}, not a finite number" if cell.lower() in ("nan", "inf", "-inf")
+                    else f"is {cell!r}, not a number")
+            raise DatasetError(f"the value {what}", path=path, line=header_line + 1 + i,
+                               column=col)
+        arrays[col] = values
+    units = head.get("units")
+    arrays = _check_columns(arrays, units, path=path, first_line=header_line + 1)
+    declared = head.get("sample_time")
+    if declared is not None:
+        actual = (arrays["t"][-1] - arrays["t"][0]) / (arrays["t"].size - 1)
+        if not isinstance(declared, int | float) or declared <= 0 or \
+                abs(actual - declared) > _TIME_RTOL * declared:
+            raise DatasetError(f"sample_time in the metadata is {declared!r} s but the time "
+                               f"column steps by {actual:.6g} s", path=path,
+                               line=_header_line_of(lines, "sample_time"))
+    known = {"labkit-dataset", "name", "description", "sample_time", "units", "source", "how",
+             "rig"}
+    extra_cols = [c for c in names if c not in ("t", "u", "y", "r")]
+    return Dataset(t=arrays["t"], u=arrays["u"], y=arrays["y"], r=arrays.get("r"), units=units,
+                   name=head.get("name") or path.stem, description=head.get("description", ""),
+                   source=head.get("source", ""), how=head.get("how", ""),
+                   rig=head.get("rig") or {}, extra={c: arrays[c] for c in extra_cols},
+                   meta={k: v for k, v in head.items() if k not in known})
+
+
+def _parse_header_line(line: str, path: Path, number: int) -> dict:
+    content = line[1:].strip()
+    if not content:
+        return {}
+    key, sep, value = content.partition(":")
+    if not sep or not key.strip():
+        raise DatasetError(f"metadata lines must read '# key: value', got {line!r}",
+                           path=path, line=number)
+    try:
+        return {key.strip(): json.loads(value)}
+    except json.JSONDecodeError as exc:
+        raise DatasetError(f"the value of '{key.strip()}' is not valid JSON ({exc.msg}): "
+                           f"{value.strip()!r}", path=path, line=number) from None
+
+
+def _check_names(names: list[str], units, path, line: int) -> None:
+    seen = set()
+    for name in names:
+        if not name:
+            raise DatasetError("a column has no name", path=path, line=line)
+        if name in seen:
+            raise DatasetError(f"column '{name}' appears twice", path=path, line=line)
+        seen.add(name)
+    missing = [c for c in _REQUIRED if c not in names]
+    if missing:
+        unknown = [c for c in names if c not in ("t", "u", "y", "r") and
+                   not (isinstance(units, dict) and c in units)]
+        hint = f" (found {', '.join(repr(c) for c in unknown)} instead)" if unknown else ""
+        raise DatasetError(f"missing required column(s) {', '.join(missing)}: a dataset needs "
+                           f"t (time), u (input) and y (output){hint}", path=path, line=line)
+    if names[0] != "t":
+        raise DatasetError(f"the first column must be 't' (time), got '{names[0]}'",
+                           path=path, line=line)
+
+
+def _check_columns(columns: dict, units, *, path, first_line) -> dict[str, np.ndarray]:
+    """Lengths, finiteness, time order and uniformity, units. Returns float arrays."""
+    if not isinstance(units, dict):
+        raise DatasetError("metadata 'units' must map every column to its unit, e.g. "
+                           '{"t": "s", "u": "V", "y": "rad/s"}', path=path)
+    arrays = {}
+    n = None
+    for name, values in columns.items():
+        a = np.asarray(values, dtype=float)
+        if a.ndim != 1:
+            raise DatasetError(f"must be 1-D, got shape {a.shape}", path=path, column=name)
+        if n is None:
+            n = a.size
+        elif a.size != n:
+            raise DatasetError(f"has {a.size} samples but 't' has {n}", path=path, column=name)
+        bad = np.flatnonzero(~np.isfinite(a))
+        if bad.size:
+            raise DatasetError(f"sample {bad[0]} is {a[bad[0]]}: values must be finite",
+                               path=path, column=name,
+                               line=None if first_line is None else first_line + int(bad[0]))
+        arrays[name] = a
+        unit = units.get(name)
+        allowed = UNITS["time"] if name == "t" else UNITS["signal"]
+        if unit is None:
+            raise DatasetError(f"has no unit in the metadata 'units' (add \"{name}\": ...)",
+                               path=path, column=name)
+        if unit not in allowed:
+            raise DatasetError(f"unit {unit!r} is not one labkit knows; use one of "
+                               f"{', '.join(allowed)}", path=path, column=name)
+    if n is None or n < 2:
+        raise DatasetError(f"needs at least 2 samples, got {n or 0}", path=path)
+    t = arrays["t"]
+    steps = np.diff(t)
+    bad = np.flatnonzero(steps <= 0)
+    if bad.size:
+        k = int(bad[0]) + 1
+        raise DatasetError(f"time must increase: t = {t[k]:.10g} s follows {t[k - 1]:.10g} s",
+                           path=path, column="t",
+                           line=None if first_line is None else first_line + k)
+    dt = (t[-1] - t[0]) / (n - 1)
+    off = np.flatnonzero(np.abs(steps - dt) > _TIME_RTOL * dt)
+    if off.size:
+        k = int(off[0]) + 1
+        raise DatasetError(f"samples must be uniform: the step to t = {t[k]:.10g} s is "
+                           f"{steps[k - 1]:.6g} s, but the mean step is {dt:.6g} s "
+                           "(labkit does not resample; fix or split the recording)",
+                           path=path, column="t",
+                           line=None if first_line is None else first_line + k)
+    return arrays
+
+
+def _parser_message(message: str, header_line: int) -> str:
+    # pandas: "Error tokenizing data. C error: Expected 4 fields in line 7, saw 5"
+    import re
+
+    m = re.search(r"Expected (\d+) fields in line (\d+), saw (\d+)", message)
+    if not m:
+        return f"the table could not be read: {message}"
+    expected, line, saw = (int(g) for g in m.groups())
+    return (f"line {header_line + line} has {saw} values but the header names {expected} "
+            "columns")
+
+
+def _header_line_of(lines: list[str], key: str) -> int | None:
+    for i, line in enumerate(lines):
+        if not line.startswith("#"):
+            return None
+        if line[1:].strip().startswith(key + ":"):
+            return i + 1
+    return None
+
+
+def _fmt(v: float) -> str:
+    return format(float(v), ".10g").replace("e+", "e")
+
+
+def _round_time(x: float) -> float:
+    """A sample time as written: 10 significant digits (0.001, not 0.0009999999999)."""
+    return float(format(x, ".10g")) if math.isfinite(x) else x

@@ -1,0 +1,132 @@
+"""What a rig measures: tachometer through a level shifter, RC filter and ADC; quadrature encoder.
+
+These turn a simulated plant's true speed or angle into the numbers an Arduino
+would report, with the imperfections that make data-driven modelling worth
+teaching: quantisation, noise, filtering lag, a measuring range. The virtual
+rig and the scripts that make ``data/`` use them; seeded generators make every
+draw repeatable.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import _validate as check
+
+__all__ = ["Tachometer", "Encoder", "RPM"]
+
+RPM = 2 * math.pi / 60
+"""rad/s per rpm."""
+
+
+@dataclass(frozen=True)
+class Tachometer:
+    """A DC tachometer read by a microcontroller's ADC.
+
+    The chain of the first-principles-vs-data-driven paper: the tachometer
+    gives ``volts_per_krpm`` per 1000 rpm (1.9 V there), a resistive level
+    shifter scales its range onto the ADC's 0–``v_ref`` input, an RC low-pass
+    filter removes brush noise, and a ``bits``-bit ADC samples it. The host
+    reports speed = ADC code converted back with the nominal gains, so the
+    reported speed carries the filter lag, the noise and the quantisation.
+
+    Parameters
+    ----------
+    volts_per_krpm : float
+        Tachometer constant (V per 1000 rpm).
+    full_scale_rpm : float
+        Speed that maps to ``v_ref`` after the level shifter (rpm); faster clips.
+    rc_time_constant : float
+        RC filter time constant (s).
+    bits : int
+        ADC resolution.
+    v_ref : float
+        ADC reference (V).
+    noise_rms : float
+        Electrical noise at the ADC input (V rms), white at the sample rate.
+    bidirectional : bool
+        If True, the shifter maps −full scale…+full scale onto 0…v_ref (mid-scale
+        is zero speed); if False (the paper's circuit) only forward speed is read
+        and reverse speed reads 0.
+    """
+
+    volts_per_krpm: float = 1.9
+    full_scale_rpm: float = 4500.0
+    rc_time_constant: float = 2e-3
+    bits: int = 10
+    v_ref: float = 5.0
+    noise_rms: float = 0.004
+    bidirectional: bool = False
+
+    def __post_init__(self) -> None:
+        for name in ("volts_per_krpm", "full_scale_rpm", "v_ref"):
+            check.positive(name, getattr(self, name), where="Tachometer")
+        check.nonnegative("rc_time_constant", self.rc_time_constant, where="Tachometer")
+        check.nonnegative("noise_rms", self.noise_rms, where="Tachometer")
+
+    @property
+    def resolution(self) -> float:
+        """Speed per ADC code (rad/s)."""
+        span = 2 * self.full_scale_rpm if self.bidirectional else self.full_scale_rpm
+        return span * RPM / (2 ** self.bits - 1)
+
+    def measure(self, t, omega, *, rng: np.random.Generator) -> np.ndarray:
+        """Reported speed (rad/s) at times ``t`` for true speed ``omega`` (rad/s).
+
+        The RC filter is discretised exactly for a signal held between samples.
+        """
+        t = check.time_vector(t)
+        dt = check.uniform_step(t)
+        omega = check.signal("omega", omega, t.size)
+        fs = self.full_scale_rpm * RPM
+        # Normalised ADC input 0..1 after the level shifter.
+        if self.bidirectional:
+            x = 0.5 + 0.5 * omega / fs
+        else:
+            x = omega / fs
+        if self.rc_time_constant > 0:
+            a = math.exp(-dt / self.rc_time_constant)
+            from scipy.signal import lfilter
+
+            x = lfilter([1 - a], [1, -a], x, zi=[a * x[0]])[0]
+        x = x + rng.normal(0.0, self.noise_rms / self.v_ref, size=x.shape)
+        top = 2 ** self.bits - 1
+        code = np.clip(np.round(x * top), 0, top)
+        if self.bidirectional:
+            return (code / top - 0.5) * 2 * fs
+        return code / top * fs
+
+
+@dataclass(frozen=True)
+class Encoder:
+    """An incremental encoder counted by the board.
+
+    Parameters
+    ----------
+    counts_per_rev : int
+        Counts per shaft revolution after decoding (pulses × edges counted).
+    """
+
+    counts_per_rev: int = 400
+
+    def __post_init__(self) -> None:
+        if int(self.counts_per_rev) != self.counts_per_rev or self.counts_per_rev < 1:
+            raise ValueError(f"Encoder: counts_per_rev must be a positive integer, "
+                             f"got {self.counts_per_rev!r}")
+
+    def counts(self, theta) -> np.ndarray:
+        """Counter value for shaft angle ``theta`` (rad), starting from 0."""
+        theta = np.asarray(theta, dtype=float)
+        return np.floor(theta / (2 * math.pi) * self.counts_per_rev + 1e-9).astype(np.int64)
+
+    def angle(self, counts) -> np.ndarray:
+        """Angle (rad) that a count represents."""
+        return np.asarray(counts, dtype=float) * 2 * math.pi / self.counts_per_rev
+
+    def speed(self, counts, dt: float) -> np.ndarray:
+        """Speed estimate (rad/s) from count differences over each sample (first sample 0)."""
+        d = np.diff(np.asarray(counts, dtype=float), prepend=counts[0])
+        return d * 2 * math.pi / self.counts_per_rev / check.positive("dt", dt)
