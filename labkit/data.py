@@ -21,6 +21,8 @@ values are JSON, then a CSV table with a header row::
 * Columns: ``t`` (time, s), ``u`` (input), ``y`` (measured output) are
   required; ``r`` (reference) is optional; any further column is kept as an
   extra channel (``Dataset.extra``). Every column needs a unit in ``units``.
+* One sample a line, a value for every column; no blank lines inside the table
+  (blank lines at the very end are ignored).
 * Samples are uniform: the time step must equal ``sample_time`` (within
   0.1 %) on every line. Nothing is resampled, interpolated or dropped: a file
   that breaks a rule raises :class:`DatasetError` naming the file, the line
@@ -328,11 +330,12 @@ def load(name_or_path, **kwargs) -> Dataset:
 
 
 def _read(path: Path) -> Dataset:
+    raw_bytes = path.read_bytes()
     try:
-        text = path.read_text(encoding="utf-8")
+        text = raw_bytes.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise DatasetError(f"not a UTF-8 text file ({exc.reason} at byte {exc.start})",
-                           path=path) from None
+                           path=path, line=raw_bytes.count(b"\n", 0, exc.start) + 1) from None
     lines = text.splitlines()
     if not text.strip():
         raise DatasetError("the file is empty", path=path)
@@ -350,10 +353,28 @@ def _read(path: Path) -> Dataset:
         raise DatasetError("no column header row after the metadata", path=path, line=k + 1)
     names = [c.strip() for c in lines[k].split(",")]
     header_line = k + 1
-    _check_names(names, head.get("units"), path, header_line)
-    if header_line >= len(lines):
+    if all(_is_number(c) for c in names):
+        raise DatasetError(f"no column header row after the metadata: this line reads as data "
+                           f"({lines[k].strip()!r}); the table starts with a row naming the "
+                           "columns, e.g. t,u,y", path=path, line=header_line)
+    _check_names(names, path, header_line)
+    rows = lines[header_line:]
+    while rows and not rows[-1].strip():  # blank lines at the end of the file are harmless
+        rows.pop()
+    if not rows:
         raise DatasetError("the table has a header but no samples", path=path, line=header_line)
-    body = "\n".join(lines[header_line:])
+    # Count the values on each line here: pandas silently turns an extra value in the
+    # first row into an index column, shifting every column by one.
+    for i, row in enumerate(rows):
+        if not row.strip():
+            raise DatasetError("the line is empty: blank lines are not allowed inside the table",
+                               path=path, line=header_line + 1 + i)
+        n_values = row.count(",") + 1
+        if n_values != len(names):
+            raise DatasetError(f"the line has {n_values} values but the header names "
+                               f"{len(names)} columns ({', '.join(names)})",
+                               path=path, line=header_line + 1 + i)
+    body = "\n".join(rows)
     try:
         raw = pd.read_csv(io.StringIO(body), header=None, names=names, dtype=str,
                           keep_default_na=False, skip_blank_lines=False, engine="c")
@@ -408,7 +429,7 @@ def _parse_header_line(line: str, path: Path, number: int) -> dict:
                            f"{value.strip()!r}", path=path, line=number) from None
 
 
-def _check_names(names: list[str], units, path, line: int) -> None:
+def _check_names(names: list[str], path, line: int) -> None:
     seen = set()
     for name in names:
         if not name:
@@ -418,8 +439,7 @@ def _check_names(names: list[str], units, path, line: int) -> None:
         seen.add(name)
     missing = [c for c in _REQUIRED if c not in names]
     if missing:
-        unknown = [c for c in names if c not in ("t", "u", "y", "r") and
-                   not (isinstance(units, dict) and c in units)]
+        unknown = [c for c in names if c not in ("t", "u", "y", "r")]
         hint = f" (found {', '.join(repr(c) for c in unknown)} instead)" if unknown else ""
         raise DatasetError(f"missing required column(s) {', '.join(missing)}: a dataset needs "
                            f"t (time), u (input) and y (output){hint}", path=path, line=line)
@@ -454,6 +474,9 @@ def _check_columns(columns: dict, units, *, path, first_line) -> dict[str, np.nd
         if unit is None:
             raise DatasetError(f"has no unit in the metadata 'units' (add \"{name}\": ...)",
                                path=path, column=name)
+        if name == "t" and unit not in allowed:
+            raise DatasetError(f"time must be in seconds (\"t\": \"s\"), got {unit!r}",
+                               path=path, column=name)
         if unit not in allowed:
             raise DatasetError(f"unit {unit!r} is not one labkit knows; use one of "
                                f"{', '.join(allowed)}", path=path, column=name)
@@ -467,12 +490,12 @@ def _check_columns(columns: dict, units, *, path, first_line) -> dict[str, np.nd
         raise DatasetError(f"time must increase: t = {t[k]:.10g} s follows {t[k - 1]:.10g} s",
                            path=path, column="t",
                            line=None if first_line is None else first_line + k)
-    dt = (t[-1] - t[0]) / (n - 1)
+    dt = float(np.median(steps))  # the mean would be pulled off by the bad step itself
     off = np.flatnonzero(np.abs(steps - dt) > _TIME_RTOL * dt)
     if off.size:
         k = int(off[0]) + 1
         raise DatasetError(f"samples must be uniform: the step to t = {t[k]:.10g} s is "
-                           f"{steps[k - 1]:.6g} s, but the mean step is {dt:.6g} s "
+                           f"{steps[k - 1]:.6g} s, but the usual (median) step is {dt:.6g} s "
                            "(labkit does not resample; fix or split the recording)",
                            path=path, column="t",
                            line=None if first_line is None else first_line + k)
@@ -498,6 +521,14 @@ def _header_line_of(lines: list[str], key: str) -> int | None:
         if line[1:].strip().startswith(key + ":"):
             return i + 1
     return None
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
 
 
 def _fmt(v: float) -> str:

@@ -104,7 +104,8 @@ def load_emps(part: str = "estimation", *, folder=None, download: bool = True) -
     path = emps_folder(folder, download=download) / _EMPS_FILES[part]
     try:
         mat = loadmat(path)
-    except (ValueError, OSError, NotImplementedError) as exc:
+    except Exception as exc:  # a damaged file makes scipy raise MatReadError,
+        # IndexError, TypeError, OSError or ValueError, depending on where it is cut
         raise DatasetError(f"not a readable MATLAB file ({exc})", path=path) from None
     need = ["t", "vir", "qm", "qg", "gtau", "kp", "kv"]
     missing = [k for k in need if k not in mat]

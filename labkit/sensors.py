@@ -13,6 +13,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.signal import lfilter
 
 from . import _validate as check
 
@@ -66,6 +67,8 @@ class Tachometer:
             check.positive(name, getattr(self, name), where="Tachometer")
         check.nonnegative("rc_time_constant", self.rc_time_constant, where="Tachometer")
         check.nonnegative("noise_rms", self.noise_rms, where="Tachometer")
+        if isinstance(self.bits, bool) or int(self.bits) != self.bits or self.bits < 1:
+            raise ValueError(f"Tachometer: bits must be a positive integer, got {self.bits!r}")
 
     @property
     def resolution(self) -> float:
@@ -88,10 +91,10 @@ class Tachometer:
         else:
             x = omega / fs
         if self.rc_time_constant > 0:
+            # Exact for an input held over each sample: v[n] = a·v[n−1] + (1 − a)·x[n−1],
+            # starting settled at x[0].
             a = math.exp(-dt / self.rc_time_constant)
-            from scipy.signal import lfilter
-
-            x = lfilter([1 - a], [1, -a], x, zi=[a * x[0]])[0]
+            x = lfilter([0.0, 1 - a], [1, -a], x, zi=[x[0]])[0]
         x = x + rng.normal(0.0, self.noise_rms / self.v_ref, size=x.shape)
         top = 2 ** self.bits - 1
         code = np.clip(np.round(x * top), 0, top)

@@ -43,9 +43,9 @@ import numpy as np
 from scipy.signal import fftconvolve
 
 from . import _validate as check
+from ._linalg import zoh
 from .controllers import PID, pid_update
 from .metrics import StepMetrics, integral_errors, step_metrics
-from ._linalg import zoh
 from .models import DCMotor
 
 __all__ = ["Response", "BatchResponse", "UnstableLoopError", "closed_loop", "closed_loop_batch",
@@ -284,10 +284,16 @@ class _Plant:
     output: str
     y_label: str
     u_label: str
+    dt: float | None = None  # discrete-time plant: a, b are Φ, Γ at this sample time
+    model: object = None     # identified discrete model with one_step(y_past, u_past)
 
     @property
     def linear(self) -> bool:
-        return self.motor is None or self.motor.is_linear
+        return self.model is None and (self.motor is None or self.motor.is_linear)
+
+    @property
+    def discrete(self) -> bool:
+        return self.dt is not None
 
     @classmethod
     def of(cls, plant, output: str) -> _Plant:
@@ -299,9 +305,6 @@ class _Plant:
             if not plant.issiso():
                 raise ValueError("plant must be single-input single-output, got "
                                  f"{plant.ninputs} inputs and {plant.noutputs} outputs")
-            if not plant.isctime():
-                raise ValueError("plant must be continuous-time (dt=0); got a discrete "
-                                 f"system with dt={plant.dt}")
             if isinstance(plant, ct.TransferFunction):
                 num, den = plant.num[0][0], plant.den[0][0]
                 if np.count_nonzero(np.trim_zeros(num, "f")) and \
@@ -309,15 +312,30 @@ class _Plant:
                     raise ValueError("plant transfer function is improper (more zeros than "
                                      "poles); a physical plant cannot be")
             sys = ct.ss(plant)
+            dt = None if plant.isctime() else plant.dt
+            if dt is True:
+                raise ValueError("a discrete plant needs a numeric sample time (dt=True given)")
             return cls(np.asarray(sys.A, float), np.asarray(sys.B, float),
                        np.asarray(sys.C, float), float(np.asarray(sys.D).item()), None,
-                       output, "output y", "control u")
-        raise TypeError("plant must be a labkit DCMotor or a python-control TransferFunction "
-                        f"or StateSpace, got {type(plant).__name__}")
+                       output, "output y", "control u", dt=dt)
+        if hasattr(plant, "one_step") and hasattr(plant, "max_lag"):
+            units = getattr(plant, "units", None) or {}
+            return cls(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), 0.0, None, output,
+                       f"output y ({units.get('y', '')})".replace(" ()", ""),
+                       f"input u ({units.get('u', '')})".replace(" ()", ""),
+                       dt=float(plant.Ts), model=plant)
+        raise TypeError("plant must be a labkit DCMotor, a python-control TransferFunction or "
+                        "StateSpace, or an identified discrete model (labkit.identify), got "
+                        f"{type(plant).__name__}")
 
 
 def _choose_method(method: str, loop: _Plant, controller: PID) -> str:
     linear_continuous = loop.linear and controller.Ts is None and not controller.is_limited
+    if loop.discrete:
+        if method == "exact":
+            raise ValueError(f"the plant is discrete-time (dt = {loop.dt:g} s): it can only be "
+                             "simulated with a sampled controller (method='sampled')")
+        return "sampled"
     if method == "auto":
         return "exact" if linear_continuous else "sampled"
     if method == "exact":
@@ -475,6 +493,15 @@ def _lsim_tf(num, den, t, u, drop_impulse=False):
 def _sampled(loop: _Plant, pid: PID, gains: np.ndarray, t, dt: float, r, dist):
     """Fixed-step simulation: discrete PID every Ts, plant stepped exactly on the grid."""
     ts = pid.Ts if pid.Ts is not None else dt
+    if loop.discrete:
+        if loop.d != 0:
+            raise ValueError("the discrete plant has direct feedthrough (D != 0, e.g. an ARX "
+                             "model with nk=0): in a sampled loop that is an algebraic loop; "
+                             "identify it with nk >= 1")
+        if abs(dt - loop.dt) > 1e-9 * loop.dt or abs(ts - loop.dt) > 1e-9 * loop.dt:
+            raise ValueError(f"the plant is discrete with dt = {loop.dt:g} s: the time grid "
+                             f"step ({dt:g} s) and the controller's Ts ({ts:g} s) must both "
+                             "equal it")
     ratio = ts / dt
     hold = int(round(ratio))
     if hold < 1 or abs(ratio - hold) > 1e-6 * ratio:
@@ -485,19 +512,23 @@ def _sampled(loop: _Plant, pid: PID, gains: np.ndarray, t, dt: float, r, dist):
     state = pid.initial_state((n,))
     a_d, _ = pid.with_gains(1, 1, 1).discretization(ts)
     c_d = np.array([pid.with_gains(0, 0, g).discretization(ts)[1] for g in kd])
-    motor = loop.motor if not loop.linear else None
+    motor = loop.motor if loop.motor is not None and not loop.motor.is_linear else None
+    model = loop.model
     if motor is not None:
         step = motor.discretize(dt)
         x = np.zeros((n, 3))
         stuck = np.full(n, motor.static > 0)
         out_index = 1 if loop.output == "speed" else 2
+    elif model is not None:
+        lags = max(int(model.max_lag), 1)
+        y_past, u_past = np.zeros((n, lags)), np.zeros((n, lags))
     else:
-        phi, gam = zoh(loop.a, loop.b, dt)
+        phi, gam = (loop.a, loop.b) if loop.discrete else zoh(loop.a, loop.b, dt)
         phiT, gamT = phi.T, gam[:, 0]
         x = np.zeros((n, loop.a.shape[0]))
         c_row = loop.c[0]
     stable, msgs = _sampled_linear_stability(loop, pid, gains, ts) \
-        if motor is None and not pid.is_limited else (np.ones(n, bool), [""] * n)
+        if loop.linear and not pid.is_limited else (np.ones(n, bool), [""] * n)
     y = np.empty((n, K))
     u_out = np.empty((n, K))
     scale = _DIVERGED * max(1.0, float(np.max(np.abs(r))), float(np.max(np.abs(dist))))
@@ -505,7 +536,12 @@ def _sampled(loop: _Plant, pid: PID, gains: np.ndarray, t, dt: float, r, dist):
     u = np.zeros(n)
     with np.errstate(all="ignore"):
         for k in range(K):
-            yk = x[:, out_index] if motor is not None else x @ c_row + loop.d * u
+            if motor is not None:
+                yk = x[:, out_index]
+            elif model is not None:
+                yk = model.one_step(y_past, u_past)
+            else:
+                yk = x @ c_row + loop.d * u
             y[:, k] = yk
             if k % hold == 0:
                 u = pid_update(state, r[k] - yk, kp, ki, ts, a_d, c_d, pid.u_min, pid.u_max,
@@ -513,12 +549,18 @@ def _sampled(loop: _Plant, pid: PID, gains: np.ndarray, t, dt: float, r, dist):
             u_out[:, k] = u
             if motor is not None:
                 x, stuck = step.step(x, motor.drive(u + dist[k]), stuck)
+            elif model is not None:
+                y_past = np.column_stack([yk, y_past[:, :-1]])
+                u_past = np.column_stack([u + dist[k], u_past[:, :-1]])
             else:
                 x = x @ phiT + np.multiply.outer(u + dist[k], gamT)
             blown = alive & ~(np.abs(yk) < scale)
             if blown.any():
                 alive &= ~blown
-                x[blown] = 0.0
+                if model is not None:
+                    y_past[blown], u_past[blown] = 0.0, 0.0
+                else:
+                    x[blown] = 0.0
                 for i in np.flatnonzero(blown):
                     stable[i] = False
                     msgs[i] = (f"the output diverged: |y| passed {scale:.3g} at "
@@ -533,7 +575,7 @@ def _sampled_linear_stability(loop: _Plant, pid: PID, gains, ts: float):
     :mod:`labkit.controllers` is linear in z, so its spectral radius decides.
     """
     n = gains.shape[0]
-    phi, gam = zoh(loop.a, loop.b, ts)
+    phi, gam = (loop.a, loop.b) if loop.discrete else zoh(loop.a, loop.b, ts)
     c = loop.c[0]
     nx = phi.shape[0]
     kp, ki, kd = gains.T

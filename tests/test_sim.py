@@ -504,8 +504,10 @@ def test_bad_method_and_plant_arguments():
     t = _grid(1.0, 101)
     with pytest.raises(ValueError, match="method must be"):
         closed_loop(DD, PID(1.0), t, method="euler")
-    with pytest.raises(ValueError, match="continuous-time"):
-        closed_loop(ct.c2d(DD.speed_tf(), 0.01), PID(1.0), t)
+    with pytest.raises(ValueError, match="sampled controller"):
+        closed_loop(ct.c2d(DD.speed_tf(), 0.01), PID(1.0), t, method="exact")
+    with pytest.raises(ValueError, match="must both equal it"):
+        closed_loop(ct.c2d(DD.speed_tf(), 0.02), PID(1.0, Ts=0.02), t)
     with pytest.raises(ValueError, match="single-input single-output"):
         closed_loop(ct.rss(2, 2, 1), PID(1.0), t)
     with pytest.raises(ValueError, match="improper"):
@@ -537,3 +539,14 @@ def test_response_label_and_metrics():
     m = res.metrics()
     assert m.steady_state_error == pytest.approx(0.0, abs=1e-4)
     assert m.overshoot > 0
+
+
+def test_discrete_plant_equals_continuous_plant_sampled_at_the_same_ts():
+    """A ZOH-discretised plant in the loop gives what the continuous plant gives sampled."""
+    t = np.arange(500) * 0.01
+    pid = PID(2.0, 20.0, Ts=0.01, u_min=-5.0, u_max=5.0)
+    cont = closed_loop(DD, pid, t)
+    disc = closed_loop(ct.c2d(DD.speed_tf(), 0.01, "zoh"), pid, t)
+    assert cont.stable and disc.stable
+    np.testing.assert_allclose(disc.y, cont.y, atol=1e-9)
+    np.testing.assert_allclose(disc.u, cont.u, atol=1e-9)

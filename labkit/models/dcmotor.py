@@ -26,6 +26,7 @@ from types import MappingProxyType
 
 import control as ct
 import numpy as np
+
 from .. import _validate as check
 from .._linalg import zoh
 
