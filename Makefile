@@ -36,6 +36,7 @@ notebooks: $(STAMP)
 	$(BIN)/python -m pytest notebooks exercises solutions $(NBVAL)
 
 bench: $(STAMP)  ## speed against python-control, scipy and peers, as ratios
+	$(BIN)/python -m pip install --quiet --no-deps -r benchmarks/peers.txt
 	@for b in benchmarks/bench_*.py; do echo "== $$b"; $(BIN)/python $$b || exit 1; done
 
 lint: $(STAMP)

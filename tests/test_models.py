@@ -137,9 +137,9 @@ def test_preset_coulomb_change_keeps_static_defaulted():
     m = DCMotor.preset("datadriven_pmdc", coulomb=0.01)
     assert m.coulomb == 0.01 and m.static == 0.01
     # An explicit, different static friction is kept and still checked.
-    assert DCMotor.preset("lab_pmdc_12v", coulomb=1e-3).static == 2e-3
+    assert DCMotor.preset("lab_pmdc_12v", coulomb=1e-3).static == 3e-3
     with pytest.raises(ValueError, match="static"):
-        DCMotor.preset("lab_pmdc_12v", coulomb=3e-3)
+        DCMotor.preset("lab_pmdc_12v", coulomb=4e-3)
 
 
 def test_presets_mapping_is_read_only():

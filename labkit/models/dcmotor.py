@@ -337,12 +337,14 @@ PRESETS = MappingProxyType({
     ),
     "lab_pmdc_12v": DCMotor(
         R=2.5, L=1.0e-3, J=5.0e-6, b=1.0e-6, K=0.024, v_max=12.0,
-        coulomb=1.5e-3, static=2.0e-3, dead_zone=0.4, name="lab_pmdc_12v",
+        coulomb=2.0e-3, static=3.0e-3, dead_zone=1.0, name="lab_pmdc_12v",
         source=("labkit's own: a small 12 V PMDC motor chosen to behave like the "
                 "Transcoil tachometer motor of 'Comparative Analysis of Real Time "
                 "Discrete PID Controller Design using First Principles and Data Driven "
-                "Model' (about 4500 rpm no-load at 12 V, 1 ms sampling). Not from a "
-                "datasheet: friction and dead zone are typical values for such motors."),
+                "Model' (about 4500 rpm no-load at 12 V, 1 ms sampling), driven through an "
+                "L293D. Not from a datasheet: the 1 V dead zone stands for the bridge's "
+                "drop and PWM dead time, the friction for brushes and bearings; the motor "
+                "starts turning at about 1.3 V."),
     ),
 })
 """Named motor parameter sets. Each preset's ``source`` says where its numbers come from."""

@@ -1,0 +1,35 @@
+"""Data-driven models of a motor or servo from recorded input/output data.
+
+Every fit takes a :class:`labkit.data.Dataset` and returns a
+:class:`~labkit.identify.Model` that can ``simulate(data)`` (free run from the
+data's input) and ``predict(data, steps)``; linear models give their
+python-control object with ``.tf()``.
+
+=========================  ==================================================
+``arx(data, na, nb, nk)``  linear ARX by least squares (discrete)
+``tfest(data, poles, z)``  continuous transfer function, output error
+``fit_fopdt(step)``        first order plus dead time from one step
+``fit_second_order(step)`` K, ωn, ζ (and a dead time) from one step
+``narx(data, ...)``        polynomial nonlinear ARX
+``gauss_newton(r, θ0)``    the hand-written nonlinear least-squares solver
+``residual_test(m, data)`` whiteness / input-independence of the residuals
+``fit_percent``, ``mse``,  quality measures (System Identification Toolbox
+``fpe``                    definitions)
+=========================  ==================================================
+"""
+
+from ._base import Model, fit_percent, fpe, mse
+from .arx import ARXModel, arx
+from .gauss_newton import GaussNewtonResult, fit_second_order_gn, gauss_newton
+from .narx import NARXModel, narx  # nonlinear ARX: narx.py, written separately
+from .residuals import ResidualTest, residual_test
+from .step import StepModel, fit_fopdt, fit_second_order
+from .tfest import TFModel, tfest
+
+__all__ = ["fit_percent", "mse", "fpe", "Model",
+           "arx", "ARXModel",
+           "tfest", "TFModel",
+           "fit_fopdt", "fit_second_order", "StepModel",
+           "gauss_newton", "GaussNewtonResult", "fit_second_order_gn",
+           "residual_test", "ResidualTest",
+           "narx", "NARXModel"]
