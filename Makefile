@@ -10,6 +10,8 @@ STAMP  := $(VENV)/.labkit-installed
 export OMP_NUM_THREADS ?= 1
 export OPENBLAS_NUM_THREADS ?= 1
 export MPLBACKEND ?= Agg
+# The EMPS benchmark copy kept beside the project for tests (absent elsewhere: skipped).
+export LABKIT_EMPS ?= $(wildcard $(CURDIR)/../shared/datasets/emps)
 
 NBVAL := --nbval-lax --nbval-current-env --nbval-sanitize-with tests/nbval_sanitize.cfg
 

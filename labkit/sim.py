@@ -318,6 +318,9 @@ class _Plant:
             return cls(np.asarray(sys.A, float), np.asarray(sys.B, float),
                        np.asarray(sys.C, float), float(np.asarray(sys.D).item()), None,
                        output, "output y", "control u", dt=dt)
+        if not hasattr(plant, "one_step") and callable(getattr(plant, "tf", None)):
+            # An identified continuous model (transfer-function or step fit): its LTI form.
+            return cls.of(plant.tf(), output)
         if hasattr(plant, "one_step") and hasattr(plant, "max_lag"):
             units = getattr(plant, "units", None) or {}
             return cls(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), 0.0, None, output,

@@ -1,0 +1,42 @@
+"""labkit's identification on real data from a real machine: the EMPS benchmark.
+
+Skipped, saying why, when no copy of the benchmark is beside the project.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from labkit.data import load
+from labkit.identify import arx, fit_percent, narx
+
+EMPS = Path(__file__).resolve().parents[1].parent / "shared" / "datasets" / "emps"
+
+
+@pytest.fixture(scope="module")
+def emps():
+    if not (EMPS / "DATA_EMPS.mat").is_file():
+        pytest.skip(f"EMPS benchmark copy not found at {EMPS}")
+    return load("emps", folder=EMPS), load("emps_pulses", folder=EMPS)
+
+
+def test_linear_model_free_run_on_the_test_record(emps):
+    est, test = emps
+    y_hat = arx(est, 2, 2, 1).simulate(test)
+    fit = fit_percent(test.y[20:], y_hat[20:])
+    # The benchmark's protocol: train on DATA_EMPS, free run on DATA_EMPS_PULSES, skip 20.
+    assert 75.0 < fit < 95.0, fit
+
+
+def test_nonlinear_model_runs_and_is_scored_on_the_test_record(emps):
+    est, test = emps
+    model = narx(est, ny=2, nu=2, degree=2)
+    y_hat = model.simulate(test)
+    assert np.all(np.isfinite(y_hat))
+    fit = fit_percent(test.y[20:], y_hat[20:])
+    # Worse than the linear model on this integrating closed-loop record (notebook 03 says
+    # why); still far better than predicting the mean.
+    assert 30.0 < fit < fit_percent(test.y[20:], arx(est, 2, 2, 1).simulate(test)[20:])

@@ -1,0 +1,218 @@
+# %% [markdown]
+# # 02 — First principles vs data driven
+#
+# **After this notebook you can**
+# - load a recording, look at it critically, and split it into estimation and validation parts;
+# - fit data-driven models of a motor — a linear ARX model, a continuous transfer function by
+#   output-error fitting, and a nonlinear (polynomial NARX) model — and score them by their
+#   free-run fit on data they have not seen;
+# - check an identified transfer function against the physical one, as the data-driven paper
+#   does (its eq. 6 against eq. 8);
+# - tune a PI controller on each model and see which model predicts what the rig then does.
+#
+# **It assumes** notebook 01 (the motor's transfer function, PI control, step metrics).
+#
+# **Data source.** `SOURCE = "recorded"` uses the recordings shipped in `data/` (made by
+# labkit's simulated rig; see `data/README.md`). Recording the same experiments on the virtual
+# or a real rig is notebook 09's job; its datasets load here unchanged with
+# `labkit.data.load(path)`.
+
+# %%
+import numpy as np
+import matplotlib.pyplot as plt
+
+from labkit import DCMotor, PID, closed_loop, closed_loop_batch
+from labkit.data import load
+from labkit.identify import arx, tfest, narx, fit_percent
+from labkit.sensors import RPM
+from labkit.sim import open_loop
+from labkit.plots import use_style, response_figure
+
+use_style()
+SOURCE = "recorded"
+if SOURCE != "recorded":
+    raise ValueError("this notebook reads recordings; record on a rig with notebook 09 and "
+                     "pass the file to load()")
+
+def show(table):
+    """Print a table with four significant digits (the checked cells rely on it)."""
+    print(table.to_string(float_format=lambda x: f"{x:.4g}"))
+
+# %% [markdown]
+# ## 1. Does the identified model match the physics? (data-driven paper, eq. 6 vs eq. 8)
+#
+# The data-driven paper recorded its Table 2 motor for 10 s at 0.01 s, fitted a two-pole
+# transfer function with MATLAB's System Identification Toolbox and got
+# $975.5/(s^2 + 11.14s + 985.7)$ (its eq. 6), against the physical
+# $1000/(s^2 + 11s + 1010)$ (eq. 8). `datadriven_pmdc_id` is the same experiment on labkit's
+# simulation of that motor, with 2 % measurement noise. `tfest` fits the same model structure
+# the same way (output error: it minimises the error of the model's *simulated* output).
+
+# %%
+data = load("datadriven_pmdc_id")
+data.plot()
+
+# %%
+# NBVAL_CHECK_OUTPUT
+import pandas as pd
+
+model = tfest(data, poles=2, zeros=0)
+num, den = model.num, model.den
+rows = {"gain b0": (1000, 975.5, num[-1]), "a1": (11, 11.14, den[1]), "a0": (1010, 985.7, den[2])}
+table = pd.DataFrame(
+    [(name, phys, paper, ours, 100 * (paper - phys) / phys, 100 * (ours - phys) / phys)
+     for name, (phys, paper, ours) in rows.items()],
+    columns=["coefficient", "physical (eq. 8)", "paper (eq. 6)", "labkit", "paper error %",
+             "labkit error %"]).set_index("coefficient")
+show(table)
+print("poles (1/s): physical -5.5 ± 31.30j, labkit", np.round(model.poles(), 2))
+
+# %% [markdown]
+# labkit's fit lands within about 0.2 % of every physical coefficient; the paper's within
+# about 2.5 %. The difference is in the data more than in the method: the paper does not say
+# how much noise its recording had or how it excited the motor, and any model fitted to finite
+# noisy data is only as close as the data allows. Try `noise=0.1` in
+# `labkit.recipes.datadriven_pmdc_id` and refit.
+#
+# ## 2. A motor that is not linear
+#
+# The lab's small 12 V motor (`pmdc_prbs`) has what real ones have: an H-bridge dead zone,
+# brush and bearing friction that holds it still at low voltage, a 12 V limit, and a
+# tachometer read through a filter and a 10-bit ADC. The recording is a multi-level
+# pseudo-random voltage; the first 70 % estimates models, the last 30 % validates them.
+
+# %%
+rec = load("pmdc_prbs")
+est, val = rec.split(0.7)
+print(rec)
+rec.window(2.0, 4.0).plot()
+
+# %% [markdown]
+# **First principles from the nameplate.** A student without a system-identification toolbox
+# builds the model from the datasheet: 12 V, 4500 rpm no-load, 4.8 A stall current, rotor
+# inertia 3.5·10⁻⁶ kg·m², armature inductance 1 mH. That gives $R = 12/4.8$ Ω and
+# $K = 12\,\text{V}/\omega_0$ — and knows nothing of the tachometer's inertia, the friction or
+# the bridge's dead zone.
+#
+# **Data driven.** Three models from the estimation data: ARX(2, 2, 1) by least squares
+# (equation error), a two-pole continuous transfer function by output error, and a polynomial
+# NARX model of degree 3 whose terms FROLS chooses (notebook 03 explains how).
+
+# %%
+nameplate = DCMotor(R=12 / 4.8, L=1e-3, J=3.5e-6, b=0.0, K=12 / (4500 * RPM), name="nameplate")
+models = {
+    "first principles": nameplate,
+    "ARX(2,2,1)": arx(est, na=2, nb=2, nk=1),
+    "OE transfer function": tfest(est, poles=2),
+    "NARX degree 3": narx(est, ny=2, nu=2, degree=3),
+}
+free_run = {"first principles": open_loop(nameplate, val.t, val.u).y}
+free_run |= {name: m.simulate(val) for name, m in models.items() if name != "first principles"}
+
+# %%
+# NBVAL_CHECK_OUTPUT
+fits = pd.DataFrame({name: {"validation fit (%)": fit_percent(val.y, y),
+                            "validation MSE (rad/s)²": np.mean((val.y - y) ** 2)}
+                     for name, y in free_run.items()}).T
+show(fits)
+
+# %%
+window = (val.t > 16.0) & (val.t < 17.5)
+fig, ax = plt.subplots(figsize=(10, 4))
+ax.plot(val.t[window], val.y[window], "k", lw=2.5, alpha=0.4, label="recorded")
+for name, y in free_run.items():
+    ax.plot(val.t[window], y[window], lw=1.3, label=name)
+ax.set(xlabel="time t (s)", ylabel="speed ω (rad/s)", title="free run on validation data")
+ax.legend(ncol=3, loc="upper left")
+plt.show()
+
+# %% [markdown]
+# The nameplate model misses the dead zone and the friction, so at low voltage it predicts a
+# speed the motor never reaches; the linear data-driven models average the nonlinearity away;
+# the NARX model's cubic terms bend its gain the way the motor's does.
+#
+# ## 3. Tune on the model, run on the rig (the comparison of the first-principles-vs-data paper)
+#
+# The paper tunes a PID on each model with MATLAB's tuner and compares rise and settling times.
+# Here every model gets the same recipe: the PI gains that minimise ITAE for a 2500 rpm step
+# (262 rad/s), controller at 1 ms, output 0–12 V, chosen from one grid of 900 gain pairs
+# evaluated in one batched simulation per model. Then each PI runs on the rig (the simulated
+# motor with its dead zone and friction).
+
+# %%
+t = np.arange(600) * 1e-3
+speed = 2500 * RPM
+rig_pi = PID(0, 0, Ts=1e-3, u_min=0.0, u_max=12.0)
+kp, ki = np.meshgrid(np.geomspace(1e-3, 2.0, 30), np.geomspace(0.05, 1000.0, 30))
+grid = np.column_stack([kp.ravel(), ki.ravel(), np.zeros(kp.size)])
+rig = DCMotor.preset("lab_pmdc_12v")
+
+rows, rig_runs = [], []
+for name, m in models.items():
+    plant = m.linear() if name == "first principles" else m
+    batch = closed_loop_batch(plant, rig_pi, grid, t, r=speed)
+    best = int(np.argmin(batch.integral_errors()["itae"]))
+    gains = grid[best]
+    predicted = batch.response(best).metrics()
+    on_rig = closed_loop(rig, rig_pi.with_gains(*gains), t, r=speed, label=name)
+    achieved = on_rig.metrics()
+    rig_runs.append(on_rig)
+    rows.append({"model": name, "kp (V·s/rad)": gains[0], "ki (V/rad)": gains[1],
+                 "rise on model (ms)": 1e3 * predicted.rise_time,
+                 "rise on rig (ms)": 1e3 * achieved.rise_time,
+                 "settling on model (ms)": 1e3 * predicted.settling_time,
+                 "settling on rig (ms)": 1e3 * achieved.settling_time,
+                 "overshoot on rig (%)": achieved.overshoot})
+tuned = pd.DataFrame(rows).set_index("model")
+
+# %%
+# NBVAL_CHECK_OUTPUT
+show(tuned)
+
+# %%
+fig = response_figure(rig_runs, title="each model's ITAE-optimal PI, run on the rig")
+fig
+
+# %% [markdown]
+# **Reading the table.** Two questions, not one: *how well does the loop perform on the rig*,
+# and *how well did the model predict it*. Compare the "on model" and "on rig" columns row by
+# row before you compare rows with each other.
+#
+# - The **nameplate** model knows neither the tachometer's inertia nor the friction: it
+#   promises a loop almost twice as fast as the rig delivers. Its aggressive gains still work
+#   on the rig — the integral action and the 12 V limit hide the error — but nobody could have
+#   known that from the model.
+# - The **ARX** model predicts the rig's rise and settling times to within about 15 %: a
+#   model you can design with.
+# - The **NARX** model fits the open-loop validation data best by far, yet its PI is the
+#   slowest on the rig. Its cubic terms in y extrapolate wildly outside the speeds and
+#   accelerations it was fitted on, so under aggressive gains the *model* diverges (next
+#   cell) and the ITAE search can only choose gentle gains. The paper's "nonlinear model 30 %
+#   faster than the linear one" does not come out here — its nonlinear model was a
+#   Hammerstein–Wiener model (a static nonlinearity around linear dynamics), which
+#   extrapolates far more gracefully than a free polynomial.
+
+# %%
+# NBVAL_CHECK_OUTPUT
+arx_gains = tuned.loc["ARX(2,2,1)", ["kp (V·s/rad)", "ki (V/rad)"]].to_numpy()
+for name in ("ARX(2,2,1)", "NARX degree 3"):
+    run = closed_loop(models[name], rig_pi.with_gains(*arx_gains, 0.0), t, r=speed)
+    verdict = "stable" if run.stable else f"UNSTABLE ({run.message})"
+    print(f"{name} under the ARX-tuned PI: {verdict}")
+
+# %% [markdown]
+# ## Try this
+# - Repeat section 3 for 500 rpm, where the dead zone matters more than the voltage limit.
+# - Give the nameplate model the tachometer's inertia (J = 5·10⁻⁶) and a little friction.
+#   Which column moves?
+# - Fit `arx(est, 4, 4, 1)`. Does the free-run fit improve? Why does a higher order not fix a
+#   dead zone?
+#
+# ## Summary
+# Data-driven models are scored on data they were not fitted to, in free run. labkit recovers
+# the physical transfer function of the data-driven paper's motor to a fraction of a percent;
+# on a motor with a dead zone and friction, the nonlinear model fits the validation data far
+# better than the linear ones and than the nameplate model — but a good open-loop fit is not
+# a good model for design: what matters is how well the model predicts the closed loop you
+# will build with it. **Next:** notebook 03 opens the NARX model up: which terms, which
+# orders, and why free-run and one-step-ahead scores differ.

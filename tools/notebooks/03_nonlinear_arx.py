@@ -1,0 +1,208 @@
+# %% [markdown]
+# # 03 — Nonlinear ARX models
+#
+# **After this notebook you can**
+# - write a polynomial NARX model and say what each term means physically;
+# - explain how forward orthogonal least squares (FROLS) picks terms by their error-reduction
+#   ratio (ERR) and how an information criterion decides when to stop;
+# - choose model orders on validation data, as the data-driven paper does for NARX (1,1)…(5,5);
+# - compare a second-order model with a NARX model of the lead-screw servomechanism (the NPID
+#   paper's Table 2);
+# - tell a free-run score from a one-step-ahead score, and know which one to trust;
+# - try all of it on real data from a real machine (the EMPS benchmark).
+#
+# **It assumes** notebook 02 (estimation and validation data, fit %, ARX).
+#
+# **Data source.** `SOURCE = "recorded"`: the recordings in `data/`, and the EMPS benchmark
+# when a copy is available (see `labkit.public_data`).
+
+# %%
+import numpy as np
+import pandas as pd
+import matplotlib.pyplot as plt
+
+from labkit.data import load, DatasetError
+from labkit.identify import arx, narx, NARXModel, fit_second_order_gn, fit_percent, mse
+from labkit.plots import use_style
+
+use_style()
+SOURCE = "recorded"
+
+def show(table):
+    """Print a table with four significant digits (the checked cells rely on it)."""
+    print(table.to_string(float_format=lambda x: f"{x:.4g}"))
+
+# %% [markdown]
+# ## 1. The model and how its terms are chosen
+#
+# A polynomial NARX model predicts the output from past outputs and inputs through a
+# polynomial:
+#
+# $$y(k) = \sum_i \theta_i\, p_i\big(y(k-1), \dots, y(k-n_y),\; u(k-n_k), \dots, u(k-n_k-n_u+1)\big) + e(k)$$
+#
+# where each $p_i$ is a product of lagged signals up to a chosen degree — `y(k-1)`,
+# `u(k-1)*y(k-2)`, `u(k-2)^3`, a constant. With two lags each and degree 3 there are already
+# 35 candidate terms; most are useless. **FROLS** orthogonalises the candidates one at a time
+# and picks, at each step, the one whose orthogonal part explains the most of the output's
+# energy — its **error-reduction ratio** $\text{ERR}_i = (g_i^2\, w_i^\top w_i)/(y^\top y)$. An
+# information criterion (BIC by default: $N \ln \hat\sigma^2 + m \ln N$) stops the selection
+# when one more term no longer pays for itself.
+#
+# First, a system whose terms we know:
+# $y(k) = 0.5\,y(k-1) + 0.3\,u(k-1) + 0.2\,u(k-1)\,y(k-1) - 0.1\,u(k-2)^2$.
+
+# %%
+# NBVAL_CHECK_OUTPUT
+from labkit.data import Dataset
+
+rng = np.random.default_rng(7)
+true = NARXModel(["y(k-1)", "u(k-1)", "u(k-1)*y(k-1)", "u(k-2)^2"], [0.5, 0.3, 0.2, -0.1])
+t = np.arange(2000) * 0.01
+u = rng.uniform(-1, 1, t.size)
+clean = Dataset(t=t, u=u, y=np.zeros_like(t), units={"t": "s", "u": "V", "y": "V"})
+y = true.simulate(clean) + rng.normal(0, 0.005, t.size)
+known = Dataset(t=t, u=u, y=y, units={"t": "s", "u": "V", "y": "V"})
+found = narx(known, ny=2, nu=2, degree=2)
+print(found)
+
+# %% [markdown]
+# FROLS finds the four true terms out of 15 candidates, in order of how much they explain, with
+# parameters within the noise of the true ones, and BIC stops there.
+#
+# ## 2. Which orders? (the data-driven paper's NARX (1,1)…(5,5))
+#
+# The paper trained NARX networks of orders (1,1) to (5,5) on its motor and found (2,2) best.
+# Here: polynomial NARX of degree 2 for every $(n_y, n_u)$ on `datadriven_pmdc_id`, scored by
+# free-run fit on the last 30 % of the record.
+
+# %%
+# NBVAL_CHECK_OUTPUT
+motor = load("datadriven_pmdc_id")
+est, val = motor.split(0.7)
+orders = pd.DataFrame(
+    {f"nu={nu}": {f"ny={ny}": narx(est, ny=ny, nu=nu, degree=2).compare(val)["fit_percent"]
+                  for ny in range(1, 6)} for nu in range(1, 6)})
+print("free-run validation fit (%):")
+show(orders)
+best = orders.stack().idxmax()
+print(f"best: {best[0]}, {best[1]} ({orders.stack().max():.2f} %)")
+
+# %% [markdown]
+# The motor is second order, yet (2,2) is not the winner here: an ARX-type model is fitted
+# by *equation error* (one-step prediction), and with noise on the measured output that
+# estimate is biased. Extra lags absorb the bias, so the free-run fit keeps improving up to
+# about (4,3); beyond that the gain flattens. The paper's NARX networks were trained on a
+# noise-free simulation, where the true order wins. Two remedies: fit by output error
+# (`tfest` in notebook 02 recovers the order-2 model to 0.2 %), or use more data.
+#
+# ## 3. The lead-screw servomechanism (the NPID paper's Table 2)
+#
+# The NPID paper identified its one-stage lead-screw table from a random ±5 V drive signal
+# (a new level every 50 ms) and compared a second-order model with a nonlinear ARX model by
+# mean square error of the table speed. `leadscrew_random` is that experiment on labkit's
+# lead-screw model (friction, drive dead zone, backlash, 100-count encoder). The second-order
+# model is fitted by Gauss–Newton, as in the paper's eqs. 5–15.
+
+# %%
+screw = load("leadscrew_random")
+s_est, s_val = screw.split(0.7)
+second = fit_second_order_gn(s_est)
+nonlinear = narx(s_est, ny=2, nu=2, degree=3)
+print("second-order model:", second.tf())
+print(f"NARX: {nonlinear.n_params} terms of {len(nonlinear.candidates)}")
+
+# %%
+# NBVAL_CHECK_OUTPUT
+paper = {"second-order model": 0.1973, "nonlinear ARX model": 0.05912}
+ours = {"second-order model": second.compare(s_val)["mse"],
+        "nonlinear ARX model": nonlinear.compare(s_val)["mse"]}
+table2 = pd.DataFrame({"paper MSE": paper, "labkit MSE (in/s)²": ours})
+table2.loc["ratio second/NARX"] = [paper["second-order model"] / paper["nonlinear ARX model"],
+                                   ours["second-order model"] / ours["nonlinear ARX model"]]
+show(table2)
+
+# %% [markdown]
+# Both show the same thing: the nonlinear model's error is about a third of the second-order
+# model's. The absolute numbers cannot match — the paper gives neither its units nor its
+# table's parameters, and its data came from the real machine — but the ratio, which is what
+# the table is about, does: 3.3 in the paper, about 3 here. The NARX model needs degree 3
+# because friction and a dead zone are *odd* functions of speed and voltage; degree-2 terms
+# cannot represent them (try `degree=2`: BIC keeps only linear terms).
+
+# %%
+window = (s_val.t > 30) & (s_val.t < 32)
+fig, ax = plt.subplots(figsize=(10, 4))
+ax.plot(s_val.t[window], s_val.y[window], "k", lw=2.5, alpha=0.35, label="recorded")
+ax.plot(s_val.t[window], second.simulate(s_val)[window], label="second-order model")
+ax.plot(s_val.t[window], nonlinear.simulate(s_val)[window], label="NARX model")
+ax.set(xlabel="time t (s)", ylabel="table speed (in/s)", title="free run on validation data")
+ax.legend(ncol=3)
+plt.show()
+
+# %% [markdown]
+# ## 4. Free run vs one step ahead
+#
+# A one-step-ahead prediction uses the *measured* output up to $k-1$ to predict $y(k)$; a
+# free-run simulation uses only the input and the model's own past outputs. A controller
+# design, or a simulation of a new experiment, needs the free run: on the rig there is no
+# measured future to lean on. One-step scores flatter a model, because each prediction is
+# corrected by the measurement before errors can accumulate.
+
+# %%
+# NBVAL_CHECK_OUTPUT
+linear = arx(s_est, na=2, nb=2, nk=1)
+horizons = [1, 2, 5, 10, 20, None]
+gap = pd.DataFrame({name: {("free run" if k is None else f"{k} steps"):
+                           m.compare(s_val, steps=k)["mse"] for k in horizons}
+                    for name, m in {"ARX(2,2,1)": linear, "NARX degree 3": nonlinear}.items()})
+print("validation MSE (in/s)² by prediction horizon:")
+show(gap)
+
+# %% [markdown]
+# The one-step MSE of the linear ARX model is close to the NARX model's; in free run the gap
+# opens. Judged one step ahead you would call the linear model nearly as good — and be wrong.
+#
+# ## 5. Real data: the EMPS benchmark
+#
+# The Electro-Mechanical Positioning System (Janot, Gautier and Brunot, 2019) is a real
+# prismatic axis driven through a ball screw, with strong Coulomb friction, recorded in closed
+# loop at 1 kHz. The usual protocol: input the controller output `vir`, output the measured
+# position `qm`, estimate on `DATA_EMPS`, test on `DATA_EMPS_PULSES`, skip the first 20
+# samples, report free-run fit. This section runs when a copy of the benchmark is available
+# (set `$LABKIT_EMPS` to its folder); otherwise it says so and moves on.
+
+# %%
+# NBVAL_IGNORE_OUTPUT
+try:
+    emps_est, emps_test = load("emps"), load("emps_pulses")
+except DatasetError as exc:
+    emps_est = None
+    print(f"EMPS not available, skipping this section: {exc}")
+if emps_est is not None:
+    results = {}
+    for name, fitter in {"ARX(2,2,1)": lambda d: arx(d, 2, 2, 1),
+                         "NARX degree 2": lambda d: narx(d, ny=2, nu=2, degree=2)}.items():
+        y_hat = fitter(emps_est).simulate(emps_test)
+        results[name] = {"test free-run fit (%)": fit_percent(emps_test.y[20:], y_hat[20:]),
+                         "test RMSE (mm)": 1e3 * np.sqrt(mse(emps_test.y[20:], y_hat[20:]))}
+    show(pd.DataFrame(results).T)
+
+# %% [markdown]
+# On this real machine the linear model beats the polynomial NARX model in free run: the
+# position is an integrator in closed loop, and small errors in the nonlinear terms drift
+# away over 25 s (degree 3 even diverges). Friction-aware physical models (the benchmark's
+# reference models) or nonlinear structures that extrapolate safely do better — a reminder
+# that "nonlinear" is not automatically "more accurate".
+#
+# ## Try this
+# - In section 1 set the noise to 0.05: which terms does FROLS still find? Switch to
+#   `criterion="aic"` — what changes?
+# - In section 3 try `narx(s_est, ny=3, nu=3, degree=3)`: better, or overfitted?
+# - Plot `nonlinear.err`: how much does each term explain?
+#
+# ## Summary
+# FROLS builds a NARX model term by term, each chosen for the output energy it explains; an
+# information criterion decides when to stop. Choose orders on validation data in free run,
+# not one step ahead. On the lead-screw table a degree-3 NARX model cuts the second-order
+# model's error to about a third, as in the NPID paper. **Next:** notebook 04 tunes
+# controllers, starting with Ziegler–Nichols.
