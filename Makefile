@@ -25,8 +25,11 @@ $(STAMP): environment.txt pyproject.toml
 	$(BIN)/python -m pip install --quiet --no-deps -e .
 	@touch $@
 
+# JupyterLab refuses to run as root unless told; containers and lab PCs often are root.
+ROOT_FLAG := $(if $(filter 0,$(shell id -u)),--allow-root)
+
 lab: $(STAMP)  ## open JupyterLab on the notebooks (recorded data by default)
-	MPLBACKEND=module://matplotlib_inline.backend_inline $(BIN)/jupyter lab notebooks/
+	MPLBACKEND=module://matplotlib_inline.backend_inline $(BIN)/jupyter lab $(ROOT_FLAG) notebooks/
 
 test: $(STAMP)  ## every test: unit tests, then nbval over every notebook
 	$(BIN)/python -m pytest tests notebooks exercises solutions $(NBVAL)

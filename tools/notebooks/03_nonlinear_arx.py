@@ -129,6 +129,26 @@ show(table2)
 # because friction and a dead zone are *odd* functions of speed and voltage; degree-2 terms
 # cannot represent them (try `degree=2`: BIC keeps only linear terms).
 
+# %% [markdown]
+# **Residual checks.** A model that has captured all the structure in the data leaves
+# one-step residuals that are white (no autocorrelation) and independent of the input. The
+# test pools 25 lags into one statistic each (Ljung–Box for whiteness, and a cross-correlation
+# statistic for independence) at the 1 % level.
+
+# %%
+# NBVAL_CHECK_OUTPUT
+from labkit.identify import residual_test
+
+for name, m in {"ARX(2,2,1)": arx(s_est, 2, 2, 1), "NARX degree 3": nonlinear}.items():
+    print(f"{name}: {residual_test(m, s_val)}\n")
+
+# %% [markdown]
+# Neither passes, and that is worth knowing: the NARX model's statistics are smaller, but the
+# residuals still carry structure — the encoder's quantisation (a speed resolution of
+# 0.2 in/s per 10 ms sample) is not white noise, and backlash and stiction leave traces no
+# degree-3 polynomial of two lags captures. A failed residual test does not make a model
+# useless; it says where the next improvement could come from.
+
 # %%
 window = (s_val.t > 30) & (s_val.t < 32)
 fig, ax = plt.subplots(figsize=(10, 4))
