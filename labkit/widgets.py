@@ -18,6 +18,8 @@ import ipywidgets as w
 import numpy as np
 import PIL.Image
 from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.patches import Rectangle
+from matplotlib.transforms import Bbox
 
 from .controllers import PID
 from .metrics import MetricsError
@@ -37,7 +39,7 @@ class Dashboard:
     Rendering blits: the static part of the figure (axes, ticks, labels) is
     drawn once and only the moving artists are drawn on each step. When data
     leaves the axes, :meth:`fit` widens the limits and the next render redraws
-    everything. :meth:`update` returns the seconds one step took, so benchmarks
+    that axes' ticks and labels, not the whole figure. :meth:`update` returns the seconds one step took, so benchmarks
     measure exactly what a slider step costs.
     """
 
@@ -55,6 +57,8 @@ class Dashboard:
         self._setting = False
         self._canvas: FigureCanvasAgg | None = None
         self._background = None
+        self._stale_axes: set = set()
+        self._boxes: dict = {}
         self.full_redraws = 0  # renders that redrew ticks and labels (after a rescale)
         for c in controls.values():
             c.observe(self._on_change, names="value")
@@ -100,7 +104,14 @@ class Dashboard:
         # Pad only the sides where the data does not sit on zero (keeps 0 as an edge).
         pad = headroom * span
         set_(lo - (pad if lo < 0 else 0.05 * span), hi + (pad if hi > 0 else 0.05 * span))
-        self._background = None
+        self.restyle(ax)
+
+    def restyle(self, ax) -> None:
+        """Mark ``ax``'s static part (limits, ticks, labels, title) as changed.
+
+        The next render redraws that axes only, not the whole figure.
+        """
+        self._stale_axes.add(ax)
 
     def render(self) -> bytes:
         """The figure as PNG bytes (blitted when the static part is unchanged)."""
@@ -112,12 +123,29 @@ class Dashboard:
             self._canvas.draw()
             self.fig.set_layout_engine("none")
         canvas = self._canvas
+        renderer = canvas.get_renderer()
         if self._background is None:
-            self.full_redraws += 1
             canvas.draw()  # animated artists are left out of this
             self._background = canvas.copy_from_bbox(self.fig.bbox)
+            self._stale_axes.clear()
+            self._boxes = {ax: ax.get_tightbbox(renderer) for ax in self.fig.axes}
         else:
             canvas.restore_region(self._background)
+        if self._stale_axes:
+            # Repaint only the axes whose ticks or labels changed: blank the area its
+            # old and new tick labels and title cover, draw it, keep that as background.
+            self.full_redraws += 1
+            for ax in self._stale_axes:
+                new = ax.get_tightbbox(renderer)
+                box = Bbox.union([self._boxes[ax], new]).padded(2)
+                blank = Rectangle((box.x0, box.y0), box.width, box.height, transform=None,
+                                  facecolor=self.fig.get_facecolor(), edgecolor="none")
+                blank.set_figure(self.fig)
+                blank.draw(renderer)
+                ax.draw(renderer)
+                self._boxes[ax] = new
+            self._stale_axes.clear()
+            self._background = canvas.copy_from_bbox(self.fig.bbox)
         for artist in self.animated:
             if artist.get_visible():
                 artist.axes.draw_artist(artist)
@@ -256,7 +284,7 @@ class MotorDashboard(Dashboard):
         title = "closed loop: unit speed-reference step" if closed else "open loop: 1 V step"
         if self.ax_y.get_title() != title:
             self.ax_y.set_title(title)
-            self._background = None
+            self.restyle(self.ax_y)
         y_all = np.concatenate([resp.y, ref.y, [1.0] if closed else []])
         self.fit(self.ax_y, "y", min(0.0, np.nanmin(y_all)), np.nanmax(y_all))
         u_all = np.concatenate([resp.u, ref.u])

@@ -1,0 +1,67 @@
+"""The motor dashboard of notebook 01: what it draws and that blitting draws it right."""
+
+from __future__ import annotations
+
+import io
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from labkit import PID, DCMotor, closed_loop
+from labkit.widgets import MotorDashboard
+
+
+def _pixels(png: bytes) -> np.ndarray:
+    return np.asarray(Image.open(io.BytesIO(png))).astype(int)
+
+
+@pytest.fixture
+def dash():
+    return MotorDashboard(DCMotor.preset("datadriven_pmdc"), kp=1.0, ki=10.0)
+
+
+def test_update_redraws_the_simulated_response(dash):
+    seconds = dash.update(kp=4.0, ki=20.0)
+    assert seconds > 0
+    expected = closed_loop(DCMotor.preset("datadriven_pmdc"), PID(4.0, 20.0), dash.t)
+    np.testing.assert_allclose(dash.line_y.get_ydata(), expected.y, rtol=1e-12)
+    assert dash.controls["kp"].value == pytest.approx(4.0)
+    assert "rise" in dash.status.value and "overshoot" in dash.status.value
+    assert dash.image.value[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_moving_a_slider_changes_the_picture(dash):
+    before = _pixels(dash.image.value)
+    dash.update(J=0.03)
+    after = _pixels(dash.image.value)
+    assert (np.abs(after - before).sum(axis=-1) > 30).sum() > 500
+
+
+def test_blitted_frames_match_a_full_redraw(dash):
+    # Drags that rescale the axes and switch modes: the cheap partial redraws must end up
+    # showing what a full redraw of the same state shows.
+    for k in range(12):
+        dash.update(K=1.0 * (1 + 0.15 * k))
+    for k in range(8):
+        dash.update(J=0.01 * (1 + 0.5 * k))
+    dash.update(mode="P")
+    dash.update(mode="open loop")
+    blitted = _pixels(dash.image.value)
+    dash._background = None
+    full = _pixels(dash.render())
+    differing = (np.abs(blitted - full).sum(axis=-1) > 30).sum()
+    assert differing < 0.002 * blitted.shape[0] * blitted.shape[1], differing
+
+
+def test_open_loop_mode_hides_the_reference_and_reports_the_final_speed(dash):
+    dash.update(mode="open loop")
+    assert not dash.line_r.get_visible()
+    assert "steady-state error" not in dash.status.value
+    assert dash.ax_y.get_title().startswith("open loop")
+
+
+def test_slider_observers_trigger_one_redraw(dash):
+    before = dash.image.value
+    dash.controls["R"].value = 2.0  # as a student's drag does
+    assert dash.image.value != before
