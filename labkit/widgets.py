@@ -39,8 +39,9 @@ class Dashboard:
     Rendering blits: the static part of the figure (axes, ticks, labels) is
     drawn once and only the moving artists are drawn on each step. When data
     leaves the axes, :meth:`fit` widens the limits and the next render redraws
-    that axes' ticks and labels, not the whole figure. :meth:`update` returns the seconds one step took, so benchmarks
-    measure exactly what a slider step costs.
+    that axes' ticks and labels, not the whole figure. :meth:`update` returns
+    the seconds one step took, so benchmarks measure exactly what a slider
+    step costs.
     """
 
     dpi = 72
@@ -90,8 +91,8 @@ class Dashboard:
         Limits change only when the data leaves the view or fills less than
         ``fill`` of it, and then leave ``headroom`` (a fraction of the data's
         span) on each side, so a slider drag rescales rarely: a rescale redraws
-        the whole figure on the next render (ticks and labels), a normal step
-        only the moving artists.
+        that axes' ticks and labels on the next render, a normal step only the
+        moving artists.
         """
         if not (np.isfinite(lo) and np.isfinite(hi)):
             return
