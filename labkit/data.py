@@ -209,14 +209,9 @@ class Dataset:
 
     def plot(self, axes=None):
         """Input (bottom) and output with reference (top) against time; returns the figure."""
-        from .plots import figure
+        from .plots import signal_axes
 
-        if axes is None:
-            fig, grid = figure(2, 1, figsize=(8, 4.5), sharex=True, height_ratios=[2, 1])
-            ax_y, ax_u = grid[:, 0]
-        else:
-            ax_y, ax_u = axes
-            fig = ax_y.figure
+        fig, ax_y, ax_u = signal_axes(axes, figsize=(8, 4.5))
         if self.r is not None:
             ax_y.plot(self.t, self.r, "k--", lw=1.2, label="reference r")
         ax_y.plot(self.t, self.y, lw=1.0, label="measured y")

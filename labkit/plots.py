@@ -14,7 +14,8 @@ import matplotlib as mpl
 import numpy as np
 from matplotlib.figure import Figure
 
-__all__ = ["STYLE", "use_style", "figure", "response_figure", "pole_map", "UNSTABLE_COLOR"]
+__all__ = ["STYLE", "use_style", "figure", "signal_axes", "response_figure", "pole_map",
+           "UNSTABLE_COLOR"]
 
 STYLE = Path(__file__).with_name("labkit.mplstyle")
 """Path of the matplotlib style file every labkit figure uses."""
@@ -35,6 +36,17 @@ def figure(nrows: int = 1, ncols: int = 1, *, figsize=None, sharex=False, **kw):
     return fig, axes
 
 
+def signal_axes(axes=None, *, figsize=(8, 5)):
+    """(figure, output axes, input axes): two rows sharing time, the output panel taller.
+
+    With ``axes`` given (a pair), draws there instead of on a new figure.
+    """
+    if axes is None:
+        fig, grid = figure(2, 1, figsize=figsize, sharex=True, height_ratios=[2, 1])
+        return fig, grid[0, 0], grid[1, 0]
+    return axes[0].figure, axes[0], axes[1]
+
+
 def response_figure(responses: Sequence, axes=None, *, title: str | None = None,
                     show_reference: bool = True, **line_kw) -> Figure:
     """Output and reference (top) and control signal (bottom) of closed-loop responses.
@@ -53,12 +65,7 @@ def response_figure(responses: Sequence, axes=None, *, title: str | None = None,
     An unstable response is drawn up to where it diverged and its message is
     written on the plot in red.
     """
-    if axes is None:
-        fig, grid = figure(2, 1, figsize=(8, 5), sharex=True, height_ratios=[2, 1])
-        ax_y, ax_u = grid[:, 0]
-    else:
-        ax_y, ax_u = axes
-        fig = ax_y.figure
+    fig, ax_y, ax_u = signal_axes(axes)
     first = responses[0]
     if show_reference and first.r is not None:
         ax_y.plot(first.t, first.r, "k--", lw=1.2, label="reference r")
