@@ -79,7 +79,7 @@ def main() -> None:
             peer.append(time.perf_counter() - start)
         peer = np.array(peer)
         print(f"{preset}: {len(moves)} slider steps, {full} of them rescaled an axis "
-              f"(a full redraw of ticks and labels); the rest only blit the curves")
+              f"(that axes' ticks and labels repainted); the rest only blit the curves")
         for name, secs in (("labkit MotorDashboard.update", ours),
                            ("interact-style new figure + tight PNG", peer)):
             print(f"  {name:40s} {np.median(secs) * 1e3:7.1f} ms median, "
