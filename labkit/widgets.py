@@ -27,7 +27,7 @@ from .models import DCMotor
 from .plots import UNSTABLE_COLOR, figure, pole_map
 from .sim import Response, closed_loop, open_loop
 
-__all__ = ["Dashboard", "MotorDashboard"]
+__all__ = ["Dashboard", "MotorDashboard", "ResponseDashboard"]
 
 
 class Dashboard:
@@ -309,9 +309,85 @@ class MotorDashboard(Dashboard):
             m = resp.metrics()
         except MetricsError as exc:
             return f"<b>{exc}</b>"
-        slowest = min(abs(p.real) for p in poles)
         text = (f"rise {m.rise_time * 1e3:.1f} ms · settling {m.settling_time * 1e3:.1f} ms · "
-                f"overshoot {m.overshoot:.1f} % · final {m.y_final:.3g} rad/s")
+                f"overshoot {m.overshoot:.1f} % · final {m.y_final:.4g}")
         if closed:
-            text += f" · steady-state error {m.steady_state_error:.3g} rad/s"
-        return text + f" · slowest pole {slowest:.3g} 1/s"
+            text += f" · steady-state error {m.steady_state_error:.3g}"
+        if poles is not None:
+            text += f" · slowest pole {min(abs(p.real) for p in poles):.3g} 1/s"
+        return text
+
+
+class ResponseDashboard(Dashboard):
+    """A closed-loop response (output and control signal) redrawn from any set of controls.
+
+    The notebook supplies the controls and a function from their values to a
+    :class:`~labkit.sim.Response` (and, optionally, a line of text); the dashboard
+    draws it over a faint reference response, rescales only when needed, and
+    writes the step metrics or the reason the loop is unstable underneath.
+
+    Parameters
+    ----------
+    controls : dict of name → ipywidgets control
+        Their values are passed to ``simulate`` by name.
+    simulate : callable
+        ``simulate(**values) -> Response`` or ``-> (Response, str)``.
+    reference : Response, optional
+        Drawn in grey for comparison (e.g. the untuned loop).
+    title : str
+        Figure title.
+    footer : str
+        HTML under the figure: what to look for.
+
+    Examples
+    --------
+    >>> kp = ipywidgets.FloatSlider(value=1, min=0, max=5)               # doctest: +SKIP
+    >>> ResponseDashboard({"kp": kp}, lambda kp: closed_loop(G, PID(kp, Ts=0.01), t))
+    """
+
+    def __init__(self, controls: dict, simulate, *, reference: Response | None = None,
+                 title: str = "", footer: str = "") -> None:
+        self.simulate = simulate
+        first, _ = self._run(**{k: c.value for k, c in controls.items()})
+        fig, axes = figure(2, 1, figsize=(9, 4.8), sharex=True, height_ratios=[2, 1])
+        self.ax_y, self.ax_u = axes[:, 0]
+        t = first.t
+        if reference is not None:
+            self.ax_y.plot(reference.t, reference.y, color="0.75", lw=2.5,
+                           label=reference.label or "reference loop")
+            self.ax_u.plot(reference.t, reference.u, color="0.75", lw=2.5)
+        self.reference = reference
+        if first.r is not None:
+            self.ax_y.plot(t, first.r, "k--", lw=1.0, label="reference r")
+        (self.line_y,) = self.ax_y.plot(t, first.y, label="response")
+        (self.line_u,) = self.ax_u.plot(t, first.u)
+        self.ax_y.set_ylabel(first.y_label)
+        self.ax_u.set_ylabel(first.u_label)
+        self.ax_u.set_xlabel("time t (s)")
+        self.ax_y.set_title(title or " ")
+        self.ax_y.legend(loc="lower right")
+        self.warning = self.ax_y.text(0.02, 0.95, "", transform=self.ax_y.transAxes,
+                                      color=UNSTABLE_COLOR, va="top")
+        super().__init__(controls, fig, [self.line_y, self.line_u, self.warning], footer=footer)
+        self.update()
+
+    def _run(self, **values) -> tuple[Response, str]:
+        out = self.simulate(**values)
+        return (out, "") if isinstance(out, Response) else (out[0], out[1])
+
+    def redraw(self, **values) -> None:
+        resp, note = self._run(**values)
+        self.response = resp
+        self.line_y.set_data(resp.t, resp.y)
+        self.line_u.set_data(resp.t, resp.u)
+        ys = [resp.y] + ([resp.r] if resp.r is not None else [])
+        us = [resp.u]
+        if self.reference is not None:
+            ys.append(self.reference.y)
+            us.append(self.reference.u)
+        y_all, u_all = np.concatenate(ys), np.concatenate(us)
+        self.fit(self.ax_y, "y", min(0.0, np.nanmin(y_all)), np.nanmax(y_all))
+        self.fit(self.ax_u, "y", min(0.0, np.nanmin(u_all)), max(0.0, np.nanmax(u_all)))
+        self.warning.set_text("" if resp.stable else "UNSTABLE: " + resp.message)
+        self.status.value = MotorDashboard._summary(resp, True, None) + (
+            f" · {note}" if note else "")

@@ -65,3 +65,22 @@ def test_slider_observers_trigger_one_redraw(dash):
     before = dash.image.value
     dash.controls["R"].value = 2.0  # as a student's drag does
     assert dash.image.value != before
+
+
+def test_response_dashboard_follows_its_controls_and_reports_instability():
+    import ipywidgets as w
+
+    from labkit.widgets import ResponseDashboard
+
+    g = DCMotor.preset("datadriven_pmdc").speed_tf()
+    t = np.arange(300) * 0.01
+    kp = w.FloatSlider(value=0.5, min=0.05, max=20.0)
+    dash = ResponseDashboard({"kp": kp}, lambda kp: closed_loop(g, PID(kp, Ts=0.01), t))
+    dash.update(kp=1.0)
+    np.testing.assert_allclose(dash.line_y.get_ydata(),
+                               closed_loop(g, PID(1.0, Ts=0.01), t).y)
+    assert "overshoot" in dash.status.value
+    dash.update(kp=20.0)  # far beyond the sampled loop's ultimate gain
+    assert not dash.response.stable
+    assert "diverged" in dash.status.value or "unstable" in dash.status.value
+    assert dash.warning.get_text().startswith("UNSTABLE")
