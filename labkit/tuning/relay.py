@@ -1,0 +1,614 @@
+"""The ultimate-gain experiments a student runs on a rig, here on a simulated loop.
+
+* :func:`relay_test` — Åström and Hägglund's relay feedback (1984): replace the
+  controller by a relay u = bias ± d; the loop settles into a limit cycle at
+  (nearly) the phase-crossover frequency, and the describing function of the
+  relay gives Ku ≈ 4d/(πa) from the output amplitude a, with Tu the period.
+  One short, safe experiment instead of hunting for the edge of instability.
+* :func:`p_sweep` — the classical procedure (§3 of the separately-excited-motor
+  GA paper): with the controller in P mode, raise Kp until the response
+  oscillates steadily. Here a whole array of gains is simulated at once, each
+  classified as settling, oscillating steadily or diverging from the growth of
+  its oscillation per period, and Ku is interpolated where that growth ratio
+  crosses 1.
+
+Both give Ku, Tu for :func:`labkit.tuning.ziegler_nichols`; compare them with
+the model's :func:`labkit.tuning.ultimate_gain`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from fractions import Fraction
+
+import control as ct
+import numpy as np
+
+from .. import _validate as check
+from .._linalg import zoh
+from ..controllers import PID
+from ..models import DCMotor
+from ..sim import BatchResponse, Response, closed_loop_batch
+from .ziegler_nichols import (
+    NoUltimateGain,
+    PIDGains,
+    _rational_and_delay,
+    ultimate_gain,
+    ziegler_nichols,
+)
+
+__all__ = ["RelayResult", "relay_test", "SweepResult", "p_sweep",
+           "SETTLES", "SUSTAINED", "DIVERGES"]
+
+SETTLES, SUSTAINED, DIVERGES = "settles", "sustained", "diverges"
+
+
+# ------------------------------------------------------------------ relay test
+@dataclass
+class RelayResult:
+    """Outcome of a relay-feedback experiment.
+
+    Attributes
+    ----------
+    Ku : float
+        Ultimate-gain estimate 4d/(πa) (plant-input unit per output unit); NaN
+        when no sustained oscillation was found.
+    Tu : float
+        Ultimate-period estimate: the limit cycle's period (s); NaN when none.
+    amplitude : float
+        Output amplitude a, half the peak-to-peak over the measured periods
+        (output unit); NaN if the relay never cycled.
+    relay_amplitude : float
+        The relay's d (plant-input unit).
+    period : float
+        Measured period of whatever cycle was seen (s), even an artefact; NaN if none.
+    oscillating : bool
+        True when a sustained limit cycle of the loop was found.
+    converged : bool
+        True when the last measured periods agree (period and amplitude within
+        1 %): the transient had died out.
+    message : str
+        What was found, or why there is no estimate.
+    t, y, u, e : numpy.ndarray
+        The recorded run: time (s), output, relay output (plant input before
+        any delay) and error setpoint − y, for plotting.
+    hysteresis, bias, setpoint, dt : float
+        Settings used (dt is the simulation step, s).
+    """
+
+    Ku: float
+    Tu: float
+    amplitude: float
+    relay_amplitude: float
+    period: float
+    oscillating: bool
+    converged: bool
+    message: str
+    t: np.ndarray = field(repr=False)
+    y: np.ndarray = field(repr=False)
+    u: np.ndarray = field(repr=False)
+    e: np.ndarray = field(repr=False)
+    hysteresis: float = 0.0
+    bias: float = 0.0
+    setpoint: float = 0.0
+    dt: float = math.nan
+
+    def ziegler_nichols(self, kind: str = "PID", rule: str = "classic") -> PIDGains:
+        """Gains from the measured Ku, Tu (see :func:`labkit.tuning.ziegler_nichols`)."""
+        if not self.oscillating:
+            raise ValueError(f"no Ziegler–Nichols gains: {self.message}")
+        return ziegler_nichols(self.Ku, self.Tu, kind, rule)
+
+    def response(self) -> Response:
+        """The run as a :class:`labkit.sim.Response` (``r`` = the setpoint) for plotting."""
+        return Response(self.t, np.full(self.t.size, self.setpoint), self.y, self.u,
+                        label=f"relay test, d = {self.relay_amplitude:g}")
+
+    def plot(self, axes=None, **line_kw):
+        """Output and relay output against time (see :meth:`labkit.sim.Response.plot`)."""
+        return self.response().plot(axes=axes, **line_kw)
+
+    def __str__(self) -> str:
+        return self.message
+
+
+class _Stepper:
+    """One exact ZOH step of the plant per simulation step (linear, or DCMotor nonlinear)."""
+
+    def __init__(self, plant, output: str, dt: float, g: ct.TransferFunction):
+        self.motor = plant if isinstance(plant, DCMotor) and not plant.is_linear else None
+        if self.motor is not None:
+            self.step = self.motor.discretize(dt)
+            self.x = np.zeros((1, 3))
+            self.stuck = np.array([self.motor.static > 0])
+            self.out = 1 if output == "speed" else 2
+            return
+        sys = ct.ss(g)
+        if np.any(np.asarray(sys.D) != 0):
+            raise ValueError("relay_test needs a strictly proper plant (no direct "
+                             "feedthrough): the relay would see its own output")
+        a, b, c = np.asarray(sys.A, float), np.asarray(sys.B, float), np.asarray(sys.C, float)
+        if g.isdtime():
+            self.phi, self.gam = a, b[:, 0]
+        else:
+            phi, gam = zoh(a, b, dt)
+            self.phi, self.gam = phi, gam[:, 0]
+        self.c = c[0]
+        self.x = np.zeros(a.shape[0])
+
+    def output(self) -> float:
+        if self.motor is not None:
+            return float(self.x[0, self.out])
+        return float(self.c @ self.x)
+
+    def advance(self, u: float) -> None:
+        if self.motor is not None:
+            self.x, self.stuck = self.step.step(self.x, self.motor.drive(np.array([u])),
+                                                self.stuck)
+        else:
+            self.x = self.phi @ self.x + self.gam * u
+
+
+def relay_test(plant, *, amplitude: float = 1.0, hysteresis: float = 0.0, bias: float = 0.0,
+               setpoint: float = 0.0, delay: float = 0.0, Ts: float | None = None,
+               t_end: float | None = None, dt: float | None = None, periods: int = 4,
+               output: str = "speed") -> RelayResult:
+    """Relay-feedback experiment (Åström–Hägglund) on a simulated loop: Ku and Tu.
+
+    The controller is replaced by a relay on the error e = setpoint − y::
+
+        u = bias + d   if e >  ε     (or e >= 0 at the start)
+        u = bias − d   if e < −ε     (between: u keeps its last value)
+
+    The loop settles into a limit cycle; from the last ``periods`` full periods
+    (after the transient) the output amplitude a (half the peak-to-peak) and the
+    period give, by the relay's describing function N(a) = 4d/(πa),
+
+        Ku ≈ 4d/(πa),   Tu ≈ period.
+
+    The describing function ignores the harmonics of the square wave, so the
+    estimate is a few per cent off the model's Ku (4.6 % low, Tu 1.5 % long, on
+    1000/(s²+11s+1010) with a 10 ms delay; 2.8 % low on 1/(s+1)³): the price
+    of a safe experiment. A sampled relay (``Ts``) can only switch on samples,
+    so with few samples per period its estimate is coarse.
+
+    Parameters
+    ----------
+    plant : control.TransferFunction, control.StateSpace, DCMotor or identified model
+        A SISO plant. A DCMotor with a voltage limit, friction or dead zone is
+        simulated with them (as on the rig); a linear plant is stepped exactly
+        (zero-order hold) at every ``dt``. An identified model's dead time is
+        added to ``delay``.
+    amplitude : float
+        Relay amplitude d (plant-input unit, e.g. V), > 0.
+    hysteresis : float
+        Relay hysteresis ε (output unit), >= 0: it rejects noise, and shifts
+        the measured point to where ∠G = −180° + asin(ε/a) (Ku, Tu slightly
+        off; keep ε small against a).
+    bias : float
+        Constant added to the relay output (plant-input unit): the operating
+        point. Choose the input that holds the output at ``setpoint``, so the
+        cycle is symmetric (the estimate assumes it; the message says if not).
+    setpoint : float
+        Reference the relay switches about (output unit).
+    delay : float
+        Input dead time (s), simulated exactly (a shift by a whole number of
+        steps; ``dt`` is adjusted so the delay is one).
+    Ts : float, optional
+        Relay sample time (s): the relay then decides only every ``Ts`` (a whole
+        number of ``dt``), as a digital relay would. Default: every ``dt``.
+    t_end : float, optional
+        Length of the run (s). Default: run until the limit cycle has converged
+        (``periods`` consecutive periods within 0.2 %), at most 60 expected periods.
+    dt : float, optional
+        Simulation step (s). Default: a thousandth of the expected period (from
+        the model's phase crossover), or of the plant's fastest time scale.
+    periods : int
+        Number of final full periods measured (>= 2).
+    output : {"speed", "position"}
+        For a DCMotor: which output is fed back.
+
+    Returns
+    -------
+    RelayResult
+        ``Ku``, ``Tu``, the amplitude and the run itself; ``oscillating`` is
+        False with a message saying why when no sustained oscillation was found
+        (e.g. a second-order motor without delay: it only chatters at the
+        simulation step).
+    """
+    d = check.positive("amplitude", amplitude, where="relay_test")
+    eps = check.nonnegative("hysteresis", hysteresis, where="relay_test")
+    bias = check.finite("bias", bias, where="relay_test")
+    setpoint = check.finite("setpoint", setpoint, where="relay_test")
+    periods = int(periods)
+    if periods < 2:
+        raise ValueError(f"periods must be >= 2, got {periods}")
+    g, model_delay = _rational_and_delay(plant, output)
+    delay = check.nonnegative("delay", delay, where="relay_test") + model_delay
+    if Ts is not None:
+        Ts = check.positive("Ts", Ts, where="relay_test")
+
+    # What the model predicts (used to choose the grid, and to tell a real limit cycle
+    # from one made only by the simulation step).
+    try:
+        expected = ultimate_gain(g, delay=delay, Ts=Ts if g.isctime() else None)
+    except NoUltimateGain:
+        expected = None
+    dt_, hold, n_delay = _grid(g, dt, Ts, delay, expected)
+    period_guess = expected.Tu if expected is not None else 1000 * dt_
+    if t_end is None:
+        k_max, adaptive = int(min(60 * period_guess / dt_, 2_000_000)), True
+    else:
+        t_end = check.positive("t_end", t_end, where="relay_test")
+        k_max, adaptive = int(round(t_end / dt_)), False
+    k_max = max(k_max, 10)
+
+    plant_step = _Stepper(plant, output, dt_, g)
+    buf = np.zeros(n_delay) if n_delay else None
+    head = 0
+    y_rec, u_rec = np.empty(k_max), np.empty(k_max)
+    ups: list[int] = []
+    high = True
+    u = bias + d
+    k_end = k_max
+    k_give_up = int(10 * period_guess / dt_) if adaptive else k_max   # no switch by then
+    for k in range(k_max):
+        if k == k_give_up and not ups:
+            k_end = k
+            break
+        yk = plant_step.output()
+        y_rec[k] = yk
+        if k % hold == 0:
+            e = setpoint - yk
+            if k == 0:
+                high = e >= 0
+            elif high and e < -eps:
+                high = False
+            elif not high and e > eps:
+                high = True
+                ups.append(k)
+                if adaptive and len(ups) > periods + 2 and \
+                        _converged(y_rec, ups[-periods - 1:], 0.002):
+                    u_rec[k] = bias + d
+                    k_end = k + 1
+                    break
+            u = bias + d if high else bias - d
+            if not math.isfinite(yk) or abs(yk) > 1e12:
+                k_end = k + 1
+                u_rec[k] = u
+                break
+        u_rec[k] = u
+        if buf is not None:
+            applied, buf[head] = buf[head], u
+            head = (head + 1) % n_delay
+        else:
+            applied = u
+        plant_step.advance(applied)
+    t = np.arange(k_end) * dt_
+    y_rec, u_rec = y_rec[:k_end], u_rec[:k_end]
+    e_rec = setpoint - y_rec
+    return _relay_result(t, y_rec, u_rec, e_rec, ups, d, eps, bias, setpoint, dt_, hold,
+                         periods, expected)
+
+
+def _whole(x: float) -> bool:
+    return abs(x - round(x)) <= 1e-6 * max(1.0, abs(x))
+
+
+def _grid(g: ct.TransferFunction, dt, Ts, delay: float, expected) -> tuple[float, int, int]:
+    """(simulation step, relay hold in steps, delay in steps), checked or chosen."""
+    fixed = dt is not None or g.isdtime()
+    if g.isdtime():
+        step = float(g.dt)
+        if dt is not None and abs(dt - step) > 1e-9 * step:
+            raise ValueError(f"the plant is discrete with dt = {step:g} s; dt must equal it")
+    elif dt is not None:
+        step = check.positive("dt", dt, where="relay_test")
+    else:
+        step = _default_step(g, delay, expected, Ts)
+    if not fixed:
+        # Shrink the step so that Ts and the delay are whole numbers of it.
+        if Ts is not None and delay > 0:
+            frac = Fraction(delay / Ts).limit_denominator(1000)
+            if abs(float(frac) - delay / Ts) > 1e-9 * delay / Ts:
+                raise ValueError(f"the delay ({delay:g} s) and Ts ({Ts:g} s) have no common "
+                                 "simulation step; give dt")
+            q = frac.denominator
+            step = Ts / (q * math.ceil(Ts / step / q))
+        elif Ts is not None:
+            step = Ts / math.ceil(Ts / step - 1e-9)
+        elif delay > 0:
+            step = delay / math.ceil(delay / step - 1e-9)
+    hold = 1
+    if Ts is not None:
+        if not _whole(Ts / step) or round(Ts / step) < 1:
+            raise ValueError(f"Ts = {Ts:g} s must be a whole number of steps dt = {step:g} s")
+        hold = int(round(Ts / step))
+    if not _whole(delay / step):
+        raise ValueError(f"the delay ({delay:g} s) must be a whole number of simulation steps "
+                         f"dt = {step:g} s: choose a dt that divides it")
+    return step, hold, int(round(delay / step))
+
+
+def _default_step(g: ct.TransferFunction, delay: float, expected, Ts) -> float:
+    if expected is not None:
+        return expected.Tu / 1000
+    rates = [abs(p) for p in np.concatenate([g.poles(), g.zeros()]) if abs(p) > 0]
+    if delay > 0:
+        rates.append(1.0 / delay)
+    if Ts is not None:
+        rates.append(1.0 / Ts)
+    fastest = max(rates) if rates else 1.0
+    return 2 * np.pi / fastest / 1000
+
+
+def _converged(y: np.ndarray, ups: list[int], tol: float) -> bool:
+    """Whether consecutive periods (between up-switches) agree in length and amplitude."""
+    lengths = np.diff(ups).astype(float)
+    amps = np.array([np.ptp(y[a:b]) for a, b in zip(ups[:-1], ups[1:], strict=True)])
+    if lengths.min() <= 0 or amps.max() <= 0:
+        return False
+    return bool(np.ptp(lengths) <= tol * lengths.mean() + 1.0
+                and np.ptp(amps) <= tol * amps.mean())
+
+
+def _relay_result(t, y, u, e, ups, d, eps, bias, setpoint, dt, hold, periods,
+                  expected) -> RelayResult:
+    common = dict(relay_amplitude=d, t=t, y=y, u=u, e=e, hysteresis=eps, bias=bias,
+                  setpoint=setpoint, dt=dt)
+    if not np.all(np.isfinite(y)) or np.max(np.abs(y)) > 1e12:
+        return RelayResult(math.nan, math.nan, math.nan, period=math.nan, oscillating=False,
+                           converged=False,
+                           message=("no sustained oscillation: the output diverged under the "
+                                    "relay (an unstable plant, or a relay that pushes the "
+                                    "wrong way: check the sign of the plant gain)"), **common)
+    if len(ups) < periods + 1:
+        return RelayResult(math.nan, math.nan, math.nan, period=math.nan, oscillating=False,
+                           converged=False,
+                           message=(f"no sustained oscillation found in {t[-1]:.4g} s: the "
+                                    f"relay switched up only {len(ups)} time(s), fewer than "
+                                    f"the {periods + 1} needed to measure {periods} periods "
+                                    "(run longer with t_end, or check that the relay "
+                                    "amplitude and hysteresis let the output cross the "
+                                    "setpoint; a plant with a negative gain moves away from "
+                                    "it: negate its output)"), **common)
+    window = ups[-periods - 1:]
+    period = float(np.mean(np.diff(window))) * dt
+    seg = y[window[0]:window[-1]]
+    a = float(np.ptp(seg)) / 2
+    converged = _converged(y, window, 0.01)
+    ku = 4 * d / (math.pi * a) if a > 0 else math.inf
+    if expected is None:
+        return RelayResult(math.nan, math.nan, a, period=period, oscillating=False,
+                           converged=converged,
+                           message=("no sustained oscillation of the loop: the model's loop "
+                                    "has no ultimate gain (its phase never reaches −180°); the "
+                                    f"relay only cycles at period {period:.3g} s with amplitude "
+                                    f"{a:.3g}, set by the simulation step dt = {dt:.3g} s, and "
+                                    "it shrinks as dt does. A delay, a sensor filter or a "
+                                    "sampled relay (Ts) gives a real limit cycle"), **common)
+    if period < 6 * hold * dt:
+        return RelayResult(math.nan, math.nan, a, period=period, oscillating=False,
+                           converged=converged,
+                           message=(f"no usable oscillation: the cycle (period {period:.3g} s) "
+                                    f"is only {period / (hold * dt):.3g} relay samples long, so "
+                                    "the relay's own sampling sets it and the describing "
+                                    "function does not apply; relay faster (smaller Ts) or "
+                                    "add the loop's real delay or filter"), **common)
+    msg = (f"relay test: limit cycle of amplitude a = {a:.4g} and period {period:.4g} s "
+           f"with d = {d:g} → Ku ≈ 4d/(πa) = {ku:.4g}, Tu ≈ {period:.4g} s")
+    seg_u = u[window[0]:window[-1]]
+    high_share = float(np.mean(seg_u > bias))
+    if abs(high_share - 0.5) > 0.1:
+        msg += (f"; the cycle is asymmetric (relay high {100 * high_share:.0f} % of the time): "
+                "the describing function assumes a symmetric one, so set bias to the input "
+                "that holds the setpoint")
+    if not converged:
+        msg += ("; the last periods still differ by more than 1 % (the transient had not "
+                "died out: run longer with t_end)")
+    return RelayResult(ku, period, a, period=period, oscillating=True, converged=converged,
+                       message=msg, **common)
+
+
+# -------------------------------------------------------------------- P sweep
+@dataclass
+class SweepResult:
+    """Outcome of a proportional-gain sweep (one P loop per gain).
+
+    Attributes
+    ----------
+    kps : numpy.ndarray, shape (n,)
+        The gains, in ascending order.
+    status : numpy.ndarray of str, shape (n,)
+        ``"settles"``, ``"sustained"`` or ``"diverges"`` per gain.
+    growth : numpy.ndarray, shape (n,)
+        Growth ratio of the oscillation per period (amplitude after one period /
+        before): < 1 decays, 1 sustained, > 1 grows; 0 for a response that does
+        not oscillate and settles, NaN when it does not oscillate and diverges.
+    period : numpy.ndarray, shape (n,)
+        Oscillation period (s); NaN where there is no oscillation.
+    Ku, Tu : float
+        Ultimate gain (interpolated where the growth ratio crosses 1) and period
+        (s); NaN if the sweep does not bracket it (see ``message``).
+    message : str
+    batch : BatchResponse
+        The simulated responses, for plotting (rows in ``kps`` order).
+    """
+
+    kps: np.ndarray
+    status: np.ndarray
+    growth: np.ndarray
+    period: np.ndarray
+    Ku: float
+    Tu: float
+    message: str
+    batch: BatchResponse = field(repr=False)
+
+    def response(self, i: int) -> Response:
+        """Row ``i`` as a :class:`labkit.sim.Response`."""
+        return self.batch.response(i)
+
+    def table(self):
+        """A :class:`pandas.DataFrame`: kp, status, growth ratio per period, period (s)."""
+        import pandas as pd
+
+        return pd.DataFrame({"kp": self.kps, "status": self.status,
+                             "growth per period": self.growth, "period (s)": self.period})
+
+    def ziegler_nichols(self, kind: str = "PID", rule: str = "classic") -> PIDGains:
+        """Gains from the estimated Ku, Tu (see :func:`labkit.tuning.ziegler_nichols`)."""
+        if not (math.isfinite(self.Ku) and math.isfinite(self.Tu)):
+            raise ValueError(f"no Ziegler–Nichols gains: {self.message}")
+        return ziegler_nichols(self.Ku, self.Tu, kind, rule)
+
+    def __str__(self) -> str:
+        return self.message
+
+
+def p_sweep(plant, kps, *, t, r: float = 1.0, controller_ts: float | None = None,
+            delay: float = 0.0, pade_order: int = 5, tol: float = 0.02,
+            output: str = "speed", method: str = "auto") -> SweepResult:
+    """Simulate P-only loops for many gains at once and find where they start to oscillate.
+
+    The procedure of §3 of the separately-excited-motor paper, as a batch: the
+    loops r → kp·e → plant for every gain in ``kps`` are simulated in one
+    :func:`labkit.sim.closed_loop_batch` call; each response is classified from
+    its oscillation's growth ratio per period ρ (from the peak-to-peak
+    differences of successive extrema, fitted over the last ones):
+    ρ < 1 − tol "settles", |ρ − 1| <= tol "sustained", ρ > 1 + tol "diverges".
+    Ku is where ρ crosses 1, interpolated linearly in log ρ between the
+    neighbouring gains (the smallest gain that does not decay); Tu is the
+    period there, interpolated the same way.
+
+    Parameters
+    ----------
+    plant : control.TransferFunction, control.StateSpace, DCMotor or identified model
+        As for :func:`labkit.sim.closed_loop`.
+    kps : array_like, shape (n,)
+        Proportional gains to try (sorted ascending in the result).
+    t : array_like
+        Uniform time grid (s): long enough for several periods of the
+        oscillation near Ku, fine enough to resolve it (20+ samples a period).
+    r : float
+        Reference step.
+    controller_ts : float, optional
+        Sample time (s) of a sampled P controller (``PID(kp, Ts=...)``); must be
+        a whole number of grid steps. Default: continuous.
+    delay : float
+        Input delay (s), modelled as a Padé approximation of order
+        ``pade_order`` (the batched simulator takes rational plants).
+    tol : float
+        Band around ρ = 1 that counts as a sustained oscillation.
+    output, method
+        As for :func:`labkit.sim.closed_loop_batch`.
+
+    Returns
+    -------
+    SweepResult
+    """
+    kps = np.sort(np.atleast_1d(np.asarray(kps, dtype=float)))
+    if kps.ndim != 1 or kps.size < 1:
+        raise ValueError("kps must be a 1-D array of proportional gains")
+    if not np.all(np.isfinite(kps)) or np.any(kps <= 0):
+        raise ValueError(f"kps must be finite and > 0, got {kps}")
+    tol = check.positive("tol", tol, where="p_sweep")
+    delay = check.nonnegative("delay", delay, where="p_sweep")
+    loop_plant = plant
+    if delay > 0:
+        g, model_delay = _rational_and_delay(plant, output)
+        if g.isdtime():
+            raise ValueError("p_sweep: give a discrete plant its delay as z^-d in the model")
+        loop_plant = g * ct.tf(*ct.pade(delay + model_delay, int(pade_order)))
+        if isinstance(plant, DCMotor) and not plant.is_linear:
+            raise ValueError("p_sweep: a delay is modelled by a Padé approximation, which "
+                             "needs a linear plant; use plant.linear()")
+    template = PID(0.0, Ts=controller_ts)
+    gains = np.column_stack([kps, np.zeros_like(kps), np.zeros_like(kps)])
+    batch = closed_loop_batch(loop_plant, template, gains, t, r, output=output, method=method)
+    scale = max(float(np.max(np.abs(batch.r))), 1e-300)
+    status, growth, period = [], [], []
+    for i in range(kps.size):
+        s, rho, p = _classify(batch.t, batch.y[i], bool(batch.stable[i]), scale, tol)
+        status.append(s)
+        growth.append(rho)
+        period.append(p)
+    status, growth, period = np.array(status), np.array(growth), np.array(period)
+    ku, tu, msg = _ultimate_from_sweep(kps, status, growth, period)
+    return SweepResult(kps, status, growth, period, ku, tu, msg, batch)
+
+
+def _extrema(y: np.ndarray) -> np.ndarray:
+    """Indices of strict local extrema (plateaus count once)."""
+    dy = np.diff(y)
+    nz = np.flatnonzero(dy != 0)
+    if nz.size < 2:
+        return np.zeros(0, int)
+    s = np.sign(dy[nz])
+    turn = np.flatnonzero(s[1:] != s[:-1])
+    return nz[turn] + 1
+
+
+def _classify(t: np.ndarray, y: np.ndarray, stable: bool, scale: float, tol: float):
+    """(status, growth ratio per period, period) of one P-loop response."""
+    finite = np.isfinite(y)
+    blew_up = not finite.all()
+    y = y[finite] if blew_up else y
+    tt = t[: y.size]
+    ext = _extrema(y)
+    if ext.size >= 3:
+        swings = np.abs(np.diff(y[ext]))          # peak-to-trough, independent of the level
+        mid = 0.5 * (tt[ext[1:]] + tt[ext[:-1]])  # when each swing happens
+        half = np.diff(tt[ext])                   # half-periods
+        keep = swings > 1e-9 * max(scale, float(np.max(np.abs(y))))
+        swings, mid, half = swings[keep], mid[keep], half[keep]
+        if swings.size >= 4:                      # skip the first swing (the step itself)
+            swings, mid, half = swings[1:], mid[1:], half[1:]
+        swings, mid, half = swings[-8:], mid[-8:], half[-8:]
+        if swings.size >= 2 and mid[-1] > mid[0]:
+            per = 2 * float(np.median(half))
+            rate = np.polyfit(mid, np.log(swings), 1)[0]    # growth rate σ (1/s)
+            rho = float(np.exp(rate * per))
+            if blew_up or rho > 1 + tol:
+                return DIVERGES, rho, per
+            if rho >= 1 - tol:
+                return SUSTAINED, rho, per
+            return SETTLES, rho, per
+    # Not an oscillation (or too few swings to measure one).
+    if blew_up or not stable:
+        return DIVERGES, math.nan, math.nan
+    return SETTLES, 0.0, math.nan
+
+
+def _ultimate_from_sweep(kps, status, growth, period):
+    grows = np.flatnonzero(status != SETTLES)
+    if grows.size == 0:
+        j = int(np.argmax(kps))
+        return math.nan, math.nan, (
+            f"no gain in the sweep made the loop oscillate steadily: up to kp = {kps[j]:.4g} "
+            f"every response settles (growth ratio {growth[j]:.3g} per period); raise the "
+            "largest kp, or the plant may have no ultimate gain")
+    i = int(grows[0])
+    if i == 0:
+        return math.nan, math.nan, (
+            f"the smallest gain kp = {kps[0]:.4g} already {status[0]} (growth ratio "
+            f"{growth[0]:.3g}): Ku is below it; start the sweep lower")
+    lo, hi = i - 1, i
+    g_lo, g_hi = growth[lo], growth[hi]
+    if status[hi] == SUSTAINED and g_hi < 1 and hi + 1 < kps.size and growth[hi + 1] > 1:
+        lo, hi = hi, hi + 1                     # the crossing of 1 is just above kps[i]
+        g_lo, g_hi = growth[lo], growth[hi]
+    if g_lo > 0 and np.isfinite(g_hi) and g_hi > 0 and np.isfinite(g_lo) and g_hi != g_lo:
+        w = -math.log(g_lo) / (math.log(g_hi) - math.log(g_lo))
+        w = min(max(w, 0.0), 1.0)
+        ku = float(kps[lo] + w * (kps[hi] - kps[lo]))
+        p_lo, p_hi = period[lo], period[hi]
+        tu = float(p_lo + w * (p_hi - p_lo)) if np.isfinite(p_lo) and np.isfinite(p_hi) \
+            else float(p_hi if np.isfinite(p_hi) else p_lo)
+        how = (f"interpolated where the growth ratio crosses 1 between kp = {kps[lo]:.4g} "
+               f"(ratio {g_lo:.3g}) and {kps[hi]:.4g} (ratio {g_hi:.3g})")
+    else:
+        ku, tu = float(kps[i]), float(period[i])
+        how = (f"the first gain that does not decay (kp = {kps[i]:.4g}, {status[i]}); the "
+               "gain below it does not oscillate, so no interpolation")
+    return ku, tu, f"Ku ≈ {ku:.4g}, Tu ≈ {tu:.4g} s: {how}"

@@ -1,0 +1,236 @@
+# %% [markdown]
+# # 04 — Ziegler–Nichols and friends
+#
+# **After this notebook you can**
+# - find the ultimate gain $K_u$ and period $T_u$ of a loop from its model, and say why a
+#   second-order motor model has none;
+# - find them by experiment, as on a rig: raise $K_p$ until the loop oscillates (the GA-tuning
+#   paper's procedure), or run a relay test (Åström–Hägglund);
+# - turn $K_u, T_u$ into P, PI and PID gains with the classic Ziegler–Nichols table, the
+#   GA-tuning paper's Table II and Tyreus–Luyben, and judge the result;
+# - read $K, L, T$ off a recorded step with the reaction-curve tangent, and tune from it
+#   (open-loop Ziegler–Nichols, Skogestad's SIMC).
+#
+# **It assumes** notebooks 01 (P and PI loops) and 02 (recordings).
+#
+# **Data source.** `SOURCE = "recorded"` uses `data/pmdc_step.csv` for the reaction curve.
+# On a rig, record the same step with notebook 09 and load it here.
+
+# %%
+import numpy as np
+import pandas as pd
+import matplotlib.pyplot as plt
+import control as ct
+import ipywidgets as widgets
+
+from labkit import DCMotor, PID, closed_loop
+from labkit.data import load
+from labkit.plots import use_style, response_figure
+from labkit.tuning import NoUltimateGain, p_sweep, reaction_curve, relay_test, ultimate_gain
+from labkit.widgets import ResponseDashboard
+
+use_style()
+SOURCE = "recorded"
+if SOURCE != "recorded":
+    raise ValueError("this notebook reads recordings; record on a rig with notebook 09 and "
+                     "pass the file to load()")
+
+def show(table):
+    """Print a table with four significant digits (the checked cells rely on it)."""
+    print(table.to_string(float_format=lambda x: f"{x:.4g}"))
+
+# %% [markdown]
+# ## 1. The ultimate gain from a model — and when there is none
+#
+# Under proportional control $u = K_p e$ the loop becomes marginally stable at the gain where
+# the plant's phase reaches −180°: $K_u = 1/|G(j\omega_{180})|$ (the gain margin) and
+# $T_u = 2\pi/\omega_{180}$. The data-driven paper's motor is second order,
+# $G(s) = 1000/(s^2 + 11s + 1010)$:
+
+# %%
+# NBVAL_CHECK_OUTPUT
+G = DCMotor.preset("datadriven_pmdc").speed_tf()
+try:
+    ultimate_gain(G)
+except NoUltimateGain as why:
+    print(why)
+
+# %% [markdown]
+# Its phase only *approaches* −180° as $\omega \to \infty$: every $K_p$ gives a stable
+# (if ever more oscillatory) loop, and the closed-loop Ziegler–Nichols rule has nothing to
+# work with. A real loop is never this ideal. A 10 ms delay (a slow sensor, a computation
+# step) or a sampled controller adds phase lag that grows with frequency, and a phase
+# crossover appears:
+
+# %%
+# NBVAL_CHECK_OUTPUT
+with_delay = ultimate_gain(G, delay=0.01)
+sampled = ultimate_gain(G, Ts=0.01)
+print(f"with a 10 ms delay:           {with_delay}")
+print(f"with a controller at 10 ms:   {sampled}")
+
+# %%
+w = np.logspace(0, 3, 400)
+fig, ax = plt.subplots(figsize=(8, 4))
+for label, loop in [("motor alone", G), ("+ 10 ms delay", with_delay.loop)]:
+    mag, phase, omega = ct.frequency_response(loop, w)
+    ax.semilogx(omega, np.degrees(np.unwrap(phase)), label=label)
+ax.axhline(-180, color="k", lw=0.8, ls="--")
+ax.axvline(with_delay.wu, color="C1", lw=0.8, ls=":")
+ax.set(xlabel="frequency ω (rad/s)", ylabel="phase (deg)", ylim=(-400, 10),
+       title="phase of the loop: the delay makes it cross −180°")
+ax.legend()
+plt.show()
+
+# %% [markdown]
+# ## 2. By experiment: raise $K_p$ until it oscillates
+#
+# The GA-tuning paper's procedure: integral and derivative off, raise $K_p$ from a small value
+# until the response just oscillates without decaying; that $K_p$ is $K_u$ and the
+# oscillation's period $T_u$. Here the controller is what a rig runs — sampled every 10 ms —
+# on the motor. *Look for:* the oscillation decays below $K_u$, holds at $K_u$ and grows above.
+
+# %%
+t = np.arange(300) * 0.01
+kp_slider = widgets.FloatSlider(value=1.0, min=0.05, max=3.0, step=0.01, description="Kp",
+                                readout_format=".2f", continuous_update=True)
+ResponseDashboard({"kp": kp_slider}, lambda kp: closed_loop(G, PID(kp, Ts=0.01), t),
+                  title="P control, sampled at 10 ms: find the sustained oscillation",
+                  footer=f"<i>Model answer:</i> K<sub>u</sub> = {sampled.Ku:.3g}, "
+                         f"T<sub>u</sub> = {sampled.Tu:.3g} s.")
+
+# %% [markdown]
+# The same sweep as a table, all gains in one batched simulation, each classified by how its
+# oscillation grows from one period to the next:
+
+# %%
+# NBVAL_CHECK_OUTPUT
+sweep = p_sweep(G, np.round(np.linspace(0.5, 3.0, 11), 3), t=np.arange(600) * 0.01,
+                controller_ts=0.01)
+show(sweep.table().set_index("kp"))
+print(sweep)
+
+# %% [markdown]
+# ## 3. By experiment: the relay test
+#
+# Raising $K_p$ to the edge of instability is risky on a real machine. Åström and Hägglund's
+# relay test replaces the controller by a relay $u = \pm d$: the loop settles into a limit
+# cycle at (nearly) the phase-crossover frequency, with an amplitude $a$ that gives
+# $K_u \approx 4d/(\pi a)$ — the describing function of a relay. On the motor with the 10 ms
+# delay:
+
+# %%
+# NBVAL_CHECK_OUTPUT
+relay = relay_test(G, amplitude=1.0, delay=0.01)
+print(relay)
+print(f"model: {with_delay}")
+print(f"relay error: Ku {100 * (relay.Ku / with_delay.Ku - 1):+.1f} %, "
+      f"Tu {100 * (relay.Tu / with_delay.Tu - 1):+.1f} %")
+
+# %%
+relay.plot()
+
+# %% [markdown]
+# The relay's estimate is a few percent off: the describing function assumes the loop filters
+# the relay's square wave down to its fundamental, and a lightly damped second-order motor
+# lets some harmonics through.
+#
+# ## 4. The tables
+#
+# | rule | P | PI | PID |
+# |---|---|---|---|
+# | Ziegler–Nichols (classic) | $0.5K_u$ | $0.45K_u$, $T_i = T_u/1.2$ | $0.6K_u$, $T_i = T_u/2$, $T_d = T_u/8$ |
+# | GA-tuning paper, Table II | $K_u/2$ | $K_u/2.2$, $T_i = T_u/1.2$ | $K_u/1.7$, $T_i = T_u/2$, $T_d = T_u/8$ |
+# | Tyreus–Luyben | — | $K_u/3.2$, $T_i = 2.2T_u$ | $K_u/2.2$, $T_i = 2.2T_u$, $T_d = T_u/6.3$ |
+#
+# with $K_i = K_p/T_i$ and $K_d = K_p T_d$. Each rule on the delayed motor, with the PID's
+# derivative filtered at N = 100 rad/s:
+
+# %%
+delayed = G * ct.tf(*ct.pade(0.01, 5))
+t = np.linspace(0, 3, 3001)
+rows, runs = [], []
+for rule in ("classic", "paper", "tyreus-luyben"):
+    for kind in ("PI", "PID"):
+        g = with_delay.ziegler_nichols(kind=kind, rule=rule)
+        resp = closed_loop(delayed, g.pid(N=100.0), t, label=f"{rule} {kind}")
+        m = resp.metrics() if resp.stable else None
+        runs.append(resp)
+        rows.append({"rule": rule, "kind": kind, "kp": g.kp, "ki": g.ki, "kd": g.kd,
+                     "overshoot (%)": m.overshoot if m else np.nan,
+                     "settling (s)": m.settling_time if m else np.nan,
+                     "IAE": m.iae if m else np.nan})
+zn_table = pd.DataFrame(rows).set_index(["rule", "kind"])
+
+# %%
+# NBVAL_CHECK_OUTPUT
+show(zn_table)
+
+# %%
+response_figure([r for r in runs if "PID" in r.label],
+                title="PID rules on the motor with a 10 ms delay")
+
+# %% [markdown]
+# Ziegler–Nichols was designed for a quarter-amplitude decay of load disturbances; on this
+# speed loop the classic and the paper's rules give 5–7 % overshoot to a reference step and
+# settle in under a second with the PID. Tyreus–Luyben removes the overshoot at the price of a
+# loop three times slower to settle. Every rule is a starting point for fine tuning, not an
+# answer — the case the next two notebooks make for optimisation.
+#
+# ## 5. The reaction curve on a recorded step
+#
+# The open-loop method needs only one step: draw the tangent at the inflection point of the
+# response; it crosses the initial level after the apparent dead time $L$ and the final level
+# a time $T$ later; the gain is $K = \Delta y/\Delta u$. On the recorded 6 V step of the lab's
+# small motor:
+
+# %%
+# NBVAL_CHECK_OUTPUT
+step = load("pmdc_step")
+curve = reaction_curve(step)
+print(curve)
+
+# %%
+fig, ax = plt.subplots(figsize=(8, 4))
+ax.plot(step.t, step.y, lw=1, label="recorded speed")
+ax.plot(step.t, curve.tangent(step.t), "C1--", label="inflection tangent")
+ax.axvline(curve.t_step + curve.L, color="0.5", lw=0.8, ls=":")
+ax.axvline(curve.t_step + curve.L + curve.T, color="0.5", lw=0.8, ls=":")
+ax.set(xlabel="time t (s)", ylabel="speed ω (rad/s)", xlim=(0.05, 0.3),
+       title=f"K = {curve.K:.3g} rad/s per V, L = {1e3 * curve.L:.2g} ms, "
+             f"T = {1e3 * curve.T:.3g} ms")
+ax.legend()
+plt.show()
+
+# %% [markdown]
+# From $K, L, T$: the open-loop Ziegler–Nichols PI and Skogestad's SIMC PI (closed-loop time
+# constant $\tau_c = L$), each run on the rig (the simulated motor with its dead zone and
+# friction, controller at 1 ms, output 0–12 V) for a 200 rad/s step:
+
+# %%
+# NBVAL_CHECK_OUTPUT
+rig = DCMotor.preset("lab_pmdc_12v")
+t = np.arange(400) * 1e-3
+tuned = {"open-loop ZN PI": curve.ziegler_nichols("PI"), "SIMC PI": curve.simc()}
+rows = {}
+for name, g in tuned.items():
+    m = closed_loop(rig, PID(g.kp, g.ki, Ts=1e-3, u_min=0.0, u_max=12.0), t, r=200.0).metrics()
+    rows[name] = {"kp": g.kp, "ki": g.ki, "rise (ms)": 1e3 * m.rise_time,
+                  "settling (ms)": 1e3 * m.settling_time, "overshoot (%)": m.overshoot}
+show(pd.DataFrame(rows).T)
+
+# %% [markdown]
+# ## Try this
+# - In the slider of section 2, find $K_u$ by eye, then read the model answer. How close did
+#   you get, and how did you decide "sustained"?
+# - Run `relay_test(G, amplitude=1.0, delay=0.01, hysteresis=0.05)`: what does hysteresis do
+#   to the estimate, and why is it used on noisy rigs?
+# - SIMC with $\tau_c = 2L$: `curve.simc(tau_c=2 * curve.L)`. Slower, but what happens to
+#   the overshoot?
+#
+# ## Summary
+# The closed-loop Ziegler–Nichols rule needs a phase crossover, which a second-order model
+# lacks but every real loop (delays, sampling) has. $K_u$ comes from the model, from a P-gain
+# sweep, or — safely — from a relay test; the reaction curve needs only one step. The tables
+# give a starting point that is aggressive by design. **Next:** notebook 05 searches for the
+# gains instead, with a genetic algorithm.

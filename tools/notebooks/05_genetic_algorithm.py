@@ -1,0 +1,191 @@
+# %% [markdown]
+# # 05 — Tuning a PID with a genetic algorithm
+#
+# **After this notebook you can**
+# - tune PID gains with a real-coded genetic algorithm (tournament selection, elitism, blend
+#   crossover, Gaussian mutation — `labkit/tuning/ga.py` is short: read it);
+# - read a convergence plot (best and mean cost per generation);
+# - say what ITAE, IAE and ISE each reward, and see it in the responses they produce;
+# - check whether optimised gains can be built: what a derivative filter and a sample time do
+#   to "optimal" gains.
+#
+# **It assumes** notebooks 01 (PID, step metrics) and 04 (Ziegler–Nichols).
+#
+# **Data source.** Models only; `SOURCE` is not used here.
+
+# %%
+import numpy as np
+import pandas as pd
+import control as ct
+
+from labkit import DCMotor, PID, closed_loop
+from labkit.papers import TABLE_IV_SEDC
+from labkit.plots import use_style, response_figure
+from labkit.tuning import ga, pid_objective
+
+use_style()
+
+def show(table):
+    """Print a table with four significant digits (the checked cells rely on it)."""
+    print(table.to_string(float_format=lambda x: f"{x:.4g}"))
+
+# %% [markdown]
+# ## 1. The data-driven paper's set-up
+#
+# The data-driven paper tunes a PID with filter ($N = 63\,988$) on its motor,
+# $G(s) = 1000/(s^2 + 11s + 1010)$, with a GA of **50 individuals and 25 generations**
+# minimising **ITAE** $= \int_0^T t\,|e(t)|\,dt$ over 10 s sampled at 0.01 s. It reports
+# $K_p = 95.007$, $K_i = 119.972$, $K_d = 8.219$. The paper gives no search bounds; labkit
+# uses $[0, 100] \times [0, 120] \times [0, 10]$, which contain the paper's answer.
+#
+# One generation is one call of the objective with all 50 gain sets: `pid_objective` builds
+# that call from labkit's batched simulator.
+
+# %%
+motor = DCMotor.preset("datadriven_pmdc")
+G = motor.speed_tf()
+t_paper = np.arange(1000) * 0.01
+bounds = [(0.0, 100.0), (0.0, 120.0), (0.0, 10.0)]
+itae = pid_objective(G, t_paper, cost="itae", template=PID(0, 0, 0, N=63988.0))
+result = ga(itae, bounds, population=50, generations=25, seed=1, progress=True)
+
+# %%
+# NBVAL_CHECK_OUTPUT
+print(f"labkit GA: kp={result.x[0]:.3f}, ki={result.x[1]:.3f}, kd={result.x[2]:.3f}, "
+      f"ITAE={result.cost:.4g} after {result.evaluations} evaluations")
+paper = np.array([95.007, 119.972, 8.219])
+print(f"paper:     kp={paper[0]:.3f}, ki={paper[1]:.3f}, kd={paper[2]:.3f}, "
+      f"ITAE={itae(paper[None])[0]:.4g} (labkit's simulation of the paper's gains)")
+print(result.message)
+
+# %%
+result.plot()
+
+# %% [markdown]
+# labkit's GA finds a far lower ITAE than the paper's gains give on the same plant, with the
+# integral gain on its upper bound — the message says so. On a delay-free second-order loop
+# more gain is always faster (the loop is stable for every gain, notebook 04), so the optimum
+# runs off to whatever bound the search is given, and the result says more about the bounds
+# than about the motor. The paper's Table 7 times (a rise time of 2 s) cannot come from this
+# plant with a unit step at all: its loop rises in well under a millisecond.
+#
+# ## 2. Can those gains be built?
+#
+# An optimiser happily returns gains no controller can realise. Take the paper's gains and
+# ask what happens with the ideal derivative it optimised, with realistic derivative filters,
+# and with a controller sampled every 10 ms — the paper's own data step.
+
+# %%
+# NBVAL_CHECK_OUTPUT
+kp, ki, kd = paper
+t = np.linspace(0, 2, 20001)
+cases = {"ideal derivative": PID(kp, ki, kd), "filter N = 1e4": PID(kp, ki, kd, N=1e4),
+         "filter N = 100": PID(kp, ki, kd, N=100.0),
+         "sampled, Ts = 10 ms": PID(kp, ki, kd, N=100.0, Ts=0.01)}
+rows = {}
+for name, pid in cases.items():
+    tt = t if pid.Ts is None else np.arange(201) * 0.01
+    resp = closed_loop(G, pid, tt)
+    if not resp.stable:
+        rows[name] = {"stable": "no", "overshoot (%)": np.nan, "rise (ms)": np.nan,
+                      "phase margin (deg)": np.nan}
+        continue
+    m = resp.metrics()
+    pm = ct.margin(pid.tf() * G)[1] if pid.Ts is None else np.nan
+    rows[name] = {"stable": "yes", "overshoot (%)": m.overshoot, "rise (ms)": 1e3 * m.rise_time,
+                  "phase margin (deg)": pm}
+show(pd.DataFrame(rows).T)
+
+# %% [markdown]
+# The ideal-derivative loop has a 90° phase margin and no overshoot; a derivative filter at
+# 100 rad/s — a typical choice against sensor noise — leaves 6° and 85 % overshoot; sampled
+# at 10 ms the loop is unstable. **Optimised gains are only as good as the model of the
+# controller they were optimised with.** From here on the controller is the one a rig would
+# run — derivative filter N = 100 rad/s — and the loop has the 10 ms measurement delay of
+# notebook 04, which gives every cost an optimum inside the bounds; 2 s record at 1 ms.
+#
+# ## 3. What each cost function rewards
+#
+# - **IAE** $=\int |e|\,dt$ weighs every error equally;
+# - **ISE** $=\int e^2\,dt$ punishes large errors most: it accepts overshoot to kill the
+#   initial error fast;
+# - **ITAE** $=\int t\,|e|\,dt$ forgives the unavoidable early error and punishes what lingers:
+#   it favours well-damped responses.
+
+# %%
+delayed = G * ct.tf(*ct.pade(0.01, 5))
+t = np.arange(2000) * 1e-3
+template = PID(0, 0, 0, N=100.0)
+bounds = [(0.0, 2.0), (0.0, 100.0), (0.0, 0.1)]
+runs, table = [], {}
+for cost in ("iae", "ise", "itae"):
+    res = ga(pid_objective(delayed, t, cost=cost, template=template), bounds, seed=2)
+    pid = template.with_gains(*res.x)
+    resp = closed_loop(delayed, pid, t, label=cost.upper())
+    m = resp.metrics()
+    runs.append(resp)
+    table[cost.upper()] = {"kp": res.x[0], "ki": res.x[1], "kd": res.x[2],
+                           "rise (ms)": 1e3 * m.rise_time, "settling (ms)": 1e3 * m.settling_time,
+                           "overshoot (%)": m.overshoot, "IAE": m.iae, "ISE": m.ise,
+                           "ITAE": m.itae}
+
+# %%
+# NBVAL_CHECK_OUTPUT
+show(pd.DataFrame(table).T)
+
+# %%
+response_figure(runs, title="GA-tuned PID (N = 100) for each cost function")
+
+# %% [markdown]
+# Each row wins its own column: the IAE-tuned loop has the lowest IAE, and so on — the cost
+# function *is* the specification. ISE, which squares the early error, buys the fastest rise
+# with the largest overshoot and the slowest settling; IAE and ITAE settle in about half the
+# time. Which would you pick for a speed loop, and which for a position loop that must not
+# overshoot?
+#
+# ## 4. The GA-tuning paper's Table IV, IAE row
+#
+# The separately excited motor paper tunes a PI (its rows have no derivative gain) by GA with
+# IAE, gains in $(0, 100)$, and reports $K_p = 5$, $K_i = 80$: rise 0.03357 s, overshoot
+# 19.88 %, peak 1.2. Two checks: simulate the paper's gains, and run labkit's GA with the same
+# cost and bounds.
+
+# %%
+sedc = DCMotor.preset("separately_excited").speed_tf()
+t = np.linspace(0, 1, 10001)
+pi_iae = pid_objective(sedc, t, cost="iae", structure="PI")
+ours = ga(pi_iae, [(0.0, 100.0), (0.0, 100.0)], seed=3)
+row = TABLE_IV_SEDC["GA (IAE)"]
+compare = {}
+for name, (kp, ki) in {"paper's gains": (row["kp"], row["ki"]),
+                       "labkit GA": tuple(ours.x)}.items():
+    m = closed_loop(sedc, PID(kp, ki), t).metrics()
+    compare[name] = {"kp": kp, "ki": ki, "rise (s)": m.rise_time, "overshoot (%)": m.overshoot,
+                     "peak": m.peak, "IAE": m.iae}
+compare["paper (Table IV)"] = {"kp": row["kp"], "ki": row["ki"], "rise (s)": row["rise_time"],
+                               "overshoot (%)": row["overshoot"], "peak": row["peak"],
+                               "IAE": np.nan}
+
+# %%
+# NBVAL_CHECK_OUTPUT
+show(pd.DataFrame(compare).T)
+
+# %% [markdown]
+# The paper's gains reproduce its row (rise time to the digit, overshoot within 0.3
+# percentage points). labkit's GA, minimising IAE alone, goes much further — to both bounds,
+# with an IAE a third lower and three times the overshoot. The paper's text says its GA also looked for "least rise time,
+# settling time, zero overshoot", so its result was not the IAE optimum — the row cannot be
+# reproduced from the cost function the paper names, only from the gains it prints.
+#
+# ## Try this
+# - Re-run section 1 with `seed=2`, `3`: how much do the gains move? And the cost?
+# - Add an effort penalty: `pid_objective(..., effort_weight=1e-3)`. What happens to the gains
+#   that ran to their bounds?
+# - In section 3, restrict `kd` to 0 (a PI): which cost function suffers most?
+#
+# ## Summary
+# A GA evaluates whole generations at once; with labkit's batched simulator 50 × 25
+# evaluations take well under a second. The cost function decides what "optimal" means, and
+# optimal gains must be checked against the controller that will really run them.
+# **Next:** notebook 06 tunes the same loops by harmony search and compares it with the GA and
+# with Ziegler–Nichols.

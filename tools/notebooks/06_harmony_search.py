@@ -1,0 +1,164 @@
+# %% [markdown]
+# # 06 — Harmony search, and three ways to tune side by side
+#
+# **After this notebook you can**
+# - tune PID gains by harmony search (Geem): harmony memory, memory consideration rate HMCR,
+#   pitch adjustment rate PAR and bandwidth (`labkit/tuning/harmony.py` is short: read it);
+# - compare harmony search, the genetic algorithm and Ziegler–Nichols on one problem — gains,
+#   rise and settling time, overshoot, cost and the number of simulations each needed;
+# - use the NPID paper's weighted objective (its eq. 20) and see what its weight β trades.
+#
+# **It assumes** notebooks 04 (Ziegler–Nichols) and 05 (GA, cost functions).
+#
+# **Data source.** Models only; `SOURCE` is not used here.
+
+# %%
+import numpy as np
+import pandas as pd
+import matplotlib.pyplot as plt
+import control as ct
+import ipywidgets as widgets
+
+from labkit import DCMotor, PID, closed_loop
+from labkit.plots import use_style, response_figure
+from labkit.tuning import eq20_score, ga, harmony_search, pid_objective, ultimate_gain
+from labkit.widgets import ResponseDashboard
+
+use_style()
+
+def show(table):
+    """Print a table with four significant digits (the checked cells rely on it)."""
+    print(table.to_string(float_format=lambda x: f"{x:.4g}"))
+
+# %% [markdown]
+# ## 1. Harmony search
+#
+# A *harmony* is one candidate gain set; the *harmony memory* holds the best few found so far.
+# Each new harmony is improvised variable by variable: with probability HMCR copy the value
+# from a random harmony in memory (and, with probability PAR, nudge it by up to ± bandwidth),
+# otherwise draw it at random in its range. If the new harmony beats the worst in memory, it
+# replaces it. labkit improvises a whole batch of harmonies from the same memory and simulates
+# them in one call (`batch=1` is Geem's one-at-a-time original).
+#
+# The problem is the data-driven paper's motor with a PID whose derivative is filtered at
+# N = 100 rad/s, plus the 10 ms measurement delay of notebook 04 (so that Ziegler–Nichols has
+# a $K_u$ to work with), ITAE over 2 s.
+
+# %%
+G = DCMotor.preset("datadriven_pmdc").speed_tf()
+plant = G * ct.tf(*ct.pade(0.01, 5))
+t = np.arange(2000) * 1e-3
+template = PID(0, 0, 0, N=100.0)
+bounds = [(0.0, 2.0), (0.0, 100.0), (0.0, 0.1)]
+itae = pid_objective(plant, t, cost="itae", template=template)
+hs = harmony_search(itae, bounds, memory_size=10, improvisations=1240, seed=4, progress=True)
+gen = ga(itae, bounds, population=50, generations=24, seed=4)
+
+# %%
+# NBVAL_CHECK_OUTPUT
+for name, res in (("harmony search", hs), ("genetic algorithm", gen)):
+    print(f"{name:18s} kp={res.x[0]:.4f} ki={res.x[1]:.3f} kd={res.x[2]:.4f} "
+          f"ITAE={res.cost:.5g} ({res.evaluations} evaluations)")
+
+# %%
+fig, ax = plt.subplots(figsize=(8, 4))
+for name, res in (("harmony search", hs), ("genetic algorithm", gen)):
+    ax.semilogy(res.history["evaluations"], res.history["best"], label=name)
+ax.set(xlabel="objective evaluations (simulations)", ylabel="best ITAE so far",
+       title="convergence on the same budget")
+ax.legend()
+plt.show()
+
+# %% [markdown]
+# ## 2. HS vs GA vs Ziegler–Nichols
+#
+# Ziegler–Nichols needs two numbers and no search; the optimisers need a thousand
+# simulations. What does the search buy?
+
+# %%
+zn = ultimate_gain(G, delay=0.01).ziegler_nichols("PID")
+candidates = {"Ziegler–Nichols PID": (np.array([zn.kp, zn.ki, zn.kd]), 1),
+              "genetic algorithm": (gen.x, gen.evaluations),
+              "harmony search": (hs.x, hs.evaluations)}
+rows, runs = {}, []
+for name, (x, evaluations) in candidates.items():
+    resp = closed_loop(plant, template.with_gains(*x), t, label=name)
+    m = resp.metrics()
+    runs.append(resp)
+    rows[name] = {"kp": x[0], "ki": x[1], "kd": x[2], "rise (ms)": 1e3 * m.rise_time,
+                  "settling (ms)": 1e3 * m.settling_time, "overshoot (%)": m.overshoot,
+                  "ITAE": m.itae, "simulations": evaluations}
+
+# %%
+# NBVAL_CHECK_OUTPUT
+show(pd.DataFrame(rows).T)
+
+# %%
+response_figure(runs, title="three tunings of the same loop")
+
+# %% [markdown]
+# Both optimisers land on nearly the same gains and cost, far below Ziegler–Nichols' ITAE:
+# the rule aims at a quarter-amplitude decay, which ITAE punishes. Which optimiser is "better"
+# is mostly a matter of seed on a three-parameter problem; their difference shows on larger
+# ones (the ten cascade parameters of notebook 07).
+#
+# ## 3. The NPID paper's objective and its weight β
+#
+# The NPID paper maximises
+#
+# $$f = \frac{1}{(1 - e^{-\beta})(M_p + e_{ss}) + e^{-\beta}(t_s - t_r)}$$
+#
+# (its eq. 20): β weighs overshoot $M_p$ and steady-state error $e_{ss}$ (as fractions of the
+# step) against the settling-minus-rise time $t_s - t_r$ (s). labkit minimises the
+# denominator. One harmony-search run per β, done once here, so the slider answers at once.
+
+# %%
+betas = np.round(np.linspace(0.1, 0.9, 9), 2)
+by_beta = {}
+for beta in betas:
+    res = harmony_search(pid_objective(plant, t, cost="eq20", beta=beta, template=template),
+                         bounds, memory_size=10, improvisations=1240, seed=5)
+    by_beta[float(beta)] = closed_loop(plant, template.with_gains(*res.x), t,
+                                       label=f"β = {beta:.1f}")
+
+# %%
+# NBVAL_CHECK_OUTPUT
+table = {}
+for beta, resp in by_beta.items():
+    m = resp.metrics()
+    table[f"β = {beta:.1f}"] = {"overshoot (%)": m.overshoot, "rise (ms)": 1e3 * m.rise_time,
+                                "settling (ms)": 1e3 * m.settling_time,
+                                "ts − tr (ms)": 1e3 * (m.settling_time - m.rise_time),
+                                "f (eq. 20)": eq20_score(m, beta)}
+show(pd.DataFrame(table).T)
+
+# %% [markdown]
+# As β grows the optimum trades overshoot for a longer settling, as the paper says. Note what
+# eq. 20 does *not* reward: speed itself. It scores the gap between settling and rise, not
+# either time, so its optimum here is an overshoot-free loop about six times slower to rise
+# than the ITAE-tuned one (grey in the dashboard). A cost function that omits what you care
+# about will not deliver it.
+
+# %%
+beta_slider = widgets.SelectionSlider(options=[float(b) for b in betas], value=0.5,
+                                      description="β")
+ResponseDashboard({"beta": beta_slider}, lambda beta: by_beta[beta],
+                  reference=closed_loop(plant, template.with_gains(*hs.x), t,
+                                        label="ITAE-tuned"),
+                  title="harmony search with the eq. 20 objective",
+                  footer="<i>Look for:</i> a large β buys a smaller overshoot with a longer "
+                         "settling; a small β the reverse. The paper recommends β > 0.7 "
+                         "against overshoot.")
+
+# %% [markdown]
+# ## Try this
+# - Classic harmony search: `harmony_search(..., batch=1)`. Same result? How long does it take
+#   compared with the batched version, and why?
+# - Raise HMCR to 0.99 and PAR to 0.5: faster convergence, or stuck early?
+# - Tune a PI only (`structure="PI"`, two bounds): how much ITAE does the derivative buy?
+#
+# ## Summary
+# Harmony search and the GA reach the same optimum on this problem with the same budget;
+# both beat the Ziegler–Nichols starting point by a wide margin on ITAE. The objective is
+# the design: eq. 20's β slides the optimum between "no overshoot" and "fast". **Next:**
+# notebook 07 uses harmony search to tune the ten parameters of a nonlinear cascade controller.
