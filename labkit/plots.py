@@ -24,7 +24,17 @@ UNSTABLE_COLOR = "#B00020"
 
 
 def use_style() -> None:
-    """Make labkit's style the default for pyplot figures too (notebooks call this once)."""
+    """Make labkit's style the default for pyplot figures too (notebooks call this once).
+
+    Importing pyplot here also activates the notebook's inline backend, which is
+    what makes a returned :class:`~matplotlib.figure.Figure` display as a picture
+    even in a notebook that never imports pyplot itself.
+    """
+    import matplotlib.pyplot as plt
+
+    # Loading the backend module now (pyplot otherwise waits for its first figure) is
+    # what registers the inline backend's display hooks in a notebook.
+    plt.switch_backend(mpl.get_backend())
     mpl.style.use(STYLE)
 
 
