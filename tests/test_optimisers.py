@@ -150,6 +150,7 @@ def test_history_best_never_increases_and_ends_at_the_result(name):
     assert res.cost == float(rosenbrock(res.x[None])[0])
     # The population/memory mean is never better than the best so far.
     assert np.all(res.history["mean"] >= best - 1e-12)
+    assert np.all(res.history["median"] >= best - 1e-12)
     assert np.all(np.diff(res.history["evaluations"]) > 0)
 
 

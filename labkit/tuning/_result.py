@@ -46,6 +46,10 @@ class OptimResult:
         ``"mean"``, shape (k,)
             Mean of the finite costs in the population (GA) or harmony memory
             (HS) at that point; NaN where none is finite.
+        ``"median"``, shape (k,)
+            Their median: unlike the mean, not swamped by the large finite
+            penalty an objective gives unstable candidates, so it is what
+            :meth:`plot` draws.
         ``"x"``, shape (k, d)
             Best parameters so far.
     evaluations : int
@@ -74,7 +78,7 @@ class OptimResult:
         return len(self.history["best"]) - 1
 
     def plot(self, ax=None, *, against: str = "generation"):
-        """Convergence plot: best-so-far and mean cost per generation (or iteration).
+        """Convergence plot: best-so-far and median cost per generation (or iteration).
 
         Parameters
         ----------
@@ -103,7 +107,7 @@ class OptimResult:
             ax = axes[0, 0]
         else:
             fig = ax.figure
-        best, mean = self.history["best"], self.history["mean"]
+        best, mean = self.history["best"], self.history["median"]
         if against == "evaluations":
             xs, xlabel = self.history["evaluations"], "objective evaluations"
         else:
@@ -111,7 +115,7 @@ class OptimResult:
             xlabel = "generation" if self.method == "ga" else "iteration"
         (line,) = ax.plot(xs, best, lw=2, label=f"{self.method}: best so far")
         ax.plot(xs, mean, "--", color=line.get_color(), lw=1.2,
-                label=f"{self.method}: {'population' if self.method == 'ga' else 'memory'} mean")
+                label=f"{self.method}: {'population' if self.method == 'ga' else 'memory'} median")
         shown = np.concatenate([best, mean[np.isfinite(mean)]])
         if shown.size and np.all(shown > 0):
             ax.set_yscale("log")
@@ -213,7 +217,8 @@ class Search:
         self.evaluations = 0
         self.best_x = np.full(low.size, np.nan)
         self.best_cost = np.inf
-        self._hist: dict[str, list] = {"evaluations": [], "best": [], "mean": [], "x": []}
+        self._hist: dict[str, list] = {"evaluations": [], "best": [], "mean": [], "median": [],
+                                       "x": []}
         self._bar = _progress_bar(total, method) if progress else None
 
     def evaluate(self, X: np.ndarray) -> np.ndarray:
@@ -251,6 +256,7 @@ class Search:
         self._hist["evaluations"].append(self.evaluations)
         self._hist["best"].append(self.best_cost)
         self._hist["mean"].append(float(finite.mean()) if finite.size else np.nan)
+        self._hist["median"].append(float(np.median(finite)) if finite.size else np.nan)
         self._hist["x"].append(self.best_x.copy())
         if self._bar is not None:
             self._bar.update(self.evaluations)

@@ -62,6 +62,11 @@ print(result.message)
 result.plot()
 
 # %% [markdown]
+# The solid line is the best cost so far, the dashed one the population's median. (Its mean
+# would be useless here: a candidate whose loop is unstable gets a large finite penalty, so
+# that the search can still rank it, and a few of those dominate any average.)
+
+# %% [markdown]
 # labkit's GA finds a far lower ITAE than the paper's gains give on the same plant, with the
 # integral gain on its upper bound — the message says so. On a delay-free second-order loop
 # more gain is always faster (the loop is stable for every gain, notebook 04), so the optimum
