@@ -53,6 +53,8 @@ def parse(text: str) -> list:
 def build(source: Path, target_dir: Path) -> Path:
     nb = nbformat.v4.new_notebook()
     nb.cells = parse(source.read_text())
+    for i, cell in enumerate(nb.cells):
+        cell.id = f"cell-{i:03d}"  # stable ids: rebuilding an unchanged notebook changes nothing
     nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3",
                                  "language": "python"}
     nb.metadata["language_info"] = {"name": "python"}

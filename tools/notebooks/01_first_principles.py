@@ -25,14 +25,11 @@ import labkit
 from labkit import DCMotor, PID, closed_loop
 from labkit.sim import open_loop
 from labkit.plots import use_style, response_figure, pole_map
+from labkit.tables import show
 from labkit.widgets import MotorDashboard
 from labkit.papers import table_iv_sedc
 
 use_style()
-
-def show(table):
-    """Print a table with four significant digits (the checked cells rely on it)."""
-    print(table.to_string(float_format=lambda x: f"{x:.4g}"))
 
 # %% [markdown]
 # ## 1. The equations

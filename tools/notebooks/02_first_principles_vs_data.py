@@ -27,16 +27,13 @@ from labkit.identify import arx, tfest, narx, fit_percent
 from labkit.sensors import RPM
 from labkit.sim import open_loop
 from labkit.plots import use_style, response_figure
+from labkit.tables import show
 
 use_style()
 SOURCE = "recorded"
 if SOURCE != "recorded":
     raise ValueError("this notebook reads recordings; record on a rig with notebook 09 and "
                      "pass the file to load()")
-
-def show(table):
-    """Print a table with four significant digits (the checked cells rely on it)."""
-    print(table.to_string(float_format=lambda x: f"{x:.4g}"))
 
 # %% [markdown]
 # ## 1. Does the identified model match the physics? (data-driven paper, eq. 6 vs eq. 8)

@@ -24,13 +24,10 @@ import matplotlib.pyplot as plt
 from labkit.data import load, DatasetError
 from labkit.identify import arx, narx, NARXModel, fit_second_order_gn, fit_percent, mse
 from labkit.plots import use_style
+from labkit.tables import show
 
 use_style()
 SOURCE = "recorded"
-
-def show(table):
-    """Print a table with four significant digits (the checked cells rely on it)."""
-    print(table.to_string(float_format=lambda x: f"{x:.4g}"))
 
 # %% [markdown]
 # ## 1. The model and how its terms are chosen

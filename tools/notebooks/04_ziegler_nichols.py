@@ -26,6 +26,7 @@ import ipywidgets as widgets
 from labkit import DCMotor, PID, closed_loop
 from labkit.data import load
 from labkit.plots import use_style, response_figure
+from labkit.tables import show
 from labkit.tuning import NoUltimateGain, p_sweep, reaction_curve, relay_test, ultimate_gain
 from labkit.widgets import ResponseDashboard
 
@@ -34,10 +35,6 @@ SOURCE = "recorded"
 if SOURCE != "recorded":
     raise ValueError("this notebook reads recordings; record on a rig with notebook 09 and "
                      "pass the file to load()")
-
-def show(table):
-    """Print a table with four significant digits (the checked cells rely on it)."""
-    print(table.to_string(float_format=lambda x: f"{x:.4g}"))
 
 # %% [markdown]
 # ## 1. The ultimate gain from a model — and when there is none

@@ -21,13 +21,10 @@ import control as ct
 from labkit import DCMotor, PID, closed_loop
 from labkit.papers import TABLE_IV_SEDC
 from labkit.plots import use_style, response_figure
+from labkit.tables import show
 from labkit.tuning import ga, pid_objective
 
 use_style()
-
-def show(table):
-    """Print a table with four significant digits (the checked cells rely on it)."""
-    print(table.to_string(float_format=lambda x: f"{x:.4g}"))
 
 # %% [markdown]
 # ## 1. The data-driven paper's set-up

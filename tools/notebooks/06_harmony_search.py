@@ -21,14 +21,11 @@ import ipywidgets as widgets
 
 from labkit import DCMotor, PID, closed_loop
 from labkit.plots import use_style, response_figure
+from labkit.tables import show
 from labkit.tuning import eq20_score, ga, harmony_search, pid_objective, ultimate_gain
 from labkit.widgets import ResponseDashboard
 
 use_style()
-
-def show(table):
-    """Print a table with four significant digits (the checked cells rely on it)."""
-    print(table.to_string(float_format=lambda x: f"{x:.4g}"))
 
 # %% [markdown]
 # ## 1. Harmony search
