@@ -25,6 +25,25 @@ Conventions
   Anti-windup "clamp" (conditional integration) freezes I while the output is
   saturated and the error would drive it further into saturation; "none"
   integrates always. Before the first tick the loop is at rest (e_{−1} = 0).
+* Nonlinear PID (:class:`NPID`, eqs. 17–19 of the lead-screw servomechanism
+  paper)::
+
+      u(t) = kp·Kn1(e)·e + ki·∫Kn2(e)·e dt + kd·Kn3(e)·de/dt
+      Kn_i(e) = cosh(w_i·ẽ),   ẽ = clip(e, −e_max, e_max)
+
+  so 1 <= Kn_i <= cosh(w_i·e_max): a high gain far from the target and the
+  linear gain at it. The sampled NPID law is the PID law above with the gains
+  evaluated at the current error e_k on every tick::
+
+      D_k = a·D_{k−1} + kd/(Tf + Ts)·(e_k − e_{k−1})       (linear filter state)
+      v_k = kp·Kn1(e_k)·e_k + I_k + Kn3(e_k)·D_k
+      u_k = clip(v_k, u_min, u_max)
+      I_{k+1} = I_k + ki·Ts·Kn2(e_k)·e_k   unless anti-windup holds it
+
+  The filtered derivative state D is the same as the PID's; only its
+  contribution to the output is scaled by Kn3 (:func:`pid_update`'s
+  ``d_gain``). With w1 = w2 = w3 = 0 every Kn_i is 1 and the NPID is the PID
+  sample for sample.
 """
 
 from __future__ import annotations
@@ -36,7 +55,7 @@ import numpy as np
 
 from . import _validate as check
 
-__all__ = ["PID", "PIDState", "pid_update"]
+__all__ = ["PID", "NPID", "PIDState", "pid_update", "npid_update"]
 
 _ANTI_WINDUP = ("clamp", "none")
 
@@ -164,16 +183,18 @@ class PIDState:
 
 def pid_update(state: PIDState, e: np.ndarray, kp, ki, Ts: float, a: float, c,
                u_min: float | None, u_max: float | None,
-               anti_windup: str = "clamp") -> np.ndarray:
+               anti_windup: str = "clamp", d_gain=1.0) -> np.ndarray:
     """One tick of the sampled PID law (module notes), batched; updates ``state``.
 
     ``kp``, ``ki`` and ``c`` (= the derivative coefficient from
     :meth:`PID.discretization`) may be arrays that broadcast against ``e`` (one
     gain set per candidate in the batched simulator, or per-tick gains for a
-    nonlinear PID). Returns the limited output u_k.
+    nonlinear PID). ``d_gain`` multiplies the derivative's contribution to the
+    output (not the filter state D): Kn3(e_k) of an :class:`NPID`, 1 for a PID.
+    Returns the limited output u_k.
     """
     d = a * state.derivative + c * (e - state.last_error)
-    v = kp * e + state.integral + d
+    v = kp * e + state.integral + d_gain * d
     u = v
     if u_min is not None or u_max is not None:
         u = np.clip(v, -np.inf if u_min is None else u_min, np.inf if u_max is None else u_max)
@@ -186,6 +207,137 @@ def pid_update(state: PIDState, e: np.ndarray, kp, ki, Ts: float, a: float, c,
     state.derivative = d
     state.last_error = e
     return u
+
+
+@dataclass(frozen=True)
+class NPID:
+    """Nonlinear PID with the sector-bounded cosh gains of eqs. 17–19 (module notes).
+
+    Parameters
+    ----------
+    kp, ki, kd : float
+        The linear fixed gains, as for :class:`PID`.
+    w1, w2, w3 : float
+        Rates (per error unit, >= 0) of the nonlinear gains on the P, I and D
+        terms: Kn_i(e) = cosh(w_i·clip(e, −e_max, e_max)). 0 makes that gain 1.
+    e_max : float
+        Range of deviation (error unit, > 0) beyond which the gains stop
+        growing; Kn_i is at most cosh(w_i·e_max).
+    N, Ts, u_min, u_max, anti_windup
+        As for :class:`PID`.
+
+    Examples
+    --------
+    >>> c = NPID(10.45, 0.0, 0.0045, w1=0.67, w3=0.93, e_max=2.0, N=100, Ts=1e-3)
+    >>> [round(float(k), 4) for k in c.nonlinear_gains(0.0)]
+    [1.0, 1.0, 1.0]
+    """
+
+    kp: float
+    ki: float = 0.0
+    kd: float = 0.0
+    w1: float = 0.0
+    w2: float = 0.0
+    w3: float = 0.0
+    e_max: float = 1.0
+    N: float | None = None
+    Ts: float | None = None
+    u_min: float | None = None
+    u_max: float | None = None
+    anti_windup: str = "clamp"
+
+    def __post_init__(self) -> None:
+        for name in ("w1", "w2", "w3"):
+            value = check.finite(name, getattr(self, name), where="NPID")
+            if value < 0:
+                raise ValueError(f"NPID: {name} must be >= 0 (Kn = cosh(w·e) with w >= 0), "
+                                 f"got {value}")
+            object.__setattr__(self, name, value)
+        object.__setattr__(self, "e_max", check.positive("e_max", self.e_max, where="NPID"))
+        # The linear part checks (and normalises) kp, ki, kd, N, Ts, limits and anti-windup.
+        try:
+            lin = self.linear()
+        except ValueError as err:
+            raise ValueError(str(err).replace("PID:", "NPID:", 1)) from None
+        for name in ("kp", "ki", "kd", "N", "Ts", "u_min", "u_max"):
+            object.__setattr__(self, name, getattr(lin, name))
+
+    @property
+    def is_limited(self) -> bool:
+        """True when the output has a limit."""
+        return self.u_min is not None or self.u_max is not None
+
+    @property
+    def gains(self) -> tuple[float, float, float]:
+        """(kp, ki, kd), the linear fixed gains."""
+        return self.kp, self.ki, self.kd
+
+    @property
+    def weights(self) -> tuple[float, float, float]:
+        """(w1, w2, w3)."""
+        return self.w1, self.w2, self.w3
+
+    def nonlinear_gains(self, e) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(Kn1, Kn2, Kn3) at error(s) ``e`` (any shape): cosh(w_i·clip(e, ±e_max)), eqs. 18–19."""
+        return _cosh_gains(np.asarray(e, dtype=float), self.w1, self.w2, self.w3, self.e_max)
+
+    def linear(self) -> PID:
+        """The linear PID with the same kp, ki, kd, N, Ts, limits and anti-windup (all w = 0)."""
+        return PID(self.kp, self.ki, self.kd, N=self.N, Ts=self.Ts, u_min=self.u_min,
+                   u_max=self.u_max, anti_windup=self.anti_windup)
+
+    def discretization(self, Ts: float | None = None) -> tuple[float, float]:
+        """Coefficients (a, c) of the linear derivative filter (see :meth:`PID.discretization`)."""
+        return self.linear().discretization(Ts)
+
+    def initial_state(self, shape: tuple[int, ...] = ()) -> PIDState:
+        """A controller at rest."""
+        return PIDState(np.zeros(shape), np.zeros(shape), np.zeros(shape))
+
+    def with_gains(self, kp: float, ki: float, kd: float, w1: float | None = None,
+                   w2: float | None = None, w3: float | None = None) -> NPID:
+        """The same structure with other gains (and, if given, other rates)."""
+        return NPID(kp, ki, kd, self.w1 if w1 is None else w1, self.w2 if w2 is None else w2,
+                    self.w3 if w3 is None else w3, e_max=self.e_max, N=self.N, Ts=self.Ts,
+                    u_min=self.u_min, u_max=self.u_max, anti_windup=self.anti_windup)
+
+    def update(self, state: PIDState, e, Ts: float | None = None) -> np.ndarray:
+        """One tick of the sampled NPID law at ``Ts`` (default ``self.Ts``); updates ``state``."""
+        ts = check.positive("Ts", Ts if Ts is not None else self.Ts, where="NPID")
+        a, c = self.discretization(ts)
+        return npid_update(state, np.asarray(e, dtype=float), self.kp, self.ki, ts, a, c,
+                           self.w1, self.w2, self.w3, self.e_max, self.u_min, self.u_max,
+                           self.anti_windup)
+
+    def __str__(self) -> str:
+        parts = [f"kp={self.kp:g}", f"ki={self.ki:g}", f"kd={self.kd:g}", f"w1={self.w1:g}",
+                 f"w2={self.w2:g}", f"w3={self.w3:g}", f"e_max={self.e_max:g}"]
+        if self.N is not None:
+            parts.append(f"N={self.N:g}")
+        if self.Ts is not None:
+            parts.append(f"Ts={self.Ts:g}")
+        if self.is_limited:
+            parts.append(f"u in [{_fmt(self.u_min, '-inf')}, {_fmt(self.u_max, 'inf')}]")
+        return "NPID(" + ", ".join(parts) + ")"
+
+
+def npid_update(state: PIDState, e: np.ndarray, kp, ki, Ts: float, a: float, c, w1, w2, w3,
+                e_max: float, u_min: float | None, u_max: float | None,
+                anti_windup: str = "clamp") -> np.ndarray:
+    """One tick of the sampled NPID law (module notes), batched; updates ``state``.
+
+    The gains and rates ``kp, ki, c, w1, w2, w3`` may be arrays broadcasting
+    against ``e`` (one set per candidate). It is :func:`pid_update` with
+    kp·Kn1(e_k), ki·Kn2(e_k) and the derivative output scaled by Kn3(e_k).
+    """
+    kn1, kn2, kn3 = _cosh_gains(e, w1, w2, w3, e_max)
+    return pid_update(state, e, kp * kn1, ki * kn2, Ts, a, c, u_min, u_max, anti_windup,
+                      d_gain=kn3)
+
+
+def _cosh_gains(e, w1, w2, w3, e_max):
+    ec = np.clip(e, -e_max, e_max)
+    return np.cosh(w1 * ec), np.cosh(w2 * ec), np.cosh(w3 * ec)
 
 
 def _fmt(x: float | None, default: str) -> str:

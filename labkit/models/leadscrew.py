@@ -7,9 +7,10 @@ motor driving a lead screw whose nut carries a table with a 9-inch stroke, a
 ±5 V drive input and a 100-pulse-per-revolution optical encoder on the screw
 shaft. It gives the four-inertia model (its eqs. 1–4, Table 1) but no
 parameter values, so the numbers here are **labkit's own**, chosen so the
-stage behaves like that table: about 1800 rpm (6 in/s with a 0.2-inch lead) at
-full drive, a mechanical time constant of a few tens of milliseconds (so the
-paper's 50 ms random input excites the dynamics), Coulomb friction, a drive
+stage behaves like that table: about 2000 rpm unloaded at 90 V and 1640 rpm
+with its friction (5.5 in/s with a 0.2-inch lead) at full drive, a mechanical
+time constant of a few tens of milliseconds (so the paper's 50 ms random input
+excites the dynamics), Coulomb friction, a drive
 dead zone and a 0.1 mm backlash between nut and table.
 
 Two models of the same machine:

@@ -1,0 +1,235 @@
+# %% [markdown]
+# # 07 — Nonlinear PID and cascade position control of a lead-screw table
+#
+# **After this notebook you can**
+# - write the NPID law of the servomechanism paper (its eqs. 17–19): separate sector-bounded
+#   gains $K_{n1}, K_{n2}, K_{n3}$ on the P, I and D terms, each $\cosh(w_i \tilde e)$ of the
+#   clamped error;
+# - see what $w_i$ and $e_{max}$ do to the gains and to the response (sliders);
+# - build the paper's cascade — an outer PD (or NPD) on position feeding the speed reference of
+#   an inner PID (or NPID) — and tune all its parameters by harmony search with eq. 20;
+# - compare PID and NPID on a constant 7-inch reference and on a sequence of references, and
+#   measure the paper's "NPID is about 40 % faster" claim on our plant.
+#
+# **It assumes** notebooks 03 (the lead-screw model) and 06 (harmony search, eq. 20).
+#
+# **Data source.** Models only: labkit's lead-screw table (`LeadScrewServo`; friction, drive
+# dead zone and limit, backlash).
+
+# %%
+import numpy as np
+import pandas as pd
+import matplotlib.pyplot as plt
+import ipywidgets as widgets
+
+from labkit.cascade import (COLUMNS, Cascade, cascade_objective, default_template,
+                            simulate_cascade)
+from labkit.controllers import NPID, PID
+from labkit.metrics import step_metrics
+from labkit.models import LeadScrewServo
+from labkit.plots import use_style, response_figure
+from labkit.tables import show
+from labkit.tuning import harmony_search
+from labkit.widgets import ResponseDashboard
+
+use_style()
+servo = LeadScrewServo()
+
+# %% [markdown]
+# ## 1. The nonlinear gains
+#
+# $$u = K_p K_{n1}(e)\, e + K_i \int K_{n2}(e)\, e\, dt + K_d K_{n3}(e)\, \dot e,
+# \qquad K_{ni}(e) = \cosh(w_i \tilde e), \quad
+# \tilde e = \begin{cases} e & |e| \le e_{max} \\ e_{max}\,\mathrm{sgn}(e) & |e| > e_{max}\end{cases}$$
+#
+# Each gain is 1 at zero error and grows to $\cosh(w_i e_{max})$ at the edge of the band:
+# a high gain while the error is large (fast approach), the linear PID's gain near the target
+# (no extra overshoot, no chattering from friction).
+
+# %%
+e = np.linspace(-2, 2, 401)
+fig, ax = plt.subplots(figsize=(8, 3.8))
+for w in (0.0, 0.5, 1.0, 1.5):
+    ax.plot(e, NPID(1.0, w1=w, e_max=1.0).nonlinear_gains(e)[0], label=f"w = {w}")
+ax.axvspan(-1, 1, color="0.92", zorder=0)
+ax.set(xlabel="error e (inches)", ylabel="nonlinear gain Kn(e)",
+       title="Kn(e) = cosh(w·ẽ), e_max = 1 in (shaded: |e| ≤ e_max)")
+ax.legend()
+plt.show()
+
+# %% [markdown]
+# The check the issue asks for: $K_{ni}(0) = 1$ and $K_{ni}(\pm e_{max}) = \cosh(w_i e_{max})$,
+# constant beyond.
+
+# %%
+# NBVAL_CHECK_OUTPUT
+npid = NPID(1.0, 1.0, 1.0, w1=0.67, w2=0.034, w3=0.93, e_max=1.0)
+for err in (0.0, 0.5, 1.0, 3.0):
+    print(f"e = {err:3}: Kn =", np.round(npid.nonlinear_gains(err), 4))
+print("cosh(w·e_max) =", np.round(np.cosh(np.array([0.67, 0.034, 0.93])), 4))
+
+# %% [markdown]
+# ## 2. The cascade and a first feel for the weights
+#
+# Outer loop: position error (inches) → speed reference (in/s, limited to ±6 in/s); inner
+# loop: speed error → drive command (±5 V); both sampled at 1 ms. Start from a hand-tuned PD–PI
+# and move the outer loop's nonlinear weight $w_1$ and band $e_{max}$. *Look for:* a larger
+# $w_1$ brings the table in faster while the error is large; the band decides where the gain
+# falls back to the linear one.
+
+# %%
+t = np.arange(0, 3.0, 1e-3)
+base = Cascade(NPID(10.0, kd=0.05, N=50.0, Ts=1e-3, u_min=-6.0, u_max=6.0),
+               NPID(2.0, 20.0, N=200.0, Ts=1e-3, u_min=-5.0, u_max=5.0))
+w1 = widgets.FloatSlider(value=0.0, min=0.0, max=1.5, step=0.05, description="outer w1")
+e_max = widgets.FloatSlider(value=1.0, min=0.2, max=4.0, step=0.1, description="e_max (in)")
+
+def run(w1, e_max):
+    outer = NPID(10.0, kd=0.05, w1=w1, e_max=e_max, N=50.0, Ts=1e-3, u_min=-6.0, u_max=6.0)
+    return simulate_cascade(servo, Cascade(outer, base.inner), t, 3.0, label="NPD–PI")
+
+ResponseDashboard({"w1": w1, "e_max": e_max}, run,
+                  reference=simulate_cascade(servo, base, t, 3.0, label="PD–PI (w = 0)"),
+                  title="a 3-inch move of the lead-screw table")
+
+# %% [markdown]
+# ## 3. Tuning every parameter by harmony search (the paper's procedure)
+#
+# Harmony search over all the cascade's parameters — 5 for the PID cascade, 10 for the NPID
+# one — with the paper's eq. 20 objective (β = 0.7) on the 7-inch reference, 4 s record, the
+# same budget for both.
+
+# %%
+t = np.arange(0, 4.0, 1e-3)
+tuned = {}
+for kind in ("PID", "NPID"):
+    objective = cascade_objective(servo, t, 7.0, cost="eq20", beta=0.7, kind=kind)
+    result = harmony_search(objective, objective.bounds, memory_size=10, improvisations=400,
+                            seed=7, progress=True)
+    tuned[kind] = default_template(kind).with_params(result.x)
+
+# %%
+# NBVAL_CHECK_OUTPUT
+for kind, cascade in tuned.items():
+    print(f"{kind} cascade:")
+    for name, value in zip(COLUMNS[kind], cascade.params()):
+        print(f"  {name:9s} = {value:.4g}")
+
+# %% [markdown]
+# ## 4. Constant reference: the paper's Table 4
+#
+# The table moves from 0 to 7 inches.
+
+# %%
+runs = {kind: simulate_cascade(servo, c, t, 7.0, label=kind) for kind, c in tuned.items()}
+paper = {"PID": (2.6625, 3.3963, 1.1772), "NPID": (1.5492, 2.4466, 0.6991)}
+rows = {}
+for kind, resp in runs.items():
+    m = resp.metrics()
+    rows[f"{kind}, labkit"] = {"rise (s)": m.rise_time, "settling (s)": m.settling_time,
+                               "overshoot (%)": m.overshoot}
+    rows[f"{kind}, paper (identified model)"] = dict(zip(["rise (s)", "settling (s)",
+                                                          "overshoot (%)"], paper[kind]))
+
+# %%
+# NBVAL_CHECK_OUTPUT
+show(pd.DataFrame(rows).T)
+
+# %%
+response_figure(list(runs.values()), title="7-inch move: PID vs NPID cascades")
+
+# %% [markdown]
+# On labkit's table both cascades are limited by the drive: at ±5 V the table cannot go faster
+# than about 5.5 in/s, so a 7-inch move takes at least 1.3 s whatever the controller does, and
+# the rise times come out close to each other. The paper's table, driven through its own
+# identified model, was far from that limit (its PID took 2.7 s to rise), which leaves room
+# for the nonlinear gains to help. The absolute numbers cannot match: the paper gives neither
+# its model's parameters nor its reference's units beyond "7 inches".
+#
+# ## 5. A sequence of references: the "40 % faster" claim
+#
+# The paper reports its NPID about 40 % faster than its PID on a sequence of changing
+# position references. Here: 0 → 3 → 7 → 2 → 5 inches, a new reference every 3 s; for each
+# move, the time from the change until the table stays within 2 % of the move.
+
+# %%
+t_seq = np.arange(0, 12.0, 1e-3)
+steps = [(0.0, 3.0), (3.0, 7.0), (6.0, 2.0), (9.0, 5.0)]
+r_seq = np.zeros_like(t_seq)
+for start, level in steps:
+    r_seq[t_seq >= start] = level
+seq = {kind: simulate_cascade(servo, c, t_seq, r_seq, label=kind) for kind, c in tuned.items()}
+
+def move_times(resp):
+    """Settling time (s) of each move, measured from the reference change."""
+    out = []
+    for k, (start, level) in enumerate(steps):
+        end = steps[k + 1][0] if k + 1 < len(steps) else t_seq[-1] + 1e-3
+        window = (t_seq >= start) & (t_seq < end)
+        before = r_seq[t_seq < start][-1] if start > 0 else 0.0
+        out.append(step_metrics(t_seq[window], resp.y[window], r_seq[window],
+                                y0=before, y_final=level).settling_time)
+    return np.array(out)
+
+# %%
+# NBVAL_CHECK_OUTPUT
+times = pd.DataFrame({kind: move_times(resp) for kind, resp in seq.items()},
+                     index=[f"{a:g} → {b:g} in" for a, b in
+                            zip([0.0] + [lvl for _, lvl in steps[:-1]], [lvl for _, lvl in steps])])
+times.loc["mean"] = times.mean()
+show(times)
+faster = 100 * (1 - times.loc["mean", "NPID"] / times.loc["mean", "PID"])
+print(f"NPID is {faster:.1f} % faster than PID on this sequence (paper: about 40 %)")
+
+# %%
+response_figure(list(seq.values()), title="a sequence of position references")
+
+# %% [markdown]
+# On this plant the NPID is less than 1 % faster, not 40 %: with the drive limit dominating
+# every move, nonlinear gains cannot buy what the motor cannot deliver. (Both outer gains also
+# ended on the search's upper bound of 20: a wider range may let either cascade go a little
+# faster, still within the drive's limit.) The paper's 40 % was measured on its own machine,
+# whose PID was far from any such limit.
+#
+# ## 6. The paper's Table 3 gains, tried on labkit's table
+#
+# The paper's gains were tuned on its own identified model, in its own units. Tried here as
+# they stand:
+
+# %%
+# NBVAL_CHECK_OUTPUT
+paper_pid = Cascade(PID(26.1677, kd=1.7924, N=50.0, Ts=1e-3, u_min=-6.0, u_max=6.0),
+                    PID(47.4250, 23.0674, 0.7043, N=200.0, Ts=1e-3, u_min=-5.0, u_max=5.0))
+paper_npid = Cascade(NPID(10.45, kd=0.0045, w1=0.67, w3=0.93, N=50.0, Ts=1e-3,
+                          u_min=-6.0, u_max=6.0),
+                     NPID(50.56, 0.0067, 5.054, w1=0.96, w2=0.034, w3=0.0456, N=200.0,
+                          Ts=1e-3, u_min=-5.0, u_max=5.0))
+for name, c in (("Table 3 PID", paper_pid), ("Table 3 NPID", paper_npid)):
+    resp = simulate_cascade(servo, c, t, 7.0)
+    if not resp.stable:
+        print(f"{name}: unstable — {resp.message}")
+        continue
+    m = resp.metrics()
+    settled = "settles" if np.isfinite(m.settling_time) else "does not settle"
+    print(f"{name}: rise {m.rise_time:.3g} s, {settled} (settling {m.settling_time:.3g} s), "
+          f"overshoot {m.overshoot:.3g} %")
+
+# %% [markdown]
+# They happen to work here: labkit's table is drive-limited, and almost any gain set strong
+# enough to saturate the drive makes the same move. That is luck, not transfer — gains belong
+# to a plant *and* its units, and the paper's were tuned on its own identified model. The
+# procedure transfers; the numbers need not.
+#
+# ## Try this
+# - Change β to 0.3 in section 3: does the NPID's advantage grow when the objective rewards
+#   speed?
+# - Take the drive limit away (`LeadScrewServo(u_max=20)`) and re-run sections 3–5. Does the
+#   NPID pull ahead once the motor can deliver more?
+# - Set every $w_i$ of the tuned NPID to zero (`.as_kind("PID")`): how much of its behaviour
+#   was the nonlinearity?
+#
+# ## Summary
+# NPID multiplies each PID term by a bounded, error-dependent gain. Tuned by harmony search on
+# the same objective and budget, it can beat a PID — but on a drive-limited plant the motor,
+# not the controller, sets the pace, and a claim like "40 % faster" is a property of the plant
+# it was measured on. **Next:** notebook 08 compensates friction the model does not know.

@@ -1,0 +1,158 @@
+# %% [markdown]
+# # 08 — Internal Model Control against friction the model does not know
+#
+# **After this notebook you can**
+# - explain the cascade of the high-precision linear slide paper (Mekid and Olejniczak, 2000):
+#   an outer P position loop, an inner PID speed loop, both at 330 Hz;
+# - explain how Internal Model Control (IMC) estimates an unknown resistant torque from the
+#   modelling error at acceleration level and cancels it;
+# - reproduce the paper's result — a PID needs a long time to overcome the resistant torque,
+#   IMC compensates almost at once — and its price: noise from differentiating the position
+#   twice, traded by the filter's cut-off.
+#
+# **It assumes** notebooks 01 (PID) and 04 (sampled loops).
+#
+# **Data source.** Models only; `SOURCE` is not used here.
+
+# %%
+import numpy as np
+import pandas as pd
+import matplotlib.pyplot as plt
+import ipywidgets as widgets
+
+from labkit.imc import IMC, LinearSlide, simulate_slide
+from labkit.plots import use_style
+from labkit.tables import show
+from labkit.widgets import ResponseDashboard
+
+use_style()
+
+# %% [markdown]
+# ## 1. The plant and the scheme
+#
+# The slide's motor is current-driven, so the paper models it as a pure inertia,
+# $J\ddot\theta = K_m i$ (its eqs. 1–4). The real slide adds what the model lacks: a
+# *prerolling* friction torque — the elastic, then sliding, resistance of the roller contact
+# before it rolls freely (here a Dahl model) — and loads.
+#
+# IMC runs the model beside the plant. From the commanded current it predicts the
+# acceleration $K_m i/J$; from the encoder it measures it, by differentiating the position
+# twice. The difference is the unknown torque divided by $J$; low-pass filtered at $f_c$ and
+# scaled by $J/K_m$ it becomes an extra current command that cancels the torque.
+
+# %%
+slide = LinearSlide()
+pid_only = IMC(J=slide.J, Km=slide.Km, enabled=False)
+with_imc = IMC(J=slide.J, Km=slide.Km, enabled=True)
+print(slide)
+print(with_imc)
+
+# %% [markdown]
+# ## 2. A resistant torque appears
+#
+# A constant load torque of 0.05 N·m switches on at 0.5 s while the slide holds its position.
+# Without IMC only the PID's integral can remove the error it causes; with IMC the estimate
+# catches up within the filter's time constant.
+
+# %%
+t = np.arange(0, 2.0, 1 / 3300)
+load = np.where(t >= 0.5, 0.05, 0.0)
+runs = {name: simulate_slide(slide, c, t, 0.0, disturbance=load, label=name)
+        for name, c in (("PID alone", pid_only), ("PID + IMC", with_imc))}
+
+def recovery(resp, band=20e-6, after=0.5):
+    """Time after the torque step until the error stays inside ±band (s)."""
+    late = resp.t >= after
+    outside = np.flatnonzero(late & (np.abs(resp.y) > band))
+    return (resp.t[outside[-1]] - after) if outside.size else 0.0
+
+# %%
+# NBVAL_CHECK_OUTPUT
+table = pd.DataFrame({name: {"peak error (µrad)": 1e6 * np.max(np.abs(r.y[t >= 0.5])),
+                             "recovery to ±20 µrad (s)": recovery(r),
+                             "final torque estimate (N·m)": r.tau_hat[-1]}
+                      for name, r in runs.items()}).T
+show(table)
+
+# %%
+fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True)
+for name, r in runs.items():
+    ax1.plot(r.t, 1e6 * r.y, label=name)
+    ax2.plot(r.t, r.tau_hat, label=f"{name}: torque estimate")
+ax2.plot(t, load, "k--", lw=1, label="actual load torque")
+ax1.set(ylabel="position error (µrad)", title="a 0.05 N·m load appears at 0.5 s")
+ax2.set(xlabel="time t (s)", ylabel="torque (N·m)")
+ax1.legend()
+ax2.legend(fontsize=8)
+plt.show()
+
+# %% [markdown]
+# ## 3. Prerolling friction: the paper's result
+#
+# A small position step (0.1 mrad of roller angle, 1 µm of table travel) lives entirely in
+# the prerolling regime. The paper reports that its PID needed about 0.8 s to overcome the
+# resistant torque while IMC compensated almost at once.
+
+# %%
+# NBVAL_CHECK_OUTPUT
+t = np.arange(0, 1.5, 1 / 3300)
+step = np.full(t.size, 1e-4)
+rows = {}
+for name, c in (("PID alone", pid_only), ("PID + IMC", with_imc)):
+    m = simulate_slide(slide, c, t, step).metrics(settling_band=0.05)
+    rows[name] = {"rise (ms)": 1e3 * m.rise_time, "settling to 5 % (s)": m.settling_time,
+                  "overshoot (%)": m.overshoot}
+rows["paper"] = {"rise (ms)": np.nan, "settling to 5 % (s)": np.nan, "overshoot (%)": np.nan}
+prerolling = pd.DataFrame(rows).T
+show(prerolling.drop(index="paper"))
+print("paper: PID about 0.8 s to overcome the resistant torque, IMC 'almost at once'")
+
+# %% [markdown]
+# The same shape as the paper: the PID alone creeps up on the target while its integral
+# winds up against the friction; IMC removes the friction's effect within a few samples.
+# The numbers differ from the paper's — its friction parameters are not published; labkit's
+# are chosen for a plausible 4 µm prerolling distance (see `labkit/imc.py`).
+#
+# ## 4. The price: noise from differentiating twice, and the filter that trades it
+#
+# The acceleration is measured by differentiating a quantised position twice: every encoder
+# count becomes a spike. The low-pass filter's cut-off $f_c$ decides how much of that noise
+# reaches the current — and how fast the estimate follows a real torque. *Look for:* a higher
+# cut-off recovers faster from the load and makes the current (bottom) noisier.
+
+# %%
+noisy = LinearSlide(noise_std=slide.resolution)
+t = np.arange(0, 2.0, 1 / 3300)
+load = np.where(t >= 0.5, 0.05, 0.0)
+cutoff = widgets.SelectionSlider(options=[2.0, 5.0, 10.0, 20.0, 40.0], value=10.0,
+                                 description="f_c (Hz)")
+
+def run_cutoff(f_c):
+    resp = simulate_slide(noisy, with_imc.replace(f_c=f_c), t, 0.0, disturbance=load,
+                          rng=1, label=f"IMC, f_c = {f_c:g} Hz")
+    return resp, (f"current noise before the load: {1e3 * np.std(resp.u[t < 0.5]):.2f} mA rms; "
+                  f"recovery {recovery(resp):.2f} s")
+
+ResponseDashboard({"f_c": cutoff}, run_cutoff, title="IMC filter cut-off")
+
+# %%
+# NBVAL_CHECK_OUTPUT
+trade = {}
+for f_c in (2.0, 5.0, 10.0, 20.0, 40.0):
+    resp, _ = run_cutoff(f_c)
+    trade[f"{f_c:g} Hz"] = {"current noise (mA rms)": 1e3 * np.std(resp.u[t < 0.5]),
+                            "recovery (s)": recovery(resp)}
+show(pd.DataFrame(trade).T)
+
+# %% [markdown]
+# ## Try this
+# - Give the model a wrong inertia: `with_imc.replace(J=2 * slide.J)`. Does IMC still help?
+#   When does it destabilise the loop?
+# - Make the encoder ten times coarser (`LinearSlide(resolution=10 * slide.resolution)`):
+#   which cut-off would you choose now?
+#
+# ## Summary
+# IMC turns the model's error into an estimate of the torque the model does not know and
+# cancels it: a load or prerolling friction that a PID needs its slow integral to overcome is
+# compensated within the filter's time constant. Its price is the noise of a twice
+# differentiated position, traded by the filter cut-off.
