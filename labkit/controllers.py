@@ -342,3 +342,17 @@ def _cosh_gains(e, w1, w2, w3, e_max):
 
 def _fmt(x: float | None, default: str) -> str:
     return default if x is None else f"{x:g}"
+
+
+def __getattr__(name: str):
+    # The cascade and IMC controllers live in their own modules because each brings its
+    # plant and simulator; they are importable from here as the design names them.
+    if name == "Cascade":
+        from .cascade import Cascade
+
+        return Cascade
+    if name == "IMC":
+        from .imc import IMC
+
+        return IMC
+    raise AttributeError(f"module 'labkit.controllers' has no attribute {name!r}")
