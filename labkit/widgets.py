@@ -12,6 +12,7 @@ from __future__ import annotations
 import io
 import math
 import time
+from abc import ABC, abstractmethod
 from dataclasses import replace
 
 import ipywidgets as w
@@ -30,7 +31,7 @@ from .sim import Response, closed_loop, open_loop
 __all__ = ["Dashboard", "MotorDashboard", "ResponseDashboard"]
 
 
-class Dashboard:
+class Dashboard(ABC):
     """One reusable figure redrawn from a set of controls.
 
     Subclasses build ``self.fig``, the controls and the artists that move
@@ -155,8 +156,9 @@ class Dashboard:
         PIL.Image.fromarray(rgba).save(buf, format="png", compress_level=1)
         return buf.getvalue()
 
-    def redraw(self, **values) -> None:  # pragma: no cover - abstract
-        raise NotImplementedError
+    @abstractmethod
+    def redraw(self, **values) -> None:
+        """Move the artists for these control values (each dashboard says how)."""
 
     def _on_change(self, _change) -> None:
         if not self._setting:
