@@ -1,0 +1,362 @@
+"""The labkit rig wire protocol 1.0 (``firmware/PROTOCOL.md``): pure functions, no I/O.
+
+A payload is ``type u8 | seq u16 | body`` (little-endian, f32 floats); a frame on the
+wire is COBS(payload | crc16 LE) followed by ``0x00``, with crc = CRC-16/CCITT-FALSE
+(``binascii.crc_hqx(payload, 0xFFFF)``).
+
+* :func:`encode` / :func:`decode` — one frame object ⇄ wire bytes. :func:`decode`
+  raises only :class:`ProtocolError` (a ``ValueError``).
+* :class:`FrameReader` — a streaming decoder: ``feed(bytes)`` returns the frames
+  completed so far, resynchronises at every ``0x00`` and counts rejected frames; it
+  never raises.
+"""
+
+from __future__ import annotations
+
+import binascii
+import struct
+from dataclasses import dataclass
+from typing import ClassVar
+
+__all__ = ["ProtocolError", "PROTOCOL_MAJOR", "PROTOCOL_MINOR", "MAX_PAYLOAD", "crc16",
+           "cobs_encode", "cobs_decode", "encode", "decode", "decode_payload", "FrameReader",
+           "Hello", "SetMode", "SetVoltage", "SetReference", "SetGains", "Stream", "Ping",
+           "ClearWatchdog", "Stop", "Info", "Sample", "Ack", "Pong", "Status", "FRAME_TYPES",
+           "MODE_OFF", "MODE_OPEN_LOOP", "MODE_PID", "FLAG_WATCHDOG", "FLAG_STOPPED",
+           "FLAG_SATURATED", "ACK_OK", "ACK_BAD_VALUE", "ACK_REFUSED"]
+
+PROTOCOL_MAJOR = 1
+PROTOCOL_MINOR = 0
+MAX_PAYLOAD = 64
+_HEAD = struct.Struct("<BH")
+
+MODE_OFF, MODE_OPEN_LOOP, MODE_PID = 0, 1, 2
+FLAG_WATCHDOG, FLAG_STOPPED, FLAG_SATURATED = 0x01, 0x02, 0x04
+ACK_OK, ACK_BAD_VALUE, ACK_REFUSED = 0, 1, 2
+
+
+class ProtocolError(ValueError):
+    """A frame that breaks the protocol (bad COBS, length, CRC or type)."""
+
+
+def crc16(data: bytes) -> int:
+    """CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF, no reflection, no final xor)."""
+    return binascii.crc_hqx(bytes(data), 0xFFFF)
+
+
+def cobs_encode(data: bytes) -> bytes:
+    """Consistent Overhead Byte Stuffing: the result holds no 0x00 (delimiter not added)."""
+    # Wikipedia's convention: a full 254-byte run at the very end gets no extra 0x01 block.
+    out = bytearray([0])
+    code_at, code = 0, 1
+    n = len(data)
+    for i, byte in enumerate(data):
+        if byte == 0:
+            out[code_at] = code
+            code_at, code = len(out), 1
+            out.append(0)
+            continue
+        out.append(byte)
+        code += 1
+        if code == 0xFF:
+            out[code_at] = code
+            code_at, code = len(out), 1
+            if i + 1 < n:
+                out.append(0)
+            else:
+                return bytes(out)
+    out[code_at] = code
+    return bytes(out)
+
+
+def cobs_decode(data: bytes) -> bytes:
+    """Inverse of :func:`cobs_encode` (without the delimiter); ProtocolError if malformed."""
+    out = bytearray()
+    i, n = 0, len(data)
+    if n == 0:
+        raise ProtocolError("empty COBS block")
+    while i < n:
+        code = data[i]
+        if code == 0:
+            raise ProtocolError(f"COBS: zero byte at offset {i}")
+        end = i + code
+        if end > n:
+            raise ProtocolError(f"COBS: code {code} at offset {i} runs past the end ({n} bytes)")
+        block = data[i + 1:end]
+        if 0 in block:
+            raise ProtocolError("COBS: zero byte inside a block")
+        out += block
+        i = end
+        if code < 0xFF and i < n:
+            out.append(0)
+    return bytes(out)
+
+
+# ------------------------------------------------------------------------ frames
+@dataclass(frozen=True)
+class _Frame:
+    TYPE: ClassVar[int] = 0
+    FMT: ClassVar[struct.Struct] = struct.Struct("<")
+    seq: int = 0
+
+    def body(self) -> tuple:
+        return ()
+
+    def pack(self) -> bytes:
+        """The payload: type | seq | body (no CRC, no COBS)."""
+        return _HEAD.pack(self.TYPE, self.seq & 0xFFFF) + self.FMT.pack(*self.body())
+
+    @classmethod
+    def from_body(cls, seq: int, values: tuple):
+        return cls(seq, *values)
+
+    @classmethod
+    def unpack(cls, payload: bytes):
+        """Parse a payload of this type (ProtocolError on a bad type or length)."""
+        if len(payload) != 3 + cls.FMT.size:
+            raise ProtocolError(f"{cls.__name__}: payload of {len(payload)} bytes, "
+                                f"expected {3 + cls.FMT.size}")
+        ftype, seq = _HEAD.unpack_from(payload)
+        if ftype != cls.TYPE:
+            raise ProtocolError(f"{cls.__name__}: type 0x{ftype:02x}, expected 0x{cls.TYPE:02x}")
+        return cls.from_body(seq, cls.FMT.unpack_from(payload, 3))
+
+
+@dataclass(frozen=True)
+class Hello(_Frame):
+    TYPE: ClassVar[int] = 0x01
+
+
+@dataclass(frozen=True)
+class SetMode(_Frame):
+    TYPE: ClassVar[int] = 0x02
+    FMT: ClassVar[struct.Struct] = struct.Struct("<B")
+    mode: int = MODE_OFF
+
+    def body(self):
+        return (self.mode,)
+
+
+@dataclass(frozen=True)
+class SetVoltage(_Frame):
+    TYPE: ClassVar[int] = 0x03
+    FMT: ClassVar[struct.Struct] = struct.Struct("<f")
+    volts: float = 0.0
+
+    def body(self):
+        return (self.volts,)
+
+
+@dataclass(frozen=True)
+class SetReference(_Frame):
+    TYPE: ClassVar[int] = 0x04
+    FMT: ClassVar[struct.Struct] = struct.Struct("<f")
+    reference: float = 0.0
+
+    def body(self):
+        return (self.reference,)
+
+
+@dataclass(frozen=True)
+class SetGains(_Frame):
+    TYPE: ClassVar[int] = 0x05
+    FMT: ClassVar[struct.Struct] = struct.Struct("<ffffffB")
+    kp: float = 0.0
+    ki: float = 0.0
+    kd: float = 0.0
+    N: float = 0.0
+    u_min: float = 0.0
+    u_max: float = 0.0
+    anti_windup: int = 1
+
+    def body(self):
+        return (self.kp, self.ki, self.kd, self.N, self.u_min, self.u_max, self.anti_windup)
+
+
+@dataclass(frozen=True)
+class Stream(_Frame):
+    TYPE: ClassVar[int] = 0x06
+    FMT: ClassVar[struct.Struct] = struct.Struct("<BH")
+    on: int = 1
+    decimation: int = 1
+
+    def body(self):
+        return (self.on, self.decimation)
+
+
+@dataclass(frozen=True)
+class Ping(_Frame):
+    TYPE: ClassVar[int] = 0x07
+    FMT: ClassVar[struct.Struct] = struct.Struct("<I")
+    token: int = 0
+
+    def body(self):
+        return (self.token,)
+
+
+@dataclass(frozen=True)
+class ClearWatchdog(_Frame):
+    TYPE: ClassVar[int] = 0x08
+
+
+@dataclass(frozen=True)
+class Stop(_Frame):
+    TYPE: ClassVar[int] = 0x09
+
+
+@dataclass(frozen=True)
+class Info(_Frame):
+    TYPE: ClassVar[int] = 0x81
+    FMT: ClassVar[struct.Struct] = struct.Struct("<BBHB16s")
+    major: int = PROTOCOL_MAJOR
+    minor: int = PROTOCOL_MINOR
+    tick_hz: int = 1000
+    sensor: int = 0
+    name: str = ""
+
+    def body(self):
+        raw = self.name.encode("ascii")
+        if len(raw) > 16:
+            raise ProtocolError(f"Info: name {self.name!r} is longer than 16 bytes")
+        return (self.major, self.minor, self.tick_hz, self.sensor, raw)
+
+    @classmethod
+    def from_body(cls, seq, values):
+        *head, raw = values
+        try:
+            name = raw.rstrip(b"\0").decode("ascii")
+        except UnicodeDecodeError:
+            raise ProtocolError("Info: name is not ASCII") from None
+        return cls(seq, *head, name)
+
+
+@dataclass(frozen=True)
+class Sample(_Frame):
+    TYPE: ClassVar[int] = 0x82
+    FMT: ClassVar[struct.Struct] = struct.Struct("<IfffB")
+    time_us: int = 0
+    u: float = 0.0
+    y: float = 0.0
+    r: float = 0.0
+    flags: int = 0
+
+    def body(self):
+        return (self.time_us & 0xFFFFFFFF, self.u, self.y, self.r, self.flags)
+
+
+@dataclass(frozen=True)
+class Ack(_Frame):
+    TYPE: ClassVar[int] = 0x83
+    FMT: ClassVar[struct.Struct] = struct.Struct("<BB")
+    acked: int = 0
+    status: int = ACK_OK
+
+    def body(self):
+        return (self.acked, self.status)
+
+
+@dataclass(frozen=True)
+class Pong(_Frame):
+    TYPE: ClassVar[int] = 0x84
+    FMT: ClassVar[struct.Struct] = struct.Struct("<I")
+    token: int = 0
+
+    def body(self):
+        return (self.token,)
+
+
+@dataclass(frozen=True)
+class Status(_Frame):
+    TYPE: ClassVar[int] = 0x85
+    FMT: ClassVar[struct.Struct] = struct.Struct("<BHH")
+    flags: int = 0
+    rx_bad: int = 0
+    tx_dropped: int = 0
+
+    def body(self):
+        return (self.flags, self.rx_bad, self.tx_dropped)
+
+
+FRAME_TYPES: dict[int, type[_Frame]] = {cls.TYPE: cls for cls in (
+    Hello, SetMode, SetVoltage, SetReference, SetGains, Stream, Ping, ClearWatchdog, Stop,
+    Info, Sample, Ack, Pong, Status)}
+"""Frame class by type byte."""
+
+
+# ------------------------------------------------------------------- encode/decode
+def encode(frame: _Frame) -> bytes:
+    """The bytes on the wire for one frame: COBS(payload | crc16 LE) + 0x00."""
+    try:
+        payload = frame.pack()
+    except struct.error as exc:
+        raise ProtocolError(f"{type(frame).__name__}: {exc}") from None
+    return cobs_encode(payload + struct.pack("<H", crc16(payload))) + b"\0"
+
+
+def decode_payload(payload: bytes) -> _Frame:
+    """Parse a payload (after the CRC is checked) into its frame object."""
+    if len(payload) < 3:
+        raise ProtocolError(f"payload of {len(payload)} bytes is shorter than type + seq")
+    cls = FRAME_TYPES.get(payload[0])
+    if cls is None:
+        raise ProtocolError(f"unknown frame type 0x{payload[0]:02x}")
+    return cls.unpack(payload)
+
+
+def decode(data: bytes) -> _Frame:
+    """Decode one frame from its wire bytes (the trailing 0x00 is optional)."""
+    data = bytes(data)
+    if data.endswith(b"\0"):
+        data = data[:-1]
+    raw = cobs_decode(data)
+    if len(raw) < 5:
+        raise ProtocolError(f"frame of {len(raw)} bytes is too short")
+    payload, crc = raw[:-2], struct.unpack("<H", raw[-2:])[0]
+    if len(payload) > MAX_PAYLOAD:
+        raise ProtocolError(f"payload of {len(payload)} bytes exceeds {MAX_PAYLOAD}")
+    if crc16(payload) != crc:
+        raise ProtocolError(f"bad CRC 0x{crc:04x} (computed 0x{crc16(payload):04x})")
+    return decode_payload(payload)
+
+
+class FrameReader:
+    """Streaming decoder: feed it bytes as they arrive, get whole frames back.
+
+    Resynchronises at every 0x00; a frame with bad COBS, length, CRC or type is
+    counted in :attr:`rejected` and dropped. Empty blocks (0x00 0x00) are ignored.
+    """
+
+    _MAX_BLOCK = MAX_PAYLOAD + 2 + MAX_PAYLOAD // 254 + 2
+
+    def __init__(self) -> None:
+        self._buf = bytearray()
+        self._overflow = False
+        self.rejected = 0
+        self.accepted = 0
+
+    def feed(self, data: bytes) -> list[_Frame]:
+        frames = []
+        start = 0
+        data = bytes(data)
+        while True:
+            end = data.find(b"\0", start)
+            if end < 0:
+                self._buf += data[start:]
+                if len(self._buf) > self._MAX_BLOCK:  # no delimiter in sight: drop
+                    self._buf.clear()
+                    self._overflow = True
+                return frames
+            block = bytes(self._buf) + data[start:end] if self._buf else data[start:end]
+            self._buf.clear()
+            overflow, self._overflow = self._overflow, False
+            start = end + 1
+            if overflow:
+                self.rejected += 1
+                continue
+            if not block:
+                continue
+            try:
+                frames.append(decode(block))
+                self.accepted += 1
+            except ProtocolError:
+                self.rejected += 1

@@ -1,0 +1,133 @@
+"""The wire protocol codec (labkit.rig.protocol) and the shared vectors."""
+
+import json
+import random
+
+import pytest
+
+from labkit.rig import protocol as p
+from labkit.rig import vectors
+
+
+def test_crc_check_string():
+    assert p.crc16(b"123456789") == 0x29B1
+
+
+@pytest.mark.parametrize("name,frame", vectors.example_frames())
+def test_round_trip_every_frame_type(name, frame):
+    wire = p.encode(frame)
+    assert wire.endswith(b"\0") and 0 not in wire[:-1]
+    assert p.decode(wire) == frame
+    assert type(frame).unpack(frame.pack()) == frame
+
+
+def test_every_type_has_a_vector():
+    assert {type(f).TYPE for _, f in vectors.example_frames()} == set(p.FRAME_TYPES)
+
+
+def test_vectors_file_is_current():
+    on_disk = json.loads(vectors.VECTORS_PATH.read_text(encoding="utf-8"))
+    assert on_disk == json.loads(json.dumps(vectors.build()))
+    for entry in on_disk["frames"]:
+        assert p.decode(bytes.fromhex(entry["wire_hex"])).pack().hex() == entry["payload_hex"]
+
+
+@pytest.mark.parametrize("raw,encoded", [
+    (b"", b"\x01"), (b"\0", b"\x01\x01"), (b"\0\0", b"\x01\x01\x01"),
+    (b"\x11\x22\x00\x33", b"\x03\x11\x22\x02\x33"),
+    (bytes(range(1, 255)), b"\xff" + bytes(range(1, 255))),
+    (bytes(range(1, 256)), b"\xff" + bytes(range(1, 255)) + b"\x02\xff"),
+    (b"\0" + bytes(range(1, 255)), b"\x01\xff" + bytes(range(1, 255))),
+])
+def test_cobs_edge_cases(raw, encoded):
+    assert p.cobs_encode(raw) == encoded
+    assert p.cobs_decode(encoded) == raw
+
+
+def test_cobs_long_runs_of_zeros_and_nonzeros():
+    for raw in (bytes(300), b"\x07" * 600, (b"\0" + b"\x05" * 253) * 3):
+        enc = p.cobs_encode(raw)
+        assert 0 not in enc and p.cobs_decode(enc) == raw
+
+
+@pytest.mark.parametrize("bad", [b"", b"\x00", b"\x05\x01", b"\x03\x01\x00"])
+def test_cobs_rejects_malformed(bad):
+    with pytest.raises(p.ProtocolError):
+        p.cobs_decode(bad)
+
+
+def test_decode_rejects_bad_crc_length_and_type():
+    wire = bytearray(p.encode(p.Ping(seq=1, token=5)))
+    raw = p.cobs_decode(bytes(wire[:-1]))
+    with pytest.raises(p.ProtocolError, match="CRC"):
+        p.decode(p.cobs_encode(raw[:-1] + bytes([raw[-1] ^ 1])))
+    short = b"\x07\x01\x00\x05"  # Ping with a 1-byte body
+    with pytest.raises(p.ProtocolError, match="expected"):
+        p.decode(p.cobs_encode(short + p.crc16(short).to_bytes(2, "little")))
+    unknown = b"\x42\x00\x00"
+    with pytest.raises(p.ProtocolError, match="unknown"):
+        p.decode(p.cobs_encode(unknown + p.crc16(unknown).to_bytes(2, "little")))
+
+
+def test_reader_resyncs_after_garbage_and_split_feeds():
+    frames = [p.Sample(seq=i, time_us=1000 * i, u=1.0, y=2.0, r=0.0) for i in range(5)]
+    stream = b"\x13\x37garbage\0" + b"".join(p.encode(f) for f in frames[:2]) + b"\xff" * 200 + \
+        b"\0" + b"".join(p.encode(f) for f in frames[2:])
+    reader = p.FrameReader()
+    got = []
+    for i in range(0, len(stream), 7):  # arbitrary chunking
+        got += reader.feed(stream[i:i + 7])
+    assert got == frames
+    assert reader.rejected == 2  # the leading garbage, the 0xff run
+
+
+def test_one_percent_corruption_rejected_never_accepted_wrongly():
+    rng = random.Random(1)
+    sent = [p.Sample(seq=i & 0xFFFF, time_us=i * 1000, u=rng.uniform(-12, 12),
+                     y=rng.uniform(-400, 400), r=0.0, flags=i & 7) for i in range(20000)]
+    sent = [p.decode(p.encode(f)) for f in sent]  # f32-rounded
+    stream = bytearray(b"".join(p.encode(f) for f in sent))
+    hits = 0
+    for i in range(len(stream)):
+        if rng.random() < 0.01:
+            stream[i] = rng.randrange(256)
+            hits += 1
+    reader = p.FrameReader()
+    got = reader.feed(bytes(stream))
+    by_seq = {f.time_us: f for f in sent}
+    assert all(by_seq.get(f.time_us) == f for f in got), "a corrupted frame was accepted"
+    assert len(got) + reader.rejected >= 0.99 * len(sent)
+    assert 0.5 * hits < reader.rejected <= hits + 1
+    assert len(got) > 0.75 * len(sent)  # a 21-byte frame survives 1 % with p = 0.81
+
+
+try:
+    from hypothesis import given
+    from hypothesis import strategies as st
+except ImportError:  # hypothesis is not in environment.txt
+    given = None
+
+
+def _decode_only_protocol_error(data: bytes) -> None:
+    try:
+        p.decode(data)
+    except p.ProtocolError:
+        pass
+
+
+if given is not None:
+    @given(st.binary(max_size=80))
+    def test_fuzz_decoder_raises_only_protocol_error(data):
+        _decode_only_protocol_error(data)
+else:
+    def test_fuzz_decoder_raises_only_protocol_error():
+        rng = random.Random(7)
+        valid = [p.encode(f) for _, f in vectors.example_frames()]
+        for i in range(5000):
+            if i % 2:  # mutate a valid frame: gets past COBS more often
+                data = bytearray(rng.choice(valid))
+                data[rng.randrange(len(data))] = rng.randrange(256)
+            else:
+                data = bytearray(rng.randbytes(rng.randrange(0, 80)))
+            _decode_only_protocol_error(bytes(data))
+            p.FrameReader().feed(bytes(data))
