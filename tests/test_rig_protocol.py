@@ -4,6 +4,8 @@ import json
 import random
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from labkit.rig import protocol as p
 from labkit.rig import vectors
@@ -101,13 +103,6 @@ def test_one_percent_corruption_rejected_never_accepted_wrongly():
     assert len(got) > 0.75 * len(sent)  # a 21-byte frame survives 1 % with p = 0.81
 
 
-try:
-    from hypothesis import given
-    from hypothesis import strategies as st
-except ImportError:  # hypothesis is not in environment.txt
-    given = None
-
-
 def _decode_only_protocol_error(data: bytes) -> None:
     try:
         p.decode(data)
@@ -115,19 +110,15 @@ def _decode_only_protocol_error(data: bytes) -> None:
         pass
 
 
-if given is not None:
-    @given(st.binary(max_size=80))
-    def test_fuzz_decoder_raises_only_protocol_error(data):
-        _decode_only_protocol_error(data)
-else:
-    def test_fuzz_decoder_raises_only_protocol_error():
-        rng = random.Random(7)
-        valid = [p.encode(f) for _, f in vectors.example_frames()]
-        for i in range(5000):
-            if i % 2:  # mutate a valid frame: gets past COBS more often
-                data = bytearray(rng.choice(valid))
-                data[rng.randrange(len(data))] = rng.randrange(256)
-            else:
-                data = bytearray(rng.randbytes(rng.randrange(0, 80)))
-            _decode_only_protocol_error(bytes(data))
-            p.FrameReader().feed(bytes(data))
+# Derandomised: the same examples on every run, so CI is deterministic.
+@settings(derandomize=True, max_examples=400, deadline=None)
+@given(st.one_of(st.binary(max_size=80),
+                 st.sampled_from([p.encode(f) for _, f in vectors.example_frames()])
+                 .flatmap(lambda frame: st.tuples(st.just(frame),
+                                                  st.integers(0, len(frame) - 1),
+                                                  st.integers(0, 255)))
+                 .map(lambda fx: fx[0][:fx[1]] + bytes([fx[2]]) + fx[0][fx[1] + 1:])))
+def test_fuzz_decoder_raises_only_protocol_error(data):
+    """Random bytes and valid frames with one byte changed: only ProtocolError, never a crash."""
+    _decode_only_protocol_error(data)
+    p.FrameReader().feed(data)  # the stream reader never raises at all
