@@ -1,0 +1,149 @@
+# %% [markdown]
+# # 09 — The lab session: record, identify, tune, run on the board
+#
+# **After this notebook you can**
+# - connect to the motor rig (or the virtual rig that speaks the same protocol) and check it;
+# - record a step test and a pseudo-random test, each streamed to disk as it arrives;
+# - identify a model from your recording and tune a PI from it;
+# - download the gains to the board, run the loop there at 1 kHz, and compare what the rig did
+#   with what the model predicted.
+#
+# **It assumes** notebooks 02 (identification) and 04 (tuning from a step).
+#
+# **Data source.** `SOURCE = "virtual"` runs a simulated board behind a pseudo-terminal
+# (`labkit.rig.VirtualRig`): the same serial protocol, the lab's small motor with its dead
+# zone and friction, a tachometer through a 10-bit ADC, in real time. Set `SOURCE = "auto"` to
+# find an Arduino by its USB id, or give the port (`"/dev/ttyACM0"`, `"COM3"`); flash
+# `firmware/` first (see `firmware/README.md`). Recordings go to `RECORDINGS`.
+#
+# The numbers of this notebook come from a live (if simulated) experiment, so they differ a
+# little from run to run — as a rig's do.
+
+# %%
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from labkit import PID, closed_loop
+from labkit.data import load
+from labkit.identify import arx
+from labkit.plots import use_style, response_figure
+from labkit.rig import connect
+from labkit.sim import Response
+from labkit.tables import show
+from labkit.tuning import reaction_curve
+
+use_style()
+SOURCE = "virtual"
+RECORDINGS = Path(tempfile.mkdtemp(prefix="labkit-recordings-"))
+
+# %% [markdown]
+# ## 1. Connect and check
+#
+# `connect` opens the port, asks the board who it is (retrying while an Arduino resets on
+# open) and refuses a firmware whose protocol version does not match. The `Rig` keeps the
+# board's watchdog fed from a background thread; if this notebook dies, the board stops the
+# motor by itself within 200 ms.
+
+# %%
+# NBVAL_IGNORE_OUTPUT
+rig = connect(SOURCE)
+print(rig)
+print(f"board: {rig.info.name}, protocol {rig.info.major}.{rig.info.minor}, "
+      f"{rig.info.tick_hz} Hz control tick")
+
+# %% [markdown]
+# ## 2. A step test
+#
+# 6 V at 0.1 s, one second in all, every sample streamed to `RECORDINGS/step.csv` as it
+# arrives.
+
+# %%
+# NBVAL_IGNORE_OUTPUT
+step = rig.step_test(6.0, 1.0, path=RECORDINGS / "step.csv")
+print(step)
+print(f"frames lost: {rig.lost}, rejected: {rig.rejected}")
+curve = reaction_curve(step)
+print(curve)
+
+# %%
+fig = step.plot()
+fig.axes[0].plot(step.t, curve.tangent(step.t), "C1--", lw=1, label="inflection tangent")
+fig.axes[0].legend()
+fig
+
+# %% [markdown]
+# ## 3. A pseudo-random test, and a model from it
+#
+# Random ±3 V around 6 V, a new level at most every 50 ms, 4 s. The first 70 % estimates an
+# ARX model, the rest validates it in free run.
+
+# %%
+# NBVAL_IGNORE_OUTPUT
+prbs = rig.prbs_test(3.0, 4.0, offset=6.0, hold=0.05, path=RECORDINGS / "prbs.csv")
+est, val = prbs.split(0.7)
+model = arx(est, na=2, nb=2, nk=1)
+print(model)
+print(f"free-run validation fit: {model.compare(val)['fit_percent']:.1f} %")
+
+# %% [markdown]
+# ## 4. Tune, download, run on the board
+#
+# A SIMC PI from the step's reaction curve ($\tau_c = L$), sampled at the board's 1 kHz with
+# the drive's 0–12 V limits, predicted on the identified model and then run on the board for a
+# 200 rad/s step.
+
+# %%
+# NBVAL_IGNORE_OUTPUT
+gains = curve.simc()
+pid = PID(gains.kp, gains.ki, Ts=1 / rig.info.tick_hz, u_min=0.0, u_max=12.0)
+print(pid)
+measured = rig.closed_loop_test(pid, 200.0, 0.6, pre=0.1, path=RECORDINGS / "closed.csv")
+t = measured.t
+reference = np.where(t >= 0.1, 200.0, 0.0)
+predicted = closed_loop(model, pid, t, r=reference, label="predicted on the ARX model")
+on_board = Response(t, measured.r, measured.y, measured.u, label="measured on the rig",
+                    y_label="speed ω (rad/s)", u_label="voltage u (V)")
+response_figure([on_board, predicted], title="the same PI: rig vs model")
+
+# %% [markdown]
+# The rig starts from whatever the previous test left — here the motor is still coasting down
+# from the pseudo-random test when the recording begins — and its tachometer is noisy; the
+# model knows neither. Compare the two from the reference step on:
+
+# %%
+# NBVAL_IGNORE_OUTPUT
+window = t >= 0.1
+rows = {}
+for name, resp in (("rig", on_board), ("ARX model", predicted)):
+    m = Response(t[window] - 0.1, reference[window], resp.y[window], resp.u[window]).metrics()
+    rows[name] = {"rise (ms)": 1e3 * m.rise_time, "settling (ms)": 1e3 * m.settling_time,
+                  "overshoot (%)": m.overshoot}
+show(pd.DataFrame(rows).T)
+
+# %% [markdown]
+# ## 5. Close the rig; the recordings stay
+#
+# Leaving the `Rig` (or `rig.close()`) always sends STOP and switches the board off. Every
+# recording is a labkit dataset on disk, readable by `labkit.data.load` — even one cut short
+# by an unplugged cable.
+
+# %%
+# NBVAL_IGNORE_OUTPUT
+rig.close()
+for path in sorted(RECORDINGS.glob("*.csv")):
+    print(path.name, "→", load(path))
+
+# %% [markdown]
+# ## Try this
+# - Unplug the rig (or `rig.board.unplug()` on the virtual one) in the middle of
+#   `prbs_test`: what does the error say, and what is in the file?
+# - Tune with the GA on `model` instead of SIMC (notebook 05): does the rig agree with the
+#   prediction as well?
+#
+# ## Summary
+# A lab session is four calls: connect, record, identify, run. The board runs the loop at
+# 1 kHz; the host only sets references and gains and records what comes back, and a watchdog
+# stops the motor if the host goes quiet.
