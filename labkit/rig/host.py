@@ -158,6 +158,8 @@ class Rig:
             raise RigError(f"the board on {self.device} ({info.name!r}) speaks protocol "
                            f"{info.major}.{info.minor}, but this labkit speaks "
                            f"{p.PROTOCOL_MAJOR}.{p.PROTOCOL_MINOR}: {FIRMWARE_HINT}.")
+        # A board that sat unattended since boot has latched its watchdog: start clean.
+        self.command(p.ClearWatchdog())
 
     # ---------------------------------------------------------------- threads
     def _read_loop(self) -> None:

@@ -1,0 +1,96 @@
+// The board's state machine: modes, control tick, command handling, watchdog
+// and a transmit path that never blocks. No Arduino headers: the sketch feeds
+// it received bytes and timer ticks, and gives it a TxSink.
+#ifndef LABKIT_BOARD_H
+#define LABKIT_BOARD_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "pid.h"
+#include "protocol.h"
+
+namespace labkit {
+
+// Where the board writes its frames (Serial on the board, a buffer in tests).
+class TxSink {
+public:
+    // Bytes that can be written now without blocking (Serial.availableForWrite()).
+    virtual size_t available() = 0;
+    // Writes n <= available() bytes.
+    virtual void write(const uint8_t* data, size_t n) = 0;
+
+protected:
+    ~TxSink() {}
+};
+
+enum Mode { MODE_OFF = 0, MODE_OPEN_LOOP = 1, MODE_PID = 2 };
+
+struct BoardConfig {
+    uint16_t tick_hz;            // control tick rate (1000 default)
+    uint8_t sensor;              // 0 tachometer, 1 encoder
+    const char* name;            // at most 16 ASCII characters
+    float u_min, u_max;          // supply limits (V): every output is clipped to them
+    uint32_t watchdog_us;        // 200000
+};
+
+BoardConfig default_config();
+
+class Board {
+public:
+    Board(TxSink& tx, const BoardConfig& config);
+
+    // At boot: announces itself (INFO). `now_us` starts the watchdog clock.
+    void boot(uint32_t now_us);
+    // Feeds one received byte; acts on a complete valid host frame.
+    void receive(uint8_t byte, uint32_t now_us);
+    // One control tick: measurement y, board clock now_us. Returns the output
+    // voltage to apply (0 when off or after the watchdog fired).
+    float tick(float y, uint32_t now_us);
+
+    Mode mode() const { return mode_; }
+    bool watchdog_latched() const { return latched_; }
+    bool streaming() const { return streaming_; }
+    uint16_t decimation() const { return decimation_; }
+    float output() const { return u_; }
+    float reference() const { return reference_; }
+    uint8_t flags() const;
+    uint16_t rx_bad() const;
+    uint16_t tx_dropped() const { return tx_dropped_; }
+    uint16_t tx_seq() const { return tx_seq_; }
+    uint32_t ticks() const { return ticks_; }
+
+private:
+    void handle(const Frame& f, uint32_t now_us);
+    void enter_off();
+    bool send(uint8_t type, const uint8_t* body, size_t len);
+    void send_info();
+    void send_ack(uint8_t type, uint8_t status);
+    void send_status();
+    void trip_watchdog();
+    void count_rx_bad();
+
+    TxSink& tx_;
+    BoardConfig config_;
+    FrameDecoder decoder_;
+    Pid<float> pid_;
+    Mode mode_;
+    bool latched_;
+    bool saturated_;
+    bool streaming_;
+    uint16_t decimation_;
+    uint16_t decim_count_;
+    float voltage_;       // open-loop setpoint
+    float reference_;     // PID reference
+    bool gains_set_;      // SET_MODE PID is refused (status 1) until SET_GAINS
+    float u_;             // last applied output
+    uint32_t last_cmd_us_;
+    uint16_t tx_seq_;
+    uint16_t tx_dropped_;
+    uint16_t rx_foreign_;  // well-formed frames that are not host commands
+    uint32_t ticks_;
+};
+
+}  // namespace labkit
+
+#endif

@@ -1,0 +1,668 @@
+// Host tests of the portable core: plain asserts, no framework.
+//   make -C firmware test
+#undef NDEBUG
+#include <assert.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include <vector>
+
+#include "labkit_core.h"
+#include "pid_vectors.h"
+#include "protocol_vectors.h"
+
+using namespace labkit;
+
+static int g_checks = 0;
+#define CHECK(cond) do { ++g_checks; assert(cond); } while (0)
+
+// ---------------------------------------------------------------- helpers
+
+// A transmit buffer of fixed capacity, drained by the test (like Serial's 64 bytes).
+struct FakeSink : TxSink {
+    size_t capacity;
+    std::vector<uint8_t> pending;  // written, not yet drained
+    explicit FakeSink(size_t cap = 1 << 20) : capacity(cap) {}
+    size_t available() { return capacity - pending.size(); }
+    void write(const uint8_t* d, size_t n) {
+        assert(n <= available());  // the core never writes more than fits
+        pending.insert(pending.end(), d, d + n);
+    }
+    // Decodes and removes everything written so far.
+    std::vector<Frame> drain() {
+        std::vector<Frame> out;
+        FrameDecoder dec;
+        Frame f;
+        for (size_t i = 0; i < pending.size(); ++i) {
+            if (dec.feed(pending[i], f)) out.push_back(f);
+        }
+        assert(dec.rejected() == 0);
+        pending.clear();
+        return out;
+    }
+};
+
+static std::vector<uint8_t> wire(uint8_t type, uint16_t seq, const uint8_t* body, size_t n) {
+    uint8_t buf[MAX_WIRE];
+    const size_t len = encode_frame(type, seq, body, n, buf, sizeof buf);
+    assert(len > 0);
+    return std::vector<uint8_t>(buf, buf + len);
+}
+
+static uint16_t g_host_seq = 0;
+
+static void send_to(Board& b, uint8_t type, const uint8_t* body, size_t n, uint32_t now) {
+    std::vector<uint8_t> w = wire(type, g_host_seq++, body, n);
+    for (size_t i = 0; i < w.size(); ++i) b.receive(w[i], now);
+}
+static void send_to(Board& b, uint8_t type, uint32_t now) { send_to(b, type, 0, 0, now); }
+static void send_u8(Board& b, uint8_t type, uint8_t v, uint32_t now) { send_to(b, type, &v, 1, now); }
+static void send_f32(Board& b, uint8_t type, float v, uint32_t now) {
+    uint8_t body[4];
+    put_f32(body, v);
+    send_to(b, type, body, 4, now);
+}
+static void send_stream(Board& b, uint8_t on, uint16_t dec, uint32_t now) {
+    uint8_t body[3] = {on, 0, 0};
+    put_u16(body + 1, dec);
+    send_to(b, MSG_STREAM, body, 3, now);
+}
+static void send_gains(Board& b, float kp, float ki, float kd, float n, float lo, float hi,
+                       uint8_t aw, uint32_t now) {
+    uint8_t body[25];
+    put_f32(body, kp); put_f32(body + 4, ki); put_f32(body + 8, kd);
+    put_f32(body + 12, n); put_f32(body + 16, lo); put_f32(body + 20, hi);
+    body[24] = aw;
+    send_to(b, MSG_SET_GAINS, body, 25, now);
+}
+
+// Expects exactly one ACK of `type` with `status` among the drained frames.
+static void expect_ack(FakeSink& s, uint8_t type, uint8_t status) {
+    std::vector<Frame> fs = s.drain();
+    CHECK(fs.size() == 1);
+    CHECK(fs[0].type == MSG_ACK);
+    CHECK(fs[0].body[0] == type);
+    CHECK(fs[0].body[1] == status);
+}
+
+static uint32_t g_rng = 12345;
+static uint32_t rnd() { g_rng = g_rng * 1664525u + 1013904223u; return g_rng >> 8; }
+
+// ---------------------------------------------------------------- CRC and COBS
+
+static void test_crc() {
+    const char* s = "123456789";
+    CHECK(crc16(reinterpret_cast<const uint8_t*>(s), 9) == 0x29B1);
+    CHECK(crc16(reinterpret_cast<const uint8_t*>(PV_CRC_INPUT), strlen(PV_CRC_INPUT)) ==
+          PV_CRC_VALUE);
+    CHECK(crc16(0, 0) == 0xFFFF);
+    for (int i = 0; i < PV_FRAME_COUNT; ++i) {
+        CHECK(crc16(PV_FRAMES[i].payload, PV_FRAMES[i].payload_len) == PV_FRAMES[i].crc);
+    }
+}
+
+static void test_cobs_vectors() {
+    uint8_t buf[600];
+    for (int i = 0; i < PV_COBS_COUNT; ++i) {
+        const PvCobs& c = PV_COBS[i];
+        const size_t n = cobs_encode(c.raw, c.raw_len, buf, sizeof buf);
+        CHECK(n == c.enc_len);
+        CHECK(memcmp(buf, c.enc, n) == 0);
+        const int m = cobs_decode(c.enc, c.enc_len, buf, sizeof buf);
+        CHECK(m == static_cast<int>(c.raw_len));
+        CHECK(memcmp(buf, c.raw, c.raw_len) == 0);
+    }
+}
+
+static void test_cobs_roundtrip_and_errors() {
+    uint8_t in[700], enc[720], out[700];
+    for (int trial = 0; trial < 3000; ++trial) {
+        const size_t len = rnd() % 600;
+        const int zero_bias = rnd() % 4;  // 0: many zeros ... 3: few
+        for (size_t i = 0; i < len; ++i) {
+            in[i] = (rnd() % (1 + zero_bias * 40) == 0) ? 0 : static_cast<uint8_t>(rnd());
+        }
+        const size_t n = cobs_encode(in, len, enc, sizeof enc);
+        CHECK(n > 0 && n <= cobs_max_encoded(len));
+        for (size_t i = 0; i < n; ++i) CHECK(enc[i] != 0);
+        CHECK(cobs_decode(enc, n, out, sizeof out) == static_cast<int>(len));
+        CHECK(memcmp(in, out, len) == 0);
+    }
+    const uint8_t past_end[] = {0x05, 0x11, 0x22};
+    CHECK(cobs_decode(past_end, sizeof past_end, out, sizeof out) == -1);
+    const uint8_t zero_inside[] = {0x03, 0x11, 0x00};
+    CHECK(cobs_decode(zero_inside, sizeof zero_inside, out, sizeof out) == -1);
+    const uint8_t zero_code[] = {0x00};
+    CHECK(cobs_decode(zero_code, 1, out, sizeof out) == -1);
+    const uint8_t ok[] = {0x03, 0x11, 0x22, 0x02, 0x33};
+    CHECK(cobs_decode(ok, sizeof ok, out, 3) == -1);  // output too small
+    CHECK(cobs_encode(in, 10, enc, 10) == 0);           // output too small
+}
+
+// ---------------------------------------------------------------- frames
+
+static void test_protocol_vectors() {
+    for (int i = 0; i < PV_FRAME_COUNT; ++i) {
+        const PvFrame& v = PV_FRAMES[i];
+        CHECK(v.payload[0] == v.type);
+        CHECK(get_u16(v.payload + 1) == v.seq);
+        CHECK(body_length(v.type) == static_cast<int>(v.payload_len - HEADER_LEN));
+        uint8_t buf[MAX_WIRE];
+        const size_t n = encode_frame(v.type, v.seq, v.payload + HEADER_LEN,
+                                      v.payload_len - HEADER_LEN, buf, sizeof buf);
+        CHECK(n == v.wire_len);
+        CHECK(memcmp(buf, v.wire, n) == 0);
+        Frame f;
+        CHECK(decode_frame(v.wire, v.wire_len - 1, f) == DECODE_OK);
+        CHECK(f.type == v.type && f.seq == v.seq);
+        CHECK(f.body_len == v.payload_len - HEADER_LEN);
+        CHECK(memcmp(f.body, v.payload + HEADER_LEN, f.body_len) == 0);
+        FrameDecoder dec;  // byte by byte, too
+        int got = 0;
+        for (size_t k = 0; k < v.wire_len; ++k) got += dec.feed(v.wire[k], f);
+        CHECK(got == 1 && dec.rejected() == 0 && f.seq == v.seq);
+    }
+    for (int i = 0; i < PV_FIELD_COUNT; ++i) {
+        const PvField& fd = PV_FIELDS[i];
+        const uint8_t* body = PV_FRAMES[fd.frame].payload + HEADER_LEN + fd.offset;
+        switch (fd.kind) {
+            case 'b': CHECK(body[0] == fd.num); break;
+            case 'h': CHECK(get_u16(body) == fd.num); break;
+            case 'w': CHECK(get_u32(body) == fd.num); break;
+            case 'f': CHECK(static_cast<double>(get_f32(body)) == fd.num); break;
+            case 's': {
+                char name[INFO_NAME_LEN + 1];
+                memcpy(name, body, INFO_NAME_LEN);
+                name[INFO_NAME_LEN] = 0;
+                CHECK(strcmp(name, fd.text) == 0);
+                break;
+            }
+            default: CHECK(false);
+        }
+    }
+}
+
+static void test_frame_roundtrip() {
+    const uint8_t types[] = {0x01, 0x02, 0x03, 0x04, 0x05, 0x06, 0x07, 0x08, 0x09,
+                             0x81, 0x82, 0x83, 0x84, 0x85};
+    for (int trial = 0; trial < 2000; ++trial) {
+        const uint8_t type = types[rnd() % sizeof types];
+        const size_t n = static_cast<size_t>(body_length(type));
+        uint8_t body[MAX_BODY];
+        for (size_t i = 0; i < n; ++i) body[i] = (rnd() % 3 == 0) ? 0 : static_cast<uint8_t>(rnd());
+        const uint16_t seq = static_cast<uint16_t>(rnd());
+        std::vector<uint8_t> w = wire(type, seq, body, n);
+        CHECK(w.back() == 0);
+        for (size_t i = 0; i + 1 < w.size(); ++i) CHECK(w[i] != 0);
+        Frame f;
+        CHECK(decode_frame(&w[0], w.size() - 1, f) == DECODE_OK);
+        CHECK(f.type == type && f.seq == seq && f.body_len == n);
+        CHECK(memcmp(f.body, body, n) == 0);
+    }
+    uint8_t big[MAX_BODY + 1] = {0};
+    uint8_t buf[MAX_WIRE + 8];
+    CHECK(encode_frame(0x05, 0, big, MAX_BODY + 1, buf, sizeof buf) == 0);
+    CHECK(encode_frame(0x05, 0, big, MAX_BODY, buf, sizeof buf) <= MAX_WIRE);
+}
+
+static void test_decoder_resync() {
+    FrameDecoder dec;
+    Frame f;
+    int accepted = 0;
+    const uint8_t token[4] = {1, 2, 3, 4};
+    std::vector<uint8_t> good = wire(MSG_PING, 7, token, 4);
+
+    // Garbage without delimiter, then a frame: the garbage merges with the frame's
+    // first block and is rejected at its 0x00; the next frame is accepted.
+    const uint8_t garbage[] = {0x13, 0x37, 0xff, 0x42};
+    for (size_t i = 0; i < sizeof garbage; ++i) accepted += dec.feed(garbage[i], f);
+    for (size_t i = 0; i < good.size(); ++i) accepted += dec.feed(good[i], f);
+    CHECK(accepted == 0 && dec.rejected() == 1);
+    for (size_t i = 0; i < good.size(); ++i) accepted += dec.feed(good[i], f);
+    CHECK(accepted == 1 && dec.rejected() == 1 && f.type == MSG_PING && f.seq == 7);
+
+    // Empty blocks (a host flushing with 0x00) are ignored, not counted.
+    accepted = 0;
+    for (int i = 0; i < 5; ++i) accepted += dec.feed(0x00, f);
+    CHECK(accepted == 0 && dec.rejected() == 1);
+
+    // Every single-byte corruption (non-zero XOR, not creating a 0x00) is rejected
+    // and the next frame is accepted.
+    for (size_t pos = 0; pos + 1 < good.size(); ++pos) {
+        for (int x = 1; x < 256; x += 17) {
+            std::vector<uint8_t> bad = good;
+            bad[pos] = static_cast<uint8_t>(bad[pos] ^ x);
+            if (bad[pos] == 0) continue;
+            const uint16_t before = dec.rejected();
+            accepted = 0;
+            for (size_t i = 0; i < bad.size(); ++i) accepted += dec.feed(bad[i], f);
+            CHECK(accepted == 0 && dec.rejected() == before + 1);
+            for (size_t i = 0; i < good.size(); ++i) accepted += dec.feed(good[i], f);
+            CHECK(accepted == 1);
+        }
+    }
+
+    // Overlong block: counted once, then resync.
+    FrameDecoder d2;
+    accepted = 0;
+    for (int i = 0; i < 500; ++i) accepted += d2.feed(0x55, f);
+    accepted += d2.feed(0x00, f);
+    CHECK(accepted == 0 && d2.rejected() == 1);
+    for (size_t i = 0; i < good.size(); ++i) accepted += d2.feed(good[i], f);
+    CHECK(accepted == 1 && d2.rejected() == 1);
+
+    // Valid CRC but the wrong body length for its type, and an unknown type.
+    FrameDecoder d3;
+    const uint8_t three[3] = {1, 2, 3};
+    std::vector<uint8_t> short_ping = wire(MSG_PING, 1, three, 3);
+    std::vector<uint8_t> unknown = wire(0x42, 1, three, 3);
+    accepted = 0;
+    for (size_t i = 0; i < short_ping.size(); ++i) accepted += d3.feed(short_ping[i], f);
+    for (size_t i = 0; i < unknown.size(); ++i) accepted += d3.feed(unknown[i], f);
+    CHECK(accepted == 0 && d3.rejected() == 2);
+    Frame g;
+    CHECK(decode_frame(&short_ping[0], short_ping.size() - 1, g) == DECODE_BAD_LENGTH);
+    std::vector<uint8_t> crc_bad = good;
+    crc_bad[crc_bad.size() - 2] ^= 0x01;  // last CRC byte (non-zero either way here)
+    if (crc_bad[crc_bad.size() - 2] != 0) {
+        CHECK(decode_frame(&crc_bad[0], crc_bad.size() - 1, g) == DECODE_BAD_CRC);
+    }
+
+    // Noisy link: 1 % of bytes corrupted over 3000 frames; nothing wrong is accepted.
+    FrameDecoder d4;
+    int sent = 0, ok = 0, wrong = 0;
+    for (int k = 0; k < 3000; ++k) {
+        uint8_t body[17];
+        for (int i = 0; i < 17; ++i) body[i] = static_cast<uint8_t>(rnd());
+        std::vector<uint8_t> w = wire(MSG_SAMPLE, static_cast<uint16_t>(k), body, 17);
+        ++sent;
+        for (size_t i = 0; i < w.size(); ++i) {
+            uint8_t byte = w[i];
+            if (rnd() % 100 == 0) byte = static_cast<uint8_t>(rnd());
+            if (d4.feed(byte, f)) {
+                if (f.type == MSG_SAMPLE && f.seq == k && memcmp(f.body, body, 17) == 0) ++ok;
+                else ++wrong;
+            }
+        }
+    }
+    CHECK(wrong == 0);
+    CHECK(ok > sent * 70 / 100 && ok < sent);
+    CHECK(d4.rejected() > 0);
+    printf("  noisy link: %d/%d frames accepted, %u rejected, 0 wrong\n", ok, sent,
+           static_cast<unsigned>(d4.rejected()));
+}
+
+// ---------------------------------------------------------------- PID
+
+static double g_pid_max_abs = 0, g_pid_max_rel = 0;
+
+static void test_pid_vectors() {
+    for (int k = 0; k < PID_CASE_COUNT; ++k) {
+        const PidCase& c = PID_CASES[k];
+        Pid<double> pd;
+        pd.configure(c.kp, c.ki, c.kd, c.N, c.Ts, c.has_min, c.u_min, c.has_max, c.u_max,
+                     c.clamp);
+        CHECK(pd.a() == c.a && pd.c() == c.c);  // PID.discretization, bit for bit
+        Pid<float> pf;
+        pf.configure(static_cast<float>(c.kp), static_cast<float>(c.ki),
+                     static_cast<float>(c.kd), static_cast<float>(c.N),
+                     static_cast<float>(c.Ts), c.has_min, static_cast<float>(c.u_min),
+                     c.has_max, static_cast<float>(c.u_max), c.clamp);
+        double scale = 1.0;
+        for (int i = 0; i < c.n; ++i) scale = fmax(scale, fabs(c.outputs[i]));
+        double case_max = 0;
+        for (int i = 0; i < c.n; ++i) {
+            const double u = pd.update(c.errors[i]);
+            if (u != c.outputs[i]) {
+                fprintf(stderr, "PID case %s tick %d: %.17g != %.17g\n", c.name, i, u,
+                        c.outputs[i]);
+            }
+            CHECK(u == c.outputs[i]);  // double: bit for bit with labkit's float64
+            const double uf = pf.update(static_cast<float>(c.errors[i]));
+            const double diff = fabs(uf - c.outputs[i]);
+            case_max = fmax(case_max, diff);
+            g_pid_max_rel = fmax(g_pid_max_rel, diff / scale);
+        }
+        g_pid_max_abs = fmax(g_pid_max_abs, case_max);
+        CHECK(case_max <= 1e-5 * scale);  // float32 (the board) vs float64 (labkit)
+    }
+    printf("  PID: %d cases bit-for-bit in double; float32 max |du| = %.3g "
+           "(max relative to case range %.3g)\n", PID_CASE_COUNT, g_pid_max_abs, g_pid_max_rel);
+}
+
+static void test_pid_antiwindup() {
+    // Clamp holds the integrator while saturated and pushed further; none does not.
+    Pid<double> clamp, none;
+    clamp.configure(1.0, 100.0, 0.0, 0.0, 1e-3, true, -1.0, true, 1.0, true);
+    none.configure(1.0, 100.0, 0.0, 0.0, 1e-3, true, -1.0, true, 1.0, false);
+    bool sat = false;
+    for (int i = 0; i < 100; ++i) { clamp.update(5.0, &sat); none.update(5.0); }
+    CHECK(sat);
+    CHECK(clamp.integral() == 0.0);
+    CHECK(none.integral() > 49.0);
+    // Leaving saturation: the clamped one responds at once, the wound-up one does not.
+    CHECK(clamp.update(-0.5) < 0.0);
+    CHECK(none.update(-0.5) == 1.0);
+}
+
+// ---------------------------------------------------------------- board
+
+static BoardConfig cfg_named(const char* name) {
+    BoardConfig c = default_config();
+    c.name = name;
+    return c;
+}
+
+static const PvFrame* pv_frame(const char* name) {
+    for (int i = 0; i < PV_FRAME_COUNT; ++i) {
+        if (strcmp(PV_FRAMES[i].name, name) == 0) return &PV_FRAMES[i];
+    }
+    return 0;
+}
+
+static void test_board_info_and_ping() {
+    FakeSink s;
+    Board b(s, cfg_named("labkit-virtual"));
+    b.boot(0);
+    const PvFrame* info = pv_frame("info");
+    if (info) {  // the board's boot INFO is byte for byte the shared vector
+        CHECK(s.pending.size() == info->wire_len);
+        CHECK(memcmp(&s.pending[0], info->wire, info->wire_len) == 0);
+    }
+    std::vector<Frame> fs = s.drain();
+    CHECK(fs.size() == 1 && fs[0].type == MSG_INFO && fs[0].seq == 0);
+    CHECK(fs[0].body[0] == PROTOCOL_MAJOR && fs[0].body[1] == PROTOCOL_MINOR);
+    CHECK(get_u16(fs[0].body + 2) == 1000 && fs[0].body[4] == 0);
+
+    BoardConfig ce = cfg_named("labkit-uno-16chr");  // exactly 16 characters, no NUL
+    ce.tick_hz = 500;
+    ce.sensor = 1;
+    FakeSink s2;
+    Board b2(s2, ce);
+    b2.boot(0);
+    s2.drain();
+    send_to(b2, MSG_HELLO, 10);  // HELLO -> INFO again (seq 1)
+    const PvFrame* info_enc = pv_frame("info_encoder");
+    if (info_enc) {
+        CHECK(s2.pending.size() == info_enc->wire_len);
+        CHECK(memcmp(&s2.pending[0], info_enc->wire, info_enc->wire_len) == 0);
+    }
+    fs = s2.drain();
+    CHECK(fs.size() == 1 && fs[0].type == MSG_INFO && fs[0].seq == 1);
+
+    // The shared host frames drive the board; PING answers PONG with the token.
+    const PvFrame* ping = pv_frame("ping");
+    if (ping) {
+        for (size_t i = 0; i < ping->wire_len; ++i) b.receive(ping->wire[i], 100);
+        fs = s.drain();
+        CHECK(fs.size() == 1 && fs[0].type == MSG_PONG);
+        CHECK(get_u32(fs[0].body) == 3735928559u);
+    }
+    const uint8_t tok[4] = {0x04, 0x03, 0x02, 0x01};
+    send_to(b, MSG_PING, tok, 4, 200);
+    fs = s.drain();
+    CHECK(fs.size() == 1 && fs[0].type == MSG_PONG && get_u32(fs[0].body) == 0x01020304u);
+    CHECK(b.rx_bad() == 0);
+}
+
+static void test_board_open_loop_and_stop() {
+    FakeSink s;
+    Board b(s, default_config());
+    b.boot(0);
+    s.drain();
+    CHECK(b.mode() == MODE_OFF && b.tick(1.0f, 1000) == 0.0f);
+    CHECK(b.flags() == FLAG_STOPPED);
+    send_u8(b, MSG_SET_MODE, 3, 1000);
+    expect_ack(s, MSG_SET_MODE, ACK_BAD_VALUE);
+    send_u8(b, MSG_SET_MODE, MODE_OPEN_LOOP, 1000);
+    expect_ack(s, MSG_SET_MODE, ACK_OK);
+    send_f32(b, MSG_SET_VOLTAGE, 6.5f, 1000);
+    expect_ack(s, MSG_SET_VOLTAGE, ACK_OK);
+    CHECK(b.tick(0.0f, 2000) == 6.5f && b.flags() == 0);
+    send_f32(b, MSG_SET_VOLTAGE, 20.0f, 2000);
+    expect_ack(s, MSG_SET_VOLTAGE, ACK_OK);
+    CHECK(b.tick(0.0f, 3000) == 12.0f && (b.flags() & FLAG_SATURATED));
+    send_f32(b, MSG_SET_VOLTAGE, NAN, 3000);
+    expect_ack(s, MSG_SET_VOLTAGE, ACK_BAD_VALUE);
+    send_f32(b, MSG_SET_REFERENCE, INFINITY, 3000);
+    expect_ack(s, MSG_SET_REFERENCE, ACK_BAD_VALUE);
+    send_to(b, MSG_STOP, 3000);
+    expect_ack(s, MSG_STOP, ACK_OK);
+    CHECK(b.mode() == MODE_OFF && b.tick(0.0f, 4000) == 0.0f);
+    // After STOP the open-loop setpoint is gone: re-entering open loop gives 0 V.
+    send_u8(b, MSG_SET_MODE, MODE_OPEN_LOOP, 4000);
+    expect_ack(s, MSG_SET_MODE, ACK_OK);
+    CHECK(b.tick(0.0f, 5000) == 0.0f);
+}
+
+static void test_board_watchdog() {
+    FakeSink s;
+    Board b(s, default_config());
+    const uint32_t t0 = 0xFFFFFFFFu - 100000u;  // the board clock wraps during the test
+    b.boot(t0);
+    s.drain();
+    // A board left alone after boot latches too (PROTOCOL.md: no valid host frame for
+    // 200 ms), even in mode off; the host clears it before driving.
+    CHECK(b.tick(0.0f, t0 + 199999u) == 0.0f && !b.watchdog_latched());
+    CHECK(b.tick(0.0f, t0 + 200000u) == 0.0f && b.watchdog_latched());
+    std::vector<Frame> st = s.drain();
+    CHECK(st.size() == 1 && st[0].type == MSG_STATUS);
+    const uint32_t t1 = t0 + 1000000u;
+    send_u8(b, MSG_SET_MODE, MODE_OPEN_LOOP, t1);
+    expect_ack(s, MSG_SET_MODE, ACK_REFUSED);
+    send_to(b, MSG_CLEAR_WATCHDOG, t1);
+    expect_ack(s, MSG_CLEAR_WATCHDOG, ACK_OK);
+    send_u8(b, MSG_SET_MODE, MODE_OPEN_LOOP, t1);
+    send_f32(b, MSG_SET_VOLTAGE, 3.0f, t1);
+    s.drain();
+    // Commands every 150 ms keep it alive for 3 s.
+    uint32_t t = t1;
+    uint32_t last = t1;
+    for (int ms = 1; ms <= 3000; ++ms) {
+        t = t1 + 1000u * ms;
+        if (ms % 150 == 0) { send_to(b, MSG_PING, (const uint8_t*)"abcd", 4, t); last = t; }
+        CHECK(b.tick(0.0f, t) == 3.0f);
+    }
+    CHECK(!b.watchdog_latched());
+    s.drain();
+    // Exactly 200 ms after the last valid frame it fires.
+    CHECK(b.tick(0.0f, last + 199999u) == 3.0f && !b.watchdog_latched());
+    // A corrupt frame does not count as a command.
+    std::vector<uint8_t> bad = wire(MSG_HELLO, 1, 0, 0);
+    bad[1] ^= 0x40;
+    for (size_t i = 0; i < bad.size(); ++i) b.receive(bad[i], last + 199999u);
+    CHECK(b.rx_bad() == 1);
+    CHECK(b.tick(0.0f, last + 200000u) == 0.0f);
+    CHECK(b.watchdog_latched() && b.mode() == MODE_OFF);
+    CHECK(b.flags() == (FLAG_WATCHDOG | FLAG_STOPPED));
+    std::vector<Frame> fs = s.drain();  // the board reports it with a STATUS
+    CHECK(fs.size() == 1 && fs[0].type == MSG_STATUS);
+    CHECK(fs[0].body[0] == (FLAG_WATCHDOG | FLAG_STOPPED));
+    CHECK(get_u16(fs[0].body + 1) == 1 && get_u16(fs[0].body + 3) == 0);
+
+    // Latched: SET_MODE/SET_VOLTAGE/SET_REFERENCE refused with status 2 ...
+    t = last + 300000u;
+    send_u8(b, MSG_SET_MODE, MODE_OPEN_LOOP, t);
+    expect_ack(s, MSG_SET_MODE, ACK_REFUSED);
+    send_f32(b, MSG_SET_VOLTAGE, 1.0f, t);
+    expect_ack(s, MSG_SET_VOLTAGE, ACK_REFUSED);
+    send_f32(b, MSG_SET_REFERENCE, 1.0f, t);
+    expect_ack(s, MSG_SET_REFERENCE, ACK_REFUSED);
+    CHECK(b.mode() == MODE_OFF && b.tick(0.0f, t + 1000) == 0.0f);
+    // ... others still work ...
+    send_gains(b, 1, 0, 0, 0, -12, 12, 1, t);
+    expect_ack(s, MSG_SET_GAINS, ACK_OK);
+    send_stream(b, 0, 1, t);
+    expect_ack(s, MSG_STREAM, ACK_OK);
+    // ... and it stays latched, even after long silence, until CLEAR_WATCHDOG.
+    CHECK(b.tick(0.0f, t + 5000000u) == 0.0f && b.watchdog_latched());
+    t += 5000000u;
+    send_to(b, MSG_CLEAR_WATCHDOG, t);
+    expect_ack(s, MSG_CLEAR_WATCHDOG, ACK_OK);
+    CHECK(!b.watchdog_latched() && b.mode() == MODE_OFF);  // clearing does not restart
+    send_u8(b, MSG_SET_MODE, MODE_OPEN_LOOP, t);
+    expect_ack(s, MSG_SET_MODE, ACK_OK);
+    send_f32(b, MSG_SET_VOLTAGE, 2.0f, t);
+    expect_ack(s, MSG_SET_VOLTAGE, ACK_OK);
+    CHECK(b.tick(0.0f, t + 1000) == 2.0f);
+
+    // A well-formed board->host frame from the host is not a command either.
+    const uint8_t ack_body[2] = {1, 0};
+    std::vector<uint8_t> foreign = wire(MSG_ACK, 0, ack_body, 2);
+    for (size_t i = 0; i < foreign.size(); ++i) b.receive(foreign[i], t + 150000u);
+    CHECK(b.rx_bad() == 2);
+    CHECK(b.tick(0.0f, t + 200000u) == 0.0f && b.watchdog_latched());
+}
+
+static void test_board_stream_decimation() {
+    FakeSink s;
+    Board b(s, default_config());
+    b.boot(0);
+    s.drain();
+    send_stream(b, 1, 0, 0);
+    expect_ack(s, MSG_STREAM, ACK_BAD_VALUE);
+    send_stream(b, 2, 1, 0);
+    expect_ack(s, MSG_STREAM, ACK_BAD_VALUE);
+    send_stream(b, 1, 10, 0);
+    expect_ack(s, MSG_STREAM, ACK_OK);
+    CHECK(b.streaming() && b.decimation() == 10);
+    for (int k = 1; k <= 100; ++k) b.tick(0.25f * k, 1000u * k);
+    std::vector<Frame> fs = s.drain();
+    CHECK(fs.size() == 10);
+    for (size_t i = 0; i < fs.size(); ++i) {
+        CHECK(fs[i].type == MSG_SAMPLE);
+        CHECK(get_u32(fs[i].body) == 10000u * (i + 1));           // ticks 10, 20, ...
+        CHECK(get_f32(fs[i].body + 8) == 0.25f * 10 * (i + 1));    // y
+        CHECK(get_f32(fs[i].body + 4) == 0.0f);                    // u (off)
+        CHECK(get_f32(fs[i].body + 12) == 0.0f);                   // r (0 unless PID)
+        CHECK(fs[i].body[16] == FLAG_STOPPED);
+        if (i) CHECK(fs[i].seq == static_cast<uint16_t>(fs[i - 1].seq + 1));
+    }
+    send_stream(b, 1, 1, 100000);
+    s.drain();
+    for (int k = 1; k <= 50; ++k) b.tick(0.0f, 100000u + 1000u * k);
+    CHECK(s.drain().size() == 50);
+    send_stream(b, 0, 7, 200000);
+    expect_ack(s, MSG_STREAM, ACK_OK);
+    for (int k = 1; k <= 50; ++k) b.tick(0.0f, 200000u + 1000u * k);
+    CHECK(s.drain().empty() && !b.streaming());
+}
+
+static void test_board_tx_drop() {
+    // A 64-byte buffer that the UART drains by 50 bytes per ms (500 kbaud), but
+    // here drained only every 5 ms: SAMPLEs that do not fit are dropped and counted,
+    // never partially written, and the seq gap shows the loss to the host.
+    FakeSink s(64);
+    Board b(s, default_config());
+    b.boot(0);
+    s.drain();
+    send_stream(b, 1, 1, 0);
+    s.drain();
+    std::vector<Frame> got;
+    for (int k = 1; k <= 100; ++k) {
+        b.tick(1.0f, 1000u * k);
+        if (k % 5 == 0) {
+            std::vector<Frame> fs = s.drain();
+            got.insert(got.end(), fs.begin(), fs.end());
+        }
+    }
+    const size_t sample_wire = wire(MSG_SAMPLE, 0, (const uint8_t*)"\1\1\1\1\1\1\1\1\1\1\1\1\1\1\1\1\1",
+                                    17).size();
+    const size_t per_drain = 64 / sample_wire;  // frames that fit between drains
+    CHECK(got.size() == 20 * per_drain);
+    CHECK(b.tx_dropped() == 100 - got.size());
+    uint32_t gaps = 0;
+    for (size_t i = 1; i < got.size(); ++i) gaps += static_cast<uint16_t>(got[i].seq - got[i - 1].seq - 1);
+    // SAMPLE seqs are 2..101 (INFO was 0, the STREAM ACK 1): the gaps are the drops.
+    gaps += static_cast<uint32_t>(got.front().seq - 2) + static_cast<uint32_t>(101 - got.back().seq);
+    CHECK(gaps == b.tx_dropped());
+    // A full buffer never blocks the tick and never gets more than fits.
+    FakeSink full(0);
+    Board b2(full, default_config());
+    b2.boot(0);
+    send_stream(b2, 1, 1, 0);
+    for (int k = 1; k <= 1000; ++k) b2.tick(0.0f, 1000u * k);
+    CHECK(full.pending.empty());
+    CHECK(b2.tx_dropped() == 1000 + 3);  // samples + INFO + ACK + the watchdog's STATUS
+    printf("  tx: %u of 100 SAMPLEs dropped with a 64-byte buffer drained every 5 ms\n",
+           static_cast<unsigned>(b.tx_dropped()));
+}
+
+static void test_board_pid() {
+    FakeSink s;
+    Board b(s, default_config());
+    b.boot(0);
+    s.drain();
+    // PID mode before any SET_GAINS: status 1.
+    send_u8(b, MSG_SET_MODE, MODE_PID, 0);
+    expect_ack(s, MSG_SET_MODE, ACK_BAD_VALUE);
+    // Bad gain sets are refused with status 1.
+    send_gains(b, 1, 0, 0, 0, -INFINITY, 12, 1, 0);
+    expect_ack(s, MSG_SET_GAINS, ACK_BAD_VALUE);
+    send_gains(b, NAN, 0, 0, 0, -12, 12, 1, 0);
+    expect_ack(s, MSG_SET_GAINS, ACK_BAD_VALUE);
+    send_gains(b, 1, 0, 0, -1, -12, 12, 1, 0);
+    expect_ack(s, MSG_SET_GAINS, ACK_BAD_VALUE);
+    send_gains(b, 1, 0, 0, 0, 12, -12, 1, 0);
+    expect_ack(s, MSG_SET_GAINS, ACK_BAD_VALUE);
+    send_gains(b, 1, 0, 0, 0, -12, 12, 2, 0);
+    expect_ack(s, MSG_SET_GAINS, ACK_BAD_VALUE);
+    // The shared SET_GAINS vector, then PID mode: the board runs Pid<float> exactly.
+    const PvFrame* g = pv_frame("set_gains");
+    const float kp = 0.05f, ki = 1.5f, kd = 0.0005f, n = 200.0f;
+    if (g) {
+        for (size_t i = 0; i < g->wire_len; ++i) b.receive(g->wire[i], 0);
+    } else {
+        send_gains(b, kp, ki, kd, n, -12, 12, 1, 0);
+    }
+    expect_ack(s, MSG_SET_GAINS, ACK_OK);
+    send_u8(b, MSG_SET_MODE, MODE_PID, 0);
+    expect_ack(s, MSG_SET_MODE, ACK_OK);
+    send_f32(b, MSG_SET_REFERENCE, 150.25f, 0);
+    expect_ack(s, MSG_SET_REFERENCE, ACK_OK);
+    Pid<float> ref;
+    ref.configure(kp, ki, kd, n, 1.0f / 1000.0f, true, -12.0f, true, 12.0f, true);
+    float y = 0.0f;
+    for (int k = 1; k <= 150; ++k) {
+        const float u = b.tick(y, 1000u * k);
+        CHECK(u == ref.update(150.25f - y));
+        y += 0.02f * (100.0f * u - y);  // a crude first-order plant
+    }
+    // New gains restart the PID at rest; limits wider than the supply are cut to it.
+    send_gains(b, 0.01f, 0, 0, 0, -100, 100, 0, 200000);
+    expect_ack(s, MSG_SET_GAINS, ACK_OK);
+    CHECK(b.mode() == MODE_PID);
+    CHECK(b.tick(0.0f, 200000) == 0.01f * 150.25f && !(b.flags() & FLAG_SATURATED));
+    send_gains(b, 1000, 0, 0, 0, -100, 100, 0, 201000);
+    expect_ack(s, MSG_SET_GAINS, ACK_OK);
+    CHECK(b.tick(0.0f, 201000) == 12.0f && (b.flags() & FLAG_SATURATED));
+    send_stream(b, 1, 1, 202000);
+    s.drain();
+    b.tick(0.0f, 203000);
+    std::vector<Frame> fs = s.drain();
+    CHECK(fs.size() == 1 && get_f32(fs[0].body + 12) == 150.25f);  // r in PID mode
+    CHECK(get_f32(fs[0].body + 4) == 12.0f && fs[0].body[16] == FLAG_SATURATED);
+}
+
+int main() {
+    printf("labkit firmware core tests\n");
+    test_crc();
+    test_cobs_vectors();
+    test_cobs_roundtrip_and_errors();
+    test_protocol_vectors();
+    test_frame_roundtrip();
+    test_decoder_resync();
+    test_pid_vectors();
+    test_pid_antiwindup();
+    test_board_info_and_ping();
+    test_board_open_loop_and_stop();
+    test_board_watchdog();
+    test_board_stream_decimation();
+    test_board_tx_drop();
+    test_board_pid();
+    printf("ALL TESTS PASSED: 14 groups, %d checks (%d protocol vectors, %d PID cases)\n",
+           g_checks, PV_FRAME_COUNT, PID_CASE_COUNT);
+    return 0;
+}

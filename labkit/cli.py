@@ -1,0 +1,93 @@
+"""The ``labkit`` command.
+
+    labkit data list                          the recordings labkit can load by name
+    labkit rig check [--port P]               connect, handshake, stream one second, report
+    labkit rig record step|prbs --out F ...   record an experiment to a labkit dataset
+
+``--port`` is ``virtual`` (the simulated board, default), ``auto`` (find an Arduino by
+its USB id) or a device such as ``/dev/ttyACM0``. Errors are printed as one line that
+says what went wrong, with exit status 1; no tracebacks.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+__all__ = ["main"]
+
+
+def _data_list(args) -> int:
+    from .data import list_datasets
+
+    for name in list_datasets():
+        print(name)
+    return 0
+
+
+def _rig_check(args) -> int:
+    from .rig import connect
+
+    with connect(args.port) as rig:
+        info = rig.info
+        print(f"connected: {info.name} on {rig.device}, protocol {info.major}.{info.minor}, "
+              f"{info.tick_hz} Hz tick")
+        data = rig.step_test(0.0, 1.0)
+        rate = (len(data) - 1) / data.duration
+        print(f"streamed {len(data)} samples in {data.duration:.3f} s of board time "
+              f"({rate:.0f} per second); lost {rig.lost}, rejected {rig.rejected}")
+        ok = rig.lost == 0 and rig.rejected == 0
+    print("rig OK" if ok else "rig link has errors: check the cable, or lower the baud")
+    return 0 if ok else 1
+
+
+def _rig_record(args) -> int:
+    from .rig import connect
+
+    out = Path(args.out)
+    with connect(args.port) as rig:
+        if args.experiment == "step":
+            data = rig.step_test(args.amplitude, args.duration, path=out)
+        else:
+            data = rig.prbs_test(args.amplitude, args.duration, offset=args.offset,
+                                 hold=args.hold, seed=args.seed, path=out)
+    print(f"wrote {out}: {data}")
+    return 0
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="labkit", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    data = sub.add_parser("data", help="datasets").add_subparsers(dest="what", required=True)
+    data.add_parser("list", help="list loadable datasets").set_defaults(run=_data_list)
+    rig = sub.add_parser("rig", help="the motor rig").add_subparsers(dest="what", required=True)
+    check = rig.add_parser("check", help="connect and stream one second")
+    check.add_argument("--port", default="virtual")
+    check.set_defaults(run=_rig_check)
+    rec = rig.add_parser("record", help="record an experiment to a dataset file")
+    rec.add_argument("experiment", choices=["step", "prbs"])
+    rec.add_argument("--out", required=True, help="output .csv (written as samples arrive)")
+    rec.add_argument("--port", default="virtual")
+    rec.add_argument("--amplitude", type=float, default=6.0,
+                     help="step size, or ±level of the random test (V)")
+    rec.add_argument("--duration", type=float, default=1.0, help="seconds")
+    rec.add_argument("--offset", type=float, default=6.0, help="random test's mean (V)")
+    rec.add_argument("--hold", type=float, default=0.05, help="random test's hold (s)")
+    rec.add_argument("--seed", type=int, default=0)
+    rec.set_defaults(run=_rig_record)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the ``labkit`` command; returns the exit status."""
+    args = _parser().parse_args(argv)
+    try:
+        return args.run(args)
+    except (OSError, ValueError, RuntimeError) as exc:  # RigError, DatasetError, bad port
+        print(f"labkit {args.command} {args.what}: {exc}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

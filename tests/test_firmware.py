@@ -1,0 +1,58 @@
+"""The firmware core's host tests (``make -C firmware test``) and the freshness of the
+vectors it is tested against."""
+
+from __future__ import annotations
+
+import importlib.util
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+FIRMWARE = Path(__file__).resolve().parents[1] / "firmware"
+TEST_DIR = FIRMWARE / "test"
+
+
+def _load(name: str):
+    spec = importlib.util.spec_from_file_location(name, TEST_DIR / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_make_firmware_test_passes(tmp_path):
+    missing = [tool for tool in ("make", "g++") if shutil.which(tool) is None]
+    if missing:
+        pytest.skip(f"firmware host tests need {' and '.join(missing)} (not found on PATH)")
+    # Build out of tree so a test run never leaves objects in firmware/.
+    proc = subprocess.run(["make", "-C", str(FIRMWARE), "test", f"BUILD={tmp_path}"],
+                          capture_output=True, text=True, timeout=120)
+    out = proc.stdout + proc.stderr
+    assert proc.returncode == 0, out
+    assert "ALL TESTS PASSED" in proc.stdout, out
+    assert "bit-for-bit in double" in proc.stdout, out
+
+
+def test_pid_vectors_are_up_to_date(tmp_path):
+    gen = _load("make_pid_vectors")
+    gen.main(["make_pid_vectors.py", str(tmp_path)])
+    for rel in ("vectors/pid.json", "pid_vectors.h"):
+        fresh = (tmp_path / rel).read_text()
+        committed = (TEST_DIR / rel).read_text()
+        assert fresh == committed, (
+            f"firmware/test/{rel} is stale relative to labkit.controllers: run "
+            f"'.venv/bin/python firmware/test/make_pid_vectors.py' (or make -C firmware vectors)")
+
+
+def test_protocol_header_is_up_to_date(tmp_path):
+    if not (TEST_DIR / "vectors" / "protocol.json").exists():
+        pytest.skip("firmware/test/vectors/protocol.json not written yet")
+    gen = _load("make_protocol_header")
+    gen.main(["make_protocol_header.py", str(tmp_path)])
+    assert (tmp_path / "protocol_vectors.h").read_text() == \
+        (TEST_DIR / "protocol_vectors.h").read_text(), (
+        "firmware/test/protocol_vectors.h is stale relative to vectors/protocol.json: run "
+        "'python3 firmware/test/make_protocol_header.py' (or make -C firmware vectors)")
