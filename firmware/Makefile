@@ -36,3 +36,37 @@ avr:
 
 clean:
 	rm -rf $(BUILD)
+
+# ---- The Arduino sketch for the Uno (ATmega328P) and the Mega (ATmega2560), with Debian's
+# gcc-avr, avr-libc and arduino-core-avr (`.ci/run` installs them where apt allows).
+ARDUINO  ?= /usr/share/arduino/hardware/arduino/avr
+AVR_CC   ?= avr-gcc
+SKETCH   := sketch/labkit_rig/labkit_rig.ino
+# DECIMAL_DIG: Debian's Arduino core (1.8.x) expects a newer compiler's <float.h> than gcc-avr 5.4.
+AVR_FLAGS = -Os -DF_CPU=16000000UL -DARDUINO=10813 -DDECIMAL_DIG=17 -DARDUINO_ARCH_AVR -ffunction-sections \
+            -fdata-sections -I$(ARDUINO)/cores/arduino -Icore
+ARDUINO_C   := $(wildcard $(ARDUINO)/cores/arduino/*.c)
+ARDUINO_CXX := $(wildcard $(ARDUINO)/cores/arduino/*.cpp)
+
+.PHONY: sketch sketch-uno sketch-mega
+sketch: sketch-uno sketch-mega
+
+sketch-uno:
+	@$(MAKE) --no-print-directory _sketch BOARD=uno MCU=atmega328p VARIANT=standard
+sketch-mega:
+	@$(MAKE) --no-print-directory _sketch BOARD=mega MCU=atmega2560 VARIANT=mega
+
+_sketch:
+	@command -v $(AVR_CXX) >/dev/null || { echo "avr-g++ not found: see README.md"; exit 1; }
+	@test -d $(ARDUINO)/cores/arduino || { echo "Arduino core not found at $(ARDUINO)"; exit 1; }
+	@rm -rf $(BUILD)/$(BOARD) && mkdir -p $(BUILD)/$(BOARD)
+	@for f in $(ARDUINO_C); do $(AVR_CC) -mmcu=$(MCU) $(AVR_FLAGS) -I$(ARDUINO)/variants/$(VARIANT) \
+	  -c $$f -o $(BUILD)/$(BOARD)/$$(basename $$f).o || exit 1; done
+	@for f in $(ARDUINO_CXX) $(CORE_SRC); do $(AVR_CXX) -mmcu=$(MCU) $(AVR_FLAGS) -std=gnu++11 \
+	  -fno-exceptions -fno-threadsafe-statics -I$(ARDUINO)/variants/$(VARIANT) \
+	  -c $$f -o $(BUILD)/$(BOARD)/$$(basename $$f).o || exit 1; done
+	@$(AVR_CXX) -mmcu=$(MCU) $(AVR_FLAGS) -std=gnu++11 -fno-exceptions -fno-threadsafe-statics \
+	  -I$(ARDUINO)/variants/$(VARIANT) -x c++ -include Arduino.h -c $(SKETCH) \
+	  -o $(BUILD)/$(BOARD)/sketch.o
+	@$(AVR_CC) -mmcu=$(MCU) -Os -Wl,--gc-sections $(BUILD)/$(BOARD)/*.o -o $(BUILD)/$(BOARD)/labkit_rig.elf -lm
+	@echo "labkit_rig for the $(BOARD) ($(MCU)):"; avr-size --format=avr --mcu=$(MCU) $(BUILD)/$(BOARD)/labkit_rig.elf | grep -E "Program|Data"

@@ -56,3 +56,19 @@ def test_protocol_header_is_up_to_date(tmp_path):
         (TEST_DIR / "protocol_vectors.h").read_text(), (
         "firmware/test/protocol_vectors.h is stale relative to vectors/protocol.json: run "
         "'python3 firmware/test/make_protocol_header.py' (or make -C firmware vectors)")
+
+
+def test_the_arduino_sketch_compiles_for_uno_and_mega(tmp_path):
+    """The thin adapter and the core build with Debian's AVR toolchain (installed by .ci/run)."""
+    if shutil.which("avr-g++") is None or not Path(
+            "/usr/share/arduino/hardware/arduino/avr/cores/arduino").is_dir():
+        pytest.skip("AVR toolchain (gcc-avr, avr-libc, arduino-core-avr) not installed")
+    firmware = Path(__file__).resolve().parents[1] / "firmware"
+    out = subprocess.run(["make", "-C", str(firmware), "sketch", f"BUILD={tmp_path}"],
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stdout + out.stderr
+    for board in ("uno", "mega"):
+        assert f"labkit_rig for the {board}" in out.stdout
+    # The Uno's 2 KB of RAM is the tight one: stay well inside it.
+    data = [line for line in out.stdout.splitlines() if line.startswith("Data:")][0]
+    assert float(data.split("(")[1].split("%")[0]) < 50.0, data
