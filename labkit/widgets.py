@@ -28,7 +28,7 @@ from .models import DCMotor
 from .plots import UNSTABLE_COLOR, figure, pole_map
 from .sim import Response, closed_loop, open_loop
 
-__all__ = ["Dashboard", "MotorDashboard", "ResponseDashboard"]
+__all__ = ["Dashboard", "MotorDashboard", "ResponseDashboard", "LivePlot"]
 
 
 class Dashboard(ABC):
@@ -393,3 +393,63 @@ class ResponseDashboard(Dashboard):
         self.warning.set_text("" if resp.stable else "UNSTABLE: " + resp.message)
         self.status.value = MotorDashboard._summary(resp, True, None) + (
             f" · {note}" if note else "")
+
+
+class LivePlot(Dashboard):
+    """A two-panel plot that fills in while a recording arrives.
+
+    Pass it as ``live=`` to the rig's experiments (:meth:`labkit.rig.Rig.step_test` and
+    friends): it is called with every sample and redraws at most every ``refresh``
+    seconds, so a 1 kHz stream costs the host a few redraws a second, not a thousand.
+
+    Parameters
+    ----------
+    duration : float
+        Length of the recording (s): the time axis is fixed to it.
+    y_label, u_label : str
+        Axis labels with units.
+    refresh : float
+        Seconds between redraws.
+    """
+
+    def __init__(self, duration: float, *, y_label: str = "speed ω (rad/s)",
+                 u_label: str = "voltage u (V)", refresh: float = 0.1) -> None:
+        fig, axes = figure(2, 1, figsize=(9, 4.5), sharex=True, height_ratios=[2, 1])
+        self.ax_y, self.ax_u = axes[:, 0]
+        (self.line_r,) = self.ax_y.plot([], [], "k--", lw=1.0, label="reference r")
+        (self.line_y,) = self.ax_y.plot([], [], lw=1.2, label="measured y")
+        (self.line_u,) = self.ax_u.plot([], [], lw=1.0, color="C1")
+        for ax in (self.ax_y, self.ax_u):
+            ax.set_xlim(0.0, duration)
+        self.ax_y.set(ylabel=y_label, title="recording…")
+        self.ax_u.set(ylabel=u_label, xlabel="time t (s)")
+        self.ax_y.legend(loc="upper left")
+        self.refresh = refresh
+        self.rows: list[tuple[float, float, float, float]] = []
+        self._last = -math.inf
+        super().__init__({}, fig, [self.line_r, self.line_y, self.line_u])
+
+    def __call__(self, t: float, u: float, y: float, r: float) -> None:
+        """Add one sample (s, input, output, reference); redraw if ``refresh`` has passed."""
+        self.rows.append((t, u, y, r))
+        now = time.perf_counter()
+        if now - self._last >= self.refresh:
+            self._last = now
+            self.update()
+
+    def finish(self) -> None:
+        """Draw every sample received (the experiment calls this at the end)."""
+        self.ax_y.set_title(f"recorded {len(self.rows)} samples")
+        self.restyle(self.ax_y)
+        self.update()
+
+    def redraw(self, **_values) -> None:
+        if not self.rows:
+            return
+        t, u, y, r = np.array(self.rows).T
+        self.line_r.set_data(t, r)
+        self.line_y.set_data(t, y)
+        self.line_u.set_data(t, u)
+        both = np.concatenate([y, r])
+        self.fit(self.ax_y, "y", min(0.0, both.min()), max(both.max(), 1e-9))
+        self.fit(self.ax_u, "y", min(0.0, u.min()), max(u.max(), 1e-9))

@@ -84,3 +84,19 @@ def test_response_dashboard_follows_its_controls_and_reports_instability():
     assert not dash.response.stable
     assert "diverged" in dash.status.value or "unstable" in dash.status.value
     assert dash.warning.get_text().startswith("UNSTABLE")
+
+
+def test_live_plot_draws_every_sample_it_was_given():
+    from labkit.widgets import LivePlot
+
+    live = LivePlot(1.0, refresh=1e9)  # draws the first sample, then only at finish()
+    live(0.0, 0.0, 0.0, 0.0)
+    first = bytes(live.image.value)
+    for k in range(1, 500):
+        live(k * 1e-3, 6.0, 2.0 * k, 0.0)
+    assert bytes(live.image.value) == first  # the refresh period has not passed
+    live.finish()
+    assert bytes(live.image.value) != first
+    assert live.line_y.get_xdata().size == 500
+    assert live.ax_y.get_ylim()[1] >= 998.0  # the axis grew to the data
+    assert bytes(live.image.value)[:4] == b"\x89PNG"
