@@ -9,7 +9,7 @@ CORE_SRC := core/cobs.cpp core/crc16.cpp core/protocol.cpp core/board.cpp
 CORE_HDR := $(wildcard core/*.h)
 BUILD := build
 
-.PHONY: test vectors avr clean
+.PHONY: test vectors avr clean host-board
 
 test: $(BUILD)/test_core
 	$(BUILD)/test_core
@@ -17,6 +17,14 @@ test: $(BUILD)/test_core
 $(BUILD)/test_core: test/test_core.cpp $(CORE_SRC) $(CORE_HDR) test/pid_vectors.h test/protocol_vectors.h
 	@mkdir -p $(BUILD)
 	$(CXX) $(CXXFLAGS) -Icore -Itest -o $@ test/test_core.cpp $(CORE_SRC)
+
+# The core behind a pty/stdio with a simulated plant, for firmware-in-the-loop tests
+# (labkit.rig.firmware.FirmwareRig): make -C firmware host-board
+host-board: $(BUILD)/labkit_board_host
+
+$(BUILD)/labkit_board_host: host/board_main.cpp $(CORE_SRC) $(CORE_HDR)
+	@mkdir -p $(BUILD)
+	$(CXX) $(CXXFLAGS) -Icore -o $@ host/board_main.cpp $(CORE_SRC) -lm
 
 # Regenerate the C++ headers from labkit (PID) and from vectors/protocol.json.
 vectors:

@@ -127,3 +127,25 @@ def test_prbs_and_auto_without_board(monkeypatch):
     monkeypatch.setattr(list_ports, "comports", lambda: [])
     with pytest.raises(RigError, match=r"Arduino \(VID 2341\).*CH340.*FTDI"):
         connect("auto")
+
+
+def test_a_live_callback_sees_every_sample_and_is_finished(tmp_path):
+    """The ``live=`` hook of every experiment: called per row, then ``finish()``."""
+    from labkit.rig import connect
+
+    class Recorder:
+        def __init__(self):
+            self.rows, self.finished = [], False
+
+        def __call__(self, t, u, y, r):
+            self.rows.append((t, u, y, r))
+
+        def finish(self):
+            self.finished = True
+
+    rec = Recorder()
+    with connect("virtual", speed=5.0) as rig:
+        data = rig.step_test(3.0, 0.3, live=rec)
+    assert rec.finished
+    assert len(rec.rows) == len(data)
+    np.testing.assert_allclose(np.array(rec.rows)[:, 2], data.y)

@@ -40,6 +40,7 @@ def connect(port: str = "virtual", *, baud: int = 500000, timeout: float = 5.0,
     ----------
     port : str
         ``"virtual"`` (start a :class:`~labkit.rig.virtual.VirtualRig` and connect to its pty),
+        ``"firmware"`` (the same with :class:`~labkit.rig.firmware.FirmwareRig`, the C++ core),
         ``"auto"`` (the first board with an Arduino/CH340/FTDI USB vendor ID) or a device
         path such as ``"/dev/ttyACM0"``.
     baud : int
@@ -59,6 +60,11 @@ def connect(port: str = "virtual", *, baud: int = 500000, timeout: float = 5.0,
         from .virtual import VirtualRig
 
         board = VirtualRig(**virtual_options).start()
+        device = board.port
+    elif port == "firmware":  # the C++ core compiled for the host (labkit.rig.firmware)
+        from .firmware import FirmwareRig
+
+        board = FirmwareRig().start()
         device = board.port
     elif port == "auto":
         device = find_port()
@@ -289,7 +295,7 @@ class Rig:
             yield frame
 
     def _record(self, duration: float, schedule, *, path=None, name: str, description: str,
-                decimation: int = 1, ref_unit: bool = False) -> Dataset:
+                decimation: int = 1, ref_unit: bool = False, live=None) -> Dataset:
         """Stream for ``duration`` s of board time; ``schedule`` is [(t, callable)] by board
         time from the first sample."""
         self._check_error()
@@ -320,6 +326,8 @@ class Rig:
                 rows[k] = (t, frame.u, frame.y, frame.r)
                 if writer is not None:
                     writer.write(*rows[k])
+                if live is not None:
+                    live(*rows[k])
                 k += 1
                 while pending and t >= pending[0][0] - 0.5 * dt:
                     pending.pop(0)[1]()
@@ -331,6 +339,8 @@ class Rig:
             self._samples = None
             if writer is not None:
                 writer.close()
+            if live is not None and hasattr(live, "finish"):
+                live.finish()
             if self._error is None:
                 try:
                     self.command(p.Stream(on=0, decimation=1))
@@ -347,18 +357,22 @@ class Rig:
 
     # ----------------------------------------------------------- experiments
     def step_test(self, amplitude: float, duration: float, *, path=None, pre: float = 0.1,
-                  decimation: int = 1) -> Dataset:
-        """Open-loop voltage step of ``amplitude`` V at t = ``pre`` s; ``duration`` s in all."""
+                  decimation: int = 1, live=None) -> Dataset:
+        """Open-loop voltage step of ``amplitude`` V at t = ``pre`` s; ``duration`` s in all.
+
+        Every experiment streams its rows to ``path`` (a labkit dataset) as they arrive and
+        calls ``live(t, u, y, r)`` with each, e.g. a :class:`labkit.widgets.LivePlot`.
+        """
         self.set_voltage(0.0)
         self.set_mode(p.MODE_OPEN_LOOP)
         return self._record(duration, [(pre, lambda: self.set_voltage(amplitude))], path=path,
-                            name="step_test", decimation=decimation,
+                            name="step_test", decimation=decimation, live=live,
                             description=f"open-loop step of {amplitude:g} V at {pre:g} s, "
                                         f"{duration:g} s")
 
     def prbs_test(self, level: float, duration: float, *, hold: float = 0.05,
                   offset: float = 0.0, seed: int = 0, path=None,
-                  decimation: int = 1) -> Dataset:
+                  decimation: int = 1, live=None) -> Dataset:
         """Random ±``level`` V (around ``offset``) held for multiples of ``hold`` s."""
         rng = np.random.default_rng(seed)
         times = np.arange(0.0, duration, hold)
@@ -368,12 +382,12 @@ class Rig:
         schedule = [(t, lambda v=offset + level * s: self.set_voltage(v))
                     for t, s in zip(times[1:], signs[1:], strict=True)]
         return self._record(duration, schedule, path=path, name="prbs_test",
-                            decimation=decimation,
+                            decimation=decimation, live=live,
                             description=f"random ±{level:g} V around {offset:g} V, holds of "
                                         f"{hold:g} s (seed {seed}), {duration:g} s")
 
     def closed_loop_test(self, pid: PID, reference, duration: float, *, path=None,
-                         pre: float = 0.0, decimation: int = 1) -> Dataset:
+                         pre: float = 0.0, decimation: int = 1, live=None) -> Dataset:
         """On-board PID: download ``pid`` (SET_GAINS), then follow ``reference`` (rad/s): a
         number (a step at ``pre`` s) or a list of (t, value) steps."""
         if pid.Ts is not None and abs(pid.Ts * self.tick_hz - 1) > 1e-9:
@@ -386,7 +400,7 @@ class Rig:
         self.set_mode(p.MODE_PID)
         schedule = [(t, lambda r=r: self.set_reference(r)) for t, r in steps]
         return self._record(duration, schedule, path=path, name="closed_loop_test",
-                            decimation=decimation,
+                            decimation=decimation, live=live,
                             description=f"on-board {pid} following {steps} rad/s, "
                                         f"{duration:g} s")
 

@@ -34,6 +34,8 @@ from labkit.rig import connect
 from labkit.sim import Response
 from labkit.tables import show
 from labkit.tuning import reaction_curve
+from labkit.widgets import LivePlot
+from IPython.display import display
 
 use_style()
 SOURCE = "virtual"
@@ -58,11 +60,13 @@ print(f"board: {rig.info.name}, protocol {rig.info.major}.{rig.info.minor}, "
 # ## 2. A step test
 #
 # 6 V at 0.1 s, one second in all, every sample streamed to `RECORDINGS/step.csv` as it
-# arrives.
+# arrives, and drawn as it arrives.
 
 # %%
 # NBVAL_IGNORE_OUTPUT
-step = rig.step_test(6.0, 1.0, path=RECORDINGS / "step.csv")
+live = LivePlot(1.0)
+display(live)
+step = rig.step_test(6.0, 1.0, path=RECORDINGS / "step.csv", live=live)
 print(step)
 print(f"frames lost: {rig.lost}, rejected: {rig.rejected}")
 curve = reaction_curve(step)
