@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-__all__ = ["positive", "finite", "nonnegative", "time_vector", "uniform_step", "signal"]
+__all__ = ["positive", "finite", "nonnegative", "time_vector", "uniform_step", "signal", "rows"]
 
 
 def finite(name: str, value, *, where: str = "") -> float:
@@ -86,6 +86,28 @@ def signal(name: str, value, n: int) -> np.ndarray:
     bad = np.flatnonzero(~np.isfinite(x))
     if bad.size:
         raise ValueError(f"{name}[{bad[0]}] is {x[bad[0]]}: signals must be finite")
+    return x
+
+
+def rows(name: str, value, columns, *, what: str = "", promote: bool = True) -> np.ndarray:
+    """A (n, len(columns)) float array of parameter rows, or raise.
+
+    With ``promote`` a single 1-D row is accepted as one row.
+
+    The error names the array, the row and the column of the first non-finite value,
+    e.g. ``gains[3] has a non-finite ki: nan``.
+    """
+    x = np.asarray(value, dtype=float)
+    if promote and x.ndim == 1 and x.size == len(columns):
+        x = x[None]
+    if x.ndim != 2 or x.shape[1] != len(columns):
+        label = f" {what}" if what else ""
+        raise ValueError(f"{name} must have shape (n, {len(columns)}) for{label} "
+                         f"({', '.join(columns)}), got {np.shape(value)}")
+    bad = np.argwhere(~np.isfinite(x))
+    if bad.size:
+        i, j = bad[0]
+        raise ValueError(f"{name}[{i}] has a non-finite {columns[j]}: {x[i, j]}")
     return x
 
 

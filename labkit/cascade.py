@@ -305,16 +305,7 @@ def simulate_cascade_batch(servo: LeadScrewServo, template: Cascade, params, t, 
     dt = check.uniform_step(t)
     r = check.signal("r", r, t.size)
     columns = template.columns
-    P = np.asarray(params, dtype=float)
-    if P.ndim == 1:
-        P = P[None]
-    if P.ndim != 2 or P.shape[1] != len(columns):
-        raise ValueError(f"params must have shape (n, {len(columns)}) for a {template.kind} "
-                         f"cascade ({', '.join(columns)}), got {np.shape(params)}")
-    bad = np.argwhere(~np.isfinite(P))
-    if bad.size:
-        i, j = bad[0]
-        raise ValueError(f"params[{i}] has a non-finite {columns[j]}: {P[i, j]}")
+    P = check.rows("params", params, columns, what=f"a {template.kind} cascade")
     for j, name in enumerate(columns):
         if name.split("_")[1].startswith("w") and np.any(P[:, j] < 0):
             raise ValueError(f"{name} must be >= 0 (Kn = cosh(w·e)), got {P[:, j].min()}")

@@ -228,13 +228,7 @@ def closed_loop_batch(plant, controller: PID, gains, t, r=1.0, *, disturbance=0.
     dt = check.uniform_step(t)
     r = check.signal("r", r, t.size)
     d = check.signal("disturbance", disturbance, t.size)
-    gains = np.asarray(gains, dtype=float)
-    if gains.ndim != 2 or gains.shape[1] != 3:
-        raise ValueError(f"gains must have shape (n, 3) for (kp, ki, kd), got {gains.shape}")
-    bad = np.argwhere(~np.isfinite(gains))
-    if bad.size:
-        i, j = bad[0]
-        raise ValueError(f"gains[{i}] has a non-finite {('kp', 'ki', 'kd')[j]}: {gains[i, j]}")
+    gains = check.rows("gains", gains, ("kp", "ki", "kd"), promote=False)
     if not isinstance(controller, PID):
         raise TypeError(f"controller must be a labkit PID, got {type(controller).__name__}")
     loop = _Plant.of(plant, output)

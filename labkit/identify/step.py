@@ -24,6 +24,7 @@ import numpy as np
 from scipy.optimize import least_squares
 from scipy.signal import lfilter
 
+from .. import _validate as check
 from ._base import check_io, check_order
 from .tfest import TFModel, zoh_filter
 
@@ -172,7 +173,7 @@ def _step_record(data, u_step):
         view = _TY()
         view.t, view.u, view.y = t, np.zeros_like(t), y
         _, y, ts = check_io(view, min_samples=5)
-        du = 1.0 if u_step is None else _finite("u_step", u_step)
+        du = 1.0 if u_step is None else check.finite("u_step", u_step)
         if du == 0:
             raise ValueError("u_step must be nonzero: a step of size 0 excites nothing")
         return t, y, 0, float(t[0]), 0.0, du, ts, {}
@@ -192,7 +193,7 @@ def _step_record(data, u_step):
     u0 = float(np.median(u[:k]))
     du = float(np.median(u[k:])) - u0
     if u_step is not None:
-        du = _finite("u_step", u_step)
+        du = check.finite("u_step", u_step)
         if du == 0:
             raise ValueError("u_step must be nonzero: a step of size 0 excites nothing")
     if t.size - k < 4:
@@ -200,16 +201,6 @@ def _step_record(data, u_step):
                          "after it: record longer after the step")
     units = getattr(data, "units", {}) or {}
     return t, y, k, float(t[k]), u0, du, ts, {c: units[c] for c in ("u", "y") if c in units}
-
-
-def _finite(name: str, value) -> float:
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number, got {value!r}") from None
-    if not np.isfinite(x):
-        raise ValueError(f"{name} must be finite, got {x}")
-    return x
 
 
 def _levels(t, y, k, t_step):

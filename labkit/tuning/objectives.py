@@ -335,16 +335,7 @@ class Objective:
 
     def gains(self, X) -> np.ndarray:
         """(kp, ki, kd) rows for the candidates ``X`` (shape (n, k) or (k,))."""
-        X = np.asarray(X, dtype=float)
-        if X.ndim == 1:
-            X = X[None]
-        if X.ndim != 2 or X.shape[1] != self.dim:
-            raise ValueError(f"X must have shape (n, {self.dim}) for ({', '.join(self.names)})"
-                             f" ({self.structure}), got {np.shape(X)}")
-        bad = np.argwhere(~np.isfinite(X))
-        if bad.size:
-            i, j = bad[0]
-            raise ValueError(f"X[{i}] has a non-finite {self.names[j]}: {X[i, j]}")
+        X = check.rows("X", X, self.names, what=self.structure)
         G = np.zeros((X.shape[0], 3))
         for j, name in enumerate(self.names):
             G[:, ("kp", "ki", "kd").index(name)] = X[:, j]
