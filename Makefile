@@ -15,7 +15,7 @@ export LABKIT_EMPS ?= $(wildcard $(CURDIR)/../shared/datasets/emps)
 
 NBVAL := --nbval-lax --nbval-current-env --nbval-sanitize-with tests/nbval_sanitize.cfg
 
-.PHONY: lab test unit notebooks bench lint clean
+.PHONY: lab test unit notebooks bench lint clean report
 
 $(STAMP): environment.txt pyproject.toml
 	@test -n "$(PYTHON)" || { echo "make: Python 3.11 is needed (python3.11 or python3 on PATH)"; exit 1; }
@@ -43,6 +43,9 @@ notebooks: $(STAMP)
 bench: $(STAMP)  ## speed against python-control, scipy and peers, as ratios
 	$(BIN)/python -m pip install --quiet --no-deps -r benchmarks/peers.txt
 	@for b in benchmarks/bench_*.py; do echo "== $$b"; $(BIN)/python $$b || exit 1; done
+
+report: $(STAMP)  ## regenerate every figure and table of the lab report into reports/
+	$(BIN)/labkit report --out reports
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

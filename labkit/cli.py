@@ -3,6 +3,9 @@
     labkit data list                          the recordings labkit can load by name
     labkit rig check [--port P]               connect, handshake, stream one second, report
     labkit rig record step|prbs --out F ...   record an experiment to a labkit dataset
+    labkit report [--out DIR] [--only NAME...]  regenerate the report's figures and tables
+    labkit assign SOLUTIONS EXERCISES         write student versions (solutions removed)
+    labkit grade SUBMISSION... --solutions D  run each in a fresh kernel, write a gradebook CSV
 
 ``--port`` is ``virtual`` (the simulated board, default), ``auto`` (find an Arduino by
 its USB id) or a device such as ``/dev/ttyACM0``. Errors are printed as one line that
@@ -56,6 +59,34 @@ def _rig_record(args) -> int:
     return 0
 
 
+def _report(args) -> int:
+    from .report import build
+
+    for path in build(args.out, only=args.only):
+        print(path)
+    return 0
+
+
+def _assign(args) -> int:
+    from .grading import assign
+
+    for path in assign(Path(args.solutions), Path(args.exercises)):
+        print(f"wrote {path}")
+    return 0
+
+
+def _grade(args) -> int:
+    from .grading import grade, write_gradebook
+
+    rows = grade(args.submissions, Path(args.solutions), timeout=args.timeout,
+                 cell_timeout=args.cell_timeout)
+    write_gradebook(rows, args.out)
+    for row in rows:
+        print(f"{row['student']}: {row['total']:g}/{row['max']:g}")
+    print(f"wrote {args.out}")
+    return 0
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="labkit", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -76,6 +107,23 @@ def _parser() -> argparse.ArgumentParser:
     rec.add_argument("--hold", type=float, default=0.05, help="random test's hold (s)")
     rec.add_argument("--seed", type=int, default=0)
     rec.set_defaults(run=_rig_record)
+    rep = sub.add_parser("report", help="regenerate the report's figures and tables")
+    rep.add_argument("--out", default="reports", help="output folder (default: reports)")
+    rep.add_argument("--only", nargs="+", metavar="NAME", help="build just these items")
+    rep.set_defaults(run=_report, what=None)
+    asg = sub.add_parser("assign", help="student notebooks from solution notebooks")
+    asg.add_argument("solutions", help="solution notebook or folder (solutions/)")
+    asg.add_argument("exercises", help="output folder (exercises/)")
+    asg.set_defaults(run=_assign, what=None)
+    grd = sub.add_parser("grade", help="grade submitted notebooks into a CSV gradebook")
+    grd.add_argument("submissions", nargs="+", help="submitted .ipynb files")
+    grd.add_argument("--solutions", default="solutions", help="solution notebook or folder")
+    grd.add_argument("--out", default="gradebook.csv", help="CSV to write")
+    grd.add_argument("--timeout", type=float, default=60.0,
+                     help="seconds for a whole submission (and again for its checks)")
+    grd.add_argument("--cell-timeout", type=float, default=None,
+                     help="seconds for one cell (default: --timeout)")
+    grd.set_defaults(run=_grade, what=None)
     return parser
 
 
@@ -85,7 +133,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return args.run(args)
     except (OSError, ValueError, RuntimeError) as exc:  # RigError, DatasetError, bad port
-        print(f"labkit {args.command} {args.what}: {exc}", file=sys.stderr)
+        where = " ".join(filter(None, [args.command, args.what]))
+        print(f"labkit {where}: {exc}", file=sys.stderr)
         return 1
 
 

@@ -1,0 +1,161 @@
+"""Exercise checks, ``labkit assign`` and ``labkit grade`` (one batch of fresh kernels)."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import pytest
+
+from labkit import DCMotor, grading
+from labkit.cli import main
+
+ROOT = Path(__file__).resolve().parent.parent
+SOLUTION = ROOT / "solutions" / "01_modelling.ipynb"
+
+
+def _cells(path: Path) -> list[tuple[str, str]]:
+    return [(c["cell_type"], "".join(c["source"])) for c in json.loads(path.read_text())["cells"]]
+
+
+# ---------------------------------------------------------------------------- assign
+
+def test_exercises_are_in_sync_with_solutions(tmp_path, capsys):
+    assert main(["assign", str(ROOT / "solutions"), str(tmp_path)]) == 0
+    generated = sorted(p.name for p in tmp_path.glob("*.ipynb"))
+    assert generated == sorted(p.name for p in (ROOT / "exercises").glob("*.ipynb"))
+    for name in generated:
+        assert _cells(tmp_path / name) == _cells(ROOT / "exercises" / name), \
+            f"exercises/{name} is stale: run `labkit assign solutions/ exercises/`"
+    first = (tmp_path / "01_modelling.ipynb").read_bytes()
+    grading.assign(ROOT / "solutions", tmp_path)
+    assert (tmp_path / "01_modelling.ipynb").read_bytes() == first  # deterministic
+
+
+def test_the_student_version_keeps_checks_and_drops_answers():
+    student = "\n".join(src for _, src in _cells(ROOT / "exercises" / "01_modelling.ipynb"))
+    assert "dc_gain = None  # your answer here" in student
+    assert "kp = None  # your answer here" in student and "ki = None" in student
+    assert "ki = 20.0" not in student and "G.dcgain())\n" not in student.split("# CHECK")[0]
+    assert student.count("# CHECK q") == 3
+
+
+def test_stubs_keep_names_and_indentation():
+    src = "x = 1\n    ### BEGIN SOLUTION\n    a, b = 2, 3\n    ### END SOLUTION\ny = a"
+    assert grading.student_source(src, "region") == (
+        "x = 1\n    a = None  # your answer here\n    b = None  # your answer here\ny = a")
+    whole = "# SOLUTION\ndef f(x, k=2):\n    return k * x\nz: float = 1.0"
+    assert grading.student_source(whole, "solution") == (
+        "def f(x, k=2):\n    return None  # your code here\nz = None  # your answer here")
+
+
+# ---------------------------------------------------------------------------- checks
+
+def test_checks_accept_tolerance_and_explain_misses(capsys):
+    grading.reset()
+    assert grading.check("a", None, 1.0).message == grading.NOT_ANSWERED
+    assert grading.check("a", 1.0005, 1.0, rel_tol=1e-3).correct
+    miss = grading.check("b", 1.2, 1.0, name="DC gain")
+    assert not miss.correct and "20 % too high" in miss.message and "1.2" in miss.message
+    assert "not a number" in grading.check("c", "abc", 1.0).message
+    assert not grading.check_between("d", 23.0, high=5.0, name="overshoot", unit="%").correct
+    f = grading.check_function("e", lambda x: 2 * x, lambda x: x + x, [0.0, 1.5, (3.0,)])
+    assert f.correct
+    bad = grading.check_function("e", lambda x: x, lambda x: x + 1, [1.0])
+    assert "gives 1" in bad.message and "expected 2" in bad.message
+    assert "raised ZeroDivisionError" in grading.check_function(
+        "f", lambda x: 1 / x, lambda x: x, [0.0]).message
+    assert grading.summary() == 1.0  # a re-run of "e" replaced its earlier result
+    out = capsys.readouterr().out
+    assert "a: correct" in out and "total: 1/6" in out
+
+
+def test_step_response_check_reports_what_it_measured():
+    motor = DCMotor.preset("separately_excited")
+    assert grading.check_step_response("q", motor, 2.0, 20.0, max_overshoot=15,
+                                       max_settling=0.4).correct
+    over = grading.check_step_response("q", motor, 5.0, 200.0, max_overshoot=15,
+                                       max_settling=0.4).message
+    assert "overshoot 53.5 % (target under 15 %)" in over
+    slow = grading.check_step_response("q", motor, 0.1, 0.5, max_settling=0.4).message
+    assert "settling time more than 2 s" in slow
+    assert "unstable" in grading.check_step_response("q", motor, -5.0, 1.0,
+                                                     max_overshoot=15).message
+    assert grading.check_step_response("q", motor, None, None).message == grading.NOT_ANSWERED
+
+
+# ---------------------------------------------------------------------------- grade
+
+def _submission(tmp: Path, name: str, edits: dict[str, str] | None = None,
+                keep=lambda cell: True) -> Path:
+    nb = json.loads(SOLUTION.read_text())
+    nb["cells"] = [c for c in nb["cells"] if keep(c)]
+    for cell in nb["cells"]:
+        if cell["id"] in (edits or {}):
+            cell["source"] = edits[cell["id"]]
+    path = tmp / f"{name}.ipynb"
+    path.write_text(json.dumps(nb))
+    return path
+
+
+@pytest.fixture(scope="module")
+def gradebook(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("submissions")
+    (tmp / "empty.ipynb").write_bytes((ROOT / "exercises" / "01_modelling.ipynb").read_bytes())
+    sol = {c["id"]: "".join(c["source"]) for c in json.loads(SOLUTION.read_text())["cells"]}
+    subs = [
+        _submission(tmp, "reference"),
+        tmp / "empty.ipynb",
+        # wrong q1 and q3, and a check cell edited to pass anything: the grade ignores it
+        _submission(tmp, "wrong", {
+            "q1-answer": sol["q1-answer"].replace("float(G.dcgain())", "1.2"),
+            "q1-check": "from labkit.grading import check\ncheck('q1', dc_gain, dc_gain)",
+            "q3-answer": "kp = 5.0\nki = 200.0"}),
+        _submission(tmp, "raises", {"q2-answer": "raise RuntimeError('boom')"}),
+        _submission(tmp, "loops", {"q3-answer": "while True:\n    pass"}),
+        _submission(tmp, "deleted", keep=lambda c: c["cell_type"] == "markdown"),
+    ]
+    (tmp / "corrupt.ipynb").write_text("{ not json")
+    subs.append(tmp / "corrupt.ipynb")
+    out = tmp / "gradebook.csv"
+    assert main(["grade", *map(str, subs), "--solutions", str(ROOT / "solutions"),
+                 "--out", str(out), "--timeout", "60", "--cell-timeout", "5"]) == 0
+    with open(out, newline="") as f:
+        return {row["student"]: row for row in csv.DictReader(f)}
+
+
+def _points(row) -> tuple[float, ...]:
+    return tuple(float(row[q]) for q in ("q1", "q2", "q3", "total"))
+
+
+def test_every_submission_gets_a_row(gradebook):
+    assert sorted(gradebook) == ["corrupt", "deleted", "empty", "loops", "raises", "reference",
+                                 "wrong"]
+    assert all(row["max"] == "3" for row in gradebook.values())
+
+
+def test_reference_gets_full_marks_and_empty_gets_zero(gradebook):
+    assert _points(gradebook["reference"]) == (1, 1, 1, 3)
+    assert gradebook["reference"]["notes"] == ""
+    assert _points(gradebook["empty"]) == (0, 0, 0, 0)
+    assert gradebook["empty"]["notes"].count("not yet answered") == 3
+
+
+def test_wrong_answers_get_partial_marks_naming_what_was_measured(gradebook):
+    row = gradebook["wrong"]
+    assert _points(row) == (0, 1, 0, 1)
+    assert "DC gain is 1.2" in row["notes"] and "too high" in row["notes"]
+    assert "overshoot 53.5 %" in row["notes"]
+
+
+def test_crashes_loops_and_deleted_cells_still_get_rows(gradebook):
+    assert _points(gradebook["raises"]) == (1, 0, 1, 2)
+    assert "cell 7 raised RuntimeError: boom" in gradebook["raises"]["notes"]
+    assert "e_ss" in gradebook["raises"]["notes"]
+    assert _points(gradebook["loops"]) == (1, 1, 0, 2)
+    assert "cell 10 ran longer than 5 s" in gradebook["loops"]["notes"]
+    assert _points(gradebook["deleted"]) == (0, 0, 0, 0)
+    assert "dc_gain" in gradebook["deleted"]["notes"]
+    assert _points(gradebook["corrupt"]) == (0, 0, 0, 0)
+    assert "could not read" in gradebook["corrupt"]["notes"]
