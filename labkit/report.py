@@ -20,7 +20,7 @@ import matplotlib as mpl
 import numpy as np
 import pandas as pd
 
-__all__ = ["Item", "ITEMS", "build", "markdown_table"]
+__all__ = ["Item", "ITEMS", "build", "markdown_table", "save_table", "save_figure"]
 
 _HASHSALT = "labkit-report"
 _SVG_METADATA = {"Date": None, "Creator": None}
@@ -55,14 +55,20 @@ def markdown_table(table: pd.DataFrame, digits: int = 4) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _save_table(table: pd.DataFrame, out: Path, stem: str, title: str) -> list[Path]:
+def save_table(table: pd.DataFrame, out, stem: str, title: str) -> list[Path]:
+    """Write ``table`` as ``out/stem.csv`` (10 significant digits) and ``out/stem.md``."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
     csv, md = out / f"{stem}.csv", out / f"{stem}.md"
     table.to_csv(csv, float_format="%.10g", lineterminator="\n")
     md.write_text(f"# {title}\n\n{markdown_table(table)}", encoding="utf-8")
     return [csv, md]
 
 
-def _save_figure(fig, out: Path, stem: str) -> list[Path]:
+def save_figure(fig, out, stem: str) -> list[Path]:
+    """Write ``fig`` as ``out/stem.png`` and ``out/stem.svg``, the same bytes on every run."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
     png, svg = out / f"{stem}.png", out / f"{stem}.svg"
     with mpl.rc_context({"svg.hashsalt": _HASHSALT}):
         fig.savefig(png, metadata=_PNG_METADATA)
@@ -75,7 +81,7 @@ def _save_figure(fig, out: Path, stem: str) -> list[Path]:
 def _table_iv(out: Path) -> list[Path]:
     from .papers import table_iv_sedc
 
-    return _save_table(table_iv_sedc(), out, "table_iv_sedc",
+    return save_table(table_iv_sedc(), out, "table_iv_sedc",
                        "Table IV (GA-tuned PID, separately excited motor): paper vs labkit")
 
 
@@ -90,7 +96,7 @@ def _table_iv_steps(out: Path) -> list[Path]:
     responses = [closed_loop(sedc, PID(100, 100), t, label="conventional: kp=100, ki=100"),
                  closed_loop(sedc, PID(2.182, 35.81), t, label="tuned: kp=2.182, ki=35.81")]
     fig = response_figure(responses, title="Table IV loops on the separately excited motor")
-    return _save_figure(fig, out, "table_iv_steps")
+    return save_figure(fig, out, "table_iv_steps")
 
 
 def _eq8_model():
@@ -111,7 +117,7 @@ def _eq6_vs_eq8(out: Path) -> list[Path]:
          for name, (phys, paper, ours) in rows.items()],
         columns=["coefficient", "physical (eq. 8)", "paper (eq. 6)", "labkit",
                  "paper error %", "labkit error %"]).set_index("coefficient")
-    return _save_table(table, out, "eq6_vs_eq8",
+    return save_table(table, out, "eq6_vs_eq8",
                        "Identified model vs 1000/(s²+11s+1010) (eq. 8) and the paper's eq. 6")
 
 
@@ -128,7 +134,7 @@ def _eq8_fit(out: Path) -> list[Path]:
     ax.set(xlabel="time t (s)", ylabel=f"y ({data.units.get('y', '')})",
            title="eq. 8 identification on datadriven_pmdc_id: measured vs simulated")
     ax.legend(loc="lower left", ncol=2)
-    return _save_figure(fig, out, "eq8_fit")
+    return save_figure(fig, out, "eq8_fit")
 
 
 def _leadscrew_table2(out: Path) -> list[Path]:
@@ -145,7 +151,7 @@ def _leadscrew_table2(out: Path) -> list[Path]:
     table.loc["ratio second/NARX"] = [paper["second-order model"] / paper["nonlinear ARX model"],
                                       ours["second-order model"] / ours["nonlinear ARX model"]]
     table.index.name = "model"
-    return _save_table(table, out, "leadscrew_table2",
+    return save_table(table, out, "leadscrew_table2",
                        "Lead-screw Table 2: validation MSE, second-order vs NARX")
 
 
@@ -159,7 +165,7 @@ def _dataset_item(name: str) -> Item:
     def make(out: Path) -> list[Path]:
         from .data import load
 
-        return _save_figure(load(name).plot(), out, f"dataset_{name}")
+        return save_figure(load(name).plot(), out, f"dataset_{name}")
 
     return Item(f"dataset_{name}", _DATASET_NOTEBOOK.get(name, "—"),
                 f"the recorded dataset data/{name}.csv: input u and output y against time", make)
