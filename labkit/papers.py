@@ -14,7 +14,8 @@ from .controllers import PID
 from .models import DCMotor
 from .sim import closed_loop
 
-__all__ = ["TABLE_IV_SEDC", "table_iv_sedc", "comparison"]
+__all__ = ["TABLE_IV_SEDC", "table_iv_sedc", "comparison", "EQ6", "EQ8", "eq6_vs_eq8",
+           "TABLE2_LEADSCREW", "leadscrew_table2"]
 
 TABLE_IV_SEDC = {
     # 'GA-tuned PID speed control of a separately excited DC motor', Table IV.
@@ -74,3 +75,42 @@ def table_iv_sedc(rows=("conventional", "tuned"), t_end: float = 3.0,
         ours[row] = {"rise_time": m.rise_time, "settling_time": m.settling_time,
                      "overshoot": m.overshoot, "peak": m.peak}
     return comparison(paper, ours)
+
+
+EQ8 = {"gain b0": 1000.0, "a1": 11.0, "a0": 1010.0}
+"""The data-driven paper's physical speed transfer function b0/(s² + a1 s + a0), its eq. 8."""
+EQ6 = {"gain b0": 975.5, "a1": 11.14, "a0": 985.7}
+"""The same paper's identified transfer function, its eq. 6."""
+
+
+def eq6_vs_eq8(model) -> pd.DataFrame:
+    """An identified two-pole model's coefficients beside eq. 8 (physical) and eq. 6 (paper).
+
+    ``model`` is a fitted :class:`labkit.identify.TFModel` with no zeros (``.num``,
+    monic ``.den``); errors are relative to eq. 8, in %.
+    """
+    ours = {"gain b0": model.num[-1], "a1": model.den[1], "a0": model.den[2]}
+    rows = [(name, EQ8[name], EQ6[name], ours[name], 100 * (EQ6[name] - EQ8[name]) / EQ8[name],
+             100 * (ours[name] - EQ8[name]) / EQ8[name]) for name in EQ8]
+    return pd.DataFrame(rows, columns=["coefficient", "physical (eq. 8)", "paper (eq. 6)",
+                                       "labkit", "paper error %", "labkit error %"]
+                        ).set_index("coefficient")
+
+
+TABLE2_LEADSCREW = {"second-order model": 0.1973, "nonlinear ARX model": 0.05912}
+"""The NPID paper's Table 2: mean square error of each identified model of the table speed."""
+
+
+def leadscrew_table2(second, nonlinear, validation) -> pd.DataFrame:
+    """The NPID paper's Table 2 beside labkit's: validation MSE of two models, and their ratio.
+
+    ``second`` and ``nonlinear`` are fitted labkit models (a second-order model and a NARX
+    model); ``validation`` the data they are scored on (free run). The absolute numbers are
+    in our data's unit, (in/s)²; the paper states none, so compare the ratios.
+    """
+    ours = {"second-order model": second.compare(validation)["mse"],
+            "nonlinear ARX model": nonlinear.compare(validation)["mse"]}
+    table = pd.DataFrame({"paper MSE": TABLE2_LEADSCREW, "labkit MSE (in/s)²": ours})
+    ratio = [d["second-order model"] / d["nonlinear ARX model"] for d in (TABLE2_LEADSCREW, ours)]
+    table.loc["ratio second/NARX"] = ratio
+    return table

@@ -108,17 +108,10 @@ def _eq8_model():
 
 
 def _eq6_vs_eq8(out: Path) -> list[Path]:
-    _, model = _eq8_model()
-    num, den = model.num, model.den
-    rows = {"gain b0": (1000, 975.5, num[-1]), "a1": (11, 11.14, den[1]),
-            "a0": (1010, 985.7, den[2])}
-    table = pd.DataFrame(
-        [(name, phys, paper, ours, 100 * (paper - phys) / phys, 100 * (ours - phys) / phys)
-         for name, (phys, paper, ours) in rows.items()],
-        columns=["coefficient", "physical (eq. 8)", "paper (eq. 6)", "labkit",
-                 "paper error %", "labkit error %"]).set_index("coefficient")
-    return save_table(table, out, "eq6_vs_eq8",
-                       "Identified model vs 1000/(s²+11s+1010) (eq. 8) and the paper's eq. 6")
+    from .papers import eq6_vs_eq8
+
+    return save_table(eq6_vs_eq8(_eq8_model()[1]), out, "eq6_vs_eq8",
+                      "Identified model vs 1000/(s²+11s+1010) (eq. 8) and the paper's eq. 6")
 
 
 def _eq8_fit(out: Path) -> list[Path]:
@@ -140,19 +133,14 @@ def _eq8_fit(out: Path) -> list[Path]:
 def _leadscrew_table2(out: Path) -> list[Path]:
     from .data import load
     from .identify import fit_second_order_gn, narx
+    from .papers import leadscrew_table2
 
     s_est, s_val = load("leadscrew_random").split(0.7)
-    second = fit_second_order_gn(s_est)
-    nonlinear = narx(s_est, ny=2, nu=2, degree=3)
-    paper = {"second-order model": 0.1973, "nonlinear ARX model": 0.05912}
-    ours = {"second-order model": second.compare(s_val)["mse"],
-            "nonlinear ARX model": nonlinear.compare(s_val)["mse"]}
-    table = pd.DataFrame({"paper MSE": paper, "labkit MSE (in/s)²": ours})
-    table.loc["ratio second/NARX"] = [paper["second-order model"] / paper["nonlinear ARX model"],
-                                      ours["second-order model"] / ours["nonlinear ARX model"]]
+    table = leadscrew_table2(fit_second_order_gn(s_est), narx(s_est, ny=2, nu=2, degree=3),
+                             s_val)
     table.index.name = "model"
     return save_table(table, out, "leadscrew_table2",
-                       "Lead-screw Table 2: validation MSE, second-order vs NARX")
+                      "Lead-screw Table 2: validation MSE, second-order vs NARX")
 
 
 _DATASET_NOTEBOOK = {"datadriven_pmdc_id": "02_first_principles_vs_data.ipynb",

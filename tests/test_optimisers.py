@@ -404,7 +404,7 @@ def test_bad_bounds_raise(name, bounds, match):
     ({"tournament": 51}, "tournament"),
     ({"crossover": 1.5}, r"crossover must be in \[0, 1\]"),
     ({"mutation": -0.1}, r"mutation must be in \[0, 1\]"),
-    ({"sigma": -1}, "sigma must be finite and >= 0"),
+    ({"sigma": -1}, "ga: sigma must be >= 0"),
     ({"sigma": np.nan}, "sigma"),
     ({"seed": -1}, "seed"),
     ({"seed": 1.5}, "seed must be a whole number"),

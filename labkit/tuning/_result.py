@@ -172,16 +172,6 @@ def check_fraction(name: str, value) -> float:
     return value
 
 
-def check_nonnegative(name: str, value) -> float:
-    """Return ``value`` as a finite float >= 0, or raise ``ValueError``."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise ValueError(f"{name} must be a number >= 0, got {value!r}")
-    value = float(value)
-    if not (np.isfinite(value) and value >= 0):
-        raise ValueError(f"{name} must be finite and >= 0, got {value}")
-    return value
-
-
 def check_callable(name: str, value) -> None:
     if value is not None and not callable(value):
         raise ValueError(f"{name} must be callable or None, got {type(value).__name__}")

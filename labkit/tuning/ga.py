@@ -52,6 +52,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .. import _validate as check
 from ._result import (
     Objective,
     OptimResult,
@@ -59,7 +60,6 @@ from ._result import (
     check_bounds,
     check_fraction,
     check_int,
-    check_nonnegative,
 )
 
 __all__ = ["ga"]
@@ -144,8 +144,8 @@ def ga(objective: Objective, bounds, *, population: int = 50, generations: int =
     tournament = check_int("tournament", tournament, 1, population)
     crossover = check_fraction("crossover", crossover)
     mutation = 1.0 / low.size if mutation is None else check_fraction("mutation", mutation)
-    sigma = check_nonnegative("sigma", sigma)
-    alpha = check_nonnegative("alpha", alpha)
+    sigma = check.nonnegative("sigma", sigma, where="ga")
+    alpha = check.nonnegative("alpha", alpha, where="ga")
     n_children = population - elitism
     total = population + generations * n_children
     search = Search(objective, low, high, seed=seed, method="ga", total=total,

@@ -24,6 +24,7 @@ import matplotlib.pyplot as plt
 from labkit import DCMotor, PID, closed_loop, closed_loop_batch
 from labkit.data import load
 from labkit.identify import arx, tfest, narx, fit_percent
+from labkit.papers import eq6_vs_eq8
 from labkit.sensors import RPM
 from labkit.sim import open_loop
 from labkit.plots import use_style, response_figure
@@ -54,14 +55,7 @@ data.plot()
 import pandas as pd
 
 model = tfest(data, poles=2, zeros=0)
-num, den = model.num, model.den
-rows = {"gain b0": (1000, 975.5, num[-1]), "a1": (11, 11.14, den[1]), "a0": (1010, 985.7, den[2])}
-table = pd.DataFrame(
-    [(name, phys, paper, ours, 100 * (paper - phys) / phys, 100 * (ours - phys) / phys)
-     for name, (phys, paper, ours) in rows.items()],
-    columns=["coefficient", "physical (eq. 8)", "paper (eq. 6)", "labkit", "paper error %",
-             "labkit error %"]).set_index("coefficient")
-show(table)
+show(eq6_vs_eq8(model))
 print("poles (1/s): physical -5.5 ± 31.30j, labkit", np.round(model.poles(), 2))
 
 # %% [markdown]

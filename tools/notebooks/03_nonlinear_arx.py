@@ -23,6 +23,7 @@ import matplotlib.pyplot as plt
 
 from labkit.data import load, DatasetError
 from labkit.identify import arx, narx, NARXModel, fit_second_order_gn, fit_percent, mse
+from labkit.papers import leadscrew_table2
 from labkit.plots import use_style
 from labkit.tables import show
 
@@ -110,12 +111,7 @@ print(f"NARX: {nonlinear.n_params} terms of {len(nonlinear.candidates)}")
 
 # %%
 # NBVAL_CHECK_OUTPUT
-paper = {"second-order model": 0.1973, "nonlinear ARX model": 0.05912}
-ours = {"second-order model": second.compare(s_val)["mse"],
-        "nonlinear ARX model": nonlinear.compare(s_val)["mse"]}
-table2 = pd.DataFrame({"paper MSE": paper, "labkit MSE (in/s)²": ours})
-table2.loc["ratio second/NARX"] = [paper["second-order model"] / paper["nonlinear ARX model"],
-                                   ours["second-order model"] / ours["nonlinear ARX model"]]
+table2 = leadscrew_table2(second, nonlinear, s_val)
 show(table2)
 
 # %% [markdown]
