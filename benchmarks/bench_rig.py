@@ -10,7 +10,8 @@ same code that drives a real Arduino. Two runs:
   not the host, is the limit there (about 10 000 frames/s); the host's CPU share at that
   rate is the number to read.
 
-The 60 s soak of the issue is the first run with ``--seconds 60`` (default 10 s here).
+``--seconds 60`` makes the first run the issue's 60 s soak (default 10 s here); the test
+suite runs that soak too (tests/test_rig_soak.py, virtual and firmware boards at once).
 Peers: a text-line protocol cannot even carry 1 kHz at 115200 or 250000 baud (see
 shared/notes/rig-link.md); this measures what labkit's binary frames need of the host.
 """
@@ -19,7 +20,6 @@ from __future__ import annotations
 
 import argparse
 import multiprocessing as mp
-import queue
 import resource
 import time
 
@@ -48,15 +48,13 @@ def run(speed: float, seconds: float) -> dict:
         with connect(ports.get(timeout=30)) as rig:
             rig.set_voltage(6.0)
             rig.set_mode(1)
-            rig._samples = queue.Queue()  # the raw stream, not a recording
             n = int(seconds * rig.tick_hz * speed)
-            rig.stream(True, 1)
-            wall0, cpu0 = time.perf_counter(), _cpu()
-            received = sum(1 for _ in rig.samples(n, timeout=5.0))
-            wall, cpu = time.perf_counter() - wall0, _cpu() - cpu0
-            rig.stream(False, 1)
-            return {"frames": received, "rate": received / wall, "lost": rig.lost,
-                    "rejected": rig.rejected, "cpu": 100 * cpu / wall, "wall": wall}
+            with rig.streaming(decimation=1) as frames:  # the raw stream, not a recording
+                wall0, cpu0 = time.perf_counter(), _cpu()
+                received = sum(1 for _ in frames.take(n, timeout=5.0))
+                wall, cpu = time.perf_counter() - wall0, _cpu() - cpu0
+            return {"frames": received, "rate": received / wall, "lost": frames.lost,
+                    "rejected": frames.rejected, "cpu": 100 * cpu / wall, "wall": wall}
     finally:
         stop.set()
         board.join(timeout=10)

@@ -9,14 +9,27 @@ CORE_SRC := core/cobs.cpp core/crc16.cpp core/protocol.cpp core/board.cpp
 CORE_HDR := $(wildcard core/*.h)
 BUILD := build
 
-.PHONY: test vectors avr clean host-board
+.PHONY: test sanitize vectors avr clean host-board
 
 test: $(BUILD)/test_core
 	$(BUILD)/test_core
 
-$(BUILD)/test_core: test/test_core.cpp $(CORE_SRC) $(CORE_HDR) test/pid_vectors.h test/protocol_vectors.h
+TEST_HDR := test/pid_vectors.h test/protocol_vectors.h test/relay_vectors.h
+
+$(BUILD)/test_core: test/test_core.cpp $(CORE_SRC) $(CORE_HDR) $(TEST_HDR)
 	@mkdir -p $(BUILD)
 	$(CXX) $(CXXFLAGS) -Icore -Itest -o $@ test/test_core.cpp $(CORE_SRC)
+
+# The same tests under AddressSanitizer and UndefinedBehaviorSanitizer:
+# make -C firmware sanitize
+SANITIZE := -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer -g
+
+sanitize: $(BUILD)/test_core_sanitized
+	$(BUILD)/test_core_sanitized
+
+$(BUILD)/test_core_sanitized: test/test_core.cpp $(CORE_SRC) $(CORE_HDR) $(TEST_HDR)
+	@mkdir -p $(BUILD)
+	$(CXX) $(CXXFLAGS) $(SANITIZE) -Icore -Itest -o $@ test/test_core.cpp $(CORE_SRC)
 
 # The core behind a pty/stdio with a simulated plant, for firmware-in-the-loop tests
 # (labkit.rig.firmware.FirmwareRig): make -C firmware host-board
@@ -26,9 +39,10 @@ $(BUILD)/labkit_board_host: host/board_main.cpp $(CORE_SRC) $(CORE_HDR)
 	@mkdir -p $(BUILD)
 	$(CXX) $(CXXFLAGS) -Icore -o $@ host/board_main.cpp $(CORE_SRC) -lm
 
-# Regenerate the C++ headers from labkit (PID) and from vectors/protocol.json.
+# Regenerate the C++ headers from labkit (PID, relay) and from vectors/protocol.json.
 vectors:
 	cd .. && $(PYTHON) firmware/test/make_pid_vectors.py
+	cd .. && $(PYTHON) firmware/test/make_relay_vectors.py
 	$(PYTHON) test/make_protocol_header.py
 
 # Compile-check the core for the ATmega328P if avr-g++ exists (no upload).

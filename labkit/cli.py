@@ -2,7 +2,7 @@
 
     labkit data list                          the recordings labkit can load by name
     labkit rig check [--port P]               connect, handshake, stream one second, report
-    labkit rig record step|prbs --out F ...   record an experiment to a labkit dataset
+    labkit rig record step|prbs|relay --out F ...  record an experiment to a labkit dataset
     labkit report [--out DIR] [--only NAME...]  regenerate the report's figures and tables
     labkit assign SOLUTIONS EXERCISES         write student versions (solutions removed)
     labkit grade SUBMISSION... --solutions D  run each in a fresh kernel, write a gradebook CSV
@@ -49,13 +49,23 @@ def _rig_record(args) -> int:
     from .rig import connect
 
     out = Path(args.out)
+    amplitude = args.amplitude
+    if amplitude is None:
+        amplitude = 3.0 if args.experiment == "relay" else 6.0
     with connect(args.port) as rig:
         if args.experiment == "step":
-            data = rig.step_test(args.amplitude, args.duration, path=out)
-        else:
-            data = rig.prbs_test(args.amplitude, args.duration, offset=args.offset,
+            data = rig.step_test(amplitude, args.duration, path=out)
+        elif args.experiment == "prbs":
+            data = rig.prbs_test(amplitude, args.duration, offset=args.offset,
                                  hold=args.hold, seed=args.seed, path=out)
+        else:
+            data = rig.relay_test(amplitude, args.reference, args.duration,
+                                  hysteresis=args.hysteresis, bias=args.bias, path=out)
     print(f"wrote {out}: {data}")
+    if args.experiment == "relay":
+        from .tuning import relay_from_data
+
+        print(relay_from_data(data).message)
     return 0
 
 
@@ -97,15 +107,22 @@ def _parser() -> argparse.ArgumentParser:
     check.add_argument("--port", default="virtual")
     check.set_defaults(run=_rig_check)
     rec = rig.add_parser("record", help="record an experiment to a dataset file")
-    rec.add_argument("experiment", choices=["step", "prbs"])
+    rec.add_argument("experiment", choices=["step", "prbs", "relay"])
     rec.add_argument("--out", required=True, help="output .csv (written as samples arrive)")
     rec.add_argument("--port", default="virtual")
-    rec.add_argument("--amplitude", type=float, default=6.0,
-                     help="step size, or ±level of the random test (V)")
+    rec.add_argument("--amplitude", type=float, default=None,
+                     help="step size, ±level of the random test, or the relay's ±d (V); "
+                          "default 6, or 3 for the relay")
     rec.add_argument("--duration", type=float, default=1.0, help="seconds")
     rec.add_argument("--offset", type=float, default=6.0, help="random test's mean (V)")
     rec.add_argument("--hold", type=float, default=0.05, help="random test's hold (s)")
     rec.add_argument("--seed", type=int, default=0)
+    rec.add_argument("--reference", type=float, default=200.0,
+                     help="relay: the speed it switches about (rad/s)")
+    rec.add_argument("--hysteresis", type=float, default=3.0,
+                     help="relay: hysteresis, a few times the sensor noise (rad/s)")
+    rec.add_argument("--bias", type=float, default=6.0,
+                     help="relay: the voltage that holds --reference (V)")
     rec.set_defaults(run=_rig_record)
     rep = sub.add_parser("report", help="regenerate the report's figures and tables")
     rep.add_argument("--out", default="reports", help="output folder (default: reports)")

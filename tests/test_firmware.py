@@ -1,5 +1,5 @@
-"""The firmware core's host tests (``make -C firmware test``) and the freshness of the
-vectors it is tested against."""
+"""The firmware core's host tests (``make -C firmware test``, and ``sanitize`` under
+ASan/UBSan), the freshness of the vectors it is tested against, and the sketch build."""
 
 from __future__ import annotations
 
@@ -45,6 +45,30 @@ def test_pid_vectors_are_up_to_date(tmp_path):
         assert fresh == committed, (
             f"firmware/test/{rel} is stale relative to labkit.controllers: run "
             f"'.venv/bin/python firmware/test/make_pid_vectors.py' (or make -C firmware vectors)")
+
+
+def test_the_core_is_clean_under_address_and_undefined_behaviour_sanitizers(tmp_path):
+    """``make -C firmware sanitize``: the same host tests under ASan and UBSan."""
+    if shutil.which("make") is None or shutil.which("g++") is None:
+        pytest.skip("the sanitizer build needs make and g++")
+    proc = subprocess.run(["make", "-C", str(FIRMWARE), "sanitize", f"BUILD={tmp_path}"],
+                          capture_output=True, text=True, timeout=180)
+    out = proc.stdout + proc.stderr
+    if proc.returncode != 0 and "cannot find" in out and "asan" in out:
+        pytest.skip(f"this g++ has no sanitizer runtime: {out[-300:]}")
+    assert proc.returncode == 0, out
+    assert "ALL TESTS PASSED" in proc.stdout, out
+    assert "runtime error" not in out and "AddressSanitizer" not in out, out
+
+
+def test_relay_vectors_are_up_to_date(tmp_path):
+    gen = _load("make_relay_vectors")
+    gen.main(["make_relay_vectors.py", str(tmp_path)])
+    for rel in ("vectors/relay.json", "relay_vectors.h"):
+        assert (tmp_path / rel).read_text() == (TEST_DIR / rel).read_text(), (
+            f"firmware/test/{rel} is stale relative to labkit.rig.virtual.RelayLaw: run "
+            "'.venv/bin/python firmware/test/make_relay_vectors.py' (or make -C firmware "
+            "vectors)")
 
 
 def test_protocol_header_is_up_to_date(tmp_path):

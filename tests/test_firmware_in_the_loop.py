@@ -1,25 +1,33 @@
 """Firmware-in-the-loop: the C++ core (firmware/core), compiled for the host with a
 first-order plant (firmware/host/board_main.cpp), behind a pty, against the same host
-(labkit.rig) tests as the VirtualRig. Real time, so about 8 s in all."""
+(labkit.rig) tests as the VirtualRig, and with the board's fault injection (corrupted
+bytes, an unplugged cable). Real time, so about 10 s in all; the 60 s soak is
+tests/test_rig_soak.py."""
 
+import math
 import os
-import queue
 import shutil
 import time
 
+import control as ct
 import numpy as np
 import pytest
 
 import labkit
+from labkit.data import load
 from labkit.rig import RigError, connect
 from labkit.rig import protocol as p
 from labkit.rig.firmware import FirmwareRig, build
+from labkit.tuning import relay_from_data, relay_test
 
 pytestmark = pytest.mark.skipif(
     shutil.which("g++") is None or shutil.which("make") is None,
     reason="firmware-in-the-loop needs g++ and make to build firmware/host/board_main.cpp")
 
 K, TAU = 33.0, 0.02  # the plant in board_main.cpp
+TS = 1e-3
+A = math.exp(-TS / TAU)
+PLANT = ct.tf([K * (1 - A)], [1.0, -A], TS)  # exactly what board_main.cpp steps, per tick
 
 
 @pytest.fixture(scope="module")
@@ -35,19 +43,8 @@ def rig(executable):
 
 
 def test_handshake_info_from_the_cpp_core(rig):
-    assert (rig.info.major, rig.info.minor) == (1, 0) and rig.info.tick_hz == 1000
+    assert (rig.info.major, rig.info.minor) == (1, 1) and rig.info.tick_hz == 1000
     assert rig.info.name == "labkit-fw-host" and rig.info.sensor == 0
-
-
-def test_stream_one_khz_for_2_s_loses_nothing(rig):
-    rig._samples = queue.Queue()
-    rig.stream(True)
-    t0 = time.monotonic()
-    frames = list(rig.samples(2000))
-    elapsed = time.monotonic() - t0
-    assert rig.lost == 0 and rig.rejected == 0
-    assert np.all(np.diff([f.time_us for f in frames]) == 1000)
-    assert 1.8 < elapsed < 2.3, f"{len(frames) / elapsed:.0f} frames/s"
 
 
 def test_step_test_rises_toward_k_u(rig):
@@ -63,28 +60,27 @@ def test_step_test_rises_toward_k_u(rig):
 
 
 def test_watchdog_latches_when_the_host_goes_silent(rig):
-    rig._samples = queue.Queue()
     rig.set_mode(p.MODE_OPEN_LOOP)
     rig.set_voltage(6.0)
-    rig.stream(True, decimation=10)
-    time.sleep(0.1)
-    assert rig.flags & p.FLAG_WATCHDOG == 0
-    rig.keepalive(False)
-    time.sleep(0.3)
-    assert rig.flags & p.FLAG_WATCHDOG
-    rig._samples = queue.Queue()
-    late = list(rig.samples(5))
+    with rig.streaming(decimation=10):
+        time.sleep(0.1)
+        assert rig.flags & p.FLAG_WATCHDOG == 0
+        rig.keepalive(False)
+        time.sleep(0.3)
+        assert rig.flags & p.FLAG_WATCHDOG
+    rig.keepalive(True)  # a STREAM off had no ACK to wait for while silent: feed it again
+    with rig.streaming(decimation=10) as frames:
+        late = list(frames.take(5))
     assert all(f.flags & p.FLAG_WATCHDOG and f.flags & p.FLAG_STOPPED and f.u == 0.0
                for f in late)
-    rig.keepalive(True)
     with pytest.raises(RigError, match="watchdog"):
         rig.set_voltage(3.0)
     rig.clear_watchdog()
     rig.set_mode(p.MODE_OPEN_LOOP)
     rig.set_voltage(3.0)
     time.sleep(0.05)
-    rig._samples = queue.Queue()
-    again = list(rig.samples(5))
+    with rig.streaming() as frames:
+        again = list(frames.take(5))
     assert all(f.flags & p.FLAG_WATCHDOG == 0 and f.u == 3.0 for f in again)
 
 
@@ -110,3 +106,81 @@ def test_connect_firmware_and_clean_exit_when_the_pty_closes(executable):
     board._slave = None
     assert proc.wait(timeout=2.0) == 0
     board.stop()
+
+
+def test_relay_test_on_the_cpp_core_matches_the_same_relay_on_its_plant(rig):
+    """A first-order lag has no phase crossover: a relay without hysteresis only chatters
+    every other tick. That is the sampled plant's Nyquist point — G(z = −1) =
+    −K(1 − a)/(1 + a), phase −180° only there, so "Tu" = 2 ticks — where the square wave is
+    a pure sampled sinusoid of amplitude K(1 − a)d/(1 + a); no describing-function cycle,
+    and relay_from_data says so. Hysteresis ε makes a real limit cycle,
+    set by how long the output takes to cross the ±ε band. The board's relay (float) and
+    ``relay_test`` on the exact per-tick plant (float64) then switch on the same ticks:
+    the same Tu to the tick and Ku to rounding."""
+    # From rest, like relay_test's simulation: the cycle's phase against the ticks (so its
+    # exact peaks) depends on where it starts.
+    data = rig.relay_test(1.0, 99.0, 0.4, hysteresis=5.0, bias=3.0)
+    board = relay_from_data(data)
+    assert board.oscillating and board.converged, board.message
+    sim = relay_test(PLANT, amplitude=1.0, hysteresis=5.0, bias=3.0, setpoint=99.0, t_end=0.4)
+    model = relay_from_data((sim.t, sim.y, sim.u), hysteresis=5.0)
+    assert board.Tu == pytest.approx(model.Tu, abs=1e-9)
+    assert board.Ku == pytest.approx(model.Ku, rel=1e-4)
+    assert board.Tu > 10 * TS  # a real cycle, many ticks long
+
+    chatter = rig.relay_test(1.0, 99.0, 0.2, hysteresis=0.0, bias=3.0)
+    nyquist = relay_from_data(chatter)
+    assert not nyquist.oscillating and nyquist.period == pytest.approx(2 * TS)
+    assert nyquist.amplitude == pytest.approx(K * (1 - A) * 1.0 / (1 + A), rel=1e-3)
+
+
+def test_one_percent_corruption_every_bad_frame_rejected_none_accepted(executable):
+    """The board corrupts 1 % of the bytes it sends (seeded): every damaged frame must be
+    rejected and counted, and every accepted one must be a true sample."""
+    with connect("firmware", corrupt=0.01, seed=1, executable=executable) as rig:
+        rig.set_mode(p.MODE_OPEN_LOOP)
+        rig.set_voltage(6.0)
+        with rig.streaming() as frames:
+            got = list(frames.take(3000, timeout=5.0))
+        lost, rejected = frames.lost, frames.rejected
+    times = np.array([f.time_us for f in got], dtype=np.int64)
+    y = np.array([f.y for f in got])
+    steps = np.diff(times)
+    # Plausible, each one: board time strictly increasing on the 1 ms grid, the input we
+    # set, no flags, and the output of a first-order step response: finite, within
+    # [0, K·6 V] and never falling.
+    assert np.all(steps > 0) and np.all(steps % 1000 == 0)
+    assert all(f.u == 6.0 and f.flags == 0 for f in got)
+    assert np.all(np.isfinite(y)) and y.min() >= 0 and y.max() <= K * 6.0 * (1 + 1e-6)
+    assert np.all(np.diff(y) >= 0)
+    # Every damaged frame is counted: each is both rejected and a missing seq (a damaged
+    # delimiter merges two frames into one rejected block; a byte turned into 0x00
+    # splits one into two).
+    missing_samples = int(steps.sum() // 1000) + 1 - len(got)
+    assert rejected > 200 and missing_samples > 200
+    assert missing_samples <= lost
+    assert abs(rejected - lost) <= 0.1 * lost + 5, (rejected, lost)
+    # And the stream resyncs at once: never more than a few samples in a row missing.
+    assert steps.max() <= 10_000
+
+
+def test_the_port_vanishes_mid_recording(executable, tmp_path):
+    path = tmp_path / "cut.csv"
+    with connect("firmware", unplug_after=1.0, executable=executable) as rig:
+        board = rig.board
+        with pytest.raises(RigError, match=r"unplugged.*cut short after \d+ of 5001"):
+            rig.step_test(6.0, 5.0, path=path)
+    assert board.returncode == 0
+    data = load(path)
+    assert 100 < len(data) < 1001
+    assert data.sample_time == pytest.approx(1e-3)
+    assert np.all(data.u[data.t > 0.2] == 6.0)
+
+
+def test_bad_fault_options_are_refused():
+    with pytest.raises(ValueError, match="corrupt must be a probability"):
+        FirmwareRig(corrupt=1.5)
+    with pytest.raises(ValueError, match="seed must be an integer"):
+        FirmwareRig(seed=-1)
+    with pytest.raises(ValueError, match="unplug_after must be >= 0"):
+        FirmwareRig(unplug_after=-2.0)

@@ -1,18 +1,20 @@
 """The host (labkit.rig) against the VirtualRig, through the real pyserial/pty path.
 
-The 5 s stream test stands in for the 60 s soak, which is a benchmark, not a unit test.
+The 60 s soak at 1 kHz is tests/test_rig_soak.py (virtual and firmware boards at once).
 """
 
-import queue
 import time
+import warnings
 
+import control as ct
 import numpy as np
 import pytest
 
 import labkit
 from labkit.data import load
-from labkit.rig import RigError, VirtualRig, connect
+from labkit.rig import RigError, RigWarning, VirtualRig, connect
 from labkit.rig import protocol as p
+from labkit.tuning import relay_from_data, relay_test, ultimate_gain
 
 
 def test_handshake_and_info():
@@ -21,28 +23,38 @@ def test_handshake_and_info():
         assert rig.info.name == "labkit-virtual"
 
 
-def test_stream_one_khz_for_5_s_loses_nothing():
-    with connect("virtual", speed=1) as rig:
-        rig._samples = queue.Queue()
-        rig.stream(True)
-        t0 = time.monotonic()
-        frames = list(rig.samples(5000))
-        elapsed = time.monotonic() - t0
-        assert rig.lost == 0 and rig.rejected == 0
-        times = np.array([f.time_us for f in frames])
-        assert np.all(np.diff(times) == 1000)
-        assert 4.5 < elapsed < 5.6, f"{len(frames) / elapsed:.0f} frames/s"
+def test_streaming_yields_the_raw_frames_and_turns_the_stream_off():
+    with connect("virtual", speed=5) as rig:
+        with rig.streaming(decimation=2) as frames:
+            got = list(frames.take(200))
+            with pytest.raises(RigError, match="already streaming"):
+                with rig.streaming():
+                    pass
+        assert frames.lost == 0 and frames.rejected == 0 and frames.decimation == 2
+        assert all(isinstance(f, p.Sample) for f in got)
+        assert np.all(np.diff([f.time_us for f in got]) == 2000)
+        time.sleep(0.05)
+        assert not rig.board.streaming
+        with pytest.raises(RigError, match="has ended"):
+            frames.next()
+        with pytest.raises(ValueError, match="decimation"):
+            with rig.streaming(decimation=0):
+                pass
+        with rig.streaming() as again:  # a new block after the last one ended
+            assert len(list(again.take(3))) == 3
+            with pytest.raises(ValueError, match="whole number"):
+                again.take(-1)
 
 
 def test_corruption_is_rejected_and_counted_stream_continues():
     with connect("virtual", speed=4, corrupt=0.01, seed=3) as rig:
-        rig._samples = queue.Queue()
-        rig.stream(True)
-        frames = list(rig.samples(4000))
-        assert rig.rejected > 100
-        assert rig.lost >= rig.rejected * 0.9  # a rejected frame is a missing seq
-        assert all(abs(f.u) <= 12 and f.flags < 8 for f in frames)
-        assert frames[-1].time_us > frames[0].time_us
+        with rig.streaming() as frames:
+            got = list(frames.take(4000))
+        assert frames.rejected > 100
+        assert frames.lost >= frames.rejected * 0.9  # a rejected frame is a missing seq
+        assert all(abs(f.u) <= 12 and f.flags < 8 for f in got)
+        assert np.all(np.diff([f.time_us for f in got]) % 1000 == 0)
+        assert got[-1].time_us > got[0].time_us
 
 
 def test_watchdog_fires_and_latches_when_host_goes_silent():
@@ -81,7 +93,7 @@ def test_unplug_mid_recording_keeps_partial_file(tmp_path):
 
 def test_version_mismatch_names_the_firmware():
     with pytest.raises(RigError, match=r"protocol 2\.0.*firmware/"):
-        connect("virtual", major=2, timeout=1.0)
+        connect("virtual", major=2, minor=0, timeout=1.0)
 
 
 def test_exit_always_stops_the_motor():
@@ -119,6 +131,139 @@ def test_closed_loop_test_tracks_reference():
     assert abs(late.y.mean() - 200) < 10
 
 
+def test_lost_frames_leave_held_rows_a_header_count_and_a_warning(tmp_path):
+    """Frames lost on the link (the board's seeded ``drop``) no longer cost the recording."""
+    path = tmp_path / "lossy.csv"
+    with connect("virtual", speed=4, drop=0.01, seed=5) as rig:
+        with pytest.warns(RigWarning, match=r"samples were lost.*lost_rows") as caught:
+            data = rig.step_test(6.0, 1.0, path=path, pre=0.1)
+        dropped_us = np.array(rig.board.dropped_at)
+    assert len(caught) == 1
+    assert len(data) == 1001 and data.sample_time == pytest.approx(1e-3)
+    lost = data.meta["lost_rows"]
+    assert data.meta["lost_frames"] == len(lost) > 0
+    # The held rows are exactly the samples the board dropped within the recording: some
+    # board time of the first row puts every drop of the 1 s recording on a lost row.
+    def rows_dropped(first_us):
+        inside = dropped_us[(dropped_us >= first_us) & (dropped_us <= first_us + 1_000_000)]
+        return sorted(int(d - first_us) // 1000 for d in inside)
+
+    firsts = {int(d) - 1000 * lost[0] for d in dropped_us}
+    assert [f for f in firsts if rows_dropped(f) == lost], \
+        "the lost rows do not line up with the samples the board dropped"
+    for k in lost:  # each repeats the row before it
+        assert (data.u[k], data.y[k], data.r[k]) == (data.u[k - 1], data.y[k - 1], data.r[k - 1])
+    on_disk = load(path)
+    assert on_disk.meta == {"lost_frames": len(lost), "lost_rows": lost}
+    np.testing.assert_allclose(on_disk.y, data.y, rtol=1e-9)
+
+
+def test_a_clean_recording_says_it_lost_nothing(tmp_path):
+    with connect("virtual", speed=5) as rig, warnings.catch_warnings():
+        warnings.simplefilter("error", RigWarning)
+        data = rig.step_test(3.0, 0.2, path=tmp_path / "clean.csv")
+    assert data.meta == {"lost_frames": 0, "lost_rows": []}
+    assert load(tmp_path / "clean.csv").meta["lost_frames"] == 0
+
+
+# Relay on the virtual rig: d = 3 V about 6 V, hysteresis 3 rad/s (4× the tachometer's
+# 0.75 rad/s rms noise, so noise cannot switch it), about 200 rad/s (the speed 6 V holds).
+RELAY = dict(amplitude=3.0, hysteresis=3.0, bias=6.0)
+
+
+def test_relay_test_on_the_virtual_rig_agrees_with_the_model():
+    """The board's relay at 1 kHz against labkit.tuning on the board's own linear model.
+
+    ``VirtualRig.linear_model()`` is the motor sampled at 1 kHz with the tachometer's RC
+    filter; the dead zone and Coulomb friction are offsets at 200 rad/s. The same relay
+    on that model from rest (``relay_test``) and the rig's record are analysed by the same
+    ``relay_from_data``. Tolerances: Tu within one tick (1 ms) — a half period is a whole
+    number of ticks and noise can move one switch; Ku between 80 % and 105 % of the
+    model's — noise can only widen the peak-to-peak a ≈ 12.7 rad/s (the largest of noisy
+    peaks; 0.75 rad/s rms, 0.92 rad/s ADC steps): by up to about 2σ each side and a step,
+    3 rad/s, so Ku up to 20 % low; 5 % high for an ADC step rounding the peaks down.
+    Against the model's ultimate gain the sampled relay is coarse: its cycle is 14 ticks
+    where the continuous phase crossover would be 11.2, so Tu is within 30 % and Ku
+    within 40 % (the describing function's and the 1 kHz sampling's error, not noise).
+    """
+    with connect("virtual", speed=4, seed=0) as rig:
+        model = rig.board.linear_model()
+        data = rig.relay_test(reference=200.0, duration=0.6, **RELAY)
+    assert data.rig["relay"] == {**RELAY, "reference": 200.0}
+    assert set(np.unique(data.u)) == {3.0, 9.0} and np.all(data.r == 200.0)
+    rig_result = relay_from_data(data)
+    assert rig_result.oscillating, rig_result.message
+    bias = 200.0 / float(ct.dcgain(model))  # the model's input that holds 200 rad/s
+    sim = relay_test(model, amplitude=3.0, hysteresis=3.0, bias=bias, setpoint=200.0)
+    model_result = relay_from_data((sim.t, sim.y, sim.u), hysteresis=3.0)
+    assert abs(rig_result.Tu - model_result.Tu) <= 1e-3 + 1e-9
+    assert 0.80 <= rig_result.Ku / model_result.Ku <= 1.05
+    ultimate = ultimate_gain(model)
+    assert rig_result.Tu == pytest.approx(ultimate.Tu, rel=0.30)
+    assert rig_result.Ku == pytest.approx(ultimate.Ku, rel=0.40)
+    gains = rig_result.ziegler_nichols("PI")
+    assert gains.kp > 0 and gains.ki > 0
+
+
+def test_relay_test_needs_a_protocol_1_1_board_and_good_settings():
+    with connect("virtual", speed=5, minor=0) as rig:
+        assert (rig.info.major, rig.info.minor) == (1, 0)
+        with pytest.raises(RigError, match=r"relay_test needs .*1\.1.*speaks 1\.0.*firmware/"):
+            rig.relay_test(3.0, 200.0, 0.5)
+        data = rig.step_test(3.0, 0.1)  # a 1.1 host still runs everything else on a 1.0 board
+        assert len(data) == 101
+        rig.command(p.SetVoltage(volts=0.0))
+    with connect("virtual", speed=5) as rig:
+        with pytest.raises(ValueError, match="amplitude must be > 0"):
+            rig.relay_test(0.0, 200.0, 0.5)
+        with pytest.raises(ValueError, match="hysteresis must be >= 0"):
+            rig.relay_test(3.0, 200.0, 0.5, hysteresis=-1.0)
+        with pytest.raises(ValueError, match="reference must be finite"):
+            rig.relay_test(3.0, float("nan"), 0.5)
+        with pytest.raises(RigError, match="rejected"):  # the board's own check, too
+            rig.command(p.SetRelay(amplitude=-1.0, hysteresis=0.0, bias=0.0))
+
+
+def test_relay_from_data_matches_relay_test_and_explains_what_it_cannot_use():
+    plant = ct.tf([1.0], [1.0, 3.0, 3.0, 1.0])  # 1/(s+1)^3
+    sim = relay_test(plant, amplitude=1.0, hysteresis=0.05)
+    got = relay_from_data((sim.t, sim.y, sim.u), hysteresis=0.05)
+    assert got.Tu == pytest.approx(sim.Tu, rel=1e-12)
+    assert got.amplitude == pytest.approx(sim.amplitude, rel=1e-12)
+    a, eps = sim.amplitude, 0.05
+    assert got.Ku == pytest.approx(4 / (np.pi * np.sqrt(a * a - eps * eps)), rel=1e-12)
+    assert got.Ku > sim.Ku  # the hysteresis correction raises Ku a little
+    assert got.relay_amplitude == pytest.approx(1.0) and got.bias == pytest.approx(0.0)
+    # Under two full periods: a clear error.
+    k = np.flatnonzero(np.diff((sim.u > 0).astype(int)) == 1)[1] + 2
+    with pytest.raises(ValueError, match=r"1 full period\(s\).*fewer than the 2"):
+        relay_from_data((sim.t[:k], sim.y[:k], sim.u[:k]), hysteresis=0.05)
+    with pytest.raises(ValueError, match="hysteresis"):
+        relay_from_data((sim.t, sim.y, sim.u))
+    with pytest.raises(ValueError, match="Dataset or a tuple"):
+        relay_from_data(sim)
+    # A relay chattering every other sample is the sampling's cycle, not the loop's.
+    t = np.arange(40) * 1e-3
+    u = np.where(np.arange(40) % 2 == 0, 1.0, -1.0)
+    chatter = relay_from_data((t, 0.1 * u[::-1], u), hysteresis=0.0)
+    assert not chatter.oscillating and "samples long" in chatter.message
+
+
+def test_cli_records_a_relay_test_and_reports_ku_tu(tmp_path, capsys):
+    from labkit.cli import main
+
+    out = tmp_path / "relay.csv"
+    status = main(["rig", "record", "relay", "--out", str(out), "--amplitude", "3",
+                   "--reference", "200", "--hysteresis", "3", "--bias", "6",
+                   "--duration", "0.4"])
+    printed = capsys.readouterr().out
+    assert status == 0, printed
+    assert "Ku ≈" in printed and "Tu ≈" in printed
+    data = load(out)
+    assert len(data) == 401 and data.rig["relay"]["amplitude"] == 3.0
+    assert relay_from_data(data).oscillating
+
+
 def test_prbs_and_auto_without_board(monkeypatch):
     with connect("virtual", speed=5) as rig:
         data = rig.prbs_test(6.0, 0.3, hold=0.02, seed=1)
@@ -149,3 +294,29 @@ def test_a_live_callback_sees_every_sample_and_is_finished(tmp_path):
     assert rec.finished
     assert len(rec.rows) == len(data)
     np.testing.assert_allclose(np.array(rec.rows)[:, 2], data.y)
+
+
+def test_recording_rows_follow_board_time_across_gaps_wraps_and_resets():
+    """The row placement behind every recording, fed frames directly."""
+    from labkit.rig.host import _Recording
+
+    def sample(us, y):
+        return p.Sample(time_us=us & 0xFFFFFFFF, u=1.0, y=float(y), r=0.0)
+
+    rec = _Recording(6, 1e-3, {})
+    start = (1 << 32) - 2000  # the board clock wraps at 2**32 µs in the middle
+    for k in (0, 1, 3, 4):    # the sample at k = 2 is lost
+        rec.add(sample(start + 1000 * k, y=k))
+    rec.add(sample(start + 1000 * 4, y=99))  # a repeat of the last one changes nothing
+    rec.add(sample(start + 1000 * 5, y=5))
+    assert rec.full and rec.lost_rows == [2]
+    np.testing.assert_array_equal(rec.rows[:, 2], [0, 1, 1, 3, 4, 5])
+    np.testing.assert_allclose(rec.rows[:, 0], np.arange(6) * 1e-3)
+    reset = _Recording(10, 1e-3, {})
+    reset.add(sample(5_000_000, y=0))
+    with pytest.raises(RigError, match="clock went back from 5000000 to 10000 µs.*reset"):
+        reset.add(sample(10_000, y=1))  # a rebooted board starts its clock again
+    stalled = _Recording(10, 1e-3, {})
+    stalled.add(sample(0, y=0))
+    with pytest.raises(RigError, match="clock jumped by 2 s.*reset"):
+        stalled.add(sample(2_000_000, y=1))

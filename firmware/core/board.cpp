@@ -27,7 +27,7 @@ BoardConfig default_config() {
 Board::Board(TxSink& tx, const BoardConfig& config)
     : tx_(tx), config_(config), mode_(MODE_OFF), latched_(false), saturated_(false),
       streaming_(false), decimation_(1), decim_count_(0), voltage_(0.0f), reference_(0.0f),
-      gains_set_(false), u_(0.0f), last_cmd_us_(0), tx_seq_(0),
+      gains_set_(false), relay_set_(false), u_(0.0f), last_cmd_us_(0), tx_seq_(0),
       tx_dropped_(0), rx_foreign_(0), ticks_(0) {
 }
 
@@ -75,23 +75,10 @@ void Board::handle(const Frame& f, uint32_t now_us) {
         case MSG_HELLO:
             send_info();
             break;
-        case MSG_SET_MODE: {
+        case MSG_SET_MODE:
             if (latched_) { send_ack(f.type, ACK_REFUSED); break; }
-            const uint8_t m = b[0];
-            // PID mode needs gains first.
-            if (m > MODE_PID || (m == MODE_PID && !gains_set_)) {
-                send_ack(f.type, ACK_BAD_VALUE);
-                break;
-            }
-            if (m == MODE_OFF) {
-                enter_off();
-            } else {
-                if (m == MODE_PID && mode_ != MODE_PID) pid_.reset();  // start at rest
-                mode_ = static_cast<Mode>(m);
-            }
-            send_ack(f.type, ACK_OK);
+            handle_set_mode(b[0]);
             break;
-        }
         case MSG_SET_VOLTAGE: {
             if (latched_) { send_ack(f.type, ACK_REFUSED); break; }
             const float v = get_f32(b);
@@ -124,6 +111,9 @@ void Board::handle(const Frame& f, uint32_t now_us) {
             send_ack(f.type, ACK_OK);
             break;
         }
+        case MSG_SET_RELAY:
+            handle_set_relay(b);
+            break;
         case MSG_STREAM: {
             const uint8_t on = b[0];
             const uint16_t dec = get_u16(b + 1);
@@ -153,6 +143,35 @@ void Board::handle(const Frame& f, uint32_t now_us) {
     }
 }
 
+void Board::handle_set_mode(uint8_t m) {
+    // PID mode needs gains first, relay mode its settings.
+    if (m > MODE_RELAY || (m == MODE_PID && !gains_set_) || (m == MODE_RELAY && !relay_set_)) {
+        send_ack(MSG_SET_MODE, ACK_BAD_VALUE);
+        return;
+    }
+    if (m == MODE_OFF) {
+        enter_off();
+    } else {
+        if (m == MODE_PID && mode_ != MODE_PID) pid_.reset();  // start at rest
+        if (m == MODE_RELAY && mode_ != MODE_RELAY) relay_.reset();  // side from the error
+        mode_ = static_cast<Mode>(m);
+    }
+    send_ack(MSG_SET_MODE, ACK_OK);
+}
+
+void Board::handle_set_relay(const uint8_t* b) {
+    const float d = get_f32(b), eps = get_f32(b + 4), bias = get_f32(b + 8);
+    // As labkit.tuning.relay_test accepts them: d > 0, eps >= 0, all finite. Like
+    // SET_GAINS this only configures, so a latched watchdog does not refuse it.
+    if (!(finite(d) && d > 0.0f && finite(eps) && eps >= 0.0f && finite(bias))) {
+        send_ack(MSG_SET_RELAY, ACK_BAD_VALUE);
+        return;
+    }
+    relay_.configure(d, eps, bias);  // restarts the relay: its side from the next error
+    relay_set_ = true;
+    send_ack(MSG_SET_RELAY, ACK_OK);
+}
+
 void Board::trip_watchdog() {
     enter_off();
     latched_ = true;
@@ -174,6 +193,9 @@ float Board::tick(float y, uint32_t now_us) {
     } else if (mode_ == MODE_PID) {
         r = reference_;
         u = pid_.update(r - y, &sat);
+    } else if (mode_ == MODE_RELAY) {
+        r = reference_;
+        u = relay_.update(r - y);
     }
     // Whatever the mode, the bridge cannot give more than its supply.
     const float u_supply = clip(u, config_.u_min, config_.u_max);

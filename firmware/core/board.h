@@ -9,6 +9,7 @@
 
 #include "pid.h"
 #include "protocol.h"
+#include "relay.h"
 
 namespace labkit {
 
@@ -24,7 +25,7 @@ protected:
     ~TxSink() {}
 };
 
-enum Mode { MODE_OFF = 0, MODE_OPEN_LOOP = 1, MODE_PID = 2 };
+enum Mode { MODE_OFF = 0, MODE_OPEN_LOOP = 1, MODE_PID = 2, MODE_RELAY = 3 };
 
 struct BoardConfig {
     uint16_t tick_hz;            // control tick rate (1000 default)
@@ -62,6 +63,8 @@ public:
 
 private:
     void handle(const Frame& f, uint32_t now_us);
+    void handle_set_mode(uint8_t mode);
+    void handle_set_relay(const uint8_t* body);
     void enter_off();
     bool send(uint8_t type, const uint8_t* body, size_t len);
     void send_info();
@@ -74,6 +77,7 @@ private:
     BoardConfig config_;
     FrameDecoder decoder_;
     Pid<float> pid_;
+    Relay<float> relay_;
     Mode mode_;
     bool latched_;
     bool saturated_;
@@ -83,6 +87,7 @@ private:
     float voltage_;       // open-loop setpoint
     float reference_;     // PID reference
     bool gains_set_;      // SET_MODE PID is refused (status 1) until SET_GAINS
+    bool relay_set_;      // SET_MODE relay is refused (status 1) until SET_RELAY
     float u_;             // last applied output
     uint32_t last_cmd_us_;
     uint16_t tx_seq_;

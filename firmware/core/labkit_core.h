@@ -6,4 +6,5 @@
 #include "crc16.h"
 #include "pid.h"
 #include "protocol.h"
+#include "relay.h"
 #endif

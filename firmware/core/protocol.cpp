@@ -18,6 +18,7 @@ int body_length(uint8_t type) {
         case MSG_PING: return 4;
         case MSG_CLEAR_WATCHDOG: return 0;
         case MSG_STOP: return 0;
+        case MSG_SET_RELAY: return 3 * 4;
         case MSG_INFO: return 1 + 1 + 2 + 1 + static_cast<int>(INFO_NAME_LEN);
         case MSG_SAMPLE: return 4 + 4 + 4 + 4 + 1;
         case MSG_ACK: return 2;

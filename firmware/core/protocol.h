@@ -1,4 +1,4 @@
-// labkit rig protocol 1.0 (firmware/PROTOCOL.md): payload = type u8 | seq u16 |
+// labkit rig protocol 1.1 (firmware/PROTOCOL.md): payload = type u8 | seq u16 |
 // body, frame = payload | crc16 (little-endian) -> COBS -> 0x00.
 #ifndef LABKIT_PROTOCOL_H
 #define LABKIT_PROTOCOL_H
@@ -9,7 +9,7 @@
 namespace labkit {
 
 const uint8_t PROTOCOL_MAJOR = 1;
-const uint8_t PROTOCOL_MINOR = 0;
+const uint8_t PROTOCOL_MINOR = 1;  // 1.1: relay mode, SET_RELAY
 
 const size_t MAX_PAYLOAD = 64;
 const size_t HEADER_LEN = 3;                        // type + seq
@@ -29,6 +29,7 @@ enum MsgType {
     MSG_PING = 0x07,
     MSG_CLEAR_WATCHDOG = 0x08,
     MSG_STOP = 0x09,
+    MSG_SET_RELAY = 0x0A,  // since 1.1
     // board -> host
     MSG_INFO = 0x81,
     MSG_SAMPLE = 0x82,
@@ -49,7 +50,7 @@ const size_t INFO_NAME_LEN = 16;
 
 // Body length of a message type, or -1 for an unknown type.
 int body_length(uint8_t type);
-inline bool is_host_message(uint8_t type) { return type >= 0x01 && type <= 0x09; }
+inline bool is_host_message(uint8_t type) { return type >= 0x01 && type <= 0x0A; }
 
 struct Frame {
     uint8_t type;

@@ -23,6 +23,7 @@ LAYOUT = {
                  ("u_min", 16, "f"), ("u_max", 20, "f"), ("anti_windup", 24, "b")],
     "Stream": [("on", 0, "b"), ("decimation", 1, "h")],
     "Ping": [("token", 0, "w")],
+    "SetRelay": [("amplitude", 0, "f"), ("hysteresis", 4, "f"), ("bias", 8, "f")],
     "Info": [("major", 0, "b"), ("minor", 1, "b"), ("tick_hz", 2, "h"), ("sensor", 4, "b"),
              ("name", 5, "s")],
     "Sample": [("time_us", 0, "w"), ("u", 4, "f"), ("y", 8, "f"), ("r", 12, "f"),

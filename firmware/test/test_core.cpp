@@ -12,6 +12,7 @@
 #include "labkit_core.h"
 #include "pid_vectors.h"
 #include "protocol_vectors.h"
+#include "relay_vectors.h"
 
 using namespace labkit;
 
@@ -185,7 +186,7 @@ static void test_protocol_vectors() {
 }
 
 static void test_frame_roundtrip() {
-    const uint8_t types[] = {0x01, 0x02, 0x03, 0x04, 0x05, 0x06, 0x07, 0x08, 0x09,
+    const uint8_t types[] = {0x01, 0x02, 0x03, 0x04, 0x05, 0x06, 0x07, 0x08, 0x09, 0x0A,
                              0x81, 0x82, 0x83, 0x84, 0x85};
     for (int trial = 0; trial < 2000; ++trial) {
         const uint8_t type = types[rnd() % sizeof types];
@@ -414,7 +415,9 @@ static void test_board_open_loop_and_stop() {
     s.drain();
     CHECK(b.mode() == MODE_OFF && b.tick(1.0f, 1000) == 0.0f);
     CHECK(b.flags() == FLAG_STOPPED);
-    send_u8(b, MSG_SET_MODE, 3, 1000);
+    send_u8(b, MSG_SET_MODE, MODE_RELAY, 1000);  // relay mode before SET_RELAY
+    expect_ack(s, MSG_SET_MODE, ACK_BAD_VALUE);
+    send_u8(b, MSG_SET_MODE, 4, 1000);           // no such mode
     expect_ack(s, MSG_SET_MODE, ACK_BAD_VALUE);
     send_u8(b, MSG_SET_MODE, MODE_OPEN_LOOP, 1000);
     expect_ack(s, MSG_SET_MODE, ACK_OK);
@@ -646,6 +649,110 @@ static void test_board_pid() {
     CHECK(get_f32(fs[0].body + 4) == 12.0f && fs[0].body[16] == FLAG_SATURATED);
 }
 
+// ---------------------------------------------------------------- relay
+
+static void test_relay_vectors() {
+    for (int k = 0; k < RELAY_CASE_COUNT; ++k) {
+        const RelayCase& c = RELAY_CASES[k];
+        Relay<double> rd;
+        Relay<float> rf;
+        rd.configure(c.amplitude, c.hysteresis, c.bias);
+        rf.configure(static_cast<float>(c.amplitude), static_cast<float>(c.hysteresis),
+                     static_cast<float>(c.bias));
+        for (int i = 0; i < c.n; ++i) {
+            const double ud = rd.update(c.errors[i]);
+            const double uf = rf.update(static_cast<float>(c.errors[i]));
+            if (ud != c.outputs[i] || uf != c.outputs[i]) {
+                fprintf(stderr, "relay case %s tick %d: %g / %g != %g\n", c.name, i, ud, uf,
+                        c.outputs[i]);
+            }
+            CHECK(ud == c.outputs[i]);  // f32-exact vectors: bit for bit in both
+            CHECK(uf == c.outputs[i]);
+        }
+        rf.reset();  // after reset the side comes from the sign of the next error
+        CHECK(rf.update(-1e-3f) == static_cast<float>(c.bias - c.amplitude));
+        rf.reset();
+        CHECK(rf.update(0.0f) == static_cast<float>(c.bias + c.amplitude));
+    }
+    printf("  relay: %d cases bit-for-bit in double and float\n", RELAY_CASE_COUNT);
+}
+
+static void send_relay(Board& b, float d, float eps, float bias, uint32_t now) {
+    uint8_t body[12];
+    put_f32(body, d); put_f32(body + 4, eps); put_f32(body + 8, bias);
+    send_to(b, MSG_SET_RELAY, body, 12, now);
+}
+
+static void test_board_relay() {
+    FakeSink s;
+    Board b(s, default_config());
+    b.boot(0);
+    s.drain();
+    // Bad settings are refused with status 1; relay mode needs SET_RELAY first.
+    send_relay(b, 0.0f, 1.0f, 0.0f, 0);
+    expect_ack(s, MSG_SET_RELAY, ACK_BAD_VALUE);
+    send_relay(b, -1.0f, 1.0f, 0.0f, 0);
+    expect_ack(s, MSG_SET_RELAY, ACK_BAD_VALUE);
+    send_relay(b, 1.0f, -0.5f, 0.0f, 0);
+    expect_ack(s, MSG_SET_RELAY, ACK_BAD_VALUE);
+    send_relay(b, 1.0f, 0.5f, NAN, 0);
+    expect_ack(s, MSG_SET_RELAY, ACK_BAD_VALUE);
+    send_relay(b, INFINITY, 0.5f, 0.0f, 0);
+    expect_ack(s, MSG_SET_RELAY, ACK_BAD_VALUE);
+    send_u8(b, MSG_SET_MODE, MODE_RELAY, 0);
+    expect_ack(s, MSG_SET_MODE, ACK_BAD_VALUE);
+    // The shared vectors: SET_RELAY (d 2.5, eps 1.5, bias 6) then SET_MODE relay.
+    const PvFrame* rv = pv_frame("set_relay");
+    const PvFrame* mv = pv_frame("set_mode_relay");
+    CHECK(rv != 0 && mv != 0);
+    for (size_t i = 0; i < rv->wire_len; ++i) b.receive(rv->wire[i], 0);
+    expect_ack(s, MSG_SET_RELAY, ACK_OK);
+    send_f32(b, MSG_SET_REFERENCE, 100.0f, 0);
+    expect_ack(s, MSG_SET_REFERENCE, ACK_OK);
+    for (size_t i = 0; i < mv->wire_len; ++i) b.receive(mv->wire[i], 0);
+    expect_ack(s, MSG_SET_MODE, ACK_OK);
+    CHECK(b.mode() == MODE_RELAY);
+    // The board runs the relay on e = r - y, exactly as Relay<float>.
+    Relay<float> ref;
+    ref.configure(2.5f, 1.5f, 6.0f);
+    const float ys[] = {90.0f, 99.0f, 100.5f, 101.4f, 101.6f, 100.0f, 98.6f, 98.4f, 99.9f,
+                        101.5f, 101.51f, 50.0f};
+    const float want[] = {8.5f, 8.5f, 8.5f, 8.5f, 3.5f, 3.5f, 3.5f, 8.5f, 8.5f,
+                          8.5f, 3.5f, 8.5f};
+    for (size_t k = 0; k < sizeof ys / sizeof ys[0]; ++k) {
+        const float u = b.tick(ys[k], 1000u * (k + 1));
+        CHECK(u == ref.update(100.0f - ys[k]));
+        CHECK(u == want[k]);
+        CHECK(!(b.flags() & FLAG_SATURATED));
+    }
+    // SAMPLE carries the reference in relay mode.
+    send_stream(b, 1, 1, 20000);
+    s.drain();
+    b.tick(100.0f, 21000);
+    std::vector<Frame> fs = s.drain();
+    CHECK(fs.size() == 1 && get_f32(fs[0].body + 12) == 100.0f && get_f32(fs[0].body + 4) == 8.5f);
+    // Outputs beyond the supply are clipped and flagged.
+    send_relay(b, 10.0f, 0.0f, 6.0f, 22000);
+    expect_ack(s, MSG_SET_RELAY, ACK_OK);
+    CHECK(b.tick(0.0f, 23000) == 12.0f && (b.flags() & FLAG_SATURATED));
+    s.drain();
+    // Leaving and re-entering relay mode restarts the relay from the sign of the error.
+    send_u8(b, MSG_SET_MODE, MODE_OPEN_LOOP, 24000);
+    expect_ack(s, MSG_SET_MODE, ACK_OK);
+    send_u8(b, MSG_SET_MODE, MODE_RELAY, 24000);
+    expect_ack(s, MSG_SET_MODE, ACK_OK);
+    CHECK(b.tick(200.0f, 25000) == -4.0f);  // e < 0: starts low (6 - 10 V)
+    // A latched watchdog refuses relay mode but still takes the settings.
+    for (uint32_t t = 26000; t <= 26000 + 250000; t += 1000) b.tick(0.0f, t);
+    CHECK(b.watchdog_latched() && b.mode() == MODE_OFF);
+    s.drain();
+    send_relay(b, 1.0f, 0.0f, 0.0f, 300000);
+    expect_ack(s, MSG_SET_RELAY, ACK_OK);
+    send_u8(b, MSG_SET_MODE, MODE_RELAY, 300000);
+    expect_ack(s, MSG_SET_MODE, ACK_REFUSED);
+    CHECK(b.tick(0.0f, 301000) == 0.0f);
+}
+
 int main() {
     printf("labkit firmware core tests\n");
     test_crc();
@@ -662,7 +769,9 @@ int main() {
     test_board_stream_decimation();
     test_board_tx_drop();
     test_board_pid();
-    printf("ALL TESTS PASSED: 14 groups, %d checks (%d protocol vectors, %d PID cases)\n",
-           g_checks, PV_FRAME_COUNT, PID_CASE_COUNT);
+    test_relay_vectors();
+    test_board_relay();
+    printf("ALL TESTS PASSED: 16 groups, %d checks (%d protocol vectors, %d PID cases, "
+           "%d relay cases)\n", g_checks, PV_FRAME_COUNT, PID_CASE_COUNT, RELAY_CASE_COUNT);
     return 0;
 }

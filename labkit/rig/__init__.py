@@ -2,13 +2,17 @@
 
 >>> with labkit.rig.connect("virtual") as rig:            # doctest: +SKIP
 ...     data = rig.step_test(6.0, 0.5, path="step.csv")
+...     relay = rig.relay_test(2.0, 200.0, 1.0, hysteresis=2.0, bias=6.0)
+...     with rig.streaming() as frames:                    # the raw 1 kHz stream
+...         first = list(frames.take(100))
 
 The wire protocol is ``firmware/PROTOCOL.md`` (:mod:`labkit.rig.protocol`); the simulated
 board is :class:`labkit.rig.virtual.VirtualRig`.
 """
 
-from .host import USB_IDS, Rig, RigError, connect, find_port
+from .host import USB_IDS, Rig, RigError, RigWarning, SampleStream, connect, find_port
 from .protocol import ProtocolError
-from .virtual import VirtualRig
+from .virtual import RelayLaw, VirtualRig
 
-__all__ = ["connect", "find_port", "Rig", "RigError", "ProtocolError", "VirtualRig", "USB_IDS"]
+__all__ = ["connect", "find_port", "Rig", "RigError", "RigWarning", "SampleStream",
+           "ProtocolError", "VirtualRig", "RelayLaw", "USB_IDS"]

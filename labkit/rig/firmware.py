@@ -10,6 +10,12 @@ host talks to the real firmware logic exactly as to a board::
 
 or simply ``labkit.rig.connect("firmware")``. The executable is built with
 ``make -C firmware host-board`` (g++) when it is missing or older than its sources.
+
+Fault injection, as on the :class:`~labkit.rig.virtual.VirtualRig`: ``corrupt`` (the
+probability that each byte the board sends is replaced by a random one, seeded by
+``seed``) and ``unplug_after`` (seconds of board time after which the board closes its end
+of the pty and exits, like a pulled USB cable), e.g.
+``connect("firmware", corrupt=0.01, seed=1)``.
 """
 
 from __future__ import annotations
@@ -55,10 +61,30 @@ class FirmwareRig:
     ----------
     executable : path, optional
         The host board; ``firmware/build/labkit_board_host`` (built if needed) by default.
+    corrupt : float
+        Probability in [0, 1) that each byte the board sends is replaced by a random byte
+        (``--corrupt``).
+    seed : int
+        Seed of the corruption (``--seed``), >= 0.
+    unplug_after : float, optional
+        Seconds of board time after which the board closes the pty and exits
+        (``--unplug-after``); never by default.
     """
 
-    def __init__(self, executable: str | os.PathLike | None = None) -> None:
+    def __init__(self, executable: str | os.PathLike | None = None, *, corrupt: float = 0.0,
+                 seed: int = 1, unplug_after: float | None = None) -> None:
+        if not (isinstance(corrupt, int | float) and 0 <= corrupt < 1):
+            raise ValueError(f"FirmwareRig: corrupt must be a probability in [0, 1), "
+                             f"got {corrupt!r}")
+        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+            raise ValueError(f"FirmwareRig: seed must be an integer >= 0, got {seed!r}")
+        if unplug_after is not None and not (isinstance(unplug_after, int | float)
+                                             and unplug_after >= 0):
+            raise ValueError(f"FirmwareRig: unplug_after must be >= 0 s or None, "
+                             f"got {unplug_after!r}")
         self.executable = Path(executable) if executable else None
+        self.corrupt, self.seed, self.unplug_after = float(corrupt), seed, unplug_after
+        self.returncode: int | None = None
         self.port: str | None = None
         self.process: subprocess.Popen | None = None
         self._slave: int | None = None
@@ -72,8 +98,8 @@ class FirmwareRig:
         try:
             tty.setraw(slave)  # before the host opens it: no echo, no line discipline
             self.port = os.ttyname(slave)
-            self.process = subprocess.Popen([str(exe), str(master)], pass_fds=(master,),
-                                            stdin=subprocess.DEVNULL)
+            self.process = subprocess.Popen([str(exe), *self._fault_args(), str(master)],
+                                            pass_fds=(master,), stdin=subprocess.DEVNULL)
         except BaseException:
             os.close(slave)
             raise
@@ -83,6 +109,14 @@ class FirmwareRig:
         # host's opens; closing it on stop() is what the board sees as "unplugged".
         self._slave = slave
         return self
+
+    def _fault_args(self) -> list[str]:
+        args = []
+        if self.corrupt:
+            args += ["--corrupt", repr(self.corrupt), "--seed", str(self.seed)]
+        if self.unplug_after is not None:
+            args += ["--unplug-after", repr(float(self.unplug_after))]
+        return args
 
     @property
     def running(self) -> bool:

@@ -1,4 +1,4 @@
-"""The labkit rig wire protocol 1.0 (``firmware/PROTOCOL.md``): pure functions, no I/O.
+"""The labkit rig wire protocol 1.1 (``firmware/PROTOCOL.md``): pure functions, no I/O.
 
 A payload is ``type u8 | seq u16 | body`` (little-endian, f32 floats); a frame on the
 wire is COBS(payload | crc16 LE) followed by ``0x00``, with crc = CRC-16/CCITT-FALSE
@@ -21,16 +21,19 @@ from typing import ClassVar
 __all__ = ["ProtocolError", "PROTOCOL_MAJOR", "PROTOCOL_MINOR", "MAX_PAYLOAD", "crc16",
            "cobs_encode", "cobs_decode", "encode", "decode", "decode_payload", "FrameReader",
            "Hello", "SetMode", "SetVoltage", "SetReference", "SetGains", "Stream", "Ping",
-           "ClearWatchdog", "Stop", "Info", "Sample", "Ack", "Pong", "Status", "FRAME_TYPES",
-           "MODE_OFF", "MODE_OPEN_LOOP", "MODE_PID", "FLAG_WATCHDOG", "FLAG_STOPPED",
+           "ClearWatchdog", "Stop", "SetRelay", "Info", "Sample", "Ack", "Pong", "Status",
+           "FRAME_TYPES", "MODE_OFF", "MODE_OPEN_LOOP", "MODE_PID", "MODE_RELAY",
+           "RELAY_MINOR", "FLAG_WATCHDOG", "FLAG_STOPPED",
            "FLAG_SATURATED", "ACK_OK", "ACK_BAD_VALUE", "ACK_REFUSED"]
 
 PROTOCOL_MAJOR = 1
-PROTOCOL_MINOR = 0
+PROTOCOL_MINOR = 1
+RELAY_MINOR = 1
+"""The first minor version (of major 1) whose boards have the relay mode and SET_RELAY."""
 MAX_PAYLOAD = 64
 _HEAD = struct.Struct("<BH")
 
-MODE_OFF, MODE_OPEN_LOOP, MODE_PID = 0, 1, 2
+MODE_OFF, MODE_OPEN_LOOP, MODE_PID, MODE_RELAY = 0, 1, 2, 3
 FLAG_WATCHDOG, FLAG_STOPPED, FLAG_SATURATED = 0x01, 0x02, 0x04
 ACK_OK, ACK_BAD_VALUE, ACK_REFUSED = 0, 1, 2
 
@@ -205,6 +208,21 @@ class Stop(_Frame):
 
 
 @dataclass(frozen=True)
+class SetRelay(_Frame):
+    """Relay-mode settings (protocol 1.1): amplitude d (V, > 0), hysteresis ε (measurement
+    unit, >= 0) and bias (V); the relay switches about the SET_REFERENCE reference."""
+
+    TYPE: ClassVar[int] = 0x0A
+    FMT: ClassVar[struct.Struct] = struct.Struct("<fff")
+    amplitude: float = 0.0
+    hysteresis: float = 0.0
+    bias: float = 0.0
+
+    def body(self):
+        return (self.amplitude, self.hysteresis, self.bias)
+
+
+@dataclass(frozen=True)
 class Info(_Frame):
     TYPE: ClassVar[int] = 0x81
     FMT: ClassVar[struct.Struct] = struct.Struct("<BBHB16s")
@@ -279,7 +297,7 @@ class Status(_Frame):
 
 FRAME_TYPES: dict[int, type[_Frame]] = {cls.TYPE: cls for cls in (
     Hello, SetMode, SetVoltage, SetReference, SetGains, Stream, Ping, ClearWatchdog, Stop,
-    Info, Sample, Ack, Pong, Status)}
+    SetRelay, Info, Sample, Ack, Pong, Status)}
 """Frame class by type byte."""
 
 

@@ -6,15 +6,18 @@ The host talks to it through pyserial exactly as to a real board::
         rig = labkit.rig.connect(board.port)
 
 The board thread runs the firmware's tick at ``tick_hz`` on a wall-clock schedule (``speed``
-times faster than real time if asked): read the tachometer, run open-loop or the on-board
-PID (:func:`labkit.controllers.pid_update`, the same sampled law), drive the plant — the
+times faster than real time if asked): read the tachometer, run open-loop, the on-board
+PID (:func:`labkit.controllers.pid_update`, the same sampled law) or the relay
+(:class:`RelayLaw`, protocol 1.1), drive the plant — the
 ``lab_pmdc_12v`` motor stepped exactly with :meth:`DCMotor.discretize`, friction and dead
 zone included — and stream SAMPLE frames. The 200 ms watchdog is measured on the wall clock
 (the host's clock), so a faster-than-real-time board still gives the host 200 ms.
 
 Test options: ``corrupt`` (probability that an outgoing byte is replaced, seeded),
-:meth:`unplug` / ``unplug_after`` (close the pty master mid-stream, like pulling the USB
-cable) and ``major`` (announce another protocol major version).
+``drop`` (probability that a SAMPLE frame is lost on the way, seeded: its seq is used, so
+the host sees the gap), :meth:`unplug` / ``unplug_after`` (close the pty master
+mid-stream, like pulling the USB cable) and ``major``/``minor`` (announce another protocol
+version; ``minor=0`` also behaves as a 1.0 board: no relay mode, SET_RELAY unknown).
 """
 
 from __future__ import annotations
@@ -33,7 +36,54 @@ from ..models import DCMotor
 from ..sensors import Tachometer
 from . import protocol as p
 
-__all__ = ["VirtualRig"]
+__all__ = ["VirtualRig", "RelayLaw"]
+
+_TX_BUFFER = 1 << 20
+
+
+class RelayLaw:
+    """The board's relay (protocol 1.1, mode 3): a hysteresis relay deciding once a tick.
+
+    The law of ``firmware/core/relay.h`` (shared vectors in
+    ``firmware/test/vectors/relay.json``) and of :func:`labkit.tuning.relay_test`::
+
+        first tick after reset():  high = (e >= 0)
+        afterwards:                high and e < −ε → low;  low and e > ε → high
+        u = bias + d (high) or bias − d (low)
+
+    Parameters
+    ----------
+    amplitude : float
+        Relay amplitude d (V), > 0.
+    hysteresis : float
+        Hysteresis ε (measurement unit, e.g. rad/s), >= 0.
+    bias : float
+        Output offset (V): the operating point the relay switches about.
+    """
+
+    def __init__(self, amplitude: float, hysteresis: float = 0.0, bias: float = 0.0) -> None:
+        if not (math.isfinite(amplitude) and amplitude > 0):
+            raise ValueError(f"RelayLaw: amplitude must be finite and > 0 V, got {amplitude!r}")
+        if not (math.isfinite(hysteresis) and hysteresis >= 0):
+            raise ValueError(f"RelayLaw: hysteresis must be finite and >= 0, got {hysteresis!r}")
+        if not math.isfinite(bias):
+            raise ValueError(f"RelayLaw: bias must be a finite voltage, got {bias!r}")
+        self.amplitude, self.hysteresis, self.bias = amplitude, hysteresis, bias
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the side: the next :meth:`update` chooses it from the sign of the error."""
+        self.high, self._started = True, False
+
+    def update(self, e: float) -> float:
+        """One tick with error ``e = r − y`` (measurement unit); returns the output (V)."""
+        if not self._started:
+            self.high, self._started = e >= 0, True
+        elif self.high and e < -self.hysteresis:
+            self.high = False
+        elif not self.high and e > self.hysteresis:
+            self.high = True
+        return self.bias + self.amplitude if self.high else self.bias - self.amplitude
 
 
 class VirtualRig:
@@ -54,6 +104,9 @@ class VirtualRig:
         Seed of the sensor noise and of the corruption.
     corrupt : float
         Probability that each byte the board sends is replaced by a random byte.
+    drop : float
+        Probability that each SAMPLE frame is lost between board and host (its sequence
+        number is used up, as when a real board's transmit buffer is full).
     unplug_after : float, optional
         Wall-clock seconds after :meth:`start` at which the board "unplugs".
     major, minor : int
@@ -66,20 +119,25 @@ class VirtualRig:
 
     def __init__(self, *, speed: float = 1.0, tick_hz: int = 1000, motor: DCMotor | None = None,
                  tachometer: Tachometer | None = None, seed: int = 0, corrupt: float = 0.0,
-                 unplug_after: float | None = None, major: int = p.PROTOCOL_MAJOR,
+                 drop: float = 0.0, unplug_after: float | None = None,
+                 major: int = p.PROTOCOL_MAJOR,
                  minor: int = p.PROTOCOL_MINOR, watchdog: float = 0.2,
                  name: str = "labkit-virtual") -> None:
         if not speed > 0:
             raise ValueError(f"speed must be positive, got {speed!r}")
         if not 0 <= corrupt < 1:
             raise ValueError(f"corrupt must be a probability in [0, 1), got {corrupt!r}")
+        if not 0 <= drop < 1:
+            raise ValueError(f"drop must be a probability in [0, 1), got {drop!r}")
         self.speed, self.tick_hz = float(speed), int(tick_hz)
         self.motor = motor or DCMotor.preset("lab_pmdc_12v")
         self.tachometer = tachometer or Tachometer(bidirectional=True)
         self.corrupt, self.unplug_after, self.watchdog_timeout = corrupt, unplug_after, watchdog
+        self.drop = drop
         self.major, self.minor, self.name = major, minor, name
         self._rng = np.random.default_rng(seed)
         self._corrupt_rng = np.random.default_rng([seed, 1])
+        self._drop_rng = np.random.default_rng([seed, 2])
         self._master = self._slave = None
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
@@ -93,12 +151,14 @@ class VirtualRig:
         self.watchdog_latched = False
         self.watchdog_tripped_at: float | None = None  # wall clock of the last trip
         self.last_command_at = time.monotonic()
-        self.rx_bad = self.tx_dropped = self.tx_frames = 0
+        self.rx_bad = self.tx_dropped = self.tx_frames = self.samples_dropped = 0
+        self.dropped_at: list[int] = []  # board times (µs) of the SAMPLEs lost by `drop`
         self.ticks = 0
         self.applied = 0.0  # commanded voltage after the ±v_max clip
         self._seq = 0
         self._pid: PID | None = None
         self._pid_state = None
+        self._relay: RelayLaw | None = None
         self._x = np.zeros((1, 3))
         self._stuck = np.array([self.motor.static > 0])
         self._plant = self.motor.discretize(1.0 / self.tick_hz)
@@ -107,6 +167,31 @@ class VirtualRig:
         self._reader = p.FrameReader()
         self._out = bytearray()
         self.unplugged = False
+
+    def linear_model(self):
+        """The linear part of this board's loop, u (V) → y (rad/s), at its tick.
+
+        The motor's :meth:`~labkit.models.DCMotor.speed_tf` sampled with a zero-order hold
+        at 1/``tick_hz``, in series with the tachometer's RC filter as :meth:`_measure` runs
+        it, y_k = a·y_{k−1} + (1 − a)·ω_{k−1} with a = exp(−1/(tick_hz·τ_rc)). What it
+        leaves out: the dead zone and Coulomb friction (offsets while the motor turns one
+        way), static friction, the supply limit, ADC quantisation and noise. Use it to
+        compare an experiment on this board with :mod:`labkit.tuning` on its model.
+
+        Returns
+        -------
+        control.TransferFunction
+            Discrete, ``dt`` = 1/``tick_hz`` s.
+        """
+        import control as ct
+
+        ts = 1.0 / self.tick_hz
+        motor = ct.sample_system(self.motor.linear().speed_tf(), ts, "zoh")
+        tau = self.tachometer.rc_time_constant
+        if tau <= 0:  # no filter: y_k = ω_k
+            return motor
+        a = math.exp(-ts / tau)
+        return motor * ct.tf([1.0 - a], [1.0, -a], ts)
 
     @property
     def omega(self) -> float:
@@ -208,6 +293,11 @@ class VirtualRig:
             self.last_command_at = now
             self._handle(frame)
 
+    @property
+    def _has_relay(self) -> bool:
+        """Protocol 1.1 and later have the relay mode."""
+        return (self.major, self.minor) >= (1, p.RELAY_MINOR)
+
     def _ack(self, frame, status: int = p.ACK_OK) -> None:
         self._send(p.Ack(acked=frame.TYPE, status=status))
 
@@ -228,6 +318,15 @@ class VirtualRig:
                 return self._ack(frame, p.ACK_BAD_VALUE)
             self.streaming, self.decimation = bool(frame.on), max(1, frame.decimation)
             self._ack(frame)
+        elif isinstance(frame, p.SetRelay):
+            if not self._has_relay:  # a 1.0 board does not know the frame type
+                self.rx_bad += 1
+                return None
+            try:
+                self._relay = RelayLaw(frame.amplitude, frame.hysteresis, frame.bias)
+            except ValueError:
+                return self._ack(frame, p.ACK_BAD_VALUE)
+            self._ack(frame)
         elif isinstance(frame, p.SetGains):
             try:
                 self._pid = PID(frame.kp, frame.ki, frame.kd, N=frame.N or None,
@@ -240,11 +339,15 @@ class VirtualRig:
         elif self.watchdog_latched:  # SET_MODE / SET_VOLTAGE / SET_REFERENCE
             self._ack(frame, p.ACK_REFUSED)
         elif isinstance(frame, p.SetMode):
-            if frame.mode not in (p.MODE_OFF, p.MODE_OPEN_LOOP, p.MODE_PID) or \
-                    (frame.mode == p.MODE_PID and self._pid is None):
+            modes = (p.MODE_OFF, p.MODE_OPEN_LOOP, p.MODE_PID) + \
+                ((p.MODE_RELAY,) if self._has_relay else ())
+            if frame.mode not in modes or (frame.mode == p.MODE_PID and self._pid is None) or \
+                    (frame.mode == p.MODE_RELAY and self._relay is None):
                 return self._ack(frame, p.ACK_BAD_VALUE)
             if frame.mode == p.MODE_PID and self.mode != p.MODE_PID:
                 self._pid_state = self._pid.initial_state()
+            if frame.mode == p.MODE_RELAY and self.mode != p.MODE_RELAY:
+                self._relay.reset()
             self.mode = frame.mode
             if frame.mode == p.MODE_OFF:
                 self.voltage = 0.0
@@ -292,9 +395,11 @@ class VirtualRig:
         y = self._measure()
         saturated = False
         vmax = self.motor.v_max if self.motor.v_max is not None else math.inf
-        r = self.reference if self.mode == p.MODE_PID else 0.0
+        r = self.reference if self.mode in (p.MODE_PID, p.MODE_RELAY) else 0.0
         if self.mode == p.MODE_OPEN_LOOP:
             u = self.voltage
+        elif self.mode == p.MODE_RELAY:
+            u = self._relay.update(r - y)
         elif self.mode == p.MODE_PID:
             pid = self._pid
             a, c = pid.discretization()
@@ -307,8 +412,9 @@ class VirtualRig:
             u, saturated = math.copysign(vmax, u), True
         self.applied = u
         if self.streaming and self.ticks % self.decimation == 0:
-            self._send(p.Sample(time_us=(self.ticks * 1_000_000 // self.tick_hz) & 0xFFFFFFFF,
-                                u=u, y=y, r=r, flags=self._flags(saturated)))
+            time_us = (self.ticks * 1_000_000 // self.tick_hz) & 0xFFFFFFFF
+            self._send_sample(p.Sample(time_us=time_us, u=u, y=y, r=r,
+                                       flags=self._flags(saturated)))
         self._x, self._stuck = self._plant.step(self._x, self.motor.drive(np.array([u])),
                                                 self._stuck)
         self.ticks += 1
@@ -319,6 +425,14 @@ class VirtualRig:
                 | (p.FLAG_SATURATED if saturated else 0))
 
     # ------------------------------------------------------------------ output
+    def _send_sample(self, frame: p.Sample) -> None:
+        if self.drop and self._drop_rng.random() < self.drop:
+            self._seq = (self._seq + 1) & 0xFFFF  # lost on the way: the host sees a seq gap
+            self.samples_dropped += 1
+            self.dropped_at.append(frame.time_us)
+            return
+        self._send(frame)
+
     def _send(self, frame) -> None:
         frame = type(frame)(**{**frame.__dict__, "seq": self._seq})
         self._seq = (self._seq + 1) & 0xFFFF
@@ -330,7 +444,10 @@ class VirtualRig:
                 for i in np.flatnonzero(hit):
                     buf[i] = int(self._corrupt_rng.integers(0, 256))
                 data = bytes(buf)
-        if len(self._out) + len(data) > 1 << 16:  # transmit buffer full: drop, never wait
+        # Transmit buffer full: drop, never wait. 1 MiB (about 40 s of 1 kHz SAMPLEs), so a
+        # host stalled by a loaded machine loses nothing; a real board's 64 bytes are
+        # modelled in firmware/test.
+        if len(self._out) + len(data) > _TX_BUFFER:
             self.tx_dropped += 1
             return
         self._out += data

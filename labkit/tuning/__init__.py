@@ -3,6 +3,7 @@
 =====================================  ==============================================
 ``ultimate_gain(plant, delay=...)``    Ku, Tu (and ω180) from the model's phase crossover
 ``relay_test(plant, amplitude=...)``   Ku, Tu from a simulated relay experiment
+``relay_from_data(dataset)``           Ku, Tu from a recorded relay experiment (the rig's)
 ``p_sweep(plant, kps, t=...)``         P-only loops for many gains: where oscillation starts
 ``reaction_curve(t, y)``               K, L, T from an open-loop step (inflection tangent)
 ``ziegler_nichols(Ku, Tu, kind)``      closed-loop ZN (classic, the paper's table, Tyreus–Luyben)
@@ -32,7 +33,16 @@ from .objectives import (
     pid_objective,
     step_cost,
 )
-from .relay import DIVERGES, SETTLES, SUSTAINED, RelayResult, SweepResult, p_sweep, relay_test
+from .relay import (
+    DIVERGES,
+    SETTLES,
+    SUSTAINED,
+    RelayResult,
+    SweepResult,
+    p_sweep,
+    relay_from_data,
+    relay_test,
+)
 from .ziegler_nichols import (
     ZN_RULES,
     NoUltimateGain,
@@ -49,7 +59,8 @@ from .ziegler_nichols import (
 __all__ = [
     # rules and experiments
     "ultimate_gain", "UltimateGain", "NoUltimateGain",
-    "relay_test", "RelayResult", "p_sweep", "SweepResult", "SETTLES", "SUSTAINED", "DIVERGES",
+    "relay_test", "relay_from_data", "RelayResult", "p_sweep", "SweepResult",
+    "SETTLES", "SUSTAINED", "DIVERGES",
     "reaction_curve", "ReactionCurve",
     "ziegler_nichols", "ziegler_nichols_open_loop", "simc", "PIDGains", "ZN_RULES",
     # costs

@@ -5,6 +5,9 @@
   (nearly) the phase-crossover frequency, and the describing function of the
   relay gives Ku ≈ 4d/(πa) from the output amplitude a, with Tu the period.
   One short, safe experiment instead of hunting for the edge of instability.
+* :func:`relay_from_data` — the same estimate from a *recorded* relay experiment, such as
+  :meth:`labkit.rig.Rig.relay_test` (the board's relay at its 1 kHz tick), with the
+  hysteresis correction a → √(a² − ε²).
 * :func:`p_sweep` — the classical procedure (§3 of the separately-excited-motor
   GA paper): with the controller in P mode, raise Kp until the response
   oscillates steadily. Here a whole array of gains is simulated at once, each
@@ -38,10 +41,11 @@ from .ziegler_nichols import (
     ziegler_nichols,
 )
 
-__all__ = ["RelayResult", "relay_test", "SweepResult", "p_sweep",
+__all__ = ["RelayResult", "relay_test", "relay_from_data", "SweepResult", "p_sweep",
            "SETTLES", "SUSTAINED", "DIVERGES"]
 
 SETTLES, SUSTAINED, DIVERGES = "settles", "sustained", "diverges"
+_MIN_RELAY_SAMPLES = 6  # relay decisions per period below which the sampling sets the cycle
 
 
 # ------------------------------------------------------------------ relay test
@@ -52,7 +56,8 @@ class RelayResult:
     Attributes
     ----------
     Ku : float
-        Ultimate-gain estimate 4d/(πa) (plant-input unit per output unit); NaN
+        Ultimate-gain estimate (plant-input unit per output unit): 4d/(πa) from
+        :func:`relay_test`, 4d/(π√(a² − ε²)) from :func:`relay_from_data`; NaN
         when no sustained oscillation was found.
     Tu : float
         Ultimate-period estimate: the limit cycle's period (s); NaN when none.
@@ -74,7 +79,7 @@ class RelayResult:
         The recorded run: time (s), output, relay output (plant input before
         any delay) and error setpoint − y, for plotting.
     hysteresis, bias, setpoint, dt : float
-        Settings used (dt is the simulation step, s).
+        Settings used (dt is the simulation step, or the record's sample time, s).
     """
 
     Ku: float
@@ -343,10 +348,15 @@ def _default_step(g: ct.TransferFunction, delay: float, expected, Ts) -> float:
     return 2 * np.pi / fastest / 1000
 
 
+def _span(y: np.ndarray) -> float:
+    """Peak-to-peak, ignoring NaN (NaN if there is nothing else)."""
+    return float(np.nanmax(y) - np.nanmin(y)) if np.any(np.isfinite(y)) else math.nan
+
+
 def _converged(y: np.ndarray, ups: list[int], tol: float) -> bool:
     """Whether consecutive periods (between up-switches) agree in length and amplitude."""
     lengths = np.diff(ups).astype(float)
-    amps = np.array([np.ptp(y[a:b]) for a, b in zip(ups[:-1], ups[1:], strict=True)])
+    amps = np.array([_span(y[a:b]) for a, b in zip(ups[:-1], ups[1:], strict=True)])
     if lengths.min() <= 0 or amps.max() <= 0:
         return False
     return bool(np.ptp(lengths) <= tol * lengths.mean() + 1.0
@@ -373,11 +383,8 @@ def _relay_result(t, y, u, e, ups, d, eps, bias, setpoint, dt, hold, periods,
                                     "amplitude and hysteresis let the output cross the "
                                     "setpoint; a plant with a negative gain moves away from "
                                     "it: negate its output)"), **common)
-    window = ups[-periods - 1:]
-    period = float(np.mean(np.diff(window))) * dt
-    seg = y[window[0]:window[-1]]
-    a = float(np.ptp(seg)) / 2
-    converged = _converged(y, window, 0.01)
+    period, a, converged, notes = _limit_cycle(y, u, ups, periods, dt, bias, tol=0.01,
+                                               longer=": run longer with t_end")
     ku = 4 * d / (math.pi * a) if a > 0 else math.inf
     if expected is None:
         return RelayResult(math.nan, math.nan, a, period=period, oscillating=False,
@@ -388,7 +395,7 @@ def _relay_result(t, y, u, e, ups, d, eps, bias, setpoint, dt, hold, periods,
                                     f"{a:.3g}, set by the simulation step dt = {dt:.3g} s, and "
                                     "it shrinks as dt does. A delay, a sensor filter or a "
                                     "sampled relay (Ts) gives a real limit cycle"), **common)
-    if period < 6 * hold * dt:
+    if period < _MIN_RELAY_SAMPLES * hold * dt:
         return RelayResult(math.nan, math.nan, a, period=period, oscillating=False,
                            converged=converged,
                            message=(f"no usable oscillation: the cycle (period {period:.3g} s) "
@@ -397,18 +404,172 @@ def _relay_result(t, y, u, e, ups, d, eps, bias, setpoint, dt, hold, periods,
                                     "function does not apply; relay faster (smaller Ts) or "
                                     "add the loop's real delay or filter"), **common)
     msg = (f"relay test: limit cycle of amplitude a = {a:.4g} and period {period:.4g} s "
-           f"with d = {d:g} → Ku ≈ 4d/(πa) = {ku:.4g}, Tu ≈ {period:.4g} s")
-    seg_u = u[window[0]:window[-1]]
-    high_share = float(np.mean(seg_u > bias))
-    if abs(high_share - 0.5) > 0.1:
-        msg += (f"; the cycle is asymmetric (relay high {100 * high_share:.0f} % of the time): "
-                "the describing function assumes a symmetric one, so set bias to the input "
-                "that holds the setpoint")
-    if not converged:
-        msg += ("; the last periods still differ by more than 1 % (the transient had not "
-                "died out: run longer with t_end)")
+           f"with d = {d:g} → Ku ≈ 4d/(πa) = {ku:.4g}, Tu ≈ {period:.4g} s{notes}")
     return RelayResult(ku, period, a, period=period, oscillating=True, converged=converged,
                        message=msg, **common)
+
+
+def _limit_cycle(y: np.ndarray, u: np.ndarray, ups, periods: int, dt: float, bias: float,
+                 *, tol: float, longer: str) -> tuple[float, float, bool, str]:
+    """Period (s), output amplitude a (half the peak-to-peak), convergence (periods and
+    amplitudes within the fraction ``tol``) and remarks of the last ``periods`` full periods
+    between the relay's up-switches ``ups``; ``longer`` ends the remark on an unconverged
+    cycle (how to get a longer run)."""
+    window = ups[-periods - 1:]
+    period = float(np.mean(np.diff(window))) * dt
+    a = _span(y[window[0]:window[-1]]) / 2
+    converged = _converged(y, window, tol)
+    notes = ""
+    high_share = float(np.mean(u[window[0]:window[-1]] > bias))
+    if abs(high_share - 0.5) > 0.1:
+        notes += (f"; the cycle is asymmetric (relay high {100 * high_share:.0f} % of the "
+                  "time): the describing function assumes a symmetric one, so set bias to the "
+                  "input that holds the setpoint")
+    if not converged:
+        notes += (f"; the last periods still differ by more than {100 * tol:g} % (the "
+                  f"transient had not died out{longer})")
+    return period, a, converged, notes
+
+
+def relay_from_data(data, *, amplitude: float | None = None, hysteresis: float | None = None,
+                    bias: float | None = None, setpoint: float | None = None,
+                    periods: int = 4, tolerance: float = 0.1) -> RelayResult:
+    """Ku and Tu from a recorded relay experiment (e.g. :meth:`labkit.rig.Rig.relay_test`).
+
+    The relay's up-switches are found in the recorded input u (where it goes from
+    ``bias − d`` to ``bias + d``). Over the last ``periods`` full periods between them
+    (fewer if the record has fewer, at least 2) the period and the output amplitude a
+    (half the peak-to-peak) give, by the describing function of a relay with hysteresis
+    ε, N(a) = 4d/(πa²)·(√(a² − ε²) − jε), whose real-axis projection is used::
+
+        Ku ≈ 4d / (π·√(a² − ε²)),    Tu ≈ the mean period.
+
+    (:func:`relay_test` reports 4d/(πa); the two agree for ε = 0.) The estimate is as
+    good as the record: a sampled relay switches only on samples, so with few samples a
+    period Tu is coarse (each half-period is a whole number of samples), and sensor noise
+    widens the peak-to-peak a little (Ku a little low).
+
+    Parameters
+    ----------
+    data : Dataset or tuple (t, y, u)
+        The recording: time (s, uniform), output (its unit, e.g. rad/s) and relay output
+        (V). A :class:`labkit.data.Dataset` from ``Rig.relay_test`` carries the relay's
+        settings in ``data.rig["relay"]`` and its reference in ``r``.
+    amplitude : float, optional
+        Relay amplitude d (V), > 0. Default: the recorded settings, else half the distance
+        between the two levels of u.
+    hysteresis : float, optional
+        Relay hysteresis ε (output unit), >= 0. Default: the recorded settings; required
+        for a tuple.
+    bias : float, optional
+        The relay's mid level (V). Default: the recorded settings, else midway between the
+        two levels of u.
+    setpoint : float, optional
+        Reference the relay switched about (output unit), for the error column. Default:
+        the median of ``r``, else the recorded settings, else 0.
+    periods : int
+        Number of final full periods measured (>= 2).
+    tolerance : float
+        The measured periods count as converged (``converged``) when their lengths (give
+        or take one sample) and peak-to-peaks agree within this fraction. 10 % by default:
+        sensor noise and ADC steps move each period's peaks in a record; :func:`relay_test`
+        uses 1 % on its noise-free simulation.
+
+    Returns
+    -------
+    RelayResult
+        ``Ku``, ``Tu``, the amplitude and the record (``e`` = setpoint − y). ``oscillating``
+        is False, with a message, when the cycle is only a few samples long (the sampling,
+        not the loop, sets it: the describing function does not apply).
+
+    Raises
+    ------
+    ValueError
+        If the record holds fewer than 2 full periods of the relay, if a setting is missing
+        or out of range, or if the amplitude does not exceed the hysteresis.
+    """
+    t, dt, y, u, r, settings = _relay_record(data)
+    where = "relay_from_data"
+    periods = int(periods)
+    if periods < 2:
+        raise ValueError(f"{where}: periods must be >= 2, got {periods}")
+    lo, hi = float(np.nanmin(u)), float(np.nanmax(u))
+    d = check.positive("amplitude", _setting(amplitude, settings, "amplitude", (hi - lo) / 2),
+                       where=where)
+    bias = check.finite("bias", _setting(bias, settings, "bias", (hi + lo) / 2), where=where)
+    eps = _setting(hysteresis, settings, "hysteresis", None)
+    if eps is None:
+        raise ValueError(f"{where}: give the relay's hysteresis (in the output's unit; 0 for "
+                         "none): the record does not say it")
+    eps = check.nonnegative("hysteresis", eps, where=where)
+    if setpoint is None:
+        setpoint = float(np.nanmedian(r)) if r is not None else settings.get("reference", 0.0)
+    setpoint = check.finite("setpoint", setpoint, where=where)
+    high = u > bias
+    ups = list(np.flatnonzero(high[1:] & ~high[:-1]) + 1)
+    if len(ups) < 3:
+        raise ValueError(
+            f"{where}: the record ({t[-1] - t[0]:.4g} s) holds {max(len(ups) - 1, 0)} full "
+            "period(s) of the relay, fewer than the 2 needed for Tu: record longer (the "
+            "transient and at least three periods), or check that the relay switched, i.e. "
+            "that the output crossed the reference by more than the hysteresis")
+    periods = min(periods, len(ups) - 1)
+    tolerance = check.positive("tolerance", tolerance, where=where)
+    period, a, converged, notes = _limit_cycle(y, u, ups, periods, dt, bias, tol=tolerance,
+                                               longer=": record longer")
+    common = dict(relay_amplitude=d, t=t, y=y, u=u, e=setpoint - y, hysteresis=eps,
+                  bias=bias, setpoint=setpoint, dt=dt)
+    if period < _MIN_RELAY_SAMPLES * dt:
+        return RelayResult(math.nan, math.nan, a, period=period, oscillating=False,
+                           converged=converged,
+                           message=(f"no usable oscillation: the cycle (period {period:.3g} s)"
+                                    f" is only {period / dt:.3g} samples long, so the relay's "
+                                    "own sampling sets it and the describing function does "
+                                    "not apply; add hysteresis (it lengthens the cycle) or "
+                                    "sample faster"), **common)
+    if not a > eps:
+        raise ValueError(f"{where}: the output amplitude a = {a:.4g} does not exceed the "
+                         f"hysteresis ε = {eps:.4g}: not a relay limit cycle (noise larger "
+                         "than the hysteresis, or the wrong hysteresis given)")
+    a_eff = math.sqrt(a * a - eps * eps)
+    ku = 4 * d / (math.pi * a_eff)
+    msg = (f"relay record: limit cycle of amplitude a = {a:.4g} and period {period:.4g} s "
+           f"over the last {periods} periods, d = {d:g}, ε = {eps:g} → "
+           f"Ku ≈ 4d/(π√(a²−ε²)) = {ku:.4g}, Tu ≈ {period:.4g} s{notes}")
+    return RelayResult(ku, period, a, period=period, oscillating=True, converged=converged,
+                       message=msg, **common)
+
+
+def _relay_record(data):
+    """(t, dt, y, u, r or None, recorded relay settings) from a Dataset or a (t, y, u)."""
+    from ..data import Dataset
+
+    if isinstance(data, Dataset):
+        settings = dict(data.rig.get("relay") or {}) if isinstance(data.rig, dict) else {}
+        t, y, u, r = data.t, data.y, data.u, data.r
+    else:
+        try:
+            t, y, u = data
+        except (TypeError, ValueError):
+            raise ValueError("relay_from_data: data must be a labkit Dataset or a tuple "
+                             f"(t, y, u), got {type(data).__name__}") from None
+        settings, r = {}, None
+    t = check.time_vector(t)
+    dt = check.uniform_step(t, rtol=1e-3)
+    y = np.asarray(y, dtype=float)
+    u = np.asarray(u, dtype=float)
+    for name, x in (("y", y), ("u", u)):
+        if x.shape != t.shape:
+            raise ValueError(f"relay_from_data: {name} has shape {x.shape}, t has {t.shape}")
+    return t, dt, y, u, r, settings
+
+
+def _setting(given, settings: dict, key: str, default):
+    """The argument if given, else the recorded setting, else ``default``."""
+    if given is not None:
+        return given
+    value = settings.get(key)
+    return default if value is None else value
 
 
 # -------------------------------------------------------------------- P sweep

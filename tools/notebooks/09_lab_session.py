@@ -6,9 +6,10 @@
 # - record a step test and a pseudo-random test, each streamed to disk as it arrives;
 # - identify a model from your recording and tune a PI from it;
 # - download the gains to the board, run the loop there at 1 kHz, and compare what the rig did
-#   with what the model predicted.
+#   with what the model predicted;
+# - run a relay test on the board and turn it into Ku, Tu and Ziegler–Nichols gains.
 #
-# **It assumes** notebooks 02 (identification) and 04 (tuning from a step).
+# **It assumes** notebooks 02 (identification) and 04 (tuning from a step, the relay test).
 #
 # **Data source.** `SOURCE = "virtual"` runs a simulated board behind a pseudo-terminal
 # (`labkit.rig.VirtualRig`): the same serial protocol, the lab's small motor with its dead
@@ -33,7 +34,7 @@ from labkit.plots import use_style, response_figure
 from labkit.rig import connect
 from labkit.sim import Response
 from labkit.tables import show
-from labkit.tuning import reaction_curve
+from labkit.tuning import reaction_curve, relay_from_data
 from labkit.widgets import LivePlot
 from IPython.display import display
 
@@ -128,7 +129,51 @@ for name, resp in (("rig", on_board), ("ARX model", predicted)):
 show(pd.DataFrame(rows).T)
 
 # %% [markdown]
-# ## 5. Close the rig; the recordings stay
+# ## 5. A relay test on the board, and Ziegler–Nichols gains from it
+#
+# Notebook 04 ran the relay test on a model. On the rig the board runs it: a relay must decide
+# on every 1 ms tick, which a PC over USB cannot. On each tick, with $e = r - y$,
+#
+# $$u = \text{bias} + d \;\text{ if } e > \varepsilon, \qquad
+#   u = \text{bias} - d \;\text{ if } e < -\varepsilon, \qquad \text{else the last } u.$$
+#
+# The loop settles into a limit cycle of amplitude $a$ and period $T_u$; the describing function
+# of a relay with hysteresis $\varepsilon$ gives
+# $K_u \approx 4d / \left(\pi\sqrt{a^2 - \varepsilon^2}\right)$.
+# Here $d$ = 3 V about 6 V (the voltage that holds about 200 rad/s, from the step test), and
+# $\varepsilon$ = 3 rad/s, four times the tachometer's noise, so that noise cannot switch it.
+
+# %%
+# NBVAL_IGNORE_OUTPUT
+relay = rig.relay_test(3.0, 200.0, 0.6, hysteresis=3.0, bias=6.0, path=RECORDINGS / "relay.csv")
+estimate = relay_from_data(relay)
+print(estimate)
+zn = estimate.ziegler_nichols("PI")
+print(f"Ziegler–Nichols PI from the relay test: {zn}")
+
+# %%
+estimate.plot()
+
+# %% [markdown]
+# The cycle is only about 14 ticks long: each half period is a whole number of ticks, so $T_u$
+# is known to about a tick, and the noise widens $a$ a little (so $K_u$ reads a little low).
+# Run the Ziegler–Nichols PI on the board, beside the SIMC PI of section 4:
+
+# %%
+# NBVAL_IGNORE_OUTPUT
+zn_pid = PID(zn.kp, zn.ki, Ts=1 / rig.info.tick_hz, u_min=0.0, u_max=12.0)
+zn_run = rig.closed_loop_test(zn_pid, 200.0, 0.6, pre=0.1, path=RECORDINGS / "closed_zn.csv")
+zn_window = zn_run.window(0.1, 0.7)
+zn_metrics = Response(zn_window.t - 0.1, zn_window.r, zn_window.y, zn_window.u).metrics()
+print(zn_pid)
+print(zn_metrics)
+response_figure([Response(zn_run.t, zn_run.r, zn_run.y, zn_run.u,
+                          label="Ziegler–Nichols PI (relay test) on the rig",
+                          y_label="speed ω (rad/s)", u_label="voltage u (V)"), on_board],
+                title="two PIs on the rig")
+
+# %% [markdown]
+# ## 6. Close the rig; the recordings stay
 #
 # Leaving the `Rig` (or `rig.close()`) always sends STOP and switches the board off. Every
 # recording is a labkit dataset on disk, readable by `labkit.data.load` — even one cut short
@@ -146,8 +191,11 @@ for path in sorted(RECORDINGS.glob("*.csv")):
 #   `prbs_test`: what does the error say, and what is in the file?
 # - Tune with the GA on `model` instead of SIMC (notebook 05): does the rig agree with the
 #   prediction as well?
+# - Repeat the relay test with `hysteresis=1.0`: the cycle hops between 12 and 14 ticks (a
+#   sampled relay has several limit cycles), and $K_u$ with it. Why does more hysteresis
+#   settle it, and what does it cost?
 #
 # ## Summary
-# A lab session is four calls: connect, record, identify, run. The board runs the loop at
-# 1 kHz; the host only sets references and gains and records what comes back, and a watchdog
-# stops the motor if the host goes quiet.
+# A lab session is four calls: connect, record, identify, run. The board runs the loop — and
+# the relay of the relay test — at 1 kHz; the host only sets references, gains and relay
+# settings and records what comes back, and a watchdog stops the motor if the host goes quiet.

@@ -2,7 +2,7 @@
 // (firmware/core, reached here through the src/ link). Protocol: firmware/PROTOCOL.md.
 //
 // Uno/Mega (ATmega328P/2560, 16 MHz). Timer1 in CTC mode ticks the control loop
-// at 1 kHz; the tick reads the sensor, runs the core (open loop or PID), writes
+// at 1 kHz; the tick reads the sensor, runs the core (open loop, PID or relay), writes
 // the PWM and queues a SAMPLE if streaming. loop() feeds received bytes to the
 // core. The core never blocks: it writes only what Serial.availableForWrite()
 // says fits and counts what it drops.
