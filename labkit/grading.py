@@ -59,7 +59,9 @@ from pathlib import Path
 
 __all__ = ["Result", "check", "check_close", "check_between", "check_function",
            "check_step_response", "summary", "results", "reset", "assign", "assign_notebook",
-           "grade", "grade_notebook", "write_gradebook"]
+           "grade", "grade_notebook", "write_gradebook",
+           "check_model_fit", "check_cascade_step",
+           "check_gains", "check_tuning"]
 
 NOT_ANSWERED = "not yet answered"
 STUB = "None  # your answer here"
@@ -539,7 +541,13 @@ def grade(submissions, solutions, *, timeout: float = 60.0,
         raise ValueError(f"{solutions}: no solution notebooks (*.ipynb)")
     rows = []
     for sub in map(Path, submissions):
-        sol = _solution_for(sub, sols)
+        try:
+            sol = _solution_for(sub, sols)
+        except ValueError as exc:  # one unreadable or unnamed file must not stop the rest
+            rows.append({"student": sub.stem, "total": 0.0, "max": 0.0,
+                         "notes": f"{exc}: name the file after its exercise (e.g. "
+                                  f"{sols[0].name}) or keep the notebook's metadata"})
+            continue
         res = grade_notebook(sub, sol, timeout=timeout, cell_timeout=cell_timeout)
         prefix = f"{sol.stem}:" if len(sols) > 1 else ""
         student = sub.parent.name if sub.stem == sol.stem and sub.parent.name else sub.stem
@@ -563,3 +571,372 @@ def write_gradebook(rows: list[dict], out) -> None:
         writer.writeheader()
         for row in rows:
             writer.writerow({k: f"{v:g}" if isinstance(v, float) else v for k, v in row.items()})
+
+
+# ---------------------------------------------------------------------------- checks for
+# exercises 05 (NPID) and 06 (rig data): an identified model's fit, a cascade's step
+
+def check_model_fit(question: str, model, data, *, min_fit: float, name: str = "model",
+                    what: str = "the recording", hint: str = "",
+                    points: float = 1.0) -> Result:
+    """Does ``model.simulate(data)`` (free run) fit ``data.y`` by at least ``min_fit`` %?
+
+    Parameters
+    ----------
+    question : str
+        Question id.
+    model : labkit.identify.Model or None
+        The student's model: anything with ``simulate(data)`` returning one output per sample.
+    data : labkit.data.Dataset
+        The record the model must predict (not necessarily the one it was identified from).
+    min_fit : float
+        Lowest accepted fit (%), System Identification Toolbox definition
+        (:func:`labkit.identify.fit_percent`: 100 is perfect, 0 no better than the mean).
+    name, what : str
+        How the message names the model and the record.
+    hint : str
+        Appended to a miss.
+    points : float
+        Points for a pass.
+
+    Returns
+    -------
+    Result
+        The message gives the measured fit (%) and the target.
+    """
+    if model is None:
+        return _record(question, None, points, NOT_ANSWERED)
+    simulate = getattr(model, "simulate", None)
+    if not callable(simulate):
+        return _record(question, False, points, f"your {name} ({type(model).__name__}) has no "
+                       "simulate(data): identify it with labkit.identify (arx, tfest, fit_fopdt …)")
+    import numpy as np
+
+    from .identify import fit_percent
+
+    try:
+        y_hat = np.asarray(simulate(data), dtype=float).ravel()
+        y = np.asarray(data.y, dtype=float)
+        if y_hat.shape != y.shape:
+            return _record(question, False, points, f"your {name} gives {y_hat.size} samples "
+                           f"for {what}, which has {y.size}")
+        if not np.all(np.isfinite(y_hat)):
+            return _record(question, False, points, f"your {name}'s prediction of {what} is not "
+                           "finite (is the model unstable?)")
+        fit = fit_percent(y, y_hat)
+    except Exception as exc:  # the student's model: report, never raise
+        return _record(question, False, points, f"your {name} could not simulate {what}: "
+                       f"{type(exc).__name__}: {exc}"[:300])
+    if fit >= min_fit:
+        return _record(question, True, points, f"correct: your {name} predicts {what} with "
+                       f"{fit:.1f} % fit (target at least {min_fit:g} %)")
+    return _record(question, False, points, f"your {name} predicts {what} with {fit:.1f} % fit; "
+                   f"the target is at least {min_fit:g} %" + (f". Hint: {hint}" if hint else ""))
+
+
+def check_cascade_step(question: str, cascade, servo, baseline, *, r: float, t_end: float,
+                       faster_by: float = 0.0, max_overshoot: float | None = None,
+                       same_linear_part: bool = False, name: str = "cascade",
+                       baseline_name: str = "baseline", hint: str = "",
+                       points: float = 1.0) -> Result:
+    """Does ``cascade`` settle a position step faster than ``baseline``, within an overshoot?
+
+    Both cascades move the lead-screw table by ``r`` inches (:func:`labkit.cascade.
+    simulate_cascade`, ``t_end`` s at the cascade's own sample time); settling is the 2 % band
+    around the reference ``r``, overshoot is measured against ``r``.
+
+    Parameters
+    ----------
+    question : str
+        Question id.
+    cascade : labkit.cascade.Cascade or None
+        The student's cascade.
+    servo : labkit.models.LeadScrewServo
+        The plant.
+    baseline : labkit.cascade.Cascade
+        The cascade to beat.
+    r : float
+        Step size (in).
+    t_end : float
+        Record length (s).
+    faster_by : float
+        Required fractional reduction of the settling time (0.1: at least 10 % faster).
+    max_overshoot : float, optional
+        Highest accepted overshoot (%).
+    same_linear_part : bool
+        The student may change only the NPID rates and bands: kp, ki, kd, N, Ts and limits of
+        both loops must equal the baseline's.
+    name, baseline_name : str
+        How the message names the two cascades.
+    hint : str
+        Appended to a miss.
+    points : float
+        Points for a pass.
+
+    Returns
+    -------
+    Result
+        The message gives both settling times (s), the speed-up (%) and the overshoot (%).
+    """
+    if cascade is None:
+        return _record(question, None, points, NOT_ANSWERED)
+    import numpy as np
+
+    from .cascade import Cascade, simulate_cascade
+    from .metrics import step_metrics
+
+    if not isinstance(cascade, Cascade):
+        return _record(question, False, points, f"your {name} is a {type(cascade).__name__}, "
+                       "not a labkit Cascade(outer, inner)")
+    if same_linear_part:
+        for loop in ("outer", "inner"):
+            mine, theirs = (_linear_part(getattr(c, loop)) for c in (cascade, baseline))
+            if mine != theirs:
+                return _record(question, False, points, f"the linear part of your {name}'s "
+                               f"{loop} loop is {mine}; keep the {baseline_name}'s {theirs} "
+                               "and change only the nonlinear rates w and the band e_max")
+
+    def settle(c):
+        t = np.arange(0.0, t_end + c.Ts / 2, c.Ts)
+        resp = simulate_cascade(servo, c, t, r)
+        if not resp.stable:
+            return None, None, resp.message
+        m = step_metrics(resp.t, resp.y, resp.r, y_final=r, y0=0.0)
+        settled = math.isfinite(m.settling_time) and m.settling_time < t[-1] - c.Ts
+        return (m.settling_time if settled else math.inf), m.overshoot, ""
+
+    try:
+        base_time, _, _ = settle(baseline)
+        my_time, overshoot, why = settle(cascade)
+    except Exception as exc:  # the student's controllers: report, never raise
+        return _record(question, False, points, f"could not simulate your {name}: "
+                       f"{type(exc).__name__}: {exc}"[:300])
+    if my_time is None:
+        return _record(question, False, points, f"your {name} makes the loop unstable ({why})")
+    target = (1.0 - faster_by) * base_time
+    problems = []
+    if math.isinf(my_time):
+        problems.append(f"does not settle within {t_end:g} s")
+        measured = "never settles"
+    else:
+        gain = 100.0 * (1.0 - my_time / base_time)
+        measured = (f"settles in {my_time:.3g} s, {abs(gain):.3g} % "
+                    f"{'faster' if gain >= 0 else 'slower'} than the {baseline_name} "
+                    f"({base_time:.3g} s)")
+        if not my_time <= target:
+            problems.append(f"{measured}; the target is at least {100 * faster_by:g} % faster "
+                            f"(under {target:.3g} s)")
+    if max_overshoot is not None and not overshoot < max_overshoot:
+        problems.append(f"overshoots by {overshoot:.1f} %; the target is under "
+                        f"{max_overshoot:g} %")
+    if problems:
+        return _record(question, False, points, f"your {name} " + " and ".join(problems)
+                       + (f". Hint: {hint}" if hint else ""))
+    over = f" with {overshoot:.1f} % overshoot" if max_overshoot is not None else ""
+    return _record(question, True, points, f"correct: your {name} {measured}{over}")
+
+
+def _linear_part(controller):
+    """The :class:`PID` of a PID or NPID (the NPID with every rate w set to 0)."""
+    return controller.linear() if hasattr(controller, "linear") else controller
+
+
+# ---------------------------------------------------------------------------- checks for
+# exercises 02–04 (identification, Ziegler–Nichols, GA/HS): gains against a rule, a tuned loop
+
+_GAIN_NAMES = ("kp", "ki", "kd")
+
+
+def _gain_values(gains, names) -> tuple[list[float] | None, str]:
+    """``(values, "")`` of the gains named ``names``, or ``(None, why not)``.
+
+    Takes an optimiser's result (its ``.x``), a :class:`~labkit.controllers.PID` (its
+    ``.gains``, picked by name), :class:`~labkit.tuning.PIDGains` or any sequence of numbers.
+    """
+    if hasattr(gains, "x"):
+        gains = gains.x
+    elif hasattr(gains, "gains") and not isinstance(gains, (list, tuple)):
+        by_name = dict(zip(_GAIN_NAMES, gains.gains, strict=False))
+        gains = [by_name.get(n, 0.0) for n in names]
+    try:
+        import numpy as np
+
+        values = np.asarray(gains, dtype=float).ravel()
+    except (TypeError, ValueError):
+        return None, f"your gains ({_fmt(gains)}) are not numbers"
+    if values.size != len(names):
+        return None, (f"your gains have {values.size} value{'s' * (values.size != 1)}; "
+                      f"give {len(names)}: {', '.join(names)}")
+    if not np.all(np.isfinite(values)):
+        return None, f"your gains are not all finite ({_fmt(list(values))})"
+    return [float(v) for v in values], ""
+
+
+def _gain_label(names, values) -> str:
+    return ", ".join(f"{n} = {v:.4g}" for n, v in zip(names, values, strict=True))
+
+
+def check_gains(question: str, gains, expected, *, rel_tol: float = 0.01,
+                abs_tol: float = 1e-9, names=_GAIN_NAMES, what: str = "", hint: str = "",
+                points: float = 1.0) -> Result:
+    """Are controller gains within tolerance of the ones a rule gives, gain by gain?
+
+    Parameters
+    ----------
+    question : str
+        Question id.
+    gains : sequence of float, PIDGains, PID, OptimResult or None
+        The student's gains, in the order of ``names`` (a PID gives its own).
+    expected : sequence of float
+        The rule's gains, same order and units (e.g. kp in V per rad/s, ki in V/rad,
+        kd in V·s²/rad).
+    rel_tol, abs_tol : float
+        Accepted error of each gain: ``max(abs_tol, rel_tol·|expected|)``.
+    names : sequence of str
+        The gains' names, for the message.
+    what : str
+        What the expected gains are ("the classic Ziegler–Nichols PID of your Ku and Tu").
+    hint : str
+        Appended to a miss.
+    points : float
+        Points for a pass.
+
+    Returns
+    -------
+    Result
+        A miss names each wrong gain, its value and how far (%) and which way it is off,
+        not the expected value.
+    """
+    names = tuple(names)
+    if gains is None:
+        return _record(question, None, points, NOT_ANSWERED)
+    values, why = _gain_values(gains, names)
+    if values is None:
+        return _record(question, False, points, why)
+    wrong = []
+    for name, got, want in zip(names, values, expected, strict=True):
+        want = float(want)
+        if abs(got - want) <= max(abs_tol, rel_tol * abs(want)):
+            continue
+        if want == 0:
+            wrong.append(f"your {name} is {got:.4g}; it should be 0")
+        else:
+            off = 100 * abs(got - want) / abs(want)
+            wrong.append(f"your {name} is {got:.4g}, {off:.3g} % too "
+                         f"{'high' if got > want else 'low'}")
+    label = _gain_label(names, values)
+    if wrong:
+        tail = f" for {what}" if what else ""
+        return _record(question, False, points, "; ".join(wrong) + tail
+                       + (f". Hint: {hint}" if hint else ""))
+    return _record(question, True, points, f"correct: your gains ({label})"
+                   + (f" are {what}" if what else ""))
+
+
+def check_tuning(question: str, gains, objective, *, max_overshoot: float | None = None,
+                 max_settling: float | None = None, best_cost: float | None = None,
+                 within: float = 0.25, budget: int | None = None, hint: str = "",
+                 points: float = 1.0) -> Result:
+    """Do PID gains meet a step-response spec and/or come close enough to the best cost?
+
+    The gains run in the loop that ``objective`` (from :func:`labkit.tuning.pid_objective`)
+    describes — its plant, controller template (derivative filter, sample time, limits),
+    time grid and reference — so the spec is checked on exactly the problem the student
+    was given.
+
+    Parameters
+    ----------
+    question : str
+        Question id.
+    gains : OptimResult, sequence of float, PIDGains, PID or None
+        The student's gains, one per ``objective.names`` (kp, ki, kd for a PID). An
+        optimiser's result also brings its number of evaluations, for ``budget``.
+    objective : labkit.tuning.Objective
+        The loop and the cost (IAE, ISE, ITAE or eq. 20) it is scored with.
+    max_overshoot : float, optional
+        Overshoot (%) must be below this (overshoot against the reference's final value).
+    max_settling : float, optional
+        2 % settling time (s) must be below this.
+    best_cost : float, optional
+        The best known cost of ``objective`` (computed by the check, e.g. by a local
+        search from a rule's gains); the gains' cost must be at most ``(1 + within)``
+        times it.
+    within : float
+        Accepted excess over ``best_cost`` as a fraction (0.25: at most 25 % above).
+    budget : int, optional
+        Most objective evaluations the search may use; ``gains`` must then be an
+        optimiser's result (with ``.evaluations``).
+    hint : str
+        Appended to a miss.
+    points : float
+        Points for a pass.
+
+    Returns
+    -------
+    Result
+        The message gives what was measured — overshoot (%), settling time (s), the cost
+        and its excess over the best (%), the evaluations used — against each target.
+    """
+    if gains is None:
+        return _record(question, None, points, NOT_ANSWERED)
+    names = tuple(objective.names)
+    values, why = _gain_values(gains, names)
+    if values is None:
+        return _record(question, False, points, why)
+    label = f"your gains ({_gain_label(names, values)})"
+    problems, measured, search = [], [], ""
+    if budget is not None:
+        used = _number(getattr(gains, "evaluations", None))
+        if used is None:
+            return _record(question, False, points, f"{label} do not say how many evaluations "
+                           "found them: store the result of labkit's ga(...) or "
+                           "harmony_search(...) itself")
+        search = f"found with {used:g} objective evaluations"
+        if not used <= budget:
+            search += f" (budget {budget:g})"
+    try:
+        import numpy as np
+
+        evaluation = objective.evaluate(np.asarray([values]))
+        status = str(evaluation.status[0])
+        response = evaluation.batch.response(0)
+        if status != "unstable":
+            m = response.metrics(y_final=float(response.r[-1]))
+    except Exception as exc:  # the student's gains: report, never raise
+        return _record(question, False, points, f"could not simulate {label}: "
+                       f"{type(exc).__name__}: {exc}"[:300])
+    if status == "unstable":
+        return _record(question, False, points, f"{label} make the loop unstable"
+                       + (f". Hint: {hint}" if hint else ""))
+    t = response.t
+    t_end = float(t[-1] - t[0])
+    if max_overshoot is not None:
+        measured.append(f"{m.overshoot:.3g} % overshoot")
+        if not m.overshoot < max_overshoot:
+            problems.append(f"overshoot {m.overshoot:.3g} % (target under {max_overshoot:g} %)")
+    if max_settling is not None:
+        settled = math.isfinite(m.settling_time) and m.settling_time < t[-1] - (t[1] - t[0])
+        st = f"{m.settling_time:.3g} s" if settled else f"more than {t_end:g} s"
+        measured.append(f"settling in {st}")
+        if not (settled and m.settling_time < max_settling):
+            problems.append(f"settling time {st} (target under {max_settling:g} s)")
+    if best_cost is not None:
+        cost_name = "eq. 20 cost" if objective.cost == "eq20" else objective.cost.upper()
+        if status != "ok":
+            problems.append(f"a loop that does not settle within {t_end:g} s (no {cost_name})")
+        else:
+            cost = float(evaluation.cost[0])
+            excess = 100.0 * (cost / best_cost - 1.0)
+            where = (f"{excess:.3g} % above" if excess >= 0 else f"{-excess:.3g} % below")
+            text = f"{cost_name} {cost:.4g}, {where} the best known {best_cost:.4g}"
+            measured.insert(0, text)
+            if not cost <= (1.0 + within) * best_cost:
+                problems.insert(0, f"{text} (target at most {100 * within:g} % above)")
+    over_budget = budget is not None and not used <= budget
+    if problems or over_budget:
+        parts = [f"give {' and '.join(problems)}"] if problems else []
+        parts += [f"were {search}"] if over_budget else []
+        return _record(question, False, points, f"{label} " + " and ".join(parts)
+                       + (f". Hint: {hint}" if hint else ""))
+    return _record(question, True, points, f"correct: {label} give " + ", ".join(measured)
+                   + (f", {search}" if search else ""))

@@ -119,7 +119,9 @@ def gradebook(tmp_path_factory):
     (tmp / "corrupt.ipynb").write_text("{ not json")
     subs.append(tmp / "corrupt.ipynb")
     out = tmp / "gradebook.csv"
-    assert main(["grade", *map(str, subs), "--solutions", str(ROOT / "solutions"),
+    # one solution given: these submissions (a copy of it, a corrupt file) carry no metadata
+    # saying which exercise they answer
+    assert main(["grade", *map(str, subs), "--solutions", str(SOLUTION),
                  "--out", str(out), "--timeout", "60", "--cell-timeout", "5"]) == 0
     with open(out, newline="") as f:
         return {row["student"]: row for row in csv.DictReader(f)}
@@ -159,3 +161,12 @@ def test_crashes_loops_and_deleted_cells_still_get_rows(gradebook):
     assert "dc_gain" in gradebook["deleted"]["notes"]
     assert _points(gradebook["corrupt"]) == (0, 0, 0, 0)
     assert "could not read" in gradebook["corrupt"]["notes"]
+
+
+def test_a_submission_that_matches_no_exercise_gets_a_row_and_the_rest_are_graded(tmp_path):
+    (tmp_path / "mystery.ipynb").write_text("{ not json")
+    (tmp_path / "also-mystery.ipynb").write_text(json.dumps({"cells": [], "metadata": {}}))
+    rows = grading.grade([tmp_path / "mystery.ipynb", tmp_path / "also-mystery.ipynb"],
+                         ROOT / "solutions")
+    assert [r["student"] for r in rows] == ["mystery", "also-mystery"]
+    assert all(r["total"] == 0 and "cannot tell which" in r["notes"] for r in rows)

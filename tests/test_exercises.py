@@ -1,0 +1,236 @@
+"""Every exercise graded three ways — reference solution, empty student version, wrong answers —
+and the checks written for exercises 02–04.
+
+Each ``solutions/<stem>.ipynb`` (but ``01_modelling``, which ``test_grading.py`` covers) has a
+grading spec ``tests/exercises/<stem>.json``::
+
+    {"wrong": {"<cell id>": "<replacement source>", ...},   # makes the wrong submission
+     "expect_wrong": {"q1": 0, "q2": 1, ...},                # its points, every question
+     "wrong_notes": ["substring of the gradebook notes", ...]}
+
+All submissions go through ONE ``labkit grade`` call (a fresh kernel each, so the call is the
+slow part of the suite); its duration is written to the terminal.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import re
+import time
+from pathlib import Path
+
+import control as ct
+import numpy as np
+import pytest
+
+from labkit import PID, DCMotor, grading
+from labkit.cli import main
+from labkit.tuning import harmony_search, pid_objective, ultimate_gain, ziegler_nichols
+
+ROOT = Path(__file__).resolve().parent.parent
+SOLUTIONS = ROOT / "solutions"
+EXERCISES = ROOT / "exercises"
+SPECS = Path(__file__).resolve().parent / "exercises"
+COVERED_ELSEWHERE = {"01_modelling"}           # tests/test_grading.py
+STEMS = sorted(p.stem for p in SOLUTIONS.glob("*.ipynb") if p.stem not in COVERED_ELSEWHERE)
+GRADED = [s for s in STEMS if (SPECS / f"{s}.json").is_file()]
+KINDS = ("reference", "empty", "wrong")
+
+
+def _notebook(path: Path) -> dict:
+    return json.loads(path.read_text())
+
+
+def _spec(stem: str) -> dict:
+    return json.loads((SPECS / f"{stem}.json").read_text())
+
+
+def _questions(stem: str) -> list[str]:
+    cells = _notebook(SOLUTIONS / f"{stem}.ipynb")["cells"]
+    return [qid for kind, qid, _ in map(grading.cell_kind, cells) if kind == "check"]
+
+
+# ---------------------------------------------------------------------------- the specs
+
+@pytest.mark.parametrize("stem", STEMS)
+def test_every_solution_has_a_grading_spec(stem):
+    assert (SPECS / f"{stem}.json").is_file(), (
+        f"solutions/{stem}.ipynb has no grading spec: write tests/exercises/{stem}.json "
+        "(see this module's docstring)")
+
+
+def test_every_spec_has_a_solution():
+    orphans = sorted(p.name for p in SPECS.glob("*.json") if p.stem not in STEMS)
+    assert not orphans, f"grading specs without a solution notebook: {orphans}"
+
+
+@pytest.mark.parametrize("stem", GRADED)
+def test_spec_names_existing_cells_and_every_question(stem):
+    spec = _spec(stem)
+    assert set(spec) == {"wrong", "expect_wrong", "wrong_notes"}
+    ids = {c.get("id") for c in _notebook(SOLUTIONS / f"{stem}.ipynb")["cells"]}
+    missing = sorted(set(spec["wrong"]) - ids)
+    assert spec["wrong"] and not missing, f"{stem}.json edits cells that do not exist: {missing}"
+    questions = _questions(stem)
+    assert len(questions) == len(set(questions)), f"{stem}: a question has two check cells"
+    assert sorted(spec["expect_wrong"]) == sorted(questions)
+    assert spec["wrong_notes"] and all(isinstance(n, str) and n for n in spec["wrong_notes"])
+
+
+# ---------------------------------------------------------------------------- one grade call
+
+def _submission(tmp: Path, stem: str, kind: str) -> Path:
+    if kind == "empty":
+        nb = _notebook(EXERCISES / f"{stem}.ipynb")
+    else:
+        nb = _notebook(SOLUTIONS / f"{stem}.ipynb")
+        edits = _spec(stem)["wrong"] if kind == "wrong" else {}
+        for cell in nb["cells"]:
+            if cell.get("id") in edits:
+                cell["source"] = edits[cell["id"]]
+    nb.setdefault("metadata", {})["labkit"] = {"assignment": stem}
+    path = tmp / f"{stem}--{kind}.ipynb"
+    path.write_text(json.dumps(nb))
+    return path
+
+
+@pytest.fixture(scope="module")
+def gradebook(tmp_path_factory, request):
+    if not GRADED:
+        pytest.skip("no exercise has a grading spec")
+    tmp = tmp_path_factory.mktemp("exercises")
+    subs = [_submission(tmp, stem, kind) for stem in GRADED for kind in KINDS]
+    out = tmp / "gradebook.csv"
+    start = time.monotonic()
+    assert main(["grade", *map(str, subs), "--solutions", str(SOLUTIONS), "--out", str(out),
+                 "--timeout", "120", "--cell-timeout", "60"]) == 0
+    elapsed = time.monotonic() - start
+    plugins = request.config.pluginmanager
+    reporter, capture = plugins.get_plugin("terminalreporter"), plugins.get_plugin("capturemanager")
+    if reporter is not None and capture is not None:
+        with capture.global_and_fixture_disabled():
+            reporter.write_line(f"\ntest_exercises: graded {len(subs)} submissions of "
+                                f"{len(GRADED)} exercises in {elapsed:.1f} s")
+    with open(out, newline="") as f:
+        return {row["student"]: row for row in csv.DictReader(f)}
+
+
+def _row(gradebook, stem: str, kind: str) -> dict:
+    name = f"{stem}--{kind}"
+    assert name in gradebook, f"no gradebook row for {name}: rows are {sorted(gradebook)}"
+    return gradebook[name]
+
+
+def _points(row, stem: str) -> dict[str, float]:
+    return {q: float(row[f"{stem}:{q}"]) for q in _questions(stem)}
+
+
+@pytest.mark.parametrize("stem", GRADED)
+def test_reference_solution_gets_full_marks(gradebook, stem):
+    row = _row(gradebook, stem, "reference")
+    assert row["notes"] == ""
+    assert float(row["total"]) == float(row["max"]) > 0
+    assert all(p > 0 for p in _points(row, stem).values())
+
+
+@pytest.mark.parametrize("stem", GRADED)
+def test_empty_student_version_gets_zero_and_not_yet_answered(gradebook, stem):
+    row = _row(gradebook, stem, "empty")
+    assert float(row["total"]) == 0 and float(row["max"]) > 0
+    assert set(_points(row, stem).values()) == {0.0}
+    for q in _questions(stem):
+        assert re.search(rf"(^|; ){re.escape(q)}: [^;]*not yet answered", row["notes"]), \
+            f"{q} is not reported as not yet answered: {row['notes']}"
+    assert "raised" not in row["notes"]   # an unanswered notebook runs without crashing
+
+
+@pytest.mark.parametrize("stem", GRADED)
+def test_wrong_answers_get_the_expected_points_and_notes(gradebook, stem):
+    spec, row = _spec(stem), _row(gradebook, stem, "wrong")
+    assert _points(row, stem) == {q: float(p) for q, p in spec["expect_wrong"].items()}, \
+        row["notes"]
+    missing = [n for n in spec["wrong_notes"] if n not in row["notes"]]
+    assert not missing, f"notes lack {missing}; they are: {row['notes']}"
+
+
+# ---------------------------------------------------------------------------- check_gains
+
+@pytest.fixture(autouse=True)
+def _empty_gradebook():
+    grading.reset()
+    yield
+    grading.reset()
+
+
+ZN = ziegler_nichols(1.0, 0.2, "PID")      # kp 0.6, ki 6, kd 0.015
+
+
+def test_gains_pass_within_tolerance_in_any_form():
+    assert grading.check_gains("q", [0.6 * 1.005, 6.0, 0.015], ZN, rel_tol=0.01).correct
+    assert grading.check_gains("q", ZN, ZN).correct
+    assert grading.check_gains("q", PID(*ZN), ZN).correct
+    assert grading.check_gains("q", np.array(ZN), ZN, what="the rule").message.endswith(
+        "are the rule")
+
+
+def test_gains_misses_name_each_wrong_gain_and_the_direction():
+    pi = ziegler_nichols(1.0, 0.2, "PI")
+    msg = grading.check_gains("q", pi, ZN, what="the classic PID").message
+    assert "your kp is 0.45, 25 % too low" in msg and "your kd is 0, 100 % too low" in msg
+    assert "for the classic PID" in msg and "0.6" not in msg       # the answer is not given
+    assert "it should be 0" in grading.check_gains("q", [0.6, 6.0, 0.1], (0.6, 6.0, 0.0)).message
+
+
+def test_gains_refuse_what_is_not_a_gain_set_without_raising():
+    assert grading.check_gains("q", None, ZN).message == grading.NOT_ANSWERED
+    assert "have 2 values; give 3: kp, ki, kd" in grading.check_gains("q", [1, 2], ZN).message
+    assert "not numbers" in grading.check_gains("q", "abc", ZN).message
+    assert "not all finite" in grading.check_gains("q", [1, np.nan, 0], ZN).message
+
+
+# ---------------------------------------------------------------------------- check_tuning
+
+@pytest.fixture(scope="module")
+def delayed_loop():
+    """Notebook 06's loop: the paper's motor, a 10 ms delay, PID with N = 100, 2 s at 1 ms."""
+    G = DCMotor.preset("datadriven_pmdc").speed_tf()
+    objective = pid_objective(G * ct.tf(*ct.pade(0.01, 5)), np.arange(2001) * 1e-3,
+                              template=PID(0.0, 0.0, 0.0, N=100.0))
+    return objective, np.array(ultimate_gain(G, delay=0.01).ziegler_nichols("PID"))
+
+
+def test_tuning_reports_overshoot_and_settling_against_the_spec(delayed_loop):
+    objective, zn = delayed_loop
+    spec = {"max_overshoot": 2.0, "max_settling": 1.0}
+    assert grading.check_tuning("q", 0.7 * zn, objective, **spec).correct
+    over = grading.check_tuning("q", zn, objective, **spec).message
+    assert "give overshoot 7.23 % (target under 2 %)" in over
+    slow = grading.check_tuning("q", zn * [0.5, 0.2, 0.5], objective, **spec).message
+    assert "settling time more than 2 s (target under 1 s)" in slow
+    unstable = grading.check_tuning("q", 3.0 * zn, objective, **spec)
+    assert not unstable.correct and "make the loop unstable" in unstable.message
+
+
+def test_tuning_compares_the_cost_with_the_best_known_and_counts_the_budget(delayed_loop):
+    objective, zn = delayed_loop
+    zn_cost = objective(zn)
+    assert grading.check_tuning("q", zn, objective, best_cost=zn_cost / 1.2, within=0.25).correct
+    miss = grading.check_tuning("q", zn, objective, best_cost=zn_cost / 2, within=0.25).message
+    assert "ITAE" in miss and "100 % above the best known" in miss
+    assert "(target at most 25 % above)" in miss
+    result = harmony_search(objective, [(0.0, 2.0), (0.0, 100.0), (0.0, 0.1)],
+                            improvisations=40, seed=0)        # 10 + 40 evaluations
+    assert grading.check_tuning("q", result, objective, best_cost=result.cost,
+                                budget=50).correct
+    over = grading.check_tuning("q", result, objective, best_cost=result.cost, budget=49)
+    assert not over.correct and "found with 50 objective evaluations (budget 49)" in over.message
+    bare = grading.check_tuning("q", result.x, objective, best_cost=result.cost, budget=50)
+    assert not bare.correct and "store the result of labkit's ga" in bare.message
+
+
+def test_tuning_never_raises_on_a_bad_answer(delayed_loop):
+    objective, _ = delayed_loop
+    assert grading.check_tuning("q", None, objective).message == grading.NOT_ANSWERED
+    assert "have 2 values" in grading.check_tuning("q", (1.0, 2.0), objective).message
+    assert "not numbers" in grading.check_tuning("q", {"kp": 1}, objective).message

@@ -1,0 +1,131 @@
+"""The checks added for exercises 05 (NPID) and 06 (rig data)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from labkit import grading
+from labkit.cascade import Cascade
+from labkit.controllers import NPID, PID
+from labkit.data import load
+from labkit.identify import arx, fit_percent
+from labkit.models import LeadScrewServo
+
+
+@pytest.fixture(autouse=True)
+def _empty_gradebook():
+    grading.reset()
+    yield
+    grading.reset()
+
+
+# ---------------------------------------------------------------------------- check_model_fit
+
+@pytest.fixture(scope="module")
+def step():
+    return load("pmdc_step")
+
+
+class _Echo:
+    """A 'model' whose free run is a given array."""
+
+    def __init__(self, y_hat):
+        self.y_hat = y_hat
+
+    def simulate(self, data):
+        return self.y_hat
+
+
+def test_model_fit_passes_a_good_model_and_reports_its_fit(step):
+    model = arx(load("pmdc_prbs").split(0.7)[0], 2, 2, 1)
+    fit = fit_percent(step.y, model.simulate(step))
+    result = grading.check_model_fit("q", model, step, min_fit=75.0, what="the step")
+    assert result.correct and f"{fit:.1f} % fit" in result.message
+
+
+def test_model_fit_names_the_fit_and_the_target_on_a_miss(step):
+    poor = _Echo(0.5 * step.y)
+    fit = fit_percent(step.y, poor.simulate(step))
+    result = grading.check_model_fit("q", poor, step, min_fit=75.0, what="the step",
+                                     hint="more data")
+    assert not result.correct
+    assert f"{fit:.1f} % fit; the target is at least 75 %" in result.message
+    assert result.message.endswith("Hint: more data")
+
+
+def test_model_fit_threshold_is_inclusive_of_any_model_above_it(step):
+    # Two different models both above the threshold pass: not one magic answer.
+    for scale in (0.97, 1.03):
+        assert grading.check_model_fit("q", _Echo(scale * step.y), step, min_fit=90.0).correct
+
+
+def test_model_fit_never_raises_and_says_what_is_wrong(step):
+    assert grading.check_model_fit("q", None, step, min_fit=75).message == grading.NOT_ANSWERED
+    assert "has no simulate(data)" in grading.check_model_fit("q", 3.0, step, min_fit=75).message
+    short = grading.check_model_fit("q", _Echo(step.y[:10]), step, min_fit=75).message
+    assert "gives 10 samples" in short and "has 1000" in short
+    diverged = _Echo(np.full(step.y.shape, np.inf))
+    assert "not finite" in grading.check_model_fit("q", diverged, step, min_fit=75).message
+    slow = arx(load("datadriven_pmdc_id"), 2, 2, 1)  # 10 ms model on a 1 ms record
+    assert "could not simulate" in grading.check_model_fit("q", slow, step, min_fit=75).message
+
+
+# ------------------------------------------------------------------------- check_cascade_step
+
+def _outer(**nonlinear):
+    return NPID(4.0, kd=0.05, N=50.0, Ts=1e-3, u_min=-6.0, u_max=6.0, **nonlinear)
+
+
+@pytest.fixture(scope="module")
+def pd_pi():
+    return Cascade(PID(4.0, kd=0.05, N=50.0, Ts=1e-3, u_min=-6.0, u_max=6.0),
+                   PID(2.0, 20.0, N=200.0, Ts=1e-3, u_min=-5.0, u_max=5.0))
+
+
+def _check(cascade, baseline, **kw):
+    opts = dict(r=3.0, t_end=3.0, faster_by=0.2, max_overshoot=2.0, same_linear_part=True,
+                name="NPD–PI", baseline_name="PD–PI")
+    opts.update(kw)
+    return grading.check_cascade_step("q", cascade, LeadScrewServo(), baseline, **opts)
+
+
+def test_cascade_step_accepts_a_faster_npd_and_rejects_a_slow_one(pd_pi):
+    fast = _check(Cascade(_outer(w1=4.0, e_max=1.0), pd_pi.inner), pd_pi)
+    assert fast.correct and "faster than the PD–PI" in fast.message
+    slow = _check(Cascade(_outer(w1=1.0, e_max=1.0), pd_pi.inner), pd_pi)
+    assert not slow.correct
+    assert "the target is at least 20 % faster" in slow.message
+    assert "settles in" in slow.message
+
+
+def test_cascade_step_same_cascade_is_not_faster(pd_pi):
+    same = _check(pd_pi, pd_pi)
+    assert not same.correct and "0 % faster" in same.message
+
+
+def test_cascade_step_reports_overshoot_against_its_target(pd_pi):
+    # The gentle PD–PI overshoots by well under 1 %: a 0 % ceiling must catch it.
+    result = _check(pd_pi, pd_pi, faster_by=0.0, max_overshoot=0.0)
+    assert not result.correct and "the target is under 0 %" in result.message
+
+
+def test_cascade_step_keeps_the_linear_part_when_asked(pd_pi):
+    stiffer = Cascade(_outer(w1=4.0).with_gains(20.0, 0.0, 0.05), pd_pi.inner)
+    result = _check(stiffer, pd_pi)
+    assert not result.correct and "keep the PD–PI's" in result.message
+    wider = Cascade(NPID(4.0, kd=0.05, N=50.0, Ts=1e-3, u_min=-20.0, u_max=20.0, w1=4.0),
+                    pd_pi.inner)
+    assert "keep the PD–PI's" in _check(wider, pd_pi).message
+    # Without the rule a stiffer linear PD may simply win.
+    assert _check(stiffer, pd_pi, same_linear_part=False).correct
+
+
+def test_cascade_step_never_raises(pd_pi):
+    assert _check(None, pd_pi).message == grading.NOT_ANSWERED
+    assert "not a labkit Cascade" in _check(PID(1.0), pd_pi).message
+    unstable = Cascade(PID(4.0, kd=0.05, N=50.0, Ts=1e-3),
+                       PID(-50.0, N=200.0, Ts=1e-3))
+    result = _check(unstable, pd_pi, same_linear_part=False)
+    assert not result.correct
+    assert "unstable" in result.message or "does not settle" in result.message
