@@ -248,6 +248,13 @@ class SlideResponse(Response):
     tau_r: np.ndarray = field(default_factory=lambda: np.zeros(0))
     i_imc: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
+    def recovery_time(self, after: float, band: float = 20e-6) -> float:
+        """Time (s) from ``after`` (s, e.g. a load step) until the error ``y − r`` stays inside
+        ±``band`` (rad); 0 if it never leaves the band, the record's rest if it never returns."""
+        late = self.t >= after
+        outside = np.flatnonzero(late & (np.abs(self.y - self.r) > band))
+        return float(self.t[outside[-1]] - after) if outside.size else 0.0
+
 
 def simulate_slide(slide: LinearSlide, controller: IMC, t, r=0.0, *, disturbance=0.0,
                    rng: np.random.Generator | int | None = None,

@@ -12,6 +12,7 @@ fixed ``svg.hashsalt`` and no date, PNGs carry no timestamp or software version)
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
@@ -143,6 +144,487 @@ def _leadscrew_table2(out: Path) -> list[Path]:
                       "Lead-screw Table 2: validation MSE, second-order vs NARX")
 
 
+# --- shared helpers for the tuning notebooks' items ---------------------------------------------
+
+_PER_BUILD: list = []
+
+
+def _per_build(fn):
+    """Cache ``fn``'s result for one build: items that share a tuner run compute it once.
+
+    :func:`build` clears every such cache when it starts, so each build still
+    recomputes everything and two builds stay an honest determinism check.
+    """
+    cached = functools.cache(fn)
+    _PER_BUILD.append(cached)
+    return cached
+
+
+def _ms_metrics(m) -> dict[str, float]:
+    """Rise and settling time in ms and overshoot in % of step metrics ``m``, as table columns."""
+    return {"rise (ms)": 1e3 * m.rise_time, "settling (ms)": 1e3 * m.settling_time,
+            "overshoot (%)": m.overshoot}
+
+
+def _response_grid(columns: list[tuple[list, str]], suptitle: str | None = None, *,
+                   y_label: str | None = None, u_label: str | None = None):
+    """A figure with one :func:`~labkit.plots.response_figure` column per (responses, title).
+
+    ``y_label`` and ``u_label`` (with units) replace the responses' own axis labels, for
+    plants given as bare transfer functions, whose responses only say "output y".
+    """
+    from .plots import figure, response_figure
+
+    fig, axes = figure(2, len(columns), figsize=(6.5 * len(columns), 5.5), sharex="col",
+                       height_ratios=[2, 1])
+    for j, (responses, title) in enumerate(columns):
+        response_figure(responses, axes=(axes[0, j], axes[1, j]), title=title)
+        if y_label:
+            axes[0, j].set_ylabel(y_label)
+        if u_label:
+            axes[1, j].set_ylabel(u_label)
+    if suptitle:
+        fig.suptitle(suptitle)
+    return fig
+
+
+# Notebooks 04-06 use the data-driven paper's motor, 1000/(s² + 11s + 1010), with a 10 ms
+# measurement delay (5th-order Padé), so that Ziegler–Nichols has a Ku to work with.
+_SPEED, _VOLTS = "speed ω (rad/s)", "voltage u (V)"
+
+
+def _pmdc_motor():
+    from .models import DCMotor
+
+    return DCMotor.preset("datadriven_pmdc").speed_tf()
+
+
+def _pmdc_delayed():
+    import control as ct
+
+    return _pmdc_motor() * ct.tf(*ct.pade(0.01, 5))
+
+
+# --- notebook 04: Ziegler–Nichols -----------------------------------------------------------------
+
+def _percent_off(value: float, reference: float | None) -> float:
+    """How far ``value`` is from ``reference``, in % of it; NaN without a reference."""
+    return np.nan if reference is None else 100.0 * (value / reference - 1.0)
+
+
+@_per_build
+def _ultimate_gains():
+    """(Ku, Tu) of the motor from its model: with a 10 ms delay, and P sampled at 10 ms."""
+    from .tuning import ultimate_gain
+
+    G = _pmdc_motor()
+    return ultimate_gain(G, delay=0.01), ultimate_gain(G, Ts=0.01)
+
+
+def _zn_ultimate(out: Path) -> list[Path]:
+    from .tuning import p_sweep, relay_test
+
+    G = _pmdc_motor()
+    delayed, sampled = _ultimate_gains()
+    sweep = p_sweep(G, np.round(np.linspace(0.5, 3.0, 11), 3), t=np.arange(600) * 0.01,
+                    controller_ts=0.01)
+    relay = relay_test(G, amplitude=1.0, delay=0.01)
+    rows = [("model: phase crossover with a 10 ms delay", delayed, None),
+            ("model: P controller sampled at 10 ms", sampled, None),
+            ("P-gain sweep, sampled at 10 ms (kp 0.5–3)", sweep, sampled),
+            ("relay test, d = 1, 10 ms delay", relay, delayed)]
+    table = pd.DataFrame([{"method": name, "Ku": est.Ku, "Tu (s)": est.Tu,
+                           "Ku vs model (%)": _percent_off(est.Ku, ref and ref.Ku),
+                           "Tu vs model (%)": _percent_off(est.Tu, ref and ref.Tu)}
+                          for name, est, ref in rows]).set_index("method")
+    return save_table(table, out, "zn_ultimate_gain",
+                      "Ultimate gain and period of the motor: model vs P-sweep vs relay test")
+
+
+_RULE_NAMES = {"classic": "ZN classic", "paper": "ZN, GA paper's Table II",
+               "tyreus-luyben": "Tyreus–Luyben"}
+
+
+@_per_build
+def _zn_rule_runs():
+    """Table and unit-step runs (3 s) of each closed-loop rule's PI and PID on the delayed motor."""
+    from .sim import closed_loop
+
+    delayed, _ = _ultimate_gains()
+    plant, t = _pmdc_delayed(), np.linspace(0, 3, 3001)
+    rows, runs = [], []
+    for rule in ("classic", "paper", "tyreus-luyben"):
+        for kind in ("PI", "PID"):
+            g = delayed.ziegler_nichols(kind=kind, rule=rule)
+            resp = closed_loop(plant, g.pid(N=100.0), t, label=f"{_RULE_NAMES[rule]} {kind}")
+            m = resp.metrics()
+            runs.append(resp)
+            rows.append({"rule": rule, "kind": kind, "kp": g.kp, "ki": g.ki, "kd": g.kd,
+                         "overshoot (%)": m.overshoot, "settling (s)": m.settling_time,
+                         "IAE": m.iae})
+    return pd.DataFrame(rows).set_index(["rule", "kind"]), runs
+
+
+def _zn_rules(out: Path) -> list[Path]:
+    return save_table(_zn_rule_runs()[0], out, "zn_rules",
+                      "Ziegler–Nichols, Table II and Tyreus–Luyben gains on the delayed motor")
+
+
+@_per_build
+def _open_loop_runs():
+    """Table and runs (200 rad/s, 0.4 s) of the PIs tuned from the recorded step's curve."""
+    from .controllers import PID
+    from .data import load
+    from .models import DCMotor
+    from .sim import closed_loop
+    from .tuning import reaction_curve
+
+    curve = reaction_curve(load("pmdc_step"))
+    rig, t = DCMotor.preset("lab_pmdc_12v"), np.arange(400) * 1e-3
+    rows, runs = {}, []
+    for name, g in {"open-loop ZN PI": curve.ziegler_nichols("PI"),
+                    "SIMC PI": curve.simc()}.items():
+        resp = closed_loop(rig, PID(g.kp, g.ki, Ts=1e-3, u_min=0.0, u_max=12.0), t, r=200.0,
+                           label=name)
+        runs.append(resp)
+        rows[name] = {"K (rad/s per V)": curve.K, "L (ms)": 1e3 * curve.L,
+                      "T (ms)": 1e3 * curve.T, "kp": g.kp, "ki": g.ki,
+                      **_ms_metrics(resp.metrics())}
+    return pd.DataFrame(rows).T.rename_axis("tuning"), runs
+
+
+def _zn_open_loop(out: Path) -> list[Path]:
+    return save_table(_open_loop_runs()[0], out, "zn_open_loop",
+                      "Reaction curve of the recorded step, and the PI loops tuned from it")
+
+
+def _zn_steps(out: Path) -> list[Path]:
+    pid_runs = [r for r in _zn_rule_runs()[1] if r.label.endswith("PID")]
+    fig = _response_grid([(pid_runs, "PID rules on the motor with a 10 ms delay, unit step"),
+                          (_open_loop_runs()[1], "PI from the reaction curve on the rig, "
+                                                 "200 rad/s step")],
+                         "Ziegler–Nichols, Tyreus–Luyben and SIMC step responses",
+                         y_label=_SPEED, u_label=_VOLTS)
+    return save_figure(fig, out, "zn_step_responses")
+
+
+# --- notebook 05: genetic algorithm -------------------------------------------------------------
+
+@_per_build
+def _datadriven_ga():
+    """labkit's GA on the data-driven paper's set-up (its population and generations)."""
+    from .papers import DATADRIVEN_GA_BOUNDS, datadriven_itae_objective
+    from .tuning import ga
+
+    return ga(datadriven_itae_objective(), DATADRIVEN_GA_BOUNDS, population=50,
+              generations=25, seed=1)
+
+
+@_per_build
+def _table_iv_ga_run():
+    """labkit's GA on the GA paper's PI/IAE problem (default 50 × 25)."""
+    from .papers import TABLE_IV_GA_BOUNDS, table_iv_ga_objective
+    from .tuning import ga
+
+    return ga(table_iv_ga_objective(), TABLE_IV_GA_BOUNDS, seed=3)
+
+
+def _ga_datadriven(out: Path) -> list[Path]:
+    from .papers import datadriven_ga_table
+
+    return save_table(datadriven_ga_table(_datadriven_ga().x), out, "ga_datadriven_tables5_7",
+                      "Data-driven paper, Tables 5–7 (auto-tuned and GA-tuned PID): "
+                      "paper vs labkit")
+
+
+def _ga_table_iv(out: Path) -> list[Path]:
+    from .papers import table_iv_ga
+
+    return save_table(table_iv_ga(_table_iv_ga_run().x), out, "ga_table_iv_iae",
+                      "GA paper, Table IV GA (IAE) row: paper vs its gains simulated vs "
+                      "labkit's GA")
+
+
+def _ga_convergence(out: Path) -> list[Path]:
+    from .plots import figure
+
+    fig, axes = figure(1, 2, figsize=(12, 4.5))
+    for ax, res, title, cost in (
+            (axes[0, 0], _datadriven_ga(), "data-driven motor, PID (N = 63 988)", "ITAE (s²)"),
+            (axes[0, 1], _table_iv_ga_run(), "separately excited motor, PI", "IAE (s)")):
+        res.plot(ax)
+        ax.set(title=f"{title}: best {cost.split()[0]} {res.cost:.3g}", ylabel=cost)
+    fig.suptitle("GA convergence: 50 individuals, 25 generations (best so far and median)")
+    return save_figure(fig, out, "ga_convergence")
+
+
+# --- notebook 06: harmony search vs GA vs Ziegler–Nichols, eq. 20's β ----------------------------
+
+_HS_T = np.arange(2000) * 1e-3
+_HS_BOUNDS = ((0.0, 2.0), (0.0, 100.0), (0.0, 0.1))
+
+
+def _hs_template():
+    from .controllers import PID
+
+    return PID(0, 0, 0, N=100.0)
+
+
+@_per_build
+def _hs_and_ga():
+    """Harmony search and GA minimising ITAE on the delayed motor, on about the same budget."""
+    from .tuning import ga, harmony_search, pid_objective
+
+    itae = pid_objective(_pmdc_delayed(), _HS_T, cost="itae", template=_hs_template())
+    hs = harmony_search(itae, _HS_BOUNDS, memory_size=10, improvisations=1240, seed=4)
+    return hs, ga(itae, _HS_BOUNDS, population=50, generations=24, seed=4)
+
+
+@_per_build
+def _hs_ga_zn_runs():
+    """Table and unit-step runs of the ZN, GA and HS tunings of the delayed motor."""
+    from .sim import closed_loop
+
+    hs, gen = _hs_and_ga()
+    zn = _ultimate_gains()[0].ziegler_nichols("PID")
+    candidates = {"Ziegler–Nichols PID": (np.array([zn.kp, zn.ki, zn.kd]), 1),
+                  "genetic algorithm": (gen.x, gen.evaluations),
+                  "harmony search": (hs.x, hs.evaluations)}
+    rows, runs = {}, []
+    for name, (x, evaluations) in candidates.items():
+        resp = closed_loop(_pmdc_delayed(), _hs_template().with_gains(*x), _HS_T, label=name)
+        m = resp.metrics()
+        runs.append(resp)
+        rows[name] = {"kp": x[0], "ki": x[1], "kd": x[2], **_ms_metrics(m), "ITAE": m.itae,
+                      "simulations": evaluations}
+    return pd.DataFrame(rows).T.rename_axis("tuning"), runs
+
+
+def _hs_ga_zn(out: Path) -> list[Path]:
+    return save_table(_hs_ga_zn_runs()[0], out, "hs_ga_zn",
+                      "Harmony search vs GA vs Ziegler–Nichols on the delayed motor (ITAE)")
+
+
+def _hs_ga_zn_steps(out: Path) -> list[Path]:
+    fig = _response_grid([(_hs_ga_zn_runs()[1], "three tunings of the same loop: unit speed "
+                                                "step, PID with N = 100 rad/s")],
+                         y_label=_SPEED, u_label=_VOLTS)
+    return save_figure(fig, out, "hs_ga_zn_steps")
+
+
+def _hs_convergence(out: Path) -> list[Path]:
+    from .plots import figure
+
+    fig, axes = figure(figsize=(8, 4.5))
+    ax = axes[0, 0]
+    # Best so far only: the medians include the huge finite penalty of unstable candidates.
+    for res, name in zip(_hs_and_ga(), ("harmony search", "genetic algorithm"), strict=True):
+        ax.semilogy(res.history["evaluations"], res.history["best"], label=name)
+    ax.set(xlabel="objective evaluations (simulations)", ylabel="best ITAE so far (s²)",
+           title="harmony search vs GA: convergence on the same budget")
+    ax.legend()
+    return save_figure(fig, out, "hs_ga_convergence")
+
+
+_BETAS = np.round(np.linspace(0.1, 0.9, 9), 2)
+
+
+@_per_build
+def _beta_table() -> pd.DataFrame:
+    """One harmony search per β of eq. 20, and its optimum's step metrics (times in ms)."""
+    from .sim import closed_loop
+    from .tuning import eq20_score, harmony_search, pid_objective
+
+    rows = {}
+    for beta in _BETAS:
+        objective = pid_objective(_pmdc_delayed(), _HS_T, cost="eq20", beta=beta,
+                                  template=_hs_template())
+        res = harmony_search(objective, _HS_BOUNDS, memory_size=10, improvisations=1240, seed=5)
+        m = closed_loop(_pmdc_delayed(), _hs_template().with_gains(*res.x), _HS_T).metrics()
+        rows[float(beta)] = {"kp": res.x[0], "ki": res.x[1], "kd": res.x[2], **_ms_metrics(m),
+                             "ts − tr (ms)": 1e3 * (m.settling_time - m.rise_time),
+                             "f (eq. 20)": eq20_score(m, beta)}
+    return pd.DataFrame(rows).T.rename_axis("β")
+
+
+def _eq20_beta(out: Path) -> list[Path]:
+    return save_table(_beta_table(), out, "eq20_beta",
+                      "The NPID paper's eq. 20: what its weight β trades (harmony search)")
+
+
+def _eq20_beta_figure(out: Path) -> list[Path]:
+    from .plots import figure
+
+    table = _beta_table()
+    fig, axes = figure(2, 1, figsize=(8, 5.5), sharex=True)
+    top, bottom = axes[0, 0], axes[1, 0]
+    top.plot(table.index, table["overshoot (%)"], "o-", label="overshoot Mp")
+    top.set(ylabel="overshoot (%)",
+            title="eq. 20 optimum vs its weight β (harmony search, 1250 simulations each)")
+    top.legend()
+    for column in ("rise (ms)", "settling (ms)", "ts − tr (ms)"):
+        bottom.plot(table.index, table[column], "o-", label=column.split(" (")[0])
+    bottom.set(xlabel="β (weight of overshoot and steady-state error)", ylabel="time (ms)")
+    bottom.legend(ncol=3)
+    return save_figure(fig, out, "eq20_beta")
+
+
+# --- notebook 07: NPID vs PID cascades on the lead-screw table --------------------------------
+
+_SERVO_T = np.arange(0, 4.0, 1e-3)
+_SEQUENCE_T = np.arange(0, 12.0, 1e-3)
+# Notebook 07 improvises 400 harmonies in batches of 10 (its default); the report uses batches
+# of 100, the same 410 simulations in 5 calls of the batched simulator instead of 41, which
+# keeps `make report` fast: the cascade simulator's cost is per call, not per candidate.
+_CASCADE_HS = {"memory_size": 10, "improvisations": 400, "batch": 100, "seed": 7}
+
+
+@_per_build
+def _cascades():
+    """7-inch steps (HS-tuned and Table 3 cascades) and the HS-tuned sequence runs.
+
+    Each cascade runs alone, as in the notebook: the friction's stick/slip switching
+    amplifies rounding differences, so a row of a batched run is not bit-for-bit the
+    same as a single run.
+    """
+    from .cascade import cascade_objective, default_template, simulate_cascade
+    from .models import LeadScrewServo
+    from .papers import sequence_reference, table3_cascades
+    from .tuning import harmony_search
+
+    servo = LeadScrewServo()
+    tuned = {}
+    for kind in ("PID", "NPID"):
+        objective = cascade_objective(servo, _SERVO_T, 7.0, cost="eq20", beta=0.7, kind=kind)
+        res = harmony_search(objective, objective.bounds, **_CASCADE_HS)
+        tuned[kind] = default_template(kind).with_params(res.x)
+    runs = {f"{kind}, labkit HS": (kind, c) for kind, c in tuned.items()}
+    runs.update({f"{kind}, paper's Table 3 gains": (kind, c)
+                 for kind, c in table3_cascades().items()})
+    steps = {name: (kind, simulate_cascade(servo, c, _SERVO_T, 7.0, label=name))
+             for name, (kind, c) in runs.items()}
+    r_seq = sequence_reference(_SEQUENCE_T)
+    sequence = {kind: simulate_cascade(servo, c, _SEQUENCE_T, r_seq, label=kind)
+                for kind, c in tuned.items()}
+    return steps, sequence
+
+
+def _npid_table4(out: Path) -> list[Path]:
+    from .papers import leadscrew_table4
+
+    steps, sequence = _cascades()
+    return save_table(leadscrew_table4(steps, (sequence["PID"], sequence["NPID"])), out,
+                      "npid_table4", "NPID paper, Table 4 and the \"40 % faster\" claim: "
+                                     "paper (identified model) vs labkit")
+
+
+def _npid_sequence(out: Path) -> list[Path]:
+    from .papers import SEQUENCE_STEPS, move_settling_times
+
+    sequence = _cascades()[1]
+    before = [0.0] + [level for _, level in SEQUENCE_STEPS[:-1]]
+    moves = [f"{a:g} → {b:g} in" for a, (_, b) in zip(before, SEQUENCE_STEPS, strict=True)]
+    table = pd.DataFrame({f"{kind} settling (s)": move_settling_times(resp)
+                          for kind, resp in sequence.items()}, index=pd.Index(moves, name="move"))
+    table.loc["mean"] = table.mean()
+    table["NPID faster (%)"] = 100 * (1 - table["NPID settling (s)"] / table["PID settling (s)"])
+    return save_table(table, out, "npid_sequence",
+                      "Settling time of each move of the reference sequence, PID vs NPID")
+
+
+def _npid_responses(out: Path) -> list[Path]:
+    steps, sequence = _cascades()
+    hs_steps = [resp for name, (_, resp) in steps.items() if "labkit HS" in name]
+    fig = _response_grid([(hs_steps, "7-inch move (the paper's Table 4 test)"),
+                          (list(sequence.values()), "sequence 0 → 3 → 7 → 2 → 5 in")],
+                         "lead-screw table: harmony-search-tuned PID vs NPID cascades")
+    # Drive-limited, the two cascades nearly coincide: dash the NPID (drawn last) so that
+    # the PID stays visible under it, and redraw the legends to show the dashes.
+    for ax in fig.axes:
+        ax.get_lines()[-1].set_linestyle((0, (4, 3)))
+        if ax.get_legend() is not None:
+            ax.legend(loc="best")
+    return save_figure(fig, out, "npid_responses")
+
+
+# --- notebook 08: IMC against friction --------------------------------------------------------
+
+_SLIDE_RATE = 3300  # simulation grid (Hz): 10 steps per 330 Hz controller tick
+_LOAD_AT, _LOAD_TORQUE = 0.5, 0.05  # the load step: time (s) and torque (N·m)
+_SMALL_STEP = 1e-4  # the prerolling step: 0.1 mrad of roller angle (rad)
+
+
+@_per_build
+def _slide_runs():
+    """The slide under PID alone and PID + IMC: the load step (2 s) and the small step (1.5 s)."""
+    from .imc import IMC, LinearSlide, simulate_slide
+
+    slide = LinearSlide()
+    controllers = {"PID alone": IMC(J=slide.J, Km=slide.Km, enabled=False),
+                   "PID + IMC": IMC(J=slide.J, Km=slide.Km, enabled=True)}
+    t_load = np.arange(0, 2.0, 1 / _SLIDE_RATE)
+    load = np.where(t_load >= _LOAD_AT, _LOAD_TORQUE, 0.0)
+    t_step = np.arange(0, 1.5, 1 / _SLIDE_RATE)
+    step = np.full(t_step.size, _SMALL_STEP)
+    loads = {n: simulate_slide(slide, c, t_load, 0.0, disturbance=load, label=n)
+             for n, c in controllers.items()}
+    steps = {n: simulate_slide(slide, c, t_step, step, label=n) for n, c in controllers.items()}
+    return loads, steps
+
+
+def _imc_friction(out: Path) -> list[Path]:
+    loads, steps = _slide_runs()
+    rows = {}
+    for name, resp in loads.items():
+        m = steps[name].metrics(settling_band=0.05)
+        rows[name] = {"load: peak error (µrad)": 1e6 * np.max(np.abs(resp.y[resp.t >= _LOAD_AT])),
+                      "load: recovery to ±20 µrad (s)": resp.recovery_time(after=_LOAD_AT),
+                      "load: final torque estimate (N·m)": resp.tau_hat[-1],
+                      "step: rise (ms)": 1e3 * m.rise_time,
+                      "step: settling to 5 % (s)": m.settling_time,
+                      "step: overshoot (%)": m.overshoot}
+    return save_table(pd.DataFrame(rows).T.rename_axis("controller"), out, "imc_friction",
+                      "Linear slide: load-step recovery and prerolling small-step settling, "
+                      "PID vs IMC")
+
+
+def _imc_prerolling(out: Path) -> list[Path]:
+    from .papers import imc_prerolling_table
+
+    steps = _slide_runs()[1]
+    return save_table(imc_prerolling_table(steps["PID alone"], steps["PID + IMC"]), out,
+                      "imc_prerolling_paper",
+                      "Slide paper: PID needs about 0.8 s to overcome prerolling friction, IMC "
+                      "almost none — paper vs labkit")
+
+
+def _imc_figure(out: Path) -> list[Path]:
+    from .plots import figure
+
+    loads, steps = _slide_runs()
+    fig, axes = figure(2, 2, figsize=(13, 6), sharex="col")
+    for name, resp in loads.items():
+        axes[0, 0].plot(resp.t, 1e6 * resp.y, label=name)
+        axes[1, 0].plot(resp.t, resp.tau_hat, label=f"{name}: IMC estimate τ̂")
+    t = next(iter(loads.values())).t
+    axes[1, 0].plot(t, np.where(t >= _LOAD_AT, _LOAD_TORQUE, 0.0), "k--", lw=1,
+                    label="actual load torque")
+    for name, resp in steps.items():
+        axes[0, 1].plot(resp.t, 1e6 * resp.y, label=name)
+        axes[1, 1].plot(resp.t, resp.u, label=name)
+    axes[0, 1].axhline(1e6 * _SMALL_STEP, color="k", ls="--", lw=1, label="reference r")
+    axes[0, 0].set(ylabel="position error (µrad)",
+                   title=f"a {_LOAD_TORQUE:g} N·m load appears at {_LOAD_AT:g} s")
+    axes[1, 0].set(xlabel="time t (s)", ylabel="torque (N·m)")
+    axes[0, 1].set(ylabel="position θ (µrad)",
+                   title=f"a {1e6 * _SMALL_STEP:g} µrad step inside the prerolling regime")
+    axes[1, 1].set(xlabel="time t (s)", ylabel="current i (A)")
+    for ax in axes.flat:
+        ax.legend(loc="best", fontsize=9)
+    fig.suptitle("Internal Model Control against friction the model does not know")
+    return save_figure(fig, out, "imc_friction")
+
+
 _DATASET_NOTEBOOK = {"datadriven_pmdc_id": "02_first_principles_vs_data.ipynb",
                      "pmdc_prbs": "02_first_principles_vs_data.ipynb",
                      "leadscrew_random": "03_nonlinear_arx.ipynb",
@@ -157,6 +639,83 @@ def _dataset_item(name: str) -> Item:
 
     return Item(f"dataset_{name}", _DATASET_NOTEBOOK.get(name, "—"),
                 f"the recorded dataset data/{name}.csv: input u and output y against time", make)
+
+
+_NB04, _NB05, _NB06 = ("04_ziegler_nichols.ipynb", "05_genetic_algorithm.ipynb",
+                       "06_harmony_search.ipynb")
+_NB07, _NB08 = "07_nonlinear_pid.ipynb", "08_imc_friction.ipynb"
+
+
+def _tuning_items() -> list[Item]:
+    """The items of notebooks 04–08 (tuning and control); budgets are stated in each."""
+    return [
+        Item("zn_ultimate_gain", _NB04,
+             "Ku and Tu of the data-driven paper's motor from the model (10 ms delay; P "
+             "controller sampled at 10 ms), a P-gain sweep (11 gains, 6 s) and a relay test, "
+             "with each experiment's error against the model (no paper numbers: the GA paper "
+             "gives its Table II rules, not Ku, Tu)", _zn_ultimate),
+        Item("zn_rules", _NB04,
+             "PI and PID gains of the classic Ziegler–Nichols rule, the GA paper's Table II "
+             "and Tyreus–Luyben from the delayed motor's Ku, Tu, and each loop's overshoot, "
+             "settling time and IAE (unit step, 3 s)", _zn_rules),
+        Item("zn_open_loop", _NB04,
+             "reaction curve (K, L, T) of the recorded 6 V step data/pmdc_step.csv, and the "
+             "open-loop Ziegler–Nichols and SIMC PI loops run on the lab motor (dead zone, "
+             "friction, 0–12 V, 1 ms) for a 200 rad/s step", _zn_open_loop),
+        Item("zn_step_responses", _NB04,
+             "step responses: ZN classic, Table II and Tyreus–Luyben PIDs on the delayed motor "
+             "(left); open-loop ZN and SIMC PIs on the lab motor (right)", _zn_steps),
+        Item("ga_datadriven_tables5_7", _NB05,
+             "data-driven paper Tables 5–7: its auto-tuned and GA gains simulated by labkit, "
+             "and labkit's GA on the same set-up (50 individuals, 25 generations, seed 1, ITAE "
+             "over 10 s at 0.01 s, bounds [0,100]×[0,120]×[0,10]): paper, labkit, difference",
+             _ga_datadriven),
+        Item("ga_table_iv_iae", _NB05,
+             "GA paper Table IV, GA (IAE) row: its gains kp=5, ki=80 simulated, and labkit's "
+             "GA (IAE over 1 s, gains in (0, 100), 50×25, seed 3): paper, labkit, difference",
+             _ga_table_iv),
+        Item("ga_convergence", _NB05,
+             "GA convergence (best so far and population median per generation) of the two "
+             "runs above", _ga_convergence),
+        Item("hs_ga_zn", _NB06,
+             "harmony search (memory 10, 1240 improvisations, seed 4) vs GA (50×24, seed 4) vs "
+             "Ziegler–Nichols on the delayed motor, PID with N = 100 rad/s, ITAE over 2 s: "
+             "gains, rise, settling, overshoot, ITAE, simulations used", _hs_ga_zn),
+        Item("hs_ga_zn_steps", _NB06, "step responses of the three tunings above",
+             _hs_ga_zn_steps),
+        Item("hs_ga_convergence", _NB06,
+             "best ITAE so far against simulations used, harmony search vs GA",
+             _hs_convergence),
+        Item("eq20_beta", _NB06,
+             "the eq. 20 objective's weight β from 0.1 to 0.9: harmony search (memory 10, "
+             "1240 improvisations, seed 5) per β, the optimum's gains, overshoot, rise, "
+             "settling, ts − tr and f", _eq20_beta),
+        Item("eq20_beta_figure", _NB06,
+             "overshoot (top) and rise, settling and ts − tr (bottom) of the eq. 20 optimum "
+             "against β", _eq20_beta_figure),
+        Item("npid_table4", _NB07,
+             "NPID paper Table 4 (7-inch move: rise, settling, overshoot) for PID and NPID "
+             "cascades tuned by labkit's harmony search (eq. 20, β = 0.7, 4 s; memory 10, 400 "
+             "improvisations in batches of 100, seed 7) and for the paper's Table 3 gains, "
+             "against the paper's identified-model values (its experimental ones beside), "
+             "and the \"NPID 40 % faster\" claim on a reference sequence", _npid_table4),
+        Item("npid_sequence", _NB07,
+             "settling time of each move of the sequence 0 → 3 → 7 → 2 → 5 in (2 % of the "
+             "move), harmony-search-tuned PID vs NPID", _npid_sequence),
+        Item("npid_responses", _NB07,
+             "table position and drive command: the 7-inch move (left) and the reference "
+             "sequence (right), harmony-search-tuned PID vs NPID", _npid_responses),
+        Item("imc_friction", _NB08,
+             "linear slide, PID alone vs PID + IMC: a 0.05 N·m load step at 0.5 s (peak "
+             "error, recovery to ±20 µrad, torque estimate) and a 100 µrad step inside the "
+             "prerolling regime (rise, settling to 5 %, overshoot)", _imc_friction),
+        Item("imc_prerolling_paper", _NB08,
+             "the slide paper's prerolling result: PID about 0.8 s to overcome the friction, "
+             "IMC almost at once (no number): paper, labkit, difference", _imc_prerolling),
+        Item("imc_friction_figure", _NB08,
+             "load-step error and torque estimate (left); prerolling small step, position and "
+             "current (right): PID alone vs PID + IMC", _imc_figure),
+    ]
 
 
 def _items() -> list[Item]:
@@ -177,7 +736,7 @@ def _items() -> list[Item]:
         Item("leadscrew_table2", "03_nonlinear_arx.ipynb",
              "lead-screw Table 2: validation MSE of the second-order model vs NARX",
              _leadscrew_table2),
-    ]
+    ] + _tuning_items()
     names = sorted(p.stem for p in DATA_DIR.glob("*.csv")) if DATA_DIR.is_dir() else []
     return items + [_dataset_item(n) for n in names]
 
@@ -233,11 +792,15 @@ def build(out_dir, *, only: Iterable[str] | None = None) -> list[Path]:
     from .plots import STYLE
 
     selected = _select(only)
+    for cached in _PER_BUILD:  # every build recomputes: nothing carries over between builds
+        cached.cache_clear()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     written = []
     with mpl.style.context(STYLE), mpl.rc_context({"svg.hashsalt": _HASHSALT}):
         for item in selected:
             written.append((item, item.make(out)))
+    for cached in _PER_BUILD:
+        cached.cache_clear()
     files = [p for _, paths in written for p in paths]
     return files + [_readme(out, written, partial=only is not None)]

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pandas as pd
 import pytest
 
+from labkit import papers
 from labkit.cli import main
 from labkit.report import ITEMS, build, markdown_table
 
@@ -55,6 +57,138 @@ def test_identification_tables_match_the_papers_story(twice):
     assert t2.loc["second-order model", "paper MSE"] == 0.1973
     ours = t2["labkit MSE (in/s)²"]
     assert ours["nonlinear ARX model"] < ours["second-order model"]  # NARX wins, as in the paper
+
+
+def _comparison(folder, stem):
+    """A paper-vs-labkit table of the report, indexed by (row, quantity)."""
+    return pd.read_csv(folder / f"{stem}.csv").set_index(["row", "quantity"])
+
+
+COMPARISONS = ["table_iv_sedc", "ga_datadriven_tables5_7", "ga_table_iv_iae", "npid_table4",
+               "imc_prerolling_paper"]
+
+
+@pytest.mark.parametrize("stem", COMPARISONS)
+def test_every_paper_table_shows_paper_labkit_and_their_difference(twice, stem):
+    table = _comparison(twice[0], stem)
+    assert {"paper", "labkit", "difference", "relative"} <= set(table.columns)
+    assert np.isfinite(table["labkit"]).all()
+    given = table["paper"].notna()
+    paper, ours = table.loc[given, "paper"], table.loc[given, "labkit"]
+    # The CSV holds 10 significant digits of each column: compare at that precision.
+    slack = 1e-8 * np.maximum(paper.abs(), ours.abs())
+    assert (np.abs(table.loc[given, "difference"] - (ours - paper)) <= slack).all()
+    assert (table.loc[~given, "relative"] == "paper gives none").all()
+
+
+def test_ga_tables_hold_the_papers_numbers_and_labkits(twice):
+    table = _comparison(twice[0], "ga_datadriven_tables5_7")
+    auto, ga = papers.DATADRIVEN_PID["auto-tuned"], papers.DATADRIVEN_PID["GA (ITAE)"]
+    assert table.loc[("GA (Table 6 gains)", "ITAE"), "paper"] == ga["itae"] == 0.3102
+    assert table.loc[("auto-tuned (Table 5 gains)", "settling time (s)"), "paper"] == 1.889
+    for key, name in (("kp", "kp"), ("ki", "ki"), ("kd", "kd"), ("rise_time", "rise time (s)"),
+                      ("overshoot", "overshoot (%)")):
+        assert table.loc[("labkit GA, same set-up", name), "paper"] == ga[key]
+    assert auto["overshoot"] == table.loc[("auto-tuned (Table 5 gains)", "overshoot (%)"),
+                                          "paper"]
+    ours = table["labkit"]
+    # Notebook 05 prints ITAE = 0.006646 for the paper's gains and 0.000467 for labkit's GA
+    # (seed 1): the same runs, so within 1 %; the GA's ki sits on its 120 bound.
+    assert ours[("GA (Table 6 gains)", "ITAE")] == pytest.approx(0.006646, rel=0.01)
+    assert ours[("labkit GA, same set-up", "ITAE")] == pytest.approx(4.67e-4, rel=0.01)
+    assert ours[("labkit GA, same set-up", "ki")] == pytest.approx(120.0)
+    # The paper's 2 s rise cannot come from its plant: labkit's loop rises in under 1 ms.
+    assert ours[("GA (Table 6 gains)", "rise time (s)")] < 1e-3
+
+    iv = _comparison(twice[0], "ga_table_iv_iae")
+    row = papers.TABLE_IV_SEDC["GA (IAE)"]
+    sim = "paper's gains, simulated"
+    assert iv.loc[(sim, "rise time (s)"), "paper"] == row["rise_time"] == 0.03357
+    assert iv.loc[(sim, "overshoot (%)"), "paper"] == 19.88
+    assert iv.loc[("labkit GA", "kp"), "paper"] == 5.0
+    # Notebook 05: the paper's gains reproduce its row (rise to 1 %, overshoot within 0.5 pp);
+    # labkit's IAE-only GA runs to both bounds with a lower IAE.
+    assert iv.loc[(sim, "rise time (s)"), "labkit"] == pytest.approx(0.03357, rel=0.01)
+    assert abs(iv.loc[(sim, "overshoot (%)"), "difference"]) < 0.5
+    assert iv.loc[("labkit GA", "kp"), "labkit"] == pytest.approx(100.0)
+    assert iv.loc[("labkit GA", "IAE"), "labkit"] < iv.loc[(sim, "IAE"), "labkit"]
+
+
+def test_ziegler_nichols_tables_match_notebook_04(twice):
+    a = twice[0]
+    ku = pd.read_csv(a / "zn_ultimate_gain.csv").set_index("method")
+    delayed = ku.loc["model: phase crossover with a 10 ms delay"]
+    assert delayed["Ku"] == pytest.approx(1.138, rel=0.005)  # notebook 04 prints 1.138, 0.1393
+    assert delayed["Tu (s)"] == pytest.approx(0.1393, rel=0.005)
+    # Experiments within a few percent of the model: relay (describing function) and sweep.
+    assert abs(ku.loc["relay test, d = 1, 10 ms delay", "Ku vs model (%)"]) < 10
+    assert abs(ku.loc["P-gain sweep, sampled at 10 ms (kp 0.5–3)", "Ku vs model (%)"]) < 5
+    rules = pd.read_csv(a / "zn_rules.csv").set_index(["rule", "kind"])
+    # Notebook 04: the classic and Table II PIDs overshoot 5–8 %; Tyreus–Luyben not at all,
+    # and settles at least twice as slowly.
+    for rule in ("classic", "paper"):
+        assert 5 < rules.loc[(rule, "PID"), "overshoot (%)"] < 8
+    assert rules.loc[("tyreus-luyben", "PID"), "overshoot (%)"] < 0.5
+    assert (rules.loc[("tyreus-luyben", "PID"), "settling (s)"]
+            > 2 * rules.loc[("classic", "PID"), "settling (s)"])
+
+
+def test_harmony_search_tables_match_notebook_06(twice):
+    a = twice[0]
+    hs = pd.read_csv(a / "hs_ga_zn.csv").set_index("tuning")
+    assert np.isfinite(hs.drop(columns="simulations")).all().all()
+    zn = hs.loc["Ziegler–Nichols PID", "ITAE"]
+    for optimiser in ("genetic algorithm", "harmony search"):  # both far below ZN's ITAE
+        assert hs.loc[optimiser, "ITAE"] < zn / 10
+    assert hs.loc["harmony search", "ITAE"] == pytest.approx(1.438e-3, rel=0.05)
+    assert list(hs["simulations"]) == [1, 1202, 1250]
+    beta = pd.read_csv(a / "eq20_beta.csv").set_index("β")
+    assert list(beta.index) == pytest.approx(np.linspace(0.1, 0.9, 9))
+    assert np.isfinite(beta).all().all()
+    # A large β buys a smaller overshoot with a longer ts − tr (notebook 06's table).
+    assert beta.loc[0.9, "overshoot (%)"] < beta.loc[0.1, "overshoot (%)"]
+    assert beta.loc[0.9, "ts − tr (ms)"] > beta.loc[0.2, "ts − tr (ms)"]
+
+
+def test_npid_table_4_holds_the_papers_numbers_and_labkits(twice):
+    table = _comparison(twice[0], "npid_table4")
+    names = {"rise_time": "rise time (s)", "settling_time": "settling time (s)",
+             "overshoot": "overshoot (%)"}
+    for kind in ("PID", "NPID"):
+        for source in ("labkit HS", "paper's Table 3 gains"):
+            for key, name in names.items():
+                line = table.loc[(f"{kind}, {source}", name)]
+                assert line["paper"] == papers.TABLE4_LEADSCREW[kind]["identified model"][key]
+                assert line["paper, experimental"] == \
+                    papers.TABLE4_LEADSCREW[kind]["experimental setup"][key]
+            # Drive-limited at ±5 V: a 7-inch move rises in about 1.02 s whatever the gains
+            # (notebook 07 prints 1.023 s), settles by 1.5 s, barely overshoots.
+            ours = table.loc[f"{kind}, {source}", "labkit"]
+            assert ours["rise time (s)"] == pytest.approx(1.023, abs=0.05)
+            assert 1.0 < ours["settling time (s)"] < 1.5
+            assert ours["overshoot (%)"] < 2.0
+    claim = table.loc[("sequence of references", "NPID faster than PID (%)")]
+    assert claim["paper"] == papers.NPID_FASTER_PERCENT == 40.0
+    assert abs(claim["labkit"]) < 5  # notebook 07: under 1 % on this drive-limited plant
+    seq = pd.read_csv(twice[0] / "npid_sequence.csv").set_index("move")
+    assert seq.loc["mean", "NPID faster (%)"] == pytest.approx(claim["labkit"], abs=1e-6)
+    assert list(seq.index) == ["0 → 3 in", "3 → 7 in", "7 → 2 in", "2 → 5 in", "mean"]
+
+
+def test_imc_tables_show_the_papers_friction_result(twice):
+    a = twice[0]
+    pre = _comparison(a, "imc_prerolling_paper")
+    name = "time to overcome friction: settling to 5 % (s)"
+    assert pre.loc[("PID alone", name), "paper"] == papers.PREROLLING_PID_SECONDS == 0.8
+    pid, imc = pre.loc[("PID alone", name), "labkit"], pre.loc[("PID + IMC", name), "labkit"]
+    assert 0.4 < pid < 1.2  # notebook 08: 0.68 s, the paper "about 0.8 s"
+    assert imc < pid / 3  # IMC "almost at once"
+    friction = pd.read_csv(a / "imc_friction.csv").set_index("controller")
+    assert np.isfinite(friction).all().all()
+    load = "load: recovery to ±20 µrad (s)"
+    assert friction.loc["PID + IMC", load] < friction.loc["PID alone", load] / 2
+    assert friction.loc["PID + IMC", "load: final torque estimate (N·m)"] == pytest.approx(
+        0.05, rel=0.1)  # the estimate converges on the 0.05 N·m load
 
 
 def test_only_builds_a_subset(tmp_path):

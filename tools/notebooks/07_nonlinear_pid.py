@@ -24,9 +24,11 @@ import ipywidgets as widgets
 
 from labkit.cascade import (COLUMNS, Cascade, cascade_objective, default_template,
                             simulate_cascade, simulate_cascade_batch)
-from labkit.controllers import NPID, PID
-from labkit.metrics import step_metrics
+from labkit.controllers import NPID
 from labkit.models import LeadScrewServo
+from labkit.papers import (NPID_FASTER_PERCENT, SEQUENCE_STEPS, leadscrew_table4,
+                           move_settling_times, npid_faster, sequence_reference,
+                           table3_cascades)
 from labkit.plots import use_style, response_figure
 from labkit.tables import show
 from labkit.tuning import harmony_search
@@ -131,18 +133,10 @@ for kind, cascade in tuned.items():
 
 # %%
 runs = {kind: simulate_cascade(servo, c, t, 7.0, label=kind) for kind, c in tuned.items()}
-paper = {"PID": (2.6625, 3.3963, 1.1772), "NPID": (1.5492, 2.4466, 0.6991)}
-rows = {}
-for kind, resp in runs.items():
-    m = resp.metrics()
-    rows[f"{kind}, labkit"] = {"rise (s)": m.rise_time, "settling (s)": m.settling_time,
-                               "overshoot (%)": m.overshoot}
-    rows[f"{kind}, paper (identified model)"] = dict(zip(["rise (s)", "settling (s)",
-                                                          "overshoot (%)"], paper[kind]))
 
 # %%
 # NBVAL_CHECK_OUTPUT
-show(pd.DataFrame(rows).T)
+show(leadscrew_table4({kind: (kind, resp) for kind, resp in runs.items()}))
 
 # %%
 response_figure(list(runs.values()), title="7-inch move: PID vs NPID cascades")
@@ -163,32 +157,19 @@ response_figure(list(runs.values()), title="7-inch move: PID vs NPID cascades")
 
 # %%
 t_seq = np.arange(0, 12.0, 1e-3)
-steps = [(0.0, 3.0), (3.0, 7.0), (6.0, 2.0), (9.0, 5.0)]
-r_seq = np.zeros_like(t_seq)
-for start, level in steps:
-    r_seq[t_seq >= start] = level
+r_seq = sequence_reference(t_seq)  # SEQUENCE_STEPS: (time of the change (s), new position (in))
 seq = {kind: simulate_cascade(servo, c, t_seq, r_seq, label=kind) for kind, c in tuned.items()}
-
-def move_times(resp):
-    """Settling time (s) of each move, measured from the reference change."""
-    out = []
-    for k, (start, level) in enumerate(steps):
-        end = steps[k + 1][0] if k + 1 < len(steps) else t_seq[-1] + 1e-3
-        window = (t_seq >= start) & (t_seq < end)
-        before = r_seq[t_seq < start][-1] if start > 0 else 0.0
-        out.append(step_metrics(t_seq[window], resp.y[window], r_seq[window],
-                                y0=before, y_final=level).settling_time)
-    return np.array(out)
 
 # %%
 # NBVAL_CHECK_OUTPUT
-times = pd.DataFrame({kind: move_times(resp) for kind, resp in seq.items()},
-                     index=[f"{a:g} → {b:g} in" for a, b in
-                            zip([0.0] + [lvl for _, lvl in steps[:-1]], [lvl for _, lvl in steps])])
+levels = [0.0] + [level for _, level in SEQUENCE_STEPS]
+times = pd.DataFrame({kind: move_settling_times(resp) for kind, resp in seq.items()},
+                     index=[f"{a:g} → {b:g} in" for a, b in zip(levels[:-1], levels[1:])])
 times.loc["mean"] = times.mean()
 show(times)
-faster = 100 * (1 - times.loc["mean", "NPID"] / times.loc["mean", "PID"])
-print(f"NPID is {faster:.1f} % faster than PID on this sequence (paper: about 40 %)")
+faster = npid_faster(seq["PID"], seq["NPID"])
+print(f"NPID is {faster:.1f} % faster than PID on this sequence "
+      f"(paper: about {NPID_FASTER_PERCENT:g} %)")
 
 # %%
 response_figure(list(seq.values()), title="a sequence of position references")
@@ -207,13 +188,8 @@ response_figure(list(seq.values()), title="a sequence of position references")
 
 # %%
 # NBVAL_CHECK_OUTPUT
-paper_pid = Cascade(PID(26.1677, kd=1.7924, N=50.0, Ts=1e-3, u_min=-6.0, u_max=6.0),
-                    PID(47.4250, 23.0674, 0.7043, N=200.0, Ts=1e-3, u_min=-5.0, u_max=5.0))
-paper_npid = Cascade(NPID(10.45, kd=0.0045, w1=0.67, w3=0.93, N=50.0, Ts=1e-3,
-                          u_min=-6.0, u_max=6.0),
-                     NPID(50.56, 0.0067, 5.054, w1=0.96, w2=0.034, w3=0.0456, N=200.0,
-                          Ts=1e-3, u_min=-5.0, u_max=5.0))
-for name, c in (("Table 3 PID", paper_pid), ("Table 3 NPID", paper_npid)):
+for kind, c in table3_cascades().items():
+    name = f"Table 3 {kind}"
     resp = simulate_cascade(servo, c, t, 7.0)
     if not resp.stable:
         print(f"{name}: unstable — {resp.message}")

@@ -21,6 +21,7 @@ import matplotlib.pyplot as plt
 import ipywidgets as widgets
 
 from labkit.imc import IMC, LinearSlide, simulate_slide
+from labkit.papers import imc_prerolling_table
 from labkit.plots import use_style
 from labkit.tables import show
 from labkit.widgets import ResponseDashboard
@@ -60,16 +61,10 @@ load = np.where(t >= 0.5, 0.05, 0.0)
 runs = {name: simulate_slide(slide, c, t, 0.0, disturbance=load, label=name)
         for name, c in (("PID alone", pid_only), ("PID + IMC", with_imc))}
 
-def recovery(resp, band=20e-6, after=0.5):
-    """Time after the torque step until the error stays inside ±band (s)."""
-    late = resp.t >= after
-    outside = np.flatnonzero(late & (np.abs(resp.y) > band))
-    return (resp.t[outside[-1]] - after) if outside.size else 0.0
-
 # %%
 # NBVAL_CHECK_OUTPUT
 table = pd.DataFrame({name: {"peak error (µrad)": 1e6 * np.max(np.abs(r.y[t >= 0.5])),
-                             "recovery to ±20 µrad (s)": recovery(r),
+                             "recovery to ±20 µrad (s)": r.recovery_time(after=0.5),
                              "final torque estimate (N·m)": r.tau_hat[-1]}
                       for name, r in runs.items()}).T
 show(table)
@@ -97,15 +92,16 @@ plt.show()
 # NBVAL_CHECK_OUTPUT
 t = np.arange(0, 1.5, 1 / 3300)
 step = np.full(t.size, 1e-4)
+steps = {name: simulate_slide(slide, c, t, step, label=name)
+         for name, c in (("PID alone", pid_only), ("PID + IMC", with_imc))}
 rows = {}
-for name, c in (("PID alone", pid_only), ("PID + IMC", with_imc)):
-    m = simulate_slide(slide, c, t, step).metrics(settling_band=0.05)
+for name, resp in steps.items():
+    m = resp.metrics(settling_band=0.05)
     rows[name] = {"rise (ms)": 1e3 * m.rise_time, "settling to 5 % (s)": m.settling_time,
                   "overshoot (%)": m.overshoot}
-rows["paper"] = {"rise (ms)": np.nan, "settling to 5 % (s)": np.nan, "overshoot (%)": np.nan}
-prerolling = pd.DataFrame(rows).T
-show(prerolling.drop(index="paper"))
-print("paper: PID about 0.8 s to overcome the resistant torque, IMC 'almost at once'")
+show(pd.DataFrame(rows).T)
+# the paper: PID about 0.8 s to overcome the resistant torque, IMC "almost at once" (no number)
+show(imc_prerolling_table(steps["PID alone"], steps["PID + IMC"]))
 
 # %% [markdown]
 # The same shape as the paper: the PID alone creeps up on the target while its integral
@@ -131,7 +127,7 @@ def run_cutoff(f_c):
     resp = simulate_slide(noisy, with_imc.replace(f_c=f_c), t, 0.0, disturbance=load,
                           rng=1, label=f"IMC, f_c = {f_c:g} Hz")
     return resp, (f"current noise before the load: {1e3 * np.std(resp.u[t < 0.5]):.2f} mA rms; "
-                  f"recovery {recovery(resp):.2f} s")
+                  f"recovery {resp.recovery_time(after=0.5):.2f} s")
 
 ResponseDashboard({"f_c": cutoff}, run_cutoff, title="IMC filter cut-off")
 
@@ -141,7 +137,7 @@ trade = {}
 for f_c in (2.0, 5.0, 10.0, 20.0, 40.0):
     resp, _ = run_cutoff(f_c)
     trade[f"{f_c:g} Hz"] = {"current noise (mA rms)": 1e3 * np.std(resp.u[t < 0.5]),
-                            "recovery (s)": recovery(resp)}
+                            "recovery (s)": resp.recovery_time(after=0.5)}
 show(pd.DataFrame(trade).T)
 
 # %% [markdown]
