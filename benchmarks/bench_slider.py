@@ -8,8 +8,8 @@ doing the same simulation and the same three panels. Both are timed in the
 same run over the same slider moves (small steps of every slider, as a drag
 produces, plus mode switches that force a full redraw).
 
-What the browser adds on top (transport and image decode, ~20 ms per the
-notes in shared/notes) is measured by the browser test of a later issue.
+What the browser adds on top (Jupyter's message round trip and the image
+decode) is measured key press to new image in ``bench_browser.py``.
 Aim: under 50 ms per step in the kernel.
 """
 
@@ -19,14 +19,12 @@ import io
 import time
 
 import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from labkit import DCMotor  # noqa: E402
-from labkit.plots import pole_map, use_style  # noqa: E402
-from labkit.widgets import MotorDashboard  # noqa: E402
+from labkit import DCMotor
+from labkit.plots import pole_map, use_style
+from labkit.widgets import MotorDashboard
 
 
 def slider_moves(d: MotorDashboard, steps: int = 12) -> list[dict]:
@@ -41,8 +39,11 @@ def slider_moves(d: MotorDashboard, steps: int = 12) -> list[dict]:
     return moves
 
 
-def interact_style(d: MotorDashboard, values: dict) -> None:
-    """The usual inline redraw: a new pyplot figure, three panels, tight PNG."""
+def interact_figure(d: MotorDashboard, values: dict):
+    """The usual inline redraw: simulate, then a new pyplot figure with the three panels.
+
+    ``bench_browser.py`` runs this same function under ``ipywidgets.interact``.
+    """
     motor = d.motor_for(values["R"], values["L"], values["J"], values["b"], values["K"])
     resp = d._simulate(motor, values["mode"], values["kp"], values["ki"])
     ref = d._simulate(d.nominal, values["mode"], values["kp"], values["ki"])
@@ -55,12 +56,19 @@ def interact_style(d: MotorDashboard, values: dict) -> None:
     pole_map(ax_p, d._loop_poles(motor, values["mode"], values["kp"], values["ki"]))
     ax_y.set(xlabel="time t (s)", ylabel="speed ω (rad/s)")
     ax_y.legend()
+    return fig
+
+
+def interact_style(d: MotorDashboard, values: dict) -> None:
+    """:func:`interact_figure` rendered as the inline backend does: a tight PNG."""
+    fig = interact_figure(d, values)
     buf = io.BytesIO()
     fig.savefig(buf, format="png", bbox_inches="tight")
     plt.close(fig)
 
 
 def main() -> None:
+    matplotlib.use("Agg")  # here, not at import: bench_browser.py imports this in a notebook
     use_style()
     print(__doc__.splitlines()[0])
     for preset, kp, ki in (("datadriven_pmdc", 1.0, 10.0), ("separately_excited", 2.182, 35.81)):

@@ -17,12 +17,16 @@
 import numpy as np
 import pandas as pd
 import control as ct
+import ipywidgets as widgets
 
 from labkit import DCMotor, PID, closed_loop
-from labkit.papers import TABLE_IV_SEDC
+from labkit.papers import (DATADRIVEN_GA_BOUNDS, DATADRIVEN_PID, TABLE_IV_GA_BOUNDS,
+                           datadriven_ga_table, datadriven_itae_objective, table_iv_ga,
+                           table_iv_ga_objective)
 from labkit.plots import use_style, response_figure
 from labkit.tables import show
 from labkit.tuning import ga, pid_objective
+from labkit.widgets import ResponseDashboard
 
 use_style()
 
@@ -41,19 +45,26 @@ use_style()
 # %%
 motor = DCMotor.preset("datadriven_pmdc")
 G = motor.speed_tf()
-t_paper = np.arange(1000) * 0.01
-bounds = [(0.0, 100.0), (0.0, 120.0), (0.0, 10.0)]
-itae = pid_objective(G, t_paper, cost="itae", template=PID(0, 0, 0, N=63988.0))
-result = ga(itae, bounds, population=50, generations=25, seed=1, progress=True)
+itae = datadriven_itae_objective()  # ITAE of a unit step, 10 s at 0.01 s, PID with N = 63 988
+result = ga(itae, DATADRIVEN_GA_BOUNDS, population=50, generations=25, seed=1, progress=True)
 
 # %%
 # NBVAL_CHECK_OUTPUT
 print(f"labkit GA: kp={result.x[0]:.3f}, ki={result.x[1]:.3f}, kd={result.x[2]:.3f}, "
       f"ITAE={result.cost:.4g} after {result.evaluations} evaluations")
-paper = np.array([95.007, 119.972, 8.219])
+paper = np.array([DATADRIVEN_PID["GA (ITAE)"][k] for k in ("kp", "ki", "kd")])
 print(f"paper:     kp={paper[0]:.3f}, ki={paper[1]:.3f}, kd={paper[2]:.3f}, "
       f"ITAE={itae(paper[None])[0]:.4g} (labkit's simulation of the paper's gains)")
 print(result.message)
+
+# %% [markdown]
+# The paper's Tables 5–7 beside labkit: its auto-tuned and GA gains simulated on its own plant,
+# and labkit's GA, each against the paper's numbers (step times on a 10 µs grid: these loops
+# rise in well under a millisecond).
+
+# %%
+# NBVAL_CHECK_OUTPUT
+show(datadriven_ga_table(result.x))
 
 # %%
 result.plot()
@@ -144,7 +155,40 @@ response_figure(runs, title="GA-tuned PID (N = 100) for each cost function")
 # with the largest overshoot and the slowest settling; IAE and ITAE settle in about half the
 # time. Which would you pick for a speed loop, and which for a position loop that must not
 # overshoot?
+
+# %% [markdown]
+# ### How much is luck?
 #
+# Section 3 gave the GA 50 candidates × 25 generations. Give it 10 × 5 — about a twentieth of
+# the simulations — and its answer depends on its luck. Each press of the button runs that
+# small GA again with the next seed (or type a seed) and draws its loop over the full-budget
+# ITAE loop (grey).
+
+# %%
+t_luck = t  # section 4 reuses the name t; the button's runs keep this 2 s grid
+itae_n100 = pid_objective(delayed, t_luck, cost="itae", template=template)
+
+
+def small_ga_loop(seed):
+    """A 10 × 5 GA from this seed: its loop, and a line with its gains and cost."""
+    res = ga(itae_n100, bounds, population=10, generations=5, seed=seed)
+    loop = closed_loop(delayed, template.with_gains(*res.x), t_luck, label=f"seed {seed}")
+    return loop, (f"seed {seed}: kp = {res.x[0]:.3f}, ki = {res.x[1]:.1f}, "
+                  f"kd = {res.x[2]:.4f}, ITAE = {res.cost:.3g}")
+
+
+seed_box = widgets.BoundedIntText(value=1, min=0, max=9999, description="seed")
+next_seed = widgets.Button(description="run again, next seed", icon="refresh")
+next_seed.add_class("labkit-next-seed")
+next_seed.on_click(lambda _: setattr(seed_box, "value", seed_box.value + 1))
+luck = ResponseDashboard({"seed": seed_box}, small_ga_loop, reference=runs[2],
+                         title="GA with 10 candidates × 5 generations",
+                         footer="<i>Look for:</i> how far the gains and the ITAE move from "
+                                "seed to seed, and how close the best runs come to the grey "
+                                "loop.")
+widgets.VBox([next_seed, luck.widget])
+
+# %% [markdown]
 # ## 4. The GA-tuning paper's Table IV, IAE row
 #
 # The separately excited motor paper tunes a PI (its rows have no derivative gain) by GA with
@@ -153,24 +197,11 @@ response_figure(runs, title="GA-tuned PID (N = 100) for each cost function")
 # cost and bounds.
 
 # %%
-sedc = DCMotor.preset("separately_excited").speed_tf()
-t = np.linspace(0, 1, 10001)
-pi_iae = pid_objective(sedc, t, cost="iae", structure="PI")
-ours = ga(pi_iae, [(0.0, 100.0), (0.0, 100.0)], seed=3)
-row = TABLE_IV_SEDC["GA (IAE)"]
-compare = {}
-for name, (kp, ki) in {"paper's gains": (row["kp"], row["ki"]),
-                       "labkit GA": tuple(ours.x)}.items():
-    m = closed_loop(sedc, PID(kp, ki), t).metrics()
-    compare[name] = {"kp": kp, "ki": ki, "rise (s)": m.rise_time, "overshoot (%)": m.overshoot,
-                     "peak": m.peak, "IAE": m.iae}
-compare["paper (Table IV)"] = {"kp": row["kp"], "ki": row["ki"], "rise (s)": row["rise_time"],
-                               "overshoot (%)": row["overshoot"], "peak": row["peak"],
-                               "IAE": np.nan}
+ours = ga(table_iv_ga_objective(), TABLE_IV_GA_BOUNDS, seed=3)  # IAE of a PI, 1 s step
 
 # %%
 # NBVAL_CHECK_OUTPUT
-show(pd.DataFrame(compare).T)
+show(table_iv_ga(ours.x))
 
 # %% [markdown]
 # The paper's gains reproduce its row (rise time to the digit, overshoot within 0.3
