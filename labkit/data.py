@@ -27,6 +27,13 @@ values are JSON, then a CSV table with a header row::
   0.1 %) on every line. Nothing is resampled, interpolated or dropped: a file
   that breaks a rule raises :class:`DatasetError` naming the file, the line
   (1-based, as an editor shows it) or column, and what is wrong.
+* A sample that was never received (a frame lost on the rig link) is written
+  ``nan`` in the signal columns; ``t`` is always a number, so the time step
+  stays uniform. :attr:`Dataset.missing` marks those rows; identification
+  refuses them with a message, and :meth:`Dataset.fill_missing` fills them
+  (interpolated or held), saying so in ``how``. Recordings from the rig also
+  list them in the header (``lost_frames``, ``lost_rows``). Infinite values
+  and empty fields are errors.
 * ``labkit-dataset`` is the format version; ``name``, ``description``,
   ``source`` (where the data came from), ``how`` (how it was made, enough to
   make it again) and ``rig`` (rig settings) are free text or JSON objects;
@@ -137,6 +144,52 @@ class Dataset:
     def sample_time(self) -> float:
         """Time step (s)."""
         return float((self.t[-1] - self.t[0]) / (self.t.size - 1))
+
+    @property
+    def missing(self) -> np.ndarray:
+        """Rows with a missing sample (NaN in any signal column), as a boolean mask."""
+        signals = [v for k, v in self.columns().items() if k != "t"]
+        return np.any(np.isnan(np.vstack(signals)), axis=0)
+
+    def fill_missing(self, method: str = "linear") -> Dataset:
+        """A copy with every missing sample filled, noted in ``how``.
+
+        Parameters
+        ----------
+        method : {"linear", "hold"}
+            ``"linear"`` interpolates each column in time between its neighbours
+            (the ends take the nearest sample); ``"hold"`` repeats the sample before
+            (the first valid one at the start), as a zero-order hold would.
+
+        Raises
+        ------
+        ValueError
+            For an unknown method, or a column with no sample at all.
+        """
+        if method not in ("linear", "hold"):
+            raise ValueError(f"fill_missing: method must be 'linear' or 'hold', got {method!r}")
+        mask = self.missing
+        if not mask.any():
+            return self
+        filled = {}
+        for name, values in self.columns().items():
+            gap = np.isnan(values)
+            if name == "t" or not gap.any():
+                filled[name] = values
+                continue
+            if gap.all():
+                raise ValueError(f"fill_missing: column '{name}' of {self.name or 'the dataset'}"
+                                 " has no sample to fill from")
+            known = np.flatnonzero(~gap)
+            if method == "linear":
+                filled[name] = np.interp(self.t, self.t[known], values[known])
+            else:  # index of the last known sample at or before each row
+                last = np.maximum.accumulate(np.where(gap, -1, np.arange(values.size)))
+                filled[name] = values[np.where(last < 0, known[0], last)]
+        note = f"{int(mask.sum())} missing samples filled ({method})"
+        return replace(self, u=filled["u"], y=filled["y"], r=filled.get("r"),
+                       extra={k: filled[k] for k in self.extra},
+                       how=f"{self.how}; {note}" if self.how else note)
 
     @property
     def duration(self) -> float:
@@ -379,11 +432,15 @@ def _read(path: Path) -> Dataset:
     for col in names:
         text_col = raw[col].str.strip()
         values = pd.to_numeric(text_col, errors="coerce").to_numpy(dtype=float)
-        bad = np.flatnonzero(~np.isfinite(values))
+        # 'nan' marks a missing sample in a signal column (see the module docstring)
+        bad = ~np.isfinite(values)
+        if col != "t":
+            bad &= (text_col.str.lower() != "nan").to_numpy()
+        bad = np.flatnonzero(bad)
         if bad.size:
             i = int(bad[0])
             cell = text_col.iloc[i]
-            what = ("is empty" if cell == "" else
+            what = ("is empty (write nan for a missing sample)" if cell == "" else
                     f"is {cell!r}, not a finite number" if cell.lower() in ("nan", "inf", "-inf")
                     else f"is {cell!r}, not a number")
             raise DatasetError(f"the value {what}", path=path, line=header_line + 1 + i,
@@ -458,9 +515,12 @@ def _check_columns(columns: dict, units, *, path, first_line) -> dict[str, np.nd
             n = a.size
         elif a.size != n:
             raise DatasetError(f"has {a.size} samples but 't' has {n}", path=path, column=name)
-        bad = np.flatnonzero(~np.isfinite(a))
+        # NaN marks a missing sample of a signal; time and infinities are never allowed
+        bad = np.flatnonzero(~np.isfinite(a) if name == "t" else np.isinf(a))
         if bad.size:
-            raise DatasetError(f"sample {bad[0]} is {a[bad[0]]}: values must be finite",
+            need = "times must be finite" if name == "t" else \
+                "values must be finite (nan marks a missing sample)"
+            raise DatasetError(f"sample {bad[0]} is {a[bad[0]]}: {need}",
                                path=path, column=name,
                                line=None if first_line is None else first_line + int(bad[0]))
         arrays[name] = a

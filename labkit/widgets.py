@@ -453,6 +453,8 @@ class LivePlot(Dashboard):
         self.line_r.set_data(t, r)
         self.line_y.set_data(t, y)
         self.line_u.set_data(t, u)
-        both = np.concatenate([y, r])
-        self.fit(self.ax_y, "y", min(0.0, both.min()), max(both.max(), 1e-9))
-        self.fit(self.ax_u, "y", min(0.0, u.min()), max(u.max(), 1e-9))
+        both = np.concatenate([y, r])  # nanmin/nanmax: a sample lost on the link is NaN
+        if np.isnan(both).all():
+            return
+        self.fit(self.ax_y, "y", min(0.0, np.nanmin(both)), max(np.nanmax(both), 1e-9))
+        self.fit(self.ax_u, "y", min(0.0, np.nanmin(u)), max(np.nanmax(u), 1e-9))

@@ -182,11 +182,55 @@ def test_non_numeric_cell(tmp_path):
     assert "'abc'" in err.reason and "not a number" in err.reason
 
 
-@pytest.mark.parametrize("cell", ["nan", "NaN", "inf", "-inf"])
-def test_non_finite_cell(tmp_path, cell):
+@pytest.mark.parametrize("cell", ["inf", "-inf", "Infinity"])
+def test_infinite_cell(tmp_path, cell):
     err = _error(tmp_path, HEAD + f"t,u,y\n0,0,0\n0.1,{cell},2\n0.2,1,3\n")
     assert (err.line, err.column) == (5, "u")
-    assert repr(cell) in err.reason and "finite" in err.reason
+    assert repr(cell) in err.reason and ("finite" in err.reason or "number" in err.reason)
+
+
+@pytest.mark.parametrize("cell", ["nan", "NaN", "inf"])
+def test_time_must_be_a_finite_number(tmp_path, cell):
+    err = _error(tmp_path, HEAD + f"t,u,y\n0,0,0\n{cell},1,2\n0.2,1,3\n")
+    assert (err.line, err.column) == (5, "t")
+
+
+# ------------------------------------------------------------- missing samples
+
+def test_nan_marks_a_missing_sample_and_survives_a_round_trip(tmp_path):
+    data = load(_write(tmp_path, HEAD + "t,u,y\n0,0,0\n0.1,nan,2\n0.2,1,NaN\n0.3,1,4\n"))
+    assert data.missing.tolist() == [False, True, True, False]
+    assert np.isnan(data.u[1]) and np.isnan(data.y[2]) and data.sample_time == pytest.approx(0.1)
+    again = load(data.save(tmp_path / "again.csv"))
+    np.testing.assert_array_equal(again.missing, data.missing)
+    np.testing.assert_allclose(again.y, data.y)  # NaN compares equal to NaN here
+
+
+def test_fill_missing_interpolates_or_holds_and_says_so():
+    t = np.arange(6) * 0.01
+    data = Dataset(t=t, u=np.ones(6), y=np.array([np.nan, 1, np.nan, np.nan, 4, np.nan]),
+                   how="recorded")
+    linear = data.fill_missing()
+    np.testing.assert_allclose(linear.y, [1, 1, 2, 3, 4, 4])
+    np.testing.assert_allclose(data.fill_missing("hold").y, [1, 1, 1, 1, 4, 4])
+    assert not linear.missing.any() and linear.how == "recorded; 4 missing samples filled (linear)"
+    assert data.fill_missing().u is data.u or np.array_equal(linear.u, data.u)
+    assert _dataset().fill_missing() is not None and not _dataset().missing.any()
+    with pytest.raises(ValueError, match="'linear' or 'hold'"):
+        data.fill_missing("spline")
+    with pytest.raises(ValueError, match="no sample to fill from"):
+        Dataset(t=t, u=np.ones(6), y=np.full(6, np.nan)).fill_missing()
+
+
+def test_identification_names_missing_samples_and_the_cure():
+    from labkit.identify import arx
+
+    data = _dataset(50)
+    data.y[[7, 30]] = np.nan
+    with pytest.raises(ValueError, match=r"data.y has 2 missing samples \(NaN, rows 7, 30.*"
+                                         r"fill_missing"):
+        arx(data, 1, 1, 1)
+    arx(data.fill_missing(), 1, 1, 1)
 
 
 def test_empty_line_in_the_middle(tmp_path):
@@ -313,12 +357,16 @@ def test_constructor_mismatched_lengths():
     assert info.value.column == "y" and "4 samples" in str(info.value)
 
 
-def test_constructor_nan_names_column_and_sample():
+def test_constructor_infinity_names_column_and_sample():
     y = np.zeros(5)
-    y[3] = np.nan
+    y[3] = np.inf
     with pytest.raises(DatasetError) as info:
         Dataset(t=np.arange(5.0), u=np.zeros(5), y=y)
     assert info.value.column == "y" and "sample 3" in str(info.value)
+    t = np.arange(5.0)
+    t[2] = np.nan
+    with pytest.raises(DatasetError, match="times must be finite"):
+        Dataset(t=t, u=np.zeros(5), y=np.zeros(5))
 
 
 def test_constructor_two_dimensional():

@@ -172,7 +172,8 @@ def test_arx_bad_inputs():
         arx(data, 20, 20)
     bad = _arx_data(4, n=50)
     bad.y[7] = np.nan
-    with pytest.raises(ValueError, match=r"data\.y\[7\] is nan"):
+    with pytest.raises(ValueError,
+                       match=r"data\.y has 1 missing sample \(NaN, row 7:.*fill_missing"):
         arx(bad, 2, 2)
     with pytest.raises(ValueError, match="steps must be >= 1"):
         arx(data, 2, 2).predict(data, 0)
@@ -342,7 +343,7 @@ def test_step_fit_bad_inputs():
         fit_fopdt((t, y[:-1]))
     bad_y = y.copy()
     bad_y[10] = np.nan
-    with pytest.raises(ValueError, match=r"y\[10\] is nan"):
+    with pytest.raises(ValueError, match=r"y has 1 missing sample \(NaN, row 10:"):
         fit_fopdt((t, bad_y))
 
 

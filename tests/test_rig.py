@@ -12,6 +12,7 @@ import pytest
 
 import labkit
 from labkit.data import load
+from labkit.identify import arx
 from labkit.rig import RigError, RigWarning, VirtualRig, connect
 from labkit.rig import protocol as p
 from labkit.tuning import relay_from_data, relay_test, ultimate_gain
@@ -131,7 +132,7 @@ def test_closed_loop_test_tracks_reference():
     assert abs(late.y.mean() - 200) < 10
 
 
-def test_lost_frames_leave_held_rows_a_header_count_and_a_warning(tmp_path):
+def test_lost_frames_leave_missing_rows_a_header_count_and_a_warning(tmp_path):
     """Frames lost on the link (the board's seeded ``drop``) no longer cost the recording."""
     path = tmp_path / "lossy.csv"
     with connect("virtual", speed=4, drop=0.01, seed=5) as rig:
@@ -142,7 +143,7 @@ def test_lost_frames_leave_held_rows_a_header_count_and_a_warning(tmp_path):
     assert len(data) == 1001 and data.sample_time == pytest.approx(1e-3)
     lost = data.meta["lost_rows"]
     assert data.meta["lost_frames"] == len(lost) > 0
-    # The held rows are exactly the samples the board dropped within the recording: some
+    # The missing rows are exactly the samples the board dropped within the recording: some
     # board time of the first row puts every drop of the 1 s recording on a lost row.
     def rows_dropped(first_us):
         inside = dropped_us[(dropped_us >= first_us) & (dropped_us <= first_us + 1_000_000)]
@@ -151,11 +152,14 @@ def test_lost_frames_leave_held_rows_a_header_count_and_a_warning(tmp_path):
     firsts = {int(d) - 1000 * lost[0] for d in dropped_us}
     assert [f for f in firsts if rows_dropped(f) == lost], \
         "the lost rows do not line up with the samples the board dropped"
-    for k in lost:  # each repeats the row before it
-        assert (data.u[k], data.y[k], data.r[k]) == (data.u[k - 1], data.y[k - 1], data.r[k - 1])
+    assert np.flatnonzero(data.missing).tolist() == lost  # NaN there, numbers elsewhere
+    assert np.isnan(data.y[lost]).all() and np.isfinite(np.delete(data.y, lost)).all()
     on_disk = load(path)
     assert on_disk.meta == {"lost_frames": len(lost), "lost_rows": lost}
-    np.testing.assert_allclose(on_disk.y, data.y, rtol=1e-9)
+    np.testing.assert_allclose(on_disk.y, data.y, rtol=1e-9)  # NaN where data has NaN
+    with pytest.raises(ValueError, match=r"missing samples.*fill_missing"):
+        arx(data, 1, 1, 1)
+    assert np.isfinite(arx(data.fill_missing(), 1, 1, 1).simulate(data.fill_missing())).all()
 
 
 def test_a_clean_recording_says_it_lost_nothing(tmp_path):
@@ -310,7 +314,7 @@ def test_recording_rows_follow_board_time_across_gaps_wraps_and_resets():
     rec.add(sample(start + 1000 * 4, y=99))  # a repeat of the last one changes nothing
     rec.add(sample(start + 1000 * 5, y=5))
     assert rec.full and rec.lost_rows == [2]
-    np.testing.assert_array_equal(rec.rows[:, 2], [0, 1, 1, 3, 4, 5])
+    np.testing.assert_array_equal(rec.rows[:, 2], [0, 1, np.nan, 3, 4, 5])
     np.testing.assert_allclose(rec.rows[:, 0], np.arange(6) * 1e-3)
     reset = _Recording(10, 1e-3, {})
     reset.add(sample(5_000_000, y=0))

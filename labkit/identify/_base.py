@@ -105,6 +105,13 @@ def check_io(data, *, name: str = "data", min_samples: int = 2
         if arr.size != t.size:
             raise ValueError(f"{name}.{key} has {arr.size} samples but {name}.t has {t.size}")
         bad = np.flatnonzero(~np.isfinite(arr))
+        if bad.size and np.isnan(arr[bad]).all():
+            rows = ", ".join(map(str, bad[:5])) + (", …" if bad.size > 5 else "")
+            count = f"{bad.size} missing sample" + ("s" if bad.size > 1 else "")
+            raise ValueError(f"{name}.{key} has {count} (NaN, row{'s' * (bad.size > 1)} {rows}: "
+                             "frames lost on the rig link?); identification needs every "
+                             "sample: fill them with data.fill_missing() or cut them out "
+                             "with data[a:b]")
         if bad.size:
             raise ValueError(f"{name}.{key}[{bad[0]}] is {arr[bad[0]]}: identification needs "
                              "finite data (cut the bad stretch out with data[a:b])")

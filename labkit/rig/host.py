@@ -4,9 +4,10 @@ A background reader thread decodes every frame as it arrives (counting lost fram
 ``seq`` and rejected ones); a keep-alive thread sends PING every 50 ms so the board's
 200 ms watchdog fires only when the host is really gone. Experiments (step, pseudo-random,
 on-board PID, on-board relay) record SAMPLE frames by board time and, given ``path``,
-write each row to disk as it arrives. A sample lost on the link keeps its row (a repeat of
-the one before, listed in the dataset's ``lost_rows``) and the recording ends with a
-:class:`RigWarning` instead of an error. :meth:`Rig.streaming` gives the raw frames.
+write each row to disk as it arrives. A sample lost on the link keeps its row: NaN in u, y
+and r (a missing sample of :mod:`labkit.data`), listed in the dataset's ``lost_rows``; the
+recording ends with a :class:`RigWarning` instead of an error. :meth:`Rig.streaming` gives
+the raw frames.
 """
 
 from __future__ import annotations
@@ -345,7 +346,7 @@ class Rig:
     def _record(self, duration: float, schedule, *, path=None, name: str, description: str,
                 decimation: int = 1, live=None, settings: dict | None = None) -> Dataset:
         """Stream for ``duration`` s of board time; ``schedule`` is [(t, callable)] by board
-        time from the first sample. Lost samples become held rows (see :class:`_Recording`)."""
+        time from the first sample. Lost samples become NaN rows (see :class:`_Recording`)."""
         self._check_error()
         decimation = _check_decimation(decimation)
         duration = check.positive("duration", duration, where=name)
@@ -592,8 +593,8 @@ class _Recording:
     """The rows of one recording, placed by board time.
 
     A sample missing from the stream (lost or rejected frame) still gets its row, so that
-    t stays uniform: it repeats the row before it (``labkit.data`` accepts only finite
-    values, so NaN cannot mark it), and its index goes to ``lost_rows`` in the header.
+    t stays uniform: its u, y and r are NaN (a missing sample of :mod:`labkit.data`), and
+    its index goes to ``lost_rows`` in the header.
     Each row is written to ``path`` as it comes, given to ``live(t, u, y, r)``, and the
     ``schedule`` [(t, callable)] is run by board time.
     """
@@ -625,7 +626,7 @@ class _Recording:
                            f"after t = {(self.k - 1) * self.dt:.6g} s: did the board reset? "
                            "Check its power and the cable, and record again")
         while self.k < index and not self.full:
-            self._append(self.rows[self.k - 1, 1:], lost=True)
+            self._append((np.nan, np.nan, np.nan), lost=True)
         if not self.full:
             self._append((frame.u, frame.y, frame.r))
 
@@ -674,8 +675,9 @@ class _Recording:
         more = ", …" if n_lost > 5 else ""
         where = f" in {path}" if path else ""
         return (f"{n_lost} of {self.n} samples were lost on the link during the recording "
-                f"(at t = {first}{more} s): each of those rows repeats the sample before it, "
-                f"and the dataset's 'lost_frames' and 'lost_rows' say which{where}. Check the "
+                f"(at t = {first}{more} s): those rows hold NaN (missing samples; "
+                f"data.fill_missing() fills them), and the dataset's 'lost_frames' and "
+                f"'lost_rows' say which{where}. Check the "
                 "USB cable and its port, close programs that load the computer, or record "
                 "with decimation > 1 or at a lower baud; repeat the run if these rows matter.")
 
