@@ -26,7 +26,8 @@ Two ways to simulate, chosen by ``method``:
     ``Ts`` must be a whole number of grid steps.
 
 ``"auto"`` (default) picks ``"exact"`` when the loop is linear and continuous
-and ``"sampled"`` otherwise.
+and ``"sampled"`` otherwise. A nonlinear PID (:class:`~labkit.controllers.NPID`)
+is always sampled: its gains change with the error at every tick.
 
 A loop that diverges is not returned as overflowing numbers: its
 :class:`Response` has ``stable = False`` and a ``message`` saying why (the
@@ -44,7 +45,7 @@ from scipy.signal import fftconvolve
 
 from . import _validate as check
 from ._linalg import zoh
-from .controllers import PID, pid_update
+from .controllers import NPID, PID, npid_update, pid_update
 from .metrics import StepMetrics, integral_errors, step_metrics
 from .models import DCMotor
 
@@ -163,8 +164,8 @@ class BatchResponse:
 
 
 # --------------------------------------------------------------------------- API
-def closed_loop(plant, controller: PID, t, r=1.0, *, disturbance=0.0, output: str = "speed",
-                method: str = "auto", label: str = "") -> Response:
+def closed_loop(plant, controller: PID | NPID, t, r=1.0, *, disturbance=0.0,
+                output: str = "speed", method: str = "auto", label: str = "") -> Response:
     """Simulate the unity-feedback loop of ``controller`` around ``plant``.
 
     Parameters
@@ -173,8 +174,9 @@ def closed_loop(plant, controller: PID, t, r=1.0, *, disturbance=0.0, output: st
         A SISO continuous-time plant. A :class:`~labkit.models.DCMotor` brings
         its nonlinearities (voltage limit, friction, dead zone) to the sampled
         method; the exact method needs them absent.
-    controller : PID
-        The controller; its ``Ts``, limits and anti-windup are honoured.
+    controller : PID or NPID
+        The controller; its ``Ts``, limits and anti-windup are honoured. An NPID
+        runs its sampled law (at ``Ts``, or the grid step when ``Ts`` is None).
     t : array_like, shape (n,)
         Uniformly spaced times (s), starting at the step.
     r : float or array_like, shape (n,)
@@ -192,15 +194,14 @@ def closed_loop(plant, controller: PID, t, r=1.0, *, disturbance=0.0, output: st
     -------
     Response
     """
-    if not isinstance(controller, PID):
-        raise TypeError(f"controller must be a labkit PID, got {type(controller).__name__}")
+    _check_controller(controller)
     batch = closed_loop_batch(plant, controller, np.array([controller.gains]), t, r,
                               disturbance=disturbance, output=output, method=method)
     return Response(batch.t, batch.r, batch.y[0], batch.u[0], bool(batch.stable[0]),
                     batch.messages[0], label or str(controller), batch.y_label, batch.u_label)
 
 
-def closed_loop_batch(plant, controller: PID, gains, t, r=1.0, *, disturbance=0.0,
+def closed_loop_batch(plant, controller: PID | NPID, gains, t, r=1.0, *, disturbance=0.0,
                       output: str = "speed", method: str = "auto") -> BatchResponse:
     """Simulate the same loop for many (kp, ki, kd) gain sets at once.
 
@@ -214,9 +215,9 @@ def closed_loop_batch(plant, controller: PID, gains, t, r=1.0, *, disturbance=0.
     ----------
     plant, t, r, disturbance, output, method
         As for :func:`closed_loop`.
-    controller : PID
-        Template giving the structure (N, Ts, limits, anti-windup); its own
-        gains are ignored.
+    controller : PID or NPID
+        Template giving the structure (N, Ts, limits, anti-windup, and an NPID's
+        rates and band); its own gains are ignored.
     gains : array_like, shape (n, 3)
         One (kp, ki, kd) per row.
 
@@ -229,8 +230,7 @@ def closed_loop_batch(plant, controller: PID, gains, t, r=1.0, *, disturbance=0.
     r = check.signal("r", r, t.size)
     d = check.signal("disturbance", disturbance, t.size)
     gains = check.rows("gains", gains, ("kp", "ki", "kd"), promote=False)
-    if not isinstance(controller, PID):
-        raise TypeError(f"controller must be a labkit PID, got {type(controller).__name__}")
+    _check_controller(controller)
     loop = _Plant.of(plant, output)
     method = _choose_method(method, loop, controller)
     if method == "exact":
@@ -326,7 +326,21 @@ class _Plant:
                         f"{type(plant).__name__}")
 
 
-def _choose_method(method: str, loop: _Plant, controller: PID) -> str:
+def _check_controller(controller) -> None:
+    if not isinstance(controller, PID | NPID):
+        raise TypeError("controller must be a labkit PID or NPID, got "
+                        f"{type(controller).__name__}")
+
+
+def _choose_method(method: str, loop: _Plant, controller: PID | NPID) -> str:
+    if isinstance(controller, NPID):
+        if method == "exact":
+            raise ValueError(f"method='exact' needs a linear controller; {controller} changes "
+                             "its gains with the error (use method='sampled', or "
+                             "controller.linear() for its linear part)")
+        if method not in ("auto", "sampled"):
+            raise ValueError(f"method must be 'auto', 'exact' or 'sampled', got {method!r}")
+        return "sampled"
     linear_continuous = loop.linear and controller.Ts is None and not controller.is_limited
     if loop.discrete:
         if method == "exact":
@@ -487,8 +501,8 @@ def _lsim_tf(num, den, t, u, drop_impulse=False):
 
 
 # --------------------------------------------------------------- sampled method
-def _sampled(loop: _Plant, pid: PID, gains: np.ndarray, t, dt: float, r, dist):
-    """Fixed-step simulation: discrete PID every Ts, plant stepped exactly on the grid."""
+def _sampled(loop: _Plant, pid: PID | NPID, gains: np.ndarray, t, dt: float, r, dist):
+    """Fixed-step simulation: discrete (N)PID every Ts, plant stepped exactly on the grid."""
     ts = pid.Ts if pid.Ts is not None else dt
     if loop.discrete:
         if loop.d != 0:
@@ -524,8 +538,10 @@ def _sampled(loop: _Plant, pid: PID, gains: np.ndarray, t, dt: float, r, dist):
         phiT, gamT = phi.T, gam[:, 0]
         x = np.zeros((n, loop.a.shape[0]))
         c_row = loop.c[0]
+    nonlinear_pid = isinstance(pid, NPID)
     stable, msgs = _sampled_linear_stability(loop, pid, gains, ts) \
-        if loop.linear and not pid.is_limited else (np.ones(n, bool), [""] * n)
+        if loop.linear and not pid.is_limited and not nonlinear_pid \
+        else (np.ones(n, bool), [""] * n)
     y = np.empty((n, K))
     u_out = np.empty((n, K))
     scale = _DIVERGED * max(1.0, float(np.max(np.abs(r))), float(np.max(np.abs(dist))))
@@ -540,7 +556,10 @@ def _sampled(loop: _Plant, pid: PID, gains: np.ndarray, t, dt: float, r, dist):
             else:
                 yk = x @ c_row + loop.d * u
             y[:, k] = yk
-            if k % hold == 0:
+            if k % hold == 0 and nonlinear_pid:
+                u = npid_update(state, r[k] - yk, kp, ki, ts, a_d, c_d, pid.w1, pid.w2, pid.w3,
+                                pid.e_max, pid.u_min, pid.u_max, pid.anti_windup)
+            elif k % hold == 0:
                 u = pid_update(state, r[k] - yk, kp, ki, ts, a_d, c_d, pid.u_min, pid.u_max,
                                pid.anti_windup)
             u_out[:, k] = u

@@ -84,6 +84,40 @@ def test_zero_weights_equal_pid_in_closed_loop():
     np.testing.assert_allclose(y, ref.y, rtol=1e-10, atol=1e-12)
 
 
+def test_closed_loop_runs_an_npid_as_stepped_by_hand():
+    """labkit.sim.closed_loop takes an NPID: the same loop as NPID.update stepped by hand."""
+    motor = DCMotor.preset("datadriven_pmdc")
+    ts, t = 2e-3, np.arange(0, 1.0, 1e-3)  # the controller holds its output for 2 grid steps
+    npid = NPID(0.8, 12.0, 0.01, w1=1.5, w2=0.4, w3=0.8, e_max=1.0, N=100.0, Ts=ts,
+                u_min=-3.0, u_max=3.0)
+    resp = closed_loop(motor, npid, t, 2.0)
+    from labkit._linalg import zoh
+
+    sys = motor.ss()
+    phi, gam = zoh(np.asarray(sys.A), np.asarray(sys.B), 1e-3)
+    x, state, y, u = np.zeros(2), npid.initial_state(), np.empty(t.size), 0.0
+    for k in range(t.size):
+        y[k] = x[1]
+        if k % 2 == 0:
+            u = npid.update(state, 2.0 - y[k])
+        x = phi @ x + gam[:, 0] * u
+    np.testing.assert_allclose(resp.y, y, rtol=1e-10, atol=1e-12)
+    linear = closed_loop(motor, npid.linear(), t, 2.0)
+    assert np.max(np.abs(resp.y - linear.y)) > 0.01  # the nonlinear gains do act
+    assert resp.label.startswith("NPID(") and resp.stable
+
+
+def test_closed_loop_refuses_exact_for_an_npid_and_reports_divergence():
+    motor = DCMotor.preset("datadriven_pmdc")
+    t = np.arange(0, 1.0, 1e-3)
+    with pytest.raises(ValueError, match="method='exact' needs a linear controller"):
+        closed_loop(motor, NPID(1.0, w1=1.0), t, method="exact")
+    wild = closed_loop(motor, NPID(-50.0, w1=2.0, Ts=1e-3), t)
+    assert not wild.stable and "diverged" in wild.message
+    with pytest.raises(TypeError, match="PID or NPID"):
+        closed_loop(motor, "PID", t)
+
+
 def test_each_gain_acts_on_its_own_term():
     ts, e_max = 1e-2, 1.0
     kp, ki, kd, n = 2.0, 3.0, 0.5, 50.0
