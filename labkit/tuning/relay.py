@@ -297,6 +297,17 @@ def relay_test(plant, *, amplitude: float = 1.0, hysteresis: float = 0.0, bias: 
                          periods, expected)
 
 
+def _too_short_cycle(period: float, step: float, a: float, converged: bool, common: dict,
+                     unit: str, cure: str) -> RelayResult:
+    """The result for a cycle only a few ``step`` s long: the sampling sets it, not the loop."""
+    return RelayResult(math.nan, math.nan, a, period=period, oscillating=False,
+                       converged=converged,
+                       message=(f"no usable oscillation: the cycle (period {period:.3g} s) is "
+                                f"only {period / step:.3g} {unit} long, so the relay's own "
+                                "sampling sets it and the describing function does not "
+                                f"apply; {cure}"), **common)
+
+
 def _whole(x: float) -> bool:
     return abs(x - round(x)) <= 1e-6 * max(1.0, abs(x))
 
@@ -396,13 +407,9 @@ def _relay_result(t, y, u, e, ups, d, eps, bias, setpoint, dt, hold, periods,
                                     "it shrinks as dt does. A delay, a sensor filter or a "
                                     "sampled relay (Ts) gives a real limit cycle"), **common)
     if period < _MIN_RELAY_SAMPLES * hold * dt:
-        return RelayResult(math.nan, math.nan, a, period=period, oscillating=False,
-                           converged=converged,
-                           message=(f"no usable oscillation: the cycle (period {period:.3g} s) "
-                                    f"is only {period / (hold * dt):.3g} relay samples long, so "
-                                    "the relay's own sampling sets it and the describing "
-                                    "function does not apply; relay faster (smaller Ts) or "
-                                    "add the loop's real delay or filter"), **common)
+        return _too_short_cycle(period, hold * dt, a, converged, common, "relay samples",
+                                "relay faster (smaller Ts) or add the loop's real delay or "
+                                "filter")
     msg = (f"relay test: limit cycle of amplitude a = {a:.4g} and period {period:.4g} s "
            f"with d = {d:g} → Ku ≈ 4d/(πa) = {ku:.4g}, Tu ≈ {period:.4g} s{notes}")
     return RelayResult(ku, period, a, period=period, oscillating=True, converged=converged,
@@ -520,13 +527,8 @@ def relay_from_data(data, *, amplitude: float | None = None, hysteresis: float |
     common = dict(relay_amplitude=d, t=t, y=y, u=u, e=setpoint - y, hysteresis=eps,
                   bias=bias, setpoint=setpoint, dt=dt)
     if period < _MIN_RELAY_SAMPLES * dt:
-        return RelayResult(math.nan, math.nan, a, period=period, oscillating=False,
-                           converged=converged,
-                           message=(f"no usable oscillation: the cycle (period {period:.3g} s)"
-                                    f" is only {period / dt:.3g} samples long, so the relay's "
-                                    "own sampling sets it and the describing function does "
-                                    "not apply; add hysteresis (it lengthens the cycle) or "
-                                    "sample faster"), **common)
+        return _too_short_cycle(period, dt, a, converged, common, "samples",
+                                "add hysteresis (it lengthens the cycle) or sample faster")
     if not a > eps:
         raise ValueError(f"{where}: the output amplitude a = {a:.4g} does not exceed the "
                          f"hysteresis ε = {eps:.4g}: not a relay limit cycle (noise larger "
