@@ -9,7 +9,7 @@ CORE_SRC := core/cobs.cpp core/crc16.cpp core/protocol.cpp core/board.cpp
 CORE_HDR := $(wildcard core/*.h)
 BUILD := build
 
-.PHONY: test sanitize vectors avr clean host-board
+.PHONY: test sanitize vectors avr clean host-board avr-sim
 
 test: $(BUILD)/test_core
 	$(BUILD)/test_core
@@ -38,6 +38,18 @@ host-board: $(BUILD)/labkit_board_host
 $(BUILD)/labkit_board_host: host/board_main.cpp $(CORE_SRC) $(CORE_HDR)
 	@mkdir -p $(BUILD)
 	$(CXX) $(CXXFLAGS) -Icore -o $@ host/board_main.cpp $(CORE_SRC) -lm
+
+# The Uno sketch's ELF (make sketch-uno) in simavr behind a pty/stdio, with the motor on
+# its PWM pins and the tachometer on A0 (labkit.rig.avrsim.AvrSimRig): make -C firmware avr-sim
+# (Debian: apt-get install simavr libsimavr-dev).
+CC ?= cc
+SIMAVR_INC ?= /usr/include/simavr
+avr-sim: $(BUILD)/labkit_avr_board
+
+$(BUILD)/labkit_avr_board: sim/avr_board.c
+	@test -f $(SIMAVR_INC)/sim_avr.h || { echo "simavr not installed ($(SIMAVR_INC)/sim_avr.h missing): apt-get install simavr libsimavr-dev"; exit 1; }
+	@mkdir -p $(BUILD)
+	$(CC) -std=gnu11 -O2 -Wall -Wextra -Werror -I$(SIMAVR_INC) -o $@ sim/avr_board.c -lsimavr -lm
 
 # Regenerate the C++ headers from labkit (PID, relay) and from vectors/protocol.json.
 vectors:

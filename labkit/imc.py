@@ -34,7 +34,9 @@ At tick k, from the encoder reading y_k (quantised, optionally noisy):
   hold): z_k = α·z_{k−1} + (1 − α)·(a_pred − a_meas), α = exp(−2π·f_c·Ts).
   τ̂_k = J·z_k estimates the resistant torque and i_imc = τ̂_k/Km (the paper's
   M⁻¹) is added to the PID current;
-* i_k = clip(i_pid + i_imc, ±i_max), held until the next tick.
+* i_k = clip(i_pid + i_imc, ±i_max), held until the next tick. The PID's output is
+  limited to what that clip leaves it (±i_max − i_imc, within its own limits), so its
+  clamping anti-windup holds the integral whenever the drive saturates.
 
 With ``enabled=False`` the estimate is still computed (and returned) but not
 fed back: the same object then gives "PID alone".
@@ -218,6 +220,17 @@ class IMC:
         return f"PID + IMC (f_c={self.f_c:g} Hz)"
 
 
+def _pid_limits(pid: PID, drive_lo: float, drive_hi: float) -> tuple[float, float]:
+    """The PID's own limits intersected with the drive's room (A). When they do not meet (the
+    IMC's share alone pushes the room outside the PID's range) the PID is pinned at its own
+    limit nearest the room."""
+    lo = drive_lo if pid.u_min is None else max(pid.u_min, drive_lo)
+    hi = drive_hi if pid.u_max is None else min(pid.u_max, drive_hi)
+    if lo <= hi:
+        return lo, hi
+    return (lo, lo) if drive_hi < lo else (hi, hi)
+
+
 def _default_speed_pid(J: float, Km: float, Ts: float) -> PID:
     """Speed PI: crossover 2π·30 rad/s on Km/(J·s), a slow (5 rad/s) integral corner."""
     kp = J * 2 * math.pi * 30.0 / Km
@@ -337,8 +350,11 @@ def simulate_slide(slide: LinearSlide, controller: IMC, t, r=0.0, *, disturbance
             tau_hat = c.J * z
             i_imc = tau_hat / c.Km if c.enabled else 0.0
             e = c.kp_pos * (r[k] - ym) - omega_hat
+            # The PID's output limits this tick are what the drive's ±i_max leaves after
+            # the IMC's share, so its anti-windup sees the clip that really acts.
+            lo, hi = _pid_limits(pid, -i_max - i_imc, i_max - i_imc)
             i_pid = float(pid_update(state, np.float64(e), pid.kp, pid.ki, Ts, a_d, c_d,
-                                     pid.u_min, pid.u_max, pid.anti_windup))
+                                     lo, hi, pid.anti_windup))
             i = min(max(i_pid + i_imc, -i_max), i_max)
             y2, y1, i2, i1 = y1, ym, i1, i
         y_true[k], u_out[k], y_meas_out[k] = theta, i, ym

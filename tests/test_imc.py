@@ -128,6 +128,28 @@ def test_current_is_limited_and_a_diverging_loop_is_flagged():
     assert np.isnan(bad.y[-1]) and np.isfinite(bad.y[0])
 
 
+def test_a_move_that_saturates_the_drive_does_not_wind_up_the_pid():
+    """A 5 rad move keeps the current at ±i_max for a third of the run. The speed PI has no
+    limits of its own, so only the drive's clip, passed to its anti-windup, stops its
+    integral winding up (which made this move swing to 51 rad and never settle)."""
+    slide = LinearSlide()
+    for run in both(slide, 5.0):
+        saturated = np.abs(run.u) >= slide.i_max - 1e-9
+        assert 0.2 < saturated.mean() < 0.5
+        m = run.metrics()
+        assert m.peak < 8.0 and m.settling_time < 1.0 and abs(m.steady_state_error) < 1e-3
+
+
+def test_the_pid_is_limited_to_what_the_drive_leaves_after_the_imc_share():
+    from labkit.imc import _pid_limits
+
+    free, capped = PID(1.0), PID(1.0, u_min=-2.0, u_max=2.0)
+    assert _pid_limits(free, -6.0 - 1.5, 6.0 - 1.5) == (-7.5, 4.5)
+    assert _pid_limits(capped, -7.5, 4.5) == (-2.0, 2.0)
+    assert _pid_limits(capped, -16.0, -4.0) == (-2.0, -2.0)  # room below: its own minimum
+    assert _pid_limits(capped, 4.0, 16.0) == (2.0, 2.0)
+
+
 # ---------------------------------------------------------------- errors name the parameter
 @pytest.mark.parametrize("kw, name", [
     ({"J": 0.0}, "J"), ({"Km": -1.0}, "Km"), ({"i_max": float("nan")}, "i_max"),
