@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -13,8 +16,16 @@ from labkit.report import ITEMS, build, markdown_table
 
 @pytest.fixture(scope="module")
 def twice(tmp_path_factory):
+    """Two independent builds: ``labkit report`` in a fresh process (as ``make report`` runs
+    it) alongside ``build`` in this one — on two cores in about the time of one."""
     a, b = tmp_path_factory.mktemp("a"), tmp_path_factory.mktemp("b")
-    return a, build(a), b, build(b)
+    cli = subprocess.Popen([sys.executable, "-m", "labkit.cli", "report", "--out", str(a)],
+                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    files_b = build(b)
+    output, _ = cli.communicate(timeout=600)
+    assert cli.returncode == 0, f"labkit report failed:\n{output}"
+    files_a = [a / p.relative_to(b) for p in files_b]
+    return a, files_a, b, files_b
 
 
 def test_two_builds_give_the_same_files_byte_for_byte(twice):

@@ -12,10 +12,13 @@
 //               than real time.
 //
 // What is simulated around the chip:
-// * UART0 <-> FD. Bytes from the host wait in a FIFO here and enter the AVR's receiver
-//   only while simavr says it has room (XON/XOFF), so none is dropped; simavr then delivers
-//   them at the baud rate the sketch configured. Bytes the sketch sends (at its baud rate,
-//   simavr paces UDRE) are written to FD without blocking from a user-space buffer.
+// * UART0 <-> FD. Bytes from the host wait in a FIFO here and enter the AVR's receiver one
+//   per byte time at the baud rate the sketch configured, and only while simavr says it has
+//   room (XON/XOFF), so none is dropped. Where a real ATmega328P's 2-byte receive buffer
+//   would have overrun (the firmware left the RX interrupt masked for over ~3 byte times)
+//   the byte is still delivered and counted (rx_overruns_on_real_uart). Bytes the sketch
+//   sends (at its baud rate: simavr paces UDRE) are written to FD without blocking from a
+//   user-space buffer.
 // * The H-bridge and motor. The sketch drives IN1 on pin 6 (PD6 = OC0A) and IN2 on pin 5
 //   (PD5 = OC0B) with analogWrite(), which switches the pin to a plain digital output for
 //   0 and 255. So the duty is read from Timer0's registers (OCR0x and the COM bits) or,
@@ -34,7 +37,7 @@
 // On exit (status 0: the host side of the pty closed (EOF/EIO) or SIGTERM/SIGINT) one line
 // of statistics goes to stderr, starting "avr-sim stats:": simulated and wall seconds,
 // simulated MHz achieved, the Timer1 tick rate and ISR duration measured from the
-// interrupt controller, bytes each way. Status 1: the firmware could not be loaded or the
+// interrupt controller, bytes each way, would-be receive overruns. Status 1: the firmware could not be loaded or the
 // AVR crashed; 2: a bad command line.
 #include <errno.h>
 #include <fcntl.h>
@@ -57,6 +60,9 @@
 #include "sim_io.h"
 #include "sim_irq.h"
 #include "sim_time.h"
+
+// The accessors of simavr's UART receive FIFO (avr_uart.h declares its type only).
+DEFINE_FIFO(uint16_t, uart_fifo);
 
 // ------------------------------------------------------------------ the board
 #define MCU_NAME "atmega328p"
@@ -104,30 +110,56 @@ static void log_to_stderr(avr_t* avr, const int level, const char* format, va_li
 }
 
 // ------------------------------------------------------------------ host -> AVR
-// Bytes read from the host that the AVR's receiver cannot take yet.
+// Bytes read from the host wait here and enter the AVR's receiver one per byte time, as on
+// a wire, and only while simavr's receive FIFO has room (XON .. XOFF): none is dropped.
 typedef struct {
     uint8_t data[1 << 16];
     size_t head, len;
 } ByteQueue;
 
+// UCSR0A, UBRR0L/H: the baud rate the sketch set (Serial.begin).
+#define REG_UCSR0A 0xC0
+#define BIT_U2X0 1
+#define REG_UBRR0L 0xC4
+#define REG_UBRR0H 0xC5
+// simavr counts 11 bits a byte (start, 8 data, a parity bit even when there is none,
+// stop); the receiver is fed at that rate so its FIFO does not creep up.
+#define SIMAVR_BITS_PER_BYTE 11
+
 typedef struct {
+    avr_t* avr;
     avr_irq_t* uart_input;     // UART_IRQ_INPUT: a byte into the AVR's receiver
+    avr_uart_t* uart;          // to see how many received bytes the firmware has not read
     int ready;                 // 1 after XON, 0 after XOFF: the receiver has room
     ByteQueue pending;
     uint64_t bytes_in;         // delivered to the AVR
+    uint64_t overruns;         // bytes a real ATmega328P would have lost (see rx_line_tick)
     size_t max_pending;        // deepest the queue got, bytes
 } RxBridge;
 
-// Hands queued bytes to the AVR while it has room; XOFF (raised from inside
-// avr_raise_irq when simavr's receive FIFO fills) stops it, XON resumes it.
-static void rx_feed(RxBridge* rx) {
-    while (rx->ready && rx->pending.len > 0) {
+// One byte time of the UART as the sketch configured it, in cycles.
+static avr_cycle_count_t uart_byte_cycles(const avr_t* avr) {
+    const uint32_t ubrr = avr->data[REG_UBRR0L] | ((avr->data[REG_UBRR0H] & 0x0F) << 8);
+    const uint32_t cycles_per_bit = (ubrr + 1) * ((avr->data[REG_UCSR0A] & (1u << BIT_U2X0)) ? 8 : 16);
+    return (avr_cycle_count_t)cycles_per_bit * SIMAVR_BITS_PER_BYTE;
+}
+
+// Every byte time: the next host byte starts arriving. A real ATmega328P holds two
+// received bytes in UDR0 plus one in its shift register; if three are still unread when the
+// next start bit comes, that byte is lost (data overrun, DOR0). simavr's receiver instead
+// buffers 64 bytes, so here the byte is delivered anyway and the would-be loss is counted:
+// it shows firmware that leaves the receive interrupt masked too long.
+static avr_cycle_count_t rx_line_tick(avr_t* avr, avr_cycle_count_t when, void* param) {
+    RxBridge* rx = (RxBridge*)param;
+    if (rx->ready && rx->pending.len > 0) {
+        if (rx->uart && uart_fifo_get_read_size(&rx->uart->input) >= 3) rx->overruns++;
         const uint8_t byte = rx->pending.data[rx->pending.head];
         rx->pending.head = (rx->pending.head + 1) % sizeof(rx->pending.data);
         rx->pending.len--;
         rx->bytes_in++;
-        avr_raise_irq(rx->uart_input, byte);
+        avr_raise_irq(rx->uart_input, byte);  // may call on_uart_xoff: the FIFO is full
     }
+    return when + uart_byte_cycles(avr);
 }
 
 // Queues bytes from the host; false if the queue is full (the host outran the AVR by
@@ -143,15 +175,21 @@ static int rx_queue(RxBridge* rx, const uint8_t* data, size_t n) {
 
 static void on_uart_xon(struct avr_irq_t* irq, uint32_t value, void* param) {
     (void)irq; (void)value;
-    RxBridge* rx = (RxBridge*)param;
-    rx->ready = 1;
-    rx_feed(rx);
+    ((RxBridge*)param)->ready = 1;
 }
 
 static void on_uart_xoff(struct avr_irq_t* irq, uint32_t value, void* param) {
     (void)irq;
-    RxBridge* rx = (RxBridge*)param;
-    if (value) rx->ready = 0;
+    if (value) ((RxBridge*)param)->ready = 0;
+}
+
+// simavr's UART0 (its avr_uart_t starts with the avr_io_t it registered); NULL if absent.
+static avr_uart_t* find_uart0(avr_t* avr) {
+    for (avr_io_t* io = avr->io_port; io; io = io->next) {
+        if (io->kind && !strcmp(io->kind, "uart") && ((avr_uart_t*)io)->name == '0')
+            return (avr_uart_t*)io;
+    }
+    return NULL;
 }
 
 // ------------------------------------------------------------------ AVR -> host
@@ -351,6 +389,8 @@ static void connect_uart(avr_t* avr, RxBridge* rx, TxBridge* tx) {
     // this program paces the simulation itself.
     uint32_t flags = 0;
     avr_ioctl(avr, AVR_IOCTL_UART_SET_FLAGS('0'), &flags);
+    rx->avr = avr;
+    rx->uart = find_uart0(avr);
     rx->uart_input = avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_INPUT);
     avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUTPUT),
                             on_uart_output, tx);
@@ -358,6 +398,7 @@ static void connect_uart(avr_t* avr, RxBridge* rx, TxBridge* tx) {
                             on_uart_xon, rx);
     avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUT_XOFF),
                             on_uart_xoff, rx);
+    avr_cycle_timer_register(avr, uart_byte_cycles(avr), rx_line_tick, rx);
 }
 
 static void connect_motor(avr_t* avr, Motor* m) {
@@ -384,7 +425,8 @@ static void print_stats(const avr_t* avr, double wall_s, const TickStats* t,
             "avr-sim stats: sim_s=%.3f wall_s=%.3f sim_mhz=%.2f realtime_pct=%.1f "
             "ticks=%llu tick_hz=%.1f tick_min_us=%.1f tick_max_us=%.1f "
             "isr_mean_us=%.1f isr_max_us=%.1f cpu_in_tick_pct=%.1f "
-            "bytes_to_host=%llu bytes_from_host=%llu max_rx_queue=%zu tx_overflowed=%llu\n",
+            "bytes_to_host=%llu bytes_from_host=%llu max_rx_queue=%zu tx_overflowed=%llu "
+            "rx_overruns_on_real_uart=%llu\n",
             sim_s, wall_s, wall_s > 0 ? avr->cycle / wall_s / 1e6 : 0.0,
             wall_s > 0 ? 100.0 * sim_s / wall_s : 0.0,
             (unsigned long long)t->entries, sim_s > 0 ? t->entries / sim_s : 0.0,
@@ -393,7 +435,8 @@ static void print_stats(const avr_t* avr, double wall_s, const TickStats* t,
             t->busy_max * 1e6 / F_CPU_HZ,
             avr->cycle ? 100.0 * t->busy_total / avr->cycle : 0.0,
             (unsigned long long)tx->bytes_out, (unsigned long long)rx->bytes_in,
-            rx->max_pending, (unsigned long long)tx->overflowed);
+            rx->max_pending, (unsigned long long)tx->overflowed,
+            (unsigned long long)rx->overruns);
 }
 
 // ------------------------------------------------------------------ run
@@ -453,7 +496,6 @@ int main(int argc, char** argv) {
         if (!run_until(avr, avr->cycle + slice)) { status = 1; break; }
         if (!tx_flush(&tx)) break;            // the host went away
         if (!rx_poll(in_fd, &rx)) break;      // EOF/EIO: the host closed the pty
-        rx_feed(&rx);
         if (!opt.free_run) pace(avr, t0);
     }
     print_stats(avr, (mono_ns() - t0) / 1e9, &ticks, &rx, &tx);
