@@ -89,7 +89,7 @@ def _grade(args) -> int:
     from .grading import grade, write_gradebook
 
     rows = grade(args.submissions, Path(args.solutions), timeout=args.timeout,
-                 cell_timeout=args.cell_timeout)
+                 cell_timeout=args.cell_timeout, jobs=args.jobs)
     write_gradebook(rows, args.out)
     for row in rows:
         print(f"{row['student']}: {row['total']:g}/{row['max']:g}")
@@ -140,6 +140,8 @@ def _parser() -> argparse.ArgumentParser:
                      help="seconds for a whole submission (and again for its checks)")
     grd.add_argument("--cell-timeout", type=float, default=None,
                      help="seconds for one cell (default: --timeout)")
+    grd.add_argument("--jobs", type=int, default=1,
+                     help="submissions graded at once, each in its own kernel (default 1)")
     grd.set_defaults(run=_grade, what=None)
     return parser
 

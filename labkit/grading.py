@@ -532,22 +532,44 @@ def _solution_for(path: Path, solutions: list[Path]) -> Path:
 
 
 def grade(submissions, solutions, *, timeout: float = 60.0,
-          cell_timeout: float | None = None) -> list[dict]:
-    """One row per submission: ``student``, one column per question, ``total``, ``max``,
-    ``notes``. The student is the file stem (its folder when the stem is the assignment's)."""
+          cell_timeout: float | None = None, jobs: int = 1) -> list[dict]:
+    """Grade every submission; one row each, in the order given.
+
+    Parameters
+    ----------
+    submissions : iterable of path
+        Submitted notebooks; each is matched to its exercise by its metadata or file name.
+    solutions : path
+        A solution notebook, or a folder of them.
+    timeout, cell_timeout : float
+        Seconds for a whole submission (and again for its checks) and for one cell.
+    jobs : int
+        Submissions graded at once, each in its own kernel (1: one after another). More
+        than the machine's cores only makes each one slower, and the time limits are
+        wall-clock.
+
+    Returns
+    -------
+    list of dict
+        ``student``, one column per question, ``total``, ``max``, ``notes``. The student is
+        the file stem (its folder when the stem is the assignment's).
+    """
+    from concurrent.futures import ThreadPoolExecutor
+
     solutions = Path(solutions)
     sols = sorted(solutions.glob("*.ipynb")) if solutions.is_dir() else [solutions]
     if not sols:
         raise ValueError(f"{solutions}: no solution notebooks (*.ipynb)")
-    rows = []
-    for sub in map(Path, submissions):
+    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
+        raise ValueError(f"jobs must be a whole number >= 1, got {jobs!r}")
+
+    def one(sub: Path) -> dict:
         try:
             sol = _solution_for(sub, sols)
         except ValueError as exc:  # one unreadable or unnamed file must not stop the rest
-            rows.append({"student": sub.stem, "total": 0.0, "max": 0.0,
-                         "notes": f"{exc}: name the file after its exercise (e.g. "
-                                  f"{sols[0].name}) or keep the notebook's metadata"})
-            continue
+            return {"student": sub.stem, "total": 0.0, "max": 0.0,
+                    "notes": f"{exc}: name the file after its exercise (e.g. "
+                             f"{sols[0].name}) or keep the notebook's metadata"}
         res = grade_notebook(sub, sol, timeout=timeout, cell_timeout=cell_timeout)
         prefix = f"{sol.stem}:" if len(sols) > 1 else ""
         student = sub.parent.name if sub.stem == sol.stem and sub.parent.name else sub.stem
@@ -556,8 +578,11 @@ def grade(submissions, solutions, *, timeout: float = 60.0,
         row["total"] = sum(res["scores"].values())
         row["max"] = sum(res["max"].values())
         row["notes"] = "; ".join(res["notes"])
-        rows.append(row)
-    return rows
+        return row
+
+    # Threads are enough: each submission runs in its own kernel process.
+    with ThreadPoolExecutor(max_workers=jobs) as pool:
+        return list(pool.map(one, map(Path, submissions)))
 
 
 def write_gradebook(rows: list[dict], out) -> None:

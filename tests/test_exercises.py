@@ -104,7 +104,7 @@ def gradebook(tmp_path_factory, request):
     out = tmp / "gradebook.csv"
     start = time.monotonic()
     assert main(["grade", *map(str, subs), "--solutions", str(SOLUTIONS), "--out", str(out),
-                 "--timeout", "120", "--cell-timeout", "60"]) == 0
+                 "--timeout", "120", "--cell-timeout", "60", "--jobs", "2"]) == 0
     elapsed = time.monotonic() - start
     plugins = request.config.pluginmanager
     reporter, capture = plugins.get_plugin("terminalreporter"), plugins.get_plugin("capturemanager")

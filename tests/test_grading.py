@@ -122,7 +122,7 @@ def gradebook(tmp_path_factory):
     # one solution given: these submissions (a copy of it, a corrupt file) carry no metadata
     # saying which exercise they answer
     assert main(["grade", *map(str, subs), "--solutions", str(SOLUTION),
-                 "--out", str(out), "--timeout", "60", "--cell-timeout", "5"]) == 0
+                 "--out", str(out), "--timeout", "60", "--cell-timeout", "5", "--jobs", "2"]) == 0
     with open(out, newline="") as f:
         return {row["student"]: row for row in csv.DictReader(f)}
 
@@ -170,3 +170,5 @@ def test_a_submission_that_matches_no_exercise_gets_a_row_and_the_rest_are_grade
                          ROOT / "solutions")
     assert [r["student"] for r in rows] == ["mystery", "also-mystery"]
     assert all(r["total"] == 0 and "cannot tell which" in r["notes"] for r in rows)
+    with pytest.raises(ValueError, match="jobs must be a whole number >= 1"):
+        grading.grade([tmp_path / "mystery.ipynb"], ROOT / "solutions", jobs=0)
