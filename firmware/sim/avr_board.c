@@ -127,7 +127,6 @@ typedef struct {
 #define SIMAVR_BITS_PER_BYTE 11
 
 typedef struct {
-    avr_t* avr;
     avr_irq_t* uart_input;     // UART_IRQ_INPUT: a byte into the AVR's receiver
     avr_uart_t* uart;          // to see how many received bytes the firmware has not read
     int ready;                 // 1 after XON, 0 after XOFF: the receiver has room
@@ -249,7 +248,6 @@ static int rx_poll(int fd, RxBridge* rx) {
 
 // ------------------------------------------------------------------ motor and tachometer
 typedef struct {
-    avr_t* avr;
     avr_irq_t* adc0;           // ADC_IRQ_ADC0, in millivolts
     double omega;              // rad/s
     double a;                  // exp(-step/τ), the exact zero-order-hold pole
@@ -389,7 +387,6 @@ static void connect_uart(avr_t* avr, RxBridge* rx, TxBridge* tx) {
     // this program paces the simulation itself.
     uint32_t flags = 0;
     avr_ioctl(avr, AVR_IOCTL_UART_SET_FLAGS('0'), &flags);
-    rx->avr = avr;
     rx->uart = find_uart0(avr);
     rx->uart_input = avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_INPUT);
     avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUTPUT),
@@ -402,7 +399,6 @@ static void connect_uart(avr_t* avr, RxBridge* rx, TxBridge* tx) {
 }
 
 static void connect_motor(avr_t* avr, Motor* m) {
-    m->avr = avr;
     m->adc0 = avr_io_getirq(avr, AVR_IOCTL_ADC_GETIRQ, ADC_IRQ_ADC0);
     m->omega = 0.0;
     m->a = exp(-(PLANT_STEP_US * 1e-6) / PLANT_TAU);
@@ -424,7 +420,7 @@ static void print_stats(const avr_t* avr, double wall_s, const TickStats* t,
     fprintf(stderr,
             "avr-sim stats: sim_s=%.3f wall_s=%.3f sim_mhz=%.2f realtime_pct=%.1f "
             "ticks=%llu tick_hz=%.1f tick_min_us=%.1f tick_max_us=%.1f "
-            "isr_mean_us=%.1f isr_max_us=%.1f cpu_in_tick_pct=%.1f "
+            "isr_mean_us=%.1f isr_max_us=%.1f cpu_in_tick_isr_pct=%.1f "
             "bytes_to_host=%llu bytes_from_host=%llu max_rx_queue=%zu tx_overflowed=%llu "
             "rx_overruns_on_real_uart=%llu\n",
             sim_s, wall_s, wall_s > 0 ? avr->cycle / wall_s / 1e6 : 0.0,

@@ -41,14 +41,14 @@ STATS_PREFIX = "avr-sim stats:"
 
 
 def missing_tools() -> list[str]:
-    """What is missing to build and run the simulated Uno, each with its Debian package;
+    """What is missing to build and run the simulated Uno, each saying how to install it;
     empty if nothing is."""
     missing = []
     if shutil.which("make") is None or shutil.which(os.environ.get("CC", "cc")) is None:
-        missing.append("make and a C compiler (apt-get install make gcc)")
+        missing.append("make or a C compiler not installed: apt-get install make gcc")
     if shutil.which("avr-g++") is None or not ARDUINO_CORE.is_dir():
-        missing.append("the AVR toolchain and Arduino core "
-                       "(apt-get install gcc-avr avr-libc arduino-core-avr)")
+        missing.append("AVR toolchain or Arduino core not installed: "
+                       "apt-get install gcc-avr avr-libc arduino-core-avr")
     if not SIMAVR_HEADER.is_file():
         missing.append("simavr not installed: apt-get install simavr libsimavr-dev")
     return missing
@@ -72,7 +72,7 @@ def build(build_dir: Path | None = None) -> tuple[Path, Path]:
     missing, or with make's output if a build fails."""
     missing = missing_tools()
     if missing:
-        raise RuntimeError("the simulated Uno needs " + "; ".join(missing))
+        raise RuntimeError("cannot build the simulated Uno: " + "; ".join(missing))
     build_dir = Path(build_dir or FIRMWARE_DIR / "build")
     simulator = build_dir / "labkit_avr_board"
     elf = build_dir / "uno" / "labkit_rig.elf"
@@ -173,7 +173,7 @@ class AvrSimRig:
         """The simulator's exit statistics (after :meth:`stop`): ``sim_s``, ``wall_s``
         (seconds), ``sim_mhz``, ``realtime_pct``, ``ticks``, ``tick_hz``, ``tick_min_us``,
         ``tick_max_us`` (Timer1 tick ISR period), ``isr_mean_us``, ``isr_max_us``,
-        ``cpu_in_tick_pct``, ``bytes_to_host``, ``bytes_from_host``, ``max_rx_queue``,
+        ``cpu_in_tick_isr_pct``, ``bytes_to_host``, ``bytes_from_host``, ``max_rx_queue``,
         ``tx_overflowed``. Empty if the simulator wrote none (it was killed)."""
         for line in self.log.splitlines():
             if line.startswith(STATS_PREFIX):

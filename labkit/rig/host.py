@@ -56,6 +56,7 @@ def connect(port: str = "virtual", *, baud: int = 500000, timeout: float = 5.0,
     port : str
         ``"virtual"`` (start a :class:`~labkit.rig.virtual.VirtualRig` and connect to its pty),
         ``"firmware"`` (the same with :class:`~labkit.rig.firmware.FirmwareRig`, the C++ core),
+        ``"avr-sim"`` (the Uno sketch's binary in simavr, :class:`~labkit.rig.avrsim.AvrSimRig`),
         ``"auto"`` (the first board with an Arduino/CH340/FTDI USB vendor ID) or a device
         path such as ``"/dev/ttyACM0"``.
     baud : int
@@ -68,12 +69,13 @@ def connect(port: str = "virtual", *, baud: int = 500000, timeout: float = 5.0,
         With ``port="virtual"``: passed to :class:`~labkit.rig.virtual.VirtualRig`
         (``speed``, ``seed``, ``corrupt``, ``drop``, ``major``, ``minor``, ``unplug_after``
         …). With ``port="firmware"``: passed to :class:`~labkit.rig.firmware.FirmwareRig`
-        (``corrupt``, ``seed``, ``unplug_after``, ``executable``). Not allowed otherwise.
+        (``corrupt``, ``seed``, ``unplug_after``, ``executable``); with ``port="avr-sim"``
+        to :class:`~labkit.rig.avrsim.AvrSimRig`. Not allowed otherwise.
     """
     board = None
-    if board_options and port not in ("virtual", "firmware"):
-        raise TypeError(f"options {sorted(board_options)} only apply to port='virtual' or "
-                        f"port='firmware', not {port!r}")
+    if board_options and port not in ("virtual", "firmware", "avr-sim"):
+        raise TypeError(f"options {sorted(board_options)} only apply to port='virtual', "
+                        f"'firmware' or 'avr-sim', not {port!r}")
     if port == "virtual":
         from .virtual import VirtualRig
 
@@ -83,6 +85,11 @@ def connect(port: str = "virtual", *, baud: int = 500000, timeout: float = 5.0,
         from .firmware import FirmwareRig
 
         board = FirmwareRig(**board_options).start()
+        device = board.port
+    elif port == "avr-sim":  # the Uno sketch's ELF in simavr (labkit.rig.avrsim)
+        from .avrsim import AvrSimRig
+
+        board = AvrSimRig(**board_options).start()
         device = board.port
     elif port == "auto":
         device = find_port()

@@ -1,11 +1,11 @@
 // labkit rig firmware: a thin Arduino adapter around the portable core
 // (firmware/core, reached here through the src/ link). Protocol: firmware/PROTOCOL.md.
 //
-// Uno/Mega (ATmega328P/2560, 16 MHz). Timer1 in CTC mode ticks the control loop
-// at 1 kHz; the tick reads the sensor, runs the core (open loop, PID or relay), writes
-// the PWM and queues a SAMPLE if streaming. loop() feeds received bytes to the
-// core. The core never blocks: it writes only what Serial.availableForWrite()
-// says fits and counts what it drops.
+// Uno/Mega (ATmega328P/2560, 16 MHz). Timer1 in CTC mode marks the control tick at
+// 1 kHz and stamps its time; loop() runs it (reads the sensor, runs the core: open loop,
+// PID or relay, writes the PWM, queues a SAMPLE if streaming) and, between ticks, feeds
+// received bytes to the core. The core never blocks: it writes only what
+// Serial.availableForWrite() says fits and counts what it drops.
 //
 // Wiring (L293D / L298N, ENA jumpered or tied high):
 //   IN1 <- pin 6 (PWM), IN2 <- pin 5 on the Uno / pin 13 on the Mega (PWM).
@@ -80,8 +80,10 @@ static void encoder_isr() {
     enc_count += table[enc_state];
 }
 
-static float read_sensor() {  // position, rad (called from the timer ISR: atomic)
-    return static_cast<float>(enc_count) * (6.2831853f / ENC_COUNTS_PER_REV);
+static float read_sensor() {  // position, rad
+    int32_t count;
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) { count = enc_count; }  // 4 bytes the ISRs change
+    return static_cast<float>(count) * (6.2831853f / ENC_COUNTS_PER_REV);
 }
 #else
 static float read_sensor() {  // speed, rad/s (analogRead takes about 112 us)
@@ -104,8 +106,33 @@ static void write_motor(float u) {
 }
 
 // ------------------------------------------------------------ tick
+// The Timer1 interrupt only marks the tick and stamps its time; loop() runs it. A tick
+// takes 0.6 ms streaming in open loop, 0.8 ms with the PID (analogRead's 104 us
+// conversion, soft floats, a SAMPLE framed and queued). Run inside the interrupt, it kept
+// the UART's interrupts masked that long: the 2-byte receive buffer overran (at 500 kbaud
+// a byte comes every 20 us: about half the host's bytes would be lost) and the transmitter
+// idled, so 40 % of the 1 kHz SAMPLEs were dropped. Measured by running this sketch in
+// simavr (firmware/sim/avr_board.c, tests/test_avr_sim.py).
+static const uint32_t TICK_US = 1000000UL / TICK_HZ;
+static volatile uint8_t ticks_due = 0;       // ticks marked and not yet run
+static volatile uint32_t first_due_us = 0;   // micros() as the oldest of them was marked
+
 ISR(TIMER1_COMPA_vect) {
-    const uint32_t now = micros();
+    if (ticks_due == 0) first_due_us = micros();
+    if (ticks_due < 255) ++ticks_due;
+}
+
+// Runs the oldest due tick, with its own time (Timer1 marks ticks exactly TICK_US apart).
+// A tick that waited behind a host frame's handling runs late but always runs: the next
+// passes of loop() catch up, so board time still steps by exactly TICK_US.
+static void run_due_tick() {
+    uint32_t now;
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
+        if (ticks_due == 0) return;
+        now = first_due_us;
+        first_due_us += TICK_US;
+        --ticks_due;
+    }
     const float y = read_sensor();
     write_motor(board.tick(y, now));
 }
@@ -137,10 +164,10 @@ void setup() {
 }
 
 void loop() {
-    while (Serial.available() > 0) {
+    run_due_tick();
+    // One byte per pass, so a due tick waits for at most one byte's handling.
+    if (Serial.available() > 0) {
         const uint8_t byte = static_cast<uint8_t>(Serial.read());
-        const uint32_t now = micros();
-        // The tick ISR shares the board state: handle each byte atomically (a few us).
-        ATOMIC_BLOCK(ATOMIC_RESTORESTATE) { board.receive(byte, now); }
+        board.receive(byte, micros());
     }
 }
