@@ -149,7 +149,7 @@ class VirtualRig:
         self.mode, self.voltage, self.reference = p.MODE_OFF, 0.0, 0.0
         self.streaming, self.decimation = False, 1
         self.watchdog_latched = False
-        self.watchdog_tripped_at: float | None = None  # wall clock of the last trip
+        self.watchdog_tripped_at: float | None = None  # tick time of the last trip
         self.last_command_at = time.monotonic()
         self.rx_bad = self.tx_dropped = self.tx_frames = self.samples_dropped = 0
         self.dropped_at: list[int] = []  # board times (µs) of the SAMPLEs lost by `drop`
@@ -265,8 +265,12 @@ class VirtualRig:
                 if due > now:
                     time.sleep(min(due - now, 0.01))
                     continue
+                # Bytes are stamped when read, the tick with its scheduled time: a thread
+                # stalled by the host process replays its ticks on schedule, so the
+                # watchdog fires at the tick it is due (not when the thread wakes), and a
+                # command read late is never older than the tick that checks it.
                 self._receive(now)
-                self._tick(now)
+                self._tick(due)
                 self._flush()
                 k += 1
         except OSError:  # the pty went away under us
@@ -385,10 +389,11 @@ class VirtualRig:
             return (code / top - 0.5) * 2 * fs
         return code / top * fs
 
-    def _tick(self, now: float) -> None:
-        if not self.watchdog_latched and now - self.last_command_at > self.watchdog_timeout:
+    def _tick(self, due: float) -> None:
+        """One control tick scheduled at wall time ``due`` (s, monotonic clock)."""
+        if not self.watchdog_latched and due - self.last_command_at > self.watchdog_timeout:
             self.watchdog_latched = True
-            self.watchdog_tripped_at = now
+            self.watchdog_tripped_at = due
             self.mode, self.voltage = p.MODE_OFF, 0.0
             self._send(p.Status(flags=self._flags(False), rx_bad=self.rx_bad & 0xFFFF,
                                 tx_dropped=self.tx_dropped & 0xFFFF))

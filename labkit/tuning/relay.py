@@ -3,11 +3,11 @@
 * :func:`relay_test` — Åström and Hägglund's relay feedback (1984): replace the
   controller by a relay u = bias ± d; the loop settles into a limit cycle at
   (nearly) the phase-crossover frequency, and the describing function of the
-  relay gives Ku ≈ 4d/(πa) from the output amplitude a, with Tu the period.
-  One short, safe experiment instead of hunting for the edge of instability.
+  relay gives Ku ≈ 4d/(πa) from the output amplitude a, with Tu the period (with a
+  hysteresis ε, 4d/(π√(a² − ε²))). One short, safe experiment instead of hunting for the
+  edge of instability.
 * :func:`relay_from_data` — the same estimate from a *recorded* relay experiment, such as
-  :meth:`labkit.rig.Rig.relay_test` (the board's relay at its 1 kHz tick), with the
-  hysteresis correction a → √(a² − ε²).
+  :meth:`labkit.rig.Rig.relay_test` (the board's relay at its 1 kHz tick).
 * :func:`p_sweep` — the classical procedure (§3 of the separately-excited-motor
   GA paper): with the controller in P mode, raise Kp until the response
   oscillates steadily. Here a whole array of gains is simulated at once, each
@@ -56,9 +56,8 @@ class RelayResult:
     Attributes
     ----------
     Ku : float
-        Ultimate-gain estimate (plant-input unit per output unit): 4d/(πa) from
-        :func:`relay_test`, 4d/(π√(a² − ε²)) from :func:`relay_from_data`; NaN
-        when no sustained oscillation was found.
+        Ultimate-gain estimate (plant-input unit per output unit): 4d/(π√(a² − ε²)),
+        4d/(πa) without hysteresis; NaN when no sustained oscillation was found.
     Tu : float
         Ultimate-period estimate: the limit cycle's period (s); NaN when none.
     amplitude : float
@@ -168,9 +167,10 @@ def relay_test(plant, *, amplitude: float = 1.0, hysteresis: float = 0.0, bias: 
 
     The loop settles into a limit cycle; from the last ``periods`` full periods
     (after the transient) the output amplitude a (half the peak-to-peak) and the
-    period give, by the relay's describing function N(a) = 4d/(πa),
+    period give, by the relay's describing function (N(a) = 4d/(πa) without hysteresis;
+    see :func:`relay_from_data` for ε > 0),
 
-        Ku ≈ 4d/(πa),   Tu ≈ period.
+        Ku ≈ 4d/(π√(a² − ε²)),   Tu ≈ period.
 
     The describing function ignores the harmonics of the square wave, so the
     estimate is a few per cent off the model's Ku (4.6 % low, Tu 1.5 % long, on
@@ -297,6 +297,21 @@ def relay_test(plant, *, amplitude: float = 1.0, hysteresis: float = 0.0, bias: 
                          periods, expected)
 
 
+def _relay_ku(d: float, a: float, eps: float) -> float:
+    """Ku from the describing function of a relay of amplitude d and hysteresis ε for an
+    output amplitude a: 4d/(π√(a² − ε²)) (4d/(πa) for ε = 0); inf if a ≤ ε."""
+    a_eff = math.sqrt(a * a - eps * eps) if a > eps else 0.0
+    return 4 * d / (math.pi * a_eff) if a_eff > 0 else math.inf
+
+
+def _ku_formula(eps: float) -> str:
+    return "4d/(π√(a²−ε²))" if eps > 0 else "4d/(πa)"
+
+
+def _eps_text(eps: float) -> str:
+    return f", ε = {eps:g}" if eps > 0 else ""
+
+
 def _too_short_cycle(period: float, step: float, a: float, converged: bool, common: dict,
                      unit: str, cure: str) -> RelayResult:
     """The result for a cycle only a few ``step`` s long: the sampling sets it, not the loop."""
@@ -396,7 +411,7 @@ def _relay_result(t, y, u, e, ups, d, eps, bias, setpoint, dt, hold, periods,
                                     "it: negate its output)"), **common)
     period, a, converged, notes = _limit_cycle(y, u, ups, periods, dt, bias, tol=0.01,
                                                longer=": run longer with t_end")
-    ku = 4 * d / (math.pi * a) if a > 0 else math.inf
+    ku = _relay_ku(d, a, eps)
     if expected is None:
         return RelayResult(math.nan, math.nan, a, period=period, oscillating=False,
                            converged=converged,
@@ -411,7 +426,8 @@ def _relay_result(t, y, u, e, ups, d, eps, bias, setpoint, dt, hold, periods,
                                 "relay faster (smaller Ts) or add the loop's real delay or "
                                 "filter")
     msg = (f"relay test: limit cycle of amplitude a = {a:.4g} and period {period:.4g} s "
-           f"with d = {d:g} → Ku ≈ 4d/(πa) = {ku:.4g}, Tu ≈ {period:.4g} s{notes}")
+           f"with d = {d:g}{_eps_text(eps)} → Ku ≈ {_ku_formula(eps)} = {ku:.4g}, "
+           f"Tu ≈ {period:.4g} s{notes}")
     return RelayResult(ku, period, a, period=period, oscillating=True, converged=converged,
                        message=msg, **common)
 
@@ -451,7 +467,7 @@ def relay_from_data(data, *, amplitude: float | None = None, hysteresis: float |
 
         Ku ≈ 4d / (π·√(a² − ε²)),    Tu ≈ the mean period.
 
-    (:func:`relay_test` reports 4d/(πa); the two agree for ε = 0.) The estimate is as
+    (:func:`relay_test` reports the same estimate from a simulation.) The estimate is as
     good as the record: a sampled relay switches only on samples, so with few samples a
     period Tu is coarse (each half-period is a whole number of samples), and sensor noise
     widens the peak-to-peak a little (Ku a little low).
@@ -533,11 +549,10 @@ def relay_from_data(data, *, amplitude: float | None = None, hysteresis: float |
         raise ValueError(f"{where}: the output amplitude a = {a:.4g} does not exceed the "
                          f"hysteresis ε = {eps:.4g}: not a relay limit cycle (noise larger "
                          "than the hysteresis, or the wrong hysteresis given)")
-    a_eff = math.sqrt(a * a - eps * eps)
-    ku = 4 * d / (math.pi * a_eff)
+    ku = _relay_ku(d, a, eps)
     msg = (f"relay record: limit cycle of amplitude a = {a:.4g} and period {period:.4g} s "
-           f"over the last {periods} periods, d = {d:g}, ε = {eps:g} → "
-           f"Ku ≈ 4d/(π√(a²−ε²)) = {ku:.4g}, Tu ≈ {period:.4g} s{notes}")
+           f"over the last {periods} periods, d = {d:g}{_eps_text(eps)} → "
+           f"Ku ≈ {_ku_formula(eps)} = {ku:.4g}, Tu ≈ {period:.4g} s{notes}")
     return RelayResult(ku, period, a, period=period, oscillating=True, converged=converged,
                        message=msg, **common)
 
