@@ -66,7 +66,9 @@ def test_watchdog_latches_when_the_host_goes_silent(rig):
         time.sleep(0.1)
         assert rig.flags & p.FLAG_WATCHDOG == 0
         rig.keepalive(False)
-        time.sleep(0.3)
+        deadline = time.monotonic() + 2.0  # the board trips at 200 ms; the host may lag
+        while not rig.flags & p.FLAG_WATCHDOG and time.monotonic() < deadline:
+            time.sleep(0.005)
         assert rig.flags & p.FLAG_WATCHDOG
     rig.keepalive(True)  # a STREAM off had no ACK to wait for while silent: feed it again
     with rig.streaming(decimation=10) as frames:

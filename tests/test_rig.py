@@ -18,6 +18,17 @@ from labkit.rig import protocol as p
 from labkit.tuning import relay_from_data, relay_test, ultimate_gain
 
 
+def eventually(condition, timeout: float = 2.0) -> bool:
+    """Whether ``condition()`` becomes true within ``timeout`` s (polled): the board's threads
+    act within a tick or two, but a loaded test machine may hold them up."""
+    deadline = time.monotonic() + timeout
+    while not condition():
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.002)
+    return True
+
+
 def test_handshake_and_info():
     with connect("virtual", speed=5) as rig:
         assert rig.info.major == 1 and rig.info.tick_hz == 1000
@@ -34,8 +45,7 @@ def test_streaming_yields_the_raw_frames_and_turns_the_stream_off():
         assert frames.lost == 0 and frames.rejected == 0 and frames.decimation == 2
         assert all(isinstance(f, p.Sample) for f in got)
         assert np.all(np.diff([f.time_us for f in got]) == 2000)
-        time.sleep(0.05)
-        assert not rig.board.streaming
+        assert eventually(lambda: not rig.board.streaming)
         with pytest.raises(RigError, match="has ended"):
             frames.next()
         with pytest.raises(ValueError, match="decimation"):
@@ -63,11 +73,10 @@ def test_watchdog_fires_and_latches_when_host_goes_silent():
         board = rig.board
         rig.set_mode(p.MODE_OPEN_LOOP)
         rig.set_voltage(6.0)
-        time.sleep(0.3)
+        time.sleep(0.3)  # longer than the watchdog's 200 ms: the keep-alive holds it off
         assert board.applied == 6.0 and not board.watchdog_latched
         rig.keepalive(False)
-        time.sleep(0.45)
-        assert board.watchdog_latched and board.applied == 0.0
+        assert eventually(lambda: board.watchdog_latched and board.applied == 0.0)
         latency = board.watchdog_tripped_at - board.last_command_at
         assert 0.2 <= latency < 0.25
         rig.keepalive(True)
@@ -78,8 +87,7 @@ def test_watchdog_fires_and_latches_when_host_goes_silent():
         rig.clear_watchdog()
         rig.set_mode(p.MODE_OPEN_LOOP)
         rig.set_voltage(3.0)
-        time.sleep(0.05)
-        assert board.applied == 3.0 and not board.watchdog_latched
+        assert eventually(lambda: board.applied == 3.0) and not board.watchdog_latched
 
 
 def test_unplug_mid_recording_keeps_partial_file(tmp_path):
@@ -104,11 +112,9 @@ def test_exit_always_stops_the_motor():
             board.stop = lambda: None  # keep the board alive to look at it afterwards
             rig.set_mode(p.MODE_OPEN_LOOP)
             rig.set_voltage(8.0)
-            time.sleep(0.05)
-            assert board.applied == 8.0
+            assert eventually(lambda: board.applied == 8.0)
             raise RuntimeError("boom")
-    time.sleep(0.01)
-    assert board.mode == p.MODE_OFF and board.voltage == 0.0
+    assert eventually(lambda: board.mode == p.MODE_OFF and board.voltage == 0.0)
     VirtualRig.stop(board)
 
 
