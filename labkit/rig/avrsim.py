@@ -26,12 +26,9 @@ from __future__ import annotations
 
 import os
 import shutil
-import subprocess
-import tempfile
-import tty
 from pathlib import Path
 
-from .firmware import FIRMWARE_DIR
+from ._process import FIRMWARE_DIR, PtyProcessBoard, make
 
 __all__ = ["AvrSimRig", "build", "missing_tools"]
 
@@ -54,18 +51,6 @@ def missing_tools() -> list[str]:
     return missing
 
 
-def _stale(target: Path, sources: list[Path]) -> bool:
-    return not target.exists() or any(target.stat().st_mtime < s.stat().st_mtime
-                                      for s in sources)
-
-
-def _make(target: str, build_dir: Path, product: Path) -> None:
-    args = ["make", "-C", str(FIRMWARE_DIR), target, f"BUILD={build_dir}"]
-    result = subprocess.run(args, capture_output=True, text=True)
-    if result.returncode != 0 or not product.exists():
-        raise RuntimeError(f"{' '.join(args)} failed:\n{result.stdout}{result.stderr}")
-
-
 def build(build_dir: Path | None = None) -> tuple[Path, Path]:
     """Build the Uno sketch and the simulator if missing or stale; returns
     ``(simulator, elf)``. Raises :class:`RuntimeError` naming what to install if a tool is
@@ -78,14 +63,12 @@ def build(build_dir: Path | None = None) -> tuple[Path, Path]:
     elf = build_dir / "uno" / "labkit_rig.elf"
     sketch_sources = [FIRMWARE_DIR / "sketch" / "labkit_rig" / "labkit_rig.ino",
                       *(FIRMWARE_DIR / "core").glob("*.[ch]*")]
-    if _stale(elf, sketch_sources):
-        _make("sketch-uno", build_dir, elf)
-    if _stale(simulator, [FIRMWARE_DIR / "sim" / "avr_board.c"]):
-        _make("avr-sim", build_dir, simulator)
+    make("sketch-uno", elf, sketch_sources, build_dir)
+    make("avr-sim", simulator, [FIRMWARE_DIR / "sim" / "avr_board.c"], build_dir)
     return simulator, elf
 
 
-class AvrSimRig:
+class AvrSimRig(PtyProcessBoard):
     """The Uno sketch in simavr on a pty (see the module docstring). A context manager,
     like :class:`~labkit.rig.firmware.FirmwareRig`: ``.port`` is the pty to connect to.
 
@@ -103,70 +86,18 @@ class AvrSimRig:
                  elf: str | os.PathLike | None = None, *, free_run: bool = False) -> None:
         if (simulator is None) != (elf is None):
             raise ValueError("AvrSimRig: give both simulator and elf, or neither")
+        super().__init__()
         self.simulator = Path(simulator) if simulator else None
         self.elf = Path(elf) if elf else None
         self.free_run = free_run
-        self.returncode: int | None = None
-        self.port: str | None = None
-        self.process: subprocess.Popen | None = None
-        self.log = ""                 # the simulator's stderr, after stop()
-        self._slave: int | None = None
-        self._stderr = None
 
-    def start(self) -> AvrSimRig:
-        """Build if needed, open the pty and start the AVR (the sketch sends INFO at boot)."""
-        if self.process is not None:
-            return self
+    def _prepare(self) -> None:
         if self.simulator is None:
             self.simulator, self.elf = build()
-        master, slave = os.openpty()
-        self._stderr = tempfile.TemporaryFile(mode="w+", prefix="labkit-avr-sim-")
-        try:
-            tty.setraw(slave)  # before the host opens it: no echo, no line discipline
-            self.port = os.ttyname(slave)
-            args = [str(self.simulator), *(["--free-run"] if self.free_run else []),
-                    str(self.elf), str(master)]
-            self.process = subprocess.Popen(args, pass_fds=(master,), stdin=subprocess.DEVNULL,
-                                            stdout=subprocess.DEVNULL, stderr=self._stderr)
-        except BaseException:
-            os.close(slave)
-            self._stderr.close()
-            raise
-        finally:
-            os.close(master)  # the child holds its own copy
-        # Keep the slave open while we run, so the simulator never reads EIO between the
-        # host's opens; closing it on stop() is what the simulator sees as "unplugged".
-        self._slave = slave
-        return self
 
-    @property
-    def running(self) -> bool:
-        return self.process is not None and self.process.poll() is None
-
-    def stop(self) -> None:
-        """Stop the simulator (SIGTERM, then SIGKILL after 2 s), close the pty and keep its
-        log in :attr:`log` (idempotent)."""
-        proc, self.process = self.process, None
-        if proc is not None:
-            if proc.poll() is None:
-                proc.terminate()
-                try:
-                    proc.wait(timeout=2.0)
-                except subprocess.TimeoutExpired:
-                    proc.kill()
-                    proc.wait()
-            self.returncode = proc.returncode
-        if self._slave is not None:
-            fd, self._slave = self._slave, None
-            try:
-                os.close(fd)
-            except OSError:
-                pass
-        if self._stderr is not None:
-            self._stderr.seek(0)
-            self.log = self._stderr.read()
-            self._stderr.close()
-            self._stderr = None
+    def _command(self, master_fd: int) -> list[str]:
+        return [str(self.simulator), *(["--free-run"] if self.free_run else []),
+                str(self.elf), str(master_fd)]
 
     @property
     def stats(self) -> dict[str, float]:
@@ -180,9 +111,3 @@ class AvrSimRig:
                 fields = (item.split("=", 1) for item in line[len(STATS_PREFIX):].split())
                 return {key: float(value) for key, value in fields}
         return {}
-
-    def __enter__(self) -> AvrSimRig:
-        return self.start()
-
-    def __exit__(self, *exc) -> None:
-        self.stop()

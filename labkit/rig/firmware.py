@@ -22,14 +22,11 @@ from __future__ import annotations
 
 import os
 import shutil
-import subprocess
-import tty
 from pathlib import Path
 
-__all__ = ["FirmwareRig", "FIRMWARE_DIR", "build"]
+from ._process import FIRMWARE_DIR, PtyProcessBoard, make, stale
 
-FIRMWARE_DIR = Path(__file__).resolve().parents[2] / "firmware"
-"""The ``firmware/`` directory of this repository."""
+__all__ = ["FirmwareRig", "FIRMWARE_DIR", "build"]
 
 
 def _sources() -> list[Path]:
@@ -40,20 +37,14 @@ def build(executable: Path | None = None) -> Path:
     """Build the host board with ``make -C firmware host-board`` if it is missing or stale;
     returns its path. Raises :class:`RuntimeError` if make/g++ is missing or fails."""
     executable = Path(executable or FIRMWARE_DIR / "build" / "labkit_board_host")
-    if executable.exists() and all(executable.stat().st_mtime >= s.stat().st_mtime
-                                   for s in _sources()):
+    if not stale(executable, _sources()):
         return executable
     if shutil.which("make") is None or shutil.which(os.environ.get("CXX", "g++")) is None:
         raise RuntimeError("building the host firmware needs make and g++")
-    args = ["make", "-C", str(FIRMWARE_DIR), "host-board",
-            f"BUILD={executable.parent}"]
-    result = subprocess.run(args, capture_output=True, text=True)
-    if result.returncode != 0 or not executable.exists():
-        raise RuntimeError(f"{' '.join(args)} failed:\n{result.stdout}{result.stderr}")
-    return executable
+    return make("host-board", executable, _sources(), executable.parent)
 
 
-class FirmwareRig:
+class FirmwareRig(PtyProcessBoard):
     """The host-compiled firmware on a pty (see the module docstring). A context manager,
     like :class:`~labkit.rig.virtual.VirtualRig`: ``.port`` is the pty to connect to.
 
@@ -82,33 +73,15 @@ class FirmwareRig:
                                              and unplug_after >= 0):
             raise ValueError(f"FirmwareRig: unplug_after must be >= 0 s or None, "
                              f"got {unplug_after!r}")
+        super().__init__()
         self.executable = Path(executable) if executable else None
         self.corrupt, self.seed, self.unplug_after = float(corrupt), seed, unplug_after
-        self.returncode: int | None = None
-        self.port: str | None = None
-        self.process: subprocess.Popen | None = None
-        self._slave: int | None = None
 
-    def start(self) -> FirmwareRig:
-        """Build if needed, open the pty and start the board (it sends INFO at boot)."""
-        if self.process is not None:
-            return self
-        exe = build(self.executable)
-        master, slave = os.openpty()
-        try:
-            tty.setraw(slave)  # before the host opens it: no echo, no line discipline
-            self.port = os.ttyname(slave)
-            self.process = subprocess.Popen([str(exe), *self._fault_args(), str(master)],
-                                            pass_fds=(master,), stdin=subprocess.DEVNULL)
-        except BaseException:
-            os.close(slave)
-            raise
-        finally:
-            os.close(master)  # the child holds its own copy
-        # Keep the slave open while we run, so the board never reads EIO between the
-        # host's opens; closing it on stop() is what the board sees as "unplugged".
-        self._slave = slave
-        return self
+    def _prepare(self) -> None:
+        self.executable = build(self.executable)
+
+    def _command(self, master_fd: int) -> list[str]:
+        return [str(self.executable), *self._fault_args(), str(master_fd)]
 
     def _fault_args(self) -> list[str]:
         args = []
@@ -117,32 +90,3 @@ class FirmwareRig:
         if self.unplug_after is not None:
             args += ["--unplug-after", repr(float(self.unplug_after))]
         return args
-
-    @property
-    def running(self) -> bool:
-        return self.process is not None and self.process.poll() is None
-
-    def stop(self) -> None:
-        """Stop the board (SIGTERM, then SIGKILL after 2 s) and close the pty (idempotent)."""
-        proc, self.process = self.process, None
-        if proc is not None:
-            if proc.poll() is None:
-                proc.terminate()
-                try:
-                    proc.wait(timeout=2.0)
-                except subprocess.TimeoutExpired:
-                    proc.kill()
-                    proc.wait()
-            self.returncode = proc.returncode
-        if self._slave is not None:
-            fd, self._slave = self._slave, None
-            try:
-                os.close(fd)
-            except OSError:
-                pass
-
-    def __enter__(self) -> FirmwareRig:
-        return self.start()
-
-    def __exit__(self, *exc) -> None:
-        self.stop()

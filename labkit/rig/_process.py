@@ -1,0 +1,116 @@
+"""A simulated board that is a child process behind a pseudo-terminal, and its build.
+
+:class:`~labkit.rig.firmware.FirmwareRig` (the C++ core compiled for the host) and
+:class:`~labkit.rig.avrsim.AvrSimRig` (the Uno sketch in simavr) differ only in the
+command they run; the pty, the process's life and its log are here once.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import tempfile
+import tty
+from pathlib import Path
+
+FIRMWARE_DIR = Path(__file__).resolve().parents[2] / "firmware"
+"""The ``firmware/`` directory of this repository."""
+
+
+def stale(product: Path, sources: list[Path]) -> bool:
+    """Whether ``product`` is missing or older than any of ``sources``."""
+    return not product.exists() or any(product.stat().st_mtime < s.stat().st_mtime
+                                       for s in sources)
+
+
+def make(target: str, product: Path, sources: list[Path], build_dir: Path) -> Path:
+    """``make -C firmware TARGET BUILD=build_dir`` if ``product`` is stale; returns it.
+    Raises :class:`RuntimeError` with make's output if the build fails."""
+    if stale(product, sources):
+        args = ["make", "-C", str(FIRMWARE_DIR), target, f"BUILD={build_dir}"]
+        result = subprocess.run(args, capture_output=True, text=True)
+        if result.returncode != 0 or not product.exists():
+            raise RuntimeError(f"{' '.join(args)} failed:\n{result.stdout}{result.stderr}")
+    return product
+
+
+class PtyProcessBoard:
+    """A board process whose serial port is a pty: ``.port`` is the device to connect to.
+
+    Subclasses give :meth:`_command` (the argv, told the pty master's file descriptor)
+    and may build in :meth:`_prepare`. A context manager; :meth:`stop` is idempotent and
+    leaves the process's exit status in ``returncode`` and its stderr in ``log``.
+    """
+
+    def __init__(self) -> None:
+        self.returncode: int | None = None
+        self.port: str | None = None
+        self.process: subprocess.Popen | None = None
+        self.log = ""              # the process's stderr, after stop()
+        self._slave: int | None = None
+        self._stderr = None
+
+    def _prepare(self) -> None:
+        """Build what :meth:`_command` runs (default: nothing)."""
+
+    def _command(self, master_fd: int) -> list[str]:
+        raise NotImplementedError
+
+    def start(self):
+        """Build if needed, open the pty and start the board (it sends INFO at boot)."""
+        if self.process is not None:
+            return self
+        self._prepare()
+        master, slave = os.openpty()
+        self._stderr = tempfile.TemporaryFile(mode="w+", prefix="labkit-board-")
+        try:
+            tty.setraw(slave)  # before the host opens it: no echo, no line discipline
+            self.port = os.ttyname(slave)
+            self.process = subprocess.Popen(self._command(master), pass_fds=(master,),
+                                            stdin=subprocess.DEVNULL,
+                                            stdout=subprocess.DEVNULL, stderr=self._stderr)
+        except BaseException:
+            os.close(slave)
+            self._stderr.close()
+            self._stderr = None
+            raise
+        finally:
+            os.close(master)  # the child holds its own copy
+        # Keep the slave open while we run, so the board never reads EIO between the
+        # host's opens; closing it on stop() is what the board sees as "unplugged".
+        self._slave = slave
+        return self
+
+    @property
+    def running(self) -> bool:
+        return self.process is not None and self.process.poll() is None
+
+    def stop(self) -> None:
+        """Stop the board (SIGTERM, then SIGKILL after 2 s), close the pty, keep its log."""
+        proc, self.process = self.process, None
+        if proc is not None:
+            if proc.poll() is None:
+                proc.terminate()
+                try:
+                    proc.wait(timeout=2.0)
+                except subprocess.TimeoutExpired:
+                    proc.kill()
+                    proc.wait()
+            self.returncode = proc.returncode
+        if self._slave is not None:
+            fd, self._slave = self._slave, None
+            try:
+                os.close(fd)
+            except OSError:
+                pass
+        if self._stderr is not None:
+            self._stderr.seek(0)
+            self.log = self._stderr.read()
+            self._stderr.close()
+            self._stderr = None
+
+    def __enter__(self):
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
