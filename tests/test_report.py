@@ -24,15 +24,14 @@ def twice(tmp_path_factory):
     files_b = build(b)
     output, _ = cli.communicate(timeout=600)
     assert cli.returncode == 0, f"labkit report failed:\n{output}"
-    files_a = [a / p.relative_to(b) for p in files_b]
-    return a, files_a, b, files_b
+    return a, sorted(a.iterdir()), b, files_b  # a: what the command left in its folder
 
 
 def test_two_builds_give_the_same_files_byte_for_byte(twice):
     a, files_a, b, files_b = twice
-    names = [p.relative_to(a) for p in files_a]
-    assert names == [p.relative_to(b) for p in files_b]
-    assert sorted(p.name for p in a.iterdir()) == sorted(str(n) for n in names)
+    names = [p.relative_to(b) for p in files_b]  # the files build() says it wrote
+    assert sorted(p.relative_to(a) for p in files_a) == sorted(names)
+    assert sorted(p.name for p in b.iterdir()) == sorted(str(n) for n in names)
     for name in names:
         assert (a / name).read_bytes() == (b / name).read_bytes(), name
     kinds = {p.suffix for p in files_a}
@@ -40,7 +39,7 @@ def test_two_builds_give_the_same_files_byte_for_byte(twice):
 
 
 def test_readme_lists_every_file_and_its_notebook(twice):
-    a, files, _, _ = twice
+    a, _, _, files = twice
     readme = (a / "README.md").read_text()
     for path in files:
         if path.name != "README.md":
