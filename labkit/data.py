@@ -283,10 +283,16 @@ class Dataset:
 
 
 class DatasetWriter:
-    """Write a recording sample by sample, each line flushed to disk as it arrives.
+    """Write a recording sample by sample, each line on disk as it arrives.
 
     >>> with DatasetWriter("run.csv", ["t", "u", "y"], header) as w:   # doctest: +SKIP
     ...     w.write(0.0, 1.0, 0.0)
+
+    Only whole lines reach the file: each row is one ``os.write`` of its line, and a write
+    the disk cuts short (full, quota, file-size limit) is undone by truncating the file
+    back to the last whole row before the ``OSError`` is raised. So whatever happens,
+    the file loads with :func:`load` and holds the rows written before the failure
+    (``rows`` counts them).
     """
 
     def __init__(self, path, columns: list[str], header: dict) -> None:
@@ -296,37 +302,53 @@ class DatasetWriter:
                                f"missing {', '.join(missing)}", path=path)
         self.path, self.columns = Path(path), list(columns)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._file = self.path.open("w", encoding="utf-8", newline="\n")
-        for key, value in header.items():
-            self._file.write(f"# {key}: {json.dumps(value, ensure_ascii=False)}\n")
-        self._file.write(",".join(self.columns) + "\n")
-        self._file.flush()
         self.rows = 0
+        self._fd: int | None = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+        self._size = 0
+        lines = [f"# {key}: {_header_json(value)}\n" for key, value in header.items()]
+        self._append("".join(lines) + ",".join(self.columns) + "\n")
+
+    def _append(self, text: str) -> None:
+        """One whole piece of text at the end of the file, or none of it (OSError)."""
+        if self._fd is None:
+            raise ValueError(f"{self.path} is closed")
+        data = text.encode("utf-8")
+        done = 0
+        try:
+            while done < len(data):
+                done += os.write(self._fd, data[done:])
+        except OSError:
+            try:
+                os.ftruncate(self._fd, self._size)  # back to the last whole row
+            except OSError:
+                pass
+            raise
+        self._size += done
 
     def write(self, *values: float) -> None:
-        """Append one sample (one value per column) and flush it."""
+        """Append one sample (one value per column)."""
         if len(values) != len(self.columns):
             raise ValueError(f"expected {len(self.columns)} values ({', '.join(self.columns)}), "
                              f"got {len(values)}")
-        self._file.write(",".join(_fmt(v) for v in values) + "\n")
-        self._file.flush()
+        self._append(",".join(_fmt(v) for v in values) + "\n")
         self.rows += 1
 
     def write_block(self, rows: np.ndarray) -> None:
-        """Append many samples at once (shape (n, columns)) and flush."""
+        """Append many samples at once (shape (n, columns))."""
         rows = np.asarray(rows, dtype=float)
         buf = io.StringIO()
         np.savetxt(buf, rows, fmt="%.10g", delimiter=",")
-        self._file.write(buf.getvalue().replace("e+", "e"))
-        self._file.flush()
+        self._append(buf.getvalue().replace("e+", "e"))
         self.rows += rows.shape[0]
 
     def close(self) -> None:
-        """Flush and close the file (safe to call twice)."""
-        if not self._file.closed:
-            self._file.flush()
-            os.fsync(self._file.fileno())
-            self._file.close()
+        """Sync and close the file (safe to call twice; closes even if the sync fails)."""
+        fd, self._fd = self._fd, None
+        if fd is not None:
+            try:
+                os.fsync(fd)
+            finally:
+                os.close(fd)
 
     def __enter__(self) -> DatasetWriter:
         return self
@@ -379,17 +401,22 @@ def load(name_or_path, **kwargs) -> Dataset:
 
 def _read(path: Path) -> Dataset:
     raw_bytes = path.read_bytes()
-    try:
-        text = raw_bytes.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise DatasetError(f"not a UTF-8 text file ({exc.reason} at byte {exc.start})",
-                           path=path, line=raw_bytes.count(b"\n", 0, exc.start) + 1) from None
-    lines = text.splitlines()
-    if not text.strip():
+    if raw_bytes.startswith(b"\xef\xbb\xbf"):  # a UTF-8 byte-order mark (Excel, Notepad)
+        raw_bytes = raw_bytes[3:]
+    if not raw_bytes.strip():
         raise DatasetError("the file is empty", path=path)
-    head, k = {}, 0
-    while k < len(lines) and lines[k].startswith("#"):
-        head.update(_parse_header_line(lines[k], path, k + 1))
+    # The header and the column row are decoded as text; the table, which may be hundreds
+    # of megabytes, goes to the CSV parser as bytes (no line objects in between).
+    head, k, offset, lines = {}, 0, 0, []
+    while offset < len(raw_bytes):
+        end = raw_bytes.find(b"\n", offset)
+        end = len(raw_bytes) if end < 0 else end
+        line = _decode_line(raw_bytes, offset, end, path, k + 1)
+        lines.append(line)
+        offset = end + 1
+        if not line.startswith("#"):
+            break
+        head.update(_parse_header_line(line, path, k + 1))
         k += 1
     if "labkit-dataset" not in head:
         raise DatasetError("no '# labkit-dataset: 1' header line: not a labkit dataset (see "
@@ -406,11 +433,75 @@ def _read(path: Path) -> Dataset:
                            f"({lines[k].strip()!r}); the table starts with a row naming the "
                            "columns, e.g. t,u,y", path=path, line=header_line)
     _check_names(names, path, header_line)
-    rows = lines[header_line:]
-    while rows and not rows[-1].strip():  # blank lines at the end of the file are harmless
-        rows.pop()
-    if not rows:
+    body = raw_bytes[offset:].rstrip()  # blank lines at the end of the file are harmless
+    if not body:
         raise DatasetError("the table has a header but no samples", path=path, line=header_line)
+    arrays = _parse_table_fast(body, names)
+    if arrays is None:  # something is wrong: find what and where, line by line
+        arrays = _parse_table_text(body, names, path, header_line)
+    units = head.get("units")
+    arrays = _check_columns(arrays, units, path=path, first_line=header_line + 1)
+    declared = head.get("sample_time")
+    if declared is not None:
+        actual = (arrays["t"][-1] - arrays["t"][0]) / (arrays["t"].size - 1)
+        if not isinstance(declared, int | float) or declared <= 0 or \
+                abs(actual - declared) > _TIME_RTOL * declared:
+            raise DatasetError(f"sample_time in the metadata is {declared!r} s but the time "
+                               f"column steps by {actual:.6g} s", path=path,
+                               line=_header_line_of(lines, "sample_time"))
+    known = {"labkit-dataset", "name", "description", "sample_time", "units", "source", "how",
+             "rig"}
+    extra_cols = [c for c in names if c not in ("t", "u", "y", "r")]
+    return Dataset(t=arrays["t"], u=arrays["u"], y=arrays["y"], r=arrays.get("r"), units=units,
+                   name=head.get("name") or path.stem, description=head.get("description", ""),
+                   source=head.get("source", ""), how=head.get("how", ""),
+                   rig=head.get("rig") or {}, extra={c: arrays[c] for c in extra_cols},
+                   meta={k: v for k, v in head.items() if k not in known})
+
+
+def _decode_line(data: bytes, start: int, end: int, path: Path, number: int) -> str:
+    try:
+        return data[start:end].decode("utf-8").rstrip("\r")
+    except UnicodeDecodeError as exc:
+        raise DatasetError(f"not a UTF-8 text file ({exc.reason} at byte {start + exc.start})",
+                           path=path, line=number) from None
+
+
+_NAN_TEXT = ["nan", "NaN", "NAN", "Nan"]
+
+
+def _parse_table_fast(body: bytes, names: list[str]) -> dict[str, np.ndarray] | None:
+    """The table as float columns, or None if any line breaks a rule (then
+    :func:`_parse_table_text` finds which). Vectorised: a 200 MB recording in seconds."""
+    buf = np.frombuffer(body, dtype=np.uint8)
+    newlines = np.flatnonzero(buf == 10)
+    commas = np.flatnonzero(buf == 44)
+    per_line = np.bincount(np.searchsorted(newlines, commas), minlength=newlines.size + 1)
+    del buf, commas
+    if np.any(per_line != len(names) - 1):
+        return None
+    try:
+        table = pd.read_csv(io.BytesIO(body), header=None, names=names, dtype=np.float64,
+                            engine="c", keep_default_na=False, na_values=_NAN_TEXT,
+                            skip_blank_lines=False, index_col=False, skipinitialspace=True)
+    except (ValueError, pd.errors.ParserError):
+        return None
+    arrays = {col: table[col].to_numpy(dtype=float) for col in names}
+    if not np.isfinite(arrays["t"]).all() or any(np.isinf(a).any() for a in arrays.values()):
+        return None
+    return arrays
+
+
+def _parse_table_text(body: bytes, names: list[str], path: Path,
+                      header_line: int) -> dict[str, np.ndarray]:
+    """The table line by line, raising DatasetError at the first line or cell that breaks
+    a rule (the slow path, for a file :func:`_parse_table_fast` refused)."""
+    try:
+        rows = body.decode("utf-8").split("\n")
+    except UnicodeDecodeError as exc:
+        raise DatasetError(f"not a UTF-8 text file ({exc.reason})", path=path,
+                           line=header_line + 1 + body.count(b"\n", 0, exc.start)) from None
+    rows = [row.rstrip("\r") for row in rows]
     # Count the values on each line here: pandas silently turns an extra value in the
     # first row into an index column, shifting every column by one.
     for i, row in enumerate(rows):
@@ -422,9 +513,8 @@ def _read(path: Path) -> Dataset:
             raise DatasetError(f"the line has {n_values} values but the header names "
                                f"{len(names)} columns ({', '.join(names)})",
                                path=path, line=header_line + 1 + i)
-    body = "\n".join(rows)
     try:
-        raw = pd.read_csv(io.StringIO(body), header=None, names=names, dtype=str,
+        raw = pd.read_csv(io.StringIO("\n".join(rows)), header=None, names=names, dtype=str,
                           keep_default_na=False, skip_blank_lines=False, engine="c")
     except pd.errors.ParserError as exc:
         raise DatasetError(_parser_message(str(exc), header_line), path=path) from None
@@ -446,24 +536,19 @@ def _read(path: Path) -> Dataset:
             raise DatasetError(f"the value {what}", path=path, line=header_line + 1 + i,
                                column=col)
         arrays[col] = values
-    units = head.get("units")
-    arrays = _check_columns(arrays, units, path=path, first_line=header_line + 1)
-    declared = head.get("sample_time")
-    if declared is not None:
-        actual = (arrays["t"][-1] - arrays["t"][0]) / (arrays["t"].size - 1)
-        if not isinstance(declared, int | float) or declared <= 0 or \
-                abs(actual - declared) > _TIME_RTOL * declared:
-            raise DatasetError(f"sample_time in the metadata is {declared!r} s but the time "
-                               f"column steps by {actual:.6g} s", path=path,
-                               line=_header_line_of(lines, "sample_time"))
-    known = {"labkit-dataset", "name", "description", "sample_time", "units", "source", "how",
-             "rig"}
-    extra_cols = [c for c in names if c not in ("t", "u", "y", "r")]
-    return Dataset(t=arrays["t"], u=arrays["u"], y=arrays["y"], r=arrays.get("r"), units=units,
-                   name=head.get("name") or path.stem, description=head.get("description", ""),
-                   source=head.get("source", ""), how=head.get("how", ""),
-                   rig=head.get("rig") or {}, extra={c: arrays[c] for c in extra_cols},
-                   meta={k: v for k, v in head.items() if k not in known})
+    return arrays
+
+
+def _header_json(value) -> str:
+    """A metadata value as one line of JSON: the line breaks a reader may split on
+    (U+0085, U+2028, U+2029) escaped; NaN and infinities refused (not JSON)."""
+    text = json.dumps(value, ensure_ascii=False, allow_nan=False)
+    return text.replace("\x85", "\\u0085").replace("\u2028", "\\u2028").replace(
+        "\u2029", "\\u2029")
+
+
+def _reject_constant(name: str):
+    raise ValueError(f"{name} is not a JSON number (write a finite number, or null)")
 
 
 def _parse_header_line(line: str, path: Path, number: int) -> dict:
@@ -475,10 +560,16 @@ def _parse_header_line(line: str, path: Path, number: int) -> dict:
         raise DatasetError(f"metadata lines must read '# key: value', got {line!r}",
                            path=path, line=number)
     try:
-        return {key.strip(): json.loads(value)}
+        return {key.strip(): json.loads(value, parse_constant=_reject_constant)}
     except json.JSONDecodeError as exc:
         raise DatasetError(f"the value of '{key.strip()}' is not valid JSON ({exc.msg}): "
-                           f"{value.strip()!r}", path=path, line=number) from None
+                           f"{value.strip()[:80]!r}", path=path, line=number) from None
+    except ValueError as exc:  # NaN, Infinity
+        raise DatasetError(f"the value of '{key.strip()}': {exc}", path=path,
+                           line=number) from None
+    except RecursionError:
+        raise DatasetError(f"the value of '{key.strip()}' is nested too deeply to be metadata",
+                           path=path, line=number) from None
 
 
 def _check_names(names: list[str], path, line: int) -> None:

@@ -402,8 +402,11 @@ class LivePlot(Dashboard):
     """A two-panel plot that fills in while a recording arrives.
 
     Pass it as ``live=`` to the rig's experiments (:meth:`labkit.rig.Rig.step_test` and
-    friends): it is called with every sample and redraws at most every ``refresh``
-    seconds, so a 1 kHz stream costs the host a few redraws a second, not a thousand.
+    friends): it is called with every sample, which only stores it (a few µs), and it
+    redraws from what it has at a bounded rate — at most every ``refresh`` seconds, and
+    never more than a quarter of the time (a redraw that took 80 ms waits 240 ms for the
+    next). So a slow laptop draws less often instead of falling behind; and since the
+    board runs the experiment on its own clock, the plot cannot change what it records.
 
     Parameters
     ----------
@@ -412,7 +415,7 @@ class LivePlot(Dashboard):
     y_label, u_label : str
         Axis labels with units.
     refresh : float
-        Seconds between redraws.
+        Shortest time between redraws (s).
     """
 
     def __init__(self, duration: float, *, y_label: str = "speed ω (rad/s)",
@@ -428,28 +431,40 @@ class LivePlot(Dashboard):
         self.ax_u.set(ylabel=u_label, xlabel="time t (s)")
         self.ax_y.legend(loc="upper left")
         self.refresh = refresh
-        self.rows: list[tuple[float, float, float, float]] = []
-        self._last = -math.inf
+        self._buffer = np.empty((1024, 4))
+        self.count = 0
+        self.draws = 0
+        self._next = -math.inf
         super().__init__({}, fig, [self.line_r, self.line_y, self.line_u])
 
+    @property
+    def rows(self) -> np.ndarray:
+        """The samples received so far, shape (n, 4): t, u, y, r."""
+        return self._buffer[:self.count]
+
     def __call__(self, t: float, u: float, y: float, r: float) -> None:
-        """Add one sample (s, input, output, reference); redraw if ``refresh`` has passed."""
-        self.rows.append((t, u, y, r))
+        """Add one sample (s, input, output, reference); redraw if it is time to."""
+        if self.count == len(self._buffer):
+            self._buffer = np.concatenate([self._buffer, np.empty_like(self._buffer)])
+        self._buffer[self.count] = (t, u, y, r)
+        self.count += 1
         now = time.perf_counter()
-        if now - self._last >= self.refresh:
-            self._last = now
+        if now >= self._next:
             self.update()
+            cost = time.perf_counter() - now
+            self._next = time.perf_counter() + max(self.refresh, 3.0 * cost)
 
     def finish(self) -> None:
         """Draw every sample received (the experiment calls this at the end)."""
-        self.ax_y.set_title(f"recorded {len(self.rows)} samples")
+        self.ax_y.set_title(f"recorded {self.count} samples")
         self.restyle(self.ax_y)
         self.update()
 
     def redraw(self, **_values) -> None:
-        if not self.rows:
+        if not self.count:
             return
-        t, u, y, r = np.array(self.rows).T
+        self.draws += 1
+        t, u, y, r = self.rows.T.copy()  # a snapshot: the buffer may grow meanwhile
         self.line_r.set_data(t, r)
         self.line_y.set_data(t, y)
         self.line_u.set_data(t, u)

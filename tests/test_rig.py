@@ -223,14 +223,19 @@ def test_relay_test_on_the_virtual_rig_agrees_with_the_model():
     assert gains.kp > 0 and gains.ki > 0
 
 
-def test_relay_test_needs_a_protocol_1_1_board_and_good_settings():
-    with connect("virtual", speed=5, minor=0) as rig:
-        assert (rig.info.major, rig.info.minor) == (1, 0)
-        with pytest.raises(RigError, match=r"relay_test needs .*1\.1.*speaks 1\.0.*firmware/"):
-            rig.relay_test(3.0, 200.0, 0.5)
-        data = rig.step_test(3.0, 0.1)  # a 1.1 host still runs everything else on a 1.0 board
-        assert len(data) == 101
-        rig.command(p.SetVoltage(volts=0.0))
+def test_experiments_need_a_protocol_1_2_board_and_good_settings():
+    """Before 1.2 the host timed the experiment: an older board gets a message naming the
+    firmware to flash, before anything is sent; the rest of the link still works."""
+    for minor in (0, 1):
+        with connect("virtual", speed=5, minor=minor) as rig:
+            assert (rig.info.major, rig.info.minor) == (1, minor)
+            with pytest.raises(RigError, match=rf"relay_test needs .*1\.2.*speaks 1\.{minor}"
+                                               r".*firmware/"):
+                rig.relay_test(3.0, 200.0, 0.5)
+            with pytest.raises(RigError, match=r"step_test needs .*1\.2.*firmware/"):
+                rig.step_test(3.0, 0.1)
+            assert rig.board.applied == 0.0 and rig.board.mode == p.MODE_OFF
+            rig.command(p.SetVoltage(volts=0.0))
     with connect("virtual", speed=5) as rig:
         with pytest.raises(ValueError, match="amplitude must be > 0"):
             rig.relay_test(0.0, 200.0, 0.5)

@@ -8,7 +8,21 @@ namespace labkit {
 namespace {
 
 bool finite(float x) { return !isnan(x) && !isinf(x); }
-float clip(float x, float lo, float hi) { return x < lo ? lo : (x > hi ? hi : x); }
+// The supply clip. NaN maps to 0 V: no arithmetic the board does may reach the bridge
+// as NaN (on an AVR, converting NaN to the PWM's int is undefined behaviour).
+float clip(float x, float lo, float hi) {
+    if (isnan(x)) return 0.0f;
+    return x < lo ? lo : (x > hi ? hi : x);
+}
+
+// xorshift32 (Marsaglia): the plan's pseudo-random levels, bit for bit as
+// labkit.rig.plan.prbs_levels computes them on the host.
+uint32_t xorshift32(uint32_t& s) {
+    s ^= s << 13;
+    s ^= s >> 17;
+    s ^= s << 5;
+    return s;
+}
 void saturating_inc(uint16_t& n) { if (n != 0xFFFF) ++n; }
 
 }  // namespace
@@ -28,7 +42,11 @@ Board::Board(TxSink& tx, const BoardConfig& config)
     : tx_(tx), config_(config), mode_(MODE_OFF), latched_(false), saturated_(false),
       streaming_(false), decimation_(1), decim_count_(0), voltage_(0.0f), reference_(0.0f),
       gains_set_(false), relay_set_(false), u_(0.0f), last_cmd_us_(0), tx_seq_(0),
-      tx_dropped_(0), rx_foreign_(0), ticks_(0) {
+      tx_dropped_(0), rx_foreign_(0), ticks_(0), plan_mode_(MODE_OFF), plan_ticks_(0),
+      plan_decimation_(1), plan_levels_(0), plan_levels_set_(0), prbs_hold_(0), prbs_seed_(0),
+      prbs_level_(0.0f), prbs_offset_(0.0f), plan_ready_(false), plan_pending_(false),
+      plan_state_(PLAN_IDLE), plan_reason_(0), plan_tick_(0), plan_start_us_(0),
+      plan_next_(0), prbs_state_(0) {
 }
 
 void Board::boot(uint32_t now_us) {
@@ -41,6 +59,7 @@ uint8_t Board::flags() const {
     if (latched_) f |= FLAG_WATCHDOG;
     if (mode_ == MODE_OFF) f |= FLAG_STOPPED;
     if (saturated_) f |= FLAG_SATURATED;
+    if (plan_state_ == PLAN_RUNNING) f |= FLAG_PLAN;
     return f;
 }
 
@@ -71,11 +90,21 @@ void Board::enter_off() {
 void Board::handle(const Frame& f, uint32_t now_us) {
     (void)now_us;
     const uint8_t* b = f.body;
+    // While a plan runs the board follows the plan alone: what would change it is refused
+    // (busy); STOP and SET_MODE end it (below).
+    if (plan_busy() && (f.type == MSG_SET_VOLTAGE || f.type == MSG_SET_REFERENCE ||
+                        f.type == MSG_SET_GAINS || f.type == MSG_SET_RELAY ||
+                        f.type == MSG_STREAM || f.type == MSG_SET_PLAN ||
+                        f.type == MSG_PLAN_LEVEL || f.type == MSG_RUN_PLAN)) {
+        send_ack(f.type, ACK_BUSY);
+        return;
+    }
     switch (f.type) {
         case MSG_HELLO:
             send_info();
             break;
         case MSG_SET_MODE:
+            if (plan_busy()) end_plan(PLAN_ABORTED, PLAN_BY_HOST);
             if (latched_) { send_ack(f.type, ACK_REFUSED); break; }
             handle_set_mode(b[0]);
             break;
@@ -101,11 +130,17 @@ void Board::handle(const Frame& f, uint32_t now_us) {
             const uint8_t aw = b[24];
             // As labkit.controllers.PID accepts them: finite values, N >= 0 (0 = no
             // filter), u_min < u_max, anti_windup 0 or 1.
+            // And, which Python's float64 does not need: every coefficient the law uses
+            // finite in float (kd = 3e38 or N = 1e-40 overflow here); refused gains
+            // leave the previous ones in place.
             const bool ok = finite(kp) && finite(ki) && finite(kd) && finite(n) && n >= 0.0f &&
                             finite(lo) && finite(hi) && lo < hi && aw <= 1;
             if (!ok) { send_ack(f.type, ACK_BAD_VALUE); break; }
-            pid_.configure(kp, ki, kd, n, 1.0f / static_cast<float>(config_.tick_hz),
-                           true, lo, true, hi, aw == 1);
+            Pid<float> candidate;
+            candidate.configure(kp, ki, kd, n, 1.0f / static_cast<float>(config_.tick_hz),
+                                true, lo, true, hi, aw == 1);
+            if (!candidate.coefficients_finite()) { send_ack(f.type, ACK_BAD_VALUE); break; }
+            pid_ = candidate;
             pid_.reset();  // new gains start the controller at rest
             gains_set_ = true;
             send_ack(f.type, ACK_OK);
@@ -113,6 +148,18 @@ void Board::handle(const Frame& f, uint32_t now_us) {
         }
         case MSG_SET_RELAY:
             handle_set_relay(b);
+            break;
+        case MSG_SET_PLAN:
+            handle_set_plan(b);
+            break;
+        case MSG_PLAN_LEVEL:
+            handle_plan_level(b);
+            break;
+        case MSG_RUN_PLAN:
+            handle_run_plan();
+            break;
+        case MSG_PLAN_QUERY:
+            send_plan_event();
             break;
         case MSG_STREAM: {
             const uint8_t on = b[0];
@@ -135,6 +182,7 @@ void Board::handle(const Frame& f, uint32_t now_us) {
             send_ack(f.type, ACK_OK);
             break;
         case MSG_STOP:
+            if (plan_busy()) end_plan(PLAN_ABORTED, PLAN_BY_HOST);
             enter_off();
             send_ack(f.type, ACK_OK);
             break;
@@ -172,9 +220,115 @@ void Board::handle_set_relay(const uint8_t* b) {
     send_ack(MSG_SET_RELAY, ACK_OK);
 }
 
+void Board::handle_set_plan(const uint8_t* b) {
+    const uint8_t mode = b[0];
+    const uint32_t ticks = get_u32(b + 1);
+    const uint16_t dec = get_u16(b + 5);
+    const uint8_t levels = b[7];
+    const uint16_t hold = get_u16(b + 8);
+    const uint32_t seed = get_u32(b + 10);
+    const float level = get_f32(b + 14), offset = get_f32(b + 18);
+    // A plan drives one target from tick 0: either up to 16 levels (the first at tick 0)
+    // or pseudo-random levels offset ± level held for `hold` ticks (seed != 0).
+    const bool target_ok = hold == 0 ? (levels >= 1 && levels <= MAX_PLAN_LEVELS)
+        : (levels == 0 && seed != 0 && finite(level) && finite(offset) &&
+           finite(offset + level) && finite(offset - level));
+    const bool ok = mode >= MODE_OPEN_LOOP && mode <= MODE_RELAY && ticks >= 1 && dec >= 1 &&
+                    target_ok && (mode != MODE_PID || gains_set_) &&
+                    (mode != MODE_RELAY || relay_set_);
+    plan_ready_ = false;
+    if (!ok) { send_ack(MSG_SET_PLAN, ACK_BAD_VALUE); return; }
+    plan_mode_ = mode;
+    plan_ticks_ = ticks;
+    plan_decimation_ = dec;
+    plan_levels_ = levels;
+    plan_levels_set_ = 0;
+    prbs_hold_ = hold;
+    prbs_seed_ = seed;
+    prbs_level_ = level;
+    prbs_offset_ = offset;
+    plan_ready_ = (levels == 0);
+    send_ack(MSG_SET_PLAN, ACK_OK);
+}
+
+void Board::handle_plan_level(const uint8_t* b) {
+    const uint8_t index = b[0];
+    const uint32_t at = get_u32(b + 1);
+    const float value = get_f32(b + 5);
+    // In order, the first at tick 0, times not decreasing and inside the plan.
+    const bool ok = index == plan_levels_set_ && index < plan_levels_ && finite(value) &&
+                    at < plan_ticks_ && (index == 0 ? at == 0 : at >= levels_[index - 1].at);
+    if (!ok) { send_ack(MSG_PLAN_LEVEL, ACK_BAD_VALUE); return; }
+    levels_[index].at = at;
+    levels_[index].value = value;
+    ++plan_levels_set_;
+    plan_ready_ = (plan_levels_set_ == plan_levels_);
+    send_ack(MSG_PLAN_LEVEL, ACK_OK);
+}
+
+void Board::handle_run_plan() {
+    if (latched_) { send_ack(MSG_RUN_PLAN, ACK_REFUSED); return; }
+    if (!plan_ready_) { send_ack(MSG_RUN_PLAN, ACK_BAD_VALUE); return; }
+    plan_pending_ = true;  // starts at the next tick, on the board's clock
+    send_ack(MSG_RUN_PLAN, ACK_OK);
+}
+
+void Board::start_plan(uint32_t now_us) {
+    plan_pending_ = false;
+    plan_ready_ = false;  // a plan runs once; the host sends it again to repeat it
+    plan_state_ = PLAN_RUNNING;
+    plan_reason_ = 0;
+    plan_tick_ = 0;
+    plan_start_us_ = now_us;
+    plan_next_ = 0;
+    prbs_state_ = prbs_seed_;
+    if (plan_mode_ == MODE_PID && mode_ != MODE_PID) pid_.reset();
+    if (plan_mode_ == MODE_RELAY && mode_ != MODE_RELAY) relay_.reset();
+    mode_ = static_cast<Mode>(plan_mode_);
+    streaming_ = true;
+    decimation_ = plan_decimation_;
+    decim_count_ = static_cast<uint16_t>(plan_decimation_ - 1);  // tick 0 is sent
+    send_plan_event();
+}
+
+void Board::plan_target() {
+    float target;
+    if (prbs_hold_ > 0) {
+        if (plan_tick_ % prbs_hold_ != 0) return;
+        const bool high = (xorshift32(prbs_state_) >> 31) != 0;
+        target = high ? prbs_offset_ + prbs_level_ : prbs_offset_ - prbs_level_;
+    } else {
+        if (plan_next_ >= plan_levels_ || levels_[plan_next_].at > plan_tick_) return;
+        while (plan_next_ < plan_levels_ && levels_[plan_next_].at <= plan_tick_) ++plan_next_;
+        target = levels_[plan_next_ - 1].value;
+    }
+    if (plan_mode_ == MODE_OPEN_LOOP) voltage_ = target;
+    else reference_ = target;
+}
+
+void Board::end_plan(uint8_t state, uint8_t reason) {
+    plan_pending_ = false;
+    if (plan_state_ != PLAN_RUNNING) return;
+    plan_state_ = state;
+    plan_reason_ = reason;
+    enter_off();
+    streaming_ = false;
+    send_plan_event();
+}
+
+void Board::send_plan_event() {
+    uint8_t body[10];
+    body[0] = plan_state_;
+    body[1] = plan_reason_;
+    put_u32(body + 2, plan_start_us_);
+    put_u32(body + 6, plan_tick_);
+    send(MSG_PLAN_EVENT, body, sizeof body);
+}
+
 void Board::trip_watchdog() {
     enter_off();
     latched_ = true;
+    end_plan(PLAN_ABORTED, PLAN_BY_WATCHDOG);
     send_status();
 }
 
@@ -185,6 +339,9 @@ float Board::tick(float y, uint32_t now_us) {
     if (!latched_ && since >= static_cast<int32_t>(config_.watchdog_us)) {
         trip_watchdog();
     }
+    if (plan_pending_) start_plan(now_us);
+    const bool in_plan = plan_state_ == PLAN_RUNNING;
+    if (in_plan) plan_target();
     bool sat = false;
     float u = 0.0f;
     float r = 0.0f;
@@ -197,6 +354,9 @@ float Board::tick(float y, uint32_t now_us) {
         r = reference_;
         u = relay_.update(r - y);
     }
+    // A law that overflowed (inf - inf in extreme gains) restarts at rest; the tick
+    // applies 0 V.
+    if (mode_ == MODE_PID && !(finite(u) && pid_.state_finite())) pid_.reset();
     // Whatever the mode, the bridge cannot give more than its supply.
     const float u_supply = clip(u, config_.u_min, config_.u_max);
     if (u_supply != u) sat = true;
@@ -213,6 +373,7 @@ float Board::tick(float y, uint32_t now_us) {
         body[16] = flags();
         send(MSG_SAMPLE, body, sizeof body);
     }
+    if (in_plan && ++plan_tick_ >= plan_ticks_) end_plan(PLAN_DONE, 0);
     return u;
 }
 

@@ -60,11 +60,21 @@ public:
     uint16_t tx_dropped() const { return tx_dropped_; }
     uint16_t tx_seq() const { return tx_seq_; }
     uint32_t ticks() const { return ticks_; }
+    uint8_t plan_state() const { return plan_state_; }
+    uint32_t plan_tick() const { return plan_tick_; }
 
 private:
     void handle(const Frame& f, uint32_t now_us);
     void handle_set_mode(uint8_t mode);
     void handle_set_relay(const uint8_t* body);
+    void handle_set_plan(const uint8_t* body);
+    void handle_plan_level(const uint8_t* body);
+    void handle_run_plan();
+    bool plan_busy() const { return plan_state_ == PLAN_RUNNING || plan_pending_; }
+    void start_plan(uint32_t now_us);
+    void plan_target();
+    void end_plan(uint8_t state, uint8_t reason);
+    void send_plan_event();
     void enter_off();
     bool send(uint8_t type, const uint8_t* body, size_t len);
     void send_info();
@@ -94,6 +104,28 @@ private:
     uint16_t tx_dropped_;
     uint16_t rx_foreign_;  // well-formed frames that are not host commands
     uint32_t ticks_;
+
+    // The plan (protocol 1.2): what the board applies at its own ticks while the host
+    // only records. Configured by SET_PLAN and PLAN_LEVEL, started by RUN_PLAN.
+    struct Level { uint32_t at; float value; };
+    uint8_t plan_mode_;          // MODE_OPEN_LOOP (target: voltage), MODE_PID or MODE_RELAY
+                                 // (target: reference)
+    uint32_t plan_ticks_;        // length in ticks
+    uint16_t plan_decimation_;   // a SAMPLE every this many plan ticks, from tick 0
+    uint8_t plan_levels_;        // levels expected
+    uint8_t plan_levels_set_;    // levels received (in order)
+    uint16_t prbs_hold_;         // ticks per random level (0: the levels give the target)
+    uint32_t prbs_seed_;
+    float prbs_level_, prbs_offset_;
+    Level levels_[MAX_PLAN_LEVELS];
+    bool plan_ready_;            // configured completely
+    bool plan_pending_;          // RUN_PLAN received: starts at the next tick
+    uint8_t plan_state_;         // PLAN_IDLE, _RUNNING, _DONE, _ABORTED
+    uint8_t plan_reason_;
+    uint32_t plan_tick_;         // ticks run of the current (or last) plan
+    uint32_t plan_start_us_;     // board time of its tick 0
+    uint8_t plan_next_;          // next level to apply
+    uint32_t prbs_state_;        // xorshift32
 };
 
 }  // namespace labkit

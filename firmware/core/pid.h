@@ -67,11 +67,25 @@ public:
         return u;
     }
 
+    // Whether every coefficient the law multiplies by is finite in T: kp, a, c and ki*Ts.
+    // Finite gains can still overflow here in float (N = 1e-40 makes 1/N infinite,
+    // kd = 3e38 makes kd/Ts infinite); the board refuses such gains.
+    bool coefficients_finite() const {
+        return finite(kp_) && finite(a_) && finite(c_) && finite(ki_ * Ts_);
+    }
+
+    // Whether the state is finite: an integral or filtered derivative that overflowed
+    // would hold the output at a limit for ever; the board then restarts the law at rest.
+    bool state_finite() const {
+        return finite(integral_) && finite(derivative_) && finite(last_error_);
+    }
+
     T a() const { return a_; }
     T c() const { return c_; }
     T integral() const { return integral_; }
 
 private:
+    static bool finite(T x) { return x == x && x - x == T(0); }  // not NaN, not ±inf
     static int sign(T x) { return (x > T(0)) - (x < T(0)); }
 
     T kp_, ki_, Ts_, a_, c_, u_min_, u_max_;

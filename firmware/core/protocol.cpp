@@ -19,11 +19,16 @@ int body_length(uint8_t type) {
         case MSG_CLEAR_WATCHDOG: return 0;
         case MSG_STOP: return 0;
         case MSG_SET_RELAY: return 3 * 4;
+        case MSG_SET_PLAN: return 1 + 4 + 2 + 1 + 2 + 4 + 4 + 4;
+        case MSG_PLAN_LEVEL: return 1 + 4 + 4;
+        case MSG_RUN_PLAN: return 0;
+        case MSG_PLAN_QUERY: return 0;
         case MSG_INFO: return 1 + 1 + 2 + 1 + static_cast<int>(INFO_NAME_LEN);
         case MSG_SAMPLE: return 4 + 4 + 4 + 4 + 1;
         case MSG_ACK: return 2;
         case MSG_PONG: return 4;
         case MSG_STATUS: return 1 + 2 + 2;
+        case MSG_PLAN_EVENT: return 1 + 1 + 4 + 4;
         default: return -1;
     }
 }

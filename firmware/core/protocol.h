@@ -1,4 +1,4 @@
-// labkit rig protocol 1.1 (firmware/PROTOCOL.md): payload = type u8 | seq u16 |
+// labkit rig protocol 1.2 (firmware/PROTOCOL.md): payload = type u8 | seq u16 |
 // body, frame = payload | crc16 (little-endian) -> COBS -> 0x00.
 #ifndef LABKIT_PROTOCOL_H
 #define LABKIT_PROTOCOL_H
@@ -9,7 +9,7 @@
 namespace labkit {
 
 const uint8_t PROTOCOL_MAJOR = 1;
-const uint8_t PROTOCOL_MINOR = 1;  // 1.1: relay mode, SET_RELAY
+const uint8_t PROTOCOL_MINOR = 2;  // 1.1: relay mode; 1.2: board-side plans, ACK busy
 
 const size_t MAX_PAYLOAD = 64;
 const size_t HEADER_LEN = 3;                        // type + seq
@@ -30,27 +30,42 @@ enum MsgType {
     MSG_CLEAR_WATCHDOG = 0x08,
     MSG_STOP = 0x09,
     MSG_SET_RELAY = 0x0A,  // since 1.1
+    MSG_SET_PLAN = 0x0B,   // since 1.2
+    MSG_PLAN_LEVEL = 0x0C, // since 1.2
+    MSG_RUN_PLAN = 0x0D,   // since 1.2
+    MSG_PLAN_QUERY = 0x0E, // since 1.2
     // board -> host
     MSG_INFO = 0x81,
     MSG_SAMPLE = 0x82,
     MSG_ACK = 0x83,
     MSG_PONG = 0x84,
-    MSG_STATUS = 0x85
+    MSG_STATUS = 0x85,
+    MSG_PLAN_EVENT = 0x86  // since 1.2
 };
 
 const uint8_t ACK_OK = 0;
 const uint8_t ACK_BAD_VALUE = 1;
 const uint8_t ACK_REFUSED = 2;
+const uint8_t ACK_BUSY = 3;  // since 1.2: a plan is running
+
+const uint8_t PLAN_IDLE = 0;     // PLAN_EVENT states
+const uint8_t PLAN_RUNNING = 1;
+const uint8_t PLAN_DONE = 2;
+const uint8_t PLAN_ABORTED = 3;
+const uint8_t PLAN_BY_WATCHDOG = 1;  // PLAN_EVENT reasons for PLAN_ABORTED
+const uint8_t PLAN_BY_HOST = 2;      // STOP or SET_MODE during the plan
+const uint8_t MAX_PLAN_LEVELS = 16;
 
 const uint8_t FLAG_WATCHDOG = 0x01;
 const uint8_t FLAG_STOPPED = 0x02;
 const uint8_t FLAG_SATURATED = 0x04;
+const uint8_t FLAG_PLAN = 0x08;  // since 1.2: the tick belongs to a running plan
 
 const size_t INFO_NAME_LEN = 16;
 
 // Body length of a message type, or -1 for an unknown type.
 int body_length(uint8_t type);
-inline bool is_host_message(uint8_t type) { return type >= 0x01 && type <= 0x0A; }
+inline bool is_host_message(uint8_t type) { return type >= 0x01 && type <= 0x0E; }
 
 struct Frame {
     uint8_t type;

@@ -31,6 +31,13 @@ LAYOUT = {
     "Ack": [("acked", 0, "b"), ("status", 1, "b")],
     "Pong": [("token", 0, "w")],
     "Status": [("flags", 0, "b"), ("rx_bad", 1, "h"), ("tx_dropped", 3, "h")],
+    "RunPlan": [], "PlanQuery": [],
+    "SetPlan": [("mode", 0, "b"), ("ticks", 1, "w"), ("decimation", 5, "h"), ("levels", 7, "b"),
+                ("prbs_hold", 8, "h"), ("prbs_seed", 10, "w"), ("prbs_level", 14, "f"),
+                ("prbs_offset", 18, "f")],
+    "PlanLevel": [("index", 0, "b"), ("at", 1, "w"), ("value", 5, "f")],
+    "PlanEvent": [("state", 0, "b"), ("reason", 1, "b"), ("start_us", 2, "w"),
+                  ("ticks", 6, "w")],
 }
 
 

@@ -187,7 +187,7 @@ static void test_protocol_vectors() {
 
 static void test_frame_roundtrip() {
     const uint8_t types[] = {0x01, 0x02, 0x03, 0x04, 0x05, 0x06, 0x07, 0x08, 0x09, 0x0A,
-                             0x81, 0x82, 0x83, 0x84, 0x85};
+                             0x0B, 0x0C, 0x0D, 0x0E, 0x81, 0x82, 0x83, 0x84, 0x85, 0x86};
     for (int trial = 0; trial < 2000; ++trial) {
         const uint8_t type = types[rnd() % sizeof types];
         const size_t n = static_cast<size_t>(body_length(type));
@@ -753,6 +753,209 @@ static void test_board_relay() {
     CHECK(b.tick(0.0f, 301000) == 0.0f);
 }
 
+
+// ---------------------------------------------------------------- plans (1.2)
+
+static void send_plan(Board& b, uint8_t mode, uint32_t ticks, uint16_t dec, uint8_t levels,
+                      uint16_t hold, uint32_t seed, float level, float offset, uint32_t now) {
+    uint8_t body[22];
+    body[0] = mode;
+    put_u32(body + 1, ticks);
+    put_u16(body + 5, dec);
+    body[7] = levels;
+    put_u16(body + 8, hold);
+    put_u32(body + 10, seed);
+    put_f32(body + 14, level);
+    put_f32(body + 18, offset);
+    send_to(b, MSG_SET_PLAN, body, sizeof body, now);
+}
+
+static void send_level(Board& b, uint8_t index, uint32_t at, float value, uint32_t now) {
+    uint8_t body[9];
+    body[0] = index;
+    put_u32(body + 1, at);
+    put_f32(body + 5, value);
+    send_to(b, MSG_PLAN_LEVEL, body, sizeof body, now);
+}
+
+// Frames of one type among `fs`.
+static std::vector<Frame> of_type(const std::vector<Frame>& fs, uint8_t type) {
+    std::vector<Frame> out;
+    for (size_t i = 0; i < fs.size(); ++i) if (fs[i].type == type) out.push_back(fs[i]);
+    return out;
+}
+
+static void test_board_plan_levels() {
+    FakeSink s;
+    Board b(s, default_config());
+    b.boot(0);
+    s.drain();
+    // A plan that is not complete cannot run; bad plans are refused.
+    send_to(b, MSG_RUN_PLAN, 0);
+    expect_ack(s, MSG_RUN_PLAN, ACK_BAD_VALUE);
+    send_plan(b, MODE_PID, 10, 1, 1, 0, 0, 0, 0, 0);       // PID before SET_GAINS
+    expect_ack(s, MSG_SET_PLAN, ACK_BAD_VALUE);
+    send_plan(b, MODE_OPEN_LOOP, 0, 1, 1, 0, 0, 0, 0, 0);  // no ticks
+    expect_ack(s, MSG_SET_PLAN, ACK_BAD_VALUE);
+    send_plan(b, MODE_OPEN_LOOP, 10, 1, 17, 0, 0, 0, 0, 0);  // too many levels
+    expect_ack(s, MSG_SET_PLAN, ACK_BAD_VALUE);
+    send_plan(b, MODE_OPEN_LOOP, 10, 1, 0, 5, 0, 1, 0, 0);   // PRBS needs a seed
+    expect_ack(s, MSG_SET_PLAN, ACK_BAD_VALUE);
+    // A step: 0 V at tick 0, 6 V from tick 100, 300 ticks, every second tick sent.
+    send_plan(b, MODE_OPEN_LOOP, 300, 2, 2, 0, 0, 0, 0, 0);
+    expect_ack(s, MSG_SET_PLAN, ACK_OK);
+    send_level(b, 1, 100, 6.0f, 0);                          // out of order
+    expect_ack(s, MSG_PLAN_LEVEL, ACK_BAD_VALUE);
+    send_level(b, 0, 5, 0.0f, 0);                            // the first is at tick 0
+    expect_ack(s, MSG_PLAN_LEVEL, ACK_BAD_VALUE);
+    send_level(b, 0, 0, 0.0f, 0);
+    expect_ack(s, MSG_PLAN_LEVEL, ACK_OK);
+    send_to(b, MSG_RUN_PLAN, 0);                             // one level missing
+    expect_ack(s, MSG_RUN_PLAN, ACK_BAD_VALUE);
+    send_level(b, 1, 300, 6.0f, 0);                          // past the end
+    expect_ack(s, MSG_PLAN_LEVEL, ACK_BAD_VALUE);
+    send_level(b, 1, 100, NAN, 0);
+    expect_ack(s, MSG_PLAN_LEVEL, ACK_BAD_VALUE);
+    send_level(b, 1, 100, 6.0f, 0);
+    expect_ack(s, MSG_PLAN_LEVEL, ACK_OK);
+    send_to(b, MSG_RUN_PLAN, 1000);
+    expect_ack(s, MSG_RUN_PLAN, ACK_OK);
+    // The host is busy and sends nothing for 0.15 s (but a PING): the plan goes on.
+    uint32_t t = 5000;
+    std::vector<Frame> all;
+    for (int k = 0; k < 320; ++k, t += 1000) {
+        if (k == 150) {
+            send_f32(b, MSG_SET_VOLTAGE, 1.0f, t);  // refused: the plan owns the motor
+            send_to(b, MSG_PING, (const uint8_t*)"abcd", 4, t);
+        }
+        const float u = b.tick(0.0f, t);
+        CHECK(u == (k < 100 ? 0.0f : (k < 300 ? 6.0f : 0.0f)));
+        std::vector<Frame> fs = s.drain();
+        all.insert(all.end(), fs.begin(), fs.end());
+    }
+    std::vector<Frame> ev = of_type(all, MSG_PLAN_EVENT);
+    CHECK(ev.size() == 2);
+    CHECK(ev[0].body[0] == PLAN_RUNNING && get_u32(ev[0].body + 2) == 5000);
+    CHECK(ev[1].body[0] == PLAN_DONE && get_u32(ev[1].body + 6) == 300);
+    std::vector<Frame> sm = of_type(all, MSG_SAMPLE);
+    CHECK(sm.size() == 150);  // ticks 0, 2, ..., 298; the stream stops with the plan
+    for (size_t i = 0; i < sm.size(); ++i) {
+        CHECK(get_u32(sm[i].body) == 5000 + 2000 * i);
+        CHECK(get_f32(sm[i].body + 4) == (i < 50 ? 0.0f : 6.0f));
+        CHECK(sm[i].body[16] & FLAG_PLAN);
+    }
+    std::vector<Frame> acks = of_type(all, MSG_ACK);
+    CHECK(acks.size() == 1 && acks[0].body[0] == MSG_SET_VOLTAGE && acks[0].body[1] == ACK_BUSY);
+    CHECK(b.mode() == MODE_OFF && !b.streaming() && b.plan_state() == PLAN_DONE);
+    // A plan runs once.
+    send_to(b, MSG_RUN_PLAN, t);
+    expect_ack(s, MSG_RUN_PLAN, ACK_BAD_VALUE);
+    send_to(b, MSG_PLAN_QUERY, t);
+    std::vector<Frame> q = s.drain();
+    CHECK(q.size() == 1 && q[0].type == MSG_PLAN_EVENT && q[0].body[0] == PLAN_DONE);
+}
+
+static void test_board_plan_prbs_and_aborts() {
+    FakeSink s;
+    Board b(s, default_config());
+    b.boot(0);
+    s.drain();
+    // Pseudo-random ±6 V about -0.5 V, 10 ticks a level: xorshift32 from the seed, top bit
+    // (the first levels computed independently in Python: high, high, low, low, high).
+    send_plan(b, MODE_OPEN_LOOP, 50, 1, 0, 10, 0x2545F491u, 6.0f, -0.5f, 0);
+    expect_ack(s, MSG_SET_PLAN, ACK_OK);
+    send_to(b, MSG_RUN_PLAN, 0);
+    expect_ack(s, MSG_RUN_PLAN, ACK_OK);
+    const float hi = 5.5f, lo = -6.5f;
+    const float want[5] = {hi, hi, lo, lo, hi};
+    for (int k = 0; k < 50; ++k) CHECK(b.tick(0.0f, 1000u * (k + 1)) == want[k / 10]);
+    CHECK(b.tick(0.0f, 51000u) == 0.0f && b.mode() == MODE_OFF);
+    s.drain();
+    // The watchdog ends a plan: motor at 0, PLAN_EVENT aborted (watchdog), STATUS.
+    send_plan(b, MODE_OPEN_LOOP, 100000, 1, 1, 0, 0, 0, 0, 60000);
+    send_level(b, 0, 0, 6.0f, 60000);
+    send_to(b, MSG_RUN_PLAN, 60000);
+    s.drain();
+    uint32_t t = 61000;
+    for (; t < 60000 + 199000; t += 1000) CHECK(b.tick(0.0f, t) == 6.0f);
+    CHECK(b.tick(0.0f, 260000) == 0.0f && b.watchdog_latched());
+    std::vector<Frame> fs = s.drain();
+    std::vector<Frame> ev = of_type(fs, MSG_PLAN_EVENT);  // started at 61 ms, then aborted
+    CHECK(ev.size() == 2 && ev[0].body[0] == PLAN_RUNNING);
+    CHECK(ev[1].body[0] == PLAN_ABORTED && ev[1].body[1] == PLAN_BY_WATCHDOG);
+    CHECK(get_u32(ev[1].body + 6) == 198);  // ticks at 61 … 258 ms ran the plan
+    CHECK(of_type(fs, MSG_STATUS).size() == 1 && !b.streaming());
+    // STOP ends a plan at once (and so does SET_MODE); RUN_PLAN is refused while latched.
+    send_to(b, MSG_CLEAR_WATCHDOG, 300000);
+    send_plan(b, MODE_OPEN_LOOP, 1000, 1, 1, 0, 0, 0, 0, 300000);
+    send_level(b, 0, 0, 4.0f, 300000);
+    send_to(b, MSG_RUN_PLAN, 300000);
+    s.drain();
+    CHECK(b.tick(0.0f, 301000) == 4.0f);
+    send_to(b, MSG_STOP, 301500);
+    fs = s.drain();
+    ev = of_type(fs, MSG_PLAN_EVENT);
+    CHECK(ev.size() == 2 && ev[1].body[0] == PLAN_ABORTED && ev[1].body[1] == PLAN_BY_HOST);
+    CHECK(b.tick(0.0f, 302000) == 0.0f && b.mode() == MODE_OFF);
+    send_plan(b, MODE_OPEN_LOOP, 1000, 1, 1, 0, 0, 0, 0, 302000);
+    send_level(b, 0, 0, 4.0f, 302000);
+    s.drain();
+    for (t = 303000; t <= 503000; t += 1000) b.tick(0.0f, t);  // the host goes quiet
+    CHECK(b.watchdog_latched());
+    s.drain();
+    send_to(b, MSG_RUN_PLAN, t);
+    expect_ack(s, MSG_RUN_PLAN, ACK_REFUSED);
+}
+
+// Gains whose float coefficients overflow are refused; no finite SET_GAINS, whatever the
+// error, gives a non-finite or out-of-supply output (fuzzed with random bit patterns).
+static float random_finite_float() {
+    for (;;) {
+        const uint32_t bits = (rnd() << 8) ^ rnd();
+        float x;
+        memcpy(&x, &bits, sizeof x);
+        if (!isnan(x) && !isinf(x)) return x;
+    }
+}
+
+static void test_board_gains_never_give_a_non_finite_output() {
+    FakeSink s;
+    Board b(s, default_config());
+    b.boot(0);
+    s.drain();
+    send_gains(b, 1, 10, 0.01f, 1e-40f, -12, 12, 1, 0);  // 1/N overflows float
+    expect_ack(s, MSG_SET_GAINS, ACK_BAD_VALUE);
+    send_gains(b, 1, 10, 3e38f, 0, -12, 12, 1, 0);       // kd/Ts overflows float
+    expect_ack(s, MSG_SET_GAINS, ACK_BAD_VALUE);
+    send_gains(b, 1, 3e38f, 0, 0, -12, 12, 1, 0);        // ki*Ts is fine: 3e35
+    expect_ack(s, MSG_SET_GAINS, ACK_OK);
+    uint32_t t = 0;
+    int accepted = 0;
+    for (int trial = 0; trial < 3000; ++trial) {
+        const float kp = random_finite_float(), ki = random_finite_float();
+        const float kd = random_finite_float();
+        const float n = fabsf(random_finite_float());
+        float lo = random_finite_float(), hi = random_finite_float();
+        if (lo > hi) { const float x = lo; lo = hi; hi = x; }
+        send_gains(b, kp, ki, kd, trial % 3 == 0 ? 0.0f : n, lo, hi, trial & 1, t);
+        std::vector<Frame> fs = s.drain();
+        CHECK(fs.size() == 1 && fs[0].type == MSG_ACK);
+        if (fs[0].body[1] != ACK_OK) continue;
+        ++accepted;
+        send_to(b, MSG_CLEAR_WATCHDOG, t);
+        send_u8(b, MSG_SET_MODE, MODE_PID, t);
+        send_f32(b, MSG_SET_REFERENCE, random_finite_float(), t);
+        s.drain();
+        for (int k = 0; k < 20; ++k) {
+            t += 1000;
+            const float y = (k % 5 == 4) ? random_finite_float() : 0.0f;
+            const float u = b.tick(y, t);
+            CHECK(!isnan(u) && !isinf(u) && u >= -12.0f && u <= 12.0f);
+        }
+    }
+    CHECK(accepted > 1000);  // the fuzz reached the law, not only the refusal
+}
+
 int main() {
     printf("labkit firmware core tests\n");
     test_crc();
@@ -771,7 +974,10 @@ int main() {
     test_board_pid();
     test_relay_vectors();
     test_board_relay();
-    printf("ALL TESTS PASSED: 16 groups, %d checks (%d protocol vectors, %d PID cases, "
+    test_board_plan_levels();
+    test_board_plan_prbs_and_aborts();
+    test_board_gains_never_give_a_non_finite_output();
+    printf("ALL TESTS PASSED: 19 groups, %d checks (%d protocol vectors, %d PID cases, "
            "%d relay cases)\n", g_checks, PV_FRAME_COUNT, PID_CASE_COUNT, RELAY_CASE_COUNT);
     return 0;
 }

@@ -1,25 +1,37 @@
 """The host side of the rig link: :func:`connect` and :class:`Rig` (see ``firmware/PROTOCOL.md``).
 
 A background reader thread decodes every frame as it arrives (counting lost frames by
-``seq`` and rejected ones); a keep-alive thread sends PING every 50 ms so the board's
-200 ms watchdog fires only when the host is really gone. Experiments (step, pseudo-random,
-on-board PID, on-board relay) record SAMPLE frames by board time and, given ``path``,
-write each row to disk as it arrives. A sample lost on the link keeps its row: NaN in u, y
-and r (a missing sample of :mod:`labkit.data`), listed in the dataset's ``lost_rows``; the
-recording ends with a :class:`RigWarning` instead of an error. :meth:`Rig.streaming` gives
-the raw frames.
+``seq`` and rejected ones). Experiments (step, pseudo-random, on-board PID, on-board relay)
+are :class:`~labkit.rig.plan.Plan` s: the host sends the whole experiment first and the
+board runs it on its own clock (protocol 1.2), so a slow or busy host can lose frames but
+never change what the motor was given; the host records SAMPLE frames by board time,
+writes each whole row to disk as it arrives, and checks that the recording shows the plan.
+A sample lost on the link keeps its row: NaN in u, y and r (a missing sample of
+:mod:`labkit.data`), listed in the dataset's ``lost_rows``; the recording ends with a
+:class:`RigWarning` instead of an error. :meth:`Rig.streaming` gives the raw frames.
+
+The motor-off guarantee. A keep-alive thread sends PING every 50 ms, so that the board's
+200 ms watchdog fires only when the host is really gone — but only while the host wants the
+motor on (an experiment, or a mode set by hand). Every way out of an experiment first
+stops the keep-alive and has that thread send STOP at once, then stops the board with an
+acknowledged STOP: an exception, a full disk, a first Ctrl-C (a second one, while it is
+stopping, is held back until the motor is off), closing the rig, the interpreter's exit.
+A kernel killed outright stops pinging: the watchdog sets the motor to 0 V within 200 ms.
 """
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import itertools
 import json
 import os
 import queue
+import signal
 import threading
 import time
 import warnings
+import weakref
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -29,6 +41,7 @@ from .. import _validate as check
 from ..controllers import PID
 from ..data import Dataset, DatasetWriter
 from . import protocol as p
+from .plan import Plan, float32_gain_problem, prbs_state
 
 __all__ = ["connect", "Rig", "RigError", "RigWarning", "SampleStream", "USB_IDS"]
 
@@ -45,6 +58,19 @@ class RigError(RuntimeError):
 
 class RigWarning(UserWarning):
     """The link misbehaved but the recording was kept (e.g. samples lost on the way)."""
+
+
+_OPEN_RIGS: weakref.WeakSet = weakref.WeakSet()
+
+
+@atexit.register
+def _close_open_rigs() -> None:
+    """At the interpreter's exit, stop every motor a forgotten Rig still holds."""
+    for rig in list(_OPEN_RIGS):
+        try:
+            rig.close()
+        except Exception:  # noqa: BLE001 — exiting: nothing else to do
+            pass
 
 
 def connect(port: str = "virtual", *, baud: int = 500000, timeout: float = 5.0,
@@ -142,13 +168,23 @@ class Rig:
         self._info_event = threading.Event()
         self._closing = threading.Event()
         self._error: RigError | None = None
+        self.duplicates = 0    # board frames that repeated the last seq
         self._keepalive_period = keepalive
+        # Off until the host wants the motor on (an experiment, or set_mode by hand).
         self._keepalive_on = threading.Event()
-        self._keepalive_on.set()
+        self._stop_now = threading.Event()   # the keep-alive thread sends STOP at once
+        self._ka_wake = threading.Event()
         self._token = 0
         try:
-            self._serial = serial.Serial(device, baud, timeout=0.02, write_timeout=1.0)
+            # exclusive: one Rig per port (flock), so two notebooks cannot fight over it
+            self._serial = serial.Serial(device, baud, timeout=0.02, write_timeout=1.0,
+                                         exclusive=True)
         except serial.SerialException as exc:
+            if "lock" in str(exc).lower():
+                raise RigError(f"the rig on {device} is already in use: another Rig (this "
+                               "notebook, another notebook or a labkit command) has it open. "
+                               "Close that one first (rig.close(), or restart its kernel)") \
+                    from None
             raise RigError(f"cannot open the rig port {device}: {exc}") from None
         self._serial.reset_input_buffer()
         self._rx = threading.Thread(target=self._read_loop, name="labkit-rig-rx", daemon=True)
@@ -161,6 +197,7 @@ class Rig:
         self._ka = threading.Thread(target=self._keepalive_loop, name="labkit-rig-ka",
                                     daemon=True)
         self._ka.start()
+        _OPEN_RIGS.add(self)
 
     # ------------------------------------------------------------ properties
     @property
@@ -189,6 +226,10 @@ class Rig:
             raise RigError(f"the board on {self.device} ({info.name!r}) speaks protocol "
                            f"{info.major}.{info.minor}, but this labkit speaks "
                            f"{p.PROTOCOL_MAJOR}.{p.PROTOCOL_MINOR}: {FIRMWARE_HINT}.")
+        if not 1 <= info.tick_hz <= 100_000:
+            raise RigError(f"the board on {self.device} ({info.name!r}) reports a control "
+                           f"tick of {info.tick_hz} Hz, which no labkit firmware runs "
+                           f"(1000 Hz by default): its firmware is broken; {FIRMWARE_HINT}.")
         # A board that sat unattended since boot has latched its watchdog: start clean.
         self.command(p.ClearWatchdog())
 
@@ -212,7 +253,12 @@ class Rig:
     def _dispatch(self, frame) -> None:
         self.received += 1
         if self._last_seq is not None:
-            self.lost += (frame.seq - self._last_seq - 1) & 0xFFFF
+            gap = (frame.seq - self._last_seq - 1) & 0xFFFF
+            if gap == 0xFFFF:       # the same seq again: a repeated frame, nothing lost
+                self.duplicates += 1
+            elif gap < 0x8000:      # frames missing in between
+                self.lost += gap
+            # else: a seq from behind (a board that restarted its count): nothing to count
         self._last_seq = frame.seq
         if isinstance(frame, p.Sample):
             self.flags = frame.flags
@@ -226,20 +272,44 @@ class Rig:
             self._info_event.set()
         elif isinstance(frame, p.Status):
             self.status, self.flags = frame, frame.flags
+        elif isinstance(frame, p.PlanEvent):
+            frames = self._samples
+            if frames is not None:
+                frames.put(frame)
 
     def _keepalive_loop(self) -> None:
-        while not self._closing.wait(self._keepalive_period):
-            if not self._keepalive_on.is_set() or self._error is not None:
+        while not self._closing.is_set():
+            self._ka_wake.wait(self._keepalive_period)
+            self._ka_wake.clear()
+            if self._closing.is_set() or self._error is not None:
                 continue
-            self._token = (self._token + 1) & 0xFFFFFFFF
             try:
-                self._send(p.Ping(token=self._token))
+                if self._stop_now.is_set():
+                    # Sent from here, not from the thread that wants out: that one may be
+                    # interrupted again, or stuck in a full disk.
+                    self._stop_now.clear()
+                    self._send(p.Stop())
+                    self._send(p.SetMode(mode=p.MODE_OFF))
+                elif self._keepalive_on.is_set():
+                    self._token = (self._token + 1) & 0xFFFFFFFF
+                    self._send(p.Ping(token=self._token))
             except RigError:
                 return
 
     def keepalive(self, on: bool) -> None:
-        """Turn the keep-alive PINGs on or off (off lets the watchdog fire when idle)."""
+        """Turn the keep-alive PINGs on or off (off lets the watchdog fire, 200 ms later).
+
+        Experiments turn it on for their length and off at the end; :meth:`set_mode` turns
+        it on for a mode other than off and off for off; :meth:`stop` turns it off.
+        """
         (self._keepalive_on.set if on else self._keepalive_on.clear)()
+
+    def _release_motor(self) -> None:
+        """The first step of every way out: no more keep-alive, and STOP sent now by the
+        keep-alive thread (the board also stops by itself within 200 ms)."""
+        self._keepalive_on.clear()
+        self._stop_now.set()
+        self._ka_wake.set()
 
     # ----------------------------------------------------------------- sending
     def _check_error(self) -> None:
@@ -269,6 +339,9 @@ class Rig:
                     break
                 if ack.acked != frame.TYPE:
                     continue
+                if ack.status == p.ACK_BUSY:
+                    raise RigError(f"the board refused {type(frame).__name__}: it is running "
+                                   "an experiment plan; wait for it to end, or rig.stop()")
                 if ack.status == p.ACK_REFUSED:
                     raise RigError(f"the board refused {type(frame).__name__}: its watchdog "
                                    "tripped (no command for 200 ms) and is latched; call "
@@ -277,10 +350,20 @@ class Rig:
                     raise RigError(f"the board rejected {frame} as a bad value")
                 return ack
         self._check_error()
+        rejected = self.rejected
+        noisy = (f"; meanwhile {rejected} frame(s) from the board were rejected as corrupt and "
+                 f"{self.lost} went missing: the link is noisy — check the USB cable and "
+                 "port, or try a lower baud") if rejected or self.lost else ""
         raise RigError(f"no ACK for {type(frame).__name__} from the rig on {self.device} "
-                       f"after {retries} tries")
+                       f"after {retries} tries{noisy}")
 
     def set_mode(self, mode: int) -> None:
+        """Set the board's mode by hand: the keep-alive runs while it is not off."""
+        if mode == p.MODE_OFF:
+            self.keepalive(False)
+        else:
+            self._clear_latch()
+            self.keepalive(True)
         self.command(p.SetMode(mode=mode))
 
     def set_voltage(self, volts: float) -> None:
@@ -290,7 +373,13 @@ class Rig:
         self.command(p.SetReference(reference=float(reference)))
 
     def set_gains(self, pid: PID) -> None:
-        """Download a :class:`labkit.PID` (its limits default to ±12 V)."""
+        """Download a :class:`labkit.PID` (its limits default to ±12 V).
+
+        Raises ValueError, before sending, for gains the board's 32-bit float law would
+        overflow (the board refuses them too)."""
+        problem = float32_gain_problem(pid.kp, pid.ki, pid.kd, pid.N, self.tick_hz)
+        if problem:
+            raise ValueError(f"Rig.set_gains: {problem}")
         self.command(p.SetGains(kp=pid.kp, ki=pid.ki, kd=pid.kd, N=pid.N or 0.0,
                                 u_min=-12.0 if pid.u_min is None else pid.u_min,
                                 u_max=12.0 if pid.u_max is None else pid.u_max,
@@ -302,8 +391,14 @@ class Rig:
     def clear_watchdog(self) -> None:
         self.command(p.ClearWatchdog())
 
+    def _clear_latch(self) -> None:
+        """Clear a watchdog the idle host let latch (the motor was off, as meant)."""
+        if not self._keepalive_on.is_set():
+            self.command(p.ClearWatchdog())
+
     def stop(self) -> None:
-        """Emergency stop: mode off, motor at 0."""
+        """Emergency stop: mode off, motor at 0 (and the keep-alive off)."""
+        self._release_motor()
         self.command(p.Stop())
 
     # ------------------------------------------------------------- recording
@@ -350,36 +445,136 @@ class Rig:
                 except RigError:
                     pass
 
-    def _record(self, duration: float, schedule, *, path=None, name: str, description: str,
-                decimation: int = 1, live=None, settings: dict | None = None) -> Dataset:
-        """Stream for ``duration`` s of board time; ``schedule`` is [(t, callable)] by board
-        time from the first sample. Lost samples become NaN rows (see :class:`_Recording`)."""
+    def _record(self, plan: Plan, *, path=None, name: str, description: str, live=None,
+                settings: dict | None = None) -> Dataset:
+        """Run ``plan`` on the board and record it (rows at plan ticks 0, d, 2d, …).
+
+        The board applies the plan at its own ticks; the host loads it, starts it, records
+        and checks that the recording shows it. Lost samples become NaN rows (see
+        :class:`_Recording`). Every way out stops the motor first (module docstring)."""
+        self._require_protocol(p.PLAN_MINOR, name)
         self._check_error()
-        decimation = _check_decimation(decimation)
-        duration = check.positive("duration", duration, where=name)
-        dt = decimation / self.tick_hz
-        n = int(round(duration / dt)) + 1
-        header = self._header(name, description, dt, decimation, settings)
-        recording = _Recording(n, dt, header, path=path, live=live, schedule=schedule)
-        try:
-            with self.streaming(decimation) as frames:
-                while not recording.full:
-                    recording.add(frames.next())
-        except RigError as exc:
-            k = recording.k
-            where = f"; the {k} samples received are in {path}" if path else ""
-            raise RigError(f"{exc} (recording cut short after {k} of {n} samples{where})") \
-                from None
-        finally:
-            recording.close()
-            if self._error is None:
-                try:
-                    self.set_mode(p.MODE_OFF)
-                except RigError:
-                    pass
+        dt = plan.decimation / self.tick_hz
+        header = self._header(name, description, dt, plan.decimation,
+                              {**(settings or {}), "plan": plan.describe(self.tick_hz)})
+        recording = _Recording(plan.rows, dt, header, path=path, live=live)
+        check = _PlanCheck(plan)
+        with self._interrupts_stop_the_motor():
+            try:
+                self._load_plan(plan)
+                self._follow_plan(recording, check)
+            except RigError as exc:
+                raise RigError(f"{exc} ({recording.cut_short(path)})") from None
+            except OSError as exc:  # writing the file: a full disk, a lost network drive
+                raise RigError(
+                    f"could not write the recording to {path}: "
+                    f"{exc.strerror or exc} — is the disk full? The motor was stopped; "
+                    f"{recording.cut_short(path)}, and they load with labkit.data.load") from exc
+            finally:
+                self._end_experiment()
+                recording.close()
+        check.raise_if_not_applied(path)
         if recording.lost_rows:
             warnings.warn(recording.lost_message(path), RigWarning, stacklevel=3)
         return recording.dataset()
+
+    def _load_plan(self, plan: Plan) -> None:
+        """Send the plan, ready the stream, start it on the board, keep it alive."""
+        self._clear_latch()
+        if self._samples is not None:
+            raise RigError("the rig is already streaming: one streaming() block or recording "
+                           "at a time")
+        for frame in plan.frames():
+            self.command(frame)
+        self._samples = queue.Queue()
+        self.keepalive(True)
+        self.command(p.RunPlan())
+
+    def _follow_plan(self, recording: _Recording, check: _PlanCheck) -> None:
+        """Record SAMPLEs of the running plan until it ends (PLAN_EVENT done)."""
+        frames, waiting = self._samples, []  # samples before the plan's start time is known
+        queried = 0
+        while True:
+            try:
+                frame = frames.get(timeout=_SILENCE_S)
+            except queue.Empty:
+                self._check_error()
+                if queried >= 3:
+                    raise RigError(f"the rig on {self.device} sent nothing for "
+                                   f"{_SILENCE_S:g} s during the experiment") from None
+                queried += 1
+                self._send(p.PlanQuery())  # a lost end-of-plan event: ask for it
+                continue
+            if frame is None:  # the reader thread ended: the link is gone
+                self._check_error()
+                raise RigError(f"the link to the rig on {self.device} closed")
+            if isinstance(frame, p.PlanEvent):
+                if recording.origin_us is None and frame.state != p.PLAN_IDLE:
+                    recording.origin_us = frame.start_us
+                    for sample in waiting:
+                        check.see(recording.add(sample), sample)
+                    waiting.clear()
+                if frame.state == p.PLAN_ABORTED:
+                    why = ("the board's watchdog stopped it: it heard nothing from this "
+                           "computer for 200 ms (asleep, or too busy to send?)"
+                           if frame.reason == p.PLAN_BY_WATCHDOG else
+                           "a STOP or a mode change from the host ended it")
+                    raise RigError(f"the experiment was stopped on the board after "
+                                   f"{frame.ticks / self.tick_hz:.4g} s: {why}")
+                if frame.state == p.PLAN_DONE:
+                    recording.finish_lost()  # samples lost at the very end
+                    return
+                continue
+            if not (isinstance(frame, p.Sample) and frame.flags & p.FLAG_PLAN):
+                continue
+            if recording.origin_us is None:
+                waiting.append(frame)
+                if len(waiting) % 200 == 1:  # the start event was lost: ask the board
+                    self._send(p.PlanQuery())
+                continue
+            check.see(recording.add(frame), frame)
+
+    def _end_experiment(self) -> None:
+        """Motor off, keep-alive off, stream closed: on every way out of an experiment."""
+        self._release_motor()
+        self._samples = None
+        if self._error is None:
+            try:
+                self.command(p.Stop(), retries=2)
+            except RigError:
+                pass  # the watchdog stops the board within 200 ms anyway
+
+    @contextlib.contextmanager
+    def _interrupts_stop_the_motor(self) -> Iterator[None]:
+        """Ctrl-C during an experiment (or a notebook's interrupt): the first stops the
+        motor at once (from the keep-alive thread) and raises KeyboardInterrupt; more,
+        while the experiment is cleaning up, stop the motor again and are held back, so
+        that no second interrupt can cut the clean-up short."""
+        if threading.current_thread() is not threading.main_thread():
+            yield  # signals reach only the main thread; the watchdog covers the rest
+            return
+        previous = signal.getsignal(signal.SIGINT)
+        pressed = 0
+
+        def on_interrupt(signum, frame):
+            nonlocal pressed
+            pressed += 1
+            self._release_motor()
+            if pressed == 1:
+                if callable(previous):
+                    previous(signum, frame)
+                elif previous != signal.SIG_IGN:
+                    raise KeyboardInterrupt
+
+        try:
+            signal.signal(signal.SIGINT, on_interrupt)
+        except ValueError:  # not the main interpreter
+            yield
+            return
+        try:
+            yield
+        finally:
+            signal.signal(signal.SIGINT, previous)
 
     def _header(self, name: str, description: str, dt: float, decimation: int,
                 settings: dict | None) -> dict:
@@ -396,47 +591,58 @@ class Rig:
                   decimation: int = 1, live=None) -> Dataset:
         """Open-loop voltage step of ``amplitude`` V at t = ``pre`` s; ``duration`` s in all.
 
-        Every experiment streams its rows to ``path`` (a labkit dataset) as they arrive and
-        calls ``live(t, u, y, r)`` with each, e.g. a :class:`labkit.widgets.LivePlot`.
+        The board applies the step at its own tick ``pre``·tick_hz, whatever the host is
+        doing. Every experiment streams its rows to ``path`` (a labkit dataset) as they
+        arrive and calls ``live(t, u, y, r)`` with each, e.g. a
+        :class:`labkit.widgets.LivePlot`; it stops the motor at the end.
         """
-        self.set_voltage(0.0)
-        self.set_mode(p.MODE_OPEN_LOOP)
-        return self._record(duration, [(pre, lambda: self.set_voltage(amplitude))], path=path,
-                            name="step_test", decimation=decimation, live=live,
+        where = "Rig.step_test"
+        amplitude = check.finite("amplitude", amplitude, where=where)
+        duration = check.positive("duration", duration, where=where)
+        pre = check.nonnegative("pre", pre, where=where)
+        plan = Plan.from_steps(p.MODE_OPEN_LOOP, duration, self.tick_hz, [(pre, amplitude)],
+                               initial=0.0, decimation=_check_decimation(decimation))
+        return self._record(plan, path=path, name="step_test", live=live,
                             description=f"open-loop step of {amplitude:g} V at {pre:g} s, "
                                         f"{duration:g} s")
 
     def prbs_test(self, level: float, duration: float, *, hold: float = 0.05,
                   offset: float = 0.0, seed: int = 0, path=None,
                   decimation: int = 1, live=None) -> Dataset:
-        """Random ±``level`` V (around ``offset``) held for multiples of ``hold`` s."""
-        rng = np.random.default_rng(seed)
-        times = np.arange(0.0, duration, hold)
-        signs = np.where(rng.random(times.size) < 0.5, -1.0, 1.0)
-        self.set_voltage(offset + level * signs[0])
-        self.set_mode(p.MODE_OPEN_LOOP)
-        schedule = [(t, lambda v=offset + level * s: self.set_voltage(v))
-                    for t, s in zip(times[1:], signs[1:], strict=True)]
-        return self._record(duration, schedule, path=path, name="prbs_test",
-                            decimation=decimation, live=live,
+        """Random ±``level`` V (around ``offset``), a new level every ``hold`` s, drawn on
+        the board (xorshift32 from ``seed``: :func:`labkit.rig.plan.prbs_state`)."""
+        where = "Rig.prbs_test"
+        level = check.finite("level", level, where=where)
+        offset = check.finite("offset", offset, where=where)
+        duration = check.positive("duration", duration, where=where)
+        hold_ticks = int(round(check.positive("hold", hold, where=where) * self.tick_hz))
+        if not 1 <= hold_ticks <= 0xFFFF:
+            raise ValueError(f"{where}: hold must be 1 … 65535 board ticks "
+                             f"({1 / self.tick_hz:g} … {0xFFFF / self.tick_hz:g} s), "
+                             f"got {hold!r} s")
+        decimation = _check_decimation(decimation)
+        plan = Plan(p.MODE_OPEN_LOOP, Plan.ticks_for(duration, self.tick_hz, decimation),
+                    decimation, prbs_hold=hold_ticks, prbs_seed=prbs_state(seed),
+                    prbs_level=level, prbs_offset=offset)
+        return self._record(plan, path=path, name="prbs_test", live=live,
                             description=f"random ±{level:g} V around {offset:g} V, holds of "
                                         f"{hold:g} s (seed {seed}), {duration:g} s")
 
     def closed_loop_test(self, pid: PID, reference, duration: float, *, path=None,
                          pre: float = 0.0, decimation: int = 1, live=None) -> Dataset:
         """On-board PID: download ``pid`` (SET_GAINS), then follow ``reference`` (rad/s): a
-        number (a step at ``pre`` s) or a list of (t, value) steps."""
+        number (a step at ``pre`` s) or a list of (t, value) steps (at most 16)."""
         if pid.Ts is not None and abs(pid.Ts * self.tick_hz - 1) > 1e-9:
             raise ValueError(f"the board runs the PID at {self.tick_hz} Hz, but pid.Ts = "
                              f"{pid.Ts:g} s")
         steps = [(pre, float(reference))] if np.isscalar(reference) else \
             [(float(t), float(r)) for t, r in reference]
+        plan = Plan.from_steps(p.MODE_PID, check.positive("duration", duration,
+                                                          where="Rig.closed_loop_test"),
+                               self.tick_hz, steps, initial=0.0,
+                               decimation=_check_decimation(decimation))
         self.set_gains(pid)
-        self.set_reference(0.0)
-        self.set_mode(p.MODE_PID)
-        schedule = [(t, lambda r=r: self.set_reference(r)) for t, r in steps]
-        return self._record(duration, schedule, path=path, name="closed_loop_test",
-                            decimation=decimation, live=live,
+        return self._record(plan, path=path, name="closed_loop_test", live=live,
                             description=f"on-board {pid} following {steps} rad/s, "
                                         f"{duration:g} s")
 
@@ -453,7 +659,7 @@ class Rig:
 
         and the first tick starts high if e >= 0. The loop settles into a limit cycle near
         its phase crossover; :func:`labkit.tuning.relay.relay_from_data` turns the returned
-        recording into Ku and Tu. Needs a protocol 1.1 board (mode 3, SET_RELAY).
+        recording into Ku and Tu. Needs a protocol 1.2 board (relay mode and plans).
 
         Parameters
         ----------
@@ -483,25 +689,24 @@ class Rig:
         Raises
         ------
         RigError
-            If the board speaks protocol 1.0 (no relay mode: flash the firmware), or the
-            link fails.
+            If the board speaks a protocol older than 1.2 (no plans: flash the firmware),
+            or the link fails.
         ValueError
             For a non-finite or out-of-range setting.
         """
-        self._require_protocol(p.RELAY_MINOR, "relay_test")
+        self._require_protocol(p.PLAN_MINOR, "relay_test")
         where = "Rig.relay_test"
         amplitude = check.positive("amplitude", amplitude, where=where)
         hysteresis = check.nonnegative("hysteresis", hysteresis, where=where)
         bias = check.finite("bias", bias, where=where)
         reference = check.finite("reference", reference, where=where)
-        self.set_mode(p.MODE_OFF)
+        duration = check.positive("duration", duration, where=where)
         self.command(p.SetRelay(amplitude=amplitude, hysteresis=hysteresis, bias=bias))
-        self.set_reference(reference)
-        self.set_mode(p.MODE_RELAY)
         settings = {"relay": {"amplitude": amplitude, "hysteresis": hysteresis, "bias": bias,
                               "reference": reference}}
-        return self._record(duration, [], path=path, name="relay_test", decimation=decimation,
-                            live=live, settings=settings,
+        plan = Plan.from_steps(p.MODE_RELAY, duration, self.tick_hz, [], initial=reference,
+                               decimation=_check_decimation(decimation))
+        return self._record(plan, path=path, name="relay_test", live=live, settings=settings,
                             description=f"on-board relay ±{amplitude:g} V around {bias:g} V, "
                                         f"hysteresis {hysteresis:g} rad/s, about r = "
                                         f"{reference:g} rad/s, {duration:g} s")
@@ -512,12 +717,15 @@ class Rig:
         if (info.major, info.minor) < (p.PROTOCOL_MAJOR, minor):
             raise RigError(f"{what} needs a board with protocol {p.PROTOCOL_MAJOR}.{minor} or "
                            f"later, but the board on {self.device} ({info.name!r}) speaks "
-                           f"{info.major}.{info.minor}: {FIRMWARE_HINT}. Its other experiments "
-                           "work as they are.")
+                           f"{info.major}.{info.minor}: {FIRMWARE_HINT}. (Since 1.2 the board "
+                           "runs every experiment on its own clock, so that a busy computer "
+                           "cannot change what the motor is given.)")
 
     # ---------------------------------------------------------------- closing
     def close(self, *, stop_motor: bool = True) -> None:
         """Stop the motor (STOP, mode off), stop the threads, close the port."""
+        _OPEN_RIGS.discard(self)
+        self._keepalive_on.clear()  # first: from here on only the watchdog keeps it
         if stop_motor and self._error is None and not self._closing.is_set():
             for frame in (p.Stop(), p.SetMode(mode=p.MODE_OFF)):
                 try:
@@ -525,6 +733,7 @@ class Rig:
                 except RigError:
                     pass
         self._closing.set()
+        self._ka_wake.set()
         for thread in (getattr(self, "_ka", None), self._rx):
             if thread is not None and thread is not threading.current_thread():
                 thread.join(timeout=1.0)
@@ -601,46 +810,57 @@ class _Recording:
 
     A sample missing from the stream (lost or rejected frame) still gets its row, so that
     t stays uniform: its u, y and r are NaN (a missing sample of :mod:`labkit.data`), and
-    its index goes to ``lost_rows`` in the header.
-    Each row is written to ``path`` as it comes, given to ``live(t, u, y, r)``, and the
-    ``schedule`` [(t, callable)] is run by board time.
+    its index goes to ``lost_rows`` in the header. Each row is written to ``path`` as it
+    comes (whole rows only: :class:`~labkit.data.DatasetWriter`) and given to
+    ``live(t, u, y, r)``. Row 0 is the board time ``origin_us`` (the plan's tick 0, from
+    its PLAN_EVENT; the first sample's time if not set).
     """
 
-    def __init__(self, n: int, dt: float, header: dict, *, path=None, live=None,
-                 schedule=()) -> None:
+    def __init__(self, n: int, dt: float, header: dict, *, path=None, live=None) -> None:
         self.n, self.dt, self.header, self.path, self.live = n, dt, header, path, live
         self.rows = np.empty((n, 4))
         self.k = 0
         self.lost_rows: list[int] = []
+        self.origin_us: int | None = None
         self._step_us = dt * 1e6
-        self._first_us: int | None = None
-        self._last_us = 0
+        self._last_us: int | None = None
         self._wrap = 0
-        self._pending = sorted(schedule, key=lambda item: item[0])
         self._writer = DatasetWriter(path, ["t", "u", "y", "r"], header) if path else None
 
     @property
     def full(self) -> bool:
         return self.k >= self.n
 
-    def add(self, frame: p.Sample) -> None:
-        """Place one SAMPLE at its row, filling the rows of any samples missed before it."""
+    def add(self, frame: p.Sample) -> int | None:
+        """Place one SAMPLE at its row, filling the rows of any samples missed before it;
+        returns its row (None if it repeats a row or lies past the end)."""
         index = self._index(frame.time_us)
         if index < self.k:  # not after the last row: nothing a CRC-checked link sends
-            return
+            return None
         if self.k and index - self.k > _MAX_GAP_S / self.dt:
             raise RigError(f"the board's clock jumped by {(index - self.k) * self.dt:.3g} s "
                            f"after t = {(self.k - 1) * self.dt:.6g} s: did the board reset? "
                            "Check its power and the cable, and record again")
         while self.k < index and not self.full:
             self._append((np.nan, np.nan, np.nan), lost=True)
-        if not self.full:
-            self._append((frame.u, frame.y, frame.r))
+        if self.full:
+            return None
+        self._append((frame.u, frame.y, frame.r))
+        return index
+
+    def finish_lost(self) -> None:
+        """The board has ended: rows not received are samples lost on the link."""
+        while not self.full:
+            self._append((np.nan, np.nan, np.nan), lost=True)
 
     def _index(self, time_us: int) -> int:
-        """Row of a board time: samples since the first one (board clock wraps at 2³²)."""
-        if self._first_us is None:
-            self._first_us = self._last_us = time_us
+        """Row of a board time: samples since the origin (board clock wraps at 2³²)."""
+        if self.origin_us is None:
+            self.origin_us = time_us
+        if self._last_us is None:
+            self._last_us = self.origin_us
+            if time_us < self.origin_us and self.origin_us - time_us >= 1 << 31:
+                self._wrap += 1 << 32  # wrapped between the origin and the first sample
         if time_us < self._last_us:
             if self._last_us - time_us < 1 << 31:  # not a wrap of the 2³² µs clock
                 raise RigError(f"the board's clock went back from {self._last_us} to "
@@ -649,7 +869,7 @@ class _Recording:
                                "again")
             self._wrap += 1 << 32
         self._last_us = time_us
-        return int(round((time_us + self._wrap - self._first_us) / self._step_us))
+        return int(round((time_us + self._wrap - self.origin_us) / self._step_us))
 
     def _append(self, values, *, lost: bool = False) -> None:
         k = self.k
@@ -658,23 +878,35 @@ class _Recording:
         row[1:] = values
         if lost:
             self.lost_rows.append(k)
+        self.k += 1  # the row is the recording's even if the file or the plot fails
         if self._writer is not None:
             self._writer.write(*row)
         if self.live is not None:
             self.live(*row)
-        self.k += 1
-        while self._pending and row[0] >= self._pending[0][0] - 0.5 * self.dt:
-            self._pending.pop(0)[1]()
 
     def close(self) -> None:
-        """Close the file (noting the lost rows in its header) and finish the live plot."""
+        """Close the file (noting the lost rows in its header) and finish the live plot.
+        Never raises: it runs on the way out of a failed recording too; a file that
+        cannot be finished keeps its whole rows."""
         if self._writer is not None:
-            self._writer.close()
-            if self.lost_rows:
-                _rewrite_header(self.path, {"lost_frames": len(self.lost_rows),
-                                            "lost_rows": self.lost_rows})
+            try:
+                self._writer.close()
+                if self.lost_rows:
+                    _rewrite_header(self.path, {"lost_frames": len(self.lost_rows),
+                                                "lost_rows": self.lost_rows})
+            except OSError:
+                pass
         if self.live is not None and hasattr(self.live, "finish"):
-            self.live.finish()
+            try:
+                self.live.finish()
+            except Exception:  # noqa: BLE001 — a plot must not hide the recording's outcome
+                pass
+
+    def cut_short(self, path) -> str:
+        """Where a cut-short recording stands, for an error message."""
+        written = self._writer.rows if self._writer is not None else 0
+        where = f"; the {written} whole rows written are in {path}" if path else ""
+        return f"recording cut short after {self.k} of {self.n} samples{where}"
 
     def lost_message(self, path) -> str:
         n_lost = len(self.lost_rows)
@@ -696,6 +928,47 @@ class _Recording:
                        meta={"lost_frames": len(self.lost_rows),
                              "lost_rows": list(self.lost_rows)})
 
+
+class _PlanCheck:
+    """Checks, sample by sample, that the board applied the plan: the open-loop voltage
+    (or, with the PID and the relay, the reference) of each recorded sample is the
+    plan's target at its tick — within the supply where the board flags saturation."""
+
+    def __init__(self, plan: Plan) -> None:
+        self.plan, self.targets = plan, plan.targets()
+        self.checked = 0
+        self.first_wrong: tuple[float, float, float] | None = None
+        self._dt = plan.decimation
+
+    def see(self, row: int | None, frame: p.Sample) -> None:
+        if row is None or self.first_wrong is not None:
+            return
+        tick = row * self.plan.decimation
+        want = float(self.targets[tick])
+        if self.plan.mode == p.MODE_OPEN_LOOP:
+            got = frame.u
+            ok = got == want or (frame.flags & p.FLAG_SATURATED and abs(got) <= abs(want) and
+                                 got * want >= 0)
+        else:
+            got = frame.r
+            ok = got == want
+        self.checked += 1
+        if not ok:
+            self.first_wrong = (tick, got, want)
+
+    def raise_if_not_applied(self, path) -> None:
+        if self.first_wrong is None:
+            return
+        tick, got, want = self.first_wrong
+        what = self.plan.target_name
+        where = f" (the recording is in {path})" if path else ""
+        raise RigError(f"the board did not apply the experiment's plan: at plan tick {tick} "
+                       f"it had {what} {got:g} where the plan says {want:g}{where}. Is the "
+                       f"firmware the labkit firmware of this repository? {FIRMWARE_HINT}.")
+
+
+_SILENCE_S = 2.0
+"""Seconds without a frame from a running experiment before the host asks the board."""
 
 _MAX_GAP_S = 1.0
 """A longer gap in board time is a board reset or a dead link, not lost frames (s)."""

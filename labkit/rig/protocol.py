@@ -1,4 +1,4 @@
-"""The labkit rig wire protocol 1.1 (``firmware/PROTOCOL.md``): pure functions, no I/O.
+"""The labkit rig wire protocol 1.2 (``firmware/PROTOCOL.md``): pure functions, no I/O.
 
 A payload is ``type u8 | seq u16 | body`` (little-endian, f32 floats); a frame on the
 wire is COBS(payload | crc16 LE) followed by ``0x00``, with crc = CRC-16/CCITT-FALSE
@@ -21,21 +21,29 @@ from typing import ClassVar
 __all__ = ["ProtocolError", "PROTOCOL_MAJOR", "PROTOCOL_MINOR", "MAX_PAYLOAD", "crc16",
            "cobs_encode", "cobs_decode", "encode", "decode", "decode_payload", "FrameReader",
            "Hello", "SetMode", "SetVoltage", "SetReference", "SetGains", "Stream", "Ping",
-           "ClearWatchdog", "Stop", "SetRelay", "Info", "Sample", "Ack", "Pong", "Status",
+           "ClearWatchdog", "Stop", "SetRelay", "SetPlan", "PlanLevel", "RunPlan", "PlanQuery",
+           "Info", "Sample", "Ack", "Pong", "Status", "PlanEvent",
            "FRAME_TYPES", "MODE_OFF", "MODE_OPEN_LOOP", "MODE_PID", "MODE_RELAY",
-           "RELAY_MINOR", "FLAG_WATCHDOG", "FLAG_STOPPED",
-           "FLAG_SATURATED", "ACK_OK", "ACK_BAD_VALUE", "ACK_REFUSED"]
+           "RELAY_MINOR", "PLAN_MINOR", "MAX_PLAN_LEVELS", "FLAG_WATCHDOG", "FLAG_STOPPED",
+           "FLAG_SATURATED", "FLAG_PLAN", "ACK_OK", "ACK_BAD_VALUE", "ACK_REFUSED", "ACK_BUSY",
+           "PLAN_IDLE", "PLAN_RUNNING", "PLAN_DONE", "PLAN_ABORTED", "PLAN_BY_WATCHDOG",
+           "PLAN_BY_HOST"]
 
 PROTOCOL_MAJOR = 1
-PROTOCOL_MINOR = 1
+PROTOCOL_MINOR = 2
 RELAY_MINOR = 1
 """The first minor version (of major 1) whose boards have the relay mode and SET_RELAY."""
+PLAN_MINOR = 2
+"""The first minor version whose boards run experiment plans (SET_PLAN … PLAN_EVENT)."""
+MAX_PLAN_LEVELS = 16
 MAX_PAYLOAD = 64
 _HEAD = struct.Struct("<BH")
 
 MODE_OFF, MODE_OPEN_LOOP, MODE_PID, MODE_RELAY = 0, 1, 2, 3
-FLAG_WATCHDOG, FLAG_STOPPED, FLAG_SATURATED = 0x01, 0x02, 0x04
-ACK_OK, ACK_BAD_VALUE, ACK_REFUSED = 0, 1, 2
+FLAG_WATCHDOG, FLAG_STOPPED, FLAG_SATURATED, FLAG_PLAN = 0x01, 0x02, 0x04, 0x08
+ACK_OK, ACK_BAD_VALUE, ACK_REFUSED, ACK_BUSY = 0, 1, 2, 3
+PLAN_IDLE, PLAN_RUNNING, PLAN_DONE, PLAN_ABORTED = 0, 1, 2, 3
+PLAN_BY_WATCHDOG, PLAN_BY_HOST = 1, 2
 
 
 class ProtocolError(ValueError):
@@ -223,6 +231,61 @@ class SetRelay(_Frame):
 
 
 @dataclass(frozen=True)
+class SetPlan(_Frame):
+    """An experiment plan (protocol 1.2): the board applies it at its own ticks.
+
+    ``mode`` (1 open loop: the target is the voltage; 2 PID, 3 relay: the target is the
+    reference), ``ticks`` (length), ``decimation`` (a SAMPLE every so many ticks, from
+    tick 0), and the target: ``levels`` PLAN_LEVEL frames (1 … 16, the first at tick 0),
+    or ``levels = 0`` and pseudo-random levels ``prbs_offset ± prbs_level`` held for
+    ``prbs_hold`` ticks, drawn by xorshift32 from ``prbs_seed`` (≠ 0)."""
+
+    TYPE: ClassVar[int] = 0x0B
+    FMT: ClassVar[struct.Struct] = struct.Struct("<BIHBHIff")
+    mode: int = MODE_OPEN_LOOP
+    ticks: int = 1
+    decimation: int = 1
+    levels: int = 0
+    prbs_hold: int = 0
+    prbs_seed: int = 0
+    prbs_level: float = 0.0
+    prbs_offset: float = 0.0
+
+    def body(self):
+        return (self.mode, self.ticks, self.decimation, self.levels, self.prbs_hold,
+                self.prbs_seed, self.prbs_level, self.prbs_offset)
+
+
+@dataclass(frozen=True)
+class PlanLevel(_Frame):
+    """Level ``index`` of the plan: from plan tick ``at`` the target is ``value``."""
+
+    TYPE: ClassVar[int] = 0x0C
+    FMT: ClassVar[struct.Struct] = struct.Struct("<BIf")
+    index: int = 0
+    at: int = 0
+    value: float = 0.0
+
+    def body(self):
+        return (self.index, self.at, self.value)
+
+
+@dataclass(frozen=True)
+class RunPlan(_Frame):
+    """Start the configured plan at the board's next tick (answered by ACK, then
+    PLAN_EVENT running)."""
+
+    TYPE: ClassVar[int] = 0x0D
+
+
+@dataclass(frozen=True)
+class PlanQuery(_Frame):
+    """Ask for a PLAN_EVENT with the plan's present state."""
+
+    TYPE: ClassVar[int] = 0x0E
+
+
+@dataclass(frozen=True)
 class Info(_Frame):
     TYPE: ClassVar[int] = 0x81
     FMT: ClassVar[struct.Struct] = struct.Struct("<BBHB16s")
@@ -295,9 +358,27 @@ class Status(_Frame):
         return (self.flags, self.rx_bad, self.tx_dropped)
 
 
+@dataclass(frozen=True)
+class PlanEvent(_Frame):
+    """The plan's state (protocol 1.2), sent when it starts and ends and on PLAN_QUERY:
+    ``state`` (PLAN_IDLE/RUNNING/DONE/ABORTED), ``reason`` (PLAN_BY_WATCHDOG, PLAN_BY_HOST
+    when aborted), ``start_us`` (board time of plan tick 0), ``ticks`` (run so far)."""
+
+    TYPE: ClassVar[int] = 0x86
+    FMT: ClassVar[struct.Struct] = struct.Struct("<BBII")
+    state: int = PLAN_IDLE
+    reason: int = 0
+    start_us: int = 0
+    ticks: int = 0
+
+    def body(self):
+        return (self.state, self.reason, self.start_us & 0xFFFFFFFF, self.ticks)
+
+
 FRAME_TYPES: dict[int, type[_Frame]] = {cls.TYPE: cls for cls in (
     Hello, SetMode, SetVoltage, SetReference, SetGains, Stream, Ping, ClearWatchdog, Stop,
-    SetRelay, Info, Sample, Ack, Pong, Status)}
+    SetRelay, SetPlan, PlanLevel, RunPlan, PlanQuery, Info, Sample, Ack, Pong, Status,
+    PlanEvent)}
 """Frame class by type byte."""
 
 

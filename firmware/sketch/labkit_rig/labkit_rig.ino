@@ -93,6 +93,7 @@ static float read_sensor() {  // speed, rad/s (analogRead takes about 112 us)
 
 // ------------------------------------------------------------ motor
 static void write_motor(float u) {
+    if (isnan(u)) u = 0.0f;  // the core never returns NaN; converting one to int is UB
     float duty = (u >= 0.0f ? u : -u) / SUPPLY_V;
     if (duty > 1.0f) duty = 1.0f;
     const int pwm = static_cast<int>(duty * 255.0f + 0.5f);
