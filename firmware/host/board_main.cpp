@@ -1,7 +1,7 @@
 // Host build of the labkit board: the portable core (firmware/core) behind a file
 // descriptor, for firmware-in-the-loop tests (labkit.rig.firmware.FirmwareRig).
 //
-//   labkit_board_host [--corrupt P] [--seed N] [--unplug-after S] [FD]
+//   labkit_board_host [--corrupt P] [--seed N] [--unplug-after S] [--log-output] [FD]
 //
 //   FD                 an inherited pty master (both directions); without it, reads
 //                      stdin and writes stdout.
@@ -10,6 +10,9 @@
 //   --seed N           seed of the corruption (default 1).
 //   --unplug-after S   fault injection: after S seconds of board time, close FD and exit
 //                      (status 0), as if the USB cable were pulled.
+//   --log-output       write "OUT <CLOCK_MONOTONIC ns> <volts>" to stderr at every change
+//                      of the applied output, stamped when the tick ran: how soon the motor
+//                      stopped, measured on the clock the host's tests read.
 //
 // Runs Board::tick at tick_hz in real time on a CLOCK_MONOTONIC schedule (nanosleep),
 // reads what has arrived without blocking, writes the board's frames without blocking
@@ -120,9 +123,11 @@ struct Options {
     double corrupt;       // probability per byte, [0, 1)
     unsigned long seed;
     double unplug_after;  // seconds of board time, < 0: never
+    bool log_output;
 };
 
-const char USAGE[] = "usage: %s [--corrupt P] [--seed N] [--unplug-after S] [FD]\n";
+const char USAGE[] =
+    "usage: %s [--corrupt P] [--seed N] [--unplug-after S] [--log-output] [FD]\n";
 
 bool parse_double(const char* text, double* out) {
     char* end = 0;
@@ -137,8 +142,13 @@ bool parse_options(int argc, char** argv, Options* o) {
     o->corrupt = 0.0;
     o->seed = 1;
     o->unplug_after = -1.0;
+    o->log_output = false;
     for (int i = 1; i < argc; ++i) {
         const char* arg = argv[i];
+        if (!strcmp(arg, "--log-output")) {
+            o->log_output = true;
+            continue;
+        }
         const bool takes_value = !strcmp(arg, "--corrupt") || !strcmp(arg, "--seed") ||
                                  !strcmp(arg, "--unplug-after");
         if (takes_value && i + 1 >= argc) {
@@ -213,6 +223,7 @@ int main(int argc, char** argv) {
         : static_cast<uint64_t>(opt.unplug_after * config.tick_hz + 0.5);
     const double a = exp(-1.0 / (config.tick_hz * PLANT_TAU));  // exact ZOH step
     double omega = 0.0;
+    float last_u = 0.0f;
     const int64_t t0 = mono_ns();
     uint64_t k = 0;
     board.boot(0);
@@ -252,6 +263,12 @@ int main(int argc, char** argv) {
         }
         if (closed) break;
         const float u = board.tick(static_cast<float>(omega), now_us);
+        if (opt.log_output && u != last_u) {
+            fprintf(stderr, "OUT %lld %.9g\n", static_cast<long long>(mono_ns()),
+                    static_cast<double>(u));
+            fflush(stderr);
+            last_u = u;
+        }
         omega = a * omega + (1.0 - a) * PLANT_K * static_cast<double>(u);
         if (!sink.flush()) break;  // the host went away while we were writing
         ++k;

@@ -81,6 +81,14 @@ class PtyProcessBoard:
         self._slave = slave
         return self
 
+    def stderr_text(self) -> str:
+        """What the board has written to stderr so far (while it runs, too)."""
+        if self._stderr is None:
+            return self.log
+        fd = self._stderr.fileno()
+        size = os.fstat(fd).st_size
+        return os.pread(fd, size, 0).decode("utf-8", "replace")  # pread: offset untouched
+
     @property
     def running(self) -> bool:
         return self.process is not None and self.process.poll() is None

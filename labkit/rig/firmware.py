@@ -60,10 +60,13 @@ class FirmwareRig(PtyProcessBoard):
     unplug_after : float, optional
         Seconds of board time after which the board closes the pty and exits
         (``--unplug-after``); never by default.
+    log_output : bool
+        Log every change of the applied output (``--log-output``): :attr:`output_log`.
     """
 
     def __init__(self, executable: str | os.PathLike | None = None, *, corrupt: float = 0.0,
-                 seed: int = 1, unplug_after: float | None = None) -> None:
+                 seed: int = 1, unplug_after: float | None = None,
+                 log_output: bool = False) -> None:
         if not (isinstance(corrupt, int | float) and 0 <= corrupt < 1):
             raise ValueError(f"FirmwareRig: corrupt must be a probability in [0, 1), "
                              f"got {corrupt!r}")
@@ -76,6 +79,17 @@ class FirmwareRig(PtyProcessBoard):
         super().__init__()
         self.executable = Path(executable) if executable else None
         self.corrupt, self.seed, self.unplug_after = float(corrupt), seed, unplug_after
+        self.log_output = bool(log_output)
+
+    @property
+    def output_log(self) -> list[tuple[float, float]]:
+        """(time.monotonic() s, applied V) at every change of the output (``log_output``)."""
+        out = []
+        for line in self.stderr_text().splitlines():
+            parts = line.split()
+            if len(parts) == 3 and parts[0] == "OUT":
+                out.append((int(parts[1]) * 1e-9, float(parts[2])))
+        return out
 
     def _prepare(self) -> None:
         self.executable = build(self.executable)
@@ -89,4 +103,6 @@ class FirmwareRig(PtyProcessBoard):
             args += ["--corrupt", repr(self.corrupt), "--seed", str(self.seed)]
         if self.unplug_after is not None:
             args += ["--unplug-after", repr(float(self.unplug_after))]
+        if self.log_output:
+            args.append("--log-output")
         return args

@@ -10,8 +10,9 @@ A sample lost on the link keeps its row: NaN in u, y and r (a missing sample of
 :mod:`labkit.data`), listed in the dataset's ``lost_rows``; the recording ends with a
 :class:`RigWarning` instead of an error. :meth:`Rig.streaming` gives the raw frames.
 
-The motor-off guarantee. A keep-alive thread sends PING every 50 ms, so that the board's
-200 ms watchdog fires only when the host is really gone — but only while the host wants the
+The motor-off guarantee. A keep-alive thread sends PING every 25 ms, so that the board's
+200 ms watchdog fires only when the host is really gone (and, when it is, at most 225 ms
+after its last word) — but only while the host wants the
 motor on (an experiment, or a mode set by hand). Every way out of an experiment first
 stops the keep-alive and has that thread send STOP at once, then stops the board with an
 acknowledged STOP: an exception, a full disk, a first Ctrl-C (a second one, while it is
@@ -74,7 +75,7 @@ def _close_open_rigs() -> None:
 
 
 def connect(port: str = "virtual", *, baud: int = 500000, timeout: float = 5.0,
-            keepalive: float = 0.05, **board_options) -> Rig:
+            keepalive: float = 0.025, **board_options) -> Rig:
     """Open a rig and shake hands.
 
     Parameters
@@ -90,7 +91,8 @@ def connect(port: str = "virtual", *, baud: int = 500000, timeout: float = 5.0,
     timeout : float
         Seconds to keep sending HELLO while the board resets after the port opens.
     keepalive : float
-        Seconds between keep-alive PINGs.
+        Seconds between keep-alive PINGs (while the motor is wanted on). A host that dies
+        leaves the motor on for at most this plus the board's 200 ms watchdog.
     **board_options
         With ``port="virtual"``: passed to :class:`~labkit.rig.virtual.VirtualRig`
         (``speed``, ``seed``, ``corrupt``, ``drop``, ``major``, ``minor``, ``unplug_after``
@@ -150,7 +152,7 @@ class Rig:
     always sends STOP and mode off, whatever happened."""
 
     def __init__(self, device: str, *, baud: int = 500000, timeout: float = 5.0,
-                 keepalive: float = 0.05, board=None) -> None:
+                 keepalive: float = 0.025, board=None) -> None:
         import serial
 
         self.device, self.baud, self.board = device, baud, board
@@ -220,7 +222,8 @@ class Rig:
         else:
             raise RigError(f"no answer from a labkit board on {self.device} within {timeout:g} s "
                            f"(sent HELLO at {self.baud} baud): is it the right port and baud? "
-                           f"If the board runs other firmware, {FIRMWARE_HINT}.")
+                           f"If the board runs other firmware, {FIRMWARE_HINT}"
+                           f"{self._noise_note()}.")
         info = self.info
         if info.major != p.PROTOCOL_MAJOR:
             raise RigError(f"the board on {self.device} ({info.name!r}) speaks protocol "
@@ -350,12 +353,16 @@ class Rig:
                     raise RigError(f"the board rejected {frame} as a bad value")
                 return ack
         self._check_error()
-        rejected = self.rejected
-        noisy = (f"; meanwhile {rejected} frame(s) from the board were rejected as corrupt and "
-                 f"{self.lost} went missing: the link is noisy — check the USB cable and "
-                 "port, or try a lower baud") if rejected or self.lost else ""
         raise RigError(f"no ACK for {type(frame).__name__} from the rig on {self.device} "
-                       f"after {retries} tries{noisy}")
+                       f"after {retries} tries{self._noise_note()}")
+
+    def _noise_note(self) -> str:
+        """What the link's error counts say, for a message about a board not answering."""
+        if not (self.rejected or self.lost):
+            return ""
+        return (f"; meanwhile {self.rejected} frame(s) from the board were rejected as corrupt "
+                f"and {self.lost} went missing: the link is noisy — check the USB cable and "
+                "its port, or try a lower baud")
 
     def set_mode(self, mode: int) -> None:
         """Set the board's mode by hand: the keep-alive runs while it is not off."""

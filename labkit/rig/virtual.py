@@ -395,7 +395,9 @@ class _Board:
         self._relay: RelayLaw | None = None
         self._x = np.zeros((1, 3))
         self._stuck = np.array([self.motor.static > 0])
-        self._plant = self.motor.discretize(1.0 / self.tick_hz)
+        # A board announcing a 0 Hz tick (a broken firmware, for the host's tests) answers
+        # HELLO and never ticks.
+        self._plant = self.motor.discretize(1.0 / self.tick_hz) if self.tick_hz > 0 else None
         self._rc = None  # tachometer RC filter output (normalised ADC input)
         self._x_prev = 0.0
         self._reader = p.FrameReader()
@@ -416,6 +418,12 @@ class _Board:
         gc.disable()  # no finaliser of a host object copied by fork may run here
         self._send(p.Info(major=self.major, minor=self.minor, tick_hz=self.tick_hz, sensor=0,
                           name=self.rig.name))
+        if self.tick_hz <= 0:
+            while not self._stopping and os.getppid() == self._parent:
+                self._receive(time.monotonic())
+                self._flush()
+                time.sleep(0.005)
+            return
         dt_wall = 1.0 / (self.tick_hz * self.rig.speed)
         t0 = time.monotonic()
         unplug_at = None if self.rig.unplug_after is None else t0 + self.rig.unplug_after

@@ -1,0 +1,47 @@
+"""Test-session options shared by the unit tests and nbval (``tests/``, ``notebooks/``, …).
+
+``--busy N`` (or ``LABKIT_BUSY=N``) runs N busy processes per core for the whole session:
+the laptop a student has, with a browser, a video call and an antivirus scan. The rig,
+notebook 09 and grading tests must pass under it (``make test-load`` runs them so, and
+``.ci/run`` runs that once).
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+_BUSY_LOOP = ("import os\nparent = os.getppid()\n"
+              "while os.getppid() == parent:\n    for _ in range(200000): pass\n")
+_busy: list[subprocess.Popen] = []
+
+
+def pytest_addoption(parser):
+    parser.addoption("--busy", type=int, default=int(os.environ.get("LABKIT_BUSY") or 0),
+                     metavar="N", help="run N busy processes per core during the session "
+                                       "(a loaded machine); default $LABKIT_BUSY or 0")
+
+
+def pytest_sessionstart(session):
+    per_core = session.config.getoption("--busy")
+    if per_core > 0:
+        for _ in range(per_core * (os.cpu_count() or 1)):
+            # They end with the session, or by themselves if pytest dies (parent check).
+            _busy.append(subprocess.Popen([sys.executable, "-c", _BUSY_LOOP],
+                                          stdin=subprocess.DEVNULL))
+
+
+def pytest_sessionfinish(session, exitstatus):
+    for proc in _busy:
+        proc.kill()
+        proc.wait()
+    _busy.clear()
+
+
+def pytest_report_header(config):
+    per_core = config.getoption("--busy")
+    if per_core > 0:
+        return (f"busy machine: {per_core * (os.cpu_count() or 1)} busy processes "
+                f"({per_core} per core) for the whole session")
+    return None

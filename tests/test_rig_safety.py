@@ -1,0 +1,370 @@
+"""The motor-off guarantee and the recording's honesty, tried as a careless user would.
+
+Every exit path of an experiment — two Ctrl-C a few ms apart, an exception in the live
+plot, a full disk, the interpreter's exit with a Rig left open, a process killed outright
+— must leave the board at 0 V within 250 ms. Each scenario runs in a student's process
+(``tests/rig_exit_paths.py``) against a board this test owns and watches: the virtual
+board's and the host-built firmware's logs of every change of the applied voltage, on the
+same monotonic clock the student's process stamps its events with.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import labkit
+from labkit.data import DatasetError, load
+from labkit.rig import RigError, VirtualRig, connect
+from labkit.rig import protocol as p
+from labkit.rig.firmware import FirmwareRig, build
+
+SCRIPT = Path(__file__).with_name("rig_exit_paths.py")
+MOTOR_OFF_WITHIN = 0.25  # s: the issue's promise (watchdog 200 ms + one keep-alive period)
+
+
+@pytest.fixture(params=["virtual", "firmware"])
+def board(request):
+    if request.param == "virtual":
+        b = VirtualRig().start()
+    else:
+        try:
+            build()
+        except RuntimeError as exc:
+            pytest.skip(f"cannot build the host firmware: {exc}")
+        b = FirmwareRig(log_output=True).start()
+    yield b
+    b.stop()
+
+
+def run_student(scenario: str, port: str, folder: Path, *, kill_when_running=False):
+    """Run one scenario; returns (result dict or None, the time it was killed or None)."""
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    proc = subprocess.Popen([sys.executable, str(SCRIPT), scenario, port, str(folder)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    killed_at = None
+    if kill_when_running:
+        line = proc.stdout.readline()
+        assert line.strip() == "RUNNING", proc.stderr.read()
+        killed_at = time.monotonic()
+        proc.kill()
+    out, err = proc.communicate(timeout=120)
+    lines = [json.loads(x) for x in out.splitlines() if x.startswith("{")]
+    if not kill_when_running and scenario not in ("exit", "os-exit"):
+        assert proc.returncode == 0, err
+    return (lines[-1] if lines else None), killed_at, err
+
+
+def assert_motor_off_soon_after(log, event: float, *, quiet_for: float = 0.5) -> float:
+    """The board applied 6 V just before ``event`` and 0 V within MOTOR_OFF_WITHIN s after,
+    and nothing else for ``quiet_for`` s. Returns the delay (s)."""
+    before = [u for t, u in log if t <= event]
+    assert before and before[-1] == 6.0, f"the motor was not at 6 V at the event: {log[-5:]}"
+    after = [(t, u) for t, u in log if t > event]
+    assert after, "the board never stopped the motor"
+    t_off, u_off = after[0]
+    assert u_off == 0.0, after[:3]
+    delay = t_off - event
+    assert delay <= MOTOR_OFF_WITHIN, f"0 V only {delay * 1e3:.0f} ms after the event"
+    later = [(t, u) for t, u in after[1:] if t < t_off + quiet_for]
+    assert not later, f"the motor came back on: {later[:3]}"
+    return delay
+
+
+def wait_for_log(board, since: float, seconds: float = 0.6):
+    time.sleep(seconds)
+    return [(t, u) for t, u in board.output_log if t >= since - 5.0]
+
+
+def test_two_ctrl_c_a_few_ms_apart_stop_the_motor(board, tmp_path):
+    start = time.monotonic()
+    result, _, err = run_student("ctrl-c-twice", board.port, tmp_path)
+    assert result["seen"] == ["KeyboardInterrupt"] * 3, err
+    log = wait_for_log(board, start)
+    for event in result["events"]:  # the 0.5, 2 and 6 ms gaps
+        assert_motor_off_soon_after(log, event)
+
+
+def test_a_killed_process_stops_the_motor_by_the_watchdog(board, tmp_path):
+    start = time.monotonic()
+    _, killed_at, _ = run_student("wait-to-be-killed", board.port, tmp_path,
+                                  kill_when_running=True)
+    log = wait_for_log(board, start)
+    delay = assert_motor_off_soon_after(log, killed_at)
+    assert delay >= 0.1  # nothing sent STOP: this was the board's watchdog (200 ms)
+
+
+def test_os_exit_with_the_motor_on_stops_it_by_the_watchdog(board, tmp_path):
+    start = time.monotonic()
+    result, _, _ = run_student("os-exit", board.port, tmp_path)
+    assert_motor_off_soon_after(wait_for_log(board, start), result["events"][0])
+
+
+def test_interpreter_exit_with_a_rig_left_open_stops_the_motor(tmp_path):
+    with VirtualRig() as board:
+        start = time.monotonic()
+        result, _, _ = run_student("exit", board.port, tmp_path)
+        delay = assert_motor_off_soon_after(wait_for_log(board, start), result["events"][0])
+    assert delay < 0.1  # atexit sent STOP; the watchdog was not needed
+
+
+def test_an_exception_in_the_live_plot_stops_the_motor(tmp_path):
+    with VirtualRig() as board:
+        start = time.monotonic()
+        result, _, _ = run_student("live-raises", board.port, tmp_path)
+        assert result["seen"] == ["the plot failed"]
+        assert_motor_off_soon_after(wait_for_log(board, start), result["events"][0])
+
+
+def test_a_full_disk_stops_the_motor_and_keeps_whole_rows(tmp_path):
+    with VirtualRig() as board:
+        start = time.monotonic()
+        result, _, err = run_student("disk-full", board.port, tmp_path)
+        assert result is not None, err
+        message = result["seen"][0]
+        assert "disk full" in message and "motor was stopped" in message, message
+        log = wait_for_log(board, start)
+    on = [t for t, u in log if u == 6.0]
+    off = [t for t, u in log if u == 0.0 and on and t > on[0]]
+    assert on and off and off[0] <= result["events"][0] + MOTOR_OFF_WITHIN
+    data = load(result["path"])  # only whole rows reached the file, and it loads
+    assert 100 < len(data) < 3001
+    assert f"the {len(data)} whole rows written" in message
+    assert np.isfinite(data.y).all() and data.t[-1] == pytest.approx((len(data) - 1) * 1e-3)
+
+
+# ------------------------------------------------------------ the board's clock
+def test_a_slow_host_cannot_delay_the_step(tmp_path):
+    """The failure of notebook 09 on a busy laptop: a live plot that takes 150 ms a call
+    held the host back, and the step arrived after the recording had ended. The board now
+    applies the step at its own tick; the host only lags in reading."""
+    calls = []
+
+    def slow_live(t, u, y, r):
+        calls.append(t)
+        if len(calls) in (1, 50, 100):
+            time.sleep(0.15)
+
+    with connect("virtual") as rig:
+        data = rig.step_test(6.0, 0.5, pre=0.1, live=slow_live, path=tmp_path / "s.csv")
+    assert len(calls) == len(data) == 501
+    k = int(np.flatnonzero(data.u)[0])
+    assert data.t[k] == pytest.approx(0.1)             # at the tick the plan says
+    assert np.all(data.u[:k] == 0) and np.all(data.u[k:] == 6.0)
+    assert data.y[-50:].mean() > 150                   # and the motor answered
+    assert data.rig["plan"].startswith("open-loop voltage: voltage 0 at 0 s, 6 at 0.1 s")
+
+
+def test_a_board_that_does_not_apply_the_plan_is_caught(tmp_path, monkeypatch):
+    """A recording must be what the motor did: a board that applies another voltage than
+    the plan (here: a host plan patched to differ from what is sent) raises."""
+    from labkit.rig import host
+
+    real = host._PlanCheck.__init__
+
+    def lying(self, plan):
+        real(self, plan)
+        self.targets = self.targets + np.float32(1.0)
+    monkeypatch.setattr(host._PlanCheck, "__init__", lying)
+    with connect("virtual", speed=5) as rig:
+        with pytest.raises(RigError, match=r"did not apply the experiment's plan.*s\.csv"):
+            rig.step_test(3.0, 0.1, path=tmp_path / "s.csv")
+    assert len(load(tmp_path / "s.csv")) == 101  # kept
+
+
+def test_plans_are_refused_while_one_runs_and_stop_ends_them():
+    with connect("virtual", speed=2) as rig:
+        plan = labkit.rig.plan.Plan(p.MODE_OPEN_LOOP, 5000, 1, ((0, 2.0),))
+        for frame in plan.frames():
+            rig.command(frame)
+        rig.keepalive(True)
+        rig.command(p.RunPlan())
+        assert _eventually(lambda: rig.board.applied == 2.0)
+        with pytest.raises(RigError, match="running an experiment plan"):
+            rig.set_voltage(5.0)
+        rig.stop()
+        assert _eventually(lambda: rig.board.applied == 0.0 and rig.board.mode == p.MODE_OFF)
+        assert rig.board.plan_state == p.PLAN_ABORTED
+
+
+def _eventually(condition, timeout=3.0):
+    deadline = time.monotonic() + timeout
+    while not condition():
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.002)
+    return True
+
+
+# ------------------------------------------------------------ non-finite commands
+@pytest.mark.parametrize("gains", [dict(kp=1, ki=10, kd=0.01, N=1e-40),
+                                   dict(kp=1, ki=10, kd=3e38, N=None)])
+def test_gains_that_overflow_the_boards_float_are_refused(gains):
+    pid = labkit.PID(**gains, Ts=1e-3, u_min=-12, u_max=12)
+    with connect("virtual", speed=5) as rig:
+        with pytest.raises(ValueError, match="overflows the board's 32-bit float"):
+            rig.closed_loop_test(pid, 100.0, 0.1)
+        with pytest.raises(RigError, match="rejected"):  # the board's own check, too
+            rig.command(p.SetGains(kp=pid.kp, ki=pid.ki, kd=pid.kd, N=pid.N or 0.0,
+                                   u_min=-12.0, u_max=12.0, anti_windup=1))
+        assert rig.board.applied == 0.0
+
+
+def test_gains_that_overflow_are_refused_by_the_firmware_too():
+    try:
+        build()
+    except RuntimeError as exc:
+        pytest.skip(f"cannot build the host firmware: {exc}")
+    with connect("firmware") as rig:
+        for kd, n in ((0.01, 1e-40), (3e38, 0.0)):
+            with pytest.raises(RigError, match="rejected"):
+                rig.command(p.SetGains(kp=1.0, ki=10.0, kd=kd, N=n, u_min=-12.0, u_max=12.0,
+                                       anti_windup=1))
+
+
+def test_extreme_finite_gains_never_put_nan_on_the_firmwares_bridge():
+    """Gains the board accepts but whose float law overflows (kp·e = inf, ki·Ts·e = −inf):
+    the board applies a limit (or 0 V for a NaN), never NaN, and restarts the law at rest
+    each time its state overflows — so it still follows the reference's sign.
+    (The virtual board's float64 cannot overflow with float32 inputs; the C++ core's
+    own fuzz test, firmware/test, covers random gain sets.)"""
+    try:
+        build()
+    except RuntimeError as exc:
+        pytest.skip(f"cannot build the host firmware: {exc}")
+    pid = labkit.PID(3e38, -3e38, 0.0, Ts=1e-3, u_min=-12, u_max=12, anti_windup="none")
+    with connect("firmware") as rig:
+        data = rig.closed_loop_test(pid, [(0.0, 3e30), (0.05, -3e30)], 0.1)
+    assert np.isfinite(data.u).all() and np.all(np.abs(data.u) <= 12)
+    assert set(np.unique(data.u)) == {-12.0, 12.0}  # not stuck at the first limit
+
+
+# ------------------------------------------------------------ the link
+def test_a_second_connect_to_the_same_port_is_refused_clearly():
+    with VirtualRig(speed=5) as board, connect(board.port) as rig:
+        with pytest.raises(RigError, match="already in use.*Close that one first"):
+            connect(board.port)
+        assert rig.step_test(3.0, 0.05, pre=0.01).u[-1] == 3.0  # the first is unharmed
+
+
+def test_a_board_reporting_a_zero_tick_rate_is_refused():
+    with pytest.raises(RigError, match="tick of 0 Hz.*firmware"):
+        connect("virtual", tick_hz=0, timeout=1.0)
+
+
+def test_a_repeated_sequence_number_is_not_65535_lost_frames():
+    with connect("virtual", speed=5) as rig:
+        lost, last = rig.lost, rig._last_seq
+        rig._dispatch(p.Pong(seq=last, token=1))          # the same seq again
+        rig._dispatch(p.Pong(seq=(last - 5) & 0xFFFF))    # from behind
+        assert rig.lost == lost and rig.duplicates == 1
+
+
+@pytest.mark.parametrize("corrupt", [0.1, 0.3])
+def test_connect_through_a_noisy_link_says_frames_were_rejected(corrupt):
+    """10 % of bytes corrupted: INFO (27 bytes) gets through now and then, short ACKs
+    more often; whatever fails, the message says frames were being rejected."""
+    for seed in range(3):
+        try:
+            rig = connect("virtual", corrupt=corrupt, seed=seed, timeout=1.0)
+        except RigError as exc:
+            assert re.search(r"rejected as corrupt.*noisy", str(exc)), str(exc)
+        else:
+            rig.close()
+
+
+# ------------------------------------------------------------ datasets
+def _write(tmp_path, text: str, name="d.csv") -> Path:
+    path = tmp_path / name
+    path.write_bytes(text.encode("utf-8") if isinstance(text, str) else text)
+    return path
+
+
+HEAD = '# labkit-dataset: 1\n# units: {"t": "s", "u": "V", "y": "rad/s"}\n'
+
+
+@pytest.mark.parametrize("char", ["\u2028", "\u2029", "\u0085"])
+def test_a_description_with_a_unicode_line_break_round_trips(tmp_path, char):
+    data = labkit.data.Dataset(t=[0.0, 0.1, 0.2], u=[0, 1, 1], y=[0, 0.5, 0.9],
+                               units={"t": "s", "u": "V", "y": "rad/s"},
+                               description=f"first{char}second")
+    path = data.save(tmp_path / "d.csv")
+    assert load(path).description == f"first{char}second"
+
+
+@pytest.mark.parametrize("value", ["NaN", "Infinity", "-Infinity"])
+def test_non_finite_metadata_is_an_error(tmp_path, value):
+    path = _write(tmp_path, HEAD + f"# sample_time: {value}\nt,u,y\n0,0,0\n0.1,1,1\n")
+    with pytest.raises(DatasetError, match=rf"sample_time.*{value}.*not a JSON number") as e:
+        load(path)
+    assert e.value.line == 3
+
+
+def test_deeply_nested_metadata_is_an_error_not_a_crash(tmp_path):
+    path = _write(tmp_path, HEAD + "# rig: " + "[" * 100_000 + "\nt,u,y\n0,0,0\n0.1,1,1\n")
+    with pytest.raises(DatasetError, match="nested too deeply") as e:
+        load(path)
+    assert e.value.line == 3
+
+
+def test_a_utf8_byte_order_mark_is_accepted(tmp_path):
+    path = _write(tmp_path, b"\xef\xbb\xbf" + (HEAD + "t,u,y\n0,0,0\n0.1,1,1\n").encode())
+    assert len(load(path)) == 2
+
+
+def test_a_big_recording_loads_by_the_fast_path_and_bad_lines_are_still_named(tmp_path):
+    n = 200_000
+    t = np.arange(n) * 1e-3
+    data = labkit.data.Dataset(t=t, u=np.sin(t), y=np.cos(t),
+                               units={"t": "s", "u": "V", "y": "rad/s"})
+    path = data.save(tmp_path / "big.csv")
+    back = load(path)
+    np.testing.assert_allclose(back.y, data.y, rtol=1e-9)
+    text = path.read_text().splitlines()
+    text[5000] = text[5000] + ",9"
+    bad = _write(tmp_path, "\n".join(text) + "\n", "bad.csv")
+    with pytest.raises(DatasetError, match="has 4 values") as e:
+        load(bad)
+    assert e.value.line == 5001
+
+
+def test_the_virtual_boards_watchdog_is_on_time_while_the_host_process_is_busy():
+    """The virtual board runs in a process of its own: a host thread holding the
+    interpreter (a long plot, a tight loop) cannot delay its watchdog. (Run the suite with
+    ``--busy 2`` for a machine loaded on every core as well.)"""
+    import threading
+
+    with connect("virtual") as rig:
+        board = rig.board
+        rig.set_mode(p.MODE_OPEN_LOOP)
+        rig.set_voltage(6.0)
+        assert _eventually(lambda: board.applied == 6.0)
+        stop = threading.Event()
+
+        def hog():  # pure Python: holds the GIL but for the 5 ms switch interval
+            while not stop.is_set():
+                sum(range(10000))
+        hogs = [threading.Thread(target=hog) for _ in range(3)]
+        for h in hogs:
+            h.start()
+        try:
+            time.sleep(0.3)
+            silent_at = time.monotonic()
+            rig.keepalive(False)
+            assert _eventually(lambda: board.applied == 0.0)
+        finally:
+            stop.set()
+            for h in hogs:
+                h.join()
+        off = [t for t, u in board.output_log if u == 0.0 and t > silent_at]
+        assert off and off[0] - silent_at <= MOTOR_OFF_WITHIN
+        assert board.watchdog_latched
