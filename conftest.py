@@ -8,6 +8,7 @@ notebook 09 and grading tests must pass under it (``make test-load`` runs them s
 
 from __future__ import annotations
 
+import contextlib
 import os
 import subprocess
 import sys
@@ -15,6 +16,19 @@ import sys
 _BUSY_LOOP = ("import os\nparent = os.getppid()\n"
               "while os.getppid() == parent:\n    for _ in range(200000): pass\n")
 _busy: list[subprocess.Popen] = []
+
+
+@contextlib.contextmanager
+def busy_processes(per_core: int):
+    """``per_core`` busy processes on every core for the length of the block."""
+    procs = [subprocess.Popen([sys.executable, "-c", _BUSY_LOOP], stdin=subprocess.DEVNULL)
+             for _ in range(per_core * (os.cpu_count() or 1))]
+    try:
+        yield procs
+    finally:
+        for proc in procs:
+            proc.kill()
+            proc.wait()
 
 
 def pytest_addoption(parser):

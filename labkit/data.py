@@ -433,12 +433,14 @@ def _read(path: Path) -> Dataset:
                            f"({lines[k].strip()!r}); the table starts with a row naming the "
                            "columns, e.g. t,u,y", path=path, line=header_line)
     _check_names(names, path, header_line)
-    body = raw_bytes[offset:].rstrip()  # blank lines at the end of the file are harmless
-    if not body:
+    end = len(raw_bytes)
+    while end > offset and raw_bytes[end - 1] in b" \t\r\n":  # blank lines at the end
+        end -= 1
+    if end <= offset:
         raise DatasetError("the table has a header but no samples", path=path, line=header_line)
-    arrays = _parse_table_fast(body, names)
+    arrays = _parse_table_fast(path, raw_bytes, offset, end, names, header_line)
     if arrays is None:  # something is wrong: find what and where, line by line
-        arrays = _parse_table_text(body, names, path, header_line)
+        arrays = _parse_table_text(raw_bytes[offset:end], names, path, header_line)
     units = head.get("units")
     arrays = _check_columns(arrays, units, path=path, first_line=header_line + 1)
     declared = head.get("sample_time")
@@ -470,24 +472,30 @@ def _decode_line(data: bytes, start: int, end: int, path: Path, number: int) -> 
 _NAN_TEXT = ["nan", "NaN", "NAN", "Nan"]
 
 
-def _parse_table_fast(body: bytes, names: list[str]) -> dict[str, np.ndarray] | None:
-    """The table as float columns, or None if any line breaks a rule (then
-    :func:`_parse_table_text` finds which). Vectorised: a 200 MB recording in seconds."""
-    buf = np.frombuffer(body, dtype=np.uint8)
+def _parse_table_fast(path: Path, data: bytes, start: int, end: int, names: list[str],
+                      header_lines: int) -> dict[str, np.ndarray] | None:
+    """The table (bytes ``start:end`` of the file) as float columns, or None if any line
+    breaks a rule (then :func:`_parse_table_text` finds which). Vectorised and without a
+    copy of the text: a 200 MB recording in seconds (benchmarks/bench_dataset_load.py)."""
+    buf = np.frombuffer(data, dtype=np.uint8, count=end - start, offset=start)
     newlines = np.flatnonzero(buf == 10)
     commas = np.flatnonzero(buf == 44)
-    per_line = np.bincount(np.searchsorted(newlines, commas), minlength=newlines.size + 1)
-    del buf, commas
+    del buf
+    per_line = np.diff(np.searchsorted(commas, newlines), prepend=0,
+                       append=commas.size)  # commas on each line, the last included
+    del commas, newlines
     if np.any(per_line != len(names) - 1):
         return None
     try:
-        table = pd.read_csv(io.BytesIO(body), header=None, names=names, dtype=np.float64,
-                            engine="c", keep_default_na=False, na_values=_NAN_TEXT,
-                            skip_blank_lines=False, index_col=False, skipinitialspace=True)
-    except (ValueError, pd.errors.ParserError):
+        table = pd.read_csv(path, skiprows=header_lines, header=None, names=names,
+                            dtype=np.float64, engine="c", keep_default_na=False,
+                            na_values=_NAN_TEXT, index_col=False, skipinitialspace=True,
+                            encoding="utf-8-sig")
+    except (ValueError, pd.errors.ParserError, UnicodeDecodeError):
         return None
     arrays = {col: table[col].to_numpy(dtype=float) for col in names}
-    if not np.isfinite(arrays["t"]).all() or any(np.isinf(a).any() for a in arrays.values()):
+    if arrays["t"].size != per_line.size or not np.isfinite(arrays["t"]).all() or \
+            any(np.isinf(a).any() for a in arrays.values()):
         return None
     return arrays
 

@@ -27,6 +27,7 @@ from labkit.data import DatasetError, load
 from labkit.rig import RigError, VirtualRig, connect
 from labkit.rig import protocol as p
 from labkit.rig.firmware import FirmwareRig, build
+from labkit.tuning import reaction_curve
 
 SCRIPT = Path(__file__).with_name("rig_exit_paths.py")
 MOTOR_OFF_WITHIN = 0.25  # s: the issue's promise (watchdog 200 ms + one keep-alive period)
@@ -368,3 +369,22 @@ def test_the_virtual_boards_watchdog_is_on_time_while_the_host_process_is_busy()
         off = [t for t, u in board.output_log if u == 0.0 and t > silent_at]
         assert off and off[0] - silent_at <= MOTOR_OFF_WITHIN
         assert board.watchdog_latched
+
+
+@pytest.mark.load
+def test_notebook_09s_step_with_a_live_plot_ten_times_on_a_busy_machine(tmp_path):
+    """Notebook 09's step (6 V at 0.1 s, 1 s, drawn as it arrives) with two busy processes
+    per core: ten of ten recordings hold the step at 0.1 s and the motor's answer."""
+    from conftest import busy_processes
+
+    from labkit.widgets import LivePlot
+
+    with busy_processes(2), connect("virtual") as rig:
+        for run in range(10):
+            live = LivePlot(1.0)
+            step = rig.step_test(6.0, 1.0, path=tmp_path / f"step{run}.csv", live=live)
+            k = np.flatnonzero(np.nan_to_num(step.u) == 6.0)
+            assert k.size and step.t[k[0]] == pytest.approx(0.1), f"run {run}: no step at 0.1 s"
+            assert np.nanmean(step.y[-100:]) > 150, f"run {run}: the motor did not answer"
+            assert live.count == len(step) == 1001 and live.draws >= 2
+            reaction_curve(step)  # what the notebook does next

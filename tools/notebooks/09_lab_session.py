@@ -46,9 +46,10 @@ RECORDINGS = Path(tempfile.mkdtemp(prefix="labkit-recordings-"))
 # ## 1. Connect and check
 #
 # `connect` opens the port, asks the board who it is (retrying while an Arduino resets on
-# open) and refuses a firmware whose protocol version does not match. The `Rig` keeps the
-# board's watchdog fed from a background thread; if this notebook dies, the board stops the
-# motor by itself within 200 ms.
+# open) and refuses a firmware whose protocol version does not match. While an experiment
+# runs, the `Rig` keeps the board's watchdog fed from a background thread; if this notebook
+# dies, the board stops the motor by itself within a quarter of a second, and an interrupt
+# (■, or Ctrl-C) stops it at once.
 
 # %%
 # NBVAL_IGNORE_OUTPUT
@@ -61,7 +62,10 @@ print(f"board: {rig.info.name}, protocol {rig.info.major}.{rig.info.minor}, "
 # ## 2. A step test
 #
 # 6 V at 0.1 s, one second in all, every sample streamed to `RECORDINGS/step.csv` as it
-# arrives, and drawn as it arrives.
+# arrives, and drawn as it arrives. The board runs the whole experiment on its own clock: the
+# host sends the plan first (0 V, then 6 V from tick 100, 1001 ticks), the board applies it
+# tick by tick and streams what it did, and the host only records. A busy laptop can lose
+# frames (they are counted and marked), but it cannot move the step.
 
 # %%
 # NBVAL_IGNORE_OUTPUT
@@ -70,6 +74,9 @@ display(live)
 step = rig.step_test(6.0, 1.0, path=RECORDINGS / "step.csv", live=live)
 print(step)
 print(f"frames lost: {rig.lost}, rejected: {rig.rejected}")
+applied_at = step.t[np.flatnonzero(np.nan_to_num(step.u) == 6.0)[0]]
+print(f"the board applied 6 V at t = {applied_at:.3f} s (the plan says 0.100 s)")
+assert abs(applied_at - 0.1) < 1e-9, "the recording does not show the planned step"
 curve = reaction_curve(step)
 print(curve)
 
@@ -114,7 +121,7 @@ on_board = Response(t, measured.r, measured.y, measured.u, label="measured on th
 response_figure([on_board, predicted], title="the same PI: rig vs model")
 
 # %% [markdown]
-# The rig starts from whatever the previous test left — here the motor is still coasting down
+# The rig starts from whatever the previous test left — the motor may still be coasting down
 # from the pseudo-random test when the recording begins — and its tachometer is noisy; the
 # model knows neither. Compare the two from the reference step on:
 
@@ -197,5 +204,6 @@ for path in sorted(RECORDINGS.glob("*.csv")):
 #
 # ## Summary
 # A lab session is four calls: connect, record, identify, run. The board runs the loop — and
-# the relay of the relay test — at 1 kHz; the host only sets references, gains and relay
-# settings and records what comes back, and a watchdog stops the motor if the host goes quiet.
+# the relay of the relay test, and the timing of every experiment — at 1 kHz; the host only
+# sends the experiment's plan, the gains and the relay settings and records what comes back,
+# and a watchdog stops the motor if the host goes quiet.
