@@ -12,10 +12,22 @@ import contextlib
 import os
 import subprocess
 import sys
+import time
 
 _BUSY_LOOP = ("import os\nparent = os.getppid()\n"
               "while os.getppid() == parent:\n    for _ in range(200000): pass\n")
 _busy: list[subprocess.Popen] = []
+
+
+def eventually(condition, timeout: float = 3.0) -> bool:
+    """Whether ``condition()`` becomes true within ``timeout`` s (polled): the boards act
+    within a tick or two, but a loaded test machine may hold them up."""
+    deadline = time.monotonic() + timeout
+    while not condition():
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.002)
+    return True
 
 
 @contextlib.contextmanager

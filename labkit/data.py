@@ -39,9 +39,12 @@ values are JSON, then a CSV table with a header row::
   make it again) and ``rig`` (rig settings) are free text or JSON objects;
   other keys are kept in ``Dataset.meta``.
 
-A :class:`DatasetWriter` writes the same format one sample at a time, flushing
-every line, so a recording cut short by a crash or an unplugged rig is still
-a readable file holding everything received.
+A :class:`DatasetWriter` writes the same format one sample at a time, each
+line on disk as it comes and only whole lines (a write the disk cuts short is
+undone), so a recording cut short by a crash, an unplugged rig or a full disk is
+still a readable file holding every row received before it. Metadata values
+are one line of JSON each (line breaks U+0085/U+2028/U+2029 escaped, NaN and
+infinities refused); a UTF-8 byte-order mark is accepted.
 """
 
 from __future__ import annotations

@@ -440,10 +440,10 @@ def grade_notebook(path, solution, *, timeout: float = 60.0,
                    cell_timeout: float | None = None) -> dict:
     """Grade one submission in a fresh kernel; always returns a row, never raises.
 
-    The submission's cells run first (each for at most ``cell_timeout`` s, all of them for at
-    most ``timeout`` s, in a temporary working directory), then the solution's original check
-    cells (for at most ``timeout`` s). Returns ``{"scores": {q: points}, "max": {q: max},
-    "notes": [...]}``.
+    The submission's cells run first (each answer cell for at most ``cell_timeout`` s, all of
+    them for at most ``timeout`` s, in a temporary working directory), then the solution's
+    original check cells (for at most ``timeout`` s). Returns ``{"scores": {q: points},
+    "max": {q: max}, "notes": [...]}``.
     """
     import nbformat
     from nbclient import NotebookClient
@@ -481,9 +481,14 @@ def grade_notebook(path, solution, *, timeout: float = 60.0,
                         row["notes"].append(f"time limit {timeout:g} s reached: cells from "
                                             f"{numbers[i] + 1} on were not run")
                         break
-                    if cell_kind(cell)[0] == "check":
+                    kind = cell_kind(cell)[0]
+                    if kind == "check":
                         continue  # the grade uses the solution's checks, not these
-                    client.timeout = limit = max(1, int(min(cell_timeout, left) + 0.999))
+                    # The per-cell limit is for the student's answers; the exercise's own
+                    # cells (the setup's `import labkit`, slow on a loaded machine) have
+                    # only the notebook's limit.
+                    per_cell = cell_timeout if kind in ("solution", "region") else left
+                    client.timeout = limit = max(1, int(min(per_cell, left) + 0.999))
                     start = time.monotonic()
                     client.execute_cell(cell, i)
                     if time.monotonic() - start >= limit:

@@ -93,24 +93,20 @@ def disk_full(rig, folder: Path) -> dict:
         return {"events": [time.monotonic()], "seen": [str(exc)], "path": str(path)}
 
 
-def exit_with_rig_open(rig, folder: Path) -> dict:
-    from labkit.rig import protocol as p
+def _leave_with_the_motor_on(how: str):
+    """The motor on by hand (as a student might), then the interpreter leaves: ``exit``
+    (sys.exit: atexit runs) or ``os-exit`` (os._exit: no clean-up at all)."""
+    def scenario(rig, folder: Path) -> dict:
+        from labkit.rig import protocol as p
 
-    rig.set_mode(p.MODE_OPEN_LOOP)
-    rig.set_voltage(6.0)
-    time.sleep(0.5)
-    print(json.dumps({"events": [time.monotonic()], "seen": ["exiting"]}), flush=True)
-    sys.exit(0)
-
-
-def os_exit(rig, folder: Path) -> dict:
-    from labkit.rig import protocol as p
-
-    rig.set_mode(p.MODE_OPEN_LOOP)
-    rig.set_voltage(6.0)
-    time.sleep(0.5)
-    print(json.dumps({"events": [time.monotonic()], "seen": ["os._exit"]}), flush=True)
-    os._exit(0)
+        rig.set_mode(p.MODE_OPEN_LOOP)
+        rig.set_voltage(6.0)
+        time.sleep(0.5)
+        print(json.dumps({"events": [time.monotonic()], "seen": [how]}), flush=True)
+        if how == "exit":
+            sys.exit(0)
+        os._exit(0)
+    return scenario
 
 
 def wait_to_be_killed(rig, folder: Path) -> dict:
@@ -120,7 +116,8 @@ def wait_to_be_killed(rig, folder: Path) -> dict:
 
 
 SCENARIOS = {"ctrl-c-twice": ctrl_c_twice, "live-raises": live_raises, "disk-full": disk_full,
-             "exit": exit_with_rig_open, "os-exit": os_exit,
+             "exit": _leave_with_the_motor_on("exit"),
+             "os-exit": _leave_with_the_motor_on("os-exit"),
              "wait-to-be-killed": wait_to_be_killed}
 
 if __name__ == "__main__":

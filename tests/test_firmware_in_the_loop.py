@@ -48,6 +48,19 @@ def test_handshake_info_from_the_cpp_core(rig):
     assert rig.info.name == "labkit-fw-host" and rig.info.sensor == 0
 
 
+def test_the_boards_pseudo_random_levels_are_the_hosts_bit_for_bit(rig):
+    """The PRBS of a plan is drawn on the board (C++ xorshift32); the host computes the same
+    levels (labkit.rig.plan) and checks every recorded sample against them."""
+    from labkit.rig.plan import Plan, prbs_state
+
+    data = rig.prbs_test(2.0, 0.5, offset=0.25, hold=0.01, seed=7, decimation=2)
+    plan = Plan(p.MODE_OPEN_LOOP, Plan.ticks_for(0.5, 1000, 2), 2, prbs_hold=10,
+                prbs_seed=prbs_state(7), prbs_level=2.0, prbs_offset=0.25)
+    np.testing.assert_array_equal(data.u, plan.targets()[::2].astype(float))
+    assert set(np.unique(data.u)) == {-1.75, 2.25}
+    assert data.sample_time == pytest.approx(2e-3) and len(data) == 251
+
+
 def test_step_test_rises_toward_k_u(rig):
     data = rig.step_test(6.0, 0.4, pre=0.1)
     assert len(data) == 401 and data.sample_time == pytest.approx(1e-3)

@@ -11,22 +11,12 @@ import numpy as np
 import pytest
 
 import labkit
+from conftest import eventually
 from labkit.data import load
 from labkit.identify import arx
 from labkit.rig import RigError, RigWarning, VirtualRig, connect
 from labkit.rig import protocol as p
 from labkit.tuning import relay_from_data, relay_test, ultimate_gain
-
-
-def eventually(condition, timeout: float = 2.0) -> bool:
-    """Whether ``condition()`` becomes true within ``timeout`` s (polled): the board's threads
-    act within a tick or two, but a loaded test machine may hold them up."""
-    deadline = time.monotonic() + timeout
-    while not condition():
-        if time.monotonic() > deadline:
-            return False
-        time.sleep(0.002)
-    return True
 
 
 def test_handshake_and_info():
@@ -91,12 +81,17 @@ def test_watchdog_fires_and_latches_when_host_goes_silent():
 
 
 def test_unplug_mid_recording_keeps_partial_file(tmp_path):
+    """The cable is pulled once 300 rows are in (by row count, not by a wall-clock time a
+    loaded machine would stretch): the file holds what arrived, and loads."""
     path = tmp_path / "cut.csv"
-    with connect("virtual", speed=2, unplug_after=0.5) as rig:
-        with pytest.raises(RigError, match="unplugged"):
-            rig.step_test(6.0, 10.0, path=path)
+    with connect("virtual", speed=2) as rig:
+        def live(t, u, y, r):
+            if round(t * 1000) == 300:
+                rig.board.unplug()
+        with pytest.raises(RigError, match=r"unplugged.*cut short after \d+ of 10001"):
+            rig.step_test(6.0, 10.0, path=path, live=live)
     data = load(path)
-    assert 200 < len(data) < 2000
+    assert 300 < len(data) < 10001
     assert data.sample_time == pytest.approx(1e-3)
 
 

@@ -13,7 +13,6 @@ from __future__ import annotations
 import json
 import os
 import re
-import signal
 import subprocess
 import sys
 import time
@@ -23,6 +22,7 @@ import numpy as np
 import pytest
 
 import labkit
+from conftest import busy_processes, eventually
 from labkit.data import DatasetError, load
 from labkit.rig import RigError, VirtualRig, connect
 from labkit.rig import protocol as p
@@ -189,21 +189,12 @@ def test_plans_are_refused_while_one_runs_and_stop_ends_them():
             rig.command(frame)
         rig.keepalive(True)
         rig.command(p.RunPlan())
-        assert _eventually(lambda: rig.board.applied == 2.0)
+        assert eventually(lambda: rig.board.applied == 2.0)
         with pytest.raises(RigError, match="running an experiment plan"):
             rig.set_voltage(5.0)
         rig.stop()
-        assert _eventually(lambda: rig.board.applied == 0.0 and rig.board.mode == p.MODE_OFF)
+        assert eventually(lambda: rig.board.applied == 0.0 and rig.board.mode == p.MODE_OFF)
         assert rig.board.plan_state == p.PLAN_ABORTED
-
-
-def _eventually(condition, timeout=3.0):
-    deadline = time.monotonic() + timeout
-    while not condition():
-        if time.monotonic() > deadline:
-            return False
-        time.sleep(0.002)
-    return True
 
 
 # ------------------------------------------------------------ non-finite commands
@@ -348,7 +339,7 @@ def test_the_virtual_boards_watchdog_is_on_time_while_the_host_process_is_busy()
         board = rig.board
         rig.set_mode(p.MODE_OPEN_LOOP)
         rig.set_voltage(6.0)
-        assert _eventually(lambda: board.applied == 6.0)
+        assert eventually(lambda: board.applied == 6.0)
         stop = threading.Event()
 
         def hog():  # pure Python: holds the GIL but for the 5 ms switch interval
@@ -361,7 +352,7 @@ def test_the_virtual_boards_watchdog_is_on_time_while_the_host_process_is_busy()
             time.sleep(0.3)
             silent_at = time.monotonic()
             rig.keepalive(False)
-            assert _eventually(lambda: board.applied == 0.0)
+            assert eventually(lambda: board.applied == 0.0)
         finally:
             stop.set()
             for h in hogs:
@@ -375,8 +366,6 @@ def test_the_virtual_boards_watchdog_is_on_time_while_the_host_process_is_busy()
 def test_notebook_09s_step_with_a_live_plot_ten_times_on_a_busy_machine(tmp_path):
     """Notebook 09's step (6 V at 0.1 s, 1 s, drawn as it arrives) with two busy processes
     per core: ten of ten recordings hold the step at 0.1 s and the motor's answer."""
-    from conftest import busy_processes
-
     from labkit.widgets import LivePlot
 
     with busy_processes(2), connect("virtual") as rig:

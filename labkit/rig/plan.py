@@ -187,7 +187,8 @@ class Plan:
                     f"{self.prbs_hold / tick_hz:g} s, {self.ticks / tick_hz:g} s on the board's "
                     "clock")
         steps = ", ".join(f"{value:g} at {at / tick_hz:g} s" for at, value in self.levels)
-        return f"{what}: {self.target_name} {steps}; {self.ticks / tick_hz:g} s on the board's clock"
+        return (f"{what}: {self.target_name} {steps}; {self.ticks / tick_hz:g} s on the "
+                "board's clock")
 
 
 def _check_f32(name: str, value: float, where: str) -> None:
