@@ -377,3 +377,26 @@ def test_notebook_09s_step_with_a_live_plot_ten_times_on_a_busy_machine(tmp_path
             assert np.nanmean(step.y[-100:]) > 150, f"run {run}: the motor did not answer"
             assert live.count == len(step) == 1001 and live.draws >= 2
             reaction_curve(step)  # what the notebook does next
+
+
+def test_a_kernel_restart_with_the_motor_on_stops_it():
+    """A notebook's kernel restarted (Kernel → Restart) while its Rig holds the motor on."""
+    from jupyter_client.manager import start_new_kernel
+
+    with VirtualRig() as board:
+        km, kc = start_new_kernel(kernel_name="python3")
+        try:
+            reply = kc.execute_interactive(
+                "from labkit.rig import connect, protocol as p\n"
+                f"rig = connect({board.port!r})\n"
+                "rig.set_mode(p.MODE_OPEN_LOOP)\nrig.set_voltage(6.0)\n", timeout=60)
+            assert reply["content"]["status"] == "ok", reply["content"]
+            assert eventually(lambda: board.applied == 6.0)
+            restarted_at = time.monotonic()
+            km.restart_kernel(now=False)  # a shutdown request, as JupyterLab sends
+            assert eventually(lambda: board.applied == 0.0)
+        finally:
+            kc.stop_channels()
+            km.shutdown_kernel(now=True)
+        log = [(t, u) for t, u in board.output_log if t > restarted_at - 5]
+    assert_motor_off_soon_after(log, restarted_at, quiet_for=0.0)
