@@ -450,6 +450,10 @@ def grade_notebook(path, solution, *, timeout: float = 60.0,
 
     path, solution = Path(path), Path(solution)
     checks = _checks(solution)
+    # The exercise's own cells, unchanged (the setup's `import labkit`, slow on a loaded
+    # machine), have only the notebook's limit; every other cell also the per-cell one.
+    given = {_source(c).strip() for c in nbformat.read(str(solution), as_version=4).cells
+             if cell_kind(c)[0] == "plain"}
     row = {"scores": {q: 0.0 for q, _, _ in checks}, "max": {q: p for q, p, _ in checks},
            "notes": []}
     try:
@@ -481,13 +485,9 @@ def grade_notebook(path, solution, *, timeout: float = 60.0,
                         row["notes"].append(f"time limit {timeout:g} s reached: cells from "
                                             f"{numbers[i] + 1} on were not run")
                         break
-                    kind = cell_kind(cell)[0]
-                    if kind == "check":
+                    if cell_kind(cell)[0] == "check":
                         continue  # the grade uses the solution's checks, not these
-                    # The per-cell limit is for the student's answers; the exercise's own
-                    # cells (the setup's `import labkit`, slow on a loaded machine) have
-                    # only the notebook's limit.
-                    per_cell = cell_timeout if kind in ("solution", "region") else left
+                    per_cell = left if _source(cell).strip() in given else cell_timeout
                     client.timeout = limit = max(1, int(min(per_cell, left) + 0.999))
                     start = time.monotonic()
                     client.execute_cell(cell, i)

@@ -414,6 +414,13 @@ class _Board:
     def run(self) -> None:
         # Ctrl-C in a terminal reaches the whole process group: a board ignores it.
         signal.signal(signal.SIGINT, signal.SIG_IGN)
+        # A real board has a processor of its own; this one shares the host's cores, so it
+        # asks for a larger share where it may (root, or a raised RLIMIT_NICE): on a loaded
+        # laptop its ticks, and so its watchdog, then keep time.
+        try:
+            os.nice(-10)
+        except OSError:
+            pass
         signal.signal(signal.SIGTERM, self._on_term)
         gc.disable()  # no finaliser of a host object copied by fork may run here
         self._send(p.Info(major=self.major, minor=self.minor, tick_hz=self.tick_hz, sensor=0,

@@ -1,0 +1,420 @@
+"""Run untrusted code (a student's notebook) with hard limits, out of reach of everything else.
+
+The grader runs each submission in a sandbox made by an existing tool, bubblewrap
+(``bwrap``, Debian's ``bubblewrap``), with:
+
+* **a private view of the file system**: only what Python and labkit need (the
+  interpreter, the virtual environment, ``labkit/`` and ``data/``), read-only, plus a
+  private writable working folder holding the submission; ``solutions/``, other
+  submissions and the gradebook's folder are not there at all; ``/tmp`` is private;
+* **no network** (a network namespace of its own: even 127.0.0.1 is another machine's),
+  its own process and IPC namespaces and session (``--unshare-all --new-session``), no
+  capabilities, and an unprivileged user (``nobody`` when the grader runs as root);
+* **hard limits** set on the process that execs ``bwrap`` and inherited by everything
+  inside: CPU seconds (``RLIMIT_CPU``: work done, not wall-clock time, so a loaded machine
+  does not cost a correct submission its marks), address space (``RLIMIT_AS``), file
+  size (``RLIMIT_FSIZE``), processes (``RLIMIT_NPROC``, for a dedicated user), and the
+  bytes of output read back;
+* **a wall-clock backstop** that nothing inside can catch: at the deadline the sandbox's
+  whole process tree gets SIGKILL — bwrap's own process and, through its PID namespace,
+  every process in it, also ones a submission detached with ``setsid`` or a double fork.
+
+Where ``bwrap`` is missing (a laptop without it), the fallback is a separate unprivileged
+user plus the same rlimits (when the grader runs as root), else the rlimits alone in a
+new session; :attr:`Outcome.protection` says which applied, and the gradebook shows it.
+
+What the sandbox does not do: it does not hide what the submission is allowed to read
+(labkit's source, the shipped data), it does not limit the CPU share a submission takes
+from other jobs while within its limits, and without ``bwrap`` it cannot hide files or
+cut the network. See :func:`run`.
+"""
+
+from __future__ import annotations
+
+import os
+import resource
+import shutil
+import signal
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+__all__ = ["Limits", "Outcome", "run", "protection_available"]
+
+_NOBODY = 65534
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Hard limits of one sandboxed run.
+
+    Parameters
+    ----------
+    cpu_seconds : float
+        CPU time (user + system, s) of everything in the sandbox together with its
+        children; then SIGKILL (``RLIMIT_CPU``, per process, and the grader's tally of the
+        whole tree).
+    memory_bytes : int
+        Address space of each process (``RLIMIT_AS``), bytes.
+    output_bytes : int
+        Bytes of standard output kept; beyond that the run is stopped.
+    file_bytes : int
+        Largest file a process may write (``RLIMIT_FSIZE``), bytes.
+    processes : int
+        Processes the sandbox's user may have at once (``RLIMIT_NPROC``; only where the
+        sandbox runs as a user of its own).
+    wall_seconds : float
+        Wall-clock backstop (s): generous, since a loaded machine stretches it; what
+        stops honest slow work is ``cpu_seconds``, not this.
+    """
+
+    cpu_seconds: float = 60.0
+    memory_bytes: int = 2 << 30
+    output_bytes: int = 4 << 20
+    file_bytes: int = 64 << 20
+    processes: int = 64
+    wall_seconds: float = 600.0
+
+
+@dataclass
+class Outcome:
+    """What a sandboxed run did.
+
+    Attributes
+    ----------
+    returncode : int
+        The exit status (negative: killed by that signal).
+    stdout : bytes
+        Standard output (at most ``Limits.output_bytes``).
+    stderr : str
+        The last 4 kB of standard error, for the row's note.
+    stopped : str or None
+        Why it was stopped, in words for the gradebook ("CPU limit 60 s reached",
+        "killed: memory limit 2 GiB", "time limit 600 s (wall clock) reached", "output
+        over 4 MiB"), or None if it ended by itself.
+    protection : str
+        Which protection applied: ``"bubblewrap"``, ``"separate user + rlimits"`` or
+        ``"rlimits only"``.
+    cpu_seconds : float
+        CPU time the run used (s, user + system of its processes, as far as the kernel
+        reports them to the grader).
+    """
+
+    returncode: int
+    stdout: bytes
+    stderr: str
+    stopped: str | None
+    protection: str
+    cpu_seconds: float
+
+
+def protection_available() -> str:
+    """The protection :func:`run` will use here (see :attr:`Outcome.protection`)."""
+    if shutil.which("bwrap") and _bwrap_works():
+        return "bubblewrap"
+    if os.geteuid() == 0:
+        return "separate user + rlimits"
+    return "rlimits only"
+
+
+_BWRAP_OK: bool | None = None
+
+
+def _bwrap_works() -> bool:
+    """Whether bwrap can make its namespaces here (containers may forbid them)."""
+    global _BWRAP_OK
+    if _BWRAP_OK is None:
+        try:
+            probe = subprocess.run(["bwrap", *_namespace_flags(), "--ro-bind", "/", "/",
+                                    "true"], capture_output=True, timeout=30)
+            _BWRAP_OK = probe.returncode == 0
+        except (OSError, subprocess.TimeoutExpired):
+            _BWRAP_OK = False
+    return _BWRAP_OK
+
+
+def _namespace_flags() -> list[str]:
+    # A user namespace of its own where the code runs as nobody: bwrap itself runs as the
+    # grader's user (it must reach the interpreter, e.g. under /root/.pyenv).
+    return ["--unshare-all", "--unshare-user", "--uid", str(_NOBODY), "--gid", str(_NOBODY),
+            "--die-with-parent", "--new-session", "--cap-drop", "ALL"]
+
+
+def _drop_to_nobody() -> None:
+    os.setgroups([])
+    os.setgid(_NOBODY)
+    os.setuid(_NOBODY)
+
+
+class _PidsCgroup:
+    """A pids cgroup (v2, or v1's pids controller) holding one run: the process limit
+    where RLIMIT_NPROC cannot hold (the kernel exempts root from it, and the grader often
+    runs as root). Created only where this process may write the cgroup file system."""
+
+    def __init__(self, limit: int) -> None:
+        self.path: Path | None = None
+        for base in (Path("/sys/fs/cgroup"), Path("/sys/fs/cgroup/pids")):
+            controllers = base / "cgroup.controllers"
+            v2 = controllers.exists() and "pids" in controllers.read_text().split()
+            v1 = base.name == "pids" and (base / "pids.max").exists() is False and \
+                (base / "cgroup.procs").exists()
+            if not (v2 or v1):
+                continue
+            path = base / f"labkit-sandbox-{os.getpid()}-{id(self)}"
+            try:
+                path.mkdir()
+                (path / "pids.max").write_text(str(limit))
+            except OSError:
+                try:
+                    path.rmdir()
+                except OSError:
+                    pass
+                continue
+            self.path = path
+            return
+
+    def enter(self) -> None:
+        """In the child, before exec: join the cgroup (children inherit it)."""
+        if self.path is not None:
+            (self.path / "cgroup.procs").write_text(str(os.getpid()))
+
+    def remove(self) -> None:
+        if self.path is not None:
+            try:
+                self.path.rmdir()  # fails while a process is left: then it is left
+            except OSError:
+                pass
+
+
+def _python_paths() -> list[Path]:
+    """What a Python process needs to run labkit: the interpreter's installation, the
+    virtual environment and labkit's source folder (an editable install points there)."""
+    import labkit
+
+    package = Path(labkit.__file__).resolve().parent
+    paths = {Path(sys.base_prefix), Path(sys.prefix), package,
+             Path(os.path.abspath(sys.executable)).parent.parent}
+    data = package.parent / "data"
+    if data.is_dir():
+        paths.add(data)
+    return sorted(paths)
+
+
+def _system_paths() -> list[Path]:
+    """The system's shared libraries, tools and configuration (read-only)."""
+    names = ["/usr", "/bin", "/lib", "/lib64", "/lib32", "/sbin", "/etc"]
+    return [Path(n) for n in names if Path(n).exists()]
+
+
+def _bwrap_argv(argv: list[str], workdir: Path, readable: list[Path]) -> list[str]:
+    cmd = ["bwrap", *_namespace_flags(), "--proc", "/proc", "--dev", "/dev",
+           "--tmpfs", "/tmp", "--dir", "/tmp/home"]
+    for path in _system_paths():
+        # /bin and /lib are often links into /usr: bind links as links
+        if path.is_symlink():
+            cmd += ["--symlink", os.readlink(path), str(path)]
+        else:
+            cmd += ["--ro-bind", str(path), str(path)]
+    for path in sorted({*_python_paths(), *(Path(os.path.abspath(p)) for p in readable)}):
+        # a path as Python names it (a venv may be a symlink): its target, at that name
+        cmd += ["--ro-bind", str(path.resolve()), str(path)]
+    cmd += ["--bind", str(workdir), str(workdir), "--chdir", str(workdir),
+            "--setenv", "HOME", "/tmp/home", "--setenv", "MPLCONFIGDIR", "/tmp/home",
+            "--setenv", "TMPDIR", "/tmp", "--"]
+    return cmd + argv
+
+
+def _limiter(limits: Limits, *, drop_user: bool, cgroup: _PidsCgroup):
+    """The preexec function: a cgroup, rlimits (inherited through bwrap), the user."""
+    cpu = max(1, int(limits.cpu_seconds + 0.999))
+
+    def preexec() -> None:
+        os.setsid()  # its own session and process group: killpg reaches all of it
+        cgroup.enter()
+        resource.setrlimit(resource.RLIMIT_CPU, (cpu, cpu + 1))
+        resource.setrlimit(resource.RLIMIT_AS, (limits.memory_bytes, limits.memory_bytes))
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limits.file_bytes, limits.file_bytes))
+        resource.setrlimit(resource.RLIMIT_CORE, (0, 0))
+        if os.geteuid() != 0 or drop_user:
+            resource.setrlimit(resource.RLIMIT_NPROC, (limits.processes, limits.processes))
+        if drop_user:
+            _drop_to_nobody()
+    return preexec
+
+
+def run(argv: list[str], *, workdir: Path, readable=(), limits: Limits = Limits(),
+        stdin: bytes = b"", env: dict | None = None) -> Outcome:
+    """Run ``argv`` in the sandbox (module docstring) and return what it did.
+
+    Parameters
+    ----------
+    argv : list of str
+        The command, e.g. ``[sys.executable, "-m", "labkit.grading_runner", "sub.ipynb"]``.
+    workdir : path
+        A private folder the command may write (it runs there); made world-writable so that
+        an unprivileged sandbox user can.
+    readable : paths
+        More folders (or files) it may read, besides Python, labkit and ``data/``.
+    limits : Limits
+        Hard limits (CPU, memory, output, files, processes, wall clock).
+    stdin : bytes
+        Its standard input.
+    env : dict, optional
+        Its environment (default: a minimal one: PATH, LANG, PYTHONHASHSEED=0, no
+        variables of the grader's).
+
+    Returns
+    -------
+    Outcome
+    """
+    workdir = Path(workdir).resolve()
+    protection = protection_available()
+    # The fallback's separate user; under bwrap the code is nobody in its own namespace.
+    drop_user = protection == "separate user + rlimits"
+    if protection != "rlimits only":  # nobody must be able to write its folder
+        os.chmod(workdir, 0o777)
+        for path in workdir.rglob("*"):
+            os.chmod(path, 0o777 if path.is_dir() else 0o666)
+    full = _bwrap_argv(argv, workdir, list(readable)) if protection == "bubblewrap" else argv
+    base_env = {"PATH": "/usr/local/bin:/usr/bin:/bin", "LANG": "C.UTF-8",
+                "PYTHONPATH": str(Path(__import__("labkit").__file__).resolve().parents[1]),
+                "PYTHONHASHSEED": "0", "PYTHONDONTWRITEBYTECODE": "1",
+                "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MPLBACKEND": "Agg",
+                "HOME": "/tmp/home" if protection == "bubblewrap" else str(workdir),
+                "MPLCONFIGDIR": "/tmp/home" if protection == "bubblewrap" else str(workdir)}
+    cgroup = _PidsCgroup(limits.processes) if os.geteuid() == 0 else _PidsCgroup.__new__(
+        _PidsCgroup)
+    if os.geteuid() != 0:
+        cgroup.path = None
+    try:
+        proc = subprocess.Popen(full, cwd=workdir, env={**base_env, **(env or {})},
+                                stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE,
+                                preexec_fn=_limiter(limits, drop_user=drop_user,
+                                                    cgroup=cgroup))
+        out, err, stopped, cpu = _collect(proc, stdin, limits)
+    finally:
+        cgroup.remove()
+    code = proc.returncode
+    killed = code in (-signal.SIGXCPU, -signal.SIGKILL, 128 + signal.SIGKILL,
+                      128 + signal.SIGXCPU)  # bwrap passes its child's signal as 128 + n
+    if stopped is None and killed and cpu >= limits.cpu_seconds * 0.9:
+        stopped = f"CPU limit {limits.cpu_seconds:g} s reached"
+    if stopped is None and code != 0 and _out_of_memory(err):
+        stopped = f"killed: memory limit {_gib(limits.memory_bytes)}"
+    return Outcome(code, out, err.decode("utf-8", "replace")[-4000:], stopped, protection, cpu)
+
+
+def _gib(n: int) -> str:
+    return f"{n / 2**30:g} GiB" if n >= 2**30 else f"{n / 2**20:g} MiB"
+
+
+def _out_of_memory(err: bytes) -> bool:
+    tail = err[-4000:]
+    return b"MemoryError" in tail or b"Cannot allocate memory" in tail or \
+        b"std::bad_alloc" in tail
+
+
+def _collect(proc: subprocess.Popen, stdin: bytes, limits: Limits):
+    """Feed stdin, read stdout (capped) and stderr (tail), and kill the whole sandbox at
+    the wall-clock deadline or when the output is too long."""
+    out, err = bytearray(), bytearray()
+    stopped: list[str] = []
+    deadline = time.monotonic() + limits.wall_seconds
+
+    def kill(reason: str) -> None:
+        if not stopped:
+            stopped.append(reason)
+        _kill_tree(proc)
+
+    def read_out() -> None:
+        while chunk := proc.stdout.read1(65536):
+            if len(out) + len(chunk) > limits.output_bytes:
+                out.extend(chunk[:limits.output_bytes - len(out)])
+                kill(f"output over {_gib(limits.output_bytes)}: stopped")
+                break
+            out.extend(chunk)
+
+    def read_err() -> None:
+        while chunk := proc.stderr.read1(65536):
+            err.extend(chunk)
+            del err[:-16384]
+
+    readers = [threading.Thread(target=read_out, daemon=True),
+               threading.Thread(target=read_err, daemon=True)]
+    for reader in readers:
+        reader.start()
+    try:
+        proc.stdin.write(stdin)
+        proc.stdin.close()
+    except (BrokenPipeError, OSError):
+        pass
+    cpu = _wait(proc, deadline, lambda: kill(f"time limit {limits.wall_seconds:g} s "
+                                              "(wall clock) reached: stopped"))
+    _kill_tree(proc)  # whatever it left behind in its session
+    for reader in readers:
+        reader.join(timeout=5.0)
+    return bytes(out), bytes(err), (stopped[0] if stopped else None), cpu
+
+
+def _wait(proc: subprocess.Popen, deadline: float, on_deadline) -> float:
+    """Wait for the run, calling ``on_deadline`` once past ``deadline``; returns its CPU
+    seconds: the processes of its tree, sampled every 50 ms from /proc (the kernel's
+    accounting stops at bwrap, whose processes inside are reaped there)."""
+    late, seen = False, {}
+    while True:
+        _sample_tree_cpu(proc.pid, seen)
+        pid, status, usage = os.wait4(proc.pid, os.WNOHANG)
+        if pid:
+            proc.returncode = os.waitstatus_to_exitcode(status)
+            return max(sum(seen.values()), usage.ru_utime + usage.ru_stime)
+        if not late and time.monotonic() >= deadline:
+            late = True
+            on_deadline()
+        time.sleep(0.05)
+
+
+_TICK = os.sysconf("SC_CLK_TCK")
+
+
+def _sample_tree_cpu(root: int, seen: dict[int, float]) -> None:
+    """Record utime + stime (s) of ``root`` and its descendants into ``seen`` by pid."""
+    parents, cpu = {}, {}
+    try:
+        names = os.listdir("/proc")
+    except OSError:
+        return
+    for name in names:
+        if not name.isdigit():
+            continue
+        try:
+            with open(f"/proc/{name}/stat", "rb") as f:
+                fields = f.read().rsplit(b")", 1)[1].split()
+        except OSError:
+            continue
+        parents[int(name)] = int(fields[1])
+        cpu[int(name)] = (int(fields[11]) + int(fields[12])) / _TICK
+    inside = {root}
+    changed = True
+    while changed:
+        changed = False
+        for pid, ppid in parents.items():
+            if ppid in inside and pid not in inside:
+                inside.add(pid)
+                changed = True
+    for pid in inside & cpu.keys():
+        seen[pid] = max(seen.get(pid, 0.0), cpu[pid])
+
+
+def _kill_tree(proc: subprocess.Popen) -> None:
+    """SIGKILL the run's process group (its session: setsid in preexec). Under bwrap the
+    PID namespace ends with its first process, taking every process inside with it."""
+    for kill in (lambda: os.killpg(proc.pid, signal.SIGKILL),
+                 lambda: os.kill(proc.pid, signal.SIGKILL)):
+        try:
+            kill()
+        except (ProcessLookupError, PermissionError):
+            pass
