@@ -291,8 +291,7 @@ class Rig:
                     # Sent from here, not from the thread that wants out: that one may be
                     # interrupted again, or stuck in a full disk.
                     self._stop_now.clear()
-                    self._send(p.Stop())
-                    self._send(p.SetMode(mode=p.MODE_OFF))
+                    self._send(p.Stop())  # STOP alone: mode off, 0 V (one ACK to drain)
                 elif self._keepalive_on.is_set():
                     self._token = (self._token + 1) & 0xFFFFFFFF
                     self._send(p.Ping(token=self._token))
@@ -331,6 +330,11 @@ class Rig:
 
     def command(self, frame, *, timeout: float = 0.3, retries: int = 3) -> p.Ack:
         """Send a SET_*/STREAM/CLEAR_WATCHDOG/STOP frame and wait for its ACK (resent if lost)."""
+        while True:  # ACKs nobody waited for (the keep-alive's STOP) must not answer this
+            try:
+                self._acks.get_nowait()
+            except queue.Empty:
+                break
         for _ in range(retries):
             self._check_error()
             self._send(frame)
