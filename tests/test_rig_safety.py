@@ -78,6 +78,7 @@ def assert_motor_off_soon_after(log, event: float, *, quiet_for: float = 0.5) ->
     assert delay <= MOTOR_OFF_WITHIN, f"0 V only {delay * 1e3:.0f} ms after the event"
     later = [(t, u) for t, u in after[1:] if t < t_off + quiet_for]
     assert not later, f"the motor came back on: {later[:3]}"
+    print(f"0 V {delay * 1e3:.1f} ms after the event")  # shown with pytest -s
     return delay
 
 
