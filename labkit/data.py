@@ -306,10 +306,14 @@ class DatasetWriter:
         self.path, self.columns = Path(path), list(columns)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.rows = 0
+        lines = [f"# {key}: {_header_json(value)}\n" for key, value in header.items()]
         self._fd: int | None = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
         self._size = 0
-        lines = [f"# {key}: {_header_json(value)}\n" for key, value in header.items()]
-        self._append("".join(lines) + ",".join(self.columns) + "\n")
+        try:
+            self._append("".join(lines) + ",".join(self.columns) + "\n")
+        except BaseException:  # not even the header fits (a full disk): leave no open file
+            self.close()
+            raise
 
     def _append(self, text: str) -> None:
         """One whole piece of text at the end of the file, or none of it (OSError)."""

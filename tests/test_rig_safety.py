@@ -364,12 +364,14 @@ def test_the_virtual_boards_watchdog_is_on_time_while_the_host_process_is_busy()
 
 
 @pytest.mark.load
-def test_notebook_09s_step_with_a_live_plot_ten_times_on_a_busy_machine(tmp_path):
+def test_notebook_09s_step_with_a_live_plot_ten_times_on_a_busy_machine(tmp_path, request):
     """Notebook 09's step (6 V at 0.1 s, 1 s, drawn as it arrives) with two busy processes
-    per core: ten of ten recordings hold the step at 0.1 s and the motor's answer."""
+    per core (its own, on top of what ``--busy`` already runs, up to two): ten of ten
+    recordings hold the step at 0.1 s and the motor's answer."""
     from labkit.widgets import LivePlot
 
-    with busy_processes(2), connect("virtual") as rig:
+    already = request.config.getoption("--busy")
+    with busy_processes(max(0, 2 - already)), connect("virtual") as rig:
         for run in range(10):
             live = LivePlot(1.0)
             step = rig.step_test(6.0, 1.0, path=tmp_path / f"step{run}.csv", live=live)
