@@ -10,11 +10,12 @@ A sample lost on the link keeps its row: NaN in u, y and r (a missing sample of
 :mod:`labkit.data`), listed in the dataset's ``lost_rows``; the recording ends with a
 :class:`RigWarning` instead of an error. :meth:`Rig.streaming` gives the raw frames.
 
-The motor-off guarantee. A keep-alive thread sends PING every 25 ms, so that the board's
+The motor-off guarantee. A keep-alive process (:mod:`labkit.rig.keepalive`: a thread could be
+held up by a plot for longer than the watchdog) sends PING every 25 ms, so that the board's
 200 ms watchdog fires only when the host is really gone (and, when it is, at most 225 ms
 after its last word) — but only while the host wants the
 motor on (an experiment, or a mode set by hand). Every way out of an experiment first
-stops the keep-alive and has that thread send STOP at once, then stops the board with an
+stops the keep-alive and has that process send STOP at once, then stops the board with an
 acknowledged STOP: an exception, a full disk, a first Ctrl-C (a second one, while it is
 stopping, is held back until the motor is off), closing the rig, the interpreter's exit.
 A kernel killed outright stops pinging: the watchdog sets the motor to 0 V within 200 ms.
@@ -42,6 +43,7 @@ from .. import _validate as check
 from ..controllers import PID
 from ..data import Dataset, DatasetWriter
 from . import protocol as p
+from .keepalive import KeepAlive
 from .plan import Plan, float32_gain_problem, prbs_state
 
 __all__ = ["connect", "Rig", "RigError", "RigWarning", "SampleStream", "USB_IDS"]
@@ -172,11 +174,7 @@ class Rig:
         self._error: RigError | None = None
         self.duplicates = 0    # board frames that repeated the last seq
         self._keepalive_period = keepalive
-        # Off until the host wants the motor on (an experiment, or set_mode by hand).
-        self._keepalive_on = threading.Event()
-        self._stop_now = threading.Event()   # the keep-alive thread sends STOP at once
-        self._ka_wake = threading.Event()
-        self._token = 0
+        self._keepalive: KeepAlive | None = None  # from the handshake on
         try:
             # exclusive: one Rig per port (flock), so two notebooks cannot fight over it
             self._serial = serial.Serial(device, baud, timeout=0.02, write_timeout=1.0,
@@ -196,9 +194,8 @@ class Rig:
         except BaseException:
             self.close(stop_motor=False)
             raise
-        self._ka = threading.Thread(target=self._keepalive_loop, name="labkit-rig-ka",
-                                    daemon=True)
-        self._ka.start()
+        # Off until the host wants the motor on (an experiment, or set_mode by hand).
+        self._keepalive = KeepAlive(self._serial.fileno(), keepalive)
         _OPEN_RIGS.add(self)
 
     # ------------------------------------------------------------ properties
@@ -280,38 +277,20 @@ class Rig:
             if frames is not None:
                 frames.put(frame)
 
-    def _keepalive_loop(self) -> None:
-        while not self._closing.is_set():
-            self._ka_wake.wait(self._keepalive_period)
-            self._ka_wake.clear()
-            if self._closing.is_set() or self._error is not None:
-                continue
-            try:
-                if self._stop_now.is_set():
-                    # Sent from here, not from the thread that wants out: that one may be
-                    # interrupted again, or stuck in a full disk.
-                    self._stop_now.clear()
-                    self._send(p.Stop())  # STOP alone: mode off, 0 V (one ACK to drain)
-                elif self._keepalive_on.is_set():
-                    self._token = (self._token + 1) & 0xFFFFFFFF
-                    self._send(p.Ping(token=self._token))
-            except RigError:
-                return
-
     def keepalive(self, on: bool) -> None:
         """Turn the keep-alive PINGs on or off (off lets the watchdog fire, 200 ms later).
 
         Experiments turn it on for their length and off at the end; :meth:`set_mode` turns
         it on for a mode other than off and off for off; :meth:`stop` turns it off.
         """
-        (self._keepalive_on.set if on else self._keepalive_on.clear)()
+        if self._keepalive is not None:
+            self._keepalive.want = on
 
     def _release_motor(self) -> None:
-        """The first step of every way out: no more keep-alive, and STOP sent now by the
-        keep-alive thread (the board also stops by itself within 200 ms)."""
-        self._keepalive_on.clear()
-        self._stop_now.set()
-        self._ka_wake.set()
+        """The first step of every way out: no more keep-alive, and STOP sent within 5 ms
+        by the keep-alive process (the board also stops by itself within 200 ms)."""
+        if self._keepalive is not None:
+            self._keepalive.stop_now()
 
     # ----------------------------------------------------------------- sending
     def _check_error(self) -> None:
@@ -404,7 +383,7 @@ class Rig:
 
     def _clear_latch(self) -> None:
         """Clear a watchdog the idle host let latch (the motor was off, as meant)."""
-        if not self._keepalive_on.is_set():
+        if not (self._keepalive is not None and self._keepalive.want):
             self.command(p.ClearWatchdog())
 
     def stop(self) -> None:
@@ -736,7 +715,7 @@ class Rig:
     def close(self, *, stop_motor: bool = True) -> None:
         """Stop the motor (STOP, mode off), stop the threads, close the port."""
         _OPEN_RIGS.discard(self)
-        self._keepalive_on.clear()  # first: from here on only the watchdog keeps it
+        self.keepalive(False)  # first: from here on only the watchdog keeps it
         if stop_motor and self._error is None and not self._closing.is_set():
             for frame in (p.Stop(), p.SetMode(mode=p.MODE_OFF)):
                 try:
@@ -744,10 +723,10 @@ class Rig:
                 except RigError:
                     pass
         self._closing.set()
-        self._ka_wake.set()
-        for thread in (getattr(self, "_ka", None), self._rx):
-            if thread is not None and thread is not threading.current_thread():
-                thread.join(timeout=1.0)
+        if self._keepalive is not None:
+            self._keepalive.close()
+        if self._rx is not threading.current_thread():
+            self._rx.join(timeout=1.0)
         try:
             self._serial.close()
         except Exception:  # noqa: BLE001

@@ -1,0 +1,117 @@
+"""The host's keep-alive, in a small process of its own.
+
+The board's 200 ms watchdog must hear from a healthy host; a thread of the host cannot
+promise that on a loaded laptop: a plot being drawn holds the interpreter (the GIL) for
+longer than 200 ms, and the board then stops a good experiment. So a forked process with
+no other work sends PING every ``period`` while the host wants the motor on, and STOP at
+once when the host asks — both flags in a few bytes of shared memory, set by the host
+without waiting for anything. It shares the port's file descriptor: a write to a tty is
+atomic per call (the kernel's tty write lock), so its frames never mix with the host's.
+It dies with the host (PR_SET_PDEATHSIG on Linux, and a parent check every 5 ms), so a
+host that is killed stops pinging and the watchdog stops the motor.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import gc
+import mmap
+import os
+import signal
+import time
+
+from . import protocol as p
+
+__all__ = ["KeepAlive"]
+
+_WANT, _STOP, _CLOSING = 0, 1, 2
+_POLL_S = 0.005
+
+
+class KeepAlive:
+    """PING every ``period`` s on ``fd`` while :attr:`want` is set; STOP on :meth:`stop_now`.
+
+    Parameters
+    ----------
+    fd : int
+        The open serial port (inherited by the keep-alive process).
+    period : float
+        Seconds between PINGs.
+    """
+
+    def __init__(self, fd: int, period: float) -> None:
+        self._mem = mmap.mmap(-1, 16)  # shared with the forked process
+        self.period = period
+        parent = os.getpid()
+        pid = os.fork()
+        if pid == 0:
+            status = 1
+            try:
+                _run(fd, period, self._mem, parent)
+                status = 0
+            finally:
+                os._exit(status)
+        self.pid: int | None = pid
+
+    @property
+    def want(self) -> bool:
+        """Whether the host wants the motor on (the process pings)."""
+        return bool(self._mem[_WANT])
+
+    @want.setter
+    def want(self, on: bool) -> None:
+        self._mem[_WANT] = 1 if on else 0
+
+    def stop_now(self) -> None:
+        """No more PINGs, and a STOP sent within 5 ms, whatever the host does next."""
+        self._mem[_WANT] = 0
+        self._mem[_STOP] = (self._mem[_STOP] + 1) & 0xFF
+
+    def close(self) -> None:
+        """End the process (safe to call twice)."""
+        pid, self.pid = self.pid, None
+        if pid is None:
+            return
+        self._mem[_WANT], self._mem[_CLOSING] = 0, 1
+        deadline = time.monotonic() + 1.0
+        while time.monotonic() < deadline:
+            done, _ = os.waitpid(pid, os.WNOHANG)
+            if done:
+                return
+            time.sleep(_POLL_S)
+        try:
+            os.kill(pid, signal.SIGKILL)
+            os.waitpid(pid, 0)
+        except (ProcessLookupError, ChildProcessError):
+            pass
+
+
+def _die_with_parent() -> None:
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass  # not Linux: the parent check below does it, within 5 ms
+
+
+def _run(fd: int, period: float, mem: mmap.mmap, parent: int) -> None:
+    _die_with_parent()
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the host's to handle
+    gc.disable()  # nothing of the host's, copied by fork, may be finalised here
+    stops, token, seq = mem[_STOP], 0, 0x8000
+    next_ping = time.monotonic()
+    while not mem[_CLOSING] and os.getppid() == parent:
+        frame = None
+        if mem[_STOP] != stops:
+            stops = mem[_STOP]
+            frame = p.Stop(seq=seq)
+        elif mem[_WANT] and time.monotonic() >= next_ping:
+            token = (token + 1) & 0xFFFFFFFF
+            frame = p.Ping(seq=seq, token=token)
+            next_ping = time.monotonic() + period
+        if frame is not None:
+            seq = (seq + 1) & 0xFFFF
+            try:
+                os.write(fd, p.encode(frame))
+            except OSError:  # the port is gone: nothing left to keep alive
+                return
+        time.sleep(_POLL_S)
