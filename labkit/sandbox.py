@@ -154,13 +154,12 @@ class _PidsCgroup:
     where RLIMIT_NPROC cannot hold (the kernel exempts root from it, and the grader often
     runs as root). Created only where this process may write the cgroup file system."""
 
-    def __init__(self, limit: int) -> None:
+    def __init__(self, limit: int, *, enabled: bool = True) -> None:
         self.path: Path | None = None
-        for base in (Path("/sys/fs/cgroup"), Path("/sys/fs/cgroup/pids")):
+        for base in (Path("/sys/fs/cgroup"), Path("/sys/fs/cgroup/pids")) if enabled else ():
             controllers = base / "cgroup.controllers"
             v2 = controllers.exists() and "pids" in controllers.read_text().split()
-            v1 = base.name == "pids" and (base / "pids.max").exists() is False and \
-                (base / "cgroup.procs").exists()
+            v1 = base.name == "pids" and (base / "cgroup.procs").exists()  # v1's pids root
             if not (v2 or v1):
                 continue
             path = base / f"labkit-sandbox-{os.getpid()}-{id(self)}"
@@ -285,10 +284,7 @@ def run(argv: list[str], *, workdir: Path, readable=(), limits: Limits = Limits(
                 "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MPLBACKEND": "Agg",
                 "HOME": "/tmp/home" if protection == "bubblewrap" else str(workdir),
                 "MPLCONFIGDIR": "/tmp/home" if protection == "bubblewrap" else str(workdir)}
-    cgroup = _PidsCgroup(limits.processes) if os.geteuid() == 0 else _PidsCgroup.__new__(
-        _PidsCgroup)
-    if os.geteuid() != 0:
-        cgroup.path = None
+    cgroup = _PidsCgroup(limits.processes, enabled=os.geteuid() == 0)
     try:
         proc = subprocess.Popen(full, cwd=workdir, env={**base_env, **(env or {})},
                                 stdin=subprocess.PIPE, stdout=subprocess.PIPE,

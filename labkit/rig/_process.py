@@ -11,6 +11,7 @@ import os
 import subprocess
 import tempfile
 import tty
+from abc import ABC, abstractmethod
 from pathlib import Path
 
 FIRMWARE_DIR = Path(__file__).resolve().parents[2] / "firmware"
@@ -34,7 +35,7 @@ def make(target: str, product: Path, sources: list[Path], build_dir: Path) -> Pa
     return product
 
 
-class PtyProcessBoard:
+class PtyProcessBoard(ABC):
     """A board process whose serial port is a pty: ``.port`` is the device to connect to.
 
     Subclasses give :meth:`_command` (the argv, told the pty master's file descriptor)
@@ -50,11 +51,12 @@ class PtyProcessBoard:
         self._slave: int | None = None
         self._stderr = None
 
-    def _prepare(self) -> None:
+    def _prepare(self) -> None:  # noqa: B027 — a hook with a default: build nothing
         """Build what :meth:`_command` runs (default: nothing)."""
 
+    @abstractmethod
     def _command(self, master_fd: int) -> list[str]:
-        raise NotImplementedError
+        """The board's argv, given the pty master's file descriptor it inherits."""
 
     def start(self):
         """Build if needed, open the pty and start the board (it sends INFO at boot)."""

@@ -926,9 +926,7 @@ class _PlanCheck:
 
     def __init__(self, plan: Plan) -> None:
         self.plan, self.targets = plan, plan.targets()
-        self.checked = 0
         self.first_wrong: tuple[float, float, float] | None = None
-        self._dt = plan.decimation
 
     def see(self, row: int | None, frame: p.Sample) -> None:
         if row is None or self.first_wrong is not None:
@@ -942,7 +940,6 @@ class _PlanCheck:
         else:
             got = frame.r
             ok = got == want
-        self.checked += 1
         if not ok:
             self.first_wrong = (tick, got, want)
 
