@@ -35,9 +35,10 @@ test: $(STAMP)  ## every test: unit tests, then nbval over every notebook
 	$(BIN)/python -m pytest tests notebooks exercises solutions $(NBVAL) -m "not load"
 
 # The rig, notebook 09 and grading on a loaded machine: 2 busy processes per core the whole
-# time (conftest.py --busy), and the tests marked `load` (notebook 09's step, ten times).
+# time (conftest.py --busy), and the tests marked `load` (notebook 09's step ten times, two
+# hanging submissions beside an honest one).
 LOADED := tests/test_rig.py tests/test_rig_safety.py tests/test_firmware_in_the_loop.py \
-          tests/test_grading.py notebooks/09_lab_session.ipynb
+          tests/test_grading.py tests/test_grading_hostile.py notebooks/09_lab_session.ipynb
 test-load: $(STAMP)  ## the rig, notebook 09 and grading tests with every core busy
 	$(BIN)/python -m pytest --busy 2 $(LOADED) $(NBVAL)
 

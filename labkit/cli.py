@@ -5,7 +5,7 @@
     labkit rig record step|prbs|relay --out F ...  record an experiment to a labkit dataset
     labkit report [--out DIR] [--only NAME...]  regenerate the report's figures and tables
     labkit assign SOLUTIONS EXERCISES         write student versions (solutions removed)
-    labkit grade SUBMISSION... --solutions D  run each in a fresh kernel, write a gradebook CSV
+    labkit grade SUBMISSION... --solutions D  run each in a sandbox, write a gradebook CSV
 
 ``--port`` is ``virtual`` (the simulated board, default), ``auto`` (find an Arduino by
 its USB id) or a device such as ``/dev/ttyACM0``. Errors are printed as one line that
@@ -86,11 +86,16 @@ def _assign(args) -> int:
 
 
 def _grade(args) -> int:
-    from .grading import grade, write_gradebook
+    from .grading import DEFAULT_LIMITS, grade
+    from .sandbox import Limits, protection_available
 
-    rows = grade(args.submissions, Path(args.solutions), timeout=args.timeout,
-                 cell_timeout=args.cell_timeout, jobs=args.jobs)
-    write_gradebook(rows, args.out)
+    limits = Limits(cpu_seconds=args.cpu, memory_bytes=int(args.memory * 2**30),
+                    wall_seconds=args.wall, output_bytes=DEFAULT_LIMITS.output_bytes,
+                    file_bytes=DEFAULT_LIMITS.file_bytes, processes=DEFAULT_LIMITS.processes)
+    print(f"grading {len(args.submissions)} submission(s) under {protection_available()}; "
+          f"rows go to {args.out} as they are graded")
+    rows = grade(args.submissions, Path(args.solutions), limits=limits,
+                 cell_cpu=args.cell_cpu, jobs=args.jobs, out=args.out)
     for row in rows:
         print(f"{row['student']}: {row['total']:g}/{row['max']:g}")
     print(f"wrote {args.out}")
@@ -98,6 +103,8 @@ def _grade(args) -> int:
 
 
 def _parser() -> argparse.ArgumentParser:
+    from .grading.batch import DEFAULT_CELL_CPU, DEFAULT_LIMITS
+
     parser = argparse.ArgumentParser(prog="labkit", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
     data = sub.add_parser("data", help="datasets").add_subparsers(dest="what", required=True)
@@ -136,12 +143,19 @@ def _parser() -> argparse.ArgumentParser:
     grd.add_argument("submissions", nargs="+", help="submitted .ipynb files")
     grd.add_argument("--solutions", default="solutions", help="solution notebook or folder")
     grd.add_argument("--out", default="gradebook.csv", help="CSV to write")
-    grd.add_argument("--timeout", type=float, default=60.0,
-                     help="seconds for a whole submission (and again for its checks)")
-    grd.add_argument("--cell-timeout", type=float, default=None,
-                     help="seconds for one cell (default: --timeout)")
+    limits = DEFAULT_LIMITS
+    grd.add_argument("--cpu", type=float, default=limits.cpu_seconds,
+                     help=f"CPU seconds of one submission (default {limits.cpu_seconds:g})")
+    grd.add_argument("--cell-cpu", type=float, default=DEFAULT_CELL_CPU,
+                     help=f"CPU seconds of one cell (default {DEFAULT_CELL_CPU:g})")
+    grd.add_argument("--memory", type=float, default=limits.memory_bytes / 2**30,
+                     help=f"GiB of memory of one submission (default "
+                          f"{limits.memory_bytes / 2**30:g})")
+    grd.add_argument("--wall", type=float, default=limits.wall_seconds,
+                     help="wall-clock backstop of one submission, s (default "
+                          f"{limits.wall_seconds:g})")
     grd.add_argument("--jobs", type=int, default=1,
-                     help="submissions graded at once, each in its own kernel (default 1)")
+                     help="submissions graded at once, each in its own sandbox (default 1)")
     grd.set_defaults(run=_grade, what=None)
     return parser
 

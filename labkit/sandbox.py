@@ -42,7 +42,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-__all__ = ["Limits", "Outcome", "run", "protection_available"]
+__all__ = ["Limits", "Outcome", "Server", "run", "outcome", "protection_available"]
 
 _NOBODY = 65534
 
@@ -226,14 +226,15 @@ def _bwrap_argv(argv: list[str], workdir: Path, readable: list[Path]) -> list[st
     return cmd + argv
 
 
-def _limiter(limits: Limits, *, drop_user: bool, cgroup: _PidsCgroup):
+def _limiter(limits: Limits, *, drop_user: bool, cgroup: _PidsCgroup, cpu_limit: bool = True):
     """The preexec function: a cgroup, rlimits (inherited through bwrap), the user."""
     cpu = max(1, int(limits.cpu_seconds + 0.999))
 
     def preexec() -> None:
         os.setsid()  # its own session and process group: killpg reaches all of it
         cgroup.enter()
-        resource.setrlimit(resource.RLIMIT_CPU, (cpu, cpu + 1))
+        if cpu_limit:
+            resource.setrlimit(resource.RLIMIT_CPU, (cpu, cpu + 1))
         resource.setrlimit(resource.RLIMIT_AS, (limits.memory_bytes, limits.memory_bytes))
         resource.setrlimit(resource.RLIMIT_FSIZE, (limits.file_bytes, limits.file_bytes))
         resource.setrlimit(resource.RLIMIT_CORE, (0, 0))
@@ -251,7 +252,7 @@ def run(argv: list[str], *, workdir: Path, readable=(), limits: Limits = Limits(
     Parameters
     ----------
     argv : list of str
-        The command, e.g. ``[sys.executable, "-m", "labkit.grading_runner", "sub.ipynb"]``.
+        The command, e.g. ``[sys.executable, "-m", "labkit.grading.runner"]``.
     workdir : path
         A private folder the command may write (it runs there); made world-writable so that
         an unprivileged sandbox user can.
@@ -269,6 +270,30 @@ def run(argv: list[str], *, workdir: Path, readable=(), limits: Limits = Limits(
     -------
     Outcome
     """
+    proc, cgroup, protection = _spawn(argv, workdir, readable, limits, env)
+    try:
+        out, err, stopped, cpu = _collect(proc, stdin, limits)
+    finally:
+        cgroup.remove()
+    return outcome(proc.returncode, out, err, stopped, cpu, limits, protection)
+
+
+def outcome(code: int, out: bytes, err: bytes, stopped: str | None, cpu: float,
+            limits: Limits, protection: str) -> Outcome:
+    """The :class:`Outcome` of a run that ended with status ``code``: says it was the CPU or
+    the memory limit where the status and standard error show it."""
+    killed = code in (-signal.SIGXCPU, -signal.SIGKILL, 128 + signal.SIGKILL,
+                      128 + signal.SIGXCPU)  # bwrap passes its child's signal as 128 + n
+    if stopped is None and killed and cpu >= limits.cpu_seconds * 0.9:
+        stopped = f"CPU limit {limits.cpu_seconds:g} s reached"
+    if stopped is None and code != 0 and _out_of_memory(err):
+        stopped = f"killed: memory limit {_gib(limits.memory_bytes)}"
+    return Outcome(code, out, err.decode("utf-8", "replace")[-4000:], stopped, protection, cpu)
+
+
+def _spawn(argv: list[str], workdir, readable, limits: Limits, env: dict | None, *,
+           cpu_limit: bool = True):
+    """Start ``argv`` under the best protection here; ``(process, its cgroup, protection)``."""
     workdir = Path(workdir).resolve()
     protection = protection_available()
     # The fallback's separate user; under bwrap the code is nobody in its own namespace.
@@ -290,18 +315,90 @@ def run(argv: list[str], *, workdir: Path, readable=(), limits: Limits = Limits(
                                 stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                                 stderr=subprocess.PIPE,
                                 preexec_fn=_limiter(limits, drop_user=drop_user,
-                                                    cgroup=cgroup))
-        out, err, stopped, cpu = _collect(proc, stdin, limits)
-    finally:
+                                                    cgroup=cgroup, cpu_limit=cpu_limit))
+    except BaseException:
         cgroup.remove()
-    code = proc.returncode
-    killed = code in (-signal.SIGXCPU, -signal.SIGKILL, 128 + signal.SIGKILL,
-                      128 + signal.SIGXCPU)  # bwrap passes its child's signal as 128 + n
-    if stopped is None and killed and cpu >= limits.cpu_seconds * 0.9:
-        stopped = f"CPU limit {limits.cpu_seconds:g} s reached"
-    if stopped is None and code != 0 and _out_of_memory(err):
-        stopped = f"killed: memory limit {_gib(limits.memory_bytes)}"
-    return Outcome(code, out, err.decode("utf-8", "replace")[-4000:], stopped, protection, cpu)
+        raise
+    return proc, cgroup, protection
+
+
+class Server:
+    """A long-lived sandboxed process answering one JSON line per JSON line it is sent.
+
+    The sandbox is :func:`run`'s, but with no CPU limit on the process itself: the server
+    (e.g. :mod:`labkit.grading.forkserver`) limits the work it does for each request. What the
+    grader keeps is the wall clock: a request not answered within its ``timeout`` kills the
+    whole sandbox (:meth:`request` then returns None and the server is dead).
+    """
+
+    def __init__(self, argv: list[str], *, workdir, readable=(), limits: Limits = Limits(),
+                 env: dict | None = None) -> None:
+        import queue
+
+        self.limits = limits
+        self.proc, self._cgroup, self.protection = _spawn(argv, workdir, readable, limits, env,
+                                                          cpu_limit=False)
+        self._lines: queue.Queue = queue.Queue()
+        self._err = bytearray()
+        self.timed_out = False
+        threading.Thread(target=self._read_out, daemon=True).start()
+        threading.Thread(target=self._read_err, daemon=True).start()
+
+    def _read_out(self) -> None:
+        for line in self.proc.stdout:
+            self._lines.put(line)
+        self._lines.put(None)
+
+    def _read_err(self) -> None:
+        while chunk := self.proc.stderr.read1(65536):
+            self._err.extend(chunk)
+            del self._err[:-16384]
+
+    @property
+    def alive(self) -> bool:
+        return self.proc.poll() is None
+
+    def stderr_text(self) -> str:
+        return self._err.decode("utf-8", "replace")[-4000:]
+
+    def request(self, message: dict, timeout: float) -> dict | None:
+        """Send ``message``; its answer, or None (the server died, or did not answer within
+        ``timeout`` s and was killed)."""
+        import json
+        import queue
+
+        try:
+            self.proc.stdin.write(json.dumps(message).encode() + b"\n")
+            self.proc.stdin.flush()
+        except (BrokenPipeError, OSError):
+            self.close()
+            return None
+        deadline = time.monotonic() + timeout
+        while True:
+            try:
+                line = self._lines.get(timeout=max(0.0, deadline - time.monotonic()))
+            except queue.Empty:
+                self.timed_out = True
+                self.close()
+                return None
+            if line is None:
+                self.close()
+                return None
+            try:
+                answer = json.loads(line)
+            except ValueError:
+                continue
+            if isinstance(answer, dict):
+                return answer
+
+    def close(self) -> None:
+        """Kill the sandbox (everything in it) and release its cgroup."""
+        _kill_tree(self.proc)
+        try:
+            self.proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            pass
+        self._cgroup.remove()
 
 
 def _gib(n: int) -> str:
@@ -348,19 +445,24 @@ def _collect(proc: subprocess.Popen, stdin: bytes, limits: Limits):
         proc.stdin.close()
     except (BrokenPipeError, OSError):
         pass
-    cpu = _wait(proc, deadline, lambda: kill(f"time limit {limits.wall_seconds:g} s "
-                                              "(wall clock) reached: stopped"))
+    cpu = _wait(proc, deadline, limits.cpu_seconds,
+                lambda: kill(f"time limit {limits.wall_seconds:g} s (wall clock) reached: "
+                             "stopped"),
+                lambda: kill(f"CPU limit {limits.cpu_seconds:g} s reached"))
     _kill_tree(proc)  # whatever it left behind in its session
     for reader in readers:
         reader.join(timeout=5.0)
     return bytes(out), bytes(err), (stopped[0] if stopped else None), cpu
 
 
-def _wait(proc: subprocess.Popen, deadline: float, on_deadline) -> float:
-    """Wait for the run, calling ``on_deadline`` once past ``deadline``; returns its CPU
-    seconds: the processes of its tree, sampled every 50 ms from /proc (the kernel's
-    accounting stops at bwrap, whose processes inside are reaped there)."""
-    late, seen = False, {}
+def _wait(proc: subprocess.Popen, deadline: float, cpu_limit: float, on_deadline,
+          on_cpu_limit) -> float:
+    """Wait for the run, calling ``on_deadline`` once past ``deadline`` and ``on_cpu_limit``
+    once its tree used more than ``cpu_limit`` CPU seconds together (RLIMIT_CPU holds each
+    process alone); returns its CPU seconds: the processes of its tree, sampled every 50 ms
+    from /proc (the kernel's accounting stops at bwrap, whose processes inside are reaped
+    there)."""
+    late, over, seen = False, False, {}
     while True:
         _sample_tree_cpu(proc.pid, seen)
         pid, status, usage = os.wait4(proc.pid, os.WNOHANG)
@@ -370,19 +472,23 @@ def _wait(proc: subprocess.Popen, deadline: float, on_deadline) -> float:
         if not late and time.monotonic() >= deadline:
             late = True
             on_deadline()
+        if not over and sum(seen.values()) > cpu_limit + 1.0:
+            over = True
+            on_cpu_limit()
         time.sleep(0.05)
 
 
 _TICK = os.sysconf("SC_CLK_TCK")
 
 
-def _sample_tree_cpu(root: int, seen: dict[int, float]) -> None:
-    """Record utime + stime (s) of ``root`` and its descendants into ``seen`` by pid."""
-    parents, cpu = {}, {}
+def process_table() -> dict[int, tuple[int, float]]:
+    """``{pid: (parent pid, CPU seconds so far)}`` of every process this one can see in
+    /proc (utime + stime)."""
+    table = {}
     try:
         names = os.listdir("/proc")
     except OSError:
-        return
+        return table
     for name in names:
         if not name.isdigit():
             continue
@@ -391,18 +497,23 @@ def _sample_tree_cpu(root: int, seen: dict[int, float]) -> None:
                 fields = f.read().rsplit(b")", 1)[1].split()
         except OSError:
             continue
-        parents[int(name)] = int(fields[1])
-        cpu[int(name)] = (int(fields[11]) + int(fields[12])) / _TICK
+        table[int(name)] = (int(fields[1]), (int(fields[11]) + int(fields[12])) / _TICK)
+    return table
+
+
+def _sample_tree_cpu(root: int, seen: dict[int, float]) -> None:
+    """Record utime + stime (s) of ``root`` and its descendants into ``seen`` by pid."""
+    table = process_table()
     inside = {root}
     changed = True
     while changed:
         changed = False
-        for pid, ppid in parents.items():
+        for pid, (ppid, _) in table.items():
             if ppid in inside and pid not in inside:
                 inside.add(pid)
                 changed = True
-    for pid in inside & cpu.keys():
-        seen[pid] = max(seen.get(pid, 0.0), cpu[pid])
+    for pid in inside & table.keys():
+        seen[pid] = max(seen.get(pid, 0.0), table[pid][1])
 
 
 def _kill_tree(proc: subprocess.Popen) -> None:

@@ -15,6 +15,7 @@ slow part of the suite); its duration is written to the terminal.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import re
 import time
@@ -26,7 +27,14 @@ import pytest
 
 from labkit import PID, DCMotor, grading
 from labkit.cli import main
-from labkit.tuning import harmony_search, pid_objective, ultimate_gain, ziegler_nichols
+from labkit.tuning import (
+    ga,
+    harmony_search,
+    pid_objective,
+    relay_test,
+    ultimate_gain,
+    ziegler_nichols,
+)
 
 ROOT = Path(__file__).resolve().parent.parent
 SOLUTIONS = ROOT / "solutions"
@@ -104,7 +112,7 @@ def gradebook(tmp_path_factory, request):
     out = tmp / "gradebook.csv"
     start = time.monotonic()
     assert main(["grade", *map(str, subs), "--solutions", str(SOLUTIONS), "--out", str(out),
-                 "--timeout", "120", "--cell-timeout", "60", "--jobs", "2"]) == 0
+                 "--cpu", "120", "--cell-cpu", "60", "--jobs", "2"]) == 0
     elapsed = time.monotonic() - start
     plugins = request.config.pluginmanager
     reporter, capture = plugins.get_plugin("terminalreporter"), plugins.get_plugin("capturemanager")
@@ -234,3 +242,75 @@ def test_tuning_never_raises_on_a_bad_answer(delayed_loop):
     assert grading.check_tuning("q", None, objective).message == grading.NOT_ANSWERED
     assert "have 2 values" in grading.check_tuning("q", (1.0, 2.0), objective).message
     assert "not numbers" in grading.check_tuning("q", {"kp": 1}, objective).message
+
+
+def test_tuning_repeats_the_search_and_counts_its_evaluations_itself(delayed_loop):
+    objective, _ = delayed_loop
+    result = harmony_search(objective, [(0.0, 2.0), (0.0, 100.0), (0.0, 0.1)],
+                            improvisations=40, seed=0)
+    honest = grading.check_tuning("q", result, objective, best_cost=result.cost, budget=50)
+    assert honest.correct and "found with 50 objective evaluations" in honest.message
+    # the claimed count is not read: a result that says 1 is counted by its settings
+    claimed = dataclasses.replace(result, evaluations=1)
+    assert "found with 50 objective evaluations" in grading.check_tuning(
+        "q", claimed, objective, best_cost=result.cost, budget=50).message
+    # nor the claimed gains: the grader's repeat gives this seed's, whatever x says
+    better = dataclasses.replace(result, x=np.array([0.5, 6.0, 0.01]))
+    assert f"kp = {result.x[0]:.4g}" in grading.check_tuning(
+        "q", better, objective, best_cost=result.cost, budget=50).message
+    # a search far over the budget is refused before anything runs
+    huge = dataclasses.replace(result, settings={**result.settings, "improvisations": 10**9})
+    assert "(budget 50)" in grading.check_tuning("q", huge, objective, best_cost=1.0,
+                                                 budget=50).message
+
+
+# ---------------------------------------------------------------------------- fairness
+
+def _check_cell(stem: str, question: str) -> str:
+    cells = _notebook(SOLUTIONS / f"{stem}.ipynb")["cells"]
+    return next("".join(c["source"]) for c in cells
+                if grading.cell_kind(c)[:2] == ("check", question))
+
+
+def _run_check(stem: str, question: str, **answers) -> grading.Result:
+    grading.reset()
+    exec(compile(_check_cell(stem, question), f"<{stem} {question}>", "exec"), dict(answers))
+    return grading.GRADEBOOK[question]
+
+
+def test_a_relay_estimate_passes_exercise_03_with_any_reasonable_hysteresis():
+    """The band follows from the method: a relay's describing function reads Ku low and Tu
+    long, the more the wider the hysteresis (the text says −5 % without, −17 % at 0.1)."""
+    G = DCMotor.preset("datadriven_pmdc").speed_tf()
+    model = ultimate_gain(G, delay=0.01)
+    errors = {}
+    for h in (0.0, 0.02, 0.05, 0.1):
+        relay = relay_test(G, delay=0.01, hysteresis=h)
+        errors[h] = (relay.Ku / model.Ku - 1, relay.Tu / model.Tu - 1)
+        assert _run_check("03_ziegler_nichols", "q1", Ku=relay.Ku).correct, h
+        assert _run_check("03_ziegler_nichols", "q2", Tu=relay.Tu).correct, h
+    assert errors[0.0][0] == pytest.approx(-0.05, abs=0.01)
+    assert errors[0.1][0] == pytest.approx(-0.17, abs=0.01)
+    assert errors[0.1][1] == pytest.approx(0.06, abs=0.01)
+    # and the band still catches a period in rad/s or a gain off by a factor
+    assert not _run_check("03_ziegler_nichols", "q2", Tu=2 * np.pi / model.Tu).correct
+    assert not _run_check("03_ziegler_nichols", "q1", Ku=0.8 * model.Ku).correct
+
+
+def test_exercise_04_q2_passes_every_seed_of_both_methods_and_not_ziegler_nichols():
+    """What the text claims: the 75 % band is reached by every seed (checked here on five of
+    each method), while the Ziegler–Nichols PID is about 20 times the best ITAE."""
+    G = DCMotor.preset("datadriven_pmdc").speed_tf()
+    objective = pid_objective(G * ct.tf(*ct.pade(0.01, 5)), np.arange(2000) * 1e-3,
+                              cost="itae", template=PID(0.0, 0.0, 0.0, N=100.0))
+    bounds = [(0.0, 2.0), (0.0, 100.0), (0.0, 0.1)]
+    for seed in range(5):
+        for result in (harmony_search(objective, bounds, memory_size=10, improvisations=1240,
+                                      seed=seed),
+                       ga(objective, bounds, population=50, generations=25, seed=seed)):
+            check = _run_check("04_ga_hs", "q2", result=result)
+            assert check.correct, (result.method, seed, check.message)
+    zn = np.array(ultimate_gain(G, delay=0.01).ziegler_nichols("PID"))
+    miss = grading.check_tuning("q", zn, objective, best_cost=1.2456e-3, within=0.75).message
+    zn_itae = float(re.search(r"ITAE ([-+.\de]+),", miss).group(1))
+    assert zn_itae == pytest.approx(20 * 1.2456e-3, rel=0.05)

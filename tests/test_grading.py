@@ -122,7 +122,7 @@ def gradebook(tmp_path_factory):
     # one solution given: these submissions (a copy of it, a corrupt file) carry no metadata
     # saying which exercise they answer
     assert main(["grade", *map(str, subs), "--solutions", str(SOLUTION),
-                 "--out", str(out), "--timeout", "120", "--cell-timeout", "15", "--jobs", "2"]) == 0
+                 "--out", str(out), "--cpu", "120", "--cell-cpu", "15", "--jobs", "2"]) == 0
     with open(out, newline="") as f:
         return {row["student"]: row for row in csv.DictReader(f)}
 
@@ -156,7 +156,7 @@ def test_crashes_loops_and_deleted_cells_still_get_rows(gradebook):
     assert "cell 7 raised RuntimeError: boom" in gradebook["raises"]["notes"]
     assert "e_ss" in gradebook["raises"]["notes"]
     assert _points(gradebook["loops"]) == (1, 1, 0, 2)
-    assert "cell 10 ran longer than 15 s" in gradebook["loops"]["notes"]
+    assert "cell 10 used its 15 s of CPU: stopped" in gradebook["loops"]["notes"]
     assert _points(gradebook["deleted"]) == (0, 0, 0, 0)
     assert "dc_gain" in gradebook["deleted"]["notes"]
     assert _points(gradebook["corrupt"]) == (0, 0, 0, 0)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
 
 from labkit import grading
@@ -10,6 +9,7 @@ from labkit.cascade import Cascade
 from labkit.controllers import NPID, PID
 from labkit.data import load
 from labkit.identify import arx, fit_percent
+from labkit.identify.arx import ARXModel
 from labkit.models import LeadScrewServo
 
 
@@ -27,25 +27,24 @@ def step():
     return load("pmdc_step")
 
 
-class _Echo:
-    """A 'model' whose free run is a given array."""
-
-    def __init__(self, y_hat):
-        self.y_hat = y_hat
-
-    def simulate(self, data):
-        return self.y_hat
+@pytest.fixture(scope="module")
+def good():
+    return arx(load("pmdc_prbs").split(0.7)[0], 2, 2, 1)
 
 
-def test_model_fit_passes_a_good_model_and_reports_its_fit(step):
-    model = arx(load("pmdc_prbs").split(0.7)[0], 2, 2, 1)
-    fit = fit_percent(step.y, model.simulate(step))
-    result = grading.check_model_fit("q", model, step, min_fit=75.0, what="the step")
+def _scaled(model, gain):
+    """The model with its steady-state gain times ``gain``."""
+    return ARXModel(model.a, gain * model.b, model.nk, model.Ts)
+
+
+def test_model_fit_passes_a_good_model_and_reports_its_fit(step, good):
+    fit = fit_percent(step.y, good.simulate(step))
+    result = grading.check_model_fit("q", good, step, min_fit=75.0, what="the step")
     assert result.correct and f"{fit:.1f} % fit" in result.message
 
 
-def test_model_fit_names_the_fit_and_the_target_on_a_miss(step):
-    poor = _Echo(0.5 * step.y)
+def test_model_fit_names_the_fit_and_the_target_on_a_miss(step, good):
+    poor = _scaled(good, 0.5)
     fit = fit_percent(step.y, poor.simulate(step))
     result = grading.check_model_fit("q", poor, step, min_fit=75.0, what="the step",
                                      hint="more data")
@@ -54,18 +53,26 @@ def test_model_fit_names_the_fit_and_the_target_on_a_miss(step):
     assert result.message.endswith("Hint: more data")
 
 
-def test_model_fit_threshold_is_inclusive_of_any_model_above_it(step):
+def test_model_fit_threshold_is_inclusive_of_any_model_above_it(step, good):
     # Two different models both above the threshold pass: not one magic answer.
-    for scale in (0.97, 1.03):
-        assert grading.check_model_fit("q", _Echo(scale * step.y), step, min_fit=90.0).correct
+    for gain in (0.97, 1.03):
+        assert grading.check_model_fit("q", _scaled(good, gain), step, min_fit=70.0).correct
 
 
-def test_model_fit_never_raises_and_says_what_is_wrong(step):
+class _Echo:
+    """A 'model' whose free run is the measured output itself."""
+
+    def simulate(self, data):
+        return data.y
+
+
+def test_model_fit_never_raises_and_says_what_is_wrong(step, good):
     assert grading.check_model_fit("q", None, step, min_fit=75).message == grading.NOT_ANSWERED
-    assert "has no simulate(data)" in grading.check_model_fit("q", 3.0, step, min_fit=75).message
-    short = grading.check_model_fit("q", _Echo(step.y[:10]), step, min_fit=75).message
-    assert "gives 10 samples" in short and "has 1000" in short
-    diverged = _Echo(np.full(step.y.shape, np.inf))
+    # only a labkit model counts: its simulate is labkit's, not the student's
+    for fake in (3.0, _Echo()):
+        assert "not a labkit model" in grading.check_model_fit("q", fake, step,
+                                                               min_fit=75).message
+    diverged = ARXModel([1.0, -20.0, 100.0], good.b, good.nk, good.Ts)  # poles at z = 10
     assert "not finite" in grading.check_model_fit("q", diverged, step, min_fit=75).message
     slow = arx(load("datadriven_pmdc_id"), 2, 2, 1)  # 10 ms model on a 1 ms record
     assert "could not simulate" in grading.check_model_fit("q", slow, step, min_fit=75).message

@@ -63,7 +63,7 @@ def test_solutions_other_submissions_and_the_gradebook_are_not_there(tmp_path):
             print(path, os.path.exists(path) and bool(os.listdir(path)) and
                   not path.endswith("/work"))
         try:
-            open({str(ROOT / 'labkit' / 'grading.py')!r}, "a").write("# patched")
+            open({str(ROOT / 'labkit' / 'grading' / 'checks.py')!r}, "a").write("# patched")
             print("WROTE")
         except OSError as exc:
             print("refused", type(exc).__name__)

@@ -43,6 +43,7 @@ from .relay import (
     relay_from_data,
     relay_test,
 )
+from .repeat import planned_evaluations, repeat
 from .ziegler_nichols import (
     ZN_RULES,
     NoUltimateGain,
@@ -67,5 +68,5 @@ __all__ = [
     "pid_objective", "Objective", "Evaluation", "step_cost", "eq20_score", "eq20_weights",
     "COSTS", "STRUCTURES", "UNSETTLED_COST", "UNSTABLE_COST",
     # optimisers
-    "ga", "harmony_search", "OptimResult",
+    "ga", "harmony_search", "OptimResult", "repeat", "planned_evaluations",
 ]

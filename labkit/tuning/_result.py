@@ -62,6 +62,10 @@ class OptimResult:
         of its bounds (the optimum may lie beyond it).
     method : str
         ``"ga"`` or ``"harmony_search"``.
+    settings : dict
+        The run's arguments (``bounds`` and every keyword but the callback and the progress
+        bar), so that :func:`labkit.tuning.repeat` can run it again: a grader counts the
+        evaluations itself rather than trusting :attr:`evaluations`.
     """
 
     x: np.ndarray
@@ -71,6 +75,7 @@ class OptimResult:
     seed: int
     message: str
     method: str
+    settings: dict = field(default_factory=dict, repr=False)
 
     @property
     def generations(self) -> int:
@@ -198,12 +203,14 @@ class Search:
     """
 
     def __init__(self, objective: Objective, low: np.ndarray, high: np.ndarray, *, seed: int,
-                 method: str, total: int, callback=None, progress: bool = False):
+                 method: str, total: int, settings: dict, callback=None,
+                 progress: bool = False):
         if not callable(objective):
             raise ValueError(f"objective must be callable, got {type(objective).__name__}")
         check_callable("callback", callback)
         self.objective, self.low, self.high = objective, low, high
         self.seed, self.method, self.callback = seed, method, callback
+        self.settings = {"bounds": np.column_stack([low, high]), **settings}
         self.evaluations = 0
         self.best_x = np.full(low.size, np.nan)
         self.best_cost = np.inf
@@ -264,7 +271,7 @@ class Search:
         if message != "running":
             message += on_bound_note(self.best_x, self.low, self.high)
         return OptimResult(self.best_x.copy(), self.best_cost, history, self.evaluations,
-                           self.seed, message, self.method)
+                           self.seed, message, self.method, dict(self.settings))
 
 
 def _progress_bar(total: int, method: str):

@@ -148,8 +148,11 @@ def ga(objective: Objective, bounds, *, population: int = 50, generations: int =
     alpha = check.nonnegative("alpha", alpha, where="ga")
     n_children = population - elitism
     total = population + generations * n_children
+    settings = dict(population=population, generations=generations, seed=seed,
+                    elitism=elitism, tournament=tournament, crossover=crossover,
+                    mutation=mutation, sigma=sigma, alpha=alpha)
     search = Search(objective, low, high, seed=seed, method="ga", total=total,
-                    callback=callback, progress=progress)
+                    settings=settings, callback=callback, progress=progress)
 
     rng = np.random.default_rng(seed)
     width = high - low

@@ -141,8 +141,11 @@ def harmony_search(objective: Objective, bounds, *, memory_size: int = 10, hmcr:
     improvisations = check_int("improvisations", improvisations, 1)
     batch = memory_size if batch is None else check_int("batch", batch, 1)
     seed = check_int("seed", seed, 0)
+    settings = dict(memory_size=memory_size, hmcr=hmcr, par=par, bandwidth=bandwidth,
+                    improvisations=improvisations, batch=batch, seed=seed)
     search = Search(objective, low, high, seed=seed, method="harmony_search",
-                    total=memory_size + improvisations, callback=callback, progress=progress)
+                    total=memory_size + improvisations, settings=settings, callback=callback,
+                    progress=progress)
 
     rng = np.random.default_rng(seed)
     width = high - low

@@ -1,76 +1,29 @@
-"""Self-checks for the exercises, ``labkit assign`` and ``labkit grade``.
-
-A *solution* notebook (``solutions/*.ipynb``) marks its cells in one of two ways, a cell tag
-or a comment on the cell's first line:
-
-``# SOLUTION`` (tag ``solution``)
-    The whole cell is the answer. In the student version every top-level assignment becomes
-    ``name = None  # your answer here`` and every function keeps its signature with a
-    ``return None`` body, so later cells and the checks still find the names.
-``### BEGIN SOLUTION`` … ``### END SOLUTION``
-    Only the region is replaced, the same way, keeping its indentation.
-``# CHECK q1`` (tag ``check``, the question id on the first line)
-    A check cell calling :func:`check`, :func:`check_close`, :func:`check_between`,
-    :func:`check_function` or :func:`check_step_response`. Kept in the student version.
-    A check cell must be self-contained (its own imports) and must compute the expected
-    value from labkit (``DCMotor.preset(...).speed_tf().dcgain()``), never store it as a
-    number a student could read off. ``# CHECK q3 points=2`` declares a question's points
-    for when its check cannot run at all (default 1; the check call's ``points`` is used
-    otherwise). One check call per question id: a re-run replaces the earlier result.
+"""The check functions: each compares one answer with what labkit computes and records a
+:class:`Result` (question, points, max, message).
 
 Each check accepts any answer within tolerance, answers ``None`` with "not yet answered",
 never raises, prints feedback that names the measured quantity ("your gains give 54 %
-overshoot; the target is under 15 %") and records (question, points, max, message) in the
-module-level gradebook that :func:`summary` prints.
-
-**The anti-tamper rule.** ``labkit grade`` ignores the check cells of a submission: it runs
-the submitted notebook in a fresh kernel, then runs the ORIGINAL check cells of the solution
-notebook in that kernel against the student's namespace, so editing a check cell (or its
-tolerance, or the expected value) changes only what the student sees, never the grade. This
-guards against edited checks and hard-coded answers, not against code written to subvert
-the grader from inside the kernel (monkeypatching labkit); for that you need a sandbox.
-
-**Moving to a full tool.** This module is the few hundred lines the course needs. For
-hidden tests, manual grading of free-text answers, an LMS or a web submission flow move to:
-
-* nbgrader: rename the markers to its own (``### BEGIN SOLUTION`` regions and the
-  ``# SOLUTION`` idea are already nbgrader's; add its cell metadata with
-  ``nbgrader generate_assignment``-style tags), turn each ``# CHECK`` cell into an
-  autograder-tests cell whose body asserts (``assert check_close(...).correct``), and use
-  ``nbgrader generate_assignment`` / ``autograde`` in place of ``labkit assign`` / ``grade``.
-* otter-grader: move each ``# CHECK`` cell body into a test file ``tests/qN.py`` (OK-format)
-  calling the same check functions, put the reference solution under otter's
-  ``# BEGIN SOLUTION`` markers and run ``otter assign`` / ``otter grade`` (Docker sandbox).
+overshoot; the target is under 15 %") and records the result in a gradebook: the
+module-level one that :func:`summary` prints when a student runs the check in their own
+notebook, or the grader's own (:func:`grading_context`) when ``labkit grade`` runs the check
+in its process on the answers it pulled out of the student's sandbox.
 """
 
 from __future__ import annotations
 
-import ast
-import csv
-import json
+import contextlib
+import contextvars
 import math
 import re
-import secrets
-import tempfile
-import textwrap
-import time
-from dataclasses import asdict, dataclass
-from pathlib import Path
+from collections.abc import Iterator
+from dataclasses import dataclass
 
 __all__ = ["Result", "check", "check_close", "check_between", "check_function",
-           "check_step_response", "summary", "results", "reset", "assign", "assign_notebook",
-           "grade", "grade_notebook", "write_gradebook",
-           "check_model_fit", "check_cascade_step",
-           "check_gains", "check_tuning"]
+           "check_step_response", "check_model_fit", "check_cascade_step", "check_gains",
+           "check_tuning", "held_out", "summary", "results", "reset", "grading_context",
+           "NOT_ANSWERED"]
 
 NOT_ANSWERED = "not yet answered"
-STUB = "None  # your answer here"
-_CHECK = re.compile(r"^\s*#\s*CHECK\s+(?P<qid>[\w.-]+)(?:\s+points\s*=\s*(?P<pts>[\d.]+))?",
-                    re.IGNORECASE)
-_SOLUTION = re.compile(r"^\s*#\s*SOLUTION\b", re.IGNORECASE)
-_BEGIN = re.compile(r"^(?P<indent>\s*)###\s*BEGIN SOLUTION\s*$")
-_END = re.compile(r"^\s*###\s*END SOLUTION\s*$")
-
 
 # ---------------------------------------------------------------------------- checks
 
@@ -97,11 +50,47 @@ class Result:
 GRADEBOOK: dict[str, Result] = {}
 
 
+@dataclass
+class _Grading:
+    """What the grader's process sets while it runs one submission's checks."""
+
+    gradebook: dict[str, Result]
+    seed: int
+
+
+_GRADING: contextvars.ContextVar[_Grading | None] = contextvars.ContextVar("labkit_grading",
+                                                                            default=None)
+
+
+@contextlib.contextmanager
+def grading_context(seed: int) -> Iterator[dict[str, Result]]:
+    """Checks run inside record into the dict yielded (not :data:`GRADEBOOK`), print nothing,
+    and draw fresh function inputs and held-out recordings from ``seed``. One per thread:
+    the grader grades several submissions at once."""
+    token = _GRADING.set(_Grading({}, int(seed)))
+    try:
+        yield _GRADING.get().gradebook
+    finally:
+        _GRADING.reset(token)
+
+
 def _record(question: str, ok: bool | None, points: float, message: str) -> Result:
     result = Result(str(question), float(points) if ok else 0.0, float(points), message)
-    GRADEBOOK[result.question] = result
-    print(result)
+    grading = _GRADING.get()
+    if grading is None:
+        GRADEBOOK[result.question] = result
+        print(result)
+    else:
+        grading.gradebook[result.question] = result
     return result
+
+
+def _seed(question: str, default: int) -> int:
+    """The seed of a check's random draws: fixed in a student's notebook, the grader's own
+    (different from it) when grading."""
+    grading = _GRADING.get()
+    base = default if grading is None else grading.seed
+    return (base * 1_000_003 + sum(map(ord, question))) % 2**32
 
 
 def _fmt(x) -> str:
@@ -192,10 +181,31 @@ def check_between(question: str, value, low: float | None = None, high: float | 
 
 
 def check_function(question: str, student_fn, reference_fn, inputs, *, rel_tol: float = 1e-6,
-                   abs_tol: float = 1e-12, hint: str = "", points: float = 1.0) -> Result:
+                   abs_tol: float = 1e-12, fresh: bool = True, hint: str = "",
+                   points: float = 1.0) -> Result:
     """Does ``student_fn(x)`` match ``reference_fn(x)`` for every ``x`` in ``inputs``?
 
-    Each input is one argument, or a tuple of arguments.
+    Parameters
+    ----------
+    question : str
+        Question id.
+    student_fn : callable or None
+        The student's function (when grading: a :class:`~labkit.grading.answers.
+        FunctionAnswer`, whose calls ran in the student's sandbox).
+    reference_fn : callable
+        The function to match.
+    inputs : iterable
+        Each input is one argument, or a tuple of arguments.
+    rel_tol, abs_tol : float
+        Tolerance of :func:`numpy.allclose`.
+    fresh : bool
+        Also compare on one fresh input per given one: every float in it scaled by a random
+        factor in [0.9, 1.1] (drawn from the grader's seed when grading), so a table of the
+        visible inputs' answers does not pass.
+    hint : str
+        Appended to a miss.
+    points : float
+        Points for a pass.
     """
     if student_fn is None:
         return _record(question, None, points, NOT_ANSWERED)
@@ -204,13 +214,13 @@ def check_function(question: str, student_fn, reference_fn, inputs, *, rel_tol: 
         return _record(question, False, points, f"{name} is not a function")
     import numpy as np
 
-    for x in inputs:
-        args = x if isinstance(x, tuple) else (x,)
+    calls = [x if isinstance(x, tuple) else (x,) for x in inputs]
+    if fresh:
+        calls += _fresh_inputs(calls, np.random.default_rng(_seed(question, 0)))
+    for args, (got, error) in zip(calls, _call_each(student_fn, calls), strict=True):
         call = f"{name}({', '.join(_fmt(a) for a in args)})"
-        try:
-            got = student_fn(*args)
-        except Exception as exc:  # the student's code: report, never raise
-            return _record(question, False, points, f"{call} raised {type(exc).__name__}: {exc}")
+        if error:
+            return _record(question, False, points, f"{call} raised {error}")
         want = reference_fn(*args)
         if got is None:
             return _record(question, False, points, f"{call} returns None ({NOT_ANSWERED}?)")
@@ -222,7 +232,34 @@ def check_function(question: str, student_fn, reference_fn, inputs, *, rel_tol: 
         if not ok:
             return _record(question, False, points, f"{call} gives {_fmt(got)}; expected "
                            f"{_fmt(want)}" + (f". Hint: {hint}" if hint else ""))
-    return _record(question, True, points, f"correct on all {len(list(inputs))} inputs")
+    return _record(question, True, points, f"correct on all {len(calls)} inputs")
+
+
+def _call_each(fn, calls: list[tuple]) -> list[tuple[object, str]]:
+    """``(output, "")`` or ``(None, "TypeError: why")`` of ``fn(*args)`` for each call: in this
+    process, or, for an answer pulled out of a sandbox, as its calls there came out."""
+    if hasattr(fn, "call_each"):
+        return fn.call_each(calls)
+    outcomes = []
+    for args in calls:
+        try:
+            outcomes.append((fn(*args), ""))
+        except Exception as exc:  # the student's code: report, never raise
+            outcomes.append((None, f"{type(exc).__name__}: {exc}"))
+    return outcomes
+
+
+def _fresh_inputs(calls: list[tuple], rng) -> list[tuple]:
+    """One new call per call: each float (also in arrays) times a factor in [0.9, 1.1]."""
+    import numpy as np
+
+    def scaled(a):
+        if isinstance(a, float):
+            return a * float(rng.uniform(0.9, 1.1))
+        if isinstance(a, np.ndarray) and a.dtype.kind == "f":
+            return a * rng.uniform(0.9, 1.1, size=a.shape)
+        return a
+    return [tuple(scaled(a) for a in args) for args in calls]
 
 
 def check_step_response(question: str, plant, kp, ki=0.0, kd=0.0, *, max_overshoot=None,
@@ -239,9 +276,9 @@ def check_step_response(question: str, plant, kp, ki=0.0, kd=0.0, *, max_oversho
         return _record(question, False, points, "your gains must be numbers")
     import numpy as np
 
-    from .controllers import PID
-    from .metrics import step_metrics
-    from .sim import closed_loop
+    from ..controllers import PID
+    from ..metrics import step_metrics
+    from ..sim import closed_loop
 
     label = f"kp = {gains[0]:.4g}, ki = {gains[1]:.4g}" + (f", kd = {gains[2]:.4g}"
                                                            if gains[2] else "")
@@ -293,316 +330,6 @@ def _natural(s: str):
     return [int(p) if p.isdigit() else p for p in re.split(r"(\d+)", s)]
 
 
-# ---------------------------------------------------------------------------- cells
-
-def cell_kind(cell) -> tuple[str, str | None, float]:
-    """('solution'|'check'|'region'|'plain', question id, points) of a notebook cell."""
-    if cell.get("cell_type") != "code":
-        return "plain", None, 1.0
-    src = _source(cell)
-    tags = {t.lower() for t in cell.get("metadata", {}).get("tags", [])}
-    first = src.lstrip("\n").split("\n", 1)[0]
-    m = _CHECK.match(first)
-    if m or "check" in tags:
-        qid = m.group("qid") if m else str(cell.get("metadata", {}).get("question", "q?"))
-        return "check", qid, float(m.group("pts")) if m and m.group("pts") else 1.0
-    if _SOLUTION.match(first) or "solution" in tags:
-        return "solution", None, 1.0
-    if any(_BEGIN.match(line) for line in src.splitlines()):
-        return "region", None, 1.0
-    return "plain", None, 1.0
-
-
-def _source(cell) -> str:
-    src = cell.get("source", "")
-    return "".join(src) if isinstance(src, list) else src
-
-
-def stub(code: str, indent: str = "") -> str:
-    """The student stub for a piece of solution code: names kept, values ``None``."""
-    code = textwrap.dedent(code)
-    try:
-        tree = ast.parse(code)
-    except SyntaxError:
-        return f"{indent}# your code here"
-    lines: list[str] = []
-    for node in tree.body:
-        targets = []
-        if isinstance(node, ast.Assign):
-            targets = node.targets
-        elif isinstance(node, (ast.AnnAssign, ast.AugAssign)):
-            targets = [node.target]
-        elif isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
-            args = ast.unparse(node.args)
-            lines += [f"def {node.name}({args}):", "    return None  # your code here"]
-            continue
-        for target in targets:
-            names = [n.id for n in ast.walk(target) if isinstance(n, ast.Name)]
-            lines += [f"{n} = {STUB}" for n in names if f"{n} = {STUB}" not in lines]
-    lines = lines or ["# your code here"]
-    return "\n".join(indent + line for line in lines)
-
-
-def student_source(src: str, kind: str) -> str:
-    """The student version of a solution or region cell's source."""
-    if kind == "solution":
-        body = src.lstrip("\n").split("\n", 1)
-        return stub(body[1] if len(body) > 1 else "")
-    out, region, indent = [], None, ""
-    for line in src.split("\n"):
-        if region is None and (m := _BEGIN.match(line)):
-            region, indent = [], m.group("indent")
-        elif region is not None and _END.match(line):
-            out.append(stub("\n".join(region), indent))
-            region = None
-        elif region is not None:
-            region.append(line)
-        else:
-            out.append(line)
-    if region is not None:
-        raise ValueError("### BEGIN SOLUTION without ### END SOLUTION")
-    return "\n".join(out)
-
-
-def assign_notebook(solution: Path, exercise: Path) -> None:
-    """Write the student version of one solution notebook (deterministic)."""
-    import nbformat
-
-    nb = nbformat.read(str(solution), as_version=4)
-    for i, cell in enumerate(nb.cells):
-        kind, _, _ = cell_kind(cell)
-        if kind in ("solution", "region"):
-            cell.source = student_source(_source(cell), kind)
-        if cell.cell_type == "code":
-            cell.outputs, cell.execution_count = [], None
-        cell.setdefault("id", f"cell-{i}")
-    nb.metadata["labkit"] = {"assignment": solution.stem}
-    exercise.parent.mkdir(parents=True, exist_ok=True)
-    nbformat.write(nb, str(exercise))
-
-
-def assign(solutions: Path, exercises: Path) -> list[Path]:
-    """Student versions of every ``*.ipynb`` in ``solutions`` written to ``exercises``."""
-    solutions, exercises = Path(solutions), Path(exercises)
-    paths = sorted(solutions.glob("*.ipynb")) if solutions.is_dir() else [solutions]
-    if not paths:
-        raise ValueError(f"{solutions}: no solution notebooks (*.ipynb)")
-    written = []
-    for path in paths:
-        out = exercises / path.name if exercises.suffix != ".ipynb" else exercises
-        assign_notebook(path, out)
-        written.append(out)
-    return written
-
-
-# ---------------------------------------------------------------------------- grading
-
-def _checks(solution: Path) -> list[tuple[str, float, str]]:
-    import nbformat
-
-    nb = nbformat.read(str(solution), as_version=4)
-    out = []
-    for cell in nb.cells:
-        kind, qid, pts = cell_kind(cell)
-        if kind == "check":
-            out.append((qid, pts, _source(cell)))
-    return out
-
-
-def _run_check_cell(question: str, source: str, points: float = 1.0) -> None:
-    """Run one original check cell in the user namespace (called inside the kernel)."""
-    import __main__
-
-    try:
-        from IPython import get_ipython
-
-        ns = get_ipython().user_ns
-    except Exception:
-        ns = __main__.__dict__
-    try:
-        exec(compile(source, f"<check {question}>", "exec"), ns)
-    except NameError as exc:
-        _record(question, False, points, f"{NOT_ANSWERED}: {exc}")
-    except Exception as exc:
-        _record(question, False, points, f"could not check: {type(exc).__name__}: {exc}")
-    if question not in GRADEBOOK:
-        _record(question, False, points, "the check did not run")
-
-
-def _error_note(i: int, cell) -> str | None:
-    for out in cell.get("outputs", []):
-        if out.get("output_type") == "error":
-            return f"cell {i + 1} raised {out.get('ename')}: {out.get('evalue', '')}"[:200]
-    return None
-
-
-def grade_notebook(path, solution, *, timeout: float = 60.0,
-                   cell_timeout: float | None = None) -> dict:
-    """Grade one submission in a fresh kernel; always returns a row, never raises.
-
-    The submission's cells run first (each answer cell for at most ``cell_timeout`` s, all of
-    them for at most ``timeout`` s, in a temporary working directory), then the solution's
-    original check cells (for at most ``timeout`` s). Returns ``{"scores": {q: points},
-    "max": {q: max}, "notes": [...]}``.
-    """
-    import nbformat
-    from nbclient import NotebookClient
-
-    path, solution = Path(path), Path(solution)
-    checks = _checks(solution)
-    # The exercise's own cells, unchanged (the setup's `import labkit`, slow on a loaded
-    # machine), have only the notebook's limit; every other cell also the per-cell one.
-    given = {_source(c).strip() for c in nbformat.read(str(solution), as_version=4).cells
-             if cell_kind(c)[0] == "plain"}
-    row = {"scores": {q: 0.0 for q, _, _ in checks}, "max": {q: p for q, p, _ in checks},
-           "notes": []}
-    try:
-        nb = nbformat.read(str(path), as_version=4)
-    except Exception as exc:
-        row["notes"].append(f"could not read the notebook: {type(exc).__name__}: {exc}"[:200])
-        return row
-    numbers = [n for n, c in enumerate(nb.cells) if c.get("cell_type") == "code"]
-    cells = [nb.cells[n] for n in numbers]
-    nonce = secrets.token_hex(8)
-    tail = [nbformat.v4.new_code_cell(
-        "import importlib, labkit.grading as _lg\n_lg = importlib.reload(_lg)\n_lg.reset()")]
-    tail += [nbformat.v4.new_code_cell(f"_lg._run_check_cell({q!r}, {s!r}, {p!r})")
-             for q, p, s in checks]
-    tail.append(nbformat.v4.new_code_cell(
-        f"print({nonce!r} + __import__('json').dumps(_lg._export()))"))
-    run = nbformat.v4.new_notebook(cells=cells + tail)
-    cell_timeout = cell_timeout or timeout
-    with tempfile.TemporaryDirectory(prefix="labkit-grade-") as cwd:
-        client = NotebookClient(run, timeout=cell_timeout, kernel_name="python3",
-                                allow_errors=True, interrupt_on_timeout=True,
-                                resources={"metadata": {"path": cwd}})
-        try:
-            with client.setup_kernel():
-                deadline = time.monotonic() + timeout
-                for i, cell in enumerate(cells):
-                    left = deadline - time.monotonic()
-                    if left <= 0:
-                        row["notes"].append(f"time limit {timeout:g} s reached: cells from "
-                                            f"{numbers[i] + 1} on were not run")
-                        break
-                    if cell_kind(cell)[0] == "check":
-                        continue  # the grade uses the solution's checks, not these
-                    per_cell = left if _source(cell).strip() in given else cell_timeout
-                    client.timeout = limit = max(1, int(min(per_cell, left) + 0.999))
-                    start = time.monotonic()
-                    client.execute_cell(cell, i)
-                    if time.monotonic() - start >= limit:
-                        row["notes"].append(f"cell {numbers[i] + 1} ran longer than {limit} s: "
-                                            "stopped")
-                    elif note := _error_note(numbers[i], cell):
-                        row["notes"].append(note)
-                client.timeout = max(1, int(timeout))
-                for j, cell in enumerate(tail, start=len(cells)):
-                    client.execute_cell(cell, j)
-                    if note := _error_note(j - len(cells), cell):
-                        row["notes"].append(f"grader: {note}")
-        except Exception as exc:  # dead kernel, startup failure
-            row["notes"].append(f"the kernel failed: {type(exc).__name__}: {exc}"[:200])
-            return row
-    text = "".join(o.get("text", "") for o in tail[-1].get("outputs", [])
-                   if o.get("output_type") == "stream")
-    found = [line[len(nonce):] for line in text.splitlines() if line.startswith(nonce)]
-    if not found:
-        row["notes"].append("the checks produced no results")
-        return row
-    for r in json.loads(found[-1]):
-        row["scores"][r["question"]] = r["points"]
-        row["max"][r["question"]] = r["max"]
-        if not r["points"] >= r["max"]:
-            row["notes"].append(f"{r['question']}: {r['message']}")
-    return row
-
-
-def _export() -> list[dict]:
-    return [asdict(r) for r in results()]
-
-
-def _solution_for(path: Path, solutions: list[Path]) -> Path:
-    if len(solutions) == 1:
-        return solutions[0]
-    try:
-        name = json.loads(path.read_text())["metadata"]["labkit"]["assignment"]
-        return next(s for s in solutions if s.stem == name)
-    except Exception:
-        pass
-    for s in solutions:
-        if s.stem in path.stem or s.stem in path.parent.name:
-            return s
-    raise ValueError(f"{path}: cannot tell which of {[s.name for s in solutions]} it answers")
-
-
-def grade(submissions, solutions, *, timeout: float = 60.0,
-          cell_timeout: float | None = None, jobs: int = 1) -> list[dict]:
-    """Grade every submission; one row each, in the order given.
-
-    Parameters
-    ----------
-    submissions : iterable of path
-        Submitted notebooks; each is matched to its exercise by its metadata or file name.
-    solutions : path
-        A solution notebook, or a folder of them.
-    timeout, cell_timeout : float
-        Seconds for a whole submission (and again for its checks) and for one cell.
-    jobs : int
-        Submissions graded at once, each in its own kernel (1: one after another). More
-        than the machine's cores only makes each one slower, and the time limits are
-        wall-clock.
-
-    Returns
-    -------
-    list of dict
-        ``student``, one column per question, ``total``, ``max``, ``notes``. The student is
-        the file stem (its folder when the stem is the assignment's).
-    """
-    from concurrent.futures import ThreadPoolExecutor
-
-    solutions = Path(solutions)
-    sols = sorted(solutions.glob("*.ipynb")) if solutions.is_dir() else [solutions]
-    if not sols:
-        raise ValueError(f"{solutions}: no solution notebooks (*.ipynb)")
-    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
-        raise ValueError(f"jobs must be a whole number >= 1, got {jobs!r}")
-
-    def one(sub: Path) -> dict:
-        try:
-            sol = _solution_for(sub, sols)
-        except ValueError as exc:  # one unreadable or unnamed file must not stop the rest
-            return {"student": sub.stem, "total": 0.0, "max": 0.0,
-                    "notes": f"{exc}: name the file after its exercise (e.g. "
-                             f"{sols[0].name}) or keep the notebook's metadata"}
-        res = grade_notebook(sub, sol, timeout=timeout, cell_timeout=cell_timeout)
-        prefix = f"{sol.stem}:" if len(sols) > 1 else ""
-        student = sub.parent.name if sub.stem == sol.stem and sub.parent.name else sub.stem
-        row = {"student": student}
-        row.update({prefix + q: res["scores"][q] for q in sorted(res["scores"], key=_natural)})
-        row["total"] = sum(res["scores"].values())
-        row["max"] = sum(res["max"].values())
-        row["notes"] = "; ".join(res["notes"])
-        return row
-
-    # Threads are enough: each submission runs in its own kernel process.
-    with ThreadPoolExecutor(max_workers=jobs) as pool:
-        return list(pool.map(one, map(Path, submissions)))
-
-
-def write_gradebook(rows: list[dict], out) -> None:
-    """Write the rows as CSV (columns in first-seen order)."""
-    fields: list[str] = []
-    for row in rows:
-        fields += [k for k in row if k not in fields]
-    fields = [f for f in fields if f not in ("total", "max", "notes")] + ["total", "max", "notes"]
-    with open(out, "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=fields, restval=0)
-        writer.writeheader()
-        for row in rows:
-            writer.writerow({k: f"{v:g}" if isinstance(v, float) else v for k, v in row.items()})
-
-
 # ---------------------------------------------------------------------------- checks for
 # exercises 05 (NPID) and 06 (rig data): an identified model's fit, a cascade's step
 
@@ -636,13 +363,15 @@ def check_model_fit(question: str, model, data, *, min_fit: float, name: str = "
     """
     if model is None:
         return _record(question, None, points, NOT_ANSWERED)
-    simulate = getattr(model, "simulate", None)
-    if not callable(simulate):
-        return _record(question, False, points, f"your {name} ({type(model).__name__}) has no "
-                       "simulate(data): identify it with labkit.identify (arx, tfest, fit_fopdt …)")
     import numpy as np
 
-    from .identify import fit_percent
+    from ..identify import Model, fit_percent
+
+    if not isinstance(model, Model):
+        return _record(question, False, points, f"your {name} is a {type(model).__name__}, not "
+                       "a labkit model: identify it with labkit.identify (arx, narx, tfest, "
+                       "fit_fopdt …)")
+    simulate = model.simulate
 
     try:
         y_hat = np.asarray(simulate(data), dtype=float).ravel()
@@ -712,8 +441,8 @@ def check_cascade_step(question: str, cascade, servo, baseline, *, r: float, t_e
         return _record(question, None, points, NOT_ANSWERED)
     import numpy as np
 
-    from .cascade import Cascade, simulate_cascade
-    from .metrics import step_metrics
+    from ..cascade import Cascade, simulate_cascade
+    from ..metrics import step_metrics
 
     if not isinstance(cascade, Cascade):
         return _record(question, False, points, f"your {name} is a {type(cascade).__name__}, "
@@ -910,17 +639,32 @@ def check_tuning(question: str, gains, objective, *, max_overshoot: float | None
     if gains is None:
         return _record(question, None, points, NOT_ANSWERED)
     names = tuple(objective.names)
+    if budget is not None:
+        from ..tuning import OptimResult
+
+        if not isinstance(gains, OptimResult) or not gains.settings:
+            return _record(question, False, points, "your answer does not come with the search "
+                           "that found it: store the result of labkit's ga(...) or "
+                           "harmony_search(...) itself")
     values, why = _gain_values(gains, names)
     if values is None:
         return _record(question, False, points, why)
     label = f"your gains ({_gain_label(names, values)})"
     problems, measured, search = [], [], ""
     if budget is not None:
-        used = _number(getattr(gains, "evaluations", None))
-        if used is None:
-            return _record(question, False, points, f"{label} do not say how many evaluations "
-                           "found them: store the result of labkit's ga(...) or "
-                           "harmony_search(...) itself")
+        # The grader counts: it repeats the search the result records on this objective.
+        from ..tuning import planned_evaluations, repeat
+
+        try:
+            used = planned_evaluations(gains)
+            if used <= budget:
+                counted = _Counted(objective)
+                values = [float(v) for v in repeat(gains, counted).x]
+                used = counted.rows
+                label = f"your gains ({_gain_label(names, values)})"
+        except Exception as exc:  # the student's settings: report, never raise
+            return _record(question, False, points, f"could not repeat your {gains.method} "
+                           f"search: {type(exc).__name__}: {exc}"[:300])
         search = f"found with {used:g} objective evaluations"
         if not used <= budget:
             search += f" (budget {budget:g})"
@@ -970,3 +714,40 @@ def check_tuning(question: str, gains, objective, *, max_overshoot: float | None
                        + (f". Hint: {hint}" if hint else ""))
     return _record(question, True, points, f"correct: {label} give " + ", ".join(measured)
                    + (f", {search}" if search else ""))
+
+
+
+class _Counted:
+    """An objective that counts the candidates (rows) it evaluates."""
+
+    def __init__(self, objective) -> None:
+        self.objective, self.rows = objective, 0
+
+    def __call__(self, X):
+        import numpy as np
+
+        self.rows += int(np.atleast_2d(X).shape[0])
+        return self.objective(X)
+
+
+def held_out(name: str):
+    """A fresh recording of the experiment behind ``data/<name>.csv``, never shipped.
+
+    Made by the same recipe (:mod:`labkit.recipes`: the same simulated rig and kind of input)
+    with another seed: in a student's notebook a fixed one, when grading the grader's own,
+    so a model is judged on data it was not fitted to or tuned against.
+
+    Parameters
+    ----------
+    name : str
+        A recording of ``data/`` (``"pmdc_step"``, ``"datadriven_pmdc_id"`` …).
+
+    Returns
+    -------
+    labkit.data.Dataset
+    """
+    from ..recipes import RECIPES
+
+    if name not in RECIPES:
+        raise ValueError(f"held_out: no recipe for {name!r}; known: {sorted(RECIPES)}")
+    return RECIPES[name](seed=1000 + _seed(name, 1) % 100_000)

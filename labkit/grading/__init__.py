@@ -1,0 +1,54 @@
+"""Self-checks for the exercises, ``labkit assign`` and ``labkit grade``.
+
+* :mod:`~labkit.grading.assign` — the solution markers (``# SOLUTION``, ``### BEGIN
+  SOLUTION`` … ``### END SOLUTION``, ``# CHECK q1``) and the student version of a solution
+  notebook.
+* :mod:`~labkit.grading.checks` — the check functions a check cell calls: in a student's
+  notebook they give feedback at once; when grading they run in the grader's process.
+* :mod:`~labkit.grading.batch` — ``labkit grade``: each submission in a sandbox, its answers
+  pulled out as data (:mod:`~labkit.grading.answers`, by :mod:`~labkit.grading.runner`),
+  the solution's original checks run on them out of the student's reach, each row written
+  as soon as it is graded.
+
+**Moving to a full tool.** This package is the few hundred lines the course needs. For
+hidden tests, manual grading of free-text answers, an LMS or a web submission flow move to:
+
+* nbgrader: rename the markers to its own (``### BEGIN SOLUTION`` regions and the
+  ``# SOLUTION`` idea are already nbgrader's; add its cell metadata with
+  ``nbgrader generate_assignment``-style tags), turn each ``# CHECK`` cell into an
+  autograder-tests cell whose body asserts (``assert check_close(...).correct``), and use
+  ``nbgrader generate_assignment`` / ``autograde`` in place of ``labkit assign`` / ``grade``
+  (its checks then run in the student's kernel: keep a sandbox around it).
+* otter-grader: move each ``# CHECK`` cell body into a test file ``tests/qN.py`` (OK-format)
+  calling the same check functions, put the reference solution under otter's
+  ``# BEGIN SOLUTION`` markers and run ``otter assign`` / ``otter grade`` (Docker sandbox).
+"""
+
+from .assign import STUB, assign, assign_notebook, cell_kind, stub, student_source
+from .batch import DEFAULT_LIMITS, Gradebook, grade, grade_notebook, write_gradebook
+from .checks import (
+    GRADEBOOK,
+    NOT_ANSWERED,
+    Result,
+    check,
+    check_between,
+    check_cascade_step,
+    check_close,
+    check_function,
+    check_gains,
+    check_model_fit,
+    check_step_response,
+    check_tuning,
+    grading_context,
+    held_out,
+    reset,
+    results,
+    summary,
+)
+
+__all__ = ["Result", "check", "check_close", "check_between", "check_function",
+           "check_step_response", "check_model_fit", "check_cascade_step", "check_gains",
+           "check_tuning", "held_out", "summary", "results", "reset", "grading_context",
+           "assign", "assign_notebook", "cell_kind", "student_source", "stub", "grade",
+           "grade_notebook", "write_gradebook", "Gradebook", "DEFAULT_LIMITS", "GRADEBOOK",
+           "NOT_ANSWERED", "STUB"]

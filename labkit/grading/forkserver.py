@@ -1,0 +1,225 @@
+"""The grader's fork server: one sandbox imports labkit once and forks a child per submission.
+
+Starting Python and importing labkit's stack (numpy, scipy, python-control, matplotlib,
+IPython) costs about 4 CPU seconds on the 2-core machines here — more than a whole exercise's
+work. ``python -m labkit.grading.forkserver`` runs inside one bubblewrap sandbox
+(:class:`labkit.sandbox.Server`), imports all of that, then reads one job per line on
+standard input and for each:
+
+1. empties the sandbox's writable places (its working folder, ``/tmp``, ``/dev/shm``), so a
+   submission finds nothing an earlier one left;
+2. forks a child in a session of its own, with the job's CPU limit (``RLIMIT_CPU``, counted
+   from zero in the new process), standard input and output on /dev/null, standard error and
+   a private channel on pipes of its own, and no other file descriptor of the server's; the
+   child runs :func:`labkit.grading.runner.run`;
+3. watches the job: output capped, CPU of all its processes summed, the wall clock; at a
+   limit, and in any case when the child ends, SIGKILLs every process of the sandbox but
+   itself and the namespace's init, until none is left — also ones the job detached;
+4. writes one line: the job's status, channel output (base64), standard error's tail, CPU
+   seconds and why it was stopped.
+
+The server is not dumpable (``PR_SET_DUMPABLE`` 0), so a job, though the same user, cannot
+trace it, read its memory or open its file descriptors through /proc; a job that kills or
+stops the server only loses its own row (the grader kills a sandbox that does not answer in
+time and starts another).
+
+Only under bubblewrap: without a PID namespace of its own a server could not tell its jobs'
+processes from the machine's. Elsewhere the grader runs each submission in a sandbox of its
+own (:func:`labkit.sandbox.run`).
+"""
+
+from __future__ import annotations
+
+import base64
+import ctypes
+import json
+import os
+import select
+import shutil
+import signal
+import sys
+import time
+from pathlib import Path
+
+from .. import sandbox
+
+_PR_SET_DUMPABLE = 4
+
+
+def _not_dumpable() -> None:
+    libc = ctypes.CDLL(None, use_errno=True)
+    if libc.prctl(_PR_SET_DUMPABLE, 0, 0, 0, 0) != 0:
+        raise OSError(ctypes.get_errno(), "prctl(PR_SET_DUMPABLE, 0) failed")
+
+
+def _warm() -> None:
+    """Import what every submission imports, once."""
+    import control  # noqa: F401
+    import IPython.core.interactiveshell  # noqa: F401
+    import matplotlib.pyplot  # noqa: F401
+    import scipy.optimize  # noqa: F401
+    import scipy.signal  # noqa: F401
+
+    import labkit  # noqa: F401
+    import labkit.cascade  # noqa: F401
+    import labkit.data  # noqa: F401
+    import labkit.grading  # noqa: F401
+    import labkit.identify  # noqa: F401
+    import labkit.models  # noqa: F401
+    import labkit.plots  # noqa: F401
+    import labkit.tuning  # noqa: F401
+
+
+def _empty(folder: Path) -> None:
+    for entry in folder.iterdir() if folder.is_dir() else ():
+        if entry.is_dir() and not entry.is_symlink():
+            shutil.rmtree(entry, ignore_errors=True)
+        else:
+            try:
+                entry.unlink()
+            except OSError:
+                pass
+
+
+def _others() -> list[int]:
+    """Every process of the sandbox's PID namespace but this one and its init."""
+    return [pid for pid in sandbox.process_table() if pid not in (1, os.getpid())]
+
+
+def _sweep(reaped: dict[int, int]) -> None:
+    """SIGKILL the job's processes until none is left; the server's children it reaps go
+    into ``reaped`` (pid → exit code)."""
+    for _ in range(1000):
+        pids = _others()
+        if not pids:
+            break
+        for pid in pids:
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except OSError:
+                pass
+        _reap(reaped)
+        time.sleep(0.01)
+    _reap(reaped)
+
+
+def _reap(reaped: dict[int, int]) -> None:
+    while True:
+        try:
+            pid, status = os.waitpid(-1, os.WNOHANG)
+        except ChildProcessError:
+            return
+        if pid == 0:
+            return
+        reaped[pid] = os.waitstatus_to_exitcode(status)
+
+
+def _child(request: dict, cpu_seconds: float, w_out: int, w_err: int, workdir: Path) -> None:
+    """In the forked child: a clean process for the submission; never returns."""
+    code = 70
+    try:
+        os.setsid()
+        os.chdir(workdir)
+        null = os.open(os.devnull, os.O_RDWR)
+        os.dup2(null, 0)
+        os.dup2(null, 1)
+        os.dup2(w_err, 2)
+        channel = os.dup2(w_out, 3, inheritable=False)
+        os.closerange(4, 65536)   # none of the server's pipes: the job reaches only its own
+        cpu = max(1, int(cpu_seconds + 0.999))
+        import resource
+
+        resource.setrlimit(resource.RLIMIT_CPU, (cpu, cpu + 1))
+        signal.signal(signal.SIGPIPE, signal.SIG_DFL)
+        from .runner import run
+
+        code = run(request, channel)
+    except BaseException:  # the job's own failure: its status says it
+        pass
+    finally:
+        os._exit(code)
+
+
+def _job(job: dict, workdir: Path) -> dict:
+    limits = sandbox.Limits(**job["limits"])
+    for place in (workdir, Path("/tmp"), Path("/dev/shm")):
+        _empty(place)
+    Path("/tmp/home").mkdir(exist_ok=True)
+    r_out, w_out = os.pipe()
+    r_err, w_err = os.pipe()
+    pid = os.fork()
+    if pid == 0:
+        _child(job["request"], limits.cpu_seconds, w_out, w_err, workdir)
+    os.close(w_out)
+    os.close(w_err)
+    out, err, stopped, seen, reaped = bytearray(), bytearray(), None, {}, {}
+    deadline = time.monotonic() + limits.wall_seconds
+    open_fds = {r_out, r_err}
+    while pid not in reaped:
+        ready, _, _ = select.select(list(open_fds), [], [], 0.05)
+        for fd in ready:
+            chunk = os.read(fd, 65536)
+            if not chunk:
+                open_fds.discard(fd)
+            elif fd == r_out:
+                out.extend(chunk)
+                if len(out) > limits.output_bytes and stopped is None:
+                    del out[limits.output_bytes:]
+                    stopped = f"output over {sandbox._gib(limits.output_bytes)}: stopped"
+            else:
+                err.extend(chunk)
+                del err[:-16384]
+        for p, (_, cpu) in sandbox.process_table().items():
+            if p not in (1, os.getpid()):
+                seen[p] = max(seen.get(p, 0.0), cpu)
+        if stopped is None and sum(seen.values()) > limits.cpu_seconds + 1.0:
+            stopped = f"CPU limit {limits.cpu_seconds:g} s reached"
+        if stopped is None and time.monotonic() > deadline:
+            stopped = f"time limit {limits.wall_seconds:g} s (wall clock) reached: stopped"
+        if stopped is not None:
+            _sweep(reaped)
+        _reap(reaped)
+    _sweep(reaped)  # whatever the job left behind
+    for fd in (r_out, r_err):
+        while fd in open_fds:
+            ready, _, _ = select.select([fd], [], [], 0)
+            chunk = os.read(fd, 65536) if ready else b""
+            if not chunk:
+                open_fds.discard(fd)
+            elif fd == r_out and len(out) < limits.output_bytes:
+                out.extend(chunk[:limits.output_bytes - len(out)])
+        os.close(fd)
+    done = sandbox.outcome(reaped[pid], bytes(out), bytes(err), stopped, sum(seen.values()), limits,
+                           "bubblewrap")
+    return {"returncode": done.returncode, "stdout": base64.b64encode(done.stdout).decode(),
+            "stderr": done.stderr, "stopped": done.stopped, "cpu_seconds": done.cpu_seconds}
+
+
+def serve() -> int:
+    """Answer jobs (one JSON line each) on standard input until it closes."""
+    _not_dumpable()
+    requests = os.fdopen(os.dup(0), "rb")
+    answers = os.fdopen(os.dup(1), "w", buffering=1)
+    null = os.open(os.devnull, os.O_RDWR)
+    os.dup2(null, 0)
+    os.dup2(null, 1)
+    _warm()
+    workdir = Path.cwd()
+    for line in requests:
+        try:
+            answer = _job(json.loads(line), workdir)
+        except Exception as exc:  # a bad job line: say so, keep serving
+            answer = {"error": f"{type(exc).__name__}: {exc}"[:300]}
+        answers.write(json.dumps(answer) + "\n")
+    return 0
+
+
+def outcome_of(answer: dict) -> sandbox.Outcome:
+    """The :class:`labkit.sandbox.Outcome` of a job from the server's answer line."""
+    return sandbox.Outcome(int(answer["returncode"]), base64.b64decode(answer["stdout"]),
+                           str(answer["stderr"]), answer["stopped"], "bubblewrap",
+                           float(answer["cpu_seconds"]))
+
+
+if __name__ == "__main__":
+    sys.exit(serve())

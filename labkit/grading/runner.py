@@ -1,0 +1,138 @@
+"""Run a submission's cells inside the sandbox and print its answers as data.
+
+``python -m labkit.grading.runner`` is what :func:`labkit.grading.grade_notebook` starts in
+the sandbox (:mod:`labkit.sandbox`). It reads one request (JSON) on standard input::
+
+    {"cells": [[cell number, source], ...],   # the submission's code cells, checks left out
+     "names": [...],                          # the answers the checks read
+     "calls": {name: [encoded argument tuple, ...]},   # calls of function answers
+     "cell_cpu": seconds}                     # CPU share of one cell
+
+runs the cells in order in one IPython shell (magics work; nothing is displayed), and
+writes JSON lines on its standard output, which the student's code does not share (their
+``print`` goes to /dev/null):
+
+``{"cell": n}``                      cell n starts
+``{"error": n, "ename": …, "evalue": …}``   cell n raised
+``{"cpu": n}``                       cell n used its CPU share and was stopped
+``{"answers": {name: encoded}}``     answers changed by the last cell
+``{"calls": {name: [[key, encoded output, error], …]}}``
+``{"done": true}``
+
+The output is data for the grader (:mod:`labkit.grading.answers`), never trusted as more
+than the student's own answers: the checks run in the grader's process.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import resource
+import signal
+import sys
+
+from .answers import call_key, decode, encode
+
+
+class _CPUShareUsed(Exception):
+    """The running cell used its CPU share (SIGXCPU at the soft RLIMIT_CPU)."""
+
+
+def _on_sigxcpu(signum, frame):
+    raise _CPUShareUsed("the cell used its CPU share")
+
+
+def _cpu_used() -> float:
+    own = resource.getrusage(resource.RUSAGE_SELF)
+    kids = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
+
+
+def _give_cpu_share(seconds: float) -> None:
+    """Soft RLIMIT_CPU at ``seconds`` from now (within the sandbox's hard limit)."""
+    _, hard = resource.getrlimit(resource.RLIMIT_CPU)
+    soft = int(_cpu_used() + seconds + 0.999)
+    if hard != resource.RLIM_INFINITY:
+        soft = min(soft, hard)
+    resource.setrlimit(resource.RLIMIT_CPU, (soft, hard))
+
+
+def _shell():
+    from IPython.core.interactiveshell import InteractiveShell
+    from traitlets.config import Config
+
+    config = Config()
+    config.HistoryManager.enabled = False
+    return InteractiveShell.instance(config=config)
+
+
+def main() -> int:
+    """Read the request on standard input, answer on standard output (module docstring)."""
+    request = json.loads(sys.stdin.buffer.read())
+    channel = os.dup(1)   # the grader's; the student's standard output goes to /dev/null
+    quiet = os.open(os.devnull, os.O_RDWR)
+    for fd in (0, 1):
+        os.dup2(quiet, fd)
+    return run(request, channel)
+
+
+def run(request: dict, channel_fd: int) -> int:
+    """Run the request's cells and calls; write the events (JSON lines) to ``channel_fd``."""
+    channel = os.fdopen(channel_fd, "w", buffering=1)
+
+    def say(**event) -> None:
+        channel.write(json.dumps(event) + "\n")
+
+    names = [str(n) for n in request.get("names", [])]
+    share = float(request.get("cell_cpu", 60.0))
+    signal.signal(signal.SIGXCPU, _on_sigxcpu)
+    shell = _shell()
+    sent: dict[str, str] = {}
+
+    def send_answers() -> None:
+        changed = {}
+        for name in names:
+            if name in shell.user_ns:
+                text = json.dumps(encode(shell.user_ns[name]))
+                if sent.get(name) != text:
+                    sent[name] = changed[name] = text
+        if changed:
+            channel.write('{"answers": {' + ", ".join(f"{json.dumps(k)}: {v}"
+                                                      for k, v in changed.items()) + "}}\n")
+
+    for number, source in request.get("cells", []):
+        say(cell=int(number))
+        _give_cpu_share(share)
+        result = shell.run_cell(str(source), store_history=False, silent=False)
+        error = result.error_before_exec or result.error_in_exec
+        if isinstance(error, _CPUShareUsed):
+            say(cpu=int(number))
+        elif error is not None:
+            say(error=int(number), ename=type(error).__name__, evalue=str(error)[:300])
+        send_answers()
+
+    _give_cpu_share(share)
+    outcomes: dict[str, list] = {}
+    for name, calls in dict(request.get("calls", {})).items():
+        fn = shell.user_ns.get(name)
+        for encoded_args in calls:
+            args = decode(encoded_args)
+            key = call_key(args)  # before the call: a function may change its arguments
+            try:
+                if not callable(fn):
+                    raise TypeError(f"{name} is not a function")
+                got, error = encode(fn(*args)), ""
+            except _CPUShareUsed:
+                got, error = None, "used its CPU share: stopped"
+            except BaseException as exc:  # the student's code: report it, go on
+                got, error = None, f"{type(exc).__name__}: {exc}"[:300]
+            outcomes.setdefault(name, []).append([key, got, error])
+    if outcomes:
+        say(calls=outcomes)
+    say(done=True)
+    channel.flush()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
