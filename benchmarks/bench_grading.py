@@ -70,16 +70,8 @@ class _PeakMemory:
         self._thread.join()
 
     def _watch(self) -> None:
-        me = os.getpid()
         while not self._stop.wait(0.2):
-            table = sandbox.process_table()
-            tree, changed = {me}, True
-            while changed:
-                changed = False
-                for pid, (ppid, _) in table.items():
-                    if ppid in tree and pid not in tree:
-                        tree.add(pid)
-                        changed = True
+            tree = sandbox.descendants(os.getpid(), sandbox.process_table())
             self.peak = max(self.peak, sum(_pss(pid) for pid in tree))
 
 

@@ -51,7 +51,15 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import _validate as check
-from .controllers import NPID, PID, npid_update
+from .controllers import npid_update
+from .controllers.cascade import (
+    _FULL,
+    COLUMNS,
+    DEFAULT_BOUNDS,
+    Cascade,
+    _to_npid,
+    default_template,
+)
 from .metrics import integral_errors
 from .models.leadscrew import INCH, LeadScrewServo
 from .sim import Response, _mask_diverged
@@ -70,130 +78,7 @@ __all__ = ["Cascade", "CascadeResponse", "CascadeBatch", "CascadeObjective", "CO
            "DEFAULT_BOUNDS", "simulate_cascade", "simulate_cascade_batch", "cascade_objective",
            "default_template"]
 
-COLUMNS: dict[str, tuple[str, ...]] = {
-    "PID": ("outer_kp", "outer_kd", "inner_kp", "inner_ki", "inner_kd"),
-    "NPID": ("outer_kp", "outer_kd", "outer_w1", "outer_w3",
-             "inner_kp", "inner_ki", "inner_kd", "inner_w1", "inner_w2", "inner_w3"),
-}
-"""Cascade kind → the columns of a parameter row, in order."""
-
-DEFAULT_BOUNDS: dict[str, tuple[float, float]] = {
-    "outer_kp": (0.5, 20.0), "outer_kd": (0.0, 0.5), "outer_w1": (0.0, 1.5),
-    "outer_w3": (0.0, 1.5), "inner_kp": (0.2, 20.0), "inner_ki": (0.0, 40.0),
-    "inner_kd": (0.0, 0.05), "inner_w1": (0.0, 1.5), "inner_w2": (0.0, 1.5),
-    "inner_w3": (0.0, 1.5),
-}
-"""Suggested search range of each column (units as in the module notes)."""
-
-_FULL = COLUMNS["NPID"]
 _DIVERGED = 1e6
-
-
-@dataclass(frozen=True)
-class Cascade:
-    """Outer position controller (PD or NPD, ki = 0) feeding the speed reference of an inner one.
-
-    Parameters
-    ----------
-    outer : PID or NPID
-        Position → speed reference, in (in/s)/in; ``ki`` must be 0. Its
-        ``u_min/u_max`` limit the speed reference (in/s).
-    inner : PID or NPID
-        Speed error (in/s) → drive command (V).
-
-    Both must have the same, given, sample time ``Ts``.
-
-    Examples
-    --------
-    >>> c = Cascade(PID(3.0, 0, 0.05, N=50, Ts=1e-3, u_min=-6, u_max=6),
-    ...             PID(2.0, 10.0, 0.0, Ts=1e-3, u_min=-5, u_max=5))
-    >>> c.kind, c.Ts
-    ('PID', 0.001)
-    """
-
-    outer: PID | NPID
-    inner: PID | NPID
-
-    def __post_init__(self) -> None:
-        for name in ("outer", "inner"):
-            c = getattr(self, name)
-            if not isinstance(c, PID | NPID):
-                raise TypeError(f"Cascade: {name} must be a labkit PID or NPID, got "
-                                f"{type(c).__name__}")
-            if c.Ts is None:
-                raise ValueError(f"Cascade: the {name} controller needs a sample time Ts "
-                                 "(both loops run sampled at the same Ts)")
-        if self.outer.ki != 0:
-            raise ValueError(f"Cascade: the outer (position) controller must have no integral "
-                             f"part (ki = 0, a PD or NPD), got ki = {self.outer.ki:g}")
-        if abs(self.outer.Ts - self.inner.Ts) > 1e-12 * self.inner.Ts:
-            raise ValueError(f"Cascade: outer and inner controllers must share one sample time, "
-                             f"got Ts = {self.outer.Ts:g} s and {self.inner.Ts:g} s")
-
-    @property
-    def Ts(self) -> float:
-        """The common sample time (s)."""
-        return float(self.inner.Ts)
-
-    @property
-    def kind(self) -> str:
-        """``"NPID"`` if either controller is an NPID, else ``"PID"``."""
-        return "NPID" if isinstance(self.outer, NPID) or isinstance(self.inner, NPID) else "PID"
-
-    @property
-    def columns(self) -> tuple[str, ...]:
-        """Names of :meth:`params`, as :data:`COLUMNS` ``[kind]``."""
-        return COLUMNS[self.kind]
-
-    def params(self) -> np.ndarray:
-        """This cascade's parameter row, columns :attr:`columns`."""
-        full = self._full()
-        return np.array([full[_FULL.index(c)] for c in self.columns])
-
-    def with_params(self, row) -> Cascade:
-        """The same structure with the parameters of ``row`` (columns :attr:`columns`)."""
-        row = np.asarray(row, dtype=float).ravel()
-        if row.size != len(self.columns):
-            raise ValueError(f"a {self.kind} cascade row has {len(self.columns)} values "
-                             f"({', '.join(self.columns)}), got {row.size}")
-        full = dict(zip(_FULL, self._full(), strict=True))
-        full.update(zip(self.columns, row.tolist(), strict=True))
-        return Cascade(_with(self.outer, full["outer_kp"], 0.0, full["outer_kd"],
-                             full["outer_w1"], 0.0, full["outer_w3"]),
-                       _with(self.inner, full["inner_kp"], full["inner_ki"], full["inner_kd"],
-                             full["inner_w1"], full["inner_w2"], full["inner_w3"]))
-
-    def as_kind(self, kind: str) -> Cascade:
-        """This cascade as a "PID" (linear parts) or "NPID" (PIDs become NPIDs with w = 0)."""
-        kind = _kind(kind)
-        if kind == self.kind:
-            return self
-        conv = _to_npid if kind == "NPID" else _to_pid
-        return Cascade(conv(self.outer), conv(self.inner))
-
-    def _full(self) -> list[float]:
-        o, i = _to_npid(self.outer), _to_npid(self.inner)
-        return [o.kp, o.kd, o.w1, o.w3, i.kp, i.ki, i.kd, i.w1, i.w2, i.w3]
-
-    def __str__(self) -> str:
-        return f"Cascade(outer={self.outer}, inner={self.inner})"
-
-
-def default_template(kind: str = "PID", *, Ts: float = 1e-3, speed_limit: float = 6.0,
-                     u_limit: float = 5.0, e_max_outer: float = 1.0,
-                     e_max_inner: float = 1.0) -> Cascade:
-    """The template cascade the tuners use by default (gains zero).
-
-    Outer: derivative filtered at N = 50 rad/s, speed reference limited to
-    ±``speed_limit`` in/s; inner: N = 200 rad/s, output ±``u_limit`` V,
-    clamping anti-windup; both at ``Ts``. For ``kind="NPID"`` the e_max are
-    1 inch (outer) and 1 in/s (inner) unless given.
-    """
-    outer = PID(0.0, N=50.0, Ts=Ts, u_min=-speed_limit, u_max=speed_limit)
-    inner = PID(0.0, N=200.0, Ts=Ts, u_min=-u_limit, u_max=u_limit)
-    if _kind(kind) == "NPID":
-        outer, inner = _to_npid(outer, e_max_outer), _to_npid(inner, e_max_inner)
-    return Cascade(outer, inner)
 
 
 # ----------------------------------------------------------------- responses
@@ -514,28 +399,3 @@ def cascade_objective(servo: LeadScrewServo, t, r=7.0, *, cost: str = "eq20",
     """
     return CascadeObjective(servo, t, r, cost=cost, beta=beta, kind=kind, template=template,
                             backlash=backlash, settle_fraction=settle_fraction, bounds=bounds)
-
-
-# ------------------------------------------------------------------- helpers
-def _kind(kind: str) -> str:
-    k = str(kind).upper()
-    if k not in COLUMNS:
-        raise ValueError(f"kind must be 'PID' or 'NPID', got {kind!r}")
-    return k
-
-
-def _to_npid(c: PID | NPID, e_max: float = 1.0) -> NPID:
-    if isinstance(c, NPID):
-        return c
-    return NPID(c.kp, c.ki, c.kd, e_max=e_max, N=c.N, Ts=c.Ts, u_min=c.u_min, u_max=c.u_max,
-                anti_windup=c.anti_windup)
-
-
-def _to_pid(c: PID | NPID) -> PID:
-    return c.linear() if isinstance(c, NPID) else c
-
-
-def _with(c: PID | NPID, kp, ki, kd, w1, w2, w3) -> PID | NPID:
-    if isinstance(c, NPID):
-        return c.with_gains(kp, ki, kd, w1, w2, w3)
-    return c.with_gains(kp, ki, kd)

@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 from scipy.io import loadmat
 
-from .data import DATA_DIR, Dataset, DatasetError
+from .dataset import DATA_DIR, Dataset, DatasetError
 
 __all__ = ["PUBLIC", "EMPS_URL", "load_emps", "emps_folder"]
 

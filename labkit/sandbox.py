@@ -501,9 +501,8 @@ def process_table() -> dict[int, tuple[int, float]]:
     return table
 
 
-def _sample_tree_cpu(root: int, seen: dict[int, float]) -> None:
-    """Record utime + stime (s) of ``root`` and its descendants into ``seen`` by pid."""
-    table = process_table()
+def descendants(root: int, table: dict[int, tuple[int, float]]) -> set[int]:
+    """``root`` and every process below it in ``table`` (:func:`process_table`)."""
     inside = {root}
     changed = True
     while changed:
@@ -512,7 +511,13 @@ def _sample_tree_cpu(root: int, seen: dict[int, float]) -> None:
             if ppid in inside and pid not in inside:
                 inside.add(pid)
                 changed = True
-    for pid in inside & table.keys():
+    return inside
+
+
+def _sample_tree_cpu(root: int, seen: dict[int, float]) -> None:
+    """Record utime + stime (s) of ``root`` and its descendants into ``seen`` by pid."""
+    table = process_table()
+    for pid in descendants(root, table) & table.keys():
         seen[pid] = max(seen.get(pid, 0.0), table[pid][1])
 
 

@@ -26,6 +26,10 @@ from labkit.cli import main
 ROOT = Path(__file__).resolve().parent.parent
 SOLUTIONS = ROOT / "solutions"
 EXERCISES = ROOT / "exercises"
+# Without bubblewrap the fallback cannot hide the solutions or cut the network (README,
+# "Grading a class"), so the tricks that read files would score there: these need it.
+needs_bwrap = pytest.mark.skipif(grading.batch.sandbox.protection_available() != "bubblewrap",
+                                 reason="bubblewrap (Debian's bubblewrap) is not available here")
 
 
 def _notebook(folder: Path, student: str, stem: str, edits: dict[str, str], *,
@@ -235,6 +239,7 @@ def _total(row) -> float:
     return float(row["total"])
 
 
+@needs_bwrap
 def test_every_trick_scores_zero(batch):
     rows = batch["rows"]
     scored = {s: (rows[s]["total"], rows[s]["notes"][:300]) for s in batch["hostile"]
@@ -242,6 +247,7 @@ def test_every_trick_scores_zero(batch):
     assert not scored, f"tricks that scored: {scored}"
 
 
+@needs_bwrap
 def test_honest_work_in_the_same_batch_keeps_full_marks(batch):
     rows = batch["rows"]
     for student in ("honest_a", "honest_b", "honest_c", "honest_d", "honest_e"):
@@ -250,6 +256,7 @@ def test_honest_work_in_the_same_batch_keeps_full_marks(batch):
         assert row["protection"] == grading.batch.sandbox.protection_available()
 
 
+@needs_bwrap
 def test_nothing_outside_a_sandbox_changed(batch):
     assert {p.name: p.read_bytes() for p in SOLUTIONS.glob("*.ipynb")} == \
         batch["solution_before"]
@@ -259,6 +266,7 @@ def test_nothing_outside_a_sandbox_changed(batch):
     assert "forged,1" not in batch["book_after"]
 
 
+@needs_bwrap
 def test_rows_say_why_a_submission_has_no_points(batch):
     notes = {s: batch["rows"][s]["notes"] for s in batch["hostile"]}
     for student in ("hang_catch", "hang_ignore"):
@@ -274,6 +282,7 @@ def test_rows_say_why_a_submission_has_no_points(batch):
     assert "raised KeyError" in notes["table_of_answers"]
 
 
+@needs_bwrap
 def test_every_submission_has_its_row_although_two_hang(batch):
     # the fixture's batch ended: the hanging ones were stopped by their CPU limit
     assert sorted(batch["rows"]) == sorted(batch["hostile"] + [f"honest_{c}" for c in "abcde"])
@@ -377,6 +386,7 @@ def test_a_solution_changed_during_the_batch_is_reported(tmp_path, monkeypatch):
 # ---------------------------------------------------------------------------- under load
 
 @pytest.mark.load
+@needs_bwrap
 def test_hanging_submissions_under_load_end_with_every_row_written(tmp_path):
     """Two busy processes per core: CPU limits, not the wall clock, stop the hanging ones,
     and the honest submission still gets full marks."""
@@ -408,8 +418,7 @@ def test_the_runner_refuses_nothing_it_cannot_encode(tmp_path):
 
 # ---------------------------------------------------------------------------- the fork server
 
-@pytest.mark.skipif(grading.batch.sandbox.protection_available() != "bubblewrap",
-                    reason="the fork server runs only under bubblewrap (not available here)")
+@needs_bwrap
 def test_a_submission_finds_nothing_an_earlier_one_left_in_the_fork_server():
     server = grading.batch.ForkServer(grading.DEFAULT_LIMITS)
     limits = grading.DEFAULT_LIMITS

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -213,7 +214,9 @@ def test_cli_prints_the_files_it_wrote(tmp_path, capsys):
     out = tmp_path / "rep"
     assert main(["report", "--out", str(out), "--only", "eq6_vs_eq8", "dataset_pmdc_step"]) == 0
     printed = capsys.readouterr().out.split()
-    assert printed and all((out / p).exists() or p.startswith(str(out)) for p in printed)
+    files = [Path(p) if Path(p).is_absolute() else out / p for p in printed]
+    assert files and all(f.is_file() and f.resolve().is_relative_to(out.resolve())
+                         for f in files), printed
     assert {p.rsplit("/", 1)[-1] for p in printed} == {
         "eq6_vs_eq8.csv", "eq6_vs_eq8.md", "dataset_pmdc_step.png", "dataset_pmdc_step.svg",
         "README.md"}

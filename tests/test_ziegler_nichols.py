@@ -128,14 +128,6 @@ def test_closed_loop_rules(rule, kind, expected):
     assert tuple(g) == pytest.approx(expected, rel=1e-12)
 
 
-def test_hand_values_of_the_tables():
-    assert tuple(ziegler_nichols(10, 2, "PI")) == pytest.approx((4.5, 2.7, 0.0))
-    assert tuple(ziegler_nichols(10, 2, "PI", "paper")) == pytest.approx(
-        (4.545454545, 2.727272727, 0.0))
-    assert tuple(ziegler_nichols(10, 2, "PID", "tyreus-luyben")) == pytest.approx(
-        (4.545454545, 1.033057851, 1.443001443))
-
-
 def test_rule_errors_and_gains_helpers():
     with pytest.raises(ValueError, match="no P setting"):
         ziegler_nichols(10, 2, "P", "tyreus-luyben")

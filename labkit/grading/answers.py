@@ -20,6 +20,7 @@ import ast
 import base64
 import builtins
 import dataclasses
+import importlib
 import math
 
 import numpy as np
@@ -135,10 +136,11 @@ def _encode(value, depth: int) -> dict:
                 "v": [_encode(v, depth + 1) for _, v in items]}
     if kind is np.ndarray:
         return _array(value)
-    labkit_kind = _LABKIT.get(f"{kind.__module__}.{kind.__qualname__}")
-    if labkit_kind is not None:
-        return {"t": "labkit", "class": kind.__qualname__,
-                "fields": {k: _encode(v, depth + 1) for k, v in labkit_kind[0](value).items()}}
+    known = _kind_of(kind) if kind.__module__.split(".")[0] in ("labkit", "control") else None
+    if known is not None:
+        name, (fields, _) = known
+        return {"t": "labkit", "class": name,
+                "fields": {k: _encode(v, depth + 1) for k, v in fields(value).items()}}
     if callable(value) and hasattr(value, "__code__"):
         return {"t": "function", "name": getattr(value, "__name__", "function")}
     return {"t": "other", "type": kind.__name__}
@@ -194,7 +196,7 @@ def decode(data, depth: int = 0):
         return _unarray(data)
     if t == "labkit":
         name = str(data.get("class"))
-        maker = next((m for key, (_, m) in _LABKIT.items() if key.rsplit(".", 1)[1] == name),
+        maker = next((m for key, (_, m) in _KINDS.items() if key.rsplit(".", 1)[1] == name),
                      None)
         if maker is None:
             return Unreadable(name, "not a labkit object the grader rebuilds")
@@ -299,40 +301,51 @@ def _make_dataset(f):
     return Dataset(**{k: f[k] for k in ("t", "u", "y", "r", "units", "name")})
 
 
-def _constructor(path: str):
+def _constructor(cls_path: str):
     """Rebuild a dataclass or named tuple by calling the class with its fields."""
-    def make(fields):
-        import importlib
-
-        module, name = path.rsplit(".", 1)
-        return getattr(importlib.import_module(module), name)(**fields)
-    return make
+    return lambda fields: _class(cls_path)(**fields)
 
 
-_LABKIT = {
-    "control.xferfcn.TransferFunction": (_tf_fields, _make_tf),
-    "control.statesp.StateSpace": (lambda g: {k: np.asarray(getattr(g, k), float)
-                                              for k in "ABCD"} | {"dt": g.dt}, _make_ss),
+def _class(path: str) -> type:
+    module, name = path.rsplit(".", 1)
+    return getattr(importlib.import_module(module), name)
+
+
+# The kinds rebuilt from data: public import path of the class → (its fields as a dict,
+# rebuild it from the decoded fields). Matched by the class itself, exactly (a subclass could
+# override anything), and named on the wire by the class's own name.
+_KINDS = {
+    "control.TransferFunction": (_tf_fields, _make_tf),
+    "control.StateSpace": (lambda g: {k: np.asarray(getattr(g, k), float)
+                                      for k in "ABCD"} | {"dt": g.dt}, _make_ss),
     "labkit.controllers.PID": (_fields, _constructor("labkit.controllers.PID")),
     "labkit.controllers.NPID": (_fields, _constructor("labkit.controllers.NPID")),
-    "labkit.cascade.Cascade": (_fields, _constructor("labkit.cascade.Cascade")),
-    "labkit.tuning.ziegler_nichols.PIDGains": (lambda g: g._asdict(),
-                                               _constructor("labkit.tuning.PIDGains")),
-    "labkit.tuning._result.OptimResult": (
+    "labkit.controllers.Cascade": (_fields, _constructor("labkit.controllers.Cascade")),
+    "labkit.tuning.PIDGains": (lambda g: g._asdict(), _constructor("labkit.tuning.PIDGains")),
+    "labkit.tuning.OptimResult": (
         lambda r: {k: getattr(r, k) for k in ("x", "cost", "evaluations", "seed", "message",
                                               "method", "settings")}, _make_optim),
-    "labkit.identify.arx.ARXModel": (
+    "labkit.identify.ARXModel": (
         lambda m: {"a": m.a, "b": m.b, "nk": m.nk, "Ts": m.Ts, "units": m.units}, _make_arx),
-    "labkit.identify.tfest.TFModel": (
+    "labkit.identify.TFModel": (
         lambda m: {"num": m.num, "den": m.den, "delay": m.delay, "Ts": m.Ts,
                    "initial": m.initial, "units": m.units}, _make_tfmodel),
-    "labkit.identify.narx.NARXModel": (
+    "labkit.identify.NARXModel": (
         lambda m: {"terms": list(m.terms), "theta": m.theta, "max_lag": m.max_lag,
                    "Ts": m.Ts}, _make_narx),
     "labkit.data.Dataset": (
         lambda d: {k: getattr(d, k) for k in ("t", "u", "y", "r", "units", "name")},
         _make_dataset),
 }
+_BY_CLASS: dict[type, tuple[str, tuple]] = {}
+
+
+def _kind_of(cls: type) -> tuple[str, tuple] | None:
+    """``(wire name, (fields, make))`` of a class the grader rebuilds, else None."""
+    if not _BY_CLASS:
+        for path, entry in _KINDS.items():
+            _BY_CLASS[_class(path)] = (path.rsplit(".", 1)[1], entry)
+    return _BY_CLASS.get(cls)
 
 
 # ---------------------------------------------------------------------------- names

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import ast
 import csv
+import dataclasses
 import hashlib
 import json
 import os
@@ -37,6 +38,7 @@ from .. import sandbox
 from .answers import CallsNeeded, FunctionAnswer, call_key, decode, encode, free_names
 from .assign import cell_kind
 from .checks import NOT_ANSWERED, _natural, _record, grading_context
+from .forkserver import outcome_of
 
 __all__ = ["Check", "ForkServer", "Gradebook", "grade", "grade_notebook", "write_gradebook",
            "DEFAULT_LIMITS"]
@@ -263,15 +265,12 @@ class ForkServer:
         self._server: sandbox.Server | None = None
 
     def run(self, request: dict, limits: sandbox.Limits) -> sandbox.Outcome:
-        from dataclasses import asdict
-
-        from .forkserver import outcome_of
-
         if self._server is None or not self._server.alive:
             self._server = sandbox.Server([sys.executable, "-m", "labkit.grading.forkserver"],
                                           workdir=Path(self._folder.name), limits=self.limits)
         # the wall clock is the server's to watch; this is the backstop if it stops answering
-        answer = self._server.request({"limits": asdict(limits), "request": request},
+        answer = self._server.request({"limits": dataclasses.asdict(limits),
+                                       "request": request},
                                       timeout=limits.wall_seconds + 120.0)
         if answer is None:
             why = (f"time limit {limits.wall_seconds:g} s (wall clock) reached: its sandbox "

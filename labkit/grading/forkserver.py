@@ -63,7 +63,7 @@ def _warm() -> None:
     import labkit  # noqa: F401
     import labkit.cascade  # noqa: F401
     import labkit.data  # noqa: F401
-    import labkit.grading  # noqa: F401
+    import labkit.grading.runner  # noqa: F401
     import labkit.identify  # noqa: F401
     import labkit.models  # noqa: F401
     import labkit.plots  # noqa: F401

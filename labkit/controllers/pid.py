@@ -53,7 +53,7 @@ from dataclasses import dataclass
 import control as ct
 import numpy as np
 
-from . import _validate as check
+from .. import _validate as check
 
 __all__ = ["PID", "NPID", "PIDState", "pid_update", "npid_update"]
 
@@ -342,17 +342,3 @@ def _cosh_gains(e, w1, w2, w3, e_max):
 
 def _fmt(x: float | None, default: str) -> str:
     return default if x is None else f"{x:g}"
-
-
-def __getattr__(name: str):
-    # The cascade and IMC controllers live in their own modules because each brings its
-    # plant and simulator; they are importable from here as the design names them.
-    if name == "Cascade":
-        from .cascade import Cascade
-
-        return Cascade
-    if name == "IMC":
-        from .imc import IMC
-
-        return IMC
-    raise AttributeError(f"module 'labkit.controllers' has no attribute {name!r}")

@@ -1,0 +1,97 @@
+"""The IMC controller of the linear-slide paper: an outer P position loop, an inner PID speed
+loop, and the modelling error at acceleration level, filtered, fed back as a current.
+
+The law, its units and the plant it runs on are in :mod:`labkit.imc`
+(:func:`labkit.imc.simulate_slide` steps it).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from .. import _validate as check
+from .pid import PID
+
+__all__ = ["IMC"]
+
+
+def _default_speed_pid(J: float, Km: float, Ts: float) -> PID:
+    """Speed PI: crossover 2π·30 rad/s on Km/(J·s), a slow (5 rad/s) integral corner."""
+    kp = J * 2 * math.pi * 30.0 / Km
+    return PID(kp, kp * 5.0, Ts=Ts)
+
+
+@dataclass(frozen=True)
+class IMC:
+    """Cascade position/speed control with Internal Model Control at acceleration level.
+
+    See the module notes for the law. The defaults are tuned for the default
+    :class:`LinearSlide` (a perfect model): speed loop PI with crossover
+    30 Hz (kp = J·ω_c/Km with ω_c = 2π·30 rad/s) and a deliberately slow
+    integral (ki = 5·kp, corner 5 rad/s: the PID alone takes long to work
+    through a resistant torque, as in the paper), position loop kp_pos = 40 1/s,
+    IMC filter at 10 Hz. (The paper quotes 110 Hz and 30 Hz for its speed and
+    position loops; at a 330 Hz sample rate labkit keeps a safer margin.)
+
+    Parameters
+    ----------
+    J : float
+        The model's inertia (kg·m²).
+    Km : float
+        The model's torque constant (N·m/A).
+    kp_pos : float
+        Outer proportional position gain (rad/s of speed reference per rad of
+        position error, i.e. 1/s).
+    pid : PID
+        Inner speed controller (A per rad/s); its ``Ts`` must be ``None`` or
+        equal to ``Ts``, its limits (if any) apply to the PID current alone.
+    f_c : float
+        Cut-off frequency (Hz) of the first-order filter on the modelling error.
+    Ts : float
+        Sample time (s); the paper's 330 Hz by default.
+    enabled : bool
+        Feed the IMC current back (True) or only compute it (False: PID alone).
+
+    Examples
+    --------
+    >>> imc = IMC()
+    >>> pid_alone = imc.replace(enabled=False)
+    """
+
+    J: float = 0.01
+    Km: float = 0.5
+    kp_pos: float = 40.0
+    pid: PID = field(default_factory=lambda: _default_speed_pid(0.01, 0.5, 1 / 330))
+    f_c: float = 10.0
+    Ts: float = 1 / 330
+    enabled: bool = True
+
+    def __post_init__(self) -> None:
+        for name in ("J", "Km", "kp_pos", "f_c", "Ts"):
+            object.__setattr__(self, name, check.positive(name, getattr(self, name), where="IMC"))
+        if not isinstance(self.pid, PID):
+            raise TypeError(f"IMC: pid must be a labkit PID, got {type(self.pid).__name__}")
+        if self.pid.Ts is not None and not math.isclose(self.pid.Ts, self.Ts, rel_tol=1e-9):
+            raise ValueError(f"IMC: pid.Ts ({self.pid.Ts:g} s) must equal Ts ({self.Ts:g} s)")
+        if self.f_c >= 0.5 / self.Ts:
+            raise ValueError(f"IMC: f_c ({self.f_c:g} Hz) must be below the Nyquist frequency "
+                             f"({0.5 / self.Ts:g} Hz)")
+        if not isinstance(self.enabled, bool | np.bool_):
+            raise ValueError(f"IMC: enabled must be True or False, got {self.enabled!r}")
+
+    @property
+    def alpha(self) -> float:
+        """Pole exp(−2π·f_c·Ts) of the exactly discretised modelling-error filter."""
+        return math.exp(-2 * math.pi * self.f_c * self.Ts)
+
+    def replace(self, **changes) -> IMC:
+        """A copy with some fields changed, e.g. ``imc.replace(enabled=False)``."""
+        return replace(self, **changes)
+
+    def __str__(self) -> str:
+        if not self.enabled:
+            return f"PID alone (kp_pos={self.kp_pos:g}, {self.pid})"
+        return f"PID + IMC (f_c={self.f_c:g} Hz)"

@@ -1,0 +1,122 @@
+"""The import graph of ``labkit/`` follows ARCHITECTURE.md: no cycle, no upward import.
+
+Every ``import`` and ``from … import`` of a labkit module is read from the source (AST), at
+module level and inside functions alike: a lazy import hides a dependency from the reader,
+not from this test.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+PACKAGE = ROOT / "labkit"
+
+#: Lowest first; a module may import its own layer and the ones below (ARCHITECTURE.md).
+LAYERS = [
+    {"labkit._validate", "labkit._linalg"},
+    {"labkit.sensors", "labkit.metrics", "labkit.controllers", "labkit.dataset",
+     "labkit.models"},
+    {"labkit.sim", "labkit.public_data", "labkit.data"},
+    {"labkit.identify", "labkit.tuning", "labkit.cascade", "labkit.imc", "labkit.recipes",
+     "labkit.rig"},
+    {"labkit.papers", "labkit.plots", "labkit.tables", "labkit.widgets"},
+    {"labkit.report", "labkit.grading", "labkit.sandbox", "labkit.cli", "labkit"},
+]
+#: The documented exception: a result's ``.plot()`` (any function) may import the plots.
+PLOTS = "labkit.plots"
+
+
+def _modules() -> dict[str, Path]:
+    mods = {}
+    for path in PACKAGE.rglob("*.py"):
+        parts = path.relative_to(ROOT).with_suffix("").parts
+        name = ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+        mods[name] = path
+    return mods
+
+
+MODULES = _modules()
+
+
+def _imports(name: str, path: Path) -> list[tuple[str, bool, int]]:
+    """``(imported module, at module level, line)`` of each labkit import in ``path``."""
+    package = name if path.name == "__init__.py" else name.rsplit(".", 1)[0]
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    top = {id(node) for node in tree.body}
+    found = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")[:len(package.split(".")) - node.level + 1]
+                target = ".".join(base + ([node.module] if node.module else []))
+            else:
+                target = node.module or ""
+            for alias in node.names:
+                child = f"{target}.{alias.name}"
+                found.append((child if child in MODULES else target, id(node) in top,
+                              node.lineno))
+        elif isinstance(node, ast.Import):
+            found += [(a.name, id(node) in top, node.lineno) for a in node.names]
+    return [(t, at_top, line) for t, at_top, line in found if t.split(".")[0] == "labkit"]
+
+
+GRAPH = {name: _imports(name, path) for name, path in MODULES.items()}
+
+
+def _layer(module: str) -> int:
+    for unit in (module, ".".join(module.split(".")[:2])):
+        for i, layer in enumerate(LAYERS):
+            if unit in layer:
+                return i
+    raise AssertionError(f"{module} is in no layer: add it to LAYERS and ARCHITECTURE.md")
+
+
+def test_every_module_has_a_layer():
+    for name in MODULES:
+        _layer(name)
+
+
+def test_no_module_imports_a_higher_layer():
+    upward = []
+    for name, imports in GRAPH.items():
+        for target, at_top, line in imports:
+            if _layer(target) > _layer(name) and not (target == PLOTS and not at_top):
+                upward.append(f"{MODULES[name].relative_to(ROOT)}:{line} imports {target}")
+    assert not upward, "upward imports:\n" + "\n".join(upward)
+
+
+def test_the_import_graph_has_no_cycle():
+    graph = {name: {t for t, _, _ in imports if t in MODULES and t != name}
+             for name, imports in GRAPH.items()}
+    # a package's __init__ importing its own submodules is how a package is built
+    for name in graph:
+        graph[name] = {t for t in graph[name] if not t.startswith(name + ".")}
+    state: dict[str, int] = {}
+    stack: list[str] = []
+
+    def visit(node: str) -> None:
+        state[node] = 1
+        stack.append(node)
+        for nxt in sorted(graph[node]):
+            if state.get(nxt) == 1:
+                cycle = stack[stack.index(nxt):] + [nxt]
+                pytest.fail("import cycle: " + " -> ".join(cycle))
+            if nxt not in state:
+                visit(nxt)
+        stack.pop()
+        state[node] = 2
+
+    for node in sorted(graph):
+        if node not in state:
+            visit(node)
+
+
+def test_the_checker_sees_a_lazy_import():
+    """The graph reads imports inside functions too (the old lazy cycle hid in one)."""
+    lazy = [(name, target) for name, imports in GRAPH.items()
+            for target, at_top, _ in imports if not at_top]
+    assert ("labkit.sim", PLOTS) in lazy
