@@ -15,6 +15,9 @@ says what went wrong, with exit status 1; no tracebacks.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import dataclasses
+import signal
 import sys
 from pathlib import Path
 
@@ -87,15 +90,21 @@ def _assign(args) -> int:
 
 def _grade(args) -> int:
     from .grading import DEFAULT_LIMITS, grade
-    from .sandbox import Limits, protection_available
+    from .sandbox import protection_available
 
-    limits = Limits(cpu_seconds=args.cpu, memory_bytes=int(args.memory * 2**30),
-                    wall_seconds=args.wall, output_bytes=DEFAULT_LIMITS.output_bytes,
-                    file_bytes=DEFAULT_LIMITS.file_bytes, processes=DEFAULT_LIMITS.processes)
+    limits = dataclasses.replace(DEFAULT_LIMITS, cpu_seconds=args.cpu, wall_seconds=args.wall,
+                                 memory_bytes=int(args.memory * 2**30))
     print(f"grading {len(args.submissions)} submission(s) under {protection_available()}; "
           f"rows go to {args.out} as they are graded")
-    rows = grade(args.submissions, Path(args.solutions), limits=limits,
-                 cell_cpu=args.cell_cpu, jobs=args.jobs, out=args.out)
+    try:
+        rows = grade(args.submissions, Path(args.solutions), limits=limits,
+                     cell_cpu=args.cell_cpu, jobs=args.jobs, out=args.out)
+    except KeyboardInterrupt:
+        with contextlib.suppress(ValueError):  # on the way out: another Ctrl-C changes nothing
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+        print(f"labkit grade: interrupted; the rows graded before it are in {args.out}",
+              file=sys.stderr)
+        return 130
     for row in rows:
         print(f"{row['student']}: {row['total']:g}/{row['max']:g}")
     print(f"wrote {args.out}")

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import os
 import resource
+import select
 import shutil
 import signal
 import subprocess
@@ -42,7 +43,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-__all__ = ["Limits", "Outcome", "Server", "run", "outcome", "protection_available"]
+__all__ = ["Limits", "Outcome", "Server", "run", "outcome", "watch", "process_table",
+           "descendants", "kill_all", "protection_available"]
 
 _NOBODY = 65534
 
@@ -274,6 +276,7 @@ def run(argv: list[str], *, workdir: Path, readable=(), limits: Limits = Limits(
     try:
         out, err, stopped, cpu = _collect(proc, stdin, limits)
     finally:
+        _LIVE.discard(proc)
         cgroup.remove()
     return outcome(proc.returncode, out, err, stopped, cpu, limits, protection)
 
@@ -319,7 +322,18 @@ def _spawn(argv: list[str], workdir, readable, limits: Limits, env: dict | None,
     except BaseException:
         cgroup.remove()
         raise
+    _LIVE.add(proc)
     return proc, cgroup, protection
+
+
+_LIVE: set[subprocess.Popen] = set()   # the sandboxes this process started and has not ended
+
+
+def kill_all() -> None:
+    """SIGKILL every sandbox this process started that is still running (a grader's first
+    Ctrl-C): quick, and safe to call from a signal handler or twice."""
+    for proc in list(_LIVE):
+        _kill_tree(proc)
 
 
 class Server:
@@ -393,6 +407,7 @@ class Server:
 
     def close(self) -> None:
         """Kill the sandbox (everything in it) and release its cgroup."""
+        _LIVE.discard(self.proc)
         _kill_tree(self.proc)
         try:
             self.proc.wait(timeout=10)
@@ -412,70 +427,98 @@ def _out_of_memory(err: bytes) -> bool:
 
 
 def _collect(proc: subprocess.Popen, stdin: bytes, limits: Limits):
-    """Feed stdin, read stdout (capped) and stderr (tail), and kill the whole sandbox at
-    the wall-clock deadline or when the output is too long."""
-    out, err = bytearray(), bytearray()
-    stopped: list[str] = []
-    deadline = time.monotonic() + limits.wall_seconds
+    """Feed stdin, then :func:`watch` the run: its whole process tree, killed at a limit."""
+    def feed() -> None:  # a thread: a run that does not read its input must not hang us
+        try:
+            proc.stdin.write(stdin)
+            proc.stdin.close()
+        except (BrokenPipeError, OSError):
+            pass
+    threading.Thread(target=feed, daemon=True).start()
+    own = [0.0]   # CPU of what the kernel reports to us (the fallback's reaped children)
 
-    def kill(reason: str) -> None:
-        if not stopped:
-            stopped.append(reason)
-        _kill_tree(proc)
-
-    def read_out() -> None:
-        while chunk := proc.stdout.read1(65536):
-            if len(out) + len(chunk) > limits.output_bytes:
-                out.extend(chunk[:limits.output_bytes - len(out)])
-                kill(f"output over {_gib(limits.output_bytes)}: stopped")
-                break
-            out.extend(chunk)
-
-    def read_err() -> None:
-        while chunk := proc.stderr.read1(65536):
-            err.extend(chunk)
-            del err[:-16384]
-
-    readers = [threading.Thread(target=read_out, daemon=True),
-               threading.Thread(target=read_err, daemon=True)]
-    for reader in readers:
-        reader.start()
-    try:
-        proc.stdin.write(stdin)
-        proc.stdin.close()
-    except (BrokenPipeError, OSError):
-        pass
-    cpu = _wait(proc, deadline, limits.cpu_seconds,
-                lambda: kill(f"time limit {limits.wall_seconds:g} s (wall clock) reached: "
-                             "stopped"),
-                lambda: kill(f"CPU limit {limits.cpu_seconds:g} s reached"))
-    _kill_tree(proc)  # whatever it left behind in its session
-    for reader in readers:
-        reader.join(timeout=5.0)
-    return bytes(out), bytes(err), (stopped[0] if stopped else None), cpu
-
-
-def _wait(proc: subprocess.Popen, deadline: float, cpu_limit: float, on_deadline,
-          on_cpu_limit) -> float:
-    """Wait for the run, calling ``on_deadline`` once past ``deadline`` and ``on_cpu_limit``
-    once its tree used more than ``cpu_limit`` CPU seconds together (RLIMIT_CPU holds each
-    process alone); returns its CPU seconds: the processes of its tree, sampled every 50 ms
-    from /proc (the kernel's accounting stops at bwrap, whose processes inside are reaped
-    there)."""
-    late, over, seen = False, False, {}
-    while True:
-        _sample_tree_cpu(proc.pid, seen)
+    def exited() -> int | None:
         pid, status, usage = os.wait4(proc.pid, os.WNOHANG)
-        if pid:
-            proc.returncode = os.waitstatus_to_exitcode(status)
-            return max(sum(seen.values()), usage.ru_utime + usage.ru_stime)
-        if not late and time.monotonic() >= deadline:
-            late = True
-            on_deadline()
-        if not over and sum(seen.values()) > cpu_limit + 1.0:
-            over = True
-            on_cpu_limit()
-        time.sleep(0.05)
+        if not pid:
+            return None
+        own[0] = usage.ru_utime + usage.ru_stime
+        proc.returncode = os.waitstatus_to_exitcode(status)
+        return proc.returncode
+
+    _, out, err, stopped, cpu = watch(proc.stdout.fileno(), proc.stderr.fileno(), limits,
+                                      job=lambda table: descendants(proc.pid, table),
+                                      exited=exited, kill=lambda: _kill_tree(proc))
+    return out, err, stopped, max(cpu, own[0])
+
+
+def watch(out_fd: int, err_fd: int, limits: Limits, *, job, exited, kill):
+    """Watch a running job to its end: its standard output read (at most
+    ``limits.output_bytes``) and its standard error's tail, the CPU seconds of its processes
+    summed (sampled every 50 ms from /proc: RLIMIT_CPU holds each process alone), and ``kill``
+    called at the output, CPU or wall-clock limit and again once it has ended (whatever it
+    left behind).
+
+    Parameters
+    ----------
+    out_fd, err_fd : int
+        Read ends of its standard output and error.
+    limits : Limits
+        Its limits.
+    job : callable
+        ``job(process_table()) -> set of pids``: its processes now.
+    exited : callable
+        ``exited() -> exit code or None`` while it runs (reaps it).
+    kill : callable
+        SIGKILLs all of it.
+
+    Returns
+    -------
+    tuple
+        ``(exit code, stdout bytes, stderr tail bytes, why it was stopped or None,
+        CPU seconds)``.
+    """
+    out, err, seen, stopped, status = bytearray(), bytearray(), {}, None, None
+    deadline = time.monotonic() + limits.wall_seconds
+    open_fds = {out_fd, err_fd}
+
+    def read(timeout: float) -> None:
+        ready = select.select(list(open_fds), [], [], timeout)[0] if open_fds else []
+        for fd in ready:
+            chunk = os.read(fd, 65536)
+            if not chunk:
+                open_fds.discard(fd)
+            elif fd == out_fd:
+                room = limits.output_bytes - len(out)
+                out.extend(chunk[:room])
+                if len(chunk) > room:
+                    stop(f"output over {_gib(limits.output_bytes)}: stopped")
+            else:
+                err.extend(chunk)
+                del err[:-16384]
+        if not open_fds:
+            time.sleep(timeout)
+
+    def stop(reason: str) -> None:
+        nonlocal stopped
+        if stopped is None:
+            stopped = reason
+            kill()
+
+    while status is None:
+        read(0.05)
+        table = process_table()
+        for pid in job(table) & table.keys():
+            seen[pid] = max(seen.get(pid, 0.0), table[pid][1])
+        if sum(seen.values()) > limits.cpu_seconds + 1.0:
+            stop(f"CPU limit {limits.cpu_seconds:g} s reached")
+        if time.monotonic() > deadline:
+            stop(f"time limit {limits.wall_seconds:g} s (wall clock) reached: stopped")
+        status = exited()
+    kill()
+    end = time.monotonic() + 5.0
+    while open_fds and time.monotonic() < end:  # what it wrote before it ended, to EOF
+        read(0.05)
+    return status, bytes(out), bytes(err), stopped, sum(seen.values())
 
 
 _TICK = os.sysconf("SC_CLK_TCK")
@@ -512,13 +555,6 @@ def descendants(root: int, table: dict[int, tuple[int, float]]) -> set[int]:
                 inside.add(pid)
                 changed = True
     return inside
-
-
-def _sample_tree_cpu(root: int, seen: dict[int, float]) -> None:
-    """Record utime + stime (s) of ``root`` and its descendants into ``seen`` by pid."""
-    table = process_table()
-    for pid in descendants(root, table) & table.keys():
-        seen[pid] = max(seen.get(pid, 0.0), table[pid][1])
 
 
 def _kill_tree(proc: subprocess.Popen) -> None:

@@ -12,6 +12,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -401,7 +402,7 @@ def test_hanging_submissions_under_load_end_with_every_row_written(tmp_path):
                for s in ("hang_catch", "hang_ignore"))
 
 
-def test_the_runner_refuses_nothing_it_cannot_encode(tmp_path):
+def test_the_runner_sends_odd_answers_as_data(tmp_path):
     """Odd answers (a generator, a recursive list, a huge int) reach the grader as data."""
     request = {"cells": [[1, "import itertools\nodd = (i for i in range(3))\n"
                              "loop = []\nloop.append(loop)\nbig = 10**5000\n"]],
@@ -421,7 +422,6 @@ def test_the_runner_refuses_nothing_it_cannot_encode(tmp_path):
 @needs_bwrap
 def test_a_submission_finds_nothing_an_earlier_one_left_in_the_fork_server():
     server = grading.batch.ForkServer(grading.DEFAULT_LIMITS)
-    limits = grading.DEFAULT_LIMITS
     try:
         first = server.run({"cells": [[1, "import os, pathlib, subprocess\n"
                                           "for d in ('/tmp', '.', '/dev/shm', '/tmp/home'):\n"
@@ -429,7 +429,7 @@ def test_a_submission_finds_nothing_an_earlier_one_left_in_the_fork_server():
                                           "subprocess.Popen(['sleep', '60'], "
                                           "start_new_session=True)\n"
                                           "pid = os.getpid()\n"]],
-                            "names": ["pid"], "calls": {}, "cell_cpu": 10}, limits)
+                            "names": ["pid"], "calls": {}, "cell_cpu": 10})
         probe = ("import os, glob\n"
                  "left = sorted(glob.glob('/tmp/**', recursive=True) + os.listdir('.') + "
                  "os.listdir('/dev/shm'))\n"
@@ -444,7 +444,7 @@ def test_a_submission_finds_nothing_an_earlier_one_left_in_the_fork_server():
                  "        blocked.append(type(exc).__name__)\n")
         second = server.run({"cells": [[1, probe]], "names": ["left", "procs", "server",
                                                              "blocked"],
-                             "calls": {}, "cell_cpu": 10}, limits)
+                             "calls": {}, "cell_cpu": 10})
     finally:
         server.close()
     assert first.returncode == 0 and second.returncode == 0, (first, second)
@@ -455,3 +455,59 @@ def test_a_submission_finds_nothing_an_earlier_one_left_in_the_fork_server():
     # the namespace's init, the server and the job itself: the sleeper is gone
     assert len(answers["procs"]) == 3 and answers["server"] in answers["procs"]
     assert answers["blocked"] == ["PermissionError"] * 3    # the server is not dumpable
+
+
+# ---------------------------------------------------------------------------- Ctrl-C twice
+
+def _sandboxes_of(folder: Path) -> list[int]:
+    """Processes whose command line names ``folder`` (the sandboxes' working folders)."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        try:
+            if entry.name.isdigit() and str(folder).encode() in (entry / "cmdline").read_bytes():
+                found.append(int(entry.name))
+        except OSError:
+            continue
+    return found
+
+
+@pytest.mark.parametrize("warm", [True, False], ids=["fork server", "a sandbox each"])
+def test_ctrl_c_twice_keeps_the_rows_graded_and_leaves_no_sandbox(tmp_path, warm):
+    """The first Ctrl-C kills the running sandboxes and ends the batch; the second cannot cut
+    that clean-up short; the rows graded before are on disk, no row for the one cut short."""
+    honest = _honest(tmp_path)[0]
+    hang = _notebook(tmp_path, "hang_catch", *_hostile(tmp_path)["hang_catch"])
+    out = tmp_path / "gradebook.csv"
+    work = tmp_path / "tmp"
+    work.mkdir()
+    script = "import sys\nfrom labkit.cli import main\n"
+    if not warm:  # the fallback's way: one sandbox per submission
+        script += ("import labkit.grading.batch as b\n_grade = b.grade\n"
+                   "b.grade = lambda *a, **k: _grade(*a, **{**k, 'warm': False})\n"
+                   "import labkit.grading\nlabkit.grading.grade = b.grade\n")
+    script += "sys.exit(main(sys.argv[1:]))\n"
+    proc = subprocess.Popen(
+        [sys.executable, "-c", script, "grade", str(honest), str(hang), str(honest),
+         "--solutions", str(SOLUTIONS), "--out", str(out), "--jobs", "1", "--cpu", "300"],
+        env={**os.environ, "TMPDIR": str(work), "PYTHONPATH": str(ROOT)},
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        # wait until the honest row is on disk and the hanging one runs
+        for _ in range(1200):
+            if out.exists() and out.read_text().count("\n") >= 2 and _sandboxes_of(work):
+                break
+            time.sleep(0.1)
+        else:
+            pytest.fail(f"the batch never reached its second submission: {out.read_text()!r}")
+        time.sleep(2.0)  # inside the hanging cell
+        proc.send_signal(signal.SIGINT)
+        time.sleep(0.05)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        proc.kill()
+    assert proc.returncode == 130, err
+    assert "interrupted; the rows graded before it are in" in err.decode()
+    rows = list(csv.DictReader(out.open(newline="")))
+    assert [r["student"] for r in rows] == ["honest_a"] and rows[0]["total"] == "3"
+    assert _sandboxes_of(work) == []

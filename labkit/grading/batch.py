@@ -31,11 +31,20 @@ import sys
 import tempfile
 import threading
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from .. import sandbox
-from .answers import CallsNeeded, FunctionAnswer, call_key, decode, encode, free_names
+from .._interrupts import first_interrupt_raises
+from .answers import (
+    CallsNeeded,
+    FunctionAnswer,
+    Unreadable,
+    call_key,
+    decode,
+    encode,
+    free_names,
+)
 from .assign import cell_kind
 from .checks import NOT_ANSWERED, _natural, _record, grading_context
 from .forkserver import outcome_of
@@ -68,6 +77,18 @@ class Solution:
     checks: list[Check]
     functions: frozenset[str]       # names its answer cells define with ``def``
     digest: str
+    calls: dict[str, list] = field(default_factory=dict)   # encoded, see _calls_needed
+
+    @property
+    def seed(self) -> int:
+        """The seed of the fresh function inputs and held-out recordings: the same for the
+        whole class (fair), drawn from the solution's hash (which the students do not have)."""
+        return int(self.digest[:8], 16)
+
+    @property
+    def answer_names(self) -> list[str]:
+        """Every name a check reads."""
+        return sorted({n for c in self.checks for n in c.names})
 
     @classmethod
     def read(cls, path: Path) -> Solution:
@@ -85,7 +106,11 @@ class Solution:
                 except SyntaxError:
                     continue
                 functions.update(n.name for n in tree.body if isinstance(n, ast.FunctionDef))
-        return cls(Path(path), checks, frozenset(functions), hashlib.sha256(raw).hexdigest())
+        sol = cls(Path(path), checks, frozenset(functions), hashlib.sha256(raw).hexdigest())
+        # the same for every submission: worked out once
+        sol.calls = {name: [encode(args) for args in calls]
+                     for name, calls in _calls_needed(sol).items()}
+        return sol
 
     @property
     def stem(self) -> str:
@@ -115,7 +140,8 @@ def grade_notebook(path, solution, *, limits: sandbox.Limits = DEFAULT_LIMITS,
     cell_cpu : float
         CPU seconds one cell may use before it is stopped and the next one runs.
     server : ForkServer, optional
-        Run it in this warm sandbox (labkit already imported) rather than a new one.
+        Run it in this warm sandbox (labkit already imported) rather than a new one; the
+        server's limits then apply.
 
     Returns
     -------
@@ -134,16 +160,10 @@ def grade_notebook(path, solution, *, limits: sandbox.Limits = DEFAULT_LIMITS,
     except Exception as exc:
         row["notes"].append(f"could not read the notebook: {type(exc).__name__}: {exc}"[:200])
         return row
-    # The fresh inputs and held-out recordings: the same for the whole class (fair), drawn
-    # from the solution's hash (the students do not have the solution).
-    seed = int(sol.digest[:8], 16)
-    calls = _calls_needed(sol, seed)
-    request = {"cells": code, "names": sorted({n for c in sol.checks for n in c.names}),
-               "calls": {name: [encode(args) for args in args_list]
-                         for name, args_list in calls.items()},
+    request = {"cells": code, "names": sol.answer_names, "calls": sol.calls,
                "cell_cpu": cell_cpu}
     if server is not None:
-        outcome = server.run(request, limits)
+        outcome = server.run(request)
     else:
         with tempfile.TemporaryDirectory(prefix="labkit-grade-") as workdir:
             outcome = sandbox.run([sys.executable, "-m", "labkit.grading.runner"],
@@ -153,7 +173,7 @@ def grade_notebook(path, solution, *, limits: sandbox.Limits = DEFAULT_LIMITS,
     answers, outcomes, done, last_cell = _read_events(outcome.stdout, row["notes"], cell_cpu)
     if not done:
         row["notes"].append(_why_it_ended(outcome, last_cell))
-    with grading_context(seed) as book:
+    with grading_context(sol.seed) as book:
         for check in sol.checks:
             namespace = {"__name__": "__grading__"}
             for name in check.names:
@@ -187,11 +207,11 @@ def _run_check(check: Check, namespace: dict) -> None:
                 f"could not check: {type(exc).__name__}: {exc}"[:300])
 
 
-def _calls_needed(sol: Solution, seed: int) -> dict[str, list[tuple]]:
+def _calls_needed(sol: Solution) -> dict[str, list[tuple]]:
     """The calls of each function answer the checks will read: each check that names one of
     the solution's functions runs once with a recording stand-in for it."""
     needed: dict[str, dict[str, tuple]] = {}
-    with grading_context(seed):
+    with grading_context(sol.seed):
         for check in sol.checks:
             names = [n for n in check.names if n in sol.functions]
             if not names:
@@ -230,7 +250,10 @@ def _read_events(stdout: bytes, notes: list[str], cell_cpu: float):
                 notes.append(f"cell {int(event['cpu'])} used its {cell_cpu:g} s of CPU: stopped")
             elif "answers" in event:
                 for name, encoded in dict(event["answers"]).items():
-                    answers[str(name)] = decode(encoded)
+                    try:
+                        answers[str(name)] = decode(encoded)
+                    except Exception as exc:  # forged data: a wrong answer, not a missing one
+                        answers[str(name)] = Unreadable("answer", f"unreadable data ({exc})")
             elif "calls" in event:
                 for name, rows in dict(event["calls"]).items():
                     outcomes[str(name)] = {str(key): (None if error else decode(got),
@@ -264,10 +287,12 @@ class ForkServer:
         self._folder = tempfile.TemporaryDirectory(prefix="labkit-grade-")
         self._server: sandbox.Server | None = None
 
-    def run(self, request: dict, limits: sandbox.Limits) -> sandbox.Outcome:
+    def run(self, request: dict) -> sandbox.Outcome:
+        """Run one runner request (:mod:`labkit.grading.runner`) in a fresh child."""
+        limits = self.limits
         if self._server is None or not self._server.alive:
             self._server = sandbox.Server([sys.executable, "-m", "labkit.grading.forkserver"],
-                                          workdir=Path(self._folder.name), limits=self.limits)
+                                          workdir=Path(self._folder.name), limits=limits)
         # the wall clock is the server's to watch; this is the backstop if it stops answering
         answer = self._server.request({"limits": dataclasses.asdict(limits),
                                        "request": request},
@@ -431,6 +456,8 @@ def grade(submissions, solutions, *, limits: sandbox.Limits = DEFAULT_LIMITS,
         row = {"student": student}
         if sol is None:
             return row | {"total": 0.0, "max": 0.0, "protection": "", "notes": "; ".join(notes)}
+        if interrupted.is_set():
+            return row | {"notes": "not graded: the batch was interrupted"}
         server = idle.get() if servers else None
         try:
             res = grade_notebook(sub, sol, limits=limits, cell_cpu=cell_cpu, server=server)
@@ -453,25 +480,37 @@ def grade(submissions, solutions, *, limits: sandbox.Limits = DEFAULT_LIMITS,
     for server in servers:
         idle.put(server)
 
+    interrupted = threading.Event()
+
     def graded(item) -> dict:
         try:
             row = one(item)
         except Exception as exc:  # a grader bug must not lose the other rows
             row = {"student": item[3], "total": 0.0, "max": 0.0,
                    "notes": f"grader error: {type(exc).__name__}: {exc}"[:300]}
-        if book is not None:
+        if book is not None and not interrupted.is_set():  # a row cut short is no grade
             with lock:  # on disk before the next submission starts
                 book.write(row)
         return row
 
-    try:
-        with ThreadPoolExecutor(max_workers=jobs) as pool:
+    pool = ThreadPoolExecutor(max_workers=jobs)
+
+    def stop_the_batch() -> None:  # Ctrl-C: no more rows, no more sandboxes
+        interrupted.set()
+        pool.shutdown(wait=False, cancel_futures=True)
+        sandbox.kill_all()
+
+    with first_interrupt_raises(stop_the_batch):
+        try:
             rows = list(pool.map(graded, plan))
-    finally:
-        for server in servers:
-            server.close()
-        if book is not None:
-            book.close()
+        finally:
+            if interrupted.is_set():
+                sandbox.kill_all()   # also one its worker was just starting
+            pool.shutdown(wait=True)  # quick once its sandbox is gone; Ctrl-C held back
+            for server in servers:
+                server.close()
+            if book is not None:
+                book.close()
     changed = [s.path for s in sols if hashlib.sha256(s.path.read_bytes()).hexdigest()
                != s.digest]
     if changed:

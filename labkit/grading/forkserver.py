@@ -34,7 +34,6 @@ import base64
 import ctypes
 import json
 import os
-import select
 import shutil
 import signal
 import sys
@@ -81,16 +80,11 @@ def _empty(folder: Path) -> None:
                 pass
 
 
-def _others() -> list[int]:
-    """Every process of the sandbox's PID namespace but this one and its init."""
-    return [pid for pid in sandbox.process_table() if pid not in (1, os.getpid())]
-
-
 def _sweep(reaped: dict[int, int]) -> None:
     """SIGKILL the job's processes until none is left; the server's children it reaps go
     into ``reaped`` (pid → exit code)."""
     for _ in range(1000):
-        pids = _others()
+        pids = set(sandbox.process_table()) - {1, os.getpid()}
         if not pids:
             break
         for pid in pids:
@@ -152,45 +146,19 @@ def _job(job: dict, workdir: Path) -> dict:
         _child(job["request"], limits.cpu_seconds, w_out, w_err, workdir)
     os.close(w_out)
     os.close(w_err)
-    out, err, stopped, seen, reaped = bytearray(), bytearray(), None, {}, {}
-    deadline = time.monotonic() + limits.wall_seconds
-    open_fds = {r_out, r_err}
-    while pid not in reaped:
-        ready, _, _ = select.select(list(open_fds), [], [], 0.05)
-        for fd in ready:
-            chunk = os.read(fd, 65536)
-            if not chunk:
-                open_fds.discard(fd)
-            elif fd == r_out:
-                out.extend(chunk)
-                if len(out) > limits.output_bytes and stopped is None:
-                    del out[limits.output_bytes:]
-                    stopped = f"output over {sandbox._gib(limits.output_bytes)}: stopped"
-            else:
-                err.extend(chunk)
-                del err[:-16384]
-        for p, (_, cpu) in sandbox.process_table().items():
-            if p not in (1, os.getpid()):
-                seen[p] = max(seen.get(p, 0.0), cpu)
-        if stopped is None and sum(seen.values()) > limits.cpu_seconds + 1.0:
-            stopped = f"CPU limit {limits.cpu_seconds:g} s reached"
-        if stopped is None and time.monotonic() > deadline:
-            stopped = f"time limit {limits.wall_seconds:g} s (wall clock) reached: stopped"
-        if stopped is not None:
-            _sweep(reaped)
+    reaped: dict[int, int] = {}
+
+    def exited() -> int | None:
         _reap(reaped)
-    _sweep(reaped)  # whatever the job left behind
-    for fd in (r_out, r_err):
-        while fd in open_fds:
-            ready, _, _ = select.select([fd], [], [], 0)
-            chunk = os.read(fd, 65536) if ready else b""
-            if not chunk:
-                open_fds.discard(fd)
-            elif fd == r_out and len(out) < limits.output_bytes:
-                out.extend(chunk[:limits.output_bytes - len(out)])
-        os.close(fd)
-    done = sandbox.outcome(reaped[pid], bytes(out), bytes(err), stopped, sum(seen.values()), limits,
-                           "bubblewrap")
+        return reaped.get(pid)
+
+    # everything in the namespace but its init and this server is the job's
+    status, out, err, stopped, cpu = sandbox.watch(
+        r_out, r_err, limits, job=lambda table: set(table) - {1, os.getpid()},
+        exited=exited, kill=lambda: _sweep(reaped))
+    os.close(r_out)
+    os.close(r_err)
+    done = sandbox.outcome(status, out, err, stopped, cpu, limits, "bubblewrap")
     return {"returncode": done.returncode, "stdout": base64.b64encode(done.stdout).decode(),
             "stderr": done.stderr, "stopped": done.stopped, "cpu_seconds": done.cpu_seconds}
 

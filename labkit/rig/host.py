@@ -29,7 +29,6 @@ import itertools
 import json
 import os
 import queue
-import signal
 import threading
 import time
 import warnings
@@ -40,6 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import _validate as check
+from .._interrupts import first_interrupt_raises
 from ..controllers import PID
 from ..data import Dataset, DatasetWriter
 from . import protocol as p
@@ -534,37 +534,12 @@ class Rig:
             except RigError:
                 pass  # the watchdog stops the board within 200 ms anyway
 
-    @contextlib.contextmanager
-    def _interrupts_stop_the_motor(self) -> Iterator[None]:
+    def _interrupts_stop_the_motor(self):
         """Ctrl-C during an experiment (or a notebook's interrupt): the first stops the
-        motor at once (from the keep-alive thread) and raises KeyboardInterrupt; more,
+        motor at once (from the keep-alive process) and raises KeyboardInterrupt; more,
         while the experiment is cleaning up, stop the motor again and are held back, so
         that no second interrupt can cut the clean-up short."""
-        if threading.current_thread() is not threading.main_thread():
-            yield  # signals reach only the main thread; the watchdog covers the rest
-            return
-        previous = signal.getsignal(signal.SIGINT)
-        pressed = 0
-
-        def on_interrupt(signum, frame):
-            nonlocal pressed
-            pressed += 1
-            self._release_motor()
-            if pressed == 1:
-                if callable(previous):
-                    previous(signum, frame)
-                elif previous != signal.SIG_IGN:
-                    raise KeyboardInterrupt
-
-        try:
-            signal.signal(signal.SIGINT, on_interrupt)
-        except ValueError:  # not the main interpreter
-            yield
-            return
-        try:
-            yield
-        finally:
-            signal.signal(signal.SIGINT, previous)
+        return first_interrupt_raises(self._release_motor)
 
     def _header(self, name: str, description: str, dt: float, decimation: int,
                 settings: dict | None) -> dict:
