@@ -8,7 +8,14 @@ import numpy as np
 from scipy.linalg import expm
 from scipy.signal import ss2tf, tf2ss
 
-__all__ = ["zoh", "zoh_filter"]
+__all__ = ["zoh", "zoh_filter", "expm_stack"]
+
+# Padé(13) numerator coefficients and the norm below which it is accurate to double precision
+# (Higham, "The scaling and squaring method for the matrix exponential revisited", 2005).
+_PADE13 = (64764752532480000.0, 32382376266240000.0, 7771770303897600.0, 1187353796428800.0,
+           129060195264000.0, 10559470521600.0, 670442572800.0, 33522128640.0, 1323241920.0,
+           40840800.0, 960960.0, 16380.0, 182.0, 1.0)
+_THETA13 = 5.371920351148152
 
 
 def zoh(a: np.ndarray, b: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
@@ -21,12 +28,75 @@ def zoh(a: np.ndarray, b: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]
     big = np.zeros(a.shape[:-2] + (n + m, n + m))
     big[..., :n, :n] = a * h
     big[..., :n, n:] = b * h
-    e = expm(big)
+    e = expm(big) if big.ndim == 2 else expm_stack(big)
     return e[..., :n, :n], e[..., :n, n:]
 
 
+def expm_stack(a: np.ndarray) -> np.ndarray:
+    """The matrix exponential of every matrix of a stack (..., n, n), in one set of products.
+
+    Higham's scaling and squaring with a degree-13 Padé approximant (the algorithm of
+    :func:`scipy.linalg.expm`), each matrix scaled by its own power of two. Written here
+    because scipy runs its algorithm once per matrix of a stack: for 5000 closed loops that
+    loop costs more than simulating them; these batched products take a few milliseconds.
+    """
+    shape = a.shape
+    a, d = _balance(np.asarray(a, float).reshape((-1,) + shape[-2:]))
+    norm = np.abs(a).sum(axis=-2).max(axis=-1)                 # 1-norm of each matrix
+    with np.errstate(divide="ignore"):
+        s = np.maximum(0, np.ceil(np.log2(norm / _THETA13))).astype(int)
+    a = a / (2.0 ** s)[:, None, None]
+    eye = np.broadcast_to(np.eye(shape[-1]), a.shape)
+    b = _PADE13
+    a2 = a @ a
+    a4 = a2 @ a2
+    a6 = a4 @ a2
+    u = a @ (a6 @ (b[13] * a6 + b[11] * a4 + b[9] * a2)
+             + b[7] * a6 + b[5] * a4 + b[3] * a2 + b[1] * eye)
+    v = a6 @ (b[12] * a6 + b[10] * a4 + b[8] * a2) + b[6] * a6 + b[4] * a4 + b[2] * a2 \
+        + b[0] * eye
+    e = np.linalg.solve(v - u, v + u)
+    with np.errstate(over="ignore", invalid="ignore"):   # a wildly unstable loop: inf, flagged
+        for j in range(int(s.max(initial=0))):            # by the caller, as scipy's would be
+            more = s > j
+            e[more] = e[more] @ e[more]
+    e *= d[:, :, None] / d[:, None, :]                            # undo the balancing
+    return e.reshape(shape)
+
+
+def _balance(a: np.ndarray, sweeps: int = 20) -> tuple[np.ndarray, np.ndarray]:
+    """Diagonal similarity D⁻¹AD of each matrix of a stack, rows and columns of one size.
+
+    The Parlett–Reinsch iteration with powers of two (LAPACK's ``gebal`` without
+    permutations; exact in floating point), vectorised over the stack. A companion form
+    whose entries span many decades (a transfer function's) otherwise forces dozens of
+    squarings, which amplify rounding; e^A = D e^(D⁻¹AD) D⁻¹. Returns (D⁻¹AD, diag D).
+    """
+    a = a.copy()
+    n, m, _ = a.shape
+    d = np.ones((n, m))
+    off = ~np.eye(m, dtype=bool)
+    for _ in range(sweeps):
+        changed = False
+        for i in range(m):
+            c = np.abs(a[:, :, i])[:, off[i]].sum(axis=1)       # column i without a_ii
+            r = np.abs(a[:, i, :])[:, off[i]].sum(axis=1)       # row i without a_ii
+            ok = (c > 0) & (r > 0)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                f = np.where(ok, 2.0 ** np.round(0.5 * np.log2(r / c)), 1.0)
+            f = np.where(ok & ((c * f + r / f) < 0.95 * (c + r)), f, 1.0)
+            if np.any(f != 1.0):
+                changed = True
+                a[:, :, i] *= f[:, None]
+                a[:, i, :] /= f[:, None]
+                d[:, i] *= f
+        if not changed:
+            break
+    return a, d
+
+
 # ---------------------------------------------- exact discretisation of a transfer function
-def _split_delay(delay: float, Ts: float) -> tuple[int, float]:
+def split_delay(delay: float, Ts: float) -> tuple[int, float]:
     """Whole samples d and remainder f (0 <= f < Ts) of a delay τ = d·Ts + f."""
     d = int(np.floor(delay / Ts + 1e-9))
     f = delay - d * Ts
@@ -35,7 +105,7 @@ def _split_delay(delay: float, Ts: float) -> tuple[int, float]:
     return d, f
 
 
-def _zoh_ss_filters(A, B, C, D, Ts: float, delay: float = 0.0):
+def zoh_ss_filters(A, B, C, D, Ts: float, delay: float = 0.0):
     """lfilter coefficients of each output of (A, B, C, D) under ZOH with an input delay.
 
     ``C`` has one row per output, ``D`` one value per output. Returns
@@ -52,7 +122,7 @@ def _zoh_ss_filters(A, B, C, D, Ts: float, delay: float = 0.0):
     C = np.atleast_2d(np.asarray(C, float))
     D = np.atleast_1d(np.asarray(D, float))
     n = A.shape[0]
-    d, f = _split_delay(delay, Ts)
+    d, f = split_delay(delay, Ts)
     shift = 1 if f > 0 else 0     # feedthrough: y(k) gets D·u(k − d − [f > 0])
     if n == 0:
         nums = np.zeros((D.size, 2))
@@ -111,5 +181,5 @@ def zoh_filter(num, den, Ts: float, delay: float = 0.0) -> tuple[np.ndarray, np.
     else:
         A, B, C, D = tf2ss(num, den)
         D = np.atleast_1d(D).ravel()
-    nums, a = _zoh_ss_filters(A, B, C, D, Ts, delay)
+    nums, a = zoh_ss_filters(A, B, C, D, Ts, delay)
     return nums[0], a

@@ -170,14 +170,37 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the ``labkit`` command; returns the exit status."""
+    """Run the ``labkit`` command; returns the exit status.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments after ``labkit`` (default: ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        0 on success; 1 after an error (printed as one line on standard error) or a rig check
+        that found link errors; 130 after Ctrl-C (one line, no traceback).
+
+    Raises
+    ------
+    SystemExit
+        For bad arguments or ``--help`` (argparse: status 2, or 0 for help).
+    """
     args = _parser().parse_args(argv)
+    where = " ".join(filter(None, [args.command, args.what]))
     try:
         return args.run(args)
     except (OSError, ValueError, RuntimeError) as exc:  # RigError, DatasetError, bad port
-        where = " ".join(filter(None, [args.command, args.what]))
         print(f"labkit {where}: {exc}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:
+        # The rig has already stopped the motor; a recording is on disk as it arrived.
+        out = getattr(args, "out", None)
+        kept = f"; what was written before it is in {out}" if out else ""
+        print(f"labkit {where}: interrupted (Ctrl-C){kept}", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

@@ -16,7 +16,14 @@ __all__ = ["Dataset", "DatasetError", "DatasetWriter", "load", "list_datasets", 
 
 
 def list_datasets() -> list[str]:
-    """Names accepted by :func:`load`: the recordings in ``data/`` plus the EMPS benchmark."""
+    """Names accepted by :func:`load`: the recordings in ``data/`` plus the EMPS benchmark.
+
+    Returns
+    -------
+    list of str
+        The ``.csv`` file names in :data:`DATA_DIR` without extension, sorted, then the
+        public benchmark names, sorted.
+    """
     shipped = sorted(p.stem for p in DATA_DIR.glob("*.csv")) if DATA_DIR.is_dir() else []
     return shipped + sorted(PUBLIC)
 
@@ -31,6 +38,11 @@ def load(name_or_path, **kwargs) -> Dataset:
         see :mod:`labkit.public_data`) or a path to a labkit ``.csv`` file.
     **kwargs
         Passed to the benchmark loader (e.g. ``folder=``).
+
+    Returns
+    -------
+    Dataset
+        The checked recording.
 
     Raises
     ------

@@ -165,6 +165,12 @@ class Dataset:
             (the ends take the nearest sample); ``"hold"`` repeats the sample before
             (the first valid one at the start), as a zero-order hold would.
 
+        Returns
+        -------
+        Dataset
+            A copy with the NaNs of ``u``, ``y``, ``r`` and the extra channels filled and a
+            note added to ``how``; this dataset itself when nothing is missing.
+
         Raises
         ------
         ValueError
@@ -204,7 +210,14 @@ class Dataset:
         return self.t.size
 
     def columns(self) -> dict[str, np.ndarray]:
-        """Every column by name, in file order."""
+        """Every column by name, in file order.
+
+        Returns
+        -------
+        dict of str → numpy.ndarray
+            ``t``, ``u``, ``y``, then ``r`` if present, then the extra channels (the
+            dataset's own arrays, not copies).
+        """
         out = {"t": self.t, "u": self.u, "y": self.y}
         if self.r is not None:
             out["r"] = self.r
@@ -212,7 +225,13 @@ class Dataset:
         return out
 
     def to_frame(self) -> pd.DataFrame:
-        """The samples as a DataFrame indexed by time."""
+        """The samples as a DataFrame indexed by time.
+
+        Returns
+        -------
+        pandas.DataFrame
+            One column per signal (:meth:`columns` without ``t``), indexed by ``t`` (s).
+        """
         return pd.DataFrame(self.columns()).set_index("t")
 
     # --------------------------------------------------------------- slicing
@@ -228,7 +247,23 @@ class Dataset:
                        extra={k: cols[k] for k in self.extra})
 
     def window(self, t_start: float, t_end: float) -> Dataset:
-        """The samples with ``t_start <= t < t_end`` (s)."""
+        """The samples with ``t_start <= t < t_end`` (s).
+
+        Parameters
+        ----------
+        t_start, t_end : float
+            First time included and first time left out (s).
+
+        Returns
+        -------
+        Dataset
+            The contiguous part, with the same metadata.
+
+        Raises
+        ------
+        DatasetError
+            If fewer than 2 samples fall in the window.
+        """
         k0, k1 = np.searchsorted(self.t, [t_start, t_end])
         return self[int(k0):int(k1)]
 
@@ -237,6 +272,24 @@ class Dataset:
 
         Contiguous, not shuffled: a dynamic model is validated on a later stretch
         of the same experiment, as the System Identification Toolbox does.
+
+        Parameters
+        ----------
+        fraction : float
+            Share of the samples in the estimation part, strictly between 0 and 1
+            (rounded to a whole number of samples).
+
+        Returns
+        -------
+        estimation, validation : Dataset
+            The first part and the rest; the validation part starts where the other ends.
+
+        Raises
+        ------
+        ValueError
+            If ``fraction`` is not strictly between 0 and 1.
+        DatasetError
+            If either part would have fewer than 2 samples.
         """
         if not 0 < fraction < 1:
             raise ValueError(f"fraction must be between 0 and 1, got {fraction}")
@@ -245,7 +298,14 @@ class Dataset:
 
     # ------------------------------------------------------------------ disk
     def header(self) -> dict:
-        """The metadata written above the table."""
+        """The metadata written above the table.
+
+        Returns
+        -------
+        dict
+            Format version, name, description, sample time (s), units, source, how and rig,
+            then the keys of :attr:`meta` (which win over the others).
+        """
         head = {"labkit-dataset": FORMAT_VERSION, "name": self.name,
                 "description": self.description, "sample_time": _round_time(self.sample_time),
                 "units": self.units, "source": self.source, "how": self.how, "rig": self.rig}
@@ -257,6 +317,16 @@ class Dataset:
 
         Numbers are written with 10 significant digits, so the same data gives
         the same bytes on every machine.
+
+        Parameters
+        ----------
+        path : str or path
+            File to write; an existing file is replaced, a missing folder is made.
+
+        Returns
+        -------
+        pathlib.Path
+            ``path`` as a :class:`~pathlib.Path`.
         """
         path = Path(path)
         cols = self.columns()
@@ -265,7 +335,18 @@ class Dataset:
         return path
 
     def plot(self, axes=None):
-        """Input (bottom) and output with reference (top) against time; returns the figure."""
+        """Input (bottom) and output with reference (top) against time; returns the figure.
+
+        Parameters
+        ----------
+        axes : (Axes, Axes), optional
+            Output and input axes to draw on; a new two-row figure by default.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            The figure holding the axes.
+        """
         from .plots import signal_axes
 
         fig, ax_y, ax_u = signal_axes(axes, figsize=(8, 4.5))
@@ -334,7 +415,20 @@ class DatasetWriter:
         self._size += done
 
     def write(self, *values: float) -> None:
-        """Append one sample (one value per column)."""
+        """Append one sample (one value per column).
+
+        Parameters
+        ----------
+        *values : float
+            The sample, in the order of ``columns`` (``nan`` for a missing value).
+
+        Raises
+        ------
+        ValueError
+            If the number of values is not the number of columns, or the file is closed.
+        OSError
+            If the disk cuts the write short (the partial line is removed first).
+        """
         if len(values) != len(self.columns):
             raise ValueError(f"expected {len(self.columns)} values ({', '.join(self.columns)}), "
                              f"got {len(values)}")
@@ -342,8 +436,25 @@ class DatasetWriter:
         self.rows += 1
 
     def write_block(self, rows: np.ndarray) -> None:
-        """Append many samples at once (shape (n, columns))."""
+        """Append many samples at once (shape (n, columns)).
+
+        Parameters
+        ----------
+        rows : array_like, shape (n, len(columns))
+            One sample per row, in the order of ``columns``.
+
+        Raises
+        ------
+        ValueError
+            If the file is closed, or ``rows`` is not (n, len(columns)) (nothing written).
+        OSError
+            If the disk cuts the write short (the partial block is removed first).
+        """
         rows = np.asarray(rows, dtype=float)
+        if rows.ndim != 2 or rows.shape[1] != len(self.columns):
+            raise ValueError(f"{self.path.name}: write_block takes rows of {len(self.columns)} "
+                             f"values ({', '.join(self.columns)}), got an array of shape "
+                             f"{rows.shape}")
         buf = io.StringIO()
         np.savetxt(buf, rows, fmt="%.10g", delimiter=",")
         self._append(buf.getvalue().replace("e+", "e"))
@@ -366,7 +477,28 @@ class DatasetWriter:
 
 
 # ---------------------------------------------------------------------- reading
-def read(path: Path) -> Dataset:
+def read(path: Path | str) -> Dataset:
+    """Read and check one recording in labkit's format (see the module docstring).
+
+    :func:`labkit.data.load` is the usual way in: it also takes a name or a string.
+
+    Parameters
+    ----------
+    path : pathlib.Path or str
+        The ``.csv`` file.
+
+    Returns
+    -------
+    Dataset
+        The samples and the metadata; header keys labkit does not know go to ``meta``.
+
+    Raises
+    ------
+    DatasetError
+        If the file breaks the format; the message names the file, the line (1-based)
+        or column, and what is wrong.
+    """
+    path = Path(path)
     raw_bytes = path.read_bytes()
     if raw_bytes.startswith(b"\xef\xbb\xbf"):  # a UTF-8 byte-order mark (Excel, Notepad)
         raw_bytes = raw_bytes[3:]

@@ -41,7 +41,18 @@ import numpy as np
 
 from . import _validate as check
 
-__all__ = ["StepMetrics", "MetricsError", "step_metrics", "integral_errors"]
+__all__ = ["StepMetrics", "MetricsError", "step_metrics", "step_metrics_batch",
+           "integral_errors"]
+
+
+#: Field → (table label, whether it is a time); see :meth:`StepMetrics.row`.
+_LABELS = {"rise_time": ("rise", True), "settling_time": ("settling", True),
+           "overshoot": ("overshoot (%)", False), "undershoot": ("undershoot (%)", False),
+           "peak": ("peak", False), "peak_time": ("peak time", True),
+           "y_final": ("final value", False),
+           "steady_state_error": ("steady-state error", False), "iae": ("IAE", False),
+           "ise": ("ISE", False), "itae": ("ITAE", False)}
+_TIME_SCALE = {"ms": 1e3, "s": 1.0}
 
 
 class MetricsError(ValueError):
@@ -65,8 +76,51 @@ class StepMetrics:
     itae: float
 
     def as_dict(self) -> dict[str, float]:
-        """Field name → value."""
+        """Field name → value.
+
+        Returns
+        -------
+        dict of str to float
+            Every field of the metrics, in declaration order.
+        """
         return asdict(self)
+
+    def row(self, *fields: str, time_unit: str = "ms") -> dict[str, float]:
+        """A table row: column label → value, for a :class:`pandas.DataFrame`.
+
+        Parameters
+        ----------
+        *fields : str
+            Field names, in column order; default rise time, settling time, overshoot.
+        time_unit : {"ms", "s"}
+            Unit of the time columns (rise, settling, peak time).
+
+        Returns
+        -------
+        dict of str to float
+            E.g. ``{"rise (ms)": 66.3, "settling (ms)": 257.0, "overshoot (%)": 0.0}``.
+
+        Examples
+        --------
+        >>> m = StepMetrics(0.0663, 0.257, 0.0, 0.0, 1.0, 0.5, 1.0, 0.0, 0.1, 0.05, 0.01)
+        >>> m.row()
+        {'rise (ms)': 66.3, 'settling (ms)': 257.0, 'overshoot (%)': 0.0}
+        >>> m.row("settling_time", "iae", time_unit="s")
+        {'settling (s)': 0.257, 'IAE': 0.1}
+        """
+        if time_unit not in _TIME_SCALE:
+            raise ValueError(f"time_unit must be 'ms' or 's', got {time_unit!r}")
+        out = {}
+        for name in fields or ("rise_time", "settling_time", "overshoot"):
+            if name not in _LABELS:
+                raise ValueError(f"no StepMetrics field {name!r}; choose from "
+                                 f"{', '.join(_LABELS)}")
+            label, is_time = _LABELS[name]
+            value = getattr(self, name)
+            if is_time:
+                label, value = f"{label} ({time_unit})", _TIME_SCALE[time_unit] * value
+            out[label] = round(value, 12) if math.isfinite(value) else value
+        return out
 
     def __str__(self) -> str:
         return (f"rise {self.rise_time:.4g} s, settling {self.settling_time:.4g} s, "
@@ -78,6 +132,8 @@ def step_metrics(t, y, r=None, *, y_final: float | None = None, y0: float | None
                  settling_band: float = 0.02,
                  rise_limits: tuple[float, float] = (0.1, 0.9)) -> StepMetrics:
     """Rise, settling, overshoot, peak, steady-state error and IAE/ISE/ITAE of a step response.
+
+    The one-row case of :func:`step_metrics_batch`.
 
     Parameters
     ----------
@@ -106,42 +162,89 @@ def step_metrics(t, y, r=None, *, y_final: float | None = None, y0: float | None
         If the inputs are malformed (lengths, non-finite values, time order).
 
     See the module docstring for the exact conventions.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> t = np.linspace(0, 5, 501)
+    >>> m = step_metrics(t, 1 - np.exp(-t), r=1.0, y_final=1.0)   # first order, τ = 1 s
+    >>> round(m.rise_time, 3), round(m.overshoot, 3)                 # rise = τ·ln 9
+    (2.197, 0.0)
     """
     t = check.time_vector(t)
     y = check.signal("y", y, t.size)
     yf = float(y[-1]) if y_final is None else check.finite("y_final", y_final)
     yi = float(y[0]) if y0 is None else check.finite("y0", y0)
-    span = yf - yi
-    if abs(span) <= 1e-12 * max(1.0, abs(yf), abs(yi)):
+    if _no_step(np.array([yf]), np.array([yi]))[0]:
         raise MetricsError(
             f"the response has no step: it starts and ends at {yf:g}, so rise time, "
             "settling time and overshoot are undefined")
+    rows = step_metrics_batch(t, y[None], r, y_final=yf, y0=yi, settling_band=settling_band,
+                              rise_limits=rise_limits)
+    return StepMetrics(**{name: float(v[0]) for name, v in rows.items()})
+
+
+def step_metrics_batch(t, Y, r=None, *, y_final=None, y0=None, settling_band: float = 0.02,
+                       rise_limits: tuple[float, float] = (0.1, 0.9)) -> dict[str, np.ndarray]:
+    """The fields of :class:`StepMetrics` for many responses at once, one value per row.
+
+    The same conventions as :func:`step_metrics` (module notes), vectorised over rows: the
+    tuners rank a whole population with it. A row without a step (``y_final == y0``) gets
+    NaN rise time, settling time and overshoot instead of an error.
+
+    Parameters
+    ----------
+    t : array_like, shape (n_t,)
+        Sample times (s), strictly increasing.
+    Y : array_like, shape (n, n_t)
+        One response per row.
+    r : float or array_like, shape (n_t,), optional
+        Reference shared by the rows.
+    y_final, y0 : float or array_like, shape (n,), optional
+        Final and initial values (defaults: each row's last and first sample).
+    settling_band, rise_limits
+        As for :func:`step_metrics`.
+
+    Returns
+    -------
+    dict of str to numpy.ndarray
+        Field name of :class:`StepMetrics` → array of shape (n,).
+    """
+    t = check.time_vector(t)
+    Y = np.asarray(Y, dtype=float)
+    if Y.ndim != 2 or Y.shape[1] != t.size:
+        raise ValueError(f"Y must have shape (n, {t.size}), got {Y.shape}")
     lo, hi = rise_limits
     if not 0 <= lo < hi <= 1:
         raise ValueError(f"rise_limits must satisfy 0 <= low < high <= 1, got {rise_limits}")
+    rows = np.arange(Y.shape[0])
+    yf = Y[:, -1] if y_final is None else np.broadcast_to(np.asarray(y_final, float), rows.shape)
+    yi = Y[:, 0] if y0 is None else np.broadcast_to(np.asarray(y0, float), rows.shape)
+    nostep = _no_step(yf, yi)
     tau = t - t[0]
-    z = (y - yi) / span  # the step normalised to go from 0 to 1
-
-    rise = _first_crossing(tau, z, hi) - _first_crossing(tau, z, lo)
+    with np.errstate(all="ignore"):
+        z = (Y - yi[:, None]) / np.where(nostep, 1.0, yf - yi)[:, None]   # 0 → 1 step
+        rise = _first_crossing(tau, z, hi) - _first_crossing(tau, z, lo)
     settling = _settling_time(tau, z, settling_band)
-    k_peak = int(np.argmax(z))
-    overshoot = max(0.0, 100.0 * (z[k_peak] - 1.0))
-    undershoot = max(0.0, -100.0 * float(z.min()))
-
+    k_peak = np.argmax(z, axis=1)
+    overshoot = np.maximum(0.0, 100.0 * (z[rows, k_peak] - 1.0))
+    undershoot = np.maximum(0.0, -100.0 * z.min(axis=1))
+    for a in (rise, settling, overshoot, undershoot):
+        a[nostep] = np.nan
     if r is None:
-        e = yf - y
-        sse = math.nan
+        e, sse = yf[:, None] - Y, np.full(rows.shape, np.nan)
     else:
         r = check.signal("r", r, t.size)
-        e = r - y
-        sse = float(r[-1] - yf)
+        e, sse = r - Y, r[-1] - yf
     costs = integral_errors(tau, e)
-    return StepMetrics(
-        rise_time=float(rise), settling_time=float(settling), overshoot=overshoot,
-        undershoot=undershoot, peak=float(y[k_peak]), peak_time=float(tau[k_peak]),
-        y_final=yf, steady_state_error=sse,
-        iae=float(costs["iae"]), ise=float(costs["ise"]), itae=float(costs["itae"]),
-    )
+    return {"rise_time": rise, "settling_time": settling, "overshoot": overshoot,
+            "undershoot": undershoot, "peak": Y[rows, k_peak], "peak_time": tau[k_peak],
+            "y_final": np.array(yf, float), "steady_state_error": np.asarray(sse, float),
+            "iae": costs["iae"], "ise": costs["ise"], "itae": costs["itae"]}
+
+
+def _no_step(yf: np.ndarray, yi: np.ndarray) -> np.ndarray:
+    return np.abs(yf - yi) <= 1e-12 * np.maximum(1.0, np.maximum(np.abs(yf), np.abs(yi)))
 
 
 def integral_errors(t, e) -> dict[str, np.ndarray]:
@@ -170,24 +273,30 @@ def integral_errors(t, e) -> dict[str, np.ndarray]:
     }
 
 
-def _first_crossing(t: np.ndarray, z: np.ndarray, level: float) -> float:
-    """Interpolated time at which ``z`` first reaches ``level`` (inf if never)."""
-    above = np.flatnonzero(z >= level)
-    if above.size == 0:
-        return math.inf
-    k = int(above[0])
-    if k == 0:
-        return float(t[0])
-    return float(t[k - 1] + (level - z[k - 1]) / (z[k] - z[k - 1]) * (t[k] - t[k - 1]))
+def _first_crossing(tau: np.ndarray, z: np.ndarray, level: float) -> np.ndarray:
+    """Per row, the interpolated time at which ``z`` first reaches ``level`` (inf if never)."""
+    above = z >= level
+    k = np.argmax(above, axis=1)
+    rows = np.arange(z.shape[0])
+    km = np.maximum(k - 1, 0)
+    z0, z1 = z[rows, km], z[rows, k]
+    with np.errstate(all="ignore"):
+        tc = tau[km] + (level - z0) / (z1 - z0) * (tau[k] - tau[km])
+    tc = np.where(k == 0, tau[0], tc)
+    return np.where(above.any(axis=1), tc, np.inf)
 
 
-def _settling_time(t: np.ndarray, z: np.ndarray, band: float) -> float:
-    """Interpolated time of the last exit from the band |z − 1| <= band (inf if never settles)."""
-    outside = np.flatnonzero(np.abs(z - 1.0) > band)
-    if outside.size == 0:
-        return float(t[0])
-    k = int(outside[-1])
-    if k == z.size - 1:
-        return math.inf
-    edge = 1.0 + band * np.sign(z[k] - 1.0)
-    return float(t[k] + (z[k] - edge) / (z[k] - z[k + 1]) * (t[k + 1] - t[k]))
+def _settling_time(tau: np.ndarray, z: np.ndarray, band: float) -> np.ndarray:
+    """Per row, the interpolated time of the last exit from |z − 1| <= band (inf if never
+    settles, ``tau[0]`` if never outside)."""
+    n = z.shape[1]
+    outside = np.abs(z - 1.0) > band
+    k = n - 1 - np.argmax(outside[:, ::-1], axis=1)
+    rows = np.arange(z.shape[0])
+    kk = np.minimum(k, n - 2)
+    zk, zk1 = z[rows, kk], z[rows, kk + 1]
+    edge = 1.0 + band * np.sign(zk - 1.0)
+    with np.errstate(all="ignore"):
+        ts = tau[kk] + (zk - edge) / (zk - zk1) * (tau[kk + 1] - tau[kk])
+    ts = np.where(k == n - 1, np.inf, ts)
+    return np.where(outside.any(axis=1), ts, tau[0])

@@ -13,15 +13,25 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 
+import control as ct
 import numpy as np
 import pandas as pd
 
-from .cascade import Cascade, default_template
-from .controllers import PID
+from .controllers import IMC, PID, Cascade, default_template
 from .metrics import StepMetrics, step_metrics
-from .models import DCMotor
-from .sim import Response, closed_loop
-from .tuning import Objective, pid_objective
+from .models import DCMotor, LeadScrewServo, LinearSlide
+from .sim import Response, SlideResponse, closed_loop, simulate_slide
+from .tuning import (
+    Objective,
+    OptimResult,
+    ReactionCurve,
+    cascade_objective,
+    eq20_score,
+    ga,
+    harmony_search,
+    pid_objective,
+    ultimate_gain,
+)
 
 __all__ = ["TABLE_IV_SEDC", "table_iv_sedc", "comparison", "EQ6", "EQ8", "eq6_vs_eq8",
            "TABLE2_LEADSCREW", "leadscrew_table2",
@@ -31,7 +41,13 @@ __all__ = ["TABLE_IV_SEDC", "table_iv_sedc", "comparison", "EQ6", "EQ8", "eq6_vs
            "TABLE3_LEADSCREW", "TABLE4_LEADSCREW", "NPID_FASTER_PERCENT", "SEQUENCE_STEPS",
            "table3_cascades", "sequence_reference", "move_settling_times", "npid_faster",
            "leadscrew_table4",
-           "PREROLLING_PID_SECONDS", "imc_prerolling_table"]
+           "PREROLLING_PID_SECONDS", "imc_prerolling_table",
+           "table_iv_loops", "delayed_pmdc", "TUNING_T", "TUNING_BOUNDS", "tuning_template",
+           "zn_rule_runs", "reaction_curve_pis", "HS_ITAE", "GA_ITAE", "hs_and_ga",
+           "tunings_table", "BETAS",
+           "beta_sweep", "beta_table", "SLIDE_RATE", "LOAD_AT", "LOAD_TORQUE", "SMALL_STEP",
+           "slide_controllers", "slide_load_runs", "slide_step_runs", "load_recovery_table",
+           "CASCADE_HS", "CASCADE_T", "tuned_cascades", "DATADRIVEN_GA", "TABLE_IV_GA"]
 
 TABLE_IV_SEDC = {
     # 'GA-tuned PID speed control of a separately excited DC motor', Table IV.
@@ -69,6 +85,17 @@ def comparison(paper: Mapping[str, Mapping], ours: Mapping[str, Mapping],
 
     ``relative`` is the difference as a percentage of the paper's value, or, for
     quantities already in percent (overshoot), in percentage points (pp).
+
+    Returns
+    -------
+    pandas.DataFrame
+        Index (row, quantity label); columns ``paper``, ``labkit``, ``difference``
+        (labkit − paper) and ``relative`` (text).
+
+    Raises
+    ------
+    KeyError
+        If ``ours`` lacks a row or quantity that the paper's row has.
     """
     quantities = _QUANTITIES if quantities is None else quantities
     lines = []
@@ -97,6 +124,20 @@ def table_iv_sedc(rows=("conventional", "tuned"), t_end: float = 3.0,
     the ``"separately_excited"`` preset, simulated exactly on a 0.1 ms grid.
     The "GA (IAE)" row can be asked for too; the paper gives no settling time
     for it.
+
+    Parameters
+    ----------
+    rows : sequence of str
+        Keys of :data:`TABLE_IV_SEDC` to reproduce, in order.
+    t_end : float
+        Length of the simulated step (s).
+    n : int
+        Samples on ``[0, t_end]`` (0.1 ms by default).
+
+    Returns
+    -------
+    pandas.DataFrame
+        :func:`comparison` of rise time, settling time, overshoot and peak per row.
     """
     motor = DCMotor.preset("separately_excited")
     t = np.linspace(0.0, t_end, n)
@@ -104,6 +145,26 @@ def table_iv_sedc(rows=("conventional", "tuned"), t_end: float = 3.0,
     ours = {row: _step_values(closed_loop(motor, PID(v["kp"], v["ki"]), t).metrics())
             for row, v in paper.items()}
     return comparison(paper, ours)
+
+
+def table_iv_loops(t=None) -> list[Response]:
+    """The two loops of Table IV (conventional and tuned PI) on the separately excited motor.
+
+    Parameters
+    ----------
+    t : array_like, optional
+        Time grid (s); default 0–0.6 s at 0.1 ms, long enough for both to settle.
+
+    Returns
+    -------
+    list of Response
+        Unit speed steps, labelled with their gains (notebook 01 and the report plot them).
+    """
+    sedc = DCMotor.preset("separately_excited")
+    t = np.linspace(0, 0.6, 6001) if t is None else t
+    return [closed_loop(sedc, PID(v["kp"], v["ki"]), t, label=f"{row}: kp={v['kp']:g}, "
+                                                            f"ki={v['ki']:g}")
+            for row, v in TABLE_IV_SEDC.items() if row != "GA (IAE)"]
 
 
 def _step_values(m: StepMetrics, **extra) -> dict[str, float]:
@@ -123,6 +184,17 @@ def eq6_vs_eq8(model) -> pd.DataFrame:
 
     ``model`` is a fitted :class:`labkit.identify.TFModel` with no zeros (``.num``,
     monic ``.den``); errors are relative to eq. 8, in %.
+
+    Parameters
+    ----------
+    model : labkit.identify.TFModel
+        Two poles, no zeros: b0/(s² + a1 s + a0) (b0 = ``num[-1]``, a1, a0 = ``den[1:3]``).
+
+    Returns
+    -------
+    pandas.DataFrame
+        Index coefficient (gain b0, a1, a0); the eq. 8, eq. 6 and labkit values and the
+        paper's and labkit's errors relative to eq. 8 (%).
     """
     ours = {"gain b0": model.num[-1], "a1": model.den[1], "a0": model.den[2]}
     rows = [(name, EQ8[name], EQ6[name], ours[name], 100 * (EQ6[name] - EQ8[name]) / EQ8[name],
@@ -142,6 +214,21 @@ def leadscrew_table2(second, nonlinear, validation) -> pd.DataFrame:
     ``second`` and ``nonlinear`` are fitted labkit models (a second-order model and a NARX
     model); ``validation`` the data they are scored on (free run). The absolute numbers are
     in our data's unit, (in/s)²; the paper states none, so compare the ratios.
+
+    Parameters
+    ----------
+    second : labkit.identify model
+        The fitted second-order model (anything with ``compare(data)["mse"]``).
+    nonlinear : labkit.identify.NARXModel
+        The fitted nonlinear ARX model.
+    validation : labkit.data.Dataset
+        Data the models are scored on (free-run simulation), not used in the fits.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Rows per model plus ``"ratio second/NARX"``; columns the paper's MSE and labkit's
+        MSE ((in/s)²).
     """
     ours = {"second-order model": second.compare(validation)["mse"],
             "nonlinear ARX model": nonlinear.compare(validation)["mse"]}
@@ -166,6 +253,11 @@ def table_iv_ga_objective(t_end: float = 1.0, n: int = 10001) -> Objective:
         Length of the step test (s).
     n : int
         Samples on ``[0, t_end]`` (0.1 ms by default).
+
+    Returns
+    -------
+    Objective
+        Columns (kp, ki) of a continuous PI on the motor's speed transfer function.
     """
     sedc = DCMotor.preset("separately_excited").speed_tf()
     return pid_objective(sedc, np.linspace(0.0, t_end, n), cost="iae", structure="PI")
@@ -222,6 +314,11 @@ def datadriven_itae_objective() -> Objective:
     """The paper's GA cost: ITAE of a unit step over 10 s at 0.01 s, PID filtered at N = 63 988.
 
     The plant is its eq. 8 motor, ``DCMotor.preset("datadriven_pmdc")``.
+
+    Returns
+    -------
+    Objective
+        Columns (kp, ki, kd) of a continuous PID with the paper's derivative filter.
     """
     motor = DCMotor.preset("datadriven_pmdc").speed_tf()
     template = PID(0.0, 0.0, 0.0, N=DATADRIVEN_PID["GA (ITAE)"]["N"])
@@ -304,14 +401,72 @@ SEQUENCE_STEPS = ((0.0, 3.0), (3.0, 7.0), (6.0, 2.0), (9.0, 5.0))
 figure, not its references."""
 
 
+CASCADE_HS = {"memory_size": 10, "improvisations": 400, "batch": 100, "seed": 7}
+"""Notebook 07's harmony search over a cascade's parameters: 410 simulations in 5 batched
+calls (the cascade simulator's cost is per call, not per candidate)."""
+CASCADE_T = np.arange(0, 4.0, 1e-3)
+"""The cascade tuning record: a 7-inch move over 4 s at 1 ms."""
+
+
+def tuned_cascades(*, progress: bool = False) -> dict[str, Cascade]:
+    """PID and NPID cascades tuned by harmony search with the paper's eq. 20 (β = 0.7).
+
+    Each searches all its parameters (5 or 10) on the 7-inch move over :data:`CASCADE_T`,
+    with :data:`CASCADE_HS`: notebook 07's runs, which the report regenerates.
+
+    Parameters
+    ----------
+    progress : bool
+        Show the searches' progress bars.
+
+    Returns
+    -------
+    dict of str → Cascade
+        ``{"PID": …, "NPID": …}``.
+    """
+    servo, tuned = LeadScrewServo(), {}
+    for kind in ("PID", "NPID"):
+        objective = cascade_objective(servo, CASCADE_T, 7.0, cost="eq20", beta=0.7, kind=kind)
+        result = harmony_search(objective, objective.bounds, **CASCADE_HS, progress=progress)
+        tuned[kind] = default_template(kind).with_params(result.x)
+    return tuned
+
+
+DATADRIVEN_GA = {"population": 50, "generations": 25, "seed": 1}
+"""labkit's GA on the data-driven paper's set-up (its population and generations)."""
+TABLE_IV_GA = {"seed": 3}
+"""labkit's GA on the GA paper's PI/IAE problem (the default 50 × 25)."""
+
+
 def table3_cascades() -> dict[str, Cascade]:
-    """The paper's Table 3 gains as labkit cascades (:func:`labkit.cascade.default_template`)."""
+    """The paper's Table 3 gains as labkit cascades (:func:`labkit.cascade.default_template`).
+
+    Returns
+    -------
+    dict of str to Cascade
+        ``"PID"`` and ``"NPID"``: the default templates with the gains of
+        :data:`TABLE3_LEADSCREW`.
+    """
     return {kind: default_template(kind).with_params(list(values.values()))
             for kind, values in TABLE3_LEADSCREW.items()}
 
 
 def sequence_reference(t: np.ndarray, steps=SEQUENCE_STEPS) -> np.ndarray:
-    """The piecewise-constant position reference (in) of ``steps`` at times ``t`` (s)."""
+    """The piecewise-constant position reference (in) of ``steps`` at times ``t`` (s).
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        Times (s).
+    steps : sequence of (float, float)
+        (time of the change (s), new position (in)), in time order; the reference is
+        0 before the first change.
+
+    Returns
+    -------
+    numpy.ndarray
+        The reference (in), of ``t``'s shape.
+    """
     r = np.zeros_like(np.asarray(t, dtype=float))
     for start, level in steps:
         r[t >= start] = level
@@ -319,7 +474,21 @@ def sequence_reference(t: np.ndarray, steps=SEQUENCE_STEPS) -> np.ndarray:
 
 
 def move_settling_times(response: Response, steps=SEQUENCE_STEPS) -> np.ndarray:
-    """Settling time (s, 2 % of the move) of each move of a sequence, from its reference change."""
+    """Settling time (s, 2 % of the move) of each move of a sequence, from its reference change.
+
+    Parameters
+    ----------
+    response : Response
+        A run on :func:`sequence_reference` of ``steps`` (position in inches).
+    steps : sequence of (float, float)
+        The sequence's (time of the change (s), new position (in)).
+
+    Returns
+    -------
+    numpy.ndarray, shape (len(steps),)
+        Per move, the 2 % settling time (s) measured from its change, within the window
+        up to the next change (``inf`` if it does not settle there).
+    """
     t, y, r = response.t, response.y, response.r
     ends = [start for start, _ in steps[1:]] + [t[-1] + 1.0]
     before = [0.0] + [level for _, level in steps[:-1]]
@@ -332,7 +501,21 @@ def move_settling_times(response: Response, steps=SEQUENCE_STEPS) -> np.ndarray:
 
 
 def npid_faster(pid: Response, npid: Response, steps=SEQUENCE_STEPS) -> float:
-    """How much faster (%) the NPID settles than the PID, on the mean move settling time."""
+    """How much faster (%) the NPID settles than the PID, on the mean move settling time.
+
+    Parameters
+    ----------
+    pid, npid : Response
+        Runs of the PID and NPID cascades on :func:`sequence_reference` of ``steps``.
+    steps : sequence of (float, float)
+        The sequence's (time of the change (s), new position (in)).
+
+    Returns
+    -------
+    float
+        100·(1 − mean NPID settling / mean PID settling), in %; positive when the NPID
+        is faster.
+    """
     return 100.0 * (1.0 - move_settling_times(npid, steps).mean()
                     / move_settling_times(pid, steps).mean())
 
@@ -399,3 +582,302 @@ def imc_prerolling_table(pid: Response, imc: Response, band: float = 0.05) -> pd
     ours = {row: _step_values(resp.metrics(settling_band=band))
             for row, resp in (("PID alone", pid), ("PID + IMC", imc))}
     return comparison(paper, ours, {"settling_time": name})
+
+
+# --- the tuning lessons' problem (notebooks 04, 05, 06 and the report) ---------------------------
+
+def delayed_pmdc(delay: float = 0.01, pade_order: int = 5) -> ct.TransferFunction:
+    """The data-driven paper's motor 1000/(s² + 11s + 1010) behind a measurement delay.
+
+    Notebooks 04–06 tune this plant: the 10 ms delay (a Padé approximation of order
+    ``pade_order``) gives Ziegler–Nichols a Ku to work with; without it the second-order
+    speed loop has none.
+
+    Parameters
+    ----------
+    delay : float
+        The measurement delay (s).
+    pade_order : int
+        Order of its Padé approximation.
+
+    Returns
+    -------
+    control.TransferFunction
+    """
+    return DCMotor.preset("datadriven_pmdc").speed_tf() * ct.tf(*ct.pade(delay, pade_order))
+
+
+TUNING_T = np.arange(2000) * 1e-3
+"""The optimisers' record in notebooks 05 and 06: a unit step over 2 s at 1 ms."""
+TUNING_BOUNDS = ((0.0, 2.0), (0.0, 100.0), (0.0, 0.1))
+"""Search bounds (kp, ki, kd) on :func:`delayed_pmdc` in notebooks 05 and 06."""
+
+
+HS_ITAE = {"memory_size": 10, "improvisations": 1240, "seed": 4}
+"""Notebook 06's harmony search on ITAE: 1250 simulations."""
+GA_ITAE = {"population": 50, "generations": 24, "seed": 4}
+"""Notebook 06's GA on ITAE, on about the same budget as :data:`HS_ITAE`."""
+
+
+def tuning_template() -> PID:
+    """The PID structure the optimisers tune: derivative filtered at N = 100 rad/s.
+
+    Returns
+    -------
+    PID
+        Continuous, unlimited, all gains zero.
+    """
+    return PID(0, 0, 0, N=100.0)
+
+
+_RULE_LABELS = {"classic": "ZN classic", "paper": "ZN, GA paper's Table II",
+                "tyreus-luyben": "Tyreus–Luyben"}
+
+
+def zn_rule_runs(t=None) -> tuple[pd.DataFrame, list[Response]]:
+    """Each closed-loop rule's PI and PID on :func:`delayed_pmdc`, from the model's Ku, Tu.
+
+    Parameters
+    ----------
+    t : array_like, optional
+        Time grid (s) of the unit step; default 0–3 s at 1 ms.
+
+    Returns
+    -------
+    table : pandas.DataFrame
+        Index (rule, kind); kp, ki, kd, overshoot (%), settling (s), IAE (empty for an
+        unstable loop).
+    runs : list of Response
+        The six step responses, in table order.
+    """
+    t = np.linspace(0, 3, 3001) if t is None else t
+    plant = delayed_pmdc()
+    ku = ultimate_gain(DCMotor.preset("datadriven_pmdc").speed_tf(), delay=0.01)
+    rows, runs = [], []
+    for rule in ("classic", "paper", "tyreus-luyben"):
+        for kind in ("PI", "PID"):
+            g = ku.ziegler_nichols(kind=kind, rule=rule)
+            resp = closed_loop(plant, g.pid(N=100.0), t, label=f"{_RULE_LABELS[rule]} {kind}")
+            runs.append(resp)
+            metrics = resp.metrics().row("overshoot", "settling_time", "iae", time_unit="s") \
+                if resp.stable else {}    # an unstable loop has no metrics: NaN in the table
+            rows.append({"rule": rule, "kind": kind, "kp": g.kp, "ki": g.ki, "kd": g.kd,
+                         **metrics})
+    return pd.DataFrame(rows).set_index(["rule", "kind"]), runs
+
+
+def reaction_curve_pis(curve: ReactionCurve) -> tuple[pd.DataFrame, list[Response]]:
+    """The open-loop Ziegler–Nichols and SIMC PIs of a reaction curve, run on the lab motor.
+
+    Each PI runs as the rig would: sampled at 1 ms, output 0–12 V, on
+    ``DCMotor.preset("lab_pmdc_12v")`` (dead zone, friction), for a 200 rad/s step over 0.4 s
+    (notebook 04 and the report).
+
+    Parameters
+    ----------
+    curve : ReactionCurve
+        From :func:`labkit.tuning.reaction_curve` of a recorded step.
+
+    Returns
+    -------
+    table : pandas.DataFrame
+        One row per tuning: kp, ki, rise (ms), settling (ms), overshoot (%).
+    runs : list of Response
+    """
+    rig, t = DCMotor.preset("lab_pmdc_12v"), np.arange(400) * 1e-3
+    rows, runs = {}, []
+    for name, g in {"open-loop ZN PI": curve.ziegler_nichols("PI"),
+                    "SIMC PI": curve.simc()}.items():
+        resp = closed_loop(rig, PID(g.kp, g.ki, Ts=1e-3, u_min=0.0, u_max=12.0), t, r=200.0,
+                           label=name)
+        runs.append(resp)
+        rows[name] = {"kp": g.kp, "ki": g.ki, **resp.metrics().row()}
+    return pd.DataFrame(rows).T.rename_axis("tuning"), runs
+
+
+def hs_and_ga(*, progress: bool = False) -> tuple[OptimResult, OptimResult]:
+    """Harmony search and the GA minimising ITAE on :func:`delayed_pmdc`, on about one budget.
+
+    Harmony search with :data:`HS_ITAE` (1250 simulations), the GA with :data:`GA_ITAE`
+    (1250), both in :data:`TUNING_BOUNDS` over :data:`TUNING_T`: notebook 06's searches.
+
+    Parameters
+    ----------
+    progress : bool
+        Show the harmony search's progress bar.
+
+    Returns
+    -------
+    (OptimResult, OptimResult)
+        Harmony search's and the GA's results.
+    """
+    itae = pid_objective(delayed_pmdc(), TUNING_T, cost="itae", template=tuning_template())
+    hs = harmony_search(itae, TUNING_BOUNDS, **HS_ITAE, progress=progress)
+    return hs, ga(itae, TUNING_BOUNDS, **GA_ITAE)
+
+
+def tunings_table(candidates: Mapping[str, tuple[Sequence[float], int]]
+                  ) -> tuple[pd.DataFrame, list[Response]]:
+    """Gain sets on :func:`delayed_pmdc` side by side: gains, step metrics, ITAE, simulations.
+
+    Parameters
+    ----------
+    candidates : mapping of name → ((kp, ki, kd), simulations used to find them)
+
+    Returns
+    -------
+    table : pandas.DataFrame
+        One row per candidate: kp, ki, kd, rise (ms), settling (ms), overshoot (%), ITAE,
+        simulations.
+    runs : list of Response
+        Their unit steps over :data:`TUNING_T`.
+    """
+    rows, runs = {}, []
+    for name, (x, evaluations) in candidates.items():
+        resp = closed_loop(delayed_pmdc(), tuning_template().with_gains(*x), TUNING_T,
+                           label=name)
+        runs.append(resp)
+        rows[name] = {"kp": x[0], "ki": x[1], "kd": x[2],
+                      **resp.metrics().row("rise_time", "settling_time", "overshoot", "itae"),
+                      "simulations": evaluations}
+    return pd.DataFrame(rows).T.rename_axis("tuning"), runs
+
+
+BETAS = np.round(np.linspace(0.1, 0.9, 9), 2)
+"""The weights β of eq. 20 that notebook 06 sweeps."""
+
+
+def beta_sweep(betas=BETAS, seed: int = 5) -> dict[float, tuple[OptimResult, Response]]:
+    """One harmony search per β of eq. 20 on :func:`delayed_pmdc`, and its optimum's step.
+
+    Parameters
+    ----------
+    betas : sequence of float
+        The weights β.
+    seed : int
+        The harmony searches' seed (memory 10, 1240 improvisations each).
+
+    Returns
+    -------
+    dict of float → (OptimResult, Response)
+    """
+    out = {}
+    for beta in betas:
+        objective = pid_objective(delayed_pmdc(), TUNING_T, cost="eq20", beta=beta,
+                                  template=tuning_template())
+        res = harmony_search(objective, TUNING_BOUNDS, memory_size=10, improvisations=1240,
+                             seed=seed)
+        out[float(beta)] = (res, closed_loop(delayed_pmdc(), tuning_template().with_gains(*res.x),
+                                             TUNING_T, label=f"β = {beta:.1f}"))
+    return out
+
+
+def beta_table(sweep: Mapping[float, tuple[OptimResult, Response]]) -> pd.DataFrame:
+    """What eq. 20's β trades: per β the optimum's gains, its step metrics and f.
+
+    Parameters
+    ----------
+    sweep : the result of :func:`beta_sweep`
+
+    Returns
+    -------
+    pandas.DataFrame
+        Index β; kp, ki, kd, overshoot (%), rise (ms), settling (ms), ts − tr (ms), f (eq. 20).
+    """
+    rows = {}
+    for beta, (res, resp) in sweep.items():
+        m = resp.metrics()
+        rows[beta] = {"kp": res.x[0], "ki": res.x[1], "kd": res.x[2],
+                      **m.row("overshoot", "rise_time", "settling_time"),
+                      "ts − tr (ms)": 1e3 * (m.settling_time - m.rise_time),
+                      "f (eq. 20)": eq20_score(m, beta)}
+    return pd.DataFrame(rows).T.rename_axis("β")
+
+
+# --- the IMC lesson's runs (notebook 08 and the report) ------------------------------------------
+
+SLIDE_RATE = 3300
+"""Simulation grid of the slide runs (Hz): ten steps per 330 Hz controller tick."""
+LOAD_AT, LOAD_TORQUE = 0.5, 0.05
+"""The load step of notebook 08: when (s) and how large (N·m)."""
+SMALL_STEP = 1e-4
+"""The prerolling step of notebook 08: 0.1 mrad of roller angle (1 µm of table travel)."""
+
+
+def slide_controllers(slide: LinearSlide) -> dict[str, IMC]:
+    """PID alone and PID + IMC for ``slide`` (its J and Km known to the model).
+
+    Parameters
+    ----------
+    slide : LinearSlide
+        The plant whose inertia J (kg·m²) and torque constant Km (N·m/A) the IMC's
+        model takes.
+
+    Returns
+    -------
+    dict of str to IMC
+        ``"PID alone"`` (IMC disabled) and ``"PID + IMC"``, otherwise the IMC defaults.
+    """
+    return {"PID alone": IMC(J=slide.J, Km=slide.Km, enabled=False),
+            "PID + IMC": IMC(J=slide.J, Km=slide.Km, enabled=True)}
+
+
+def slide_load_runs(slide: LinearSlide | None = None) -> dict[str, SlideResponse]:
+    """Both controllers holding position while :data:`LOAD_TORQUE` appears at :data:`LOAD_AT`.
+
+    Parameters
+    ----------
+    slide : LinearSlide, optional
+        Default ``LinearSlide()``.
+
+    Returns
+    -------
+    dict of str → SlideResponse
+        2 s at :data:`SLIDE_RATE`, one per controller of :func:`slide_controllers`.
+    """
+    slide = LinearSlide() if slide is None else slide
+    t = np.arange(0, 2.0, 1 / SLIDE_RATE)
+    load = np.where(t >= LOAD_AT, LOAD_TORQUE, 0.0)
+    return {name: simulate_slide(slide, c, t, 0.0, disturbance=load, label=name)
+            for name, c in slide_controllers(slide).items()}
+
+
+def slide_step_runs(slide: LinearSlide | None = None) -> dict[str, SlideResponse]:
+    """Both controllers on a :data:`SMALL_STEP` inside the prerolling regime (1.5 s).
+
+    Parameters
+    ----------
+    slide : LinearSlide, optional
+        Default ``LinearSlide()``.
+
+    Returns
+    -------
+    dict of str → SlideResponse
+    """
+    slide = LinearSlide() if slide is None else slide
+    t = np.arange(0, 1.5, 1 / SLIDE_RATE)
+    step = np.full(t.size, SMALL_STEP)
+    return {name: simulate_slide(slide, c, t, step, label=name)
+            for name, c in slide_controllers(slide).items()}
+
+
+def load_recovery_table(runs: Mapping[str, SlideResponse]) -> pd.DataFrame:
+    """Per controller: the load step's peak error (µrad), recovery to ±20 µrad (s) and the
+    final torque estimate (N·m), from :func:`slide_load_runs`.
+
+    Parameters
+    ----------
+    runs : mapping of str to SlideResponse
+        Runs holding position 0 with the load step at :data:`LOAD_AT`, as from
+        :func:`slide_load_runs`.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per controller; columns peak error (µrad), recovery time (s) and final
+        torque estimate τ̂ (N·m).
+    """
+    return pd.DataFrame({name: {"peak error (µrad)": 1e6 * np.max(np.abs(r.y[r.t >= LOAD_AT])),
+                                "recovery to ±20 µrad (s)": r.recovery_time(after=LOAD_AT),
+                                "final torque estimate (N·m)": r.tau_hat[-1]}
+                         for name, r in runs.items()}).T

@@ -39,7 +39,26 @@ def use_style() -> None:
 
 
 def figure(nrows: int = 1, ncols: int = 1, *, figsize=None, sharex=False, **kw):
-    """A new styled :class:`~matplotlib.figure.Figure` and its axes."""
+    """A new styled :class:`~matplotlib.figure.Figure` and its axes.
+
+    Parameters
+    ----------
+    nrows, ncols : int
+        Shape of the grid of axes.
+    figsize : (float, float), optional
+        Width and height (inches); the style's default by default.
+    sharex : bool or {"none", "all", "row", "col"}
+        Shared x axes, as for :meth:`matplotlib.figure.Figure.subplots`.
+    **kw
+        Passed to :meth:`~matplotlib.figure.Figure.subplots` (e.g. ``height_ratios``).
+
+    Returns
+    -------
+    fig : matplotlib.figure.Figure
+        The figure, with constrained layout.
+    axes : numpy.ndarray of Axes, shape (nrows, ncols)
+        Always two-dimensional, even for a single axes.
+    """
     with mpl.style.context(STYLE):
         fig = Figure(figsize=figsize, layout="constrained")
         axes = fig.subplots(nrows, ncols, sharex=sharex, squeeze=False, **kw)
@@ -50,6 +69,20 @@ def signal_axes(axes=None, *, figsize=(8, 5)):
     """(figure, output axes, input axes): two rows sharing time, the output panel taller.
 
     With ``axes`` given (a pair), draws there instead of on a new figure.
+
+    Parameters
+    ----------
+    axes : (Axes, Axes), optional
+        Output and input axes to use; a new two-row figure by default.
+    figsize : (float, float)
+        Size of the new figure (inches); unused when ``axes`` is given.
+
+    Returns
+    -------
+    fig : matplotlib.figure.Figure
+        The new figure, or the one holding ``axes``.
+    ax_y, ax_u : matplotlib.axes.Axes
+        The output (top) and input (bottom) axes.
     """
     if axes is None:
         fig, grid = figure(2, 1, figsize=figsize, sharex=True, height_ratios=[2, 1])
@@ -61,6 +94,9 @@ def response_figure(responses: Sequence, axes=None, *, title: str | None = None,
                     show_reference: bool = True, **line_kw) -> Figure:
     """Output and reference (top) and control signal (bottom) of closed-loop responses.
 
+    An unstable response is drawn up to where it diverged and its message is
+    written on the plot in red.
+
     Parameters
     ----------
     responses : sequence of labkit.sim.Response
@@ -71,9 +107,13 @@ def response_figure(responses: Sequence, axes=None, *, title: str | None = None,
         Figure title.
     show_reference : bool
         Draw the reference of the first response as a dashed black line.
+    **line_kw
+        Passed to every response's output and control-signal lines (e.g. ``lw``).
 
-    An unstable response is drawn up to where it diverged and its message is
-    written on the plot in red.
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The new figure, or the one holding ``axes``.
     """
     fig, ax_y, ax_u = signal_axes(axes)
     first = responses[0]
@@ -102,6 +142,24 @@ def pole_map(ax, poles: np.ndarray, *, label: str = "", marker: str = "x", **kw)
     """Poles on the complex plane (rad/s), with the imaginary axis drawn.
 
     Returns the scatter artist, so a dashboard can move it with ``set_offsets``.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        Where to draw.
+    poles : array_like
+        The poles (rad/s), complex or real.
+    label : str
+        Legend label; none when empty.
+    marker : str
+        Matplotlib marker, e.g. ``"x"`` or ``"o"``.
+    **kw
+        Passed to :meth:`~matplotlib.axes.Axes.scatter` (e.g. ``color``).
+
+    Returns
+    -------
+    matplotlib.collections.PathCollection
+        The scatter artist.
     """
     poles = np.asarray(poles, dtype=complex)
     art = ax.scatter(poles.real, poles.imag, marker=marker, s=60, label=label or None, **kw)

@@ -51,11 +51,27 @@ def _cache_dir() -> Path:
 def emps_folder(folder=None, *, download: bool = True, timeout: float = 20.0) -> Path:
     """The folder holding both EMPS ``.mat`` files, downloading them if allowed.
 
+    Parameters
+    ----------
+    folder : path, optional
+        Looked in first, before the places listed in the module docstring.
+    download : bool
+        Whether to download the published archive into the cache when no copy is found.
+    timeout : float
+        Network timeout of the download (s).
+
+    Returns
+    -------
+    pathlib.Path
+        The first folder found holding ``DATA_EMPS.mat`` and ``DATA_EMPS_PULSES.mat``.
+
     Raises
     ------
     DatasetError
         If no copy is found and the download fails (the message lists the
-        places tried and the URL).
+        places tried and the URL); also if ``folder`` is given and no place
+        holds both files (the message names the files ``folder`` lacks), or
+        no copy is found and ``download`` is False.
     """
     candidates = [Path(folder)] if folder is not None else []
     if os.environ.get("LABKIT_EMPS"):
@@ -98,6 +114,21 @@ def load_emps(part: str = "estimation", *, folder=None, download: bool = True) -
         Where the two ``.mat`` files are.
     download : bool
         Whether to fetch the published archive when no copy is found.
+
+    Returns
+    -------
+    Dataset
+        u = ``vir`` (V), y = ``qm`` (m), r = ``qg`` (m) on a 1 kHz clock; the validation
+        record's force pulses (N) as the extra channel ``pulses``; ``gtau``, ``kp`` and
+        ``kv`` in ``rig``.
+
+    Raises
+    ------
+    ValueError
+        If ``part`` is neither ``"estimation"`` nor ``"validation"``.
+    DatasetError
+        If no copy can be found or downloaded (see :func:`emps_folder`), or the file is
+        not a readable EMPS record.
     """
     if part not in _EMPS_FILES:
         raise ValueError(f"part must be 'estimation' or 'validation', got {part!r}")

@@ -38,6 +38,11 @@ def random_levels(t: np.ndarray, levels: tuple[float, float], hold: tuple[float,
         The seeded generator.
     start : float
         Time before which the input is 0 (s).
+
+    Returns
+    -------
+    numpy.ndarray, shape (n,)
+        The input at each time in ``t``: 0 before ``start``, then one level per hold.
     """
     u = np.zeros_like(t)
     edge = start
@@ -62,7 +67,18 @@ _PMDC_RIG = {"board": "Arduino Mega 2560 (simulated)", "driver": "L293D H-bridge
 
 
 def pmdc_step(seed: int = 1) -> Dataset:
-    """A 6 V open-loop step of the lab PMDC motor, 1 s at 1 ms (reaction-curve data)."""
+    """A 6 V open-loop step of the lab PMDC motor, 1 s at 1 ms (reaction-curve data).
+
+    Parameters
+    ----------
+    seed : int
+        Seed of the tachometer noise.
+
+    Returns
+    -------
+    Dataset
+        ``pmdc_step``: the step at 0.1 s, u in V, y (tachometer reading) in rad/s.
+    """
     t = np.round(np.arange(1000) * 1e-3, 9)
     u = np.where(t >= 0.1 - 1e-12, 6.0, 0.0)
     y = _tach_run(DCMotor.preset(_PMDC), t, u, seed, Tachometer())
@@ -75,7 +91,18 @@ def pmdc_step(seed: int = 1) -> Dataset:
 
 
 def pmdc_prbs(seed: int = 2) -> Dataset:
-    """Multi-level pseudo-random voltage (0–12 V, 50–400 ms holds), 20 s at 1 ms."""
+    """Multi-level pseudo-random voltage (0–12 V, 50–400 ms holds), 20 s at 1 ms.
+
+    Parameters
+    ----------
+    seed : int
+        Seed of the input levels and holds; the tachometer noise uses ``seed + 1000``.
+
+    Returns
+    -------
+    Dataset
+        ``pmdc_prbs``: u in V (0 before 0.1 s), y (tachometer reading) in rad/s.
+    """
     rng = np.random.default_rng(seed)
     t = np.round(np.arange(20000) * 1e-3, 9)
     u = random_levels(t, (0.0, 12.0), (0.05, 0.4), rng, start=0.1)
@@ -96,6 +123,19 @@ def datadriven_pmdc_id(seed: int = 3, noise: float = 0.02) -> Dataset:
     The paper recorded its Simscape model (an ideal linear motor) for 10 s at
     0.01 s; here the same motor's exact response to random voltage levels, with
     white measurement noise of ``noise`` × the output's standard deviation.
+
+    Parameters
+    ----------
+    seed : int
+        Seed of the input levels, holds and noise.
+    noise : float
+        Standard deviation of the measurement noise, as a fraction of the noise-free
+        output's standard deviation.
+
+    Returns
+    -------
+    Dataset
+        ``datadriven_pmdc_id``: u in V (levels in ±10 V), y in rad/s.
     """
     rng = np.random.default_rng(seed)
     t = np.round(np.arange(1000) * 0.01, 9)
@@ -123,6 +163,19 @@ def leadscrew_random(seed: int = 7, duration: float = 40.0) -> Dataset:
     :class:`~labkit.models.LeadScrewServo`). A random ±5 V input makes the table
     wander; the default seed is one whose walk stays within ±4.5 in of the
     start, i.e. inside the 9-inch stroke.
+
+    Parameters
+    ----------
+    seed : int
+        Seed of the input levels. The model has no end stops, so another seed or a
+        longer ``duration`` may take the table past the stroke.
+    duration : float
+        Length of the recording (s).
+
+    Returns
+    -------
+    Dataset
+        ``leadscrew_random``: u in V, y in in/s and the extra column ``position`` in in.
     """
     rng = np.random.default_rng(seed)
     dt, sub = 0.01, 10

@@ -21,7 +21,54 @@ import matplotlib as mpl
 import numpy as np
 import pandas as pd
 
-__all__ = ["Item", "ITEMS", "build", "markdown_table", "save_table", "save_figure"]
+from .data import DATA_DIR, load
+from .identify import fit_percent, fit_second_order_gn, narx, tfest
+from .models import DCMotor, LeadScrewServo
+from .papers import (
+    CASCADE_T,
+    DATADRIVEN_GA,
+    DATADRIVEN_GA_BOUNDS,
+    LOAD_AT,
+    LOAD_TORQUE,
+    SEQUENCE_STEPS,
+    SMALL_STEP,
+    TABLE_IV_GA,
+    TABLE_IV_GA_BOUNDS,
+    beta_sweep,
+    beta_table,
+    datadriven_ga_table,
+    datadriven_itae_objective,
+    eq6_vs_eq8,
+    hs_and_ga,
+    imc_prerolling_table,
+    leadscrew_table2,
+    leadscrew_table4,
+    load_recovery_table,
+    move_settling_times,
+    reaction_curve_pis,
+    sequence_reference,
+    slide_load_runs,
+    slide_step_runs,
+    table3_cascades,
+    table_iv_ga,
+    table_iv_ga_objective,
+    table_iv_loops,
+    table_iv_sedc,
+    tuned_cascades,
+    tunings_table,
+    zn_rule_runs,
+)
+from .plots import STYLE, figure, response_figure
+from .sim import simulate_cascade
+from .tuning import (
+    ga,
+    p_sweep,
+    reaction_curve,
+    relay_test,
+    ultimate_gain,
+)
+
+__all__ = ["Item", "items", "build", "markdown_table", "save_table", "save_figure"]
 
 _HASHSALT = "labkit-report"
 _SVG_METADATA = {"Date": None, "Creator": None}
@@ -47,7 +94,21 @@ def _fmt(value, digits: int = 4) -> str:
 
 
 def markdown_table(table: pd.DataFrame, digits: int = 4) -> str:
-    """A GitHub-flavoured Markdown table of ``table`` (index included), floats to ``digits``."""
+    """A GitHub-flavoured Markdown table of ``table`` (index included), floats to ``digits``.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        The table; its index becomes the first column.
+    digits : int
+        Significant digits of the float cells.
+
+    Returns
+    -------
+    str
+        Header row, separator and one line per row, ending in a newline; a non-finite
+        float shows as "—" and a ``|`` in other cells is escaped.
+    """
     frame = table.reset_index()
     lines = ["| " + " | ".join(_fmt(c) for c in frame.columns) + " |",
              "|" + "---|" * len(frame.columns)]
@@ -57,7 +118,24 @@ def markdown_table(table: pd.DataFrame, digits: int = 4) -> str:
 
 
 def save_table(table: pd.DataFrame, out, stem: str, title: str) -> list[Path]:
-    """Write ``table`` as ``out/stem.csv`` (10 significant digits) and ``out/stem.md``."""
+    """Write ``table`` as ``out/stem.csv`` (10 significant digits) and ``out/stem.md``.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        The table, index included.
+    out : str or path
+        Output folder (made if missing).
+    stem : str
+        File name without extension.
+    title : str
+        Heading of the Markdown file.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The CSV and Markdown files written.
+    """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     csv, md = out / f"{stem}.csv", out / f"{stem}.md"
@@ -67,7 +145,22 @@ def save_table(table: pd.DataFrame, out, stem: str, title: str) -> list[Path]:
 
 
 def save_figure(fig, out, stem: str) -> list[Path]:
-    """Write ``fig`` as ``out/stem.png`` and ``out/stem.svg``, the same bytes on every run."""
+    """Write ``fig`` as ``out/stem.png`` and ``out/stem.svg``, the same bytes on every run.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure to save.
+    out : str or path
+        Output folder (made if missing).
+    stem : str
+        File name without extension.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The PNG and SVG files written.
+    """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     png, svg = out / f"{stem}.png", out / f"{stem}.svg"
@@ -80,45 +173,26 @@ def save_figure(fig, out, stem: str) -> list[Path]:
 # --- items (each mirrors a notebook cell) -------------------------------------------------------
 
 def _table_iv(out: Path) -> list[Path]:
-    from .papers import table_iv_sedc
-
     return save_table(table_iv_sedc(), out, "table_iv_sedc",
                        "Table IV (GA-tuned PID, separately excited motor): paper vs labkit")
 
 
 def _table_iv_steps(out: Path) -> list[Path]:
-    from .controllers import PID
-    from .models import DCMotor
-    from .plots import response_figure
-    from .sim import closed_loop
-
-    sedc = DCMotor.preset("separately_excited")
-    t = np.linspace(0, 0.6, 6001)
-    responses = [closed_loop(sedc, PID(100, 100), t, label="conventional: kp=100, ki=100"),
-                 closed_loop(sedc, PID(2.182, 35.81), t, label="tuned: kp=2.182, ki=35.81")]
-    fig = response_figure(responses, title="Table IV loops on the separately excited motor")
+    fig = response_figure(table_iv_loops(), title="Table IV loops on the separately excited motor")
     return save_figure(fig, out, "table_iv_steps")
 
 
 def _eq8_model():
-    from .data import load
-    from .identify import tfest
-
     data = load("datadriven_pmdc_id")
     return data, tfest(data, poles=2, zeros=0)
 
 
 def _eq6_vs_eq8(out: Path) -> list[Path]:
-    from .papers import eq6_vs_eq8
-
     return save_table(eq6_vs_eq8(_eq8_model()[1]), out, "eq6_vs_eq8",
                       "Identified model vs 1000/(s²+11s+1010) (eq. 8) and the paper's eq. 6")
 
 
 def _eq8_fit(out: Path) -> list[Path]:
-    from .identify import fit_percent
-    from .plots import figure
-
     data, model = _eq8_model()
     y_hat = model.simulate(data)
     fig, axes = figure(figsize=(8, 4))
@@ -132,10 +206,6 @@ def _eq8_fit(out: Path) -> list[Path]:
 
 
 def _leadscrew_table2(out: Path) -> list[Path]:
-    from .data import load
-    from .identify import fit_second_order_gn, narx
-    from .papers import leadscrew_table2
-
     s_est, s_val = load("leadscrew_random").split(0.7)
     table = leadscrew_table2(fit_second_order_gn(s_est), narx(s_est, ny=2, nu=2, degree=3),
                              s_val)
@@ -160,12 +230,6 @@ def _per_build(fn):
     return cached
 
 
-def _ms_metrics(m) -> dict[str, float]:
-    """Rise and settling time in ms and overshoot in % of step metrics ``m``, as table columns."""
-    return {"rise (ms)": 1e3 * m.rise_time, "settling (ms)": 1e3 * m.settling_time,
-            "overshoot (%)": m.overshoot}
-
-
 def _response_grid(columns: list[tuple[list, str]], suptitle: str | None = None, *,
                    y_label: str | None = None, u_label: str | None = None):
     """A figure with one :func:`~labkit.plots.response_figure` column per (responses, title).
@@ -173,8 +237,6 @@ def _response_grid(columns: list[tuple[list, str]], suptitle: str | None = None,
     ``y_label`` and ``u_label`` (with units) replace the responses' own axis labels, for
     plants given as bare transfer functions, whose responses only say "output y".
     """
-    from .plots import figure, response_figure
-
     fig, axes = figure(2, len(columns), figsize=(6.5 * len(columns), 5.5), sharex="col",
                        height_ratios=[2, 1])
     for j, (responses, title) in enumerate(columns):
@@ -188,21 +250,7 @@ def _response_grid(columns: list[tuple[list, str]], suptitle: str | None = None,
     return fig
 
 
-# Notebooks 04-06 use the data-driven paper's motor, 1000/(s² + 11s + 1010), with a 10 ms
-# measurement delay (5th-order Padé), so that Ziegler–Nichols has a Ku to work with.
 _SPEED, _VOLTS = "speed ω (rad/s)", "voltage u (V)"
-
-
-def _pmdc_motor():
-    from .models import DCMotor
-
-    return DCMotor.preset("datadriven_pmdc").speed_tf()
-
-
-def _pmdc_delayed():
-    import control as ct
-
-    return _pmdc_motor() * ct.tf(*ct.pade(0.01, 5))
 
 
 # --- notebook 04: Ziegler–Nichols -----------------------------------------------------------------
@@ -215,16 +263,12 @@ def _percent_off(value: float, reference: float | None) -> float:
 @_per_build
 def _ultimate_gains():
     """(Ku, Tu) of the motor from its model: with a 10 ms delay, and P sampled at 10 ms."""
-    from .tuning import ultimate_gain
-
-    G = _pmdc_motor()
+    G = DCMotor.preset("datadriven_pmdc").speed_tf()
     return ultimate_gain(G, delay=0.01), ultimate_gain(G, Ts=0.01)
 
 
 def _zn_ultimate(out: Path) -> list[Path]:
-    from .tuning import p_sweep, relay_test
-
-    G = _pmdc_motor()
+    G = DCMotor.preset("datadriven_pmdc").speed_tf()
     delayed, sampled = _ultimate_gains()
     sweep = p_sweep(G, np.round(np.linspace(0.5, 3.0, 11), 3), t=np.arange(600) * 0.01,
                     controller_ts=0.01)
@@ -241,28 +285,9 @@ def _zn_ultimate(out: Path) -> list[Path]:
                       "Ultimate gain and period of the motor: model vs P-sweep vs relay test")
 
 
-_RULE_NAMES = {"classic": "ZN classic", "paper": "ZN, GA paper's Table II",
-               "tyreus-luyben": "Tyreus–Luyben"}
-
-
 @_per_build
 def _zn_rule_runs():
-    """Table and unit-step runs (3 s) of each closed-loop rule's PI and PID on the delayed motor."""
-    from .sim import closed_loop
-
-    delayed, _ = _ultimate_gains()
-    plant, t = _pmdc_delayed(), np.linspace(0, 3, 3001)
-    rows, runs = [], []
-    for rule in ("classic", "paper", "tyreus-luyben"):
-        for kind in ("PI", "PID"):
-            g = delayed.ziegler_nichols(kind=kind, rule=rule)
-            resp = closed_loop(plant, g.pid(N=100.0), t, label=f"{_RULE_NAMES[rule]} {kind}")
-            m = resp.metrics()
-            runs.append(resp)
-            rows.append({"rule": rule, "kind": kind, "kp": g.kp, "ki": g.ki, "kd": g.kd,
-                         "overshoot (%)": m.overshoot, "settling (s)": m.settling_time,
-                         "IAE": m.iae})
-    return pd.DataFrame(rows).set_index(["rule", "kind"]), runs
+    return zn_rule_runs()
 
 
 def _zn_rules(out: Path) -> list[Path]:
@@ -273,24 +298,12 @@ def _zn_rules(out: Path) -> list[Path]:
 @_per_build
 def _open_loop_runs():
     """Table and runs (200 rad/s, 0.4 s) of the PIs tuned from the recorded step's curve."""
-    from .controllers import PID
-    from .data import load
-    from .models import DCMotor
-    from .sim import closed_loop
-    from .tuning import reaction_curve
-
     curve = reaction_curve(load("pmdc_step"))
-    rig, t = DCMotor.preset("lab_pmdc_12v"), np.arange(400) * 1e-3
-    rows, runs = {}, []
-    for name, g in {"open-loop ZN PI": curve.ziegler_nichols("PI"),
-                    "SIMC PI": curve.simc()}.items():
-        resp = closed_loop(rig, PID(g.kp, g.ki, Ts=1e-3, u_min=0.0, u_max=12.0), t, r=200.0,
-                           label=name)
-        runs.append(resp)
-        rows[name] = {"K (rad/s per V)": curve.K, "L (ms)": 1e3 * curve.L,
-                      "T (ms)": 1e3 * curve.T, "kp": g.kp, "ki": g.ki,
-                      **_ms_metrics(resp.metrics())}
-    return pd.DataFrame(rows).T.rename_axis("tuning"), runs
+    table, runs = reaction_curve_pis(curve)
+    table.insert(0, "T (ms)", 1e3 * curve.T)
+    table.insert(0, "L (ms)", 1e3 * curve.L)
+    table.insert(0, "K (rad/s per V)", curve.K)
+    return table, runs
 
 
 def _zn_open_loop(out: Path) -> list[Path]:
@@ -313,41 +326,28 @@ def _zn_steps(out: Path) -> list[Path]:
 @_per_build
 def _datadriven_ga():
     """labkit's GA on the data-driven paper's set-up (its population and generations)."""
-    from .papers import DATADRIVEN_GA_BOUNDS, datadriven_itae_objective
-    from .tuning import ga
-
-    return ga(datadriven_itae_objective(), DATADRIVEN_GA_BOUNDS, population=50,
-              generations=25, seed=1)
+    return ga(datadriven_itae_objective(), DATADRIVEN_GA_BOUNDS, **DATADRIVEN_GA)
 
 
 @_per_build
 def _table_iv_ga_run():
     """labkit's GA on the GA paper's PI/IAE problem (default 50 × 25)."""
-    from .papers import TABLE_IV_GA_BOUNDS, table_iv_ga_objective
-    from .tuning import ga
-
-    return ga(table_iv_ga_objective(), TABLE_IV_GA_BOUNDS, seed=3)
+    return ga(table_iv_ga_objective(), TABLE_IV_GA_BOUNDS, **TABLE_IV_GA)
 
 
 def _ga_datadriven(out: Path) -> list[Path]:
-    from .papers import datadriven_ga_table
-
     return save_table(datadriven_ga_table(_datadriven_ga().x), out, "ga_datadriven_tables5_7",
                       "Data-driven paper, Tables 5–7 (auto-tuned and GA-tuned PID): "
                       "paper vs labkit")
 
 
 def _ga_table_iv(out: Path) -> list[Path]:
-    from .papers import table_iv_ga
-
     return save_table(table_iv_ga(_table_iv_ga_run().x), out, "ga_table_iv_iae",
                       "GA paper, Table IV GA (IAE) row: paper vs its gains simulated vs "
                       "labkit's GA")
 
 
 def _ga_convergence(out: Path) -> list[Path]:
-    from .plots import figure
-
     fig, axes = figure(1, 2, figsize=(12, 4.5))
     for ax, res, title, cost in (
             (axes[0, 0], _datadriven_ga(), "data-driven motor, PID (N = 63 988)", "ITAE (s²)"),
@@ -360,44 +360,19 @@ def _ga_convergence(out: Path) -> list[Path]:
 
 # --- notebook 06: harmony search vs GA vs Ziegler–Nichols, eq. 20's β ----------------------------
 
-_HS_T = np.arange(2000) * 1e-3
-_HS_BOUNDS = ((0.0, 2.0), (0.0, 100.0), (0.0, 0.1))
-
-
-def _hs_template():
-    from .controllers import PID
-
-    return PID(0, 0, 0, N=100.0)
-
-
 @_per_build
 def _hs_and_ga():
-    """Harmony search and GA minimising ITAE on the delayed motor, on about the same budget."""
-    from .tuning import ga, harmony_search, pid_objective
-
-    itae = pid_objective(_pmdc_delayed(), _HS_T, cost="itae", template=_hs_template())
-    hs = harmony_search(itae, _HS_BOUNDS, memory_size=10, improvisations=1240, seed=4)
-    return hs, ga(itae, _HS_BOUNDS, population=50, generations=24, seed=4)
+    return hs_and_ga()
 
 
 @_per_build
 def _hs_ga_zn_runs():
     """Table and unit-step runs of the ZN, GA and HS tunings of the delayed motor."""
-    from .sim import closed_loop
-
     hs, gen = _hs_and_ga()
     zn = _ultimate_gains()[0].ziegler_nichols("PID")
-    candidates = {"Ziegler–Nichols PID": (np.array([zn.kp, zn.ki, zn.kd]), 1),
-                  "genetic algorithm": (gen.x, gen.evaluations),
-                  "harmony search": (hs.x, hs.evaluations)}
-    rows, runs = {}, []
-    for name, (x, evaluations) in candidates.items():
-        resp = closed_loop(_pmdc_delayed(), _hs_template().with_gains(*x), _HS_T, label=name)
-        m = resp.metrics()
-        runs.append(resp)
-        rows[name] = {"kp": x[0], "ki": x[1], "kd": x[2], **_ms_metrics(m), "ITAE": m.itae,
-                      "simulations": evaluations}
-    return pd.DataFrame(rows).T.rename_axis("tuning"), runs
+    return tunings_table({"Ziegler–Nichols PID": ((zn.kp, zn.ki, zn.kd), 1),
+                          "genetic algorithm": (gen.x, gen.evaluations),
+                          "harmony search": (hs.x, hs.evaluations)})
 
 
 def _hs_ga_zn(out: Path) -> list[Path]:
@@ -413,8 +388,6 @@ def _hs_ga_zn_steps(out: Path) -> list[Path]:
 
 
 def _hs_convergence(out: Path) -> list[Path]:
-    from .plots import figure
-
     fig, axes = figure(figsize=(8, 4.5))
     ax = axes[0, 0]
     # Best so far only: the medians include the huge finite penalty of unstable candidates.
@@ -426,25 +399,9 @@ def _hs_convergence(out: Path) -> list[Path]:
     return save_figure(fig, out, "hs_ga_convergence")
 
 
-_BETAS = np.round(np.linspace(0.1, 0.9, 9), 2)
-
-
 @_per_build
 def _beta_table() -> pd.DataFrame:
-    """One harmony search per β of eq. 20, and its optimum's step metrics (times in ms)."""
-    from .sim import closed_loop
-    from .tuning import eq20_score, harmony_search, pid_objective
-
-    rows = {}
-    for beta in _BETAS:
-        objective = pid_objective(_pmdc_delayed(), _HS_T, cost="eq20", beta=beta,
-                                  template=_hs_template())
-        res = harmony_search(objective, _HS_BOUNDS, memory_size=10, improvisations=1240, seed=5)
-        m = closed_loop(_pmdc_delayed(), _hs_template().with_gains(*res.x), _HS_T).metrics()
-        rows[float(beta)] = {"kp": res.x[0], "ki": res.x[1], "kd": res.x[2], **_ms_metrics(m),
-                             "ts − tr (ms)": 1e3 * (m.settling_time - m.rise_time),
-                             "f (eq. 20)": eq20_score(m, beta)}
-    return pd.DataFrame(rows).T.rename_axis("β")
+    return beta_table(beta_sweep())
 
 
 def _eq20_beta(out: Path) -> list[Path]:
@@ -453,8 +410,6 @@ def _eq20_beta(out: Path) -> list[Path]:
 
 
 def _eq20_beta_figure(out: Path) -> list[Path]:
-    from .plots import figure
-
     table = _beta_table()
     fig, axes = figure(2, 1, figsize=(8, 5.5), sharex=True)
     top, bottom = axes[0, 0], axes[1, 0]
@@ -471,12 +426,7 @@ def _eq20_beta_figure(out: Path) -> list[Path]:
 
 # --- notebook 07: NPID vs PID cascades on the lead-screw table --------------------------------
 
-_SERVO_T = np.arange(0, 4.0, 1e-3)
 _SEQUENCE_T = np.arange(0, 12.0, 1e-3)
-# Notebook 07 improvises 400 harmonies in batches of 10 (its default); the report uses batches
-# of 100, the same 410 simulations in 5 calls of the batched simulator instead of 41, which
-# keeps `make report` fast: the cascade simulator's cost is per call, not per candidate.
-_CASCADE_HS = {"memory_size": 10, "improvisations": 400, "batch": 100, "seed": 7}
 
 
 @_per_build
@@ -487,21 +437,12 @@ def _cascades():
     amplifies rounding differences, so a row of a batched run is not bit-for-bit the
     same as a single run.
     """
-    from .cascade import cascade_objective, default_template, simulate_cascade
-    from .models import LeadScrewServo
-    from .papers import sequence_reference, table3_cascades
-    from .tuning import harmony_search
-
     servo = LeadScrewServo()
-    tuned = {}
-    for kind in ("PID", "NPID"):
-        objective = cascade_objective(servo, _SERVO_T, 7.0, cost="eq20", beta=0.7, kind=kind)
-        res = harmony_search(objective, objective.bounds, **_CASCADE_HS)
-        tuned[kind] = default_template(kind).with_params(res.x)
+    tuned = tuned_cascades()
     runs = {f"{kind}, labkit HS": (kind, c) for kind, c in tuned.items()}
     runs.update({f"{kind}, paper's Table 3 gains": (kind, c)
                  for kind, c in table3_cascades().items()})
-    steps = {name: (kind, simulate_cascade(servo, c, _SERVO_T, 7.0, label=name))
+    steps = {name: (kind, simulate_cascade(servo, c, CASCADE_T, 7.0, label=name))
              for name, (kind, c) in runs.items()}
     r_seq = sequence_reference(_SEQUENCE_T)
     sequence = {kind: simulate_cascade(servo, c, _SEQUENCE_T, r_seq, label=kind)
@@ -510,8 +451,6 @@ def _cascades():
 
 
 def _npid_table4(out: Path) -> list[Path]:
-    from .papers import leadscrew_table4
-
     steps, sequence = _cascades()
     return save_table(leadscrew_table4(steps, (sequence["PID"], sequence["NPID"])), out,
                       "npid_table4", "NPID paper, Table 4 and the \"40 % faster\" claim: "
@@ -519,8 +458,6 @@ def _npid_table4(out: Path) -> list[Path]:
 
 
 def _npid_sequence(out: Path) -> list[Path]:
-    from .papers import SEQUENCE_STEPS, move_settling_times
-
     sequence = _cascades()[1]
     before = [0.0] + [level for _, level in SEQUENCE_STEPS[:-1]]
     moves = [f"{a:g} → {b:g} in" for a, (_, b) in zip(before, SEQUENCE_STEPS, strict=True)]
@@ -549,37 +486,19 @@ def _npid_responses(out: Path) -> list[Path]:
 
 # --- notebook 08: IMC against friction --------------------------------------------------------
 
-_SLIDE_RATE = 3300  # simulation grid (Hz): 10 steps per 330 Hz controller tick
-_LOAD_AT, _LOAD_TORQUE = 0.5, 0.05  # the load step: time (s) and torque (N·m)
-_SMALL_STEP = 1e-4  # the prerolling step: 0.1 mrad of roller angle (rad)
-
-
 @_per_build
 def _slide_runs():
     """The slide under PID alone and PID + IMC: the load step (2 s) and the small step (1.5 s)."""
-    from .imc import IMC, LinearSlide, simulate_slide
-
-    slide = LinearSlide()
-    controllers = {"PID alone": IMC(J=slide.J, Km=slide.Km, enabled=False),
-                   "PID + IMC": IMC(J=slide.J, Km=slide.Km, enabled=True)}
-    t_load = np.arange(0, 2.0, 1 / _SLIDE_RATE)
-    load = np.where(t_load >= _LOAD_AT, _LOAD_TORQUE, 0.0)
-    t_step = np.arange(0, 1.5, 1 / _SLIDE_RATE)
-    step = np.full(t_step.size, _SMALL_STEP)
-    loads = {n: simulate_slide(slide, c, t_load, 0.0, disturbance=load, label=n)
-             for n, c in controllers.items()}
-    steps = {n: simulate_slide(slide, c, t_step, step, label=n) for n, c in controllers.items()}
-    return loads, steps
+    return slide_load_runs(), slide_step_runs()
 
 
 def _imc_friction(out: Path) -> list[Path]:
     loads, steps = _slide_runs()
+    recovery = load_recovery_table(loads)
     rows = {}
-    for name, resp in loads.items():
+    for name in loads:
         m = steps[name].metrics(settling_band=0.05)
-        rows[name] = {"load: peak error (µrad)": 1e6 * np.max(np.abs(resp.y[resp.t >= _LOAD_AT])),
-                      "load: recovery to ±20 µrad (s)": resp.recovery_time(after=_LOAD_AT),
-                      "load: final torque estimate (N·m)": resp.tau_hat[-1],
+        rows[name] = {**{f"load: {k}": v for k, v in recovery.loc[name].items()},
                       "step: rise (ms)": 1e3 * m.rise_time,
                       "step: settling to 5 % (s)": m.settling_time,
                       "step: overshoot (%)": m.overshoot}
@@ -589,8 +508,6 @@ def _imc_friction(out: Path) -> list[Path]:
 
 
 def _imc_prerolling(out: Path) -> list[Path]:
-    from .papers import imc_prerolling_table
-
     steps = _slide_runs()[1]
     return save_table(imc_prerolling_table(steps["PID alone"], steps["PID + IMC"]), out,
                       "imc_prerolling_paper",
@@ -599,25 +516,23 @@ def _imc_prerolling(out: Path) -> list[Path]:
 
 
 def _imc_figure(out: Path) -> list[Path]:
-    from .plots import figure
-
     loads, steps = _slide_runs()
     fig, axes = figure(2, 2, figsize=(13, 6), sharex="col")
     for name, resp in loads.items():
         axes[0, 0].plot(resp.t, 1e6 * resp.y, label=name)
         axes[1, 0].plot(resp.t, resp.tau_hat, label=f"{name}: IMC estimate τ̂")
     t = next(iter(loads.values())).t
-    axes[1, 0].plot(t, np.where(t >= _LOAD_AT, _LOAD_TORQUE, 0.0), "k--", lw=1,
+    axes[1, 0].plot(t, np.where(t >= LOAD_AT, LOAD_TORQUE, 0.0), "k--", lw=1,
                     label="actual load torque")
     for name, resp in steps.items():
         axes[0, 1].plot(resp.t, 1e6 * resp.y, label=name)
         axes[1, 1].plot(resp.t, resp.u, label=name)
-    axes[0, 1].axhline(1e6 * _SMALL_STEP, color="k", ls="--", lw=1, label="reference r")
+    axes[0, 1].axhline(1e6 * SMALL_STEP, color="k", ls="--", lw=1, label="reference r")
     axes[0, 0].set(ylabel="position error (µrad)",
-                   title=f"a {_LOAD_TORQUE:g} N·m load appears at {_LOAD_AT:g} s")
+                   title=f"a {LOAD_TORQUE:g} N·m load appears at {LOAD_AT:g} s")
     axes[1, 0].set(xlabel="time t (s)", ylabel="torque (N·m)")
     axes[0, 1].set(ylabel="position θ (µrad)",
-                   title=f"a {1e6 * _SMALL_STEP:g} µrad step inside the prerolling regime")
+                   title=f"a {1e6 * SMALL_STEP:g} µrad step inside the prerolling regime")
     axes[1, 1].set(xlabel="time t (s)", ylabel="current i (A)")
     for ax in axes.flat:
         ax.legend(loc="best", fontsize=9)
@@ -633,8 +548,6 @@ _DATASET_NOTEBOOK = {"datadriven_pmdc_id": "02_first_principles_vs_data.ipynb",
 
 def _dataset_item(name: str) -> Item:
     def make(out: Path) -> list[Path]:
-        from .data import load
-
         return save_figure(load(name).plot(), out, f"dataset_{name}")
 
     return Item(f"dataset_{name}", _DATASET_NOTEBOOK.get(name, "—"),
@@ -718,9 +631,15 @@ def _tuning_items() -> list[Item]:
     ]
 
 
-def _items() -> list[Item]:
-    from .data import DATA_DIR
+def items() -> list[Item]:
+    """Every report item, in report order: the papers' tables and figures, then one figure per
+    recording in ``data/`` (listed when called, so a recording added later is in the report).
 
+    Returns
+    -------
+    list of Item
+        Each with its name, notebook, description and the function that writes its files.
+    """
     items = [
         Item("table_iv_sedc", "01_first_principles.ipynb",
              "Table IV of the GA paper (rise, settling, overshoot, peak): paper vs labkit",
@@ -741,20 +660,17 @@ def _items() -> list[Item]:
     return items + [_dataset_item(n) for n in names]
 
 
-ITEMS = _items()
-"""Every report item, in report order."""
-
-
 def _select(only: Iterable[str] | None) -> list[Item]:
+    every = items()
     if only is None:
-        return list(ITEMS)
+        return every
     wanted = list(dict.fromkeys(only))
-    known = {item.name for item in ITEMS}
+    known = {item.name for item in every}
     unknown = [n for n in wanted if n not in known]
     if unknown:
         raise ValueError(f"no report item {', '.join(map(repr, unknown))}; "
                          f"known: {', '.join(sorted(known))}")
-    return [item for item in ITEMS if item.name in wanted]
+    return [item for item in every if item.name in wanted]
 
 
 def _readme(out: Path, written: list[tuple[Item, list[Path]]], partial: bool) -> Path:
@@ -782,15 +698,18 @@ def build(out_dir, *, only: Iterable[str] | None = None) -> list[Path]:
     out_dir : path
         Output folder (made if missing).
     only : iterable of str, optional
-        Build just these items (names from :data:`ITEMS`); all by default.
+        Build just these items (names from :func:`items`); all by default.
+
+    Returns
+    -------
+    list of pathlib.Path
+        Every file written, in item order, then the ``README.md`` that lists them.
 
     Raises
     ------
     ValueError
         If ``only`` names an unknown item.
     """
-    from .plots import STYLE
-
     selected = _select(only)
     for cached in _PER_BUILD:  # every build recomputes: nothing carries over between builds
         cached.cache_clear()

@@ -36,8 +36,10 @@ import resource
 import select
 import shutil
 import signal
+import stat
 import subprocess
 import sys
+import sysconfig
 import threading
 import time
 from dataclasses import dataclass
@@ -114,12 +116,36 @@ class Outcome:
 
 
 def protection_available() -> str:
-    """The protection :func:`run` will use here (see :attr:`Outcome.protection`)."""
+    """The protection :func:`run` will use here (see :attr:`Outcome.protection`).
+
+    Returns
+    -------
+    str
+        ``"bubblewrap"`` (bwrap is installed and can make its namespaces here), else
+        ``"separate user + rlimits"`` when running as root and ``nobody`` can start this
+        Python, else ``"rlimits only"`` (the gradebook's protection column says which).
+    """
     if shutil.which("bwrap") and _bwrap_works():
         return "bubblewrap"
-    if os.geteuid() == 0:
+    if os.geteuid() == 0 and _python_runs_as_another_user():
         return "separate user + rlimits"
     return "rlimits only"
+
+
+def _python_runs_as_another_user() -> bool:
+    """Whether ``nobody`` can start this Python: its interpreter and standard library lie on
+    paths that others may enter and read (not under root's private home, e.g. pyenv's)."""
+    def open_to_others(path: Path, mode: int) -> bool:
+        try:
+            real = path.resolve()
+            return all(d.stat().st_mode & stat.S_IXOTH for d in real.parents) and \
+                bool(real.stat().st_mode & mode)
+        except OSError:
+            return False
+
+    stdlib = Path(sysconfig.get_paths()["stdlib"])
+    return open_to_others(Path(sys.executable), stat.S_IXOTH) and \
+        open_to_others(stdlib / "os.py", stat.S_IROTH)
 
 
 _BWRAP_OK: bool | None = None
@@ -284,7 +310,32 @@ def run(argv: list[str], *, workdir: Path, readable=(), limits: Limits = Limits(
 def outcome(code: int, out: bytes, err: bytes, stopped: str | None, cpu: float,
             limits: Limits, protection: str) -> Outcome:
     """The :class:`Outcome` of a run that ended with status ``code``: says it was the CPU or
-    the memory limit where the status and standard error show it."""
+    the memory limit where the status and standard error show it.
+
+    Parameters
+    ----------
+    code : int
+        Exit status (negative: killed by that signal; 128 + n: bwrap's child killed by n).
+    out : bytes
+        Standard output read.
+    err : bytes
+        Tail of standard error.
+    stopped : str or None
+        Why the watcher stopped the run, or None.
+    cpu : float
+        CPU seconds the run used.
+    limits : Limits
+        The run's limits, for the messages.
+    protection : str
+        The protection that applied (see :attr:`Outcome.protection`).
+
+    Returns
+    -------
+    Outcome
+        With ``stopped`` set to the CPU limit (killed, with at least 90 % of
+        ``limits.cpu_seconds`` used) or the memory limit (a failed run whose standard error
+        shows an allocation failure) when no other reason was given.
+    """
     killed = code in (-signal.SIGXCPU, -signal.SIGKILL, 128 + signal.SIGKILL,
                       128 + signal.SIGXCPU)  # bwrap passes its child's signal as 128 + n
     if stopped is None and killed and cpu >= limits.cpu_seconds * 0.9:
@@ -373,11 +424,32 @@ class Server:
         return self.proc.poll() is None
 
     def stderr_text(self) -> str:
+        """The server's standard error so far.
+
+        Returns
+        -------
+        str
+            Its last 4000 characters (decoded as UTF-8, bad bytes replaced).
+        """
         return self._err.decode("utf-8", "replace")[-4000:]
 
     def request(self, message: dict, timeout: float) -> dict | None:
         """Send ``message``; its answer, or None (the server died, or did not answer within
-        ``timeout`` s and was killed)."""
+        ``timeout`` s and was killed).
+
+        Parameters
+        ----------
+        message : dict
+            The request, sent as one JSON line.
+        timeout : float
+            Seconds (wall clock) to wait for the answer; then the whole sandbox is killed
+            (and ``timed_out`` set).
+
+        Returns
+        -------
+        dict or None
+            The first JSON object line it answers (other lines are skipped), or None.
+        """
         import json
         import queue
 
@@ -526,7 +598,13 @@ _TICK = os.sysconf("SC_CLK_TCK")
 
 def process_table() -> dict[int, tuple[int, float]]:
     """``{pid: (parent pid, CPU seconds so far)}`` of every process this one can see in
-    /proc (utime + stime)."""
+    /proc (utime + stime).
+
+    Returns
+    -------
+    dict of int to (int, float)
+        Empty if /proc cannot be read; processes that end while it is read are left out.
+    """
     table = {}
     try:
         names = os.listdir("/proc")
@@ -545,7 +623,20 @@ def process_table() -> dict[int, tuple[int, float]]:
 
 
 def descendants(root: int, table: dict[int, tuple[int, float]]) -> set[int]:
-    """``root`` and every process below it in ``table`` (:func:`process_table`)."""
+    """``root`` and every process below it in ``table`` (:func:`process_table`).
+
+    Parameters
+    ----------
+    root : int
+        Process id of the tree's top.
+    table : dict of int to (int, float)
+        ``{pid: (parent pid, CPU seconds)}``, as :func:`process_table` gives it.
+
+    Returns
+    -------
+    set of int
+        ``root`` (even if not in ``table``) and its descendants' pids.
+    """
     inside = {root}
     changed = True
     while changed:

@@ -80,6 +80,21 @@ class Tachometer:
         """Reported speed (rad/s) at times ``t`` for true speed ``omega`` (rad/s).
 
         The RC filter is discretised exactly for a signal held between samples.
+
+        Parameters
+        ----------
+        t : array_like, shape (n,)
+            Uniformly spaced sample times (s).
+        omega : float or array_like, shape (n,)
+            True speed (rad/s) at those times.
+        rng : numpy.random.Generator
+            Draws the ADC input noise (seed it for a repeatable reading).
+
+        Returns
+        -------
+        numpy.ndarray, shape (n,)
+            Reported speed (rad/s), in steps of :attr:`resolution` and clipped to the
+            measuring range (0 to full scale, or ± full scale if ``bidirectional``).
         """
         t = check.time_vector(t)
         dt = check.uniform_step(t)
@@ -121,15 +136,55 @@ class Encoder:
                              f"got {self.counts_per_rev!r}")
 
     def counts(self, theta) -> np.ndarray:
-        """Counter value for shaft angle ``theta`` (rad), starting from 0."""
+        """Counter value for shaft angle ``theta`` (rad), starting from 0.
+
+        Parameters
+        ----------
+        theta : float or array_like
+            Shaft angle (rad) from the position where the counter was zeroed.
+
+        Returns
+        -------
+        numpy.ndarray of int64
+            floor(θ/2π × ``counts_per_rev``), same shape as ``theta``.
+        """
         theta = np.asarray(theta, dtype=float)
         return np.floor(theta / (2 * math.pi) * self.counts_per_rev + 1e-9).astype(np.int64)
 
     def angle(self, counts) -> np.ndarray:
-        """Angle (rad) that a count represents."""
+        """Angle (rad) that a count represents.
+
+        Parameters
+        ----------
+        counts : int or array_like
+            Counter values.
+
+        Returns
+        -------
+        numpy.ndarray
+            The angles (rad), same shape as ``counts``.
+        """
         return np.asarray(counts, dtype=float) * 2 * math.pi / self.counts_per_rev
 
     def speed(self, counts, dt: float) -> np.ndarray:
-        """Speed estimate (rad/s) from count differences over each sample (first sample 0)."""
+        """Speed estimate (rad/s) from count differences over each sample (first sample 0).
+
+        Parameters
+        ----------
+        counts : array_like, shape (n,)
+            Counter values at successive samples.
+        dt : float
+            Sample time (s), > 0.
+
+        Returns
+        -------
+        numpy.ndarray, shape (n,)
+            Backward-difference speed (rad/s); the first value is 0.
+
+        Raises
+        ------
+        ValueError
+            If ``dt`` is not a finite number > 0.
+        """
         d = np.diff(np.asarray(counts, dtype=float), prepend=counts[0])
         return d * 2 * math.pi / self.counts_per_rev / check.positive("dt", dt)

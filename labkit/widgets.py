@@ -72,11 +72,33 @@ class Dashboard(ABC):
         self.status.add_class("labkit-status")
 
     def values(self) -> dict:
-        """Current value of every control."""
+        """Current value of every control.
+
+        Returns
+        -------
+        dict
+            Control name → its widget's ``value``.
+        """
         return {name: c.value for name, c in self.controls.items()}
 
     def update(self, **changes) -> float:
-        """Set controls, redraw once, and return the seconds it took (simulate + render)."""
+        """Set controls, redraw once, and return the seconds it took (simulate + render).
+
+        Parameters
+        ----------
+        **changes
+            New values by control name; setting them does not trigger extra redraws.
+
+        Returns
+        -------
+        float
+            Wall-clock time of the whole step (s).
+
+        Raises
+        ------
+        KeyError
+            If a name is not one of the controls.
+        """
         start = time.perf_counter()
         self._setting = True
         try:
@@ -97,6 +119,20 @@ class Dashboard(ABC):
         span) on each side, so a slider drag rescales rarely: a rescale redraws
         that axes' ticks and labels on the next render, a normal step only the
         moving artists.
+
+        Parameters
+        ----------
+        ax : matplotlib.axes.Axes
+            An axes of this dashboard's figure.
+        axis : {"x", "y"}
+            Which axis to keep the data in.
+        lo, hi : float
+            Data range to keep in view (data units); if either is not finite, nothing changes.
+        fill : float
+            Smallest fraction of the view the data may fill before the view shrinks.
+        headroom : float
+            Margin left beyond ``lo`` and ``hi`` on a rescale, as a fraction of ``hi - lo``
+            (a side at or across zero gets 5 % instead).
         """
         if not (np.isfinite(lo) and np.isfinite(hi)):
             return
@@ -115,11 +151,22 @@ class Dashboard(ABC):
         """Mark ``ax``'s static part (limits, ticks, labels, title) as changed.
 
         The next render redraws that axes only, not the whole figure.
+
+        Parameters
+        ----------
+        ax : matplotlib.axes.Axes
+            An axes of this dashboard's figure.
         """
         self._stale_axes.add(ax)
 
     def render(self) -> bytes:
-        """The figure as PNG bytes (blitted when the static part is unchanged)."""
+        """The figure as PNG bytes (blitted when the static part is unchanged).
+
+        Returns
+        -------
+        bytes
+            A PNG image of the figure at :attr:`dpi` dots per inch.
+        """
         if self._canvas is None:
             self.fig.set_dpi(self.dpi)
             self._canvas = FigureCanvasAgg(self.fig)
@@ -161,7 +208,13 @@ class Dashboard(ABC):
 
     @abstractmethod
     def redraw(self, **values) -> None:
-        """Move the artists for these control values (each dashboard says how)."""
+        """Move the artists for these control values (each dashboard says how).
+
+        Parameters
+        ----------
+        **values
+            The current value of every control, by name (as :meth:`values` gives them).
+        """
 
     def _on_change(self, _change) -> None:
         if not self._setting:
@@ -258,7 +311,19 @@ class MotorDashboard(Dashboard):
 
     # -- the model ------------------------------------------------------------
     def motor_for(self, R, L, J, b, K) -> DCMotor:
-        """The nominal motor with slider values (Kb follows K, as for an ideal machine)."""
+        """The nominal motor with slider values (Kb follows K, as for an ideal machine).
+
+        Parameters
+        ----------
+        R, L, J, b, K : float
+            Armature resistance (Ω), inductance (H), inertia (kg·m²), viscous friction
+            (N·m·s/rad) and torque constant (N·m/A).
+
+        Returns
+        -------
+        DCMotor
+            The linear nominal motor with these parameters and ``Kb = K``.
+        """
         return replace(self.nominal, R=R, L=L, J=J, b=b, K=K, Kb=K)
 
     def _simulate(self, motor: DCMotor, mode: str, kp: float, ki: float) -> Response:
@@ -278,6 +343,17 @@ class MotorDashboard(Dashboard):
 
     # -- drawing ---------------------------------------------------------------
     def redraw(self, R, L, J, b, K, mode, kp, ki) -> None:
+        """Simulate the slider motor and the nominal one; move the lines, poles and limits.
+
+        Parameters
+        ----------
+        R, L, J, b, K : float
+            Motor parameters from the sliders, as for :meth:`motor_for`.
+        mode : {"open loop", "P", "PI"}
+            The controller: none (a 1 V step), P or PI (a unit speed-reference step).
+        kp, ki : float
+            Gains (V·s/rad and V/rad); ``ki`` is used only in ``"PI"`` mode.
+        """
         motor = self.motor_for(R, L, J, b, K)
         resp = self._simulate(motor, mode, kp, ki)
         ref = self._simulate(self.nominal, mode, kp, ki)
@@ -346,8 +422,20 @@ class ResponseDashboard(Dashboard):
 
     Examples
     --------
-    >>> kp = ipywidgets.FloatSlider(value=1, min=0, max=5)               # doctest: +SKIP
-    >>> ResponseDashboard({"kp": kp}, lambda kp: closed_loop(G, PID(kp, Ts=0.01), t))
+    A P controller sampled at 10 ms on the data-driven paper's motor:
+
+    >>> import ipywidgets
+    >>> import numpy as np
+    >>> motor = DCMotor.preset("datadriven_pmdc")
+    >>> t = np.linspace(0.0, 2.0, 201)
+    >>> kp = ipywidgets.FloatSlider(value=1, min=0, max=5)
+    >>> dash = ResponseDashboard({"kp": kp}, lambda kp: closed_loop(motor, PID(kp, Ts=0.01), t))
+    >>> seconds = dash.update(kp=0.5)                  # what one slider step does
+    >>> dash.response.stable, round(float(dash.response.y[-1]), 2)
+    (True, 0.33)
+    >>> dash                                           # doctest: +SKIP
+
+    In a notebook, the last line shows the slider, the figure and the metrics.
     """
 
     def __init__(self, controls: dict, simulate, *, reference: Response | None = None,
@@ -381,6 +469,14 @@ class ResponseDashboard(Dashboard):
         return (out, "") if isinstance(out, Response) else (out[0], out[1])
 
     def redraw(self, **values) -> None:
+        """Run ``simulate`` for these values; redraw the response, limits and metrics.
+
+        Parameters
+        ----------
+        **values
+            The control values by name, passed on to ``simulate``. The response is kept
+            as ``self.response``.
+        """
         resp, note = self._run(**values)
         self.response = resp
         self.line_y.set_data(resp.t, resp.y)
@@ -461,6 +557,13 @@ class LivePlot(Dashboard):
         self.update()
 
     def redraw(self, **_values) -> None:
+        """Draw every sample received so far (nothing before the first one).
+
+        Parameters
+        ----------
+        **_values
+            Ignored: a live plot has no controls.
+        """
         if not self.count:
             return
         self.draws += 1

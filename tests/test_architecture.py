@@ -119,4 +119,38 @@ def test_the_checker_sees_a_lazy_import():
     """The graph reads imports inside functions too (the old lazy cycle hid in one)."""
     lazy = [(name, target) for name, imports in GRAPH.items()
             for target, at_top, _ in imports if not at_top]
-    assert ("labkit.sim", PLOTS) in lazy
+    assert ("labkit.sim.loop", PLOTS) in lazy
+
+
+def test_no_module_reaches_into_another_packages_private_names():
+    """``from labkit.x import _name`` only inside one package: a private name is not an API."""
+
+    def unit(module: str) -> str:
+        path = MODULES[module]
+        return module if path.name == "__init__.py" else module.rsplit(".", 1)[0]
+
+    private = []
+    for name, path in MODULES.items():
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        for node in ast.walk(tree):
+            if not isinstance(node, ast.ImportFrom) or node.module == "__future__":
+                continue
+            for target, _, line in _imports(name, path):
+                if line != node.lineno or target not in MODULES:
+                    continue
+                names = [a.name for a in node.names if a.name.startswith("_")
+                         and f"{target}.{a.name}" not in MODULES]
+                if names and unit(target) != unit(name) and \
+                        not target.rsplit(".", 1)[-1].startswith("_"):
+                    private.append(f"{path.relative_to(ROOT)}:{line} imports {names} "
+                                   f"from {target}")
+    assert not private, "private names imported across packages:\n" + "\n".join(private)
+
+
+def test_every_labkit_import_names_a_module_that_exists():
+    """A relative import one dot short (``from .plots`` inside ``labkit.sim``) fails here,
+    not first in the one function that runs it."""
+    missing = [f"{MODULES[name].relative_to(ROOT)}:{line} imports {target}"
+               for name, imports in GRAPH.items() for target, _, line in imports
+               if target not in MODULES]
+    assert not missing, "imports of modules that do not exist:\n" + "\n".join(missing)

@@ -126,7 +126,7 @@ def test_notebook_01_slider_redraws_the_motor_dashboard(page, lab):
 
 def test_notebook_05_button_reruns_the_ga_and_redraws(page, lab):
     _run_notebook(page, lab, browser.NOTEBOOKS / "05_genetic_algorithm.ipynb")
-    button = page.locator("button.labkit-next-seed")
+    button = page.locator("button", has_text="run again, next seed")
     output = page.locator(".jp-OutputArea-output").filter(has=button)
     dashboard = output.locator(".labkit-dashboard")
     button.scroll_into_view_if_needed()

@@ -13,7 +13,7 @@ from labkit.cascade import (
     simulate_cascade,
     simulate_cascade_batch,
 )
-from labkit.controllers import NPID, PID, pid_update
+from labkit.controllers import NPID, PID
 from labkit.models.leadscrew import INCH, LeadScrewServo
 from labkit.tuning import UNSETTLED_COST, UNSTABLE_COST, harmony_search
 
@@ -77,7 +77,7 @@ def test_batched_rows_equal_single_runs():
 
 
 def test_npid_cascade_with_zero_weights_equals_a_pid_cascade_by_hand():
-    """NPID cascade, w = 0 == a PD–PID cascade stepped with pid_update in a plain loop."""
+    """NPID cascade, w = 0 == a PD–PID cascade stepped with the PIDs' laws in a plain loop."""
     t = T[:1200]
     gains = [8.0, 0.03, 1.5, 15.0, 0.002]
     pid_c = _template("PID").with_params(gains)
@@ -91,14 +91,13 @@ def test_npid_cascade_with_zero_weights_equals_a_pid_cascade_by_hand():
     motor, ratio = SERVO.as_motor(), SERVO.screw_ratio / INCH
     step = motor.discretize(TS)
     o, i = pid_c.outer, pid_c.inner
-    (oa, oc), (ia, ic) = o.discretization(), i.discretization()
-    so, si = o.initial_state(), i.initial_state()
+    lo, li = o.law(), i.law()
     x, stuck, table, half = np.zeros((1, 3)), np.array([True]), 0.0, SERVO.backlash / INCH / 2
     y = np.empty(t.size)
     for k in range(t.size):
         y[k] = table
-        vref = pid_update(so, 7.0 - table, o.kp, 0.0, TS, oa, oc, o.u_min, o.u_max)
-        u = pid_update(si, vref - x[0, 1] * ratio, i.kp, i.ki, TS, ia, ic, i.u_min, i.u_max)
+        vref = lo.update(7.0 - table)
+        u = li.update(vref - x[0, 1] * ratio)
         x, stuck = step.step(x, motor.drive(np.atleast_1d(u)), stuck)
         table = min(max(table, x[0, 2] * ratio - half), x[0, 2] * ratio + half)
     np.testing.assert_allclose(got_p.y, y, rtol=1e-12, atol=1e-12)
@@ -163,7 +162,8 @@ def test_objective_ranks_every_row_with_finite_costs():
     servo = LeadScrewServo(u_max=1e12)
     tpl = Cascade(PID(0.0, Ts=TS), PID(0.0, Ts=TS))
     f = cascade_objective(servo, T, 7.0, template=tpl)
-    cost, status, _ = f.evaluate([GAINS, [0.0] * 5, [-50.0, 0.0, 50.0, 0.0, 0.0]])
+    ev = f.evaluate([GAINS, [0.0] * 5, [-50.0, 0.0, 50.0, 0.0, 0.0]])
+    cost, status = ev.cost, ev.status
     assert status.tolist() == ["ok", "unsettled", "unstable"]
     assert np.all(np.isfinite(cost))
     assert cost[0] < 10 < UNSETTLED_COST <= cost[1] < UNSTABLE_COST <= cost[2]

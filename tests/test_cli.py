@@ -30,3 +30,31 @@ def test_a_missing_port_is_one_clear_line(capsys):
     assert main(["rig", "check", "--port", "/dev/no-such-rig"]) == 1
     err = capsys.readouterr().err
     assert "/dev/no-such-rig" in err and "Traceback" not in err
+
+
+def test_ctrl_c_during_a_recording_is_one_line_and_keeps_the_samples(tmp_path):
+    """A student stops `labkit rig record` with Ctrl-C: no traceback, exit 130, the samples
+    recorded so far are a loadable dataset."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "long.csv"
+    proc = subprocess.Popen([sys.executable, "-m", "labkit.cli", "rig", "record", "step",
+                             "--out", str(out), "--duration", "60"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and proc.poll() is None:
+            if out.exists() and out.read_text().count("\n") > 200:   # samples are arriving
+                break
+            time.sleep(0.1)
+        assert proc.poll() is None, proc.communicate()
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and "interrupted" in err and str(out) in err
+    assert len(load(out)) > 100

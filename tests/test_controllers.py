@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from labkit.controllers import PID, PIDState, pid_update
+from labkit.controllers import PID, PIDState
 
 FREQS = np.array([0.01, 0.3, 1.0, 7.0, 50.0, 400.0, 3e3, 1e5])
 
@@ -147,13 +147,11 @@ def _reference_law(errors, kp, ki, kd, ts, n=None, u_min=None, u_max=None,
 
 
 def _run_law(pid: PID, errors, shape=()):
-    a, c = pid.discretization()
-    state = pid.initial_state(shape)
+    law = pid.law(shape=shape)
     out, integrals = [], []
     for e in errors:
-        out.append(pid_update(state, np.broadcast_to(e, shape).astype(float), pid.kp, pid.ki,
-                              pid.Ts, a, c, pid.u_min, pid.u_max, pid.anti_windup))
-        integrals.append(np.copy(state.integral))
+        out.append(law.update(np.broadcast_to(e, shape)))
+        integrals.append(np.copy(law.state.integral))
     return np.array(out), np.array(integrals)
 
 
@@ -240,10 +238,10 @@ def test_clamp_holds_integrator_while_saturated_by_hand():
 def test_clamp_integrates_when_error_pulls_out_of_saturation():
     # Saturated high but the error is negative: integrating helps leave saturation.
     pid = PID(1.0, 10.0, Ts=0.1, u_max=1.0)
-    state = PIDState(np.array(5.0), np.array(0.0), np.array(0.0))
-    a, c = pid.discretization()
-    u = pid_update(state, np.array(-0.5), pid.kp, pid.ki, pid.Ts, a, c, pid.u_min, pid.u_max,
-                   "clamp")
+    law = pid.law()
+    law.state = state = PIDState(np.array(5.0), np.array(0.0), np.array(0.0))
+    u = law.update(-0.5)
+    state = law.state
     assert u == 1.0  # v = −0.5 + 5 = 4.5, clipped
     assert state.integral == pytest.approx(5.0 - 0.5, rel=1e-15)
     assert state.last_error == -0.5
@@ -256,18 +254,33 @@ def test_batched_gains_match_scalar_runs():
     kd = rng.uniform(0.0, 0.05, 6)
     ts, n, u_lim = 0.01, 100.0, 1.5
     template = PID(1.0, 1.0, 1.0, N=n, Ts=ts, u_min=-u_lim, u_max=u_lim)
-    a, _ = template.discretization()
-    c = np.array([template.with_gains(0, 0, g).discretization()[1] for g in kd])
-    state = template.initial_state((6,))
+    law = template.law(kp=kp, ki=ki, kd=kd)
     errors = rng.normal(0.0, 1.0, 30)
-    batched = np.array([pid_update(state, np.full(6, e), kp, ki, ts, a, c, -u_lim, u_lim)
-                        for e in errors])
+    batched = np.array([law.update(np.full(6, e)) for e in errors])
     for j in range(6):
         ref, _ = _reference_law(errors, kp[j], ki[j], kd[j], ts, n, -u_lim, u_lim)
         np.testing.assert_allclose(batched[:, j], ref, rtol=1e-12, atol=1e-13)
 
 
-def test_initial_state_is_at_rest():
-    st = PID(1.0).initial_state((3,))
+def test_a_new_law_is_at_rest_and_reset_returns_it_there():
+    law = PID(1.0, 2.0, Ts=0.1).law(shape=(3,))
+    st = law.state
     for arr in (st.integral, st.derivative, st.last_error):
         np.testing.assert_array_equal(arr, np.zeros(3))
+    law.update(np.array([1.0, -2.0, 3.0]))
+    assert np.all(law.state.integral != 0)
+    law.reset(np.array([True, False, False]))
+    assert law.state.integral[0] == 0 and law.state.integral[1] != 0
+    law.reset()
+    np.testing.assert_array_equal(law.state.integral, np.zeros(3))
+
+
+def test_per_tick_limits_replace_the_controllers_own():
+    law = PID(10.0, Ts=0.1, u_min=-5.0, u_max=5.0).law()
+    assert float(law.update(1.0)) == 5.0
+    assert float(law.update(1.0, u_min=-1.0, u_max=2.0)) == 2.0
+
+
+def test_a_continuous_controller_needs_a_sample_time_for_its_law():
+    with pytest.raises(ValueError, match="Ts"):
+        PID(1.0).law()

@@ -468,9 +468,16 @@ def test_writer_wrong_number_of_values(tmp_path):
     with DatasetWriter(tmp_path / "w.csv", ["t", "u", "y"], _writer_header()) as w:
         with pytest.raises(ValueError, match="expected 3 values"):
             w.write(0.0, 1.0)
+        with pytest.raises(ValueError, match="rows of 3 values"):
+            w.write_block(np.zeros((4, 2)))      # one column short
+        with pytest.raises(ValueError, match="rows of 3 values"):
+            w.write_block(np.zeros(3))           # a 1-D array is not a block
         with pytest.raises(ValueError, match="expected 3 values"):
             w.write(0.0, 1.0, 2.0, 3.0)
         assert w.rows == 0
+        w.write(0.0, 1.0, 2.0)
+        w.write(0.001, 1.0, 2.0)
+    assert load(tmp_path / "w.csv").t.size == 2  # the refused blocks wrote nothing
 
 
 def test_writer_needs_required_columns(tmp_path):

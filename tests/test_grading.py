@@ -83,6 +83,12 @@ def test_step_response_check_reports_what_it_measured():
     assert "unstable" in grading.check_step_response("q", motor, -5.0, 1.0,
                                                      max_overshoot=15).message
     assert grading.check_step_response("q", motor, None, None).message == grading.NOT_ANSWERED
+    # a slowly growing oscillation is still finite after 2 s: unstable all the same, with or
+    # without a target
+    slow_blowup = DCMotor.preset("datadriven_pmdc")
+    for targets in ({}, {"max_overshoot": 1e9}):
+        res = grading.check_step_response("q", slow_blowup, -2.0, 0.0, t_end=0.05, **targets)
+        assert not res.correct and "unstable" in res.message
 
 
 # ---------------------------------------------------------------------------- grade
@@ -172,3 +178,28 @@ def test_a_submission_that_matches_no_exercise_gets_a_row_and_the_rest_are_grade
     assert all(r["total"] == 0 and "cannot tell which" in r["notes"] for r in rows)
     with pytest.raises(ValueError, match="jobs must be a whole number >= 1"):
         grading.grade([tmp_path / "mystery.ipynb"], ROOT / "solutions", jobs=0)
+
+
+def test_a_file_name_matches_the_most_specific_exercise(tmp_path):
+    """"ex10_alice" answers ex10, not ex1, whatever order the solutions come in."""
+    from labkit.grading.batch import _match
+
+    class Sol:
+        def __init__(self, stem):
+            self.stem, self.path = stem, Path(f"{stem}.ipynb")
+
+    sols = [Sol("ex1"), Sol("ex10")]
+    for order in (sols, sols[::-1]):
+        sub = tmp_path / "ex10_alice.ipynb"
+        sub.write_text("{}")
+        own, flag = _match(sub, order)
+        assert own.stem == "ex10" and flag == ""
+
+
+def test_a_solution_cell_marked_by_its_tag_only_loses_no_line():
+    from labkit.grading.assign import student_source
+
+    stubbed = student_source("K = 2.0\nT = 0.5", "solution")
+    assert "K = " in stubbed and "T = " in stubbed and "2.0" not in stubbed
+    marked = student_source("# SOLUTION\nK = 2.0", "solution")
+    assert "K = " in marked and "SOLUTION" not in marked and "2.0" not in marked

@@ -136,3 +136,10 @@ def test_cascade_step_never_raises(pd_pi):
     result = _check(unstable, pd_pi, same_linear_part=False)
     assert not result.correct
     assert "unstable" in result.message or "does not settle" in result.message
+
+
+def test_cascade_step_with_a_baseline_that_never_settles_says_so(pd_pi):
+    """The exercise's own reference is broken: a message for the instructor, no exception."""
+    broken = Cascade(PID(4.0, kd=0.05, N=50.0, Ts=1e-3), PID(-50.0, N=200.0, Ts=1e-3))
+    result = _check(pd_pi, broken, same_linear_part=False)
+    assert not result.correct and "cannot grade" in result.message

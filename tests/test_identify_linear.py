@@ -35,7 +35,7 @@ def _data(t, u, y) -> Dataset:
                    units=UNITS)
 
 
-def _levels(seed: int, n: int, hold: int, amplitude: float = 1.0) -> np.ndarray:
+def step_levels(seed: int, n: int, hold: int, amplitude: float = 1.0) -> np.ndarray:
     """Random ±amplitude levels, each held for ``hold`` samples (seeded)."""
     rng = np.random.default_rng(seed)
     return np.repeat(rng.choice([-amplitude, amplitude], -(-n // hold)), hold)[:n]
@@ -45,7 +45,7 @@ def _arx_data(seed: int, n: int = 1000, noise: float = 0.0, nk: int = 1,
               a=A_TRUE, b=B_TRUE) -> Dataset:
     """Data of A(q)y = B(q)u + e with white e of std ``noise`` (seeded)."""
     rng = np.random.default_rng(seed)
-    u = _levels(seed + 100, n, 3)
+    u = step_levels(seed + 100, n, 3)
     e = noise * rng.standard_normal(n)
     y = lfilter(np.r_[np.zeros(nk), b], a, u) + lfilter([1.0], a, e)
     return _data(np.arange(n) * 0.01, u, y)
@@ -54,7 +54,7 @@ def _arx_data(seed: int, n: int = 1000, noise: float = 0.0, nk: int = 1,
 def _eq8_data(seed: int, noise: float = 0.02) -> Dataset:
     """Eq. 8 plant under ±1 V levels held 0.2 s, 10 s at 0.01 s, output noise (seeded)."""
     t = np.arange(1000) * 0.01
-    u = _levels(seed, t.size, 20)
+    u = step_levels(seed, t.size, 20)
     y = open_loop(EQ8, t, u).y
     rng = np.random.default_rng(seed + 1)
     return _data(t, u, y + noise * np.std(y) * rng.standard_normal(t.size))
@@ -230,7 +230,7 @@ def test_zoh_filter_is_exact_for_fractional_delays():
 def test_tfest_with_known_delay():
     rng = np.random.default_rng(21)
     t = np.arange(1000) * 0.01
-    u = _levels(21, t.size, 20)
+    u = step_levels(21, t.size, 20)
     b, a = zoh_filter([1000.0], [1.0, 11.0, 1010.0], 0.01, delay=0.037)
     y = lfilter(b, a, u)
     data = _data(t, u, y + 0.02 * np.std(y) * rng.standard_normal(t.size))

@@ -141,7 +141,7 @@ def test_a_move_that_saturates_the_drive_does_not_wind_up_the_pid():
 
 
 def test_the_pid_is_limited_to_what_the_drive_leaves_after_the_imc_share():
-    from labkit.imc import _pid_limits
+    from labkit.sim.slide import pid_limits as _pid_limits
 
     free, capped = PID(1.0), PID(1.0, u_min=-2.0, u_max=2.0)
     assert _pid_limits(free, -6.0 - 1.5, 6.0 - 1.5) == (-7.5, 4.5)
@@ -184,3 +184,13 @@ def test_bad_simulation_arguments_name_the_argument():
         simulate_slide(LinearSlide(), PID(1.0), T, 0.0)
     with pytest.raises(TypeError, match="PID"):
         IMC(pid=1.0)
+
+
+def test_the_default_speed_pid_follows_the_model_and_the_sample_time():
+    fast = IMC(Ts=1e-3)                          # was: "pid.Ts (0.0030303 s) must equal Ts"
+    assert fast.pid.Ts == 1e-3
+    heavy = IMC(J=0.04)
+    assert heavy.pid.kp == pytest.approx(4 * IMC().pid.kp)
+    assert IMC().replace(Ts=1e-3).pid.Ts == 1e-3
+    own = IMC(pid=PID(1.0, 2.0, Ts=1 / 330))
+    assert own.replace(J=0.02).pid == own.pid   # a PID the user chose is kept

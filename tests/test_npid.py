@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from labkit.controllers import NPID, PID, npid_update, pid_update
+from labkit.controllers import NPID, PID
 from labkit.models import DCMotor
 from labkit.sim import closed_loop
 
@@ -55,12 +55,12 @@ def test_zero_weights_equal_pid_sample_for_sample(n_filter, limits, anti_windup)
     npid = NPID(1.3, 4.0, 0.02, e_max=0.7, N=n_filter, Ts=ts, u_min=limits[0],
                 u_max=limits[1], anti_windup=anti_windup)
     assert npid.linear() == pid
-    a, c = pid.discretization()
-    sp, sn = pid.initial_state(), npid.initial_state()
+    lp, ln = pid.law(), npid.law()
     for e in _errors():
-        up = pid_update(sp, e, pid.kp, pid.ki, ts, a, c, pid.u_min, pid.u_max, anti_windup)
-        un = npid.update(sn, e)
+        up = lp.update(e)
+        un = ln.update(e)
         assert un == up
+        sp, sn = lp.state, ln.state
         assert (sn.integral, sn.derivative, sn.last_error) == \
             (sp.integral, sp.derivative, sp.last_error)
 
@@ -76,16 +76,16 @@ def test_zero_weights_equal_pid_in_closed_loop():
     from labkit._linalg import zoh
 
     phi, gam = zoh(np.asarray(sys.A), np.asarray(sys.B), ts)
-    x, state, y = np.zeros(2), npid.initial_state(), np.empty(t.size)
+    x, law, y = np.zeros(2), npid.law(), np.empty(t.size)
     for k in range(t.size):
         y[k] = x[1]
-        u = npid.update(state, 2.0 - y[k])
+        u = law.update(2.0 - y[k])
         x = phi @ x + gam[:, 0] * u
     np.testing.assert_allclose(y, ref.y, rtol=1e-10, atol=1e-12)
 
 
 def test_closed_loop_runs_an_npid_as_stepped_by_hand():
-    """labkit.sim.closed_loop takes an NPID: the same loop as NPID.update stepped by hand."""
+    """labkit.sim.closed_loop takes an NPID: the same loop as its law stepped by hand."""
     motor = DCMotor.preset("datadriven_pmdc")
     ts, t = 2e-3, np.arange(0, 1.0, 1e-3)  # the controller holds its output for 2 grid steps
     npid = NPID(0.8, 12.0, 0.01, w1=1.5, w2=0.4, w3=0.8, e_max=1.0, N=100.0, Ts=ts,
@@ -95,11 +95,11 @@ def test_closed_loop_runs_an_npid_as_stepped_by_hand():
 
     sys = motor.ss()
     phi, gam = zoh(np.asarray(sys.A), np.asarray(sys.B), 1e-3)
-    x, state, y, u = np.zeros(2), npid.initial_state(), np.empty(t.size), 0.0
+    x, law, y, u = np.zeros(2), npid.law(), np.empty(t.size), 0.0
     for k in range(t.size):
         y[k] = x[1]
         if k % 2 == 0:
-            u = npid.update(state, 2.0 - y[k])
+            u = law.update(2.0 - y[k])
         x = phi @ x + gam[:, 0] * u
     np.testing.assert_allclose(resp.y, y, rtol=1e-10, atol=1e-12)
     linear = closed_loop(motor, npid.linear(), t, 2.0)
@@ -124,14 +124,14 @@ def test_each_gain_acts_on_its_own_term():
     w = (0.7, 1.1, 1.9)
     npid = NPID(kp, ki, kd, *w, e_max=e_max, N=n, Ts=ts)
     lin = npid.linear()
-    a, c = lin.discretization()
     es = [0.4, -0.9, 2.5, 0.1]
-    sn, sp = npid.initial_state(), lin.initial_state()
+    ln, lp = npid.law(), lin.law()
     integral = 0.0
     for e in es:
         kn1, kn2, kn3 = (math.cosh(wi * max(-e_max, min(e_max, e))) for wi in w)
-        u = npid.update(sn, e)
-        pid_update(sp, e, kp, ki, ts, a, c, None, None)
+        u = ln.update(e)
+        lp.update(e)
+        sn, sp = ln.state, lp.state
         # The filtered derivative state is the linear one; only its output is scaled.
         assert sn.derivative == pytest.approx(sp.derivative, rel=1e-15)
         assert u == pytest.approx(kp * kn1 * e + integral + kn3 * sn.derivative, rel=1e-14)
@@ -144,15 +144,12 @@ def test_batched_rows_match_single_controllers():
     rows = np.array([[1.0, 2.0, 0.1, 0.0, 0.0, 0.0], [2.0, 1.0, 0.0, 0.5, 0.2, 0.0],
                      [0.5, 0.0, 0.3, 1.0, 0.0, 2.0]])
     tpl = NPID(0.0, e_max=1.2, N=40.0, Ts=ts, u_min=-2.0, u_max=2.0)
-    a, c1 = tpl.with_gains(0, 0, 1).discretization()
-    state = tpl.initial_state((3,))
-    singles = [tpl.with_gains(*row) for row in rows]
-    s_states = [s.initial_state() for s in singles]
     kp, ki, kd, w1, w2, w3 = rows.T
+    batch = tpl.law(kp=kp, ki=ki, kd=kd, w1=w1, w2=w2, w3=w3)
+    singles = [tpl.with_gains(*row).law() for row in rows]
     for e in _errors(100, seed=3):
-        ub = npid_update(state, np.full(3, e), kp, ki, ts, a, kd * c1, w1, w2, w3, tpl.e_max,
-                         tpl.u_min, tpl.u_max)
-        us = [s.update(st, e) for s, st in zip(singles, s_states, strict=True)]
+        ub = batch.update(np.full(3, e))
+        us = [law.update(e) for law in singles]
         np.testing.assert_allclose(ub, us, rtol=1e-14, atol=1e-15)
 
 
@@ -161,18 +158,18 @@ def test_output_limits_and_clamping_anti_windup():
     ts = 1e-2
     kw = dict(w1=0.5, w2=0.8, e_max=2.0, Ts=ts, u_min=-1.0, u_max=1.0)
     clamp, free = NPID(0.5, 5.0, **kw), NPID(0.5, 5.0, anti_windup="none", **kw)
-    sc, sf = clamp.initial_state(), free.initial_state()
+    lc, lf = clamp.law(), free.law()
     for _ in range(100):                     # a large error: saturated high
-        assert clamp.update(sc, 3.0) == 1.0
-        assert free.update(sf, 3.0) == 1.0
+        assert lc.update(3.0) == 1.0
+        assert lf.update(3.0) == 1.0
     # Clamp integrates only until the output saturates; "none" keeps winding up.
-    assert sc.integral < 1.0
-    assert sf.integral == pytest.approx(100 * 5.0 * ts * math.cosh(0.8 * 2.0) * 3.0)
+    assert lc.state.integral < 1.0
+    assert lf.state.integral == pytest.approx(100 * 5.0 * ts * math.cosh(0.8 * 2.0) * 3.0)
     # The error reverses: the clamped one leaves saturation at once, the wound one does not.
-    assert clamp.update(sc, -0.5) < 1.0
-    assert free.update(sf, -0.5) == 1.0
+    assert lc.update(-0.5) < 1.0
+    assert lf.update(-0.5) == 1.0
     # Saturated low as well.
-    assert clamp.update(clamp.initial_state(), -50.0) == -1.0
+    assert clamp.law().update(-50.0) == -1.0
 
 
 # ------------------------------------------------------------------ validation

@@ -6,13 +6,17 @@ import subprocess
 import sys
 from pathlib import Path
 
+import control as ct
 import numpy as np
 import pandas as pd
 import pytest
 
-from labkit import papers
+from labkit import DCMotor, papers
 from labkit.cli import main
-from labkit.report import ITEMS, build, markdown_table
+from labkit.models import LeadScrewServo
+from labkit.models.leadscrew import INCH
+from labkit.report import build, items, markdown_table
+from labkit.tuning import ga
 
 
 @pytest.fixture(scope="module")
@@ -45,7 +49,7 @@ def test_readme_lists_every_file_and_its_notebook(twice):
     for path in files:
         if path.name != "README.md":
             assert f"`{path.name}`" in readme
-    for item in ITEMS:
+    for item in items():
         assert item.notebook in readme and item.description in readme
 
 
@@ -94,20 +98,25 @@ def test_every_paper_table_shows_paper_labkit_and_their_difference(twice, stem):
 
 def test_ga_tables_hold_the_papers_numbers_and_labkits(twice):
     table = _comparison(twice[0], "ga_datadriven_tables5_7")
-    auto, ga = papers.DATADRIVEN_PID["auto-tuned"], papers.DATADRIVEN_PID["GA (ITAE)"]
-    assert table.loc[("GA (Table 6 gains)", "ITAE"), "paper"] == ga["itae"] == 0.3102
+    auto, paper_ga = papers.DATADRIVEN_PID["auto-tuned"], papers.DATADRIVEN_PID["GA (ITAE)"]
+    assert table.loc[("GA (Table 6 gains)", "ITAE"), "paper"] == paper_ga["itae"] == 0.3102
     assert table.loc[("auto-tuned (Table 5 gains)", "settling time (s)"), "paper"] == 1.889
     for key, name in (("kp", "kp"), ("ki", "ki"), ("kd", "kd"), ("rise_time", "rise time (s)"),
                       ("overshoot", "overshoot (%)")):
-        assert table.loc[("labkit GA, same set-up", name), "paper"] == ga[key]
+        assert table.loc[("labkit GA, same set-up", name), "paper"] == paper_ga[key]
     assert auto["overshoot"] == table.loc[("auto-tuned (Table 5 gains)", "overshoot (%)"),
                                           "paper"]
     ours = table["labkit"]
-    # Notebook 05 prints ITAE = 0.006646 for the paper's gains and 0.000467 for labkit's GA
-    # (seed 1): the same runs, so within 1 %; the GA's ki sits on its 120 bound.
-    assert ours[("GA (Table 6 gains)", "ITAE")] == pytest.approx(0.006646, rel=0.01)
-    assert ours[("labkit GA, same set-up", "ITAE")] == pytest.approx(4.67e-4, rel=0.01)
-    assert ours[("labkit GA, same set-up", "ki")] == pytest.approx(120.0)
+    # The ITAE of each gain set, recomputed here by python-control; labkit's GA rerun with
+    # the report's settings gives the same gains.
+    rerun = ga(papers.datadriven_itae_objective(), papers.DATADRIVEN_GA_BOUNDS,
+               **papers.DATADRIVEN_GA)
+    for row, gains in (("GA (Table 6 gains)", (paper_ga["kp"], paper_ga["ki"], paper_ga["kd"])),
+                       ("labkit GA, same set-up", tuple(rerun.x))):
+        assert ours[(row, "ITAE")] == pytest.approx(_itae_by_python_control(gains, paper_ga["N"]),
+                                                    rel=1e-3)
+    assert ours[("labkit GA, same set-up", "ki")] == pytest.approx(rerun.x[1], rel=1e-9)
+    assert rerun.x[1] == pytest.approx(papers.DATADRIVEN_GA_BOUNDS[1][1])  # on its bound
     # The paper's 2 s rise cannot come from its plant: labkit's loop rises in under 1 ms.
     assert ours[("GA (Table 6 gains)", "rise time (s)")] < 1e-3
 
@@ -125,12 +134,25 @@ def test_ga_tables_hold_the_papers_numbers_and_labkits(twice):
     assert iv.loc[("labkit GA", "IAE"), "labkit"] < iv.loc[(sim, "IAE"), "labkit"]
 
 
+def _itae_by_python_control(gains, big_n) -> float:
+    """ITAE of a unit speed step of eq. 8 under a PID, by python-control alone, on the
+    paper's objective grid (10 s at 0.01 s, the trapezoidal rule)."""
+    kp, ki, kd = gains
+    loop = ct.feedback(ct.tf([kp + kd * big_n, kp * big_n + ki, ki * big_n], [1, big_n, 0])
+                       * DCMotor.preset("datadriven_pmdc").speed_tf(), 1)
+    t = np.arange(1000) * 0.01
+    e = 1.0 - ct.forced_response(loop, t, np.ones_like(t)).outputs
+    return float(np.trapezoid(t * np.abs(e), t))
+
+
 def test_ziegler_nichols_tables_match_notebook_04(twice):
     a = twice[0]
     ku = pd.read_csv(a / "zn_ultimate_gain.csv").set_index("method")
     delayed = ku.loc["model: phase crossover with a 10 ms delay"]
-    assert delayed["Ku"] == pytest.approx(1.138, rel=0.005)  # notebook 04 prints 1.138, 0.1393
-    assert delayed["Tu (s)"] == pytest.approx(0.1393, rel=0.005)
+    # Ku is the gain margin of the delayed loop and Tu = 2π/ω180, both from python-control.
+    gm, _, w180, _ = ct.margin(papers.delayed_pmdc())
+    assert delayed["Ku"] == pytest.approx(gm, rel=1e-6)
+    assert delayed["Tu (s)"] == pytest.approx(2 * np.pi / w180, rel=1e-6)
     # Experiments within a few percent of the model: relay (describing function) and sweep.
     assert abs(ku.loc["relay test, d = 1, 10 ms delay", "Ku vs model (%)"]) < 10
     assert abs(ku.loc["P-gain sweep, sampled at 10 ms (kp 0.5–3)", "Ku vs model (%)"]) < 5
@@ -151,8 +173,12 @@ def test_harmony_search_tables_match_notebook_06(twice):
     zn = hs.loc["Ziegler–Nichols PID", "ITAE"]
     for optimiser in ("genetic algorithm", "harmony search"):  # both far below ZN's ITAE
         assert hs.loc[optimiser, "ITAE"] < zn / 10
-    assert hs.loc["harmony search", "ITAE"] == pytest.approx(1.438e-3, rel=0.05)
-    assert list(hs["simulations"]) == [1, 1202, 1250]
+    # The same searches rerun here: the table's ITAE is the search's best cost, its budget
+    # the evaluations each search reports.
+    again_hs, again_ga = papers.hs_and_ga()
+    assert hs.loc["harmony search", "ITAE"] == pytest.approx(again_hs.cost, rel=1e-9)
+    assert hs.loc["genetic algorithm", "ITAE"] == pytest.approx(again_ga.cost, rel=1e-9)
+    assert list(hs["simulations"]) == [1, again_ga.evaluations, again_hs.evaluations]
     beta = pd.read_csv(a / "eq20_beta.csv").set_index("β")
     assert list(beta.index) == pytest.approx(np.linspace(0.1, 0.9, 9))
     assert np.isfinite(beta).all().all()
@@ -172,10 +198,11 @@ def test_npid_table_4_holds_the_papers_numbers_and_labkits(twice):
                 assert line["paper"] == papers.TABLE4_LEADSCREW[kind]["identified model"][key]
                 assert line["paper, experimental"] == \
                     papers.TABLE4_LEADSCREW[kind]["experimental setup"][key]
-            # Drive-limited at ±5 V: a 7-inch move rises in about 1.02 s whatever the gains
-            # (notebook 07 prints 1.023 s), settles by 1.5 s, barely overshoots.
+            # Drive-limited at ±5 V: a 7-inch move rises about as fast as the table can
+            # travel 10 % → 90 % of it at full drive, whatever the gains; it settles by 1.5 s
+            # and barely overshoots.
             ours = table.loc[f"{kind}, {source}", "labkit"]
-            assert ours["rise time (s)"] == pytest.approx(1.023, abs=0.05)
+            assert ours["rise time (s)"] == pytest.approx(_full_drive_rise(7.0), rel=0.05)
             assert 1.0 < ours["settling time (s)"] < 1.5
             assert ours["overshoot (%)"] < 2.0
     claim = table.loc[("sequence of references", "NPID faster than PID (%)")]
@@ -184,6 +211,15 @@ def test_npid_table_4_holds_the_papers_numbers_and_labkits(twice):
     seq = pd.read_csv(twice[0] / "npid_sequence.csv").set_index("move")
     assert seq.loc["mean", "NPID faster (%)"] == pytest.approx(claim["labkit"], abs=1e-6)
     assert list(seq.index) == ["0 → 3 in", "3 → 7 in", "7 → 2 in", "2 → 5 in", "mean"]
+
+
+def _full_drive_rise(move: float) -> float:
+    """Time (s) the lead-screw table takes from 10 % to 90 % of ``move`` inches at +5 V."""
+    servo = LeadScrewServo()
+    t = np.arange(0, 3.0, 1e-4)
+    run = servo.as_motor().simulate(t, np.full(t.size, 5.0))
+    x = run.theta * servo.screw_ratio / INCH
+    return float(np.interp(0.9 * move, x, t) - np.interp(0.1 * move, x, t))
 
 
 def test_imc_tables_show_the_papers_friction_result(twice):

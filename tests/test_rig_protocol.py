@@ -122,3 +122,10 @@ def test_fuzz_decoder_raises_only_protocol_error(data):
     """Random bytes and valid frames with one byte changed: only ProtocolError, never a crash."""
     _decode_only_protocol_error(data)
     p.FrameReader().feed(data)  # the stream reader never raises at all
+
+
+@pytest.mark.parametrize("frame", [p.SetVoltage(volts=1e40), p.Info(name="é")])
+def test_a_value_the_wire_cannot_carry_is_a_protocol_error(frame):
+    """The protocol raises only its own error: an f32 overflow or a non-ASCII name too."""
+    with pytest.raises(p.ProtocolError, match=type(frame).__name__):
+        p.encode(frame)

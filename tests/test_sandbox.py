@@ -169,3 +169,25 @@ def test_a_fork_bomb_is_bounded(tmp_path):
         pytest.skip("without a user of its own RLIMIT_NPROC counts the grader's processes")
     assert forked < 64, forked
     assert out.stopped.startswith("time limit")
+
+
+def test_the_separate_user_fallback_is_used_only_where_that_user_can_start_python(
+        tmp_path, monkeypatch):
+    """A Python under a private home (pyenv in /root) cannot be run by nobody: the grader then
+    says "rlimits only" instead of failing every submission with a PermissionError."""
+    import os
+    import sys
+
+    from labkit import sandbox
+
+    private = tmp_path / "home"
+    (private / "bin").mkdir(parents=True)
+    python = private / "bin" / "python"
+    python.write_bytes(b"#!/bin/sh\n")
+    python.chmod(0o755)                       # executable by all, but behind a 700 folder
+    private.chmod(0o700)
+    monkeypatch.setattr(sys, "executable", str(python))
+    assert not sandbox._python_runs_as_another_user()
+    if os.geteuid() == 0 and not sandbox._python_runs_as_another_user():
+        monkeypatch.setattr(sandbox, "_bwrap_works", lambda: False)
+        assert sandbox.protection_available() == "rlimits only"

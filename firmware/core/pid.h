@@ -1,4 +1,4 @@
-// The sampled PID law of labkit.controllers (module notes and pid_update),
+// The sampled PID law of labkit.controllers (module notes and SampledLaw),
 // with the same order of floating-point operations:
 //
 //   d   = a*D + c*(e - e_prev)

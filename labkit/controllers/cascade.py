@@ -4,7 +4,7 @@ reference of an inner PID/NPID (the loop of the servomechanism paper, its Fig. 1
 Units are the paper's inches: the outer controller's gains in (in/s)/in and its limits
 ``u_min/u_max`` the speed-reference limits in in/s; the inner controller's gains in V/(in/s)
 and its limits in volts. Both loops are sampled at the same ``Ts``. How the loop is stepped
-on the plant is :func:`labkit.cascade.simulate_cascade`.
+on the plant is :func:`labkit.sim.simulate_cascade`.
 
 A parameter row (what the tuners search) has the columns :data:`COLUMNS` ``[kind]``:
 
@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .pid import NPID, PID
+from .pid import NPID, PID, SampledLaw
 
 __all__ = ["Cascade", "COLUMNS", "DEFAULT_BOUNDS", "default_template"]
 
@@ -41,6 +41,8 @@ DEFAULT_BOUNDS: dict[str, tuple[float, float]] = {
 """Suggested search range of each column (units as in the module notes)."""
 
 _FULL = COLUMNS["NPID"]
+
+
 @dataclass(frozen=True)
 class Cascade:
     """Outer position controller (PD or NPD, ki = 0) feeding the speed reference of an inner one.
@@ -98,12 +100,35 @@ class Cascade:
         return COLUMNS[self.kind]
 
     def params(self) -> np.ndarray:
-        """This cascade's parameter row, columns :attr:`columns`."""
+        """This cascade's parameter row, columns :attr:`columns`.
+
+        Returns
+        -------
+        numpy.ndarray, shape (k,)
+            The gains (and an NPID cascade's rates) in the order of :attr:`columns`,
+            units as in the module notes.
+        """
         full = self._full()
         return np.array([full[_FULL.index(c)] for c in self.columns])
 
     def with_params(self, row) -> Cascade:
-        """The same structure with the parameters of ``row`` (columns :attr:`columns`)."""
+        """The same structure with the parameters of ``row`` (columns :attr:`columns`).
+
+        Parameters
+        ----------
+        row : array_like, shape (k,)
+            One parameter row, columns :attr:`columns` (units as in the module notes).
+
+        Returns
+        -------
+        Cascade
+            A new cascade keeping this one's N, Ts, e_max, limits and anti-windup.
+
+        Raises
+        ------
+        ValueError
+            If ``row`` does not have one value per column.
+        """
         row = np.asarray(row, dtype=float).ravel()
         if row.size != len(self.columns):
             raise ValueError(f"a {self.kind} cascade row has {len(self.columns)} values "
@@ -116,12 +141,79 @@ class Cascade:
                              full["inner_w1"], full["inner_w2"], full["inner_w3"]))
 
     def as_kind(self, kind: str) -> Cascade:
-        """This cascade as a "PID" (linear parts) or "NPID" (PIDs become NPIDs with w = 0)."""
+        """This cascade as a "PID" (linear parts) or "NPID" (PIDs become NPIDs with w = 0).
+
+        Parameters
+        ----------
+        kind : {"PID", "NPID"}
+            The wanted kind (case-insensitive).
+
+        Returns
+        -------
+        Cascade
+            ``self`` if it already is of that kind; else a converted copy (an NPID's
+            rates are dropped; a PID becomes an NPID with e_max = 1).
+
+        Raises
+        ------
+        ValueError
+            If ``kind`` is neither "PID" nor "NPID".
+        """
         kind = _kind(kind)
         if kind == self.kind:
             return self
         conv = _to_npid if kind == "NPID" else _to_pid
         return Cascade(conv(self.outer), conv(self.inner))
+
+    def gain_rows(self) -> dict[str, dict[str, float]]:
+        """The two controllers' gains as table rows, for a :class:`pandas.DataFrame`.
+
+        Returns
+        -------
+        dict
+            ``{"outer (position)": {"kp": …, "kd": …[, "w1": …, "w3": …]},
+            "inner (speed)": {"kp": …, "ki": …, "kd": …[, "w1": …, "w2": …, "w3": …]}}``,
+            the rates only for an NPID cascade; NaN where a controller has no such term.
+
+        Examples
+        --------
+        >>> c = default_template("PID").with_params([3.0, 0.05, 2.0, 10.0, 0.0])
+        >>> c.gain_rows()["inner (speed)"]
+        {'kp': 2.0, 'ki': 10.0, 'kd': 0.0}
+        """
+        full = dict(zip(_FULL, self._full(), strict=True))
+        rows = {"outer (position)": {}, "inner (speed)": {}}
+        for name in self.columns:
+            side, gain = name.split("_")
+            rows["outer (position)" if side == "outer" else "inner (speed)"][gain] = full[name]
+        return rows
+
+    def laws(self, rows) -> tuple[SampledLaw, SampledLaw]:
+        """The outer and inner sampled laws for parameter rows, at rest.
+
+        Parameters
+        ----------
+        rows : numpy.ndarray, shape (n, k)
+            One parameter row per candidate, columns :attr:`columns`.
+
+        Returns
+        -------
+        (SampledLaw, SampledLaw)
+            Outer (position → speed reference) and inner (speed → drive) laws at
+            :attr:`Ts`, each over the n candidates; the template's N, e_max, limits and
+            anti-windup, the rows' gains and rates.
+        """
+        rows = np.asarray(rows, dtype=float)
+        full = np.zeros((rows.shape[0], len(_FULL)))
+        for j, name in enumerate(self.columns):
+            full[:, _FULL.index(name)] = rows[:, j]
+        okp, okd, ow1, ow3, ikp, iki, ikd, iw1, iw2, iw3 = full.T
+        n = (rows.shape[0],)
+        outer = _to_npid(self.outer).law(self.Ts, kp=okp, ki=0.0, kd=okd, w1=ow1, w2=0.0,
+                                         w3=ow3, shape=n)
+        inner = _to_npid(self.inner).law(self.Ts, kp=ikp, ki=iki, kd=ikd, w1=iw1, w2=iw2,
+                                         w3=iw3, shape=n)
+        return outer, inner
 
     def _full(self) -> list[float]:
         o, i = _to_npid(self.outer), _to_npid(self.inner)
@@ -140,6 +232,25 @@ def default_template(kind: str = "PID", *, Ts: float = 1e-3, speed_limit: float 
     ±``speed_limit`` in/s; inner: N = 200 rad/s, output ±``u_limit`` V,
     clamping anti-windup; both at ``Ts``. For ``kind="NPID"`` the e_max are
     1 inch (outer) and 1 in/s (inner) unless given.
+
+    Parameters
+    ----------
+    kind : {"PID", "NPID"}
+        The kind of both controllers (case-insensitive).
+    Ts : float
+        Common sample time (s).
+    speed_limit : float
+        Limit of the outer controller's speed reference (in/s), symmetric.
+    u_limit : float
+        Limit of the inner controller's drive command (V), symmetric.
+    e_max_outer, e_max_inner : float
+        Bands of the NPID gains: position error (in) and speed error (in/s);
+        unused for ``kind="PID"``.
+
+    Returns
+    -------
+    Cascade
+        A template with all gains (and rates) zero, to fill with :meth:`Cascade.with_params`.
     """
     outer = PID(0.0, N=50.0, Ts=Ts, u_min=-speed_limit, u_max=speed_limit)
     inner = PID(0.0, N=200.0, Ts=Ts, u_min=-u_limit, u_max=u_limit)

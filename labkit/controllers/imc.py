@@ -8,7 +8,7 @@ The law, its units and the plant it runs on are in :mod:`labkit.imc`
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -45,9 +45,10 @@ class IMC:
     kp_pos : float
         Outer proportional position gain (rad/s of speed reference per rad of
         position error, i.e. 1/s).
-    pid : PID
+    pid : PID, optional
         Inner speed controller (A per rad/s); its ``Ts`` must be ``None`` or
-        equal to ``Ts``, its limits (if any) apply to the PID current alone.
+        equal to ``Ts``, its limits (if any) apply to the PID current alone. Default: the
+        PI above, tuned for this ``J``, ``Km`` and ``Ts``.
     f_c : float
         Cut-off frequency (Hz) of the first-order filter on the modelling error.
     Ts : float
@@ -64,7 +65,7 @@ class IMC:
     J: float = 0.01
     Km: float = 0.5
     kp_pos: float = 40.0
-    pid: PID = field(default_factory=lambda: _default_speed_pid(0.01, 0.5, 1 / 330))
+    pid: PID | None = None
     f_c: float = 10.0
     Ts: float = 1 / 330
     enabled: bool = True
@@ -72,6 +73,8 @@ class IMC:
     def __post_init__(self) -> None:
         for name in ("J", "Km", "kp_pos", "f_c", "Ts"):
             object.__setattr__(self, name, check.positive(name, getattr(self, name), where="IMC"))
+        if self.pid is None:              # tuned for this model and sample time
+            object.__setattr__(self, "pid", _default_speed_pid(self.J, self.Km, self.Ts))
         if not isinstance(self.pid, PID):
             raise TypeError(f"IMC: pid must be a labkit PID, got {type(self.pid).__name__}")
         if self.pid.Ts is not None and not math.isclose(self.pid.Ts, self.Ts, rel_tol=1e-9):
@@ -88,7 +91,21 @@ class IMC:
         return math.exp(-2 * math.pi * self.f_c * self.Ts)
 
     def replace(self, **changes) -> IMC:
-        """A copy with some fields changed, e.g. ``imc.replace(enabled=False)``."""
+        """A copy with some fields changed, e.g. ``imc.replace(enabled=False)``.
+
+        Parameters
+        ----------
+        **changes
+            New values of fields (``J``, ``Km``, ``kp_pos``, ``pid``, ``f_c``, ``Ts``,
+            ``enabled``), checked as by the constructor.
+
+        Returns
+        -------
+        IMC
+        """
+        follows = self.pid == _default_speed_pid(self.J, self.Km, self.Ts)
+        if follows and "pid" not in changes and {"J", "Km", "Ts"} & set(changes):
+            changes["pid"] = None         # a default-tuned PID is retuned for the new model
         return replace(self, **changes)
 
     def __str__(self) -> str:

@@ -41,13 +41,13 @@ Conventions
       I_{k+1} = I_k + ki·Ts·Kn2(e_k)·e_k   unless anti-windup holds it
 
   The filtered derivative state D is the same as the PID's; only its
-  contribution to the output is scaled by Kn3 (:func:`pid_update`'s
-  ``d_gain``). With w1 = w2 = w3 = 0 every Kn_i is 1 and the NPID is the PID
-  sample for sample.
+  contribution to the output is scaled by Kn3. With w1 = w2 = w3 = 0 every
+  Kn_i is 1 and the NPID is the PID sample for sample.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import control as ct
@@ -55,7 +55,7 @@ import numpy as np
 
 from .. import _validate as check
 
-__all__ = ["PID", "NPID", "PIDState", "pid_update", "npid_update"]
+__all__ = ["PID", "NPID", "PIDState", "SampledLaw"]
 
 _ANTI_WINDUP = ("clamp", "none")
 
@@ -131,6 +131,12 @@ class PID:
         With ``N=None`` and ``kd != 0`` this is improper (kd·s); python-control
         keeps it as a transfer function, and :func:`labkit.sim.closed_loop`
         handles it exactly through the closed-loop polynomials.
+
+        Returns
+        -------
+        control.TransferFunction
+            C(s) from the error ``e`` to the controller output ``u``, continuous
+            whatever ``Ts`` is (``N`` filters the derivative when given).
         """
         kp, ki, kd = self.gains
         if kd == 0 or self.N is None:
@@ -145,19 +151,70 @@ class PID:
         return ct.tf([kp + kd * n, kp * n + ki, ki * n], [1.0, n, 0.0], inputs="e", outputs="u")
 
     def discretization(self, Ts: float | None = None) -> tuple[float, float]:
-        """Coefficients (a, c) of the sampled derivative D_k = a·D_{k−1} + c·(e_k − e_{k−1})."""
+        """Coefficients (a, c) of the sampled derivative D_k = a·D_{k−1} + c·(e_k − e_{k−1}).
+
+        Parameters
+        ----------
+        Ts : float, optional
+            Sample time (s); default ``self.Ts``.
+
+        Returns
+        -------
+        a : float
+            Filter pole Tf/(Tf + Ts) with Tf = 1/N; 0 for an ideal derivative.
+        c : float
+            Derivative coefficient kd/(Tf + Ts); kd/Ts for an ideal derivative.
+
+        Raises
+        ------
+        ValueError
+            If neither ``Ts`` nor ``self.Ts`` gives a positive sample time.
+        """
         ts = check.positive("Ts", Ts if Ts is not None else self.Ts, where="PID")
         if self.N is None:
             return 0.0, self.kd / ts
         tf_ = 1.0 / self.N
         return tf_ / (tf_ + ts), self.kd / (tf_ + ts)
 
-    def initial_state(self, shape: tuple[int, ...] = ()) -> PIDState:
-        """A controller at rest (zero integral, derivative and previous error)."""
-        return PIDState(np.zeros(shape), np.zeros(shape), np.zeros(shape))
+    def law(self, Ts: float | None = None, *, kp=None, ki=None, kd=None,
+            shape: tuple[int, ...] | None = None) -> SampledLaw:
+        """The sampled law at ``Ts`` (default ``self.Ts``), at rest: call its ``update(e)``.
+
+        Parameters
+        ----------
+        Ts : float, optional
+            Sample time (s); required for a continuous controller.
+        kp, ki, kd : float or array_like, optional
+            Gains replacing the controller's own, e.g. one per candidate of a
+            batched simulation (arrays broadcast together).
+        shape : tuple of int, optional
+            Shape of the error the law will receive; default the gains' broadcast shape.
+
+        Returns
+        -------
+        SampledLaw
+
+        Examples
+        --------
+        >>> law = PID(2.0, 10.0, Ts=0.01).law()
+        >>> float(law.update(1.0)), float(law.update(1.0))
+        (2.0, 2.1)
+        """
+        return SampledLaw(self, Ts, kp=kp, ki=ki, kd=kd, shape=shape)
 
     def with_gains(self, kp: float, ki: float, kd: float) -> PID:
-        """The same controller structure with other gains."""
+        """The same controller structure with other gains.
+
+        Parameters
+        ----------
+        kp, ki, kd : float
+            The new proportional, integral (per second) and derivative (seconds) gains.
+
+        Returns
+        -------
+        PID
+            A new controller keeping ``N``, ``Ts``, the output limits and anti-windup.
+        """
         return PID(kp, ki, kd, N=self.N, Ts=self.Ts, u_min=self.u_min, u_max=self.u_max,
                    anti_windup=self.anti_windup)
 
@@ -181,32 +238,112 @@ class PIDState:
     last_error: np.ndarray
 
 
-def pid_update(state: PIDState, e: np.ndarray, kp, ki, Ts: float, a: float, c,
-               u_min: float | None, u_max: float | None,
-               anti_windup: str = "clamp", d_gain=1.0) -> np.ndarray:
-    """One tick of the sampled PID law (module notes), batched; updates ``state``.
+def _pick(given, own) -> np.ndarray:
+    return np.asarray(own if given is None else given, dtype=float)
 
-    ``kp``, ``ki`` and ``c`` (= the derivative coefficient from
-    :meth:`PID.discretization`) may be arrays that broadcast against ``e`` (one
-    gain set per candidate in the batched simulator, or per-tick gains for a
-    nonlinear PID). ``d_gain`` multiplies the derivative's contribution to the
-    output (not the filter state D): Kn3(e_k) of an :class:`NPID`, 1 for a PID.
-    Returns the limited output u_k.
+
+class SampledLaw:
+    """A PID or NPID compiled for one sample time, holding its state between ticks.
+
+    Build it with :meth:`PID.law` or :meth:`NPID.law`. Each :meth:`update` is one
+    tick of the sampled law of the module notes; the gains (and an NPID's rates)
+    may be arrays, one set per candidate of a batched simulation. This is the
+    one implementation of the law in labkit: the simulators, the virtual rig and
+    the tests all run it.
+
+    Attributes
+    ----------
+    Ts : float
+        Sample time (s).
+    a : float
+        Derivative filter pole a = Tf/(Tf + Ts) (0 for an ideal derivative).
+    c : numpy.ndarray
+        Derivative coefficient kd/(Tf + Ts) (kd/Ts for an ideal derivative), per set.
+    kp, ki : numpy.ndarray
+        Gains per set.
+    state : PIDState
+        Integral, derivative and previous error, of the error's shape.
     """
-    d = a * state.derivative + c * (e - state.last_error)
-    v = kp * e + state.integral + d_gain * d
-    u = v
-    if u_min is not None or u_max is not None:
-        u = np.clip(v, -np.inf if u_min is None else u_min, np.inf if u_max is None else u_max)
-    step = ki * Ts * e
-    if anti_windup == "clamp":
-        # Hold the integrator while saturated and the error pushes further out.
-        winding = (u != v) & (np.sign(step) == np.sign(v - u))
-        step = np.where(winding, 0.0, step)
-    state.integral = state.integral + step
-    state.derivative = d
-    state.last_error = e
-    return u
+
+    def __init__(self, controller: PID | NPID, Ts: float | None = None, *, kp=None, ki=None,
+                 kd=None, w1=None, w2=None, w3=None, shape: tuple[int, ...] | None = None):
+        self.Ts = check.positive("Ts", Ts if Ts is not None else controller.Ts,
+                                 where=type(controller).__name__)
+        self.kp, self.ki = _pick(kp, controller.kp), _pick(ki, controller.ki)
+        kd = _pick(kd, controller.kd)
+        if controller.N is None:
+            self.a, self.c = 0.0, kd / self.Ts
+        else:
+            tf_ = 1.0 / controller.N
+            self.a, self.c = tf_ / (tf_ + self.Ts), kd / (tf_ + self.Ts)
+        nonlinear = isinstance(controller, NPID)
+        self.w = tuple(_pick(given, getattr(controller, name) if nonlinear else 0.0)
+                       for given, name in ((w1, "w1"), (w2, "w2"), (w3, "w3")))
+        self._nonlinear = any(np.any(w != 0) for w in self.w)
+        self.e_max = controller.e_max if nonlinear else math.inf
+        self.u_min, self.u_max = controller.u_min, controller.u_max
+        self.clamp = controller.anti_windup == "clamp"
+        if shape is None:
+            shape = np.broadcast_shapes(self.kp.shape, self.ki.shape, self.c.shape,
+                                        *(w.shape for w in self.w))
+        self.shape = tuple(shape)
+        self.reset()
+
+    def reset(self, rows=None) -> None:
+        """Back to rest: every element, or only those selected by the boolean/index ``rows``.
+
+        Parameters
+        ----------
+        rows : array_like of bool or int, optional
+            Mask or indices of the elements of the state to zero (integral,
+            derivative and last error); ``None`` resets them all.
+        """
+        if rows is None:
+            self.state = PIDState(np.zeros(self.shape), np.zeros(self.shape),
+                                  np.zeros(self.shape))
+            return
+        for part in (self.state.integral, self.state.derivative, self.state.last_error):
+            part[rows] = 0.0
+
+    def update(self, e, *, u_min: float | None = None, u_max: float | None = None) -> np.ndarray:
+        """One tick: the output u_k for the error e_k (state updated).
+
+        Parameters
+        ----------
+        e : float or array_like
+            Error r_k − y_k, of the law's shape (or broadcasting to it).
+        u_min, u_max : float, optional
+            Output limits for this tick only, replacing the controller's (the
+            slide's IMC gives its PID what the drive leaves it).
+
+        Returns
+        -------
+        numpy.ndarray
+            The limited output, of the error's shape.
+        """
+        e = np.asarray(e, dtype=float)
+        lo = self.u_min if u_min is None else u_min
+        hi = self.u_max if u_max is None else u_max
+        state = self.state
+        d = self.a * state.derivative + self.c * (e - state.last_error)
+        if self._nonlinear:
+            kn1, kn2, kn3 = _cosh_gains(e, *self.w, self.e_max)
+            v = self.kp * kn1 * e + state.integral + kn3 * d
+            step = self.ki * kn2 * self.Ts * e
+        else:
+            v = self.kp * e + state.integral + d
+            step = self.ki * self.Ts * e
+        u = v
+        if lo is not None or hi is not None:
+            u = np.clip(v, -np.inf if lo is None else lo, np.inf if hi is None else hi)
+            if self.clamp:
+                # Hold the integrator while saturated and the error pushes further out.
+                winding = (u != v) & (np.sign(step) == np.sign(v - u))
+                step = np.where(winding, 0.0, step)
+        state.integral = state.integral + step
+        state.derivative = d
+        state.last_error = e
+        return u
 
 
 @dataclass(frozen=True)
@@ -278,36 +415,83 @@ class NPID:
         return self.w1, self.w2, self.w3
 
     def nonlinear_gains(self, e) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(Kn1, Kn2, Kn3) at error(s) ``e`` (any shape): cosh(w_i·clip(e, ±e_max)), eqs. 18–19."""
+        """(Kn1, Kn2, Kn3) at error(s) ``e`` (any shape): cosh(w_i·clip(e, ±e_max)), eqs. 18–19.
+
+        Parameters
+        ----------
+        e : float or array_like
+            Error(s) r − y, in the error unit of ``w_i`` and ``e_max``.
+
+        Returns
+        -------
+        tuple of three numpy.ndarray
+            The gains on the P, I and D terms, each of ``e``'s shape and >= 1.
+        """
         return _cosh_gains(np.asarray(e, dtype=float), self.w1, self.w2, self.w3, self.e_max)
 
     def linear(self) -> PID:
-        """The linear PID with the same kp, ki, kd, N, Ts, limits and anti-windup (all w = 0)."""
+        """The linear PID with the same kp, ki, kd, N, Ts, limits and anti-windup (all w = 0).
+
+        Returns
+        -------
+        PID
+        """
         return PID(self.kp, self.ki, self.kd, N=self.N, Ts=self.Ts, u_min=self.u_min,
                    u_max=self.u_max, anti_windup=self.anti_windup)
 
     def discretization(self, Ts: float | None = None) -> tuple[float, float]:
-        """Coefficients (a, c) of the linear derivative filter (see :meth:`PID.discretization`)."""
-        return self.linear().discretization(Ts)
+        """Coefficients (a, c) of the linear derivative filter (see :meth:`PID.discretization`).
 
-    def initial_state(self, shape: tuple[int, ...] = ()) -> PIDState:
-        """A controller at rest."""
-        return PIDState(np.zeros(shape), np.zeros(shape), np.zeros(shape))
+        Parameters
+        ----------
+        Ts : float, optional
+            Sample time (s); default ``self.Ts``.
+
+        Returns
+        -------
+        a, c : float
+            Filter pole and derivative coefficient, as for :meth:`PID.discretization`.
+        """
+        return self.linear().discretization(Ts)
 
     def with_gains(self, kp: float, ki: float, kd: float, w1: float | None = None,
                    w2: float | None = None, w3: float | None = None) -> NPID:
-        """The same structure with other gains (and, if given, other rates)."""
+        """The same structure with other gains (and, if given, other rates).
+
+        Parameters
+        ----------
+        kp, ki, kd : float
+            The new linear gains, as for :meth:`PID.with_gains`.
+        w1, w2, w3 : float, optional
+            New rates of the nonlinear gains (per error unit); ``None`` keeps the current one.
+
+        Returns
+        -------
+        NPID
+            A new controller keeping ``e_max``, ``N``, ``Ts``, the limits and anti-windup.
+        """
         return NPID(kp, ki, kd, self.w1 if w1 is None else w1, self.w2 if w2 is None else w2,
                     self.w3 if w3 is None else w3, e_max=self.e_max, N=self.N, Ts=self.Ts,
                     u_min=self.u_min, u_max=self.u_max, anti_windup=self.anti_windup)
 
-    def update(self, state: PIDState, e, Ts: float | None = None) -> np.ndarray:
-        """One tick of the sampled NPID law at ``Ts`` (default ``self.Ts``); updates ``state``."""
-        ts = check.positive("Ts", Ts if Ts is not None else self.Ts, where="NPID")
-        a, c = self.discretization(ts)
-        return npid_update(state, np.asarray(e, dtype=float), self.kp, self.ki, ts, a, c,
-                           self.w1, self.w2, self.w3, self.e_max, self.u_min, self.u_max,
-                           self.anti_windup)
+    def law(self, Ts: float | None = None, *, kp=None, ki=None, kd=None, w1=None, w2=None,
+            w3=None, shape: tuple[int, ...] | None = None) -> SampledLaw:
+        """The sampled NPID law at ``Ts`` (default ``self.Ts``), at rest.
+
+        Parameters
+        ----------
+        Ts : float, optional
+            Sample time (s); required for a continuous controller.
+        kp, ki, kd, w1, w2, w3 : float or array_like, optional
+            Gains and rates replacing the controller's own (arrays broadcast together).
+        shape : tuple of int, optional
+            Shape of the error; default the parameters' broadcast shape.
+
+        Returns
+        -------
+        SampledLaw
+        """
+        return SampledLaw(self, Ts, kp=kp, ki=ki, kd=kd, w1=w1, w2=w2, w3=w3, shape=shape)
 
     def __str__(self) -> str:
         parts = [f"kp={self.kp:g}", f"ki={self.ki:g}", f"kd={self.kd:g}", f"w1={self.w1:g}",
@@ -319,20 +503,6 @@ class NPID:
         if self.is_limited:
             parts.append(f"u in [{_fmt(self.u_min, '-inf')}, {_fmt(self.u_max, 'inf')}]")
         return "NPID(" + ", ".join(parts) + ")"
-
-
-def npid_update(state: PIDState, e: np.ndarray, kp, ki, Ts: float, a: float, c, w1, w2, w3,
-                e_max: float, u_min: float | None, u_max: float | None,
-                anti_windup: str = "clamp") -> np.ndarray:
-    """One tick of the sampled NPID law (module notes), batched; updates ``state``.
-
-    The gains and rates ``kp, ki, c, w1, w2, w3`` may be arrays broadcasting
-    against ``e`` (one set per candidate). It is :func:`pid_update` with
-    kp·Kn1(e_k), ki·Kn2(e_k) and the derivative output scaled by Kn3(e_k).
-    """
-    kn1, kn2, kn3 = _cosh_gains(e, w1, w2, w3, e_max)
-    return pid_update(state, e, kp * kn1, ki * kn2, Ts, a, c, u_min, u_max, anti_windup,
-                      d_gain=kn3)
 
 
 def _cosh_gains(e, w1, w2, w3, e_max):

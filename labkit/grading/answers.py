@@ -78,6 +78,24 @@ class FunctionAnswer:
                         "outputs through call_each")
 
     def call_each(self, calls: list[tuple]) -> list[tuple[object, str]]:
+        """The outcomes of the student's function on ``calls``, as made in the sandbox.
+
+        Parameters
+        ----------
+        calls : list of tuple
+            The argument tuples of the calls, in order.
+
+        Returns
+        -------
+        list of (object, str)
+            ``(output, "")`` or ``(None, why it failed)`` per call; a call the sandbox did not
+            make fails with "was not called in the sandbox".
+
+        Raises
+        ------
+        CallsNeeded
+            When built without outcomes: the calls are recorded in :attr:`needed` first.
+        """
         if self._outcomes is None:
             self.needed.extend(calls)
             raise CallsNeeded(self.__name__)
@@ -101,7 +119,22 @@ def call_key(args: tuple) -> str:
 
 def encode(value, depth: int = 0) -> dict:
     """The JSON-able form of ``value`` (see the module docstring); never raises on odd input:
-    what cannot be data becomes ``{"t": "other", "type": …}``."""
+    what cannot be data becomes ``{"t": "other", "type": …}``.
+
+    Parameters
+    ----------
+    value : object
+        Any answer: numbers, strings, containers, numpy arrays, the labkit and
+        python-control objects the grader rebuilds, functions, anything else.
+    depth : int
+        Nesting depth of ``value`` (internal: beyond ``MAX_DEPTH`` it is "other").
+
+    Returns
+    -------
+    dict
+        The encoding, with its kind under ``"t"``; lists and dicts are cut at
+        ``MAX_ITEMS`` entries, strings at 10 000 characters.
+    """
     try:
         return _encode(value, depth)
     except Exception as exc:  # a student's object whose attributes raise, say
@@ -161,6 +194,20 @@ def _array(a: np.ndarray) -> dict:
 
 def decode(data, depth: int = 0):
     """The value an encoded answer stands for; :class:`Unreadable` where it cannot be one.
+
+    Parameters
+    ----------
+    data : dict
+        An encoding made by :func:`encode` (read back from JSON; untrusted).
+    depth : int
+        Nesting depth (internal: deeper than ``MAX_DEPTH + 2`` is refused).
+
+    Returns
+    -------
+    object
+        None, bool, int, float, complex, str, list, tuple, dict, numpy array, a rebuilt
+        labkit or python-control object, a :class:`FunctionAnswer` without outputs, or
+        :class:`Unreadable`.
 
     Raises
     ------
@@ -354,6 +401,23 @@ def free_names(source: str) -> list[str]:
     """The names a check cell reads but does not bind itself (nor are builtins): the
     student's answers it checks.
 
+    Parameters
+    ----------
+    source : str
+        The cell's Python source.
+
+    Returns
+    -------
+    list of str
+        The names, in the order :func:`ast.walk` meets them, each once.
+
+    Raises
+    ------
+    SyntaxError
+        If ``source`` does not parse.
+
+    Examples
+    --------
     >>> free_names("from labkit.grading import check\\ncheck('q1', dc_gain, 2.0)")
     ['dc_gain']
     """

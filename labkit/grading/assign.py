@@ -37,7 +37,20 @@ _END = re.compile(r"^\s*###\s*END SOLUTION\s*$")
 # ---------------------------------------------------------------------------- cells
 
 def cell_kind(cell) -> tuple[str, str | None, float]:
-    """('solution'|'check'|'region'|'plain', question id, points) of a notebook cell."""
+    """('solution'|'check'|'region'|'plain', question id, points) of a notebook cell.
+
+    Parameters
+    ----------
+    cell : dict
+        A notebook cell (nbformat node or the raw JSON dict).
+
+    Returns
+    -------
+    (str, str or None, float)
+        The kind (module docstring; every markdown or raw cell is ``"plain"``), the question
+        id of a check cell (from ``# CHECK qid``, else its ``question`` metadata, else
+        ``"q?"``) or None, and its declared points (default 1).
+    """
     if cell.get("cell_type") != "code":
         return "plain", None, 1.0
     src = _source(cell)
@@ -60,7 +73,22 @@ def _source(cell) -> str:
 
 
 def stub(code: str, indent: str = "") -> str:
-    """The student stub for a piece of solution code: names kept, values ``None``."""
+    """The student stub for a piece of solution code: names kept, values ``None``.
+
+    Parameters
+    ----------
+    code : str
+        The solution code (dedented first).
+    indent : str
+        Prefix of every stub line (a region's indentation).
+
+    Returns
+    -------
+    str
+        One ``name = None  # your answer here`` per name a top-level assignment binds and one
+        ``def f(args): return None`` per function; ``# your code here`` if there is neither
+        or the code does not parse.
+    """
     code = textwrap.dedent(code)
     try:
         tree = ast.parse(code)
@@ -85,9 +113,31 @@ def stub(code: str, indent: str = "") -> str:
 
 
 def student_source(src: str, kind: str) -> str:
-    """The student version of a solution or region cell's source."""
+    """The student version of a solution or region cell's source.
+
+    Parameters
+    ----------
+    src : str
+        The cell's source.
+    kind : {"solution", "region"}
+        As :func:`cell_kind` gives it: ``"solution"`` stubs the whole cell (after its first
+        line when that is the ``# SOLUTION`` marker), ``"region"`` each ``### BEGIN/END
+        SOLUTION`` region.
+
+    Returns
+    -------
+    str
+        The source with the solution replaced by :func:`stub`.
+
+    Raises
+    ------
+    ValueError
+        If a region has no ``### END SOLUTION``.
+    """
     if kind == "solution":
         body = src.lstrip("\n").split("\n", 1)
+        if not _SOLUTION.match(body[0]):      # marked by its tag only: every line is answer
+            return stub(src)
         return stub(body[1] if len(body) > 1 else "")
     out, region, indent = [], None, ""
     for line in src.split("\n"):
@@ -106,7 +156,16 @@ def student_source(src: str, kind: str) -> str:
 
 
 def assign_notebook(solution: Path, exercise: Path) -> None:
-    """Write the student version of one solution notebook (deterministic)."""
+    """Write the student version of one solution notebook (deterministic).
+
+    Parameters
+    ----------
+    solution : Path
+        The solution notebook.
+    exercise : Path
+        The student notebook to write (its folder is made); outputs are cleared and its
+        metadata names the assignment (the solution's stem).
+    """
     import nbformat
 
     nb = nbformat.read(str(solution), as_version=4)
@@ -123,7 +182,26 @@ def assign_notebook(solution: Path, exercise: Path) -> None:
 
 
 def assign(solutions: Path, exercises: Path) -> list[Path]:
-    """Student versions of every ``*.ipynb`` in ``solutions`` written to ``exercises``."""
+    """Student versions of every ``*.ipynb`` in ``solutions`` written to ``exercises``.
+
+    Parameters
+    ----------
+    solutions : path
+        A solution notebook, or a folder of them.
+    exercises : path
+        The output folder (each notebook keeps its file name), or an ``.ipynb`` path for a
+        single notebook.
+
+    Returns
+    -------
+    list of Path
+        The notebooks written.
+
+    Raises
+    ------
+    ValueError
+        If ``solutions`` holds no notebook, or a region is not closed.
+    """
     solutions, exercises = Path(solutions), Path(exercises)
     paths = sorted(solutions.glob("*.ipynb")) if solutions.is_dir() else [solutions]
     if not paths:

@@ -288,7 +288,21 @@ class ForkServer:
         self._server: sandbox.Server | None = None
 
     def run(self, request: dict) -> sandbox.Outcome:
-        """Run one runner request (:mod:`labkit.grading.runner`) in a fresh child."""
+        """Run one runner request (:mod:`labkit.grading.runner`) in a fresh child.
+
+        Starts the server's sandbox first if there is none or it died.
+
+        Parameters
+        ----------
+        request : dict
+            The runner's request (cells, answer names, calls, ``cell_cpu``).
+
+        Returns
+        -------
+        labkit.sandbox.Outcome
+            The child's outcome; if the server stopped answering (within the wall-clock
+            limit + 120 s) or died, a killed outcome saying so, with no output.
+        """
         limits = self.limits
         if self._server is None or not self._server.alive:
             self._server = sandbox.Server([sys.executable, "-m", "labkit.grading.forkserver"],
@@ -334,6 +348,14 @@ class Gradebook:
         self._sync()
 
     def write(self, row: dict) -> None:
+        """Append one row and flush it to disk (fsync).
+
+        Parameters
+        ----------
+        row : dict
+            Column → value; floats written with ``:g``, missing columns blank, unknown
+            ones ignored.
+        """
         self._writer.writerow({k: f"{v:g}" if isinstance(v, float) else v
                                for k, v in row.items()})
         self._sync()
@@ -366,8 +388,10 @@ def _assignment(path: Path) -> str | None:
 def _match(path: Path, sols: list[Solution]) -> tuple[Solution | None, str]:
     """The solution a submission answers, and a flag for the row ("" when all agree)."""
     meta = _assignment(path)
-    by_name = next((s for s in sols if s.stem in path.stem or s.stem in path.parent.name),
-                   None)
+    # The longest solution name the file or folder name contains: "ex10_alice" answers ex10,
+    # not ex1.
+    by_name = max((s for s in sols if s.stem in path.stem or s.stem in path.parent.name),
+                  key=lambda s: len(s.stem), default=None)
     if meta is not None:
         own = next((s for s in sols if s.stem == meta), None)
         if own is None:
@@ -521,7 +545,22 @@ def grade(submissions, solutions, *, limits: sandbox.Limits = DEFAULT_LIMITS,
 
 
 def write_gradebook(rows: list[dict], out) -> None:
-    """Write rows as CSV (columns in first-seen order; missing ones blank)."""
+    """Write rows as CSV (columns in first-seen order; missing ones blank).
+
+    ``total``, ``max``, ``protection`` and ``notes`` go last.
+
+    Parameters
+    ----------
+    rows : list of dict
+        The rows, e.g. from :func:`grade`.
+    out : path
+        The CSV file (overwritten).
+
+    Raises
+    ------
+    OSError
+        If ``out`` cannot be written.
+    """
     fields: list[str] = []
     for row in rows:
         fields += [k for k in row if k not in fields]

@@ -66,7 +66,18 @@ _GRADING: contextvars.ContextVar[_Grading | None] = contextvars.ContextVar("labk
 def grading_context(seed: int) -> Iterator[dict[str, Result]]:
     """Checks run inside record into the dict yielded (not :data:`GRADEBOOK`), print nothing,
     and draw fresh function inputs and held-out recordings from ``seed``. One per thread:
-    the grader grades several submissions at once."""
+    the grader grades several submissions at once.
+
+    Parameters
+    ----------
+    seed : int
+        The grader's seed of the checks' random draws (fresh inputs, held-out recordings).
+
+    Yields
+    ------
+    dict of str to Result
+        The gradebook of the block: question id → its latest result.
+    """
     token = _GRADING.set(_Grading({}, int(seed)))
     try:
         yield _GRADING.get().gradebook
@@ -116,6 +127,31 @@ def check(question: str, value, expected, *, rel_tol: float = 1e-3, abs_tol: flo
     """Is ``value`` within ``rel_tol``/``abs_tol`` of ``expected`` (numbers or arrays)?
 
     The message says how far off the answer is and in which direction, not the expected value.
+
+    Parameters
+    ----------
+    question : str
+        Question id.
+    value : float, array_like or None
+        The student's answer (None: not yet answered).
+    expected : float or array_like
+        The right value; ``value`` must have its shape or its number of entries.
+    rel_tol, abs_tol : float
+        Accepted error of each entry: ``max(abs_tol, rel_tol·|expected|)``.
+    hint : str
+        Appended to a miss.
+    name : str
+        How the message names the answer ("your {name} is …").
+    unit : str
+        Unit shown after the numbers (e.g. ``"rad/s"``).
+    points : float
+        Points for a pass.
+
+    Returns
+    -------
+    Result
+        A miss gives the answer and how far (%) and which way it is off (or how many
+        entries of an array are outside the tolerance).
     """
     if value is None:
         return _record(question, None, points, NOT_ANSWERED)
@@ -164,7 +200,31 @@ check_close = check
 def check_between(question: str, value, low: float | None = None, high: float | None = None,
                   *, hint: str = "", name: str = "value", unit: str = "",
                   points: float = 1.0) -> Result:
-    """Is ``low <= value <= high`` (either bound may be ``None``)?"""
+    """Is ``low <= value <= high`` (either bound may be ``None``)?
+
+    Parameters
+    ----------
+    question : str
+        Question id.
+    value : float or None
+        The student's answer: a finite number (or a one-element array); None: not yet
+        answered.
+    low, high : float, optional
+        Inclusive bounds, in the answer's unit; None: no bound on that side.
+    hint : str
+        Appended to a miss.
+    name : str
+        How the message names the answer.
+    unit : str
+        Unit shown after the numbers.
+    points : float
+        Points for a pass.
+
+    Returns
+    -------
+    Result
+        A miss gives the answer and the bound it breaks.
+    """
     if value is None:
         return _record(question, None, points, NOT_ANSWERED)
     x = _number(value)
@@ -206,6 +266,12 @@ def check_function(question: str, student_fn, reference_fn, inputs, *, rel_tol: 
         Appended to a miss.
     points : float
         Points for a pass.
+
+    Returns
+    -------
+    Result
+        A miss names the first failing call and what it gave (or raised) against the
+        reference's output.
     """
     if student_fn is None:
         return _record(question, None, points, NOT_ANSWERED)
@@ -268,6 +334,32 @@ def check_step_response(question: str, plant, kp, ki=0.0, kd=0.0, *, max_oversho
     """Simulate the unit-step loop of PID(kp, ki, kd) around ``plant``; check its metrics.
 
     Reports the measured overshoot (%) and 2 % settling time (s) against the targets.
+
+    Parameters
+    ----------
+    question : str
+        Question id.
+    plant : DCMotor, control.TransferFunction or control.StateSpace
+        The plant, as for :func:`labkit.sim.closed_loop`.
+    kp, ki, kd : float or None
+        The student's gains (None: not yet answered).
+    max_overshoot : float, optional
+        Overshoot (%) must be below this.
+    max_settling : float, optional
+        2 % settling time (s) must be below this (and within the simulated ``t_end``).
+    t_end : float
+        Length of the simulation (s).
+    dt : float
+        Time step of the simulation (s).
+    hint : str
+        Appended to a miss.
+    points : float
+        Points for a pass.
+
+    Returns
+    -------
+    Result
+        The message gives the measured overshoot and settling time against each target.
     """
     if kp is None or ki is None or kd is None:
         return _record(question, None, points, NOT_ANSWERED)
@@ -285,8 +377,11 @@ def check_step_response(question: str, plant, kp, ki=0.0, kd=0.0, *, max_oversho
     t = np.arange(0.0, t_end + dt / 2, dt)
     try:
         resp = closed_loop(plant, PID(*gains), t, 1.0)
-        m = step_metrics(resp.t, resp.y, 1.0, y_final=1.0)
+        # an unstable loop fails even if it has not blown up within the record
+        m = step_metrics(resp.t, resp.y, 1.0, y_final=1.0) if resp.stable else None
     except Exception:  # unstable loops give non-finite outputs
+        m = None
+    if m is None:
         return _record(question, False, points, f"your gains ({label}) make the loop unstable")
     problems, measured = [], []
     if max_overshoot is not None:
@@ -307,7 +402,14 @@ def check_step_response(question: str, plant, kp, ki=0.0, kd=0.0, *, max_oversho
 
 
 def results() -> list[Result]:
-    """The gradebook, in question order."""
+    """The gradebook, in question order.
+
+    Returns
+    -------
+    list of Result
+        The latest result of each question checked in this notebook, ordered by question id
+        (numbers in ids compared as numbers: q2 before q10).
+    """
     return [GRADEBOOK[q] for q in sorted(GRADEBOOK, key=_natural)]
 
 
@@ -317,7 +419,13 @@ def reset() -> None:
 
 
 def summary() -> float:
-    """Print one line per checked question and the total; returns the points scored."""
+    """Print one line per checked question and the total; returns the points scored.
+
+    Returns
+    -------
+    float
+        The points scored over the questions checked so far.
+    """
     rows = results()
     for r in rows:
         print(f"  {r}")
@@ -470,6 +578,11 @@ def check_cascade_step(question: str, cascade, servo, baseline, *, r: float, t_e
     except Exception as exc:  # the student's controllers: report, never raise
         return _record(question, False, points, f"could not simulate your {name}: "
                        f"{type(exc).__name__}: {exc}"[:300])
+    if base_time is None or math.isinf(base_time):
+        # the exercise's own reference does not settle: nothing to compare against
+        return _record(question, False, points, f"cannot grade: the {baseline_name} this "
+                       f"question compares with does not settle within {t_end:g} s (an error "
+                       "in the exercise: tell your instructor)")
     if my_time is None:
         return _record(question, False, points, f"your {name} makes the loop unstable ({why})")
     target = (1.0 - faster_by) * base_time
@@ -745,6 +858,11 @@ def held_out(name: str):
     Returns
     -------
     labkit.data.Dataset
+
+    Raises
+    ------
+    ValueError
+        If there is no recipe for ``name``.
     """
     from ..recipes import RECIPES
 

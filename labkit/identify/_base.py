@@ -30,7 +30,25 @@ def _pair(y, y_hat) -> tuple[np.ndarray, np.ndarray]:
 
 
 def fit_percent(y, y_hat) -> float:
-    """Normalised fit (%): 100·(1 − ‖y − ŷ‖/‖y − mean(y)‖)."""
+    """Normalised fit (%): 100·(1 − ‖y − ŷ‖/‖y − mean(y)‖).
+
+    Parameters
+    ----------
+    y : array_like
+        Measured output.
+    y_hat : array_like
+        Model output, same shape and unit as ``y``.
+
+    Returns
+    -------
+    float
+        Fit in percent: 100 is perfect, 0 no better than ``mean(y)``, negative worse.
+
+    Raises
+    ------
+    ValueError
+        If the shapes differ, ``y`` is empty, or ``y`` is constant.
+    """
     y, y_hat = _pair(y, y_hat)
     spread = np.linalg.norm(y - y.mean())
     if spread == 0:
@@ -39,13 +57,49 @@ def fit_percent(y, y_hat) -> float:
 
 
 def mse(y, y_hat) -> float:
-    """Mean squared error, in the output's unit squared."""
+    """Mean squared error, in the output's unit squared.
+
+    Parameters
+    ----------
+    y : array_like
+        Measured output.
+    y_hat : array_like
+        Model output, same shape and unit as ``y``.
+
+    Returns
+    -------
+    float
+        ``mean((y − ŷ)²)`` (output unit²).
+
+    Raises
+    ------
+    ValueError
+        If the shapes differ or ``y`` is empty.
+    """
     y, y_hat = _pair(y, y_hat)
     return float(np.mean((y - y_hat) ** 2))
 
 
 def fpe(residuals, n_params: int) -> float:
-    """Akaike's final prediction error from one-step residuals and the parameter count."""
+    """Akaike's final prediction error from one-step residuals and the parameter count.
+
+    Parameters
+    ----------
+    residuals : array_like
+        One-step prediction errors on the estimation data (output unit).
+    n_params : int
+        Number of estimated parameters d.
+
+    Returns
+    -------
+    float
+        ``V · (1 + d/N) / (1 − d/N)`` with V the mean squared residual (output unit²).
+
+    Raises
+    ------
+    ValueError
+        If there are not more residuals N than parameters d.
+    """
     e = np.asarray(residuals, dtype=float)
     n = e.size
     if n_params >= n:
@@ -71,14 +125,59 @@ class Model(ABC):
 
     @abstractmethod
     def simulate(self, data) -> np.ndarray:
-        """Free-run output for ``data.u`` (same length as the data)."""
+        """Free-run output for ``data.u`` (same length as the data).
+
+        Parameters
+        ----------
+        data : labkit.data.Dataset
+            Input ``u`` to drive the model; discrete models take their first
+            ``max_lag`` samples of ``y`` as initial conditions.
+
+        Returns
+        -------
+        ndarray, shape (len(data),)
+            Simulated output (the data's output unit).
+        """
 
     @abstractmethod
     def predict(self, data, steps: int = 1) -> np.ndarray:
-        """``steps``-ahead prediction from measured outputs (same length as the data)."""
+        """``steps``-ahead prediction from measured outputs (same length as the data).
+
+        Parameters
+        ----------
+        data : labkit.data.Dataset
+            Measured input ``u`` and output ``y``.
+        steps : int, default 1
+            Prediction horizon (samples), ``>= 1``.
+
+        Returns
+        -------
+        ndarray, shape (len(data),)
+            Predicted output ŷ(k | k − steps) (the data's output unit).
+        """
 
     def compare(self, data, *, steps: int | None = None) -> dict[str, float]:
-        """Fit % and MSE against ``data``: free run by default, k-step ahead if ``steps``."""
+        """Fit % and MSE against ``data``: free run by default, k-step ahead if ``steps``.
+
+        Parameters
+        ----------
+        data : labkit.data.Dataset
+            Data to compare with, ideally validation data not used in the fit.
+        steps : int, optional
+            Prediction horizon (samples) for :meth:`predict`; ``None`` (default)
+            compares the free run of :meth:`simulate`.
+
+        Returns
+        -------
+        dict of str to float
+            ``"fit_percent"`` (%) and ``"mse"`` (output unit²), both over the
+            samples after the first ``max_lag``.
+
+        Raises
+        ------
+        ValueError
+            If the measured output is constant there (the fit % is undefined).
+        """
         y_hat = self.simulate(data) if steps is None else self.predict(data, steps)
         k = self.max_lag
         return {"fit_percent": fit_percent(data.y[k:], y_hat[k:]), "mse": mse(data.y[k:],
@@ -93,6 +192,29 @@ def check_io(data, *, name: str = "data", min_samples: int = 2
     ``data`` needs ``t``, ``u`` and ``y`` (1-D, same length, finite, uniform
     ``t``). Raises ``ValueError`` naming ``name`` and what is wrong, so every
     identification function reports bad input the same way.
+
+    Parameters
+    ----------
+    data : labkit.data.Dataset or similar
+        Object with ``t`` (s), ``u`` and ``y`` attributes.
+    name : str, default "data"
+        Name used in error messages.
+    min_samples : int, default 2
+        Fewest samples accepted.
+
+    Returns
+    -------
+    u, y : ndarray
+        Input and output as float arrays.
+    Ts : float
+        Mean sample time (s); NaN for a single sample.
+
+    Raises
+    ------
+    ValueError
+        If an attribute is missing, not 1-D, of the wrong length or not finite
+        (NaN or inf), there are fewer than ``min_samples`` samples, or ``t`` is not
+        uniformly sampled and increasing.
     """
     try:
         t, u, y = (np.asarray(getattr(data, k), dtype=float) for k in ("t", "u", "y"))
@@ -125,7 +247,27 @@ def check_io(data, *, name: str = "data", min_samples: int = 2
 
 
 def check_order(name: str, value, *, minimum: int = 0) -> int:
-    """An integer model order or delay ``>= minimum``, or a ``ValueError`` naming it."""
+    """An integer model order or delay ``>= minimum``, or a ``ValueError`` naming it.
+
+    Parameters
+    ----------
+    name : str
+        Name of the argument, for the error message.
+    value : int
+        The value to check (a Python or numpy integer; not a bool).
+    minimum : int, default 0
+        Smallest value accepted.
+
+    Returns
+    -------
+    int
+        ``value`` as a Python int.
+
+    Raises
+    ------
+    ValueError
+        If ``value`` is not an integer or is below ``minimum``.
+    """
     if isinstance(value, bool) or not isinstance(value, int | np.integer):
         raise ValueError(f"{name} must be an integer, got {value!r}")
     if value < minimum:

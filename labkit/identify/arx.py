@@ -111,6 +111,23 @@ class ARXModel(Model):
 
         Shapes (n, L) with L >= :attr:`max_lag`; how :func:`labkit.sim.closed_loop`
         runs the model as a plant (``nk >= 1`` is needed to close a sampled loop).
+
+        Parameters
+        ----------
+        y_past : ndarray, shape (n, L)
+            Past outputs of n histories, most recent first (output unit).
+        u_past : ndarray, shape (n, L)
+            Past inputs of the same histories, most recent first (input unit).
+
+        Returns
+        -------
+        ndarray, shape (n,)
+            The model's output y(k) for each history (noise-free, e(k) = 0).
+
+        Raises
+        ------
+        ValueError
+            If the model has a direct term (``nk = 0`` with ``nb >= 1``).
         """
         if self.nk == 0 and self.b.size:
             raise ValueError("the model has a direct term u(k) (nk=0): it cannot be run in a "
@@ -132,6 +149,23 @@ class ARXModel(Model):
         The first ``max_lag`` samples are the measured ``data.y`` (initial
         conditions, set with :func:`scipy.signal.lfiltic`); after that the model
         runs on its own past outputs (:func:`scipy.signal.lfilter`).
+
+        Parameters
+        ----------
+        data : labkit.data.Dataset
+            Input ``u`` and, for the initial conditions, output ``y``, sampled at
+            the model's :attr:`Ts`.
+
+        Returns
+        -------
+        ndarray, shape (len(data),)
+            Simulated output (output unit).
+
+        Raises
+        ------
+        ValueError
+            If the data is malformed, shorter than ``max_lag + 1`` samples, or
+            sampled at another rate than ``Ts``.
         """
         u, y = self._check(data)
         return self._free_run(u, y)
@@ -160,6 +194,24 @@ class ARXModel(Model):
 
         Vectorised over time: ``steps`` passes over the whole record, each using
         the previous passes' predictions.
+
+        Parameters
+        ----------
+        data : labkit.data.Dataset
+            Measured input ``u`` and output ``y``, sampled at the model's :attr:`Ts`.
+        steps : int, default 1
+            Prediction horizon (samples), ``>= 1``.
+
+        Returns
+        -------
+        ndarray, shape (len(data),)
+            Predicted output ŷ(k | k − steps) (output unit).
+
+        Raises
+        ------
+        ValueError
+            If ``steps`` is not an integer ``>= 1``, or the data is malformed, too
+            short or sampled at another rate than ``Ts``.
         """
         u, y = self._check(data)
         steps = check_order("steps", steps, minimum=1)
@@ -182,7 +234,13 @@ class ARXModel(Model):
 
     # --------------------------------------------------------------- display
     def tf(self) -> ct.TransferFunction:
-        """``B(z)/A(z)`` as a discrete :class:`control.TransferFunction` with ``dt = Ts``."""
+        """``B(z)/A(z)`` as a discrete :class:`control.TransferFunction` with ``dt = Ts``.
+
+        Returns
+        -------
+        control.TransferFunction
+            Discrete transfer function from u to y, in powers of z, sample time ``Ts`` (s).
+        """
         b, a = self.b_poly, self.a
         n = max(b.size, a.size)
         num = np.concatenate([b, np.zeros(n - b.size)]) if b.size else np.zeros(1)
@@ -191,11 +249,28 @@ class ARXModel(Model):
         return ct.tf(num, den, self.Ts)
 
     def poles(self) -> np.ndarray:
-        """Poles (z-plane) of the model: roots of ``z^na A(z)``."""
+        """Poles (z-plane) of the model: roots of ``z^na A(z)``.
+
+        Returns
+        -------
+        ndarray
+            The ``na`` poles (complex in general); empty for ``na = 0``.
+        """
         return np.roots(self.a) if self.na else np.zeros(0)
 
     def difference_equation(self, digits: int = 4) -> str:
-        """The model as a difference equation, e.g. ``y(k) = 1.5 y(k-1) + … + e(k)``."""
+        """The model as a difference equation, e.g. ``y(k) = 1.5 y(k-1) + … + e(k)``.
+
+        Parameters
+        ----------
+        digits : int, default 4
+            Significant digits of each coefficient.
+
+        Returns
+        -------
+        str
+            One line, ``"y(k) = … + e(k)"``.
+        """
         terms = [(-c, f"y(k-{i})") for i, c in enumerate(self.a[1:], start=1)]
         terms += [(c, f"u(k-{self.nk + j})" if self.nk + j else "u(k)")
                   for j, c in enumerate(self.b)]

@@ -238,6 +238,23 @@ def second_order_residual(data) -> Callable[[np.ndarray], np.ndarray]:
     a zero-order hold of ``data.u``, starting at rest; in ``data.y``'s unit.
     Trial parameters so unstable that the simulation overflows give an
     infinite residual (:func:`gauss_newton` then halves its step).
+
+    Parameters
+    ----------
+    data : labkit.data.Dataset
+        Input ``u`` and output ``y``, at least 4 samples; the record should start
+        at rest.
+
+    Returns
+    -------
+    callable
+        ``residual(theta) -> ndarray`` of shape (len(data),): ``y − ŷ`` (output
+        unit) for ``theta = (k, a₁, a₀)``, for :func:`gauss_newton`.
+
+    Raises
+    ------
+    ValueError
+        If the data is malformed, not finite or has fewer than 4 samples.
     """
     u, y, ts = check_io(data, min_samples=4)
 

@@ -420,6 +420,23 @@ class NARXModel(Model):
         Both arrays have shape (n, L) with L >= :attr:`max_lag`. This is how
         :func:`labkit.sim.closed_loop` runs the model as a plant in a sampled
         loop; a model with a direct term u(k) would make that an algebraic loop.
+
+        Parameters
+        ----------
+        y_past : ndarray, shape (n, L)
+            Past outputs of n histories, most recent first (output unit).
+        u_past : ndarray, shape (n, L)
+            Past inputs of the same histories, most recent first (input unit).
+
+        Returns
+        -------
+        ndarray, shape (n,)
+            The model's output y(k) for each history (noise-free, e(k) = 0).
+
+        Raises
+        ------
+        ValueError
+            If a term uses u(k) (a direct term, ``nk = 0``).
         """
         _, evaluate, variables, _ = self._compiled()
         args = []
@@ -443,6 +460,23 @@ class NARXModel(Model):
 
         The first ``max_lag`` samples are copied from ``data.y`` (initial
         conditions); the rest never look at the measured output.
+
+        Parameters
+        ----------
+        data : labkit.data.Dataset
+            Input ``u`` and, for the initial conditions, output ``y``; sampled at
+            the model's :attr:`Ts` when it has one.
+
+        Returns
+        -------
+        ndarray, shape (len(data),)
+            Simulated output (output unit); it may diverge (inf or NaN) if the
+            model is unstable for this input.
+
+        Raises
+        ------
+        ValueError
+            If the data is malformed or sampled at another rate than ``Ts``.
         """
         u, y = self._check(data)
         step = self._compiled()[0]
@@ -462,6 +496,25 @@ class NARXModel(Model):
         ``max_lag`` samples are copied from ``data.y``.
 
         All starting points are run together: ``steps`` vectorised passes.
+
+        Parameters
+        ----------
+        data : labkit.data.Dataset
+            Measured input ``u`` and output ``y``; sampled at the model's
+            :attr:`Ts` when it has one.
+        steps : int, default 1
+            Prediction horizon (samples), ``>= 1``.
+
+        Returns
+        -------
+        ndarray, shape (len(data),)
+            Predicted output ŷ(k | k − steps) (output unit).
+
+        Raises
+        ------
+        ValueError
+            If ``steps`` is not an integer ``>= 1``, or the data is malformed or
+            sampled at another rate than ``Ts``.
         """
         steps = check_order("steps", steps, minimum=1)
         u, y = self._check(data)
@@ -498,11 +551,23 @@ class NARXModel(Model):
 
     # ------------------------------------------------------------ linear case
     def is_linear(self) -> bool:
-        """True if every term is a single lagged y or u (an ARX model, no constant)."""
+        """True if every term is a single lagged y or u (an ARX model, no constant).
+
+        Returns
+        -------
+        bool
+            Whether :meth:`tf` can be formed.
+        """
         return all(len(f) == 1 for f in self._factors)
 
     def tf(self):
         """The discrete transfer function Y(z)/U(z) of a linear model (python-control).
+
+        Returns
+        -------
+        control.TransferFunction
+            Discrete transfer function from u to y in powers of z, with ``dt = Ts``
+            (s), or ``dt = True`` (unspecified sample time) when ``Ts`` is None.
 
         Raises
         ------
@@ -532,7 +597,18 @@ class NARXModel(Model):
 
     # ---------------------------------------------------------------- display
     def equation(self, digits: int = 4) -> str:
-        """The model as one line, e.g. ``y(k) = 0.5 y(k-1) + 0.3 u(k-1) + e(k)``."""
+        """The model as one line, e.g. ``y(k) = 0.5 y(k-1) + 0.3 u(k-1) + e(k)``.
+
+        Parameters
+        ----------
+        digits : int, default 4
+            Significant digits of each parameter.
+
+        Returns
+        -------
+        str
+            ``"y(k) = … + e(k)"``, the terms in selection order.
+        """
         parts = []
         for c, name in zip(self.theta, self.terms, strict=True):
             mag = f"{abs(c):.{digits}g}" + ("" if name == "1" else f" {name}")

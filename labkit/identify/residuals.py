@@ -124,7 +124,18 @@ class ResidualTest:
     def plot(self, axes=None):
         """Autocorrelation (top) and input cross-correlation (bottom) with the 99 % band.
 
-        Returns the :class:`matplotlib.figure.Figure`.
+        Lags outside the band are marked in red, and a failed test's title too.
+
+        Parameters
+        ----------
+        axes : pair of matplotlib.axes.Axes, optional
+            Axes for the autocorrelation and the cross-correlation; default: a new
+            two-row figure.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            The figure holding the axes.
         """
         from ..plots import figure
 

@@ -28,7 +28,7 @@ from .. import _validate as check
 from ._base import check_io, check_order
 from .tfest import TFModel, zoh_filter
 
-__all__ = ["fit_fopdt", "fit_second_order", "StepModel"]
+__all__ = ["fit_fopdt", "fit_second_order", "StepModel", "step_record", "step_levels"]
 
 
 class StepModel(TFModel):
@@ -88,18 +88,65 @@ class StepModel(TFModel):
                          initial="zero", units=units, result=result, n_params=len(params))
 
     def simulate(self, data) -> np.ndarray:
-        """Free-run output ``y₀ + G(s)(u − u₀)`` for ``data.u`` (exact delay, ZOH input)."""
+        """Free-run output ``y₀ + G(s)(u − u₀)`` for ``data.u`` (exact delay, ZOH input).
+
+        Parameters
+        ----------
+        data : labkit.data.Dataset
+            Input ``u`` (input unit), any sample time; the model starts at rest at
+            the operating point (``u = u₀``, ``y = y₀``) before the first sample.
+
+        Returns
+        -------
+        ndarray, shape (len(data),)
+            Simulated output (output unit).
+
+        Raises
+        ------
+        ValueError
+            If the data is malformed.
+        """
         u, _, ts = check_io(data)
         b, a = zoh_filter(self.num, self.den, ts, self.L)
         return self.y0 + lfilter(b, a, u - self.u0)
 
     def predict(self, data, steps: int = 1) -> np.ndarray:
-        """Equals :meth:`simulate` (an output-error model; see :meth:`TFModel.predict`)."""
+        """Equals :meth:`simulate` (an output-error model; see :meth:`TFModel.predict`).
+
+        Parameters
+        ----------
+        data : labkit.data.Dataset
+            Input ``u``, as for :meth:`simulate`.
+        steps : int, default 1
+            Prediction horizon (samples), ``>= 1``; it does not change the result.
+
+        Returns
+        -------
+        ndarray, shape (len(data),)
+            The free-run output of :meth:`simulate` (output unit).
+
+        Raises
+        ------
+        ValueError
+            If ``steps`` is not an integer ``>= 1`` or the data is malformed.
+        """
         check_order("steps", steps, minimum=1)
         return self.simulate(data)
 
     def step_response(self, t) -> np.ndarray:
-        """Response to this model's step ``du`` at ``t_step`` at times ``t`` (s), with y₀."""
+        """Response to this model's step ``du`` at ``t_step`` at times ``t`` (s), with y₀.
+
+        Parameters
+        ----------
+        t : array_like
+            Times (s), on the same clock as :attr:`t_step`.
+
+        Returns
+        -------
+        ndarray, same shape as ``t``
+            The analytic (continuous-time) step response ``y₀ + K·du·h(t − t_step − L)``
+            (output unit); ``y₀`` before the step and the dead time.
+        """
         t = np.asarray(t, float)
         return self.y0 + self.K * self.du * self._unit(t - self.t_step - self.L)
 
@@ -155,8 +202,28 @@ def _unit_second(tau: np.ndarray, wn: float, zeta: float) -> np.ndarray:
 
 
 # ------------------------------------------------------------------- the record
-def _step_record(data, u_step):
-    """(t, y, k_step, t_step, u0, du, Ts, units) of a single-step record, checked."""
+def step_record(data, u_step=None):
+    """A single-step record, checked: where the step is and how large.
+
+    Parameters
+    ----------
+    data : Dataset or (t, y)
+        A recording whose input steps once, or a response to a step at ``t[0]``.
+    u_step : float, optional
+        The input step for a (t, y) pair (default 1); ignored for a Dataset.
+
+    Returns
+    -------
+    tuple
+        (t, y, k_step, t_step, u0, du, Ts, units): the time (s) and output arrays,
+        the index and time (s) of the step, the input before it and the step size, the
+        sample time (s) and the record's units.
+
+    Raises
+    ------
+    ValueError
+        If the record is malformed, too short, or its input does not step once.
+    """
     if isinstance(data, tuple | list):
         if len(data) != 2:
             raise ValueError("data must be a Dataset or a (t, y) pair, got a sequence of "
@@ -203,8 +270,28 @@ def _step_record(data, u_step):
     return t, y, k, float(t[k]), u0, du, ts, {c: units[c] for c in ("u", "y") if c in units}
 
 
-def _levels(t, y, k, t_step):
-    """Baseline, final value and the normalised response after the step."""
+def step_levels(t, y, k, t_step):
+    """Baseline, final value and the normalised response after the step.
+
+    Parameters
+    ----------
+    t, y : numpy.ndarray
+        The record (from :func:`step_record`).
+    k, t_step : int, float
+        Index and time (s) of the step.
+
+    Returns
+    -------
+    tuple
+        (y0, y_final, dy, tau, g): the baseline (mean before the step), the final
+        value (mean of the last tenth), the step of the output, the time since the step
+        (s) and the response normalised to go from 0 to 1.
+
+    Raises
+    ------
+    ValueError
+        If the output does not respond to the step (within its noise).
+    """
     y0 = float(np.mean(y[:k])) if k > 0 else float(y[0])
     tail = max(1, (y.size - k) // 10)
     y_final = float(np.mean(y[-tail:]))
@@ -276,8 +363,8 @@ def fit_fopdt(data, u_step: float | None = None) -> StepModel:
     for a FOPDT). Then all of (K, τ, L, y₀) by nonlinear least squares, with
     τ > 0 and L >= 0.
     """
-    t, y, k, t_step, u0, du, ts, units = _step_record(data, u_step)
-    y0, _, dy, tt, g = _levels(t, y, k, t_step)
+    t, y, k, t_step, u0, du, ts, units = step_record(data, u_step)
+    y0, _, dy, tt, g = step_levels(t, y, k, t_step)
     t28, t63 = _crossing(tt, g, 0.283), _crossing(tt, g, 0.632)
     tau0 = max(1.5 * (t63 - t28), ts)
     L0 = max(t63 - tau0, 0.0)
@@ -328,8 +415,8 @@ def fit_second_order(data, u_step: float | None = None, *, delay: bool = False) 
     A few damping ratios are tried as starts and the best fit kept, since
     the cost has separate valleys for under- and over-damped fits.
     """
-    t, y, k, t_step, u0, du, ts, units = _step_record(data, u_step)
-    y0, _, dy, tt, g = _levels(t, y, k, t_step)
+    t, y, k, t_step, u0, du, ts, units = step_record(data, u_step)
+    y0, _, dy, tt, g = step_levels(t, y, k, t_step)
     rel = t - t_step
     span = float(t[-1] - t[0])
     peak = int(np.argmax(g))

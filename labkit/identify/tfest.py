@@ -47,7 +47,7 @@ import numpy as np
 from scipy.optimize import least_squares
 from scipy.signal import lfilter
 
-from .._linalg import _split_delay, _zoh_ss_filters, zoh_filter
+from .._linalg import split_delay, zoh_filter, zoh_ss_filters
 from ._base import Model, check_io, check_order, fit_percent, fpe
 from .arx import arx
 
@@ -194,15 +194,33 @@ class TFModel(Model):
 
     # ---------------------------------------------------------- properties
     def poles(self) -> np.ndarray:
-        """Poles (rad/s)."""
+        """Poles (rad/s).
+
+        Returns
+        -------
+        ndarray
+            Roots of :attr:`den` (complex in general), in rad/s.
+        """
         return np.roots(self.den)
 
     def zeros(self) -> np.ndarray:
-        """Zeros (rad/s)."""
+        """Zeros (rad/s).
+
+        Returns
+        -------
+        ndarray
+            Roots of :attr:`num` (complex in general), in rad/s; empty if there are none.
+        """
         return np.roots(self.num) if self.num.size > 1 else np.zeros(0)
 
     def dcgain(self) -> float:
-        """Steady-state gain (output unit per input unit); inf for an integrator."""
+        """Steady-state gain (output unit per input unit); inf for an integrator.
+
+        Returns
+        -------
+        float
+            ``num(0)/den(0)``, or ``inf`` when ``den(0) = 0``.
+        """
         return float(self.num[-1] / self.den[-1]) if self.den[-1] != 0 else float("inf")
 
     def tf(self, pade_order: int = 5) -> ct.TransferFunction:
@@ -212,6 +230,21 @@ class TFModel(Model):
         :attr:`delay` is included as a Padé approximation of order
         ``pade_order`` (:func:`control.pade`); ``pade_order=0`` returns the
         rational part alone (the delay is then only in :attr:`delay`).
+
+        Parameters
+        ----------
+        pade_order : int, default 5
+            Order of the Padé approximation of the delay, ``>= 0`` (0: no delay).
+
+        Returns
+        -------
+        control.TransferFunction
+            Continuous transfer function from u to y.
+
+        Raises
+        ------
+        ValueError
+            If ``pade_order`` is not an integer ``>= 0``.
         """
         g = ct.tf(self.num, self.den)
         pade_order = check_order("pade_order", pade_order)
@@ -232,6 +265,16 @@ class TFModel(Model):
             a recording that starts at rest); ``"estimate"``: add the free
             response that best fits ``data.y`` (least squares, as the
             toolbox's ``compare`` does), for a slice that starts mid-motion.
+
+        Returns
+        -------
+        ndarray, shape (len(data),)
+            Simulated output at the data's sample instants (output unit).
+
+        Raises
+        ------
+        ValueError
+            If the data is malformed or ``initial`` is not one of the two choices.
         """
         u, y, ts = check_io(data)
         if initial not in _INITIAL:
@@ -252,6 +295,24 @@ class TFModel(Model):
         about future outputs: the best k-step predictor is the free run, for
         every k (as the toolbox's ``predict`` does for OE models). The initial
         condition is handled as in the fit (:attr:`initial`).
+
+        Parameters
+        ----------
+        data : labkit.data.Dataset
+            Input ``u`` (and output ``y``, used only when :attr:`initial` is
+            ``"estimate"``).
+        steps : int, default 1
+            Prediction horizon (samples), ``>= 1``; it does not change the result.
+
+        Returns
+        -------
+        ndarray, shape (len(data),)
+            The free-run output of :meth:`simulate` (output unit).
+
+        Raises
+        ------
+        ValueError
+            If ``steps`` is not an integer ``>= 1`` or the data is malformed.
         """
         check_order("steps", steps, minimum=1)
         return self.simulate(data, initial=self.initial)
@@ -345,7 +406,7 @@ class _Problem:
                 C[i, :] = A[-1, :]
                 D[i] = 1.0
         # Time in units of 1/ω_s: sample time and delay scale by ω_s.
-        nums, den = _zoh_ss_filters(A, B, C, D, self.Ts * self.w_s, self.delay * self.w_s)
+        nums, den = zoh_ss_filters(A, B, C, D, self.Ts * self.w_s, self.delay * self.w_s)
         cols = [lfilter(nums[i], den, self.u) for i in range(m + 1)]
         if self.initial == "estimate":
             free = _free_responses(den, self.u.size)
@@ -430,7 +491,7 @@ def tfest(data, poles: int, zeros: int = 0, *, delay: float = 0.0, initial: str 
         raise ValueError(f"initial must be one of {_INITIAL}, got {initial!r}")
     u, y, ts = check_io(data)
     n_lin = m + 1 + (n if initial == "estimate" else 0)
-    d_samples, _ = _split_delay(delay, ts)
+    d_samples, _ = split_delay(delay, ts)
     need = 2 * (n + n_lin) + n + d_samples + 2
     if y.size < need:
         raise ValueError(f"data has {y.size} samples, too few for poles={n}, zeros={m}"

@@ -118,6 +118,27 @@ class DCMotor:
     def preset(cls, name: str, **changes) -> DCMotor:
         """Return a named parameter set from :data:`PRESETS`, optionally changed.
 
+        Parameters
+        ----------
+        name : str
+            A key of :data:`PRESETS`, e.g. ``"datadriven_pmdc"``.
+        **changes
+            Fields to replace, as for :func:`dataclasses.replace` (e.g. ``v_max=240``).
+            Where the preset has ``static == coulomb`` (or ``Kb == K``), changing only
+            ``coulomb`` (or ``K``) moves ``static`` (or ``Kb``) with it.
+
+        Returns
+        -------
+        DCMotor
+            The preset itself when nothing is changed, otherwise a changed copy.
+
+        Raises
+        ------
+        KeyError
+            If there is no preset called ``name`` (the message lists the known ones).
+
+        Examples
+        --------
         >>> DCMotor.preset("separately_excited", v_max=240).v_max
         240.0
         """
@@ -141,11 +162,24 @@ class DCMotor:
                 and self.dead_zone == 0)
 
     def linear(self) -> DCMotor:
-        """The same motor without voltage limit, Coulomb/static friction or dead zone."""
+        """The same motor without voltage limit, Coulomb/static friction or dead zone.
+
+        Returns
+        -------
+        DCMotor
+            A copy with ``v_max=None``, ``coulomb = static = 0`` and ``dead_zone=0``.
+        """
         return replace(self, v_max=None, coulomb=0.0, static=None, dead_zone=0.0)
 
     def speed_tf(self) -> ct.TransferFunction:
-        """Voltage → speed transfer function ω(s)/V(s) in (rad/s)/V."""
+        """Voltage → speed transfer function ω(s)/V(s) in (rad/s)/V.
+
+        Returns
+        -------
+        control.TransferFunction
+            ``K / ((J s + b)(L s + R) + K Kb)`` with a monic denominator; input ``"v"``,
+            output ``"omega"``. Nonlinearities are ignored.
+        """
         den = np.polymul([self.J, self.b], [self.L, self.R])
         den[-1] += self.K * self.Kb
         # Normalise to a monic denominator, as the papers write it (eq. 8 of 001).
@@ -153,7 +187,13 @@ class DCMotor:
                      name=self.name or None)
 
     def position_tf(self) -> ct.TransferFunction:
-        """Voltage → angle transfer function θ(s)/V(s) in rad/V."""
+        """Voltage → angle transfer function θ(s)/V(s) in rad/V.
+
+        Returns
+        -------
+        control.TransferFunction
+            :meth:`speed_tf` times 1/s; input ``"v"``, output ``"theta"``.
+        """
         g = self.speed_tf()
         return ct.tf(g.num[0][0], np.polymul(g.den[0][0], [1.0, 0.0]),
                      inputs="v", outputs="theta", name=self.name or None)
@@ -165,6 +205,17 @@ class DCMotor:
         ----------
         output : {"speed", "position"}
             Which measured output: ω in rad/s or θ in rad.
+
+        Returns
+        -------
+        control.StateSpace
+            Input ``v`` (V), states ``i``, ``omega`` (and ``theta``) in A, rad/s (and rad),
+            one output ``omega`` or ``theta``. Nonlinearities are ignored.
+
+        Raises
+        ------
+        ValueError
+            If ``output`` is neither ``"speed"`` nor ``"position"``.
         """
         a, b, c = self._abc(with_position=output == "position", output=output)
         states = ["i", "omega", "theta"][: a.shape[0]]
@@ -172,7 +223,13 @@ class DCMotor:
                      states=states, name=self.name or None)
 
     def poles(self) -> np.ndarray:
-        """Poles of the speed transfer function (rad/s)."""
+        """Poles of the speed transfer function (rad/s).
+
+        Returns
+        -------
+        numpy.ndarray, shape (2,)
+            Eigenvalues of the (i, ω) model, real or complex (rad/s).
+        """
         return np.linalg.eigvals(self._abc(False, "speed")[0])
 
     def _abc(self, with_position: bool, output: str):
@@ -197,6 +254,16 @@ class DCMotor:
         """Voltage that reaches the armature for a commanded voltage ``v`` (V).
 
         The command is clipped to ±``v_max``, then the dead zone is removed.
+
+        Parameters
+        ----------
+        v : float or array_like
+            Commanded voltage (V).
+
+        Returns
+        -------
+        numpy.ndarray
+            Applied voltage (V), same shape as ``v``.
         """
         v = np.asarray(v, dtype=float)
         if self.v_max is not None:
@@ -206,7 +273,23 @@ class DCMotor:
         return v
 
     def discretize(self, h: float) -> DiscreteMotor:
-        """Exact zero-order-hold step of length ``h`` (s) for :meth:`simulate`."""
+        """Exact zero-order-hold step of length ``h`` (s) for :meth:`simulate`.
+
+        Parameters
+        ----------
+        h : float
+            Step length (s), > 0.
+
+        Returns
+        -------
+        DiscreteMotor
+            The step, with this motor's friction and stiction.
+
+        Raises
+        ------
+        ValueError
+            If ``h`` is not a finite number > 0.
+        """
         return DiscreteMotor(self, check.positive("h", h, where="DCMotor.discretize"))
 
     def simulate(self, t, v, *, load_torque=0.0, x0=None, substeps: int = 1) -> MotorRun:
@@ -282,6 +365,24 @@ class DiscreteMotor:
         """Advance states ``x`` (…, 3) by one step under applied voltage ``v`` (…,).
 
         Returns the new states and the new "stuck" mask (rotor held by stiction).
+
+        Parameters
+        ----------
+        x : numpy.ndarray, shape (..., 3)
+            States (i, ω, θ) in (A, rad/s, rad) at the start of the step.
+        v : numpy.ndarray, shape (...,)
+            Armature voltage (V) held over the step, i.e. after :meth:`DCMotor.drive`.
+        stuck : numpy.ndarray of bool, shape (...,)
+            Which rotors are held by stiction at the start of the step.
+        load : float or numpy.ndarray, shape (...,)
+            External load torque (N·m) opposing positive motion.
+
+        Returns
+        -------
+        x : numpy.ndarray, shape (..., 3)
+            States (i, ω, θ) after ``h`` seconds.
+        stuck : numpy.ndarray of bool, shape (...,)
+            Which rotors are held by stiction at the end of the step.
         """
         m = self.motor
         if not self._frictional:

@@ -158,6 +158,13 @@ class LeadScrewServo:
         The armature equation ``La di/dt = G·u − Ra i − Km ω`` is divided by the
         drive gain G, so the motor's input is the command u itself; its voltage
         limit and dead zone are the drive's.
+
+        Returns
+        -------
+        DCMotor
+            R = Ra/G, L = La/G, J = :attr:`J_eq`, b = :attr:`D_eq`, K = Km, Kb = Km/G,
+            ``v_max = u_max``, Coulomb friction :attr:`coulomb_eq` and static friction
+            ``stiction`` × :attr:`coulomb_eq`; its speed is the screw's (rad/s).
         """
         g = self.drive_gain
         return DCMotor(R=self.Ra / g, L=self.La / g, J=self.J_eq, b=self.D_eq, K=self.Km,
@@ -167,13 +174,27 @@ class LeadScrewServo:
                        source="labkit.models.LeadScrewServo reduced model")
 
     def speed_tf(self) -> ct.TransferFunction:
-        """Reduced linear model: drive command (V) → table speed (m/s)."""
+        """Reduced linear model: drive command (V) → table speed (m/s).
+
+        Returns
+        -------
+        control.TransferFunction
+            The linear :meth:`as_motor` speed transfer function times :attr:`screw_ratio`;
+            input ``"u"``, output ``"table speed"``. Friction, limit, dead zone and backlash
+            are left out.
+        """
         g = self.as_motor().linear().speed_tf()
         return ct.tf(g.num[0][0] * self.screw_ratio, g.den[0][0], inputs="u",
                      outputs="table speed")
 
     def position_tf(self) -> ct.TransferFunction:
-        """Reduced linear model: drive command (V) → table position (m)."""
+        """Reduced linear model: drive command (V) → table position (m).
+
+        Returns
+        -------
+        control.TransferFunction
+            :meth:`speed_tf` times 1/s; input ``"u"``, output ``"table position"``.
+        """
         g = self.speed_tf()
         return ct.tf(g.num[0][0], np.polymul(g.den[0][0], [1.0, 0.0]), inputs="u",
                      outputs="table position")
@@ -184,6 +205,12 @@ class LeadScrewServo:
         States: i (A), θm, ωm (rad, rad/s), θb, ωb, Xb, vb (m, m/s), Xt, vt. The
         motor torque is Tm = Km·i and the armature obeys La di/dt = G·u − Ra i − Km ωm.
         Backlash and Coulomb friction are left out (the model is linear).
+
+        Returns
+        -------
+        control.StateSpace
+            The nine states above, input ``u`` (V), outputs ``theta_m``, ``theta_b`` (rad),
+            ``X_b`` and ``X_t`` (m).
         """
         r = self.screw_ratio
         A = np.zeros((9, 9))
@@ -232,6 +259,21 @@ class LeadScrewServo:
         the table follows the nut through the backlash dead band. Returns the
         screw angle and speed, the nut and table positions, and the encoder
         count (what a rig measures).
+
+        Parameters
+        ----------
+        t : array_like, shape (n,)
+            Uniformly spaced sample times (s).
+        u : float or array_like, shape (n,)
+            Drive command (V), held constant from ``t[k]`` to ``t[k+1]``.
+        substeps : int
+            Integration steps per sample (see :meth:`DCMotor.simulate`).
+
+        Returns
+        -------
+        ServoRun
+            Command, applied command, current, screw speed and angle, nut and table
+            positions (m) and encoder counts, one value per sample.
         """
         run = self.as_motor().simulate(t, u, substeps=substeps)
         nut = self.screw_ratio * run.theta

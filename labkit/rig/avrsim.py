@@ -39,7 +39,14 @@ STATS_PREFIX = "avr-sim stats:"
 
 def missing_tools() -> list[str]:
     """What is missing to build and run the simulated Uno, each saying how to install it;
-    empty if nothing is."""
+    empty if nothing is.
+
+    Returns
+    -------
+    list of str
+        One message per missing tool set (make/C compiler, AVR toolchain and Arduino core,
+        simavr), with the ``apt-get install`` line to fix it.
+    """
     missing = []
     if shutil.which("make") is None or shutil.which(os.environ.get("CC", "cc")) is None:
         missing.append("make or a C compiler not installed: apt-get install make gcc")
@@ -54,7 +61,25 @@ def missing_tools() -> list[str]:
 def build(build_dir: Path | None = None) -> tuple[Path, Path]:
     """Build the Uno sketch and the simulator if missing or stale; returns
     ``(simulator, elf)``. Raises :class:`RuntimeError` naming what to install if a tool is
-    missing, or with make's output if a build fails."""
+    missing, or with make's output if a build fails.
+
+    Parameters
+    ----------
+    build_dir : path, optional
+        Where make puts its products (``BUILD=``); ``firmware/build`` by default.
+
+    Returns
+    -------
+    (Path, Path)
+        The simulator ``build_dir/labkit_avr_board`` and the sketch
+        ``build_dir/uno/labkit_rig.elf``.
+
+    Raises
+    ------
+    RuntimeError
+        If a tool is missing (:func:`missing_tools`, checked even when nothing needs
+        building) or a build fails.
+    """
     missing = missing_tools()
     if missing:
         raise RuntimeError("cannot build the simulated Uno: " + "; ".join(missing))

@@ -35,7 +35,24 @@ def _sources() -> list[Path]:
 
 def build(executable: Path | None = None) -> Path:
     """Build the host board with ``make -C firmware host-board`` if it is missing or stale;
-    returns its path. Raises :class:`RuntimeError` if make/g++ is missing or fails."""
+    returns its path. Raises :class:`RuntimeError` if make/g++ is missing or fails.
+
+    Parameters
+    ----------
+    executable : path, optional
+        The executable to build; ``firmware/build/labkit_board_host`` by default. Make
+        builds into its directory (``BUILD=``).
+
+    Returns
+    -------
+    Path
+        The executable, up to date with ``firmware/host`` and ``firmware/core``.
+
+    Raises
+    ------
+    RuntimeError
+        If it must be built and make or g++ (``$CXX``) is missing, or the build fails.
+    """
     executable = Path(executable or FIRMWARE_DIR / "build" / "labkit_board_host")
     if not stale(executable, _sources()):
         return executable

@@ -101,6 +101,20 @@ def connect(port: str = "virtual", *, baud: int = 500000, timeout: float = 5.0,
         …). With ``port="firmware"``: passed to :class:`~labkit.rig.firmware.FirmwareRig`
         (``corrupt``, ``seed``, ``unplug_after``, ``executable``); with ``port="avr-sim"``
         to :class:`~labkit.rig.avrsim.AvrSimRig`. Not allowed otherwise.
+
+    Returns
+    -------
+    Rig
+        The open, handshaken connection (motor off); close it, or use it as a context
+        manager.
+
+    Raises
+    ------
+    RigError
+        If no board is found, the port cannot be opened or is in use, the board does not
+        answer HELLO within ``timeout`` or speaks another protocol major version.
+    TypeError
+        For ``board_options`` with a port other than the simulated ones.
     """
     board = None
     if board_options and port not in ("virtual", "firmware", "avr-sim"):
@@ -282,6 +296,11 @@ class Rig:
 
         Experiments turn it on for their length and off at the end; :meth:`set_mode` turns
         it on for a mode other than off and off for off; :meth:`stop` turns it off.
+
+        Parameters
+        ----------
+        on : bool
+            True: send a PING every ``keepalive`` s (see :func:`connect`); False: stop.
         """
         if self._keepalive is not None:
             self._keepalive.want = on
@@ -308,7 +327,28 @@ class Rig:
                 raise self._error from None
 
     def command(self, frame, *, timeout: float = 0.3, retries: int = 3) -> p.Ack:
-        """Send a SET_*/STREAM/CLEAR_WATCHDOG/STOP frame and wait for its ACK (resent if lost)."""
+        """Send a SET_*/STREAM/CLEAR_WATCHDOG/STOP frame and wait for its ACK (resent if lost).
+
+        Parameters
+        ----------
+        frame : labkit.rig.protocol frame
+            The command, e.g. ``protocol.SetVoltage(volts=3.0)`` (its ``seq`` is set here).
+        timeout : float
+            Seconds to wait for the ACK after each send.
+        retries : int
+            Sends before giving up.
+
+        Returns
+        -------
+        labkit.rig.protocol.Ack
+            The board's ACK of ``frame`` (status ok).
+
+        Raises
+        ------
+        RigError
+            If the board refuses the frame (busy with a plan, watchdog latched, bad value),
+            no ACK comes after ``retries`` sends, or the link has failed.
+        """
         while True:  # ACKs nobody waited for (the keep-alive's STOP) must not answer this
             try:
                 self._acks.get_nowait()
@@ -348,7 +388,14 @@ class Rig:
                 "its port, or try a lower baud")
 
     def set_mode(self, mode: int) -> None:
-        """Set the board's mode by hand: the keep-alive runs while it is not off."""
+        """Set the board's mode by hand: the keep-alive runs while it is not off.
+
+        Parameters
+        ----------
+        mode : int
+            ``protocol.MODE_OFF`` (0, motor at 0 V), ``MODE_OPEN_LOOP`` (1),
+            ``MODE_PID`` (2, after :meth:`set_gains`) or ``MODE_RELAY`` (3).
+        """
         if mode == p.MODE_OFF:
             self.keepalive(False)
         else:
@@ -357,16 +404,42 @@ class Rig:
         self.command(p.SetMode(mode=mode))
 
     def set_voltage(self, volts: float) -> None:
+        """Set the open-loop voltage (used in open-loop mode).
+
+        Parameters
+        ----------
+        volts : float
+            Motor voltage (V); the board clips it to its supply.
+        """
         self.command(p.SetVoltage(volts=float(volts)))
 
     def set_reference(self, reference: float) -> None:
+        """Set the reference of the on-board PID (and of the relay).
+
+        Parameters
+        ----------
+        reference : float
+            Reference in the measurement's unit (rad/s for the speed sensor).
+        """
         self.command(p.SetReference(reference=float(reference)))
 
     def set_gains(self, pid: PID) -> None:
         """Download a :class:`labkit.PID` (its limits default to ±12 V).
 
-        Raises ValueError, before sending, for gains the board's 32-bit float law would
-        overflow (the board refuses them too)."""
+        Parameters
+        ----------
+        pid : labkit.PID
+            Gains kp (V per rad/s), ki (V/rad), kd (V·s²/rad), derivative filter N (None: no
+            filter), output limits (V) and anti-windup (``"clamp"`` or none).
+
+        Raises
+        ------
+        ValueError
+            Before sending, for gains the board's 32-bit float law would overflow (the board
+            refuses them too).
+        RigError
+            If the board refuses the gains or does not acknowledge them.
+        """
         problem = float32_gain_problem(pid.kp, pid.ki, pid.kd, pid.N, self.tick_hz)
         if problem:
             raise ValueError(f"Rig.set_gains: {problem}")
@@ -376,6 +449,15 @@ class Rig:
                                 anti_windup=1 if pid.anti_windup == "clamp" else 0))
 
     def stream(self, on: bool = True, decimation: int = 1) -> None:
+        """Turn the board's SAMPLE stream on or off (the frames are read by :meth:`streaming`).
+
+        Parameters
+        ----------
+        on : bool
+            True to stream, False to stop.
+        decimation : int
+            The board sends every ``decimation``-th tick (1 = every tick), 1 … 65535.
+        """
         self.command(p.Stream(on=int(on), decimation=decimation))
 
     def clear_watchdog(self) -> None:
@@ -560,6 +642,35 @@ class Rig:
         doing. Every experiment streams its rows to ``path`` (a labkit dataset) as they
         arrive and calls ``live(t, u, y, r)`` with each, e.g. a
         :class:`labkit.widgets.LivePlot`; it stops the motor at the end.
+
+        Parameters
+        ----------
+        amplitude : float
+            Step voltage (V), from 0 V before it.
+        duration : float
+            Length of the recording (s of board time), > 0.
+        path : path, optional
+            A labkit dataset file the rows are written to as they arrive.
+        pre : float
+            Time of the step (s), >= 0.
+        decimation : int
+            One row every ``decimation`` board ticks, 1 … 65535.
+        live : callable, optional
+            Called as ``live(t, u, y, r)`` with each row (then ``live.finish()`` if it has one).
+
+        Returns
+        -------
+        Dataset
+            t (s), u (V), y (rad/s), r; samples lost on the link are NaN rows (a
+            :class:`RigWarning` says so).
+
+        Raises
+        ------
+        RigError
+            If the board is older than protocol 1.2, the link fails, the board does not apply
+            the plan, or the file cannot be written.
+        ValueError
+            For a non-finite or out-of-range setting.
         """
         where = "Rig.step_test"
         amplitude = check.finite("amplitude", amplitude, where=where)
@@ -575,7 +686,35 @@ class Rig:
                   offset: float = 0.0, seed: int = 0, path=None,
                   decimation: int = 1, live=None) -> Dataset:
         """Random ±``level`` V (around ``offset``), a new level every ``hold`` s, drawn on
-        the board (xorshift32 from ``seed``: :func:`labkit.rig.plan.prbs_state`)."""
+        the board (xorshift32 from ``seed``: :func:`labkit.rig.plan.prbs_state`).
+
+        Parameters
+        ----------
+        level : float
+            Amplitude of the random levels around ``offset`` (V).
+        duration : float
+            Length of the recording (s of board time), > 0.
+        hold : float
+            Time each level is held (s): 1 … 65535 board ticks.
+        offset : float
+            Mean voltage the levels switch around (V).
+        seed : int
+            Seed of the board's random sequence.
+        path, decimation, live
+            As for :meth:`step_test`.
+
+        Returns
+        -------
+        Dataset
+            t (s), u (V), y (rad/s), r; lost samples as NaN rows, as for :meth:`step_test`.
+
+        Raises
+        ------
+        RigError
+            As for :meth:`step_test`.
+        ValueError
+            For a non-finite or out-of-range setting (``hold`` included).
+        """
         where = "Rig.prbs_test"
         level = check.finite("level", level, where=where)
         offset = check.finite("offset", offset, where=where)
@@ -596,7 +735,34 @@ class Rig:
     def closed_loop_test(self, pid: PID, reference, duration: float, *, path=None,
                          pre: float = 0.0, decimation: int = 1, live=None) -> Dataset:
         """On-board PID: download ``pid`` (SET_GAINS), then follow ``reference`` (rad/s): a
-        number (a step at ``pre`` s) or a list of (t, value) steps (at most 16)."""
+        number (a step at ``pre`` s) or a list of (t, value) steps (at most 16).
+
+        Parameters
+        ----------
+        pid : labkit.PID
+            The controller; its ``Ts`` must be None or the board's tick (1 / tick_hz s).
+        reference : float or sequence of (float, float)
+            A step to this value (rad/s) at ``pre`` s, or (t in s, value in rad/s) steps.
+        duration : float
+            Length of the recording (s of board time), > 0.
+        pre : float
+            Time of the step (s) when ``reference`` is a number.
+        path, decimation, live
+            As for :meth:`step_test`.
+
+        Returns
+        -------
+        Dataset
+            t (s), u (V, the PID's output), y (rad/s), r (rad/s).
+
+        Raises
+        ------
+        RigError
+            As for :meth:`step_test`, or if the board refuses the gains.
+        ValueError
+            For a ``pid.Ts`` other than the board's tick, gains the board cannot run, or a
+            bad setting.
+        """
         if pid.Ts is not None and abs(pid.Ts * self.tick_hz - 1) > 1e-9:
             raise ValueError(f"the board runs the PID at {self.tick_hz} Hz, but pid.Ts = "
                              f"{pid.Ts:g} s")
@@ -688,7 +854,13 @@ class Rig:
 
     # ---------------------------------------------------------------- closing
     def close(self, *, stop_motor: bool = True) -> None:
-        """Stop the motor (STOP, mode off), stop the threads, close the port."""
+        """Stop the motor (STOP, mode off), stop the threads, close the port.
+
+        Parameters
+        ----------
+        stop_motor : bool
+            Send STOP and mode off first (False only where the link is known to be unusable).
+        """
         _OPEN_RIGS.discard(self)
         self.keepalive(False)  # first: from here on only the watchdog keeps it
         if stop_motor and self._error is None and not self._closing.is_set():
@@ -746,7 +918,24 @@ class SampleStream:
 
     def next(self, *, timeout: float = 2.0) -> p.Sample:
         """The next SAMPLE frame; RigError if none comes for ``timeout`` s (wall clock), the
-        link closes, or the ``streaming()`` block has ended."""
+        link closes, or the ``streaming()`` block has ended.
+
+        Parameters
+        ----------
+        timeout : float
+            Seconds (wall clock) to wait for the frame.
+
+        Returns
+        -------
+        labkit.rig.protocol.Sample
+            Board time ``time_us`` (µs), ``u`` (V), ``y`` and ``r`` (the measurement's unit),
+            ``flags``.
+
+        Raises
+        ------
+        RigError
+            If no frame comes in time, the link closes, or the stream has ended.
+        """
         if self._rig._samples is not self._frames:
             raise RigError("this stream has ended: use it inside its 'with rig.streaming()' "
                            "block")
@@ -764,7 +953,25 @@ class SampleStream:
 
     def take(self, n: int, *, timeout: float = 2.0) -> Iterator[p.Sample]:
         """An iterator over the next ``n`` SAMPLE frames as they arrive (see :meth:`next`;
-        ``timeout`` in s, for each frame)."""
+        ``timeout`` in s, for each frame).
+
+        Parameters
+        ----------
+        n : int
+            Number of frames, >= 0.
+        timeout : float
+            Seconds (wall clock) to wait for each frame.
+
+        Returns
+        -------
+        iterator of labkit.rig.protocol.Sample
+            Lazy: each frame is read as the iterator is advanced (RigError as for :meth:`next`).
+
+        Raises
+        ------
+        ValueError
+            If ``n`` is not a whole number >= 0.
+        """
         if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 0:
             raise ValueError(f"SampleStream.take: n must be a whole number >= 0, got {n!r}")
         return (self.next(timeout=timeout) for _ in range(int(n)))

@@ -31,7 +31,18 @@ _F32_MAX = float(np.finfo(np.float32).max)
 
 
 def xorshift32(state: int) -> int:
-    """One step of Marsaglia's xorshift32 (13, 17, 5) on a 32-bit state (≠ 0)."""
+    """One step of Marsaglia's xorshift32 (13, 17, 5) on a 32-bit state (≠ 0).
+
+    Parameters
+    ----------
+    state : int
+        The present state, 1 … 2³²−1 (0 stays 0).
+
+    Returns
+    -------
+    int
+        The next state, 32 bits; the board's random level is high when its top bit is set.
+    """
     state ^= (state << 13) & 0xFFFFFFFF
     state ^= state >> 17
     state ^= (state << 5) & 0xFFFFFFFF
@@ -39,7 +50,19 @@ def xorshift32(state: int) -> int:
 
 
 def prbs_state(seed: int) -> int:
-    """The board's 32-bit xorshift state for a user's ``seed`` (any integer; never 0)."""
+    """The board's 32-bit xorshift state for a user's ``seed`` (any integer; never 0).
+
+    Parameters
+    ----------
+    seed : int
+        Any integer; only its low 32 bits count.
+
+    Returns
+    -------
+    int
+        ``(seed mod 2³²) xor 0x9E3779B9``, or 0x9E3779B9 where that would be 0: a valid
+        ``Plan.prbs_seed``.
+    """
     return ((int(seed) & 0xFFFFFFFF) ^ 0x9E3779B9) or 0x9E3779B9
 
 
@@ -119,7 +142,37 @@ class Plan:
     def from_steps(cls, mode: int, duration: float, tick_hz: int, steps, *, initial: float,
                    decimation: int = 1) -> Plan:
         """A plan from (t, target) steps in seconds of plan time, ``initial`` before the
-        first; ``duration`` s, ``tick_hz`` the board's tick rate."""
+        first; ``duration`` s, ``tick_hz`` the board's tick rate.
+
+        Each step lands on the nearest board tick. A step at or before t = 0 replaces
+        ``initial``; steps at or past the end are left out; of steps on the same tick the
+        last after sorting by (t, target) is kept.
+
+        Parameters
+        ----------
+        mode : int
+            ``protocol.MODE_OPEN_LOOP``, ``MODE_PID`` or ``MODE_RELAY`` (see :class:`Plan`).
+        duration : float
+            Length of the recording (s); see :meth:`ticks_for`.
+        tick_hz : int
+            The board's tick rate (Hz).
+        steps : iterable of (float, float)
+            (t, target) pairs: time (s from the plan's start) and the new target (V in open
+            loop, else the reference in the measurement's unit), in any order.
+        initial : float
+            The target from tick 0 until the first step.
+        decimation : int
+            A SAMPLE every ``decimation`` ticks (1: every tick).
+
+        Returns
+        -------
+        Plan
+
+        Raises
+        ------
+        ValueError
+            If the plan is invalid (see :class:`Plan`), e.g. more than 16 levels.
+        """
         ticks = cls.ticks_for(duration, tick_hz, decimation)
         levels = [(0, float(initial))]
         for t, value in sorted((float(t), float(v)) for t, v in steps):
@@ -137,7 +190,22 @@ class Plan:
     def ticks_for(duration: float, tick_hz: int, decimation: int) -> int:
         """Ticks of a plan of ``duration`` s recorded every ``decimation`` ticks: the rows
         t = 0, dt, … up to ``duration`` (dt = decimation/tick_hz), the last row's tick
-        included."""
+        included.
+
+        Parameters
+        ----------
+        duration : float
+            Length of the recording (s), rounded to a whole number of rows.
+        tick_hz : int
+            The board's tick rate (Hz).
+        decimation : int
+            Ticks per recorded row.
+
+        Returns
+        -------
+        int
+            ``(rows − 1)·decimation + 1`` with ``rows = round(duration·tick_hz/decimation) + 1``.
+        """
         rows = int(round(duration * tick_hz / decimation)) + 1
         return (rows - 1) * decimation + 1
 
@@ -152,7 +220,14 @@ class Plan:
         return "voltage" if self.mode == p.MODE_OPEN_LOOP else "reference"
 
     def targets(self) -> np.ndarray:
-        """The target the board applies at every plan tick (float32, as on the board)."""
+        """The target the board applies at every plan tick (float32, as on the board).
+
+        Returns
+        -------
+        numpy.ndarray of float32, shape (ticks,)
+            The voltage (V, open loop) or the reference (measurement unit) at plan ticks
+            0 … ``ticks`` − 1.
+        """
         out = np.empty(self.ticks, dtype=np.float32)
         if self.prbs_hold:
             state = self.prbs_seed
@@ -171,7 +246,14 @@ class Plan:
         return out
 
     def frames(self) -> list:
-        """The frames that load this plan: SET_PLAN, then one PLAN_LEVEL per level."""
+        """The frames that load this plan: SET_PLAN, then one PLAN_LEVEL per level.
+
+        Returns
+        -------
+        list of protocol frames
+            A :class:`~labkit.rig.protocol.SetPlan`, then one
+            :class:`~labkit.rig.protocol.PlanLevel` per level (none for a random plan).
+        """
         head = p.SetPlan(mode=self.mode, ticks=self.ticks, decimation=self.decimation,
                          levels=len(self.levels), prbs_hold=self.prbs_hold,
                          prbs_seed=self.prbs_seed, prbs_level=self.prbs_level,
@@ -180,7 +262,17 @@ class Plan:
                          for i, (at, value) in enumerate(self.levels)]
 
     def describe(self, tick_hz: int) -> str:
-        """One line a person can read: what the board applies, when."""
+        """One line a person can read: what the board applies, when.
+
+        Parameters
+        ----------
+        tick_hz : int
+            The board's tick rate (Hz), to give ticks in seconds.
+
+        Returns
+        -------
+        str
+        """
         what = _MODES[self.mode]
         if self.prbs_hold:
             return (f"{what}: random {self.prbs_offset:g} ± {self.prbs_level:g} held "
@@ -205,6 +297,21 @@ def float32_gain_problem(kp: float, ki: float, kd: float, N: float | None,
     filter) and ki·Ts. Gains that are finite in Python's float64 can overflow there:
     N = 1e-40 makes 1/N infinite, kd = 3e38 makes kd/Ts infinite. The board refuses such
     gains; the host says so first, naming the coefficient.
+
+    Parameters
+    ----------
+    kp, ki, kd : float
+        The PID gains (as sent in SET_GAINS).
+    N : float or None
+        Derivative filter (rad/s); None or 0 for no filter.
+    tick_hz : int
+        The board's tick rate (Hz); Ts = 1/tick_hz.
+
+    Returns
+    -------
+    str or None
+        A message naming the gain or coefficient that does not fit a finite float32, or
+        None if every coefficient does.
     """
     f32 = np.float32
     values = {"kp": kp, "ki": ki, "kd": kd, "N": N or 0.0}

@@ -51,12 +51,35 @@ class ProtocolError(ValueError):
 
 
 def crc16(data: bytes) -> int:
-    """CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF, no reflection, no final xor)."""
+    """CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF, no reflection, no final xor).
+
+    Parameters
+    ----------
+    data : bytes-like
+        The bytes to check (a payload: type | seq | body).
+
+    Returns
+    -------
+    int
+        The CRC, 0 … 0xFFFF (sent little-endian after the payload).
+    """
     return binascii.crc_hqx(bytes(data), 0xFFFF)
 
 
 def cobs_encode(data: bytes) -> bytes:
-    """Consistent Overhead Byte Stuffing: the result holds no 0x00 (delimiter not added)."""
+    """Consistent Overhead Byte Stuffing: the result holds no 0x00 (delimiter not added).
+
+    Parameters
+    ----------
+    data : bytes-like
+        The raw block (payload | crc16), any bytes.
+
+    Returns
+    -------
+    bytes
+        The stuffed block, one byte longer per started 254-byte run, without the trailing
+        0x00 delimiter.
+    """
     # Wikipedia's convention: a full 254-byte run at the very end gets no extra 0x01 block.
     out = bytearray([0])
     code_at, code = 0, 1
@@ -81,7 +104,23 @@ def cobs_encode(data: bytes) -> bytes:
 
 
 def cobs_decode(data: bytes) -> bytes:
-    """Inverse of :func:`cobs_encode` (without the delimiter); ProtocolError if malformed."""
+    """Inverse of :func:`cobs_encode` (without the delimiter); ProtocolError if malformed.
+
+    Parameters
+    ----------
+    data : bytes-like
+        One stuffed block, without its 0x00 delimiter.
+
+    Returns
+    -------
+    bytes
+        The raw block.
+
+    Raises
+    ------
+    ProtocolError
+        If the block is empty, holds a 0x00 or a code byte runs past its end.
+    """
     out = bytearray()
     i, n = 0, len(data)
     if n == 0:
@@ -145,6 +184,13 @@ class SetMode(_Frame):
     mode: int = MODE_OFF
 
     def body(self):
+        """The body values in wire order, as ``FMT`` packs them.
+
+        Returns
+        -------
+        tuple of int
+            ``(mode,)``: ``MODE_OFF`` … ``MODE_RELAY``, u8.
+        """
         return (self.mode,)
 
 
@@ -155,6 +201,13 @@ class SetVoltage(_Frame):
     volts: float = 0.0
 
     def body(self):
+        """The body values in wire order, as ``FMT`` packs them.
+
+        Returns
+        -------
+        tuple of float
+            ``(volts,)``: the open-loop voltage (V), f32.
+        """
         return (self.volts,)
 
 
@@ -165,6 +218,13 @@ class SetReference(_Frame):
     reference: float = 0.0
 
     def body(self):
+        """The body values in wire order, as ``FMT`` packs them.
+
+        Returns
+        -------
+        tuple of float
+            ``(reference,)``: in the measurement's unit (e.g. rad/s), f32.
+        """
         return (self.reference,)
 
 
@@ -181,6 +241,14 @@ class SetGains(_Frame):
     anti_windup: int = 1
 
     def body(self):
+        """The body values in wire order, as ``FMT`` packs them.
+
+        Returns
+        -------
+        tuple
+            ``(kp, ki, kd, N, u_min, u_max, anti_windup)``: gains and N (rad/s, 0 = no
+            filter) and the output limits (V) as f32, anti_windup u8 (0 none, 1 clamp).
+        """
         return (self.kp, self.ki, self.kd, self.N, self.u_min, self.u_max, self.anti_windup)
 
 
@@ -192,6 +260,13 @@ class Stream(_Frame):
     decimation: int = 1
 
     def body(self):
+        """The body values in wire order, as ``FMT`` packs them.
+
+        Returns
+        -------
+        tuple of int
+            ``(on, decimation)``: on u8 (0 or 1), a SAMPLE every ``decimation`` ticks (u16).
+        """
         return (self.on, self.decimation)
 
 
@@ -202,6 +277,13 @@ class Ping(_Frame):
     token: int = 0
 
     def body(self):
+        """The body values in wire order, as ``FMT`` packs them.
+
+        Returns
+        -------
+        tuple of int
+            ``(token,)``: u32, echoed in the PONG.
+        """
         return (self.token,)
 
 
@@ -227,6 +309,13 @@ class SetRelay(_Frame):
     bias: float = 0.0
 
     def body(self):
+        """The body values in wire order, as ``FMT`` packs them.
+
+        Returns
+        -------
+        tuple of float
+            ``(amplitude, hysteresis, bias)``: d (V), ε (measurement unit), bias (V), f32.
+        """
         return (self.amplitude, self.hysteresis, self.bias)
 
 
@@ -252,6 +341,14 @@ class SetPlan(_Frame):
     prbs_offset: float = 0.0
 
     def body(self):
+        """The body values in wire order, as ``FMT`` packs them.
+
+        Returns
+        -------
+        tuple
+            ``(mode, ticks, decimation, levels, prbs_hold, prbs_seed, prbs_level,
+            prbs_offset)``, in the order of the class docstring (``FMT`` ``<BIHBHIff``).
+        """
         return (self.mode, self.ticks, self.decimation, self.levels, self.prbs_hold,
                 self.prbs_seed, self.prbs_level, self.prbs_offset)
 
@@ -267,6 +364,13 @@ class PlanLevel(_Frame):
     value: float = 0.0
 
     def body(self):
+        """The body values in wire order, as ``FMT`` packs them.
+
+        Returns
+        -------
+        tuple
+            ``(index, at, value)``: index u8, plan tick u32, target f32 (V or the reference).
+        """
         return (self.index, self.at, self.value)
 
 
@@ -296,6 +400,20 @@ class Info(_Frame):
     name: str = ""
 
     def body(self):
+        """The body values in wire order, as ``FMT`` packs them.
+
+        Returns
+        -------
+        tuple
+            ``(major, minor, tick_hz, sensor, name)``: protocol version, tick rate (Hz),
+            sensor (0 tachometer, 1 encoder), the name as ASCII bytes.
+
+        Raises
+        ------
+        ProtocolError
+            If the name is longer than 16 bytes (a non-ASCII name raises
+            ``UnicodeEncodeError``).
+        """
         raw = self.name.encode("ascii")
         if len(raw) > 16:
             raise ProtocolError(f"Info: name {self.name!r} is longer than 16 bytes")
@@ -303,6 +421,25 @@ class Info(_Frame):
 
     @classmethod
     def from_body(cls, seq, values):
+        """The frame from its sequence number and its unpacked body.
+
+        Parameters
+        ----------
+        seq : int
+            Sequence number, u16.
+        values : tuple
+            ``(major, minor, tick_hz, sensor, name)`` as ``FMT`` unpacks them, the name as
+            16 NUL-padded bytes.
+
+        Returns
+        -------
+        Info
+
+        Raises
+        ------
+        ProtocolError
+            If the name is not ASCII.
+        """
         *head, raw = values
         try:
             name = raw.rstrip(b"\0").decode("ascii")
@@ -322,6 +459,14 @@ class Sample(_Frame):
     flags: int = 0
 
     def body(self):
+        """The body values in wire order, as ``FMT`` packs them.
+
+        Returns
+        -------
+        tuple
+            ``(time_us, u, y, r, flags)``: board time (µs, wrapped to 32 bits), applied
+            input (V), measurement, reference (0 outside PID and relay modes), ``FLAG_*`` bits.
+        """
         return (self.time_us & 0xFFFFFFFF, self.u, self.y, self.r, self.flags)
 
 
@@ -333,6 +478,13 @@ class Ack(_Frame):
     status: int = ACK_OK
 
     def body(self):
+        """The body values in wire order, as ``FMT`` packs them.
+
+        Returns
+        -------
+        tuple of int
+            ``(acked, status)``: the type byte of the acknowledged frame, ``ACK_*``.
+        """
         return (self.acked, self.status)
 
 
@@ -343,6 +495,13 @@ class Pong(_Frame):
     token: int = 0
 
     def body(self):
+        """The body values in wire order, as ``FMT`` packs them.
+
+        Returns
+        -------
+        tuple of int
+            ``(token,)``: u32, the PING's token.
+        """
         return (self.token,)
 
 
@@ -355,6 +514,14 @@ class Status(_Frame):
     tx_dropped: int = 0
 
     def body(self):
+        """The body values in wire order, as ``FMT`` packs them.
+
+        Returns
+        -------
+        tuple of int
+            ``(flags, rx_bad, tx_dropped)``: ``FLAG_*`` bits and two u16 counters (frames
+            rejected, frames not sent).
+        """
         return (self.flags, self.rx_bad, self.tx_dropped)
 
 
@@ -372,6 +539,14 @@ class PlanEvent(_Frame):
     ticks: int = 0
 
     def body(self):
+        """The body values in wire order, as ``FMT`` packs them.
+
+        Returns
+        -------
+        tuple of int
+            ``(state, reason, start_us, ticks)``: ``PLAN_*`` state and reason, board time
+            of plan tick 0 (µs, wrapped to 32 bits), plan ticks run.
+        """
         return (self.state, self.reason, self.start_us & 0xFFFFFFFF, self.ticks)
 
 
@@ -384,16 +559,49 @@ FRAME_TYPES: dict[int, type[_Frame]] = {cls.TYPE: cls for cls in (
 
 # ------------------------------------------------------------------- encode/decode
 def encode(frame: _Frame) -> bytes:
-    """The bytes on the wire for one frame: COBS(payload | crc16 LE) + 0x00."""
+    """The bytes on the wire for one frame: COBS(payload | crc16 LE) + 0x00.
+
+    Parameters
+    ----------
+    frame : frame object
+        Any frame of :data:`FRAME_TYPES` (its ``seq`` is sent modulo 2¹⁶).
+
+    Returns
+    -------
+    bytes
+        The frame's wire bytes, the 0x00 delimiter included.
+
+    Raises
+    ------
+    ProtocolError
+        If a field does not fit its wire type (an integer out of range).
+    """
     try:
         payload = frame.pack()
-    except struct.error as exc:
+    except (struct.error, OverflowError, UnicodeEncodeError) as exc:
+        # a value the wire cannot carry (out of range, too large for f32, not ASCII)
         raise ProtocolError(f"{type(frame).__name__}: {exc}") from None
     return cobs_encode(payload + struct.pack("<H", crc16(payload))) + b"\0"
 
 
 def decode_payload(payload: bytes) -> _Frame:
-    """Parse a payload (after the CRC is checked) into its frame object."""
+    """Parse a payload (after the CRC is checked) into its frame object.
+
+    Parameters
+    ----------
+    payload : bytes
+        ``type u8 | seq u16 | body``, without the CRC.
+
+    Returns
+    -------
+    frame object
+        An instance of the class :data:`FRAME_TYPES` gives for the type byte.
+
+    Raises
+    ------
+    ProtocolError
+        If the payload is too short, its type unknown or its length wrong for the type.
+    """
     if len(payload) < 3:
         raise ProtocolError(f"payload of {len(payload)} bytes is shorter than type + seq")
     cls = FRAME_TYPES.get(payload[0])
@@ -403,7 +611,24 @@ def decode_payload(payload: bytes) -> _Frame:
 
 
 def decode(data: bytes) -> _Frame:
-    """Decode one frame from its wire bytes (the trailing 0x00 is optional)."""
+    """Decode one frame from its wire bytes (the trailing 0x00 is optional).
+
+    Parameters
+    ----------
+    data : bytes-like
+        One frame as :func:`encode` makes it, with or without the 0x00 delimiter.
+
+    Returns
+    -------
+    frame object
+        The decoded frame (an instance of a class of :data:`FRAME_TYPES`).
+
+    Raises
+    ------
+    ProtocolError
+        On bad COBS, a frame too short or too long, a bad CRC, an unknown type or a wrong
+        length.
+    """
     data = bytes(data)
     if data.endswith(b"\0"):
         data = data[:-1]
@@ -434,6 +659,21 @@ class FrameReader:
         self.accepted = 0
 
     def feed(self, data: bytes) -> list[_Frame]:
+        """Take the next received bytes; return the frames they complete.
+
+        A partial frame is kept for the next call; rejected frames are counted in
+        :attr:`rejected`, accepted ones in :attr:`accepted`. Never raises.
+
+        Parameters
+        ----------
+        data : bytes-like
+            Bytes as read from the port, any length (frames may span calls).
+
+        Returns
+        -------
+        list of frame objects
+            The frames completed by ``data`` and decoded, in arrival order (may be empty).
+        """
         frames = []
         start = 0
         data = bytes(data)

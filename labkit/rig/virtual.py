@@ -9,7 +9,7 @@ The board is a process of its own, forked from the host's (a real board does not
 the host's interpreter: a busy notebook, a plot being drawn or a garbage collection in the
 host must not hold up the board's clock, nor its watchdog). It runs the firmware's tick at
 ``tick_hz`` on a wall-clock schedule (``speed`` times faster than real time if asked):
-read the tachometer, run open-loop, the on-board PID (:func:`labkit.controllers.pid_update`,
+read the tachometer, run open-loop, the on-board PID (:class:`labkit.controllers.SampledLaw`,
 the same sampled law) or the relay (:class:`RelayLaw`, protocol 1.1) or an experiment plan
 (:mod:`labkit.rig.plan`, protocol 1.2), drive the plant — the ``lab_pmdc_12v`` motor
 stepped exactly with :meth:`DCMotor.discretize`, friction and dead zone included — and
@@ -44,7 +44,7 @@ import tty
 
 import numpy as np
 
-from ..controllers import PID, pid_update
+from ..controllers import PID, SampledLaw
 from ..models import DCMotor
 from ..sensors import Tachometer
 from . import protocol as p
@@ -90,7 +90,18 @@ class RelayLaw:
         self.high, self._started = True, False
 
     def update(self, e: float) -> float:
-        """One tick with error ``e = r − y`` (measurement unit); returns the output (V)."""
+        """One tick with error ``e = r − y`` (measurement unit); returns the output (V).
+
+        Parameters
+        ----------
+        e : float
+            Error r − y this tick (measurement unit, e.g. rad/s).
+
+        Returns
+        -------
+        float
+            ``bias + amplitude`` on the high side, ``bias − amplitude`` on the low side (V).
+        """
         if not self._started:
             self.high, self._started = e >= 0, True
         elif self.high and e < -self.hysteresis:
@@ -224,7 +235,15 @@ class VirtualRig:
 
     # -------------------------------------------------------------- lifecycle
     def start(self) -> VirtualRig:
-        """Open the pty and start the board in a process of its own (it sends INFO)."""
+        """Open the pty and start the board in a process of its own (it sends INFO).
+
+        Does nothing if this rig was started and not stopped since.
+
+        Returns
+        -------
+        VirtualRig
+            This rig (``.port`` is set), so that ``VirtualRig().start()`` can be chained.
+        """
         if self._pid_of_board is not None:
             return self
         master, slave = os.openpty()
@@ -390,8 +409,7 @@ class _Board:
         self.applied = 0.0
         self._seq = 0
         self._pid: PID | None = None
-        self._pid_state = None
-        self._pid_coefficients = None
+        self._pid_law: SampledLaw | None = None
         self._relay: RelayLaw | None = None
         self._x = np.zeros((1, 3))
         self._stuck = np.array([self.motor.static > 0])
@@ -405,7 +423,7 @@ class _Board:
         self.unplugged = False
         # The plan (protocol 1.2), as Board's plan_* fields.
         self._plan: p.SetPlan | None = None
-        self._levels: list[tuple[int, float]] = []
+        self.step_levels: list[tuple[int, float]] = []
         self._plan_ready = self._plan_pending = False
         self.plan_state, self._plan_reason = p.PLAN_IDLE, 0
         self._plan_tick = self._plan_start_us = self._plan_next = self._prbs_state = 0
@@ -595,8 +613,7 @@ class _Board:
         if frame.anti_windup > 1 or \
                 float32_gain_problem(frame.kp, frame.ki, frame.kd, frame.N, self.tick_hz):
             return self._ack(frame, p.ACK_BAD_VALUE)  # as the board's float coefficients
-        self._pid, self._pid_coefficients = pid, pid.discretization()
-        self._pid_state = pid.initial_state()
+        self._pid, self._pid_law = pid, pid.law()
         self._ack(frame)
 
     def _set_mode(self, frame: p.SetMode) -> None:
@@ -613,7 +630,7 @@ class _Board:
 
     def _enter(self, mode: int) -> None:
         if mode == p.MODE_PID and self.mode != p.MODE_PID:
-            self._pid_state = self._pid.initial_state()  # start at rest
+            self._pid_law.reset()  # start at rest
         if mode == p.MODE_RELAY and self.mode != p.MODE_RELAY:
             self._relay.reset()  # the side from the next error
         self.mode = mode
@@ -635,12 +652,12 @@ class _Board:
         self._plan_ready = False
         if not ok:
             return self._ack(frame, p.ACK_BAD_VALUE)
-        self._plan, self._levels = frame, []
+        self._plan, self.step_levels = frame, []
         self._plan_ready = frame.levels == 0
         self._ack(frame)
 
     def _plan_level(self, frame: p.PlanLevel) -> None:
-        plan, levels = self._plan, self._levels
+        plan, levels = self._plan, self.step_levels
         ok = plan is not None and frame.index == len(levels) and frame.index < plan.levels and \
             math.isfinite(frame.value) and frame.at < plan.ticks and \
             (frame.at == 0 if frame.index == 0 else frame.at >= levels[-1][0])
@@ -671,7 +688,7 @@ class _Board:
             level, offset = np.float32(plan.prbs_level), np.float32(plan.prbs_offset)
             target = float(offset + level if self._prbs_state >> 31 else offset - level)
         else:
-            levels, k = self._levels, self._plan_next
+            levels, k = self.step_levels, self._plan_next
             if k >= len(levels) or levels[k][0] > self._plan_tick:
                 return
             while k < len(levels) and levels[k][0] <= self._plan_tick:
@@ -741,15 +758,13 @@ class _Board:
         elif self.mode == p.MODE_RELAY:
             u = self._relay.update(r - y)
         elif self.mode == p.MODE_PID:
-            pid, (a, c) = self._pid, self._pid_coefficients
+            pid, law = self._pid, self._pid_law
             with np.errstate(all="ignore"):  # an overflow is caught just below
-                u = float(pid_update(self._pid_state, np.float64(r - y), pid.kp, pid.ki,
-                                     pid.Ts, a, c, pid.u_min, pid.u_max, pid.anti_windup))
+                u = float(law.update(r - y))
             saturated = u in (pid.u_min, pid.u_max)
-            state = self._pid_state
-            if not (math.isfinite(u) and math.isfinite(state.integral)
-                    and math.isfinite(state.derivative)):
-                self._pid_state = pid.initial_state()  # the law restarts at rest
+            if not (math.isfinite(u) and math.isfinite(law.state.integral)
+                    and math.isfinite(law.state.derivative)):
+                law.reset()  # the law restarts at rest
         else:
             u = 0.0
         if math.isnan(u):  # never NaN on the bridge: 0 V

@@ -10,6 +10,7 @@
 ``ziegler_nichols_open_loop(K, L, T)`` open-loop ZN from a reaction curve
 ``simc(K, tau, theta)``                Skogestad's SIMC for a first-order-plus-dead-time plant
 ``pid_objective(plant, t, cost=...)``  batched PID cost (IAE, ISE, ITAE, eq. 20) for optimisers
+``cascade_objective(servo, t, ...)``   the same for the lead-screw cascade's parameters
 ``ga(objective, bounds)``              real-coded genetic algorithm
 ``harmony_search(objective, bounds)``  harmony search
 =====================================  ==============================================
@@ -19,6 +20,7 @@ a population array (one candidate per row) to one cost per row.
 """
 
 from ._result import OptimResult
+from .cascade_objective import CascadeObjective, cascade_objective
 from .ga import ga
 from .harmony import harmony_search
 from .objectives import (
@@ -26,6 +28,7 @@ from .objectives import (
     STRUCTURES,
     UNSETTLED_COST,
     UNSTABLE_COST,
+    BatchObjective,
     Evaluation,
     Objective,
     eq20_score,
@@ -33,16 +36,8 @@ from .objectives import (
     pid_objective,
     step_cost,
 )
-from .relay import (
-    DIVERGES,
-    SETTLES,
-    SUSTAINED,
-    RelayResult,
-    SweepResult,
-    p_sweep,
-    relay_from_data,
-    relay_test,
-)
+from .p_sweep import DIVERGES, SETTLES, SUSTAINED, SweepResult, p_sweep
+from .relay import RelayResult, relay_from_data, relay_test
 from .repeat import planned_evaluations, repeat
 from .ziegler_nichols import (
     ZN_RULES,
@@ -65,7 +60,8 @@ __all__ = [
     "reaction_curve", "ReactionCurve",
     "ziegler_nichols", "ziegler_nichols_open_loop", "simc", "PIDGains", "ZN_RULES",
     # costs
-    "pid_objective", "Objective", "Evaluation", "step_cost", "eq20_score", "eq20_weights",
+    "pid_objective", "cascade_objective", "Objective", "CascadeObjective", "BatchObjective",
+    "Evaluation", "step_cost", "eq20_score", "eq20_weights",
     "COSTS", "STRUCTURES", "UNSETTLED_COST", "UNSTABLE_COST",
     # optimisers
     "ga", "harmony_search", "OptimResult", "repeat", "planned_evaluations",

@@ -58,12 +58,13 @@ import numpy as np
 
 from .. import _validate as check
 from ..controllers import PID
-from ..metrics import StepMetrics, integral_errors
+from ..metrics import StepMetrics, integral_errors, step_metrics_batch
 from ..models import DCMotor
 from ..sim import BatchResponse, Response, closed_loop, closed_loop_batch
 
 __all__ = ["COSTS", "STRUCTURES", "UNSETTLED_COST", "UNSTABLE_COST", "step_cost",
-           "eq20_score", "eq20_weights", "Objective", "Evaluation", "pid_objective"]
+           "eq20_score", "eq20_weights", "BatchObjective", "Objective", "Evaluation",
+           "pid_objective"]
 
 COSTS = ("iae", "ise", "itae", "eq20")
 STRUCTURES: dict[str, tuple[str, ...]] = {
@@ -79,7 +80,24 @@ _DIVERGED = 100.0     # |y| beyond this many reference scales counts as diverged
 
 
 def eq20_weights(beta: float) -> tuple[float, float]:
-    """Weights (on Mp + ess, on ts − tr) of eq. 20: (1 − e^{−β}, e^{−β})."""
+    """Weights (on Mp + ess, on ts − tr) of eq. 20: (1 − e^{−β}, e^{−β}).
+
+    Parameters
+    ----------
+    beta : float
+        Weighting parameter β >= 0 (see the module notes).
+
+    Returns
+    -------
+    (float, float)
+        The weight on overshoot plus steady-state error, and the weight on ts − tr;
+        they sum to 1.
+
+    Raises
+    ------
+    ValueError
+        If ``beta`` is not a finite number >= 0.
+    """
     b = check.finite("beta", beta, where="eq20")
     if b < 0:
         raise ValueError(f"beta must be >= 0, got {b}")
@@ -121,56 +139,6 @@ def eq20_score(metrics: StepMetrics, beta: float = 0.7, *, step: float | None = 
     if not math.isfinite(den):
         return 0.0
     return math.inf if den == 0 else 1.0 / den
-
-
-# ------------------------------------------------------- vectorised metrics
-def _row_metrics(t: np.ndarray, Y: np.ndarray, band: float = 0.02):
-    """Rise (10–90 %), settling (2 %) times and overshoot (%) per row, labkit conventions.
-
-    Same definitions as :func:`labkit.metrics.step_metrics` with y0 = y[0] and
-    y_final = y[-1], vectorised over rows. Rows without a step give NaN.
-    """
-    tau = t - t[0]
-    y0, yf = Y[:, :1], Y[:, -1:]
-    span = yf - y0
-    nostep = np.abs(span[:, 0]) <= 1e-12 * np.maximum(1.0, np.maximum(np.abs(yf), np.abs(y0)))[:, 0]
-    with np.errstate(all="ignore"):
-        z = (Y - y0) / np.where(nostep[:, None], 1.0, span)
-    with np.errstate(invalid="ignore"):
-        rise = _crossing(tau, z, 0.9) - _crossing(tau, z, 0.1)
-    settle = _settling(tau, z, band)
-    over = np.maximum(0.0, 100.0 * (z.max(axis=1) - 1.0))
-    for a in (rise, settle, over):
-        a[nostep] = np.nan
-    return rise, settle, over
-
-
-def _crossing(tau: np.ndarray, z: np.ndarray, level: float) -> np.ndarray:
-    above = z >= level
-    has = above.any(axis=1)
-    k = np.argmax(above, axis=1)
-    rows = np.arange(z.shape[0])
-    km = np.maximum(k - 1, 0)
-    z0, z1 = z[rows, km], z[rows, k]
-    with np.errstate(all="ignore"):
-        tc = tau[km] + (level - z0) / (z1 - z0) * (tau[k] - tau[km])
-    tc = np.where(k == 0, tau[0], tc)
-    return np.where(has, tc, np.inf)
-
-
-def _settling(tau: np.ndarray, z: np.ndarray, band: float) -> np.ndarray:
-    n = z.shape[1]
-    outside = np.abs(z - 1.0) > band
-    has = outside.any(axis=1)
-    k = n - 1 - np.argmax(outside[:, ::-1], axis=1)
-    rows = np.arange(z.shape[0])
-    kk = np.minimum(k, n - 2)
-    zk, zk1 = z[rows, kk], z[rows, kk + 1]
-    edge = 1.0 + band * np.sign(zk - 1.0)
-    with np.errstate(all="ignore"):
-        ts = tau[kk] + (zk - edge) / (zk - zk1) * (tau[kk + 1] - tau[kk])
-    ts = np.where(k == n - 1, np.inf, ts)
-    return np.where(has, ts, tau[0])
 
 
 def step_cost(t, y, r=1.0, kind: str = "itae", *, beta: float = 0.7) -> np.ndarray | float:
@@ -219,10 +187,10 @@ def _eq20(t, Y, r, beta):
     ref = float(r[-1])
     if ref == 0:
         raise ValueError("the eq20 cost needs a nonzero reference step (r[-1] = 0)")
-    rise, settle, over = _row_metrics(t, Y)
+    m = step_metrics_batch(t, Y)
     ess = np.abs(r[-1] - Y[:, -1]) / abs(ref)
     with np.errstate(invalid="ignore"):
-        den = w1 * (over / 100 + ess) + w2 * (settle - rise)
+        den = w1 * (m["overshoot"] / 100 + ess) + w2 * (m["settling_time"] - m["rise_time"])
     return np.where(np.isfinite(den), den, np.inf)
 
 
@@ -266,7 +234,136 @@ class Evaluation:
     batch: BatchResponse
 
 
-class Objective:
+class BatchObjective:
+    """What every batched objective shares: ``objective(X) -> costs``, tiered and finite.
+
+    Subclasses (:class:`Objective` for a PID on a plant, :class:`~labkit.tuning.CascadeObjective`
+    for the lead-screw cascade) simulate a batch in :meth:`evaluate`; this class checks the
+    common settings and turns simulated responses into the tiered costs of the module notes
+    (:meth:`tiers`).
+
+    Attributes
+    ----------
+    names : tuple of str
+        The decision variables, one per column of X.
+    bounds : numpy.ndarray, shape (k, 2) or None
+        Search bounds.
+    evaluations, calls : int
+        Rows simulated and batched calls so far.
+    """
+
+    names: tuple[str, ...] = ()
+
+    def __init__(self, t, r, *, cost: str, beta: float, settle_fraction: float, where: str):
+        self.t = check.time_vector(t, min_len=3)
+        check.uniform_step(self.t)
+        self.r = check.signal("r", r, self.t.size)
+        self.cost = _cost_kind(cost)
+        self.beta = check.finite("beta", beta, where=where)
+        eq20_weights(self.beta)
+        self.settle_fraction = check.positive("settle_fraction", settle_fraction, where=where)
+        if self.settle_fraction > 1:
+            raise ValueError(f"settle_fraction must be in (0, 1], got {settle_fraction}")
+        if self.cost == "eq20" and self.r[-1] == 0:
+            raise ValueError("the eq20 cost needs a nonzero reference step (r[-1] = 0)")
+        self.bounds = None
+        self.evaluations = 0
+        self.calls = 0
+        self._step = bool(np.all(self.r == self.r[0]))
+
+    @property
+    def dim(self) -> int:
+        """Number of decision variables (columns of X)."""
+        return len(self.names)
+
+    def __call__(self, X) -> np.ndarray | float:
+        """Costs: shape (n,) for X of shape (n, k); a float for one candidate of shape (k,)."""
+        single = np.ndim(X) == 1
+        cost = self.evaluate(X).cost
+        return float(cost[0]) if single else cost
+
+    def evaluate(self, X):
+        """Simulate the candidates ``X`` and cost them (an :class:`Evaluation`-like result).
+
+        Subclasses implement it; :meth:`__call__` returns its ``cost``.
+
+        Parameters
+        ----------
+        X : array_like, shape (n, k) or (k,)
+            Candidates, one per row, columns :attr:`names`.
+
+        Returns
+        -------
+        Evaluation
+            Costs, their parts and status per row, and the simulated batch.
+        """
+        raise NotImplementedError
+
+    def tiers(self, y: np.ndarray, total: np.ndarray, unstable: np.ndarray):
+        """(cost, status) per row from the simulated outputs ``y``, the raw costs ``total``
+        and the unstable rows: the tiers of the module notes.
+
+        Parameters
+        ----------
+        y : numpy.ndarray, shape (n, n_t)
+            Simulated outputs, one row per candidate (NaN allowed in unstable rows).
+        total : numpy.ndarray, shape (n,)
+            Raw cost per row (step cost plus penalties; ``inf`` where undefined).
+        unstable : numpy.ndarray of bool, shape (n,)
+            The rows the simulator found unstable (or with non-finite samples).
+
+        Returns
+        -------
+        cost : numpy.ndarray, shape (n,)
+            Finite tiered costs: ok < ``UNSETTLED_COST`` < ``UNSTABLE_COST``.
+        status : numpy.ndarray of str, shape (n,)
+            ``"ok"``, ``"unsettled"`` or ``"unstable"``.
+        """
+        t, r = self.t, self.r
+        T = float(t[-1] - t[0])
+        scale = max(float(np.max(np.abs(r))), 1e-12)
+        Yc = np.where(unstable[:, None], 0.0, y)
+        iae = integral_errors(t, r - Yc)["iae"]
+        unsettled = ~unstable & (~np.isfinite(total) | self._not_settled(Yc))
+        cost = np.minimum(total, 0.5 * UNSETTLED_COST)
+        cost = np.where(unsettled, UNSETTLED_COST + _RANK_SPAN * iae / (iae + T * scale), cost)
+        cost = np.where(unstable, UNSTABLE_COST + _RANK_SPAN * self._early(y, scale), cost)
+        status = np.where(unstable, "unstable", np.where(unsettled, "unsettled", "ok"))
+        return cost, status
+
+    def _not_settled(self, Y: np.ndarray) -> np.ndarray:
+        if not self._step:
+            return np.zeros(Y.shape[0], bool)   # a tracking reference: no settling test
+        m = step_metrics_batch(self.t, Y)
+        rise, settle = m["rise_time"], m["settling_time"]
+        limit = self.settle_fraction * (self.t[-1] - self.t[0])
+        return ~np.isfinite(rise) | ~np.isfinite(settle) | (settle > limit)
+
+    def _early(self, y: np.ndarray, scale: float) -> np.ndarray:
+        """Ranking term in [0, 1] for unstable rows: larger = diverged earlier (see notes)."""
+        t = self.t
+        level = _DIVERGED * scale
+        with np.errstate(invalid="ignore"):
+            gone = ~(np.abs(y) <= level)
+        passed = gone.any(axis=1)
+        k = np.argmax(gone, axis=1)
+        T = t[-1] - t[0]
+        after = 0.5 + 0.5 * (1.0 - (t[k] - t[0]) / T)
+        peak = np.nanmax(np.where(np.isfinite(y), np.abs(y), 0.0), axis=1)
+        before = 0.5 * np.minimum(peak / level, 1.0)
+        return np.where(passed, after, before)
+
+    def _check_bounds(self, bounds) -> np.ndarray:
+        b = np.asarray(bounds, dtype=float)
+        if b.shape != (self.dim, 2):
+            raise ValueError(f"bounds must have shape ({self.dim}, 2): (low, high) for each of "
+                             f"{', '.join(self.names)}; got {b.shape}")
+        if not np.all(np.isfinite(b)) or np.any(b[:, 0] >= b[:, 1]):
+            raise ValueError(f"bounds must be finite with low < high, got {b.tolist()}")
+        return b
+
+
+class Objective(BatchObjective):
     """A batched PID cost: ``objective(X) -> costs``; build it with :func:`pid_objective`.
 
     Attributes
@@ -285,11 +382,9 @@ class Objective:
 
     def __init__(self, plant, t, r, *, cost, structure, template, beta, effort_weight,
                  saturation_weight, method, output, settle_fraction, bounds):
+        super().__init__(t, r, cost=cost, beta=beta, settle_fraction=settle_fraction,
+                         where="pid_objective")
         self.plant = plant
-        self.t = check.time_vector(t, min_len=3)
-        check.uniform_step(self.t)
-        self.r = check.signal("r", r, self.t.size)
-        self.cost = _cost_kind(cost)
         key = str(structure).upper()
         if key not in STRUCTURES:
             raise ValueError(f"structure must be one of {', '.join(STRUCTURES)}, got "
@@ -301,40 +396,40 @@ class Objective:
         if not isinstance(template, PID):
             raise TypeError(f"template must be a labkit PID, got {type(template).__name__}")
         self.template = template
-        self.beta = check.finite("beta", beta, where="pid_objective")
-        eq20_weights(self.beta)
         self.effort_weight = check.nonnegative("effort_weight", effort_weight,
                                                where="pid_objective")
         self.saturation_weight = check.nonnegative("saturation_weight", saturation_weight,
                                                    where="pid_objective")
         self.method, self.output = method, output
-        self.settle_fraction = check.positive("settle_fraction", settle_fraction,
-                                              where="pid_objective")
-        if self.settle_fraction > 1:
-            raise ValueError(f"settle_fraction must be in (0, 1], got {settle_fraction}")
-        if self.cost == "eq20" and self.r[-1] == 0:
-            raise ValueError("the eq20 cost needs a nonzero reference step (r[-1] = 0)")
         self._limits = self._find_limits()
         if self.saturation_weight > 0 and self._limits == (None, None):
             raise ValueError("saturation_weight needs a limit to be at: give the template "
                              "PID u_min/u_max, or a DCMotor with v_max")
         self.bounds = None if bounds is None else self._check_bounds(bounds)
-        self.evaluations = 0
-        self.calls = 0
-        self._step = bool(np.all(self.r == self.r[0]))
         # Simulate one do-nothing candidate now, so a bad plant/method fails here, not
         # inside an optimiser.
         closed_loop_batch(plant, template, np.zeros((1, 3)), self.t, self.r,
                           output=output, method=method)
 
     # -- mapping ---------------------------------------------------------------
-    @property
-    def dim(self) -> int:
-        """Number of decision variables (columns of X)."""
-        return len(self.names)
-
     def gains(self, X) -> np.ndarray:
-        """(kp, ki, kd) rows for the candidates ``X`` (shape (n, k) or (k,))."""
+        """(kp, ki, kd) rows for the candidates ``X`` (shape (n, k) or (k,)).
+
+        Parameters
+        ----------
+        X : array_like, shape (n, k) or (k,)
+            Candidates, columns :attr:`names`.
+
+        Returns
+        -------
+        numpy.ndarray, shape (n, 3)
+            The gains; those not in the structure are 0.
+
+        Raises
+        ------
+        ValueError
+            If ``X`` has the wrong number of columns or a non-finite value.
+        """
         X = check.rows("X", X, self.names, what=self.structure)
         G = np.zeros((X.shape[0], 3))
         for j, name in enumerate(self.names):
@@ -342,26 +437,42 @@ class Objective:
         return G
 
     def pid(self, x) -> PID:
-        """The template controller with the gains of one candidate ``x`` (shape (k,))."""
+        """The template controller with the gains of one candidate ``x`` (shape (k,)).
+
+        Parameters
+        ----------
+        x : array_like, shape (k,)
+            One candidate, columns :attr:`names`.
+
+        Returns
+        -------
+        PID
+            The template (N, Ts, limits, anti-windup) with those gains.
+        """
         kp, ki, kd = self.gains(np.asarray(x, float).reshape(1, -1))[0]
         return self.template.with_gains(kp, ki, kd)
 
     # -- evaluation ------------------------------------------------------------
-    def __call__(self, X) -> np.ndarray | float:
-        """Costs: shape (n,) for X of shape (n, k); a float for one candidate of shape (k,)."""
-        single = np.ndim(X) == 1
-        cost = self.evaluate(X).cost
-        return float(cost[0]) if single else cost
-
     def evaluate(self, X) -> Evaluation:
-        """Costs with their parts (step cost, effort, saturation, status) and the responses."""
+        """Costs with their parts (step cost, effort, saturation, status) and the responses.
+
+        Counts the rows in :attr:`evaluations` and the call in :attr:`calls`.
+
+        Parameters
+        ----------
+        X : array_like, shape (n, k) or (k,)
+            Candidates, one per row, columns :attr:`names`.
+
+        Returns
+        -------
+        Evaluation
+        """
         G = self.gains(X)
         batch = closed_loop_batch(self.plant, self.template, G, self.t, self.r,
                                   output=self.output, method=self.method)
         self.calls += 1
         self.evaluations += G.shape[0]
         t, r, y, u = batch.t, batch.r, batch.y, batch.u
-        T = float(t[-1] - t[0])
         finite = np.all(np.isfinite(y), axis=1) & np.all(np.isfinite(u), axis=1)
         unstable = ~batch.stable | ~finite
         Yc = np.where(unstable[:, None], 0.0, y)
@@ -372,45 +483,30 @@ class Objective:
         effort = np.trapezoid(Uc * Uc, tau, axis=1)
         saturation = self._saturation(Uc)
         total = base + self.effort_weight * effort + self.saturation_weight * saturation
-        scale = max(float(np.max(np.abs(r))), 1e-12)
-        iae = integral_errors(t, r - Yc)["iae"]
-        unsettled = ~unstable & (~np.isfinite(total) | self._not_settled(t, Yc))
-        cost = np.minimum(total, 0.5 * UNSETTLED_COST)
-        rank = iae / (iae + T * scale)
-        cost = np.where(unsettled, UNSETTLED_COST + _RANK_SPAN * rank, cost)
-        cost = np.where(unstable, UNSTABLE_COST + _RANK_SPAN * self._early(t, y, scale), cost)
-        status = np.where(unstable, "unstable", np.where(unsettled, "unsettled", "ok"))
+        cost, status = self.tiers(y, total, unstable)
         effort = np.where(unstable, np.nan, effort)
         return Evaluation(cost, base, effort, saturation, status, G, batch)
 
     def response(self, x, label: str = "") -> Response:
-        """Simulate one candidate ``x`` (shape (k,)) for plotting (not counted in evaluations)."""
+        """Simulate one candidate ``x`` (shape (k,)) for plotting (not counted in evaluations).
+
+        Parameters
+        ----------
+        x : array_like, shape (k,)
+            One candidate, columns :attr:`names`.
+        label : str
+            Name for plots and tables; default the controller's ``str``.
+
+        Returns
+        -------
+        Response
+            The closed loop on the objective's plant, grid and reference.
+        """
         pid = self.pid(x)
         return closed_loop(self.plant, pid, self.t, self.r, output=self.output,
                            method=self.method, label=label or str(pid))
 
     # -- parts -----------------------------------------------------------------
-    def _not_settled(self, t: np.ndarray, Y: np.ndarray) -> np.ndarray:
-        if not self._step:
-            return np.zeros(Y.shape[0], bool)   # a tracking reference: no settling test
-        rise, settle, _ = _row_metrics(t, Y)
-        limit = self.settle_fraction * (t[-1] - t[0])
-        return ~np.isfinite(rise) | ~np.isfinite(settle) | (settle > limit)
-
-    @staticmethod
-    def _early(t: np.ndarray, y: np.ndarray, scale: float) -> np.ndarray:
-        """Ranking term in [0, 1] for unstable rows: larger = diverged earlier (see notes)."""
-        level = _DIVERGED * scale
-        with np.errstate(invalid="ignore"):
-            gone = ~(np.abs(y) <= level)
-        passed = gone.any(axis=1)
-        k = np.argmax(gone, axis=1)
-        T = t[-1] - t[0]
-        after = 0.5 + 0.5 * (1.0 - (t[k] - t[0]) / T)
-        peak = np.nanmax(np.where(np.isfinite(y), np.abs(y), 0.0), axis=1)
-        before = 0.5 * np.minimum(peak / level, 1.0)
-        return np.where(passed, after, before)
-
     def _find_limits(self):
         lo, hi = self.template.u_min, self.template.u_max
         if lo is None and hi is None and isinstance(self.plant, DCMotor) and \
@@ -426,15 +522,6 @@ class Objective:
         if lo is not None:
             at |= U <= lo + 1e-9 * max(1.0, abs(lo))
         return at.mean(axis=1)
-
-    def _check_bounds(self, bounds) -> np.ndarray:
-        b = np.asarray(bounds, dtype=float)
-        if b.shape != (self.dim, 2):
-            raise ValueError(f"bounds must have shape ({self.dim}, 2): (low, high) for each of "
-                             f"{', '.join(self.names)}; got {b.shape}")
-        if not np.all(np.isfinite(b)) or np.any(b[:, 0] >= b[:, 1]):
-            raise ValueError(f"bounds must be finite with low < high, got {b.tolist()}")
-        return b
 
     def __repr__(self) -> str:
         return (f"Objective({self.cost!r}, structure={self.structure!r}, "

@@ -8,15 +8,9 @@
   edge of instability.
 * :func:`relay_from_data` — the same estimate from a *recorded* relay experiment, such as
   :meth:`labkit.rig.Rig.relay_test` (the board's relay at its 1 kHz tick).
-* :func:`p_sweep` — the classical procedure (§3 of the separately-excited-motor
-  GA paper): with the controller in P mode, raise Kp until the response
-  oscillates steadily. Here a whole array of gains is simulated at once, each
-  classified as settling, oscillating steadily or diverging from the growth of
-  its oscillation per period, and Ku is interpolated where that growth ratio
-  crosses 1.
-
-Both give Ku, Tu for :func:`labkit.tuning.ziegler_nichols`; compare them with
-the model's :func:`labkit.tuning.ultimate_gain`.
+Both give Ku, Tu for :func:`labkit.tuning.ziegler_nichols`; compare them with the
+model's :func:`labkit.tuning.ultimate_gain` and with the classical P-gain sweep,
+:func:`labkit.tuning.p_sweep`.
 """
 
 from __future__ import annotations
@@ -29,22 +23,12 @@ import control as ct
 import numpy as np
 
 from .. import _validate as check
-from .._linalg import zoh
-from ..controllers import PID
-from ..models import DCMotor
-from ..sim import BatchResponse, Response, closed_loop_batch
-from .ziegler_nichols import (
-    NoUltimateGain,
-    PIDGains,
-    _rational_and_delay,
-    ultimate_gain,
-    ziegler_nichols,
-)
+from ..dataset import Dataset
+from ..sim import LoopPlant, Response, stepper
+from .ziegler_nichols import NoUltimateGain, PIDGains, ultimate_gain, ziegler_nichols
 
-__all__ = ["RelayResult", "relay_test", "relay_from_data", "SweepResult", "p_sweep",
-           "SETTLES", "SUSTAINED", "DIVERGES"]
+__all__ = ["RelayResult", "relay_test", "relay_from_data"]
 
-SETTLES, SUSTAINED, DIVERGES = "settles", "sustained", "diverges"
 _MIN_RELAY_SAMPLES = 6  # relay decisions per period below which the sampling sets the cycle
 
 
@@ -99,59 +83,59 @@ class RelayResult:
     dt: float = math.nan
 
     def ziegler_nichols(self, kind: str = "PID", rule: str = "classic") -> PIDGains:
-        """Gains from the measured Ku, Tu (see :func:`labkit.tuning.ziegler_nichols`)."""
+        """Gains from the measured Ku, Tu (see :func:`labkit.tuning.ziegler_nichols`).
+
+        Parameters
+        ----------
+        kind : {"P", "PI", "PID"}
+            Controller structure.
+        rule : {"classic", "paper", "tyreus-luyben"}
+            Which closed-loop rule (:data:`~labkit.tuning.ZN_RULES`); "tyreus-luyben" has no
+            P setting.
+
+        Returns
+        -------
+        PIDGains
+            Parallel-form ``kp``, ``ki`` (1/s), ``kd`` (s).
+
+        Raises
+        ------
+        ValueError
+            If no sustained oscillation was found (see :attr:`message`).
+        """
         if not self.oscillating:
             raise ValueError(f"no Ziegler–Nichols gains: {self.message}")
         return ziegler_nichols(self.Ku, self.Tu, kind, rule)
 
     def response(self) -> Response:
-        """The run as a :class:`labkit.sim.Response` (``r`` = the setpoint) for plotting."""
+        """The run as a :class:`labkit.sim.Response` (``r`` = the setpoint) for plotting.
+
+        Returns
+        -------
+        Response
+            ``y`` the output, ``u`` the relay output (plant-input unit), ``r`` constant.
+        """
         return Response(self.t, np.full(self.t.size, self.setpoint), self.y, self.u,
                         label=f"relay test, d = {self.relay_amplitude:g}")
 
     def plot(self, axes=None, **line_kw):
-        """Output and relay output against time (see :meth:`labkit.sim.Response.plot`)."""
+        """Output and relay output against time (see :meth:`labkit.sim.Response.plot`).
+
+        Parameters
+        ----------
+        axes : pair of matplotlib Axes, optional
+            Where to draw; a new two-panel figure by default.
+        **line_kw
+            Line properties passed on to the plot.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
         return self.response().plot(axes=axes, **line_kw)
 
     def __str__(self) -> str:
         return self.message
-
-
-class _Stepper:
-    """One exact ZOH step of the plant per simulation step (linear, or DCMotor nonlinear)."""
-
-    def __init__(self, plant, output: str, dt: float, g: ct.TransferFunction):
-        self.motor = plant if isinstance(plant, DCMotor) and not plant.is_linear else None
-        if self.motor is not None:
-            self.step = self.motor.discretize(dt)
-            self.x = np.zeros((1, 3))
-            self.stuck = np.array([self.motor.static > 0])
-            self.out = 1 if output == "speed" else 2
-            return
-        sys = ct.ss(g)
-        if np.any(np.asarray(sys.D) != 0):
-            raise ValueError("relay_test needs a strictly proper plant (no direct "
-                             "feedthrough): the relay would see its own output")
-        a, b, c = np.asarray(sys.A, float), np.asarray(sys.B, float), np.asarray(sys.C, float)
-        if g.isdtime():
-            self.phi, self.gam = a, b[:, 0]
-        else:
-            phi, gam = zoh(a, b, dt)
-            self.phi, self.gam = phi, gam[:, 0]
-        self.c = c[0]
-        self.x = np.zeros(a.shape[0])
-
-    def output(self) -> float:
-        if self.motor is not None:
-            return float(self.x[0, self.out])
-        return float(self.c @ self.x)
-
-    def advance(self, u: float) -> None:
-        if self.motor is not None:
-            self.x, self.stuck = self.step.step(self.x, self.motor.drive(np.array([u])),
-                                                self.stuck)
-        else:
-            self.x = self.phi @ self.x + self.gam * u
 
 
 def relay_test(plant, *, amplitude: float = 1.0, hysteresis: float = 0.0, bias: float = 0.0,
@@ -229,7 +213,8 @@ def relay_test(plant, *, amplitude: float = 1.0, hysteresis: float = 0.0, bias: 
     periods = int(periods)
     if periods < 2:
         raise ValueError(f"periods must be >= 2, got {periods}")
-    g, model_delay = _rational_and_delay(plant, output)
+    loop = LoopPlant.of(plant, output)
+    g, model_delay = loop.rational()
     delay = check.nonnegative("delay", delay, where="relay_test") + model_delay
     if Ts is not None:
         Ts = check.positive("Ts", Ts, where="relay_test")
@@ -249,9 +234,13 @@ def relay_test(plant, *, amplitude: float = 1.0, hysteresis: float = 0.0, bias: 
         k_max, adaptive = int(round(t_end / dt_)), False
     k_max = max(k_max, 10)
 
-    plant_step = _Stepper(plant, output, dt_, g)
-    buf = np.zeros(n_delay) if n_delay else None
-    head = 0
+    # The rational model without the dead time, behind the dead time in whole steps (a
+    # DCMotor keeps its nonlinearities: the relay runs on the plant as the rig would).
+    stepped = loop if loop.motor is not None else LoopPlant.of(g)
+    if stepped.d != 0:
+        raise ValueError("relay_test needs a strictly proper plant (no direct feedthrough): "
+                         "the relay would see its own output")
+    plant_step = stepper(stepped, 1, dt_, delay_steps=n_delay)
     y_rec, u_rec = np.empty(k_max), np.empty(k_max)
     ups: list[int] = []
     high = True
@@ -262,7 +251,7 @@ def relay_test(plant, *, amplitude: float = 1.0, hysteresis: float = 0.0, bias: 
         if k == k_give_up and not ups:
             k_end = k
             break
-        yk = plant_step.output()
+        yk = float(plant_step.output()[0])
         y_rec[k] = yk
         if k % hold == 0:
             e = setpoint - yk
@@ -284,12 +273,7 @@ def relay_test(plant, *, amplitude: float = 1.0, hysteresis: float = 0.0, bias: 
                 u_rec[k] = u
                 break
         u_rec[k] = u
-        if buf is not None:
-            applied, buf[head] = buf[head], u
-            head = (head + 1) % n_delay
-        else:
-            applied = u
-        plant_step.advance(applied)
+        plant_step.advance(np.array([u]))
     t = np.arange(k_end) * dt_
     y_rec, u_rec = y_rec[:k_end], u_rec[:k_end]
     e_rec = setpoint - y_rec
@@ -559,8 +543,6 @@ def relay_from_data(data, *, amplitude: float | None = None, hysteresis: float |
 
 def _relay_record(data):
     """(t, dt, y, u, r or None, recorded relay settings) from a Dataset or a (t, y, u)."""
-    from ..data import Dataset
-
     if isinstance(data, Dataset):
         settings = dict(data.rig.get("relay") or {}) if isinstance(data.rig, dict) else {}
         t, y, u, r = data.t, data.y, data.u, data.r
@@ -587,206 +569,3 @@ def _setting(given, settings: dict, key: str, default):
         return given
     value = settings.get(key)
     return default if value is None else value
-
-
-# -------------------------------------------------------------------- P sweep
-@dataclass
-class SweepResult:
-    """Outcome of a proportional-gain sweep (one P loop per gain).
-
-    Attributes
-    ----------
-    kps : numpy.ndarray, shape (n,)
-        The gains, in ascending order.
-    status : numpy.ndarray of str, shape (n,)
-        ``"settles"``, ``"sustained"`` or ``"diverges"`` per gain.
-    growth : numpy.ndarray, shape (n,)
-        Growth ratio of the oscillation per period (amplitude after one period /
-        before): < 1 decays, 1 sustained, > 1 grows; 0 for a response that does
-        not oscillate and settles, NaN when it does not oscillate and diverges.
-    period : numpy.ndarray, shape (n,)
-        Oscillation period (s); NaN where there is no oscillation.
-    Ku, Tu : float
-        Ultimate gain (interpolated where the growth ratio crosses 1) and period
-        (s); NaN if the sweep does not bracket it (see ``message``).
-    message : str
-    batch : BatchResponse
-        The simulated responses, for plotting (rows in ``kps`` order).
-    """
-
-    kps: np.ndarray
-    status: np.ndarray
-    growth: np.ndarray
-    period: np.ndarray
-    Ku: float
-    Tu: float
-    message: str
-    batch: BatchResponse = field(repr=False)
-
-    def response(self, i: int) -> Response:
-        """Row ``i`` as a :class:`labkit.sim.Response`."""
-        return self.batch.response(i)
-
-    def table(self):
-        """A :class:`pandas.DataFrame`: kp, status, growth ratio per period, period (s)."""
-        import pandas as pd
-
-        return pd.DataFrame({"kp": self.kps, "status": self.status,
-                             "growth per period": self.growth, "period (s)": self.period})
-
-    def ziegler_nichols(self, kind: str = "PID", rule: str = "classic") -> PIDGains:
-        """Gains from the estimated Ku, Tu (see :func:`labkit.tuning.ziegler_nichols`)."""
-        if not (math.isfinite(self.Ku) and math.isfinite(self.Tu)):
-            raise ValueError(f"no Ziegler–Nichols gains: {self.message}")
-        return ziegler_nichols(self.Ku, self.Tu, kind, rule)
-
-    def __str__(self) -> str:
-        return self.message
-
-
-def p_sweep(plant, kps, *, t, r: float = 1.0, controller_ts: float | None = None,
-            delay: float = 0.0, pade_order: int = 5, tol: float = 0.02,
-            output: str = "speed", method: str = "auto") -> SweepResult:
-    """Simulate P-only loops for many gains at once and find where they start to oscillate.
-
-    The procedure of §3 of the separately-excited-motor paper, as a batch: the
-    loops r → kp·e → plant for every gain in ``kps`` are simulated in one
-    :func:`labkit.sim.closed_loop_batch` call; each response is classified from
-    its oscillation's growth ratio per period ρ (from the peak-to-peak
-    differences of successive extrema, fitted over the last ones):
-    ρ < 1 − tol "settles", |ρ − 1| <= tol "sustained", ρ > 1 + tol "diverges".
-    Ku is where ρ crosses 1, interpolated linearly in log ρ between the
-    neighbouring gains (the smallest gain that does not decay); Tu is the
-    period there, interpolated the same way.
-
-    Parameters
-    ----------
-    plant : control.TransferFunction, control.StateSpace, DCMotor or identified model
-        As for :func:`labkit.sim.closed_loop`.
-    kps : array_like, shape (n,)
-        Proportional gains to try (sorted ascending in the result).
-    t : array_like
-        Uniform time grid (s): long enough for several periods of the
-        oscillation near Ku, fine enough to resolve it (20+ samples a period).
-    r : float
-        Reference step.
-    controller_ts : float, optional
-        Sample time (s) of a sampled P controller (``PID(kp, Ts=...)``); must be
-        a whole number of grid steps. Default: continuous.
-    delay : float
-        Input delay (s), modelled as a Padé approximation of order
-        ``pade_order`` (the batched simulator takes rational plants).
-    tol : float
-        Band around ρ = 1 that counts as a sustained oscillation.
-    output, method
-        As for :func:`labkit.sim.closed_loop_batch`.
-
-    Returns
-    -------
-    SweepResult
-    """
-    kps = np.sort(np.atleast_1d(np.asarray(kps, dtype=float)))
-    if kps.ndim != 1 or kps.size < 1:
-        raise ValueError("kps must be a 1-D array of proportional gains")
-    if not np.all(np.isfinite(kps)) or np.any(kps <= 0):
-        raise ValueError(f"kps must be finite and > 0, got {kps}")
-    tol = check.positive("tol", tol, where="p_sweep")
-    delay = check.nonnegative("delay", delay, where="p_sweep")
-    loop_plant = plant
-    if delay > 0:
-        g, model_delay = _rational_and_delay(plant, output)
-        if g.isdtime():
-            raise ValueError("p_sweep: give a discrete plant its delay as z^-d in the model")
-        loop_plant = g * ct.tf(*ct.pade(delay + model_delay, int(pade_order)))
-        if isinstance(plant, DCMotor) and not plant.is_linear:
-            raise ValueError("p_sweep: a delay is modelled by a Padé approximation, which "
-                             "needs a linear plant; use plant.linear()")
-    template = PID(0.0, Ts=controller_ts)
-    gains = np.column_stack([kps, np.zeros_like(kps), np.zeros_like(kps)])
-    batch = closed_loop_batch(loop_plant, template, gains, t, r, output=output, method=method)
-    scale = max(float(np.max(np.abs(batch.r))), 1e-300)
-    status, growth, period = [], [], []
-    for i in range(kps.size):
-        s, rho, p = _classify(batch.t, batch.y[i], bool(batch.stable[i]), scale, tol)
-        status.append(s)
-        growth.append(rho)
-        period.append(p)
-    status, growth, period = np.array(status), np.array(growth), np.array(period)
-    ku, tu, msg = _ultimate_from_sweep(kps, status, growth, period)
-    return SweepResult(kps, status, growth, period, ku, tu, msg, batch)
-
-
-def _extrema(y: np.ndarray) -> np.ndarray:
-    """Indices of strict local extrema (plateaus count once)."""
-    dy = np.diff(y)
-    nz = np.flatnonzero(dy != 0)
-    if nz.size < 2:
-        return np.zeros(0, int)
-    s = np.sign(dy[nz])
-    turn = np.flatnonzero(s[1:] != s[:-1])
-    return nz[turn] + 1
-
-
-def _classify(t: np.ndarray, y: np.ndarray, stable: bool, scale: float, tol: float):
-    """(status, growth ratio per period, period) of one P-loop response."""
-    finite = np.isfinite(y)
-    blew_up = not finite.all()
-    y = y[finite] if blew_up else y
-    tt = t[: y.size]
-    ext = _extrema(y)
-    if ext.size >= 3:
-        swings = np.abs(np.diff(y[ext]))          # peak-to-trough, independent of the level
-        mid = 0.5 * (tt[ext[1:]] + tt[ext[:-1]])  # when each swing happens
-        half = np.diff(tt[ext])                   # half-periods
-        keep = swings > 1e-9 * max(scale, float(np.max(np.abs(y))))
-        swings, mid, half = swings[keep], mid[keep], half[keep]
-        if swings.size >= 4:                      # skip the first swing (the step itself)
-            swings, mid, half = swings[1:], mid[1:], half[1:]
-        swings, mid, half = swings[-8:], mid[-8:], half[-8:]
-        if swings.size >= 2 and mid[-1] > mid[0]:
-            per = 2 * float(np.median(half))
-            rate = np.polyfit(mid, np.log(swings), 1)[0]    # growth rate σ (1/s)
-            rho = float(np.exp(rate * per))
-            if blew_up or rho > 1 + tol:
-                return DIVERGES, rho, per
-            if rho >= 1 - tol:
-                return SUSTAINED, rho, per
-            return SETTLES, rho, per
-    # Not an oscillation (or too few swings to measure one).
-    if blew_up or not stable:
-        return DIVERGES, math.nan, math.nan
-    return SETTLES, 0.0, math.nan
-
-
-def _ultimate_from_sweep(kps, status, growth, period):
-    grows = np.flatnonzero(status != SETTLES)
-    if grows.size == 0:
-        j = int(np.argmax(kps))
-        return math.nan, math.nan, (
-            f"no gain in the sweep made the loop oscillate steadily: up to kp = {kps[j]:.4g} "
-            f"every response settles (growth ratio {growth[j]:.3g} per period); raise the "
-            "largest kp, or the plant may have no ultimate gain")
-    i = int(grows[0])
-    if i == 0:
-        return math.nan, math.nan, (
-            f"the smallest gain kp = {kps[0]:.4g} already {status[0]} (growth ratio "
-            f"{growth[0]:.3g}): Ku is below it; start the sweep lower")
-    lo, hi = i - 1, i
-    g_lo, g_hi = growth[lo], growth[hi]
-    if status[hi] == SUSTAINED and g_hi < 1 and hi + 1 < kps.size and growth[hi + 1] > 1:
-        lo, hi = hi, hi + 1                     # the crossing of 1 is just above kps[i]
-        g_lo, g_hi = growth[lo], growth[hi]
-    if g_lo > 0 and np.isfinite(g_hi) and g_hi > 0 and np.isfinite(g_lo) and g_hi != g_lo:
-        w = -math.log(g_lo) / (math.log(g_hi) - math.log(g_lo))
-        w = min(max(w, 0.0), 1.0)
-        ku = float(kps[lo] + w * (kps[hi] - kps[lo]))
-        p_lo, p_hi = period[lo], period[hi]
-        tu = float(p_lo + w * (p_hi - p_lo)) if np.isfinite(p_lo) and np.isfinite(p_hi) \
-            else float(p_hi if np.isfinite(p_hi) else p_lo)
-        how = (f"interpolated where the growth ratio crosses 1 between kp = {kps[lo]:.4g} "
-               f"(ratio {g_lo:.3g}) and {kps[hi]:.4g} (ratio {g_hi:.3g})")
-    else:
-        ku, tu = float(kps[i]), float(period[i])
-        how = (f"the first gain that does not decay (kp = {kps[i]:.4g}, {status[i]}); the "
-               "gain below it does not oscillate, so no interpolation")
-    return ku, tu, f"Ku ≈ {ku:.4g}, Tu ≈ {tu:.4g} s: {how}"

@@ -21,6 +21,17 @@ def planned_evaluations(result: OptimResult) -> int:
     """Objective evaluations the run of ``result``'s settings makes (without a callback that
     stops it early), computed from the settings alone, before running anything.
 
+    Parameters
+    ----------
+    result : OptimResult
+        A result of :func:`~labkit.tuning.ga` or :func:`~labkit.tuning.harmony_search`.
+
+    Returns
+    -------
+    int
+        ``population + generations·(population − elitism)`` for the GA,
+        ``memory_size + improvisations`` for harmony search.
+
     Raises
     ------
     ValueError

@@ -30,10 +30,13 @@ from typing import NamedTuple
 
 import control as ct
 import numpy as np
+from scipy.signal import savgol_filter
 
 from .. import _validate as check
+from .._linalg import zoh_filter
 from ..controllers import PID
-from ..models import DCMotor
+from ..identify.step import step_levels, step_record
+from ..sim import LoopPlant
 
 __all__ = ["NoUltimateGain", "UltimateGain", "ultimate_gain", "PIDGains", "ziegler_nichols",
            "ziegler_nichols_open_loop", "simc", "ReactionCurve", "reaction_curve",
@@ -79,6 +82,10 @@ class PIDGains(NamedTuple):
             Structure options passed on to :class:`~labkit.controllers.PID`:
             ``N`` (derivative filter, rad/s), ``Ts`` (s), ``u_min``/``u_max``,
             ``anti_windup``.
+
+        Returns
+        -------
+        PID
         """
         return PID(self.kp, self.ki, self.kd, **kwargs)
 
@@ -289,7 +296,20 @@ class UltimateGain:
     loop: ct.TransferFunction | None = None
 
     def ziegler_nichols(self, kind: str = "PID", rule: str = "classic") -> PIDGains:
-        """Gains from these Ku, Tu (see :func:`ziegler_nichols`)."""
+        """Gains from these Ku, Tu (see :func:`ziegler_nichols`).
+
+        Parameters
+        ----------
+        kind : {"P", "PI", "PID"}
+            Controller structure.
+        rule : {"classic", "paper", "tyreus-luyben"}
+            Which closed-loop rule (:data:`ZN_RULES`); "tyreus-luyben" has no P setting.
+
+        Returns
+        -------
+        PIDGains
+            Parallel-form ``kp``, ``ki`` (1/s), ``kd`` (s).
+        """
         return ziegler_nichols(self.Ku, self.Tu, kind, rule)
 
     def __str__(self) -> str:
@@ -297,37 +317,9 @@ class UltimateGain:
                 f"(phase crossover at {self.wu:.4g} rad/s)")
 
 
-def _rational_and_delay(plant, output: str = "speed"):
-    """(rational SISO TransferFunction, input delay in s) of any plant form labkit takes."""
-    if isinstance(plant, DCMotor):
-        if output == "speed":
-            return plant.speed_tf(), 0.0
-        if output == "position":
-            return plant.position_tf(), 0.0
-        raise ValueError(f"output must be 'speed' or 'position', got {output!r}")
-    if isinstance(plant, ct.TransferFunction | ct.StateSpace):
-        if not plant.issiso():
-            raise ValueError("plant must be single-input single-output, got "
-                             f"{plant.ninputs} inputs and {plant.noutputs} outputs")
-        g = plant if isinstance(plant, ct.TransferFunction) else ct.tf(plant)
-        if g.isdtime() and g.dt is True:
-            raise ValueError("a discrete plant needs a numeric sample time (dt=True given)")
-        return g, 0.0
-    tf = getattr(plant, "tf", None)
-    if callable(tf):
-        delay = float(getattr(plant, "delay", 0.0) or 0.0)
-        if delay > 0:
-            # An identified continuous model with a dead time: take the delay exactly here.
-            return _rational_and_delay(tf(pade_order=0))[0], delay
-        return _rational_and_delay(tf())[0], 0.0
-    raise TypeError("plant must be a labkit DCMotor, a python-control TransferFunction or "
-                    "StateSpace, or an identified model with .tf(), got "
-                    f"{type(plant).__name__}")
-
-
 def _loop_tf(plant, delay: float, pade_order: int, Ts: float | None, output: str):
     """The rational loop transfer function seen by a P controller (continuous or sampled)."""
-    g, model_delay = _rational_and_delay(plant, output)
+    g, model_delay = LoopPlant.of(plant, output).rational()
     delay = check.nonnegative("delay", delay, where="ultimate_gain") + model_delay
     if g.isdtime():
         dt = float(g.dt)
@@ -342,8 +334,6 @@ def _loop_tf(plant, delay: float, pade_order: int, Ts: float | None, output: str
             g = g * ct.tf([1.0], [1.0] + [0.0] * int(round(d)), dt)
         return g
     if Ts is not None:
-        from ..identify.tfest import zoh_filter
-
         ts = check.positive("Ts", Ts, where="ultimate_gain")
         b, a = zoh_filter(g.num[0][0], g.den[0][0], ts, delay)
         n = max(b.size, a.size)
@@ -536,14 +526,41 @@ class ReactionCurve:
     window: int
 
     def tangent(self, t) -> np.ndarray:
-        """The inflection tangent at record times ``t`` (s), clipped to [y0, y_final], for plots."""
+        """The inflection tangent at record times ``t`` (s), clipped to [y0, y_final], for plots.
+
+        Parameters
+        ----------
+        t : array_like
+            Times (s) on the record's clock (the step is at :attr:`t_step`).
+
+        Returns
+        -------
+        numpy.ndarray
+            The tangent's output values (output unit), of ``t``'s shape.
+        """
         t = np.asarray(t, float)
         line = self.y_inflection + self.slope * (t - self.t_step - self.t_inflection)
         lo, hi = sorted((self.y0, self.y_final))
         return np.clip(line, lo, hi)
 
     def ziegler_nichols(self, kind: str = "PID") -> PIDGains:
-        """Open-loop Ziegler–Nichols gains (see :func:`ziegler_nichols_open_loop`)."""
+        """Open-loop Ziegler–Nichols gains (see :func:`ziegler_nichols_open_loop`).
+
+        Parameters
+        ----------
+        kind : {"P", "PI", "PID"}
+            Controller structure.
+
+        Returns
+        -------
+        PIDGains
+            Parallel-form ``kp``, ``ki`` (1/s), ``kd`` (s).
+
+        Raises
+        ------
+        ValueError
+            If the curve has no apparent dead time (L = 0): the gains would be infinite.
+        """
         if self.L == 0:
             raise ValueError("the reaction curve has no apparent dead time (L = 0: the response "
                              "is steepest at the step), so the open-loop Ziegler–Nichols gains "
@@ -552,11 +569,33 @@ class ReactionCurve:
         return ziegler_nichols_open_loop(self.K, self.L, self.T, kind)
 
     def simc(self, tau_c: float | None = None) -> PIDGains:
-        """SIMC PI gains treating (K, T, L) as a FOPDT model (see :func:`simc`)."""
+        """SIMC PI gains treating (K, T, L) as a FOPDT model (see :func:`simc`).
+
+        Parameters
+        ----------
+        tau_c : float, optional
+            Desired closed-loop time constant (s); default L. Required when L = 0.
+
+        Returns
+        -------
+        PIDGains
+            Parallel-form PI gains ``kp``, ``ki`` (1/s), ``kd`` = 0.
+        """
         return simc(self.K, self.T, self.L, tau_c)
 
     def fopdt(self, pade_order: int = 5) -> ct.TransferFunction:
-        """K e^{−Ls}/(Ts + 1) with the delay as a Padé approximation (order ``pade_order``)."""
+        """K e^{−Ls}/(Ts + 1) with the delay as a Padé approximation (order ``pade_order``).
+
+        Parameters
+        ----------
+        pade_order : int
+            Order of the Padé approximation of the dead time; 0 leaves the delay out.
+
+        Returns
+        -------
+        control.TransferFunction
+            Continuous, input unit → output unit.
+        """
         g = ct.tf([self.K], [self.T, 1.0])
         if self.L > 0 and pade_order:
             g = g * ct.tf(*ct.pade(self.L, int(pade_order)))
@@ -613,15 +652,11 @@ def reaction_curve(t, y=None, *, u_step: float | None = None,
     T different from a least-squares FOPDT fit (:func:`labkit.identify.fit_fopdt`),
     which matches the whole curve rather than its steepest point.
     """
-    from scipy.signal import savgol_filter
-
-    from ..identify.step import _levels, _step_record
-
     data = t if y is None else (t, y)
     if y is None and not hasattr(t, "u"):
         raise ValueError("reaction_curve needs (t, y) arrays or a Dataset with t, u and y")
-    tt, yy, k, t_step, _, du, dt, _ = _step_record(data, u_step)
-    y0, y_final, dy, tau, g = _levels(tt, yy, k, t_step)
+    tt, yy, k, t_step, _, du, dt, _ = step_record(data, u_step)
+    y0, y_final, dy, tau, g = step_levels(tt, yy, k, t_step)
     after = yy[k:]
     n = after.size
     if n < 7:

@@ -27,7 +27,7 @@ from labkit.sim import open_loop
 from labkit.plots import use_style, response_figure, pole_map
 from labkit.tables import show
 from labkit.widgets import MotorDashboard
-from labkit.papers import table_iv_sedc
+from labkit.papers import table_iv_loops, table_iv_sedc
 
 use_style()
 
@@ -169,9 +169,7 @@ show(table)
 # depend on the grid (try `n=3001` in `table_iv_sedc`).
 
 # %%
-t = np.linspace(0, 0.6, 6001)
-responses = [closed_loop(sedc, PID(100, 100), t, label="conventional: kp=100, ki=100"),
-             closed_loop(sedc, PID(2.182, 35.81), t, label="tuned: kp=2.182, ki=35.81")]
+responses = table_iv_loops()   # closed_loop(sedc, PID(kp, ki), t) for the two rows, 0.6 s
 fig = response_figure(responses, title="Table IV loops on the separately excited motor")
 fig
 

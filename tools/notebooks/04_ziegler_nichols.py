@@ -18,7 +18,6 @@
 
 # %%
 import numpy as np
-import pandas as pd
 import matplotlib.pyplot as plt
 import control as ct
 import ipywidgets as widgets
@@ -27,6 +26,7 @@ from labkit import DCMotor, PID, closed_loop
 from labkit.data import load
 from labkit.plots import use_style, response_figure
 from labkit.tables import show
+from labkit.papers import reaction_curve_pis, zn_rule_runs
 from labkit.tuning import NoUltimateGain, p_sweep, reaction_curve, relay_test, ultimate_gain
 from labkit.widgets import ResponseDashboard
 
@@ -144,27 +144,17 @@ relay.plot()
 # derivative filtered at N = 100 rad/s:
 
 # %%
-delayed = G * ct.tf(*ct.pade(0.01, 5))
-t = np.linspace(0, 3, 3001)
-rows, runs = [], []
-for rule in ("classic", "paper", "tyreus-luyben"):
-    for kind in ("PI", "PID"):
-        g = with_delay.ziegler_nichols(kind=kind, rule=rule)
-        resp = closed_loop(delayed, g.pid(N=100.0), t, label=f"{rule} {kind}")
-        m = resp.metrics() if resp.stable else None
-        runs.append(resp)
-        rows.append({"rule": rule, "kind": kind, "kp": g.kp, "ki": g.ki, "kd": g.kd,
-                     "overshoot (%)": m.overshoot if m else np.nan,
-                     "settling (s)": m.settling_time if m else np.nan,
-                     "IAE": m.iae if m else np.nan})
-zn_table = pd.DataFrame(rows).set_index(["rule", "kind"])
+# for each rule and kind: g = with_delay.ziegler_nichols(kind=kind, rule=rule), then
+# closed_loop(delayed_pmdc(), g.pid(N=100.0), t) for 3 s (labkit.papers.zn_rule_runs, which
+# the report calls too)
+zn_table, runs = zn_rule_runs()
 
 # %%
 # NBVAL_CHECK_OUTPUT
 show(zn_table)
 
 # %%
-response_figure([r for r in runs if "PID" in r.label],
+response_figure([r for r in runs if r.label.endswith("PID")],
                 title="PID rules on the motor with a 10 ms delay")
 
 # %% [markdown]
@@ -206,15 +196,10 @@ plt.show()
 
 # %%
 # NBVAL_CHECK_OUTPUT
-rig = DCMotor.preset("lab_pmdc_12v")
-t = np.arange(400) * 1e-3
-tuned = {"open-loop ZN PI": curve.ziegler_nichols("PI"), "SIMC PI": curve.simc()}
-rows = {}
-for name, g in tuned.items():
-    m = closed_loop(rig, PID(g.kp, g.ki, Ts=1e-3, u_min=0.0, u_max=12.0), t, r=200.0).metrics()
-    rows[name] = {"kp": g.kp, "ki": g.ki, "rise (ms)": 1e3 * m.rise_time,
-                  "settling (ms)": 1e3 * m.settling_time, "overshoot (%)": m.overshoot}
-show(pd.DataFrame(rows).T)
+# each PI as closed_loop(DCMotor.preset("lab_pmdc_12v"), PID(kp, ki, Ts=1e-3, u_min=0.0,
+# u_max=12.0), t, r=200.0) for 0.4 s (labkit.papers.reaction_curve_pis, as in the report)
+pi_table, pi_runs = reaction_curve_pis(curve)
+show(pi_table)
 
 # %% [markdown]
 # ## Try this

@@ -20,9 +20,9 @@ import control as ct
 import ipywidgets as widgets
 
 from labkit import DCMotor, PID, closed_loop
-from labkit.papers import (DATADRIVEN_GA_BOUNDS, DATADRIVEN_PID, TABLE_IV_GA_BOUNDS,
-                           datadriven_ga_table, datadriven_itae_objective, table_iv_ga,
-                           table_iv_ga_objective)
+from labkit.papers import (DATADRIVEN_GA, TABLE_IV_GA, DATADRIVEN_GA_BOUNDS, DATADRIVEN_PID, TABLE_IV_GA_BOUNDS, TUNING_BOUNDS,
+                           TUNING_T, datadriven_ga_table, datadriven_itae_objective, delayed_pmdc,
+                           table_iv_ga, table_iv_ga_objective, tuning_template)
 from labkit.plots import use_style, response_figure
 from labkit.tables import show
 from labkit.tuning import ga, pid_objective
@@ -46,7 +46,7 @@ use_style()
 motor = DCMotor.preset("datadriven_pmdc")
 G = motor.speed_tf()
 itae = datadriven_itae_objective()  # ITAE of a unit step, 10 s at 0.01 s, PID with N = 63 988
-result = ga(itae, DATADRIVEN_GA_BOUNDS, population=50, generations=25, seed=1, progress=True)
+result = ga(itae, DATADRIVEN_GA_BOUNDS, **DATADRIVEN_GA, progress=True)   # 50 × 25, seed 1
 
 # %%
 # NBVAL_CHECK_OUTPUT
@@ -105,8 +105,7 @@ for name, pid in cases.items():
         continue
     m = resp.metrics()
     pm = ct.margin(pid.tf() * G)[1] if pid.Ts is None else np.nan
-    rows[name] = {"stable": "yes", "overshoot (%)": m.overshoot, "rise (ms)": 1e3 * m.rise_time,
-                  "phase margin (deg)": pm}
+    rows[name] = {"stable": "yes", **m.row("overshoot", "rise_time"), "phase margin (deg)": pm}
 show(pd.DataFrame(rows).T)
 
 # %% [markdown]
@@ -126,10 +125,8 @@ show(pd.DataFrame(rows).T)
 #   it favours well-damped responses.
 
 # %%
-delayed = G * ct.tf(*ct.pade(0.01, 5))
-t = np.arange(2000) * 1e-3
-template = PID(0, 0, 0, N=100.0)
-bounds = [(0.0, 2.0), (0.0, 100.0), (0.0, 0.1)]
+# notebook 06's problem (labkit.papers): the delayed motor, 2 s at 1 ms, PID with N = 100
+delayed, t, template, bounds = delayed_pmdc(), TUNING_T, tuning_template(), TUNING_BOUNDS
 runs, table = [], {}
 for cost in ("iae", "ise", "itae"):
     res = ga(pid_objective(delayed, t, cost=cost, template=template), bounds, seed=2)
@@ -138,9 +135,8 @@ for cost in ("iae", "ise", "itae"):
     m = resp.metrics()
     runs.append(resp)
     table[cost.upper()] = {"kp": res.x[0], "ki": res.x[1], "kd": res.x[2],
-                           "rise (ms)": 1e3 * m.rise_time, "settling (ms)": 1e3 * m.settling_time,
-                           "overshoot (%)": m.overshoot, "IAE": m.iae, "ISE": m.ise,
-                           "ITAE": m.itae}
+                           **m.row("rise_time", "settling_time", "overshoot", "iae", "ise",
+                                   "itae")}
 
 # %%
 # NBVAL_CHECK_OUTPUT
@@ -179,7 +175,6 @@ def small_ga_loop(seed):
 
 seed_box = widgets.BoundedIntText(value=1, min=0, max=9999, description="seed")
 next_seed = widgets.Button(description="run again, next seed", icon="refresh")
-next_seed.add_class("labkit-next-seed")
 next_seed.on_click(lambda _: setattr(seed_box, "value", seed_box.value + 1))
 luck = ResponseDashboard({"seed": seed_box}, small_ga_loop, reference=runs[2],
                          title="GA with 10 candidates × 5 generations",
@@ -197,7 +192,7 @@ widgets.VBox([next_seed, luck.widget])
 # cost and bounds.
 
 # %%
-ours = ga(table_iv_ga_objective(), TABLE_IV_GA_BOUNDS, seed=3)  # IAE of a PI, 1 s step
+ours = ga(table_iv_ga_objective(), TABLE_IV_GA_BOUNDS, **TABLE_IV_GA)  # IAE of a PI, 1 s step
 
 # %%
 # NBVAL_CHECK_OUTPUT

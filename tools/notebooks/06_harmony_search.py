@@ -14,15 +14,15 @@
 
 # %%
 import numpy as np
-import pandas as pd
 import matplotlib.pyplot as plt
-import control as ct
 import ipywidgets as widgets
 
-from labkit import DCMotor, PID, closed_loop
+from labkit import DCMotor, closed_loop
 from labkit.plots import use_style, response_figure
 from labkit.tables import show
-from labkit.tuning import eq20_score, ga, harmony_search, pid_objective, ultimate_gain
+from labkit.papers import (GA_ITAE, HS_ITAE, TUNING_BOUNDS, TUNING_T, beta_sweep, beta_table,
+                           delayed_pmdc, tunings_table, tuning_template)
+from labkit.tuning import ga, harmony_search, pid_objective, ultimate_gain
 from labkit.widgets import ResponseDashboard
 
 use_style()
@@ -43,13 +43,12 @@ use_style()
 
 # %%
 G = DCMotor.preset("datadriven_pmdc").speed_tf()
-plant = G * ct.tf(*ct.pade(0.01, 5))
-t = np.arange(2000) * 1e-3
-template = PID(0, 0, 0, N=100.0)
-bounds = [(0.0, 2.0), (0.0, 100.0), (0.0, 0.1)]
+# the set-up lives in labkit.papers, so the report regenerates exactly these runs
+plant, t, template, bounds = delayed_pmdc(), TUNING_T, tuning_template(), TUNING_BOUNDS
+print("HS:", HS_ITAE, " GA:", GA_ITAE, " bounds (kp, ki, kd):", bounds)
 itae = pid_objective(plant, t, cost="itae", template=template)
-hs = harmony_search(itae, bounds, memory_size=10, improvisations=1240, seed=4, progress=True)
-gen = ga(itae, bounds, population=50, generations=24, seed=4)
+hs = harmony_search(itae, bounds, **HS_ITAE, progress=True)
+gen = ga(itae, bounds, **GA_ITAE)
 
 # %%
 # NBVAL_CHECK_OUTPUT
@@ -77,18 +76,11 @@ zn = ultimate_gain(G, delay=0.01).ziegler_nichols("PID")
 candidates = {"Ziegler–Nichols PID": (np.array([zn.kp, zn.ki, zn.kd]), 1),
               "genetic algorithm": (gen.x, gen.evaluations),
               "harmony search": (hs.x, hs.evaluations)}
-rows, runs = {}, []
-for name, (x, evaluations) in candidates.items():
-    resp = closed_loop(plant, template.with_gains(*x), t, label=name)
-    m = resp.metrics()
-    runs.append(resp)
-    rows[name] = {"kp": x[0], "ki": x[1], "kd": x[2], "rise (ms)": 1e3 * m.rise_time,
-                  "settling (ms)": 1e3 * m.settling_time, "overshoot (%)": m.overshoot,
-                  "ITAE": m.itae, "simulations": evaluations}
+tunings, runs = tunings_table(candidates)   # each gain set's unit step on the delayed motor
 
 # %%
 # NBVAL_CHECK_OUTPUT
-show(pd.DataFrame(rows).T)
+show(tunings)
 
 # %%
 response_figure(runs, title="three tunings of the same loop")
@@ -111,23 +103,13 @@ response_figure(runs, title="three tunings of the same loop")
 
 # %%
 betas = np.round(np.linspace(0.1, 0.9, 9), 2)
-by_beta = {}
-for beta in betas:
-    res = harmony_search(pid_objective(plant, t, cost="eq20", beta=beta, template=template),
-                         bounds, memory_size=10, improvisations=1240, seed=5)
-    by_beta[float(beta)] = closed_loop(plant, template.with_gains(*res.x), t,
-                                       label=f"β = {beta:.1f}")
+# one harmony_search(pid_objective(plant, t, cost="eq20", beta=β, ...)) per β, seed 5
+sweep = beta_sweep(betas)
+by_beta = {beta: resp for beta, (_, resp) in sweep.items()}
 
 # %%
 # NBVAL_CHECK_OUTPUT
-table = {}
-for beta, resp in by_beta.items():
-    m = resp.metrics()
-    table[f"β = {beta:.1f}"] = {"overshoot (%)": m.overshoot, "rise (ms)": 1e3 * m.rise_time,
-                                "settling (ms)": 1e3 * m.settling_time,
-                                "ts − tr (ms)": 1e3 * (m.settling_time - m.rise_time),
-                                "f (eq. 20)": eq20_score(m, beta)}
-show(pd.DataFrame(table).T)
+show(beta_table(sweep))
 
 # %% [markdown]
 # As β grows the optimum trades overshoot for a longer settling, as the paper says. Note what

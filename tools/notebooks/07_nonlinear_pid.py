@@ -22,16 +22,14 @@ import pandas as pd
 import matplotlib.pyplot as plt
 import ipywidgets as widgets
 
-from labkit.cascade import (COLUMNS, Cascade, cascade_objective, default_template,
-                            simulate_cascade, simulate_cascade_batch)
+from labkit.cascade import (DEFAULT_BOUNDS, Cascade, simulate_cascade, simulate_cascade_batch)
 from labkit.controllers import NPID
 from labkit.models import LeadScrewServo
-from labkit.papers import (NPID_FASTER_PERCENT, SEQUENCE_STEPS, leadscrew_table4,
+from labkit.papers import (CASCADE_HS, CASCADE_T, NPID_FASTER_PERCENT, tuned_cascades, SEQUENCE_STEPS, leadscrew_table4,
                            move_settling_times, npid_faster, sequence_reference,
                            table3_cascades)
 from labkit.plots import use_style, response_figure
 from labkit.tables import show
-from labkit.tuning import harmony_search
 from labkit.widgets import ResponseDashboard
 
 use_style()
@@ -111,20 +109,16 @@ ResponseDashboard({"w1": w1, "e_max": e_max}, lambda w1, e_max: runs_by[w1, e_ma
 # same budget for both.
 
 # %%
-t = np.arange(0, 4.0, 1e-3)
-tuned = {}
-for kind in ("PID", "NPID"):
-    objective = cascade_objective(servo, t, 7.0, cost="eq20", beta=0.7, kind=kind)
-    result = harmony_search(objective, objective.bounds, memory_size=10, improvisations=400,
-                            seed=7, progress=True)
-    tuned[kind] = default_template(kind).with_params(result.x)
+# for each kind: objective = cascade_objective(servo, t, 7.0, cost="eq20", beta=0.7, kind=kind)
+# and harmony_search(objective, objective.bounds, **CASCADE_HS) (labkit.papers.tuned_cascades;
+# the report runs the same)
+print("harmony search:", CASCADE_HS)
+t = CASCADE_T
+tuned = tuned_cascades(progress=True)
 
 # %%
 # NBVAL_CHECK_OUTPUT
-for kind, cascade in tuned.items():
-    print(f"{kind} cascade:")
-    for name, value in zip(COLUMNS[kind], cascade.params()):
-        print(f"  {name:9s} = {value:.4g}")
+show(pd.concat({f"{kind} cascade": pd.DataFrame(c.gain_rows()).T for kind, c in tuned.items()}))
 
 # %% [markdown]
 # ## 4. Constant reference: the paper's Table 4
@@ -170,16 +164,21 @@ show(times)
 faster = npid_faster(seq["PID"], seq["NPID"])
 print(f"NPID is {faster:.1f} % faster than PID on this sequence "
       f"(paper: about {NPID_FASTER_PERCENT:g} %)")
+bound = DEFAULT_BOUNDS["outer_kp"][1]
+print(f"outer kp: PID {tuned['PID'].outer.kp:.4g}, NPID {tuned['NPID'].outer.kp:.4g} "
+      f"(search bound {bound:g})")
+assert abs(faster) < 2, "the text below says the two cascades are within about 1 %"
 
 # %%
 response_figure(list(seq.values()), title="a sequence of position references")
 
 # %% [markdown]
-# On this plant the NPID is less than 1 % faster, not 40 %: with the drive limit dominating
-# every move, nonlinear gains cannot buy what the motor cannot deliver. (Both outer gains also
-# ended on the search's upper bound of 20: a wider range may let either cascade go a little
-# faster, still within the drive's limit.) The paper's 40 % was measured on its own machine,
-# whose PID was far from any such limit.
+# On this plant the two cascades settle within about 1 % of each other (the number above),
+# not 40 % apart: with the drive limit dominating every move, nonlinear gains cannot buy what
+# the motor cannot deliver. (Both outer gains also end close to the search's upper bound of
+# 20, printed above: a wider range may let either cascade go a little faster, still within the
+# drive's limit.) The paper's 40 % was measured on its own machine, whose PID was far from any
+# such limit.
 #
 # ## 6. The paper's Table 3 gains, tried on labkit's table
 #

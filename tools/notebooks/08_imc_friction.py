@@ -20,8 +20,9 @@ import pandas as pd
 import matplotlib.pyplot as plt
 import ipywidgets as widgets
 
-from labkit.imc import IMC, LinearSlide, simulate_slide
-from labkit.papers import imc_prerolling_table
+from labkit.imc import LinearSlide, simulate_slide
+from labkit.papers import (LOAD_AT, LOAD_TORQUE, imc_prerolling_table, load_recovery_table,
+                           slide_controllers, slide_load_runs, slide_step_runs)
 from labkit.plots import use_style
 from labkit.tables import show
 from labkit.widgets import ResponseDashboard
@@ -43,8 +44,7 @@ use_style()
 
 # %%
 slide = LinearSlide()
-pid_only = IMC(J=slide.J, Km=slide.Km, enabled=False)
-with_imc = IMC(J=slide.J, Km=slide.Km, enabled=True)
+pid_only, with_imc = slide_controllers(slide).values()   # IMC(J=slide.J, Km=slide.Km, ...)
 print(slide)
 print(with_imc)
 
@@ -56,18 +56,14 @@ print(with_imc)
 # catches up within the filter's time constant.
 
 # %%
-t = np.arange(0, 2.0, 1 / 3300)
-load = np.where(t >= 0.5, 0.05, 0.0)
-runs = {name: simulate_slide(slide, c, t, 0.0, disturbance=load, label=name)
-        for name, c in (("PID alone", pid_only), ("PID + IMC", with_imc))}
+# simulate_slide(slide, c, t, 0.0, disturbance=load) for both, 2 s at 3.3 kHz
+runs = slide_load_runs(slide)
+t = runs["PID alone"].t
+load = np.where(t >= LOAD_AT, LOAD_TORQUE, 0.0)
 
 # %%
 # NBVAL_CHECK_OUTPUT
-table = pd.DataFrame({name: {"peak error (µrad)": 1e6 * np.max(np.abs(r.y[t >= 0.5])),
-                             "recovery to ±20 µrad (s)": r.recovery_time(after=0.5),
-                             "final torque estimate (N·m)": r.tau_hat[-1]}
-                      for name, r in runs.items()}).T
-show(table)
+show(load_recovery_table(runs))
 
 # %%
 fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True)
@@ -90,10 +86,7 @@ plt.show()
 
 # %%
 # NBVAL_CHECK_OUTPUT
-t = np.arange(0, 1.5, 1 / 3300)
-step = np.full(t.size, 1e-4)
-steps = {name: simulate_slide(slide, c, t, step, label=name)
-         for name, c in (("PID alone", pid_only), ("PID + IMC", with_imc))}
+steps = slide_step_runs(slide)   # a 0.1 mrad step for both, 1.5 s
 rows = {}
 for name, resp in steps.items():
     m = resp.metrics(settling_band=0.05)
@@ -107,7 +100,7 @@ show(imc_prerolling_table(steps["PID alone"], steps["PID + IMC"]))
 # The same shape as the paper: the PID alone creeps up on the target while its integral
 # winds up against the friction; IMC removes the friction's effect within a few samples.
 # The numbers differ from the paper's — its friction parameters are not published; labkit's
-# are chosen for a plausible 4 µm prerolling distance (see `labkit/imc.py`).
+# are chosen for a plausible 4 µm prerolling distance (see `labkit/models/slide.py`).
 #
 # ## 4. The price: noise from differentiating twice, and the filter that trades it
 #

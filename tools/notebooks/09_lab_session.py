@@ -131,8 +131,7 @@ window = t >= 0.1
 rows = {}
 for name, resp in (("rig", on_board), ("ARX model", predicted)):
     m = Response(t[window] - 0.1, reference[window], resp.y[window], resp.u[window]).metrics()
-    rows[name] = {"rise (ms)": 1e3 * m.rise_time, "settling (ms)": 1e3 * m.settling_time,
-                  "overshoot (%)": m.overshoot}
+    rows[name] = m.row()
 show(pd.DataFrame(rows).T)
 
 # %% [markdown]

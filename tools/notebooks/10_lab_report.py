@@ -81,9 +81,7 @@ t = np.arange(400) * 1e-3
 pid = PID(gains.kp, gains.ki, Ts=1e-3, u_min=0.0, u_max=12.0)
 predicted = closed_loop(model, pid, t, r=200.0, label="ARX model")
 m = predicted.metrics()
-loop_table = pd.DataFrame({"ARX model": {"rise (ms)": 1e3 * m.rise_time,
-                                         "settling (ms)": 1e3 * m.settling_time,
-                                         "overshoot (%)": m.overshoot}}).T
+loop_table = pd.DataFrame({"ARX model": m.row()}).T
 show(loop_table)
 written += save_table(loop_table, REPORT, "closed_loop", "SIMC PI predicted on the model")
 fig = response_figure([predicted], title="SIMC PI on the identified model, 200 rad/s step")
