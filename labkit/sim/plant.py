@@ -15,6 +15,7 @@ through a :class:`Stepper`; only the controllers around it differ.
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
 import control as ct
@@ -175,7 +176,7 @@ class LoopPlant:
 
 
 # -------------------------------------------------------------------- steppers
-class Stepper:
+class Stepper(ABC):
     """``n`` copies of a plant advanced one grid step at a time, input held over the step.
 
     Every kind offers :meth:`output` (the fed-back output now, shape (n,)), :meth:`advance`
@@ -183,6 +184,7 @@ class Stepper:
     so they cannot overflow). Build one with :func:`stepper`.
     """
 
+    @abstractmethod
     def output(self) -> np.ndarray:
         """The fed-back output of each copy at the current step, shape (n,).
 
@@ -191,8 +193,8 @@ class Stepper:
         numpy.ndarray, shape (n,)
             In the plant's output unit (e.g. rad/s or rad for a motor).
         """
-        raise NotImplementedError
 
+    @abstractmethod
     def advance(self, u: np.ndarray) -> None:
         """Hold the inputs ``u`` (shape (n,)) over one step.
 
@@ -201,8 +203,8 @@ class Stepper:
         u : numpy.ndarray, shape (n,)
             One input per copy, in the plant-input unit (V for a motor).
         """
-        raise NotImplementedError
 
+    @abstractmethod
     def drop(self, rows: np.ndarray) -> None:
         """Zero the state of the copies selected by the boolean mask ``rows``.
 
@@ -211,7 +213,6 @@ class Stepper:
         rows : numpy.ndarray of bool, shape (n,)
             True for the copies to reset.
         """
-        raise NotImplementedError
 
 
 class _Linear(Stepper):
