@@ -190,7 +190,8 @@ def step_metrics_batch(t, Y, r=None, *, y_final=None, y0=None, settling_band: fl
 
     The same conventions as :func:`step_metrics` (module notes), vectorised over rows: the
     tuners rank a whole population with it. A row without a step (``y_final == y0``) gets
-    NaN rise time, settling time and overshoot instead of an error.
+    NaN rise time, settling time and overshoot instead of an error; a row with a non-finite
+    sample (a diverged run) NaN in every field.
 
     Parameters
     ----------
@@ -220,7 +221,8 @@ def step_metrics_batch(t, Y, r=None, *, y_final=None, y0=None, settling_band: fl
     rows = np.arange(Y.shape[0])
     yf = Y[:, -1] if y_final is None else np.broadcast_to(np.asarray(y_final, float), rows.shape)
     yi = Y[:, 0] if y0 is None else np.broadcast_to(np.asarray(y0, float), rows.shape)
-    nostep = _no_step(yf, yi)
+    with np.errstate(invalid="ignore"):   # inf − inf in a diverged row: NaN, handled below
+        nostep = _no_step(yf, yi)
     tau = t - t[0]
     with np.errstate(all="ignore"):
         z = (Y - yi[:, None]) / np.where(nostep, 1.0, yf - yi)[:, None]   # 0 → 1 step
@@ -236,11 +238,18 @@ def step_metrics_batch(t, Y, r=None, *, y_final=None, y0=None, settling_band: fl
     else:
         r = check.signal("r", r, t.size)
         e, sse = r - Y, r[-1] - yf
-    costs = integral_errors(tau, e)
-    return {"rise_time": rise, "settling_time": settling, "overshoot": overshoot,
-            "undershoot": undershoot, "peak": Y[rows, k_peak], "peak_time": tau[k_peak],
-            "y_final": np.array(yf, float), "steady_state_error": np.asarray(sse, float),
-            "iae": costs["iae"], "ise": costs["ise"], "itae": costs["itae"]}
+    with np.errstate(invalid="ignore"):
+        costs = integral_errors(tau, e)
+    out = {"rise_time": rise, "settling_time": settling, "overshoot": overshoot,
+           "undershoot": undershoot + 0.0, "peak": Y[rows, k_peak], "peak_time": tau[k_peak],
+           "y_final": np.array(yf, float), "steady_state_error": np.asarray(sse, float),
+           "iae": costs["iae"], "ise": costs["ise"], "itae": costs["itae"]}
+    # A row with a NaN or inf sample (a diverged run) has no metrics: NaN in every field, not
+    # a settling time of 0 read off the NaNs.
+    broken = ~np.all(np.isfinite(Y), axis=1)
+    if broken.any():
+        out = {k: np.where(broken, np.nan, v.astype(float)) for k, v in out.items()}
+    return out
 
 
 def _no_step(yf: np.ndarray, yi: np.ndarray) -> np.ndarray:

@@ -224,3 +224,15 @@ def test_a_delayed_loop_batch_agrees_with_python_control():
         loop = ct.feedback(ct.ss(PID(*g, N=100.0).tf()) * ct.ss(delayed), 1)
         ref = ct.forced_response(loop, t, np.ones_like(t)).outputs
         np.testing.assert_allclose(batch.y[i], ref, rtol=1e-7, atol=1e-8)
+
+
+def test_a_diverged_row_has_no_metrics_and_leaves_the_others_alone():
+    t = np.linspace(0, 1, 101)
+    good = 1 - np.exp(-5 * t)
+    blown = good.copy()
+    blown[60:] = np.nan                              # how the simulators mask a divergence
+    batch = step_metrics_batch(t, np.stack([good, blown, np.full(101, np.inf)]), 1.0)
+    for name, values in batch.items():
+        assert np.isnan(values[1:]).all(), name      # not a settling time of 0
+        assert values[0] == pytest.approx(step_metrics(t, good, 1.0).as_dict()[name],
+                                          nan_ok=True), name

@@ -55,7 +55,7 @@ import numpy as np
 from .. import _validate as check
 from ..controllers import IMC, PID
 from ..models import LinearSlide
-from .loop import Response
+from .loop import Response, whole_steps
 from .plant import DIVERGED, SlideTable
 
 __all__ = ["SlideResponse", "simulate_slide", "pid_limits"]
@@ -178,11 +178,7 @@ def simulate_slide(slide: LinearSlide, controller: IMC, t, r=0.0, *, disturbance
     dt = check.uniform_step(t)
     r = check.signal("r", r, n)
     dist = check.signal("disturbance", disturbance, n)
-    ratio = controller.Ts / dt
-    every = round(ratio)
-    if every < 1 or abs(ratio - every) > 1e-6 * ratio:
-        raise ValueError(f"controller Ts ({controller.Ts:g} s) must be a whole number of grid "
-                         f"steps ({dt:g} s)")
+    every = whole_steps(controller.Ts, dt, "the controller's Ts")
     if not isinstance(rng, np.random.Generator):
         rng = np.random.default_rng(0 if rng is None else rng)
     plant = SlideTable(slide, 1, dt, max(1, math.ceil(_SUBSTEPS_PER_TICK / every)))

@@ -52,6 +52,7 @@ Here T is the record length.
 from __future__ import annotations
 
 import math
+from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
 import numpy as np
@@ -234,7 +235,7 @@ class Evaluation:
     batch: BatchResponse
 
 
-class BatchObjective:
+class BatchObjective(ABC):
     """What every batched objective shares: ``objective(X) -> costs``, tiered and finite.
 
     Subclasses (:class:`Objective` for a PID on a plant, :class:`~labkit.tuning.CascadeObjective`
@@ -282,6 +283,7 @@ class BatchObjective:
         cost = self.evaluate(X).cost
         return float(cost[0]) if single else cost
 
+    @abstractmethod
     def evaluate(self, X):
         """Simulate the candidates ``X`` and cost them (an :class:`Evaluation`-like result).
 
@@ -297,7 +299,6 @@ class BatchObjective:
         Evaluation
             Costs, their parts and status per row, and the simulated batch.
         """
-        raise NotImplementedError
 
     def tiers(self, y: np.ndarray, total: np.ndarray, unstable: np.ndarray):
         """(cost, status) per row from the simulated outputs ``y``, the raw costs ``total``

@@ -21,7 +21,7 @@ from .. import _validate as check
 from ..controllers import PID
 from ..models import DCMotor
 from ..sim import BatchResponse, LoopPlant, Response, closed_loop_batch
-from .ziegler_nichols import PIDGains, ziegler_nichols
+from .ziegler_nichols import KuTuEstimate
 
 __all__ = ["SweepResult", "p_sweep", "SETTLES", "SUSTAINED", "DIVERGES"]
 
@@ -29,7 +29,7 @@ SETTLES, SUSTAINED, DIVERGES = "settles", "sustained", "diverges"
 
 
 @dataclass
-class SweepResult:
+class SweepResult(KuTuEstimate):
     """Outcome of a proportional-gain sweep (one P loop per gain).
 
     Attributes
@@ -86,31 +86,6 @@ class SweepResult:
         """
         return pd.DataFrame({"kp": self.kps, "status": self.status,
                              "growth per period": self.growth, "period (s)": self.period})
-
-    def ziegler_nichols(self, kind: str = "PID", rule: str = "classic") -> PIDGains:
-        """Gains from the estimated Ku, Tu (see :func:`labkit.tuning.ziegler_nichols`).
-
-        Parameters
-        ----------
-        kind : {"P", "PI", "PID"}
-            Controller structure.
-        rule : {"classic", "paper", "tyreus-luyben"}
-            Which closed-loop rule (:data:`~labkit.tuning.ZN_RULES`); "tyreus-luyben" has no
-            P setting.
-
-        Returns
-        -------
-        PIDGains
-            Parallel-form ``kp``, ``ki`` (1/s), ``kd`` (s).
-
-        Raises
-        ------
-        ValueError
-            If the sweep found no Ku or Tu (see :attr:`message`).
-        """
-        if not (math.isfinite(self.Ku) and math.isfinite(self.Tu)):
-            raise ValueError(f"no Ziegler–Nichols gains: {self.message}")
-        return ziegler_nichols(self.Ku, self.Tu, kind, rule)
 
     def __str__(self) -> str:
         return self.message

@@ -25,7 +25,7 @@ import numpy as np
 from .. import _validate as check
 from ..dataset import Dataset
 from ..sim import LoopPlant, Response, stepper
-from .ziegler_nichols import NoUltimateGain, PIDGains, ultimate_gain, ziegler_nichols
+from .ziegler_nichols import KuTuEstimate, NoUltimateGain, ultimate_gain
 
 __all__ = ["RelayResult", "relay_test", "relay_from_data"]
 
@@ -34,7 +34,7 @@ _MIN_RELAY_SAMPLES = 6  # relay decisions per period below which the sampling se
 
 # ------------------------------------------------------------------ relay test
 @dataclass
-class RelayResult:
+class RelayResult(KuTuEstimate):
     """Outcome of a relay-feedback experiment.
 
     Attributes
@@ -81,31 +81,6 @@ class RelayResult:
     bias: float = 0.0
     setpoint: float = 0.0
     dt: float = math.nan
-
-    def ziegler_nichols(self, kind: str = "PID", rule: str = "classic") -> PIDGains:
-        """Gains from the measured Ku, Tu (see :func:`labkit.tuning.ziegler_nichols`).
-
-        Parameters
-        ----------
-        kind : {"P", "PI", "PID"}
-            Controller structure.
-        rule : {"classic", "paper", "tyreus-luyben"}
-            Which closed-loop rule (:data:`~labkit.tuning.ZN_RULES`); "tyreus-luyben" has no
-            P setting.
-
-        Returns
-        -------
-        PIDGains
-            Parallel-form ``kp``, ``ki`` (1/s), ``kd`` (s).
-
-        Raises
-        ------
-        ValueError
-            If no sustained oscillation was found (see :attr:`message`).
-        """
-        if not self.oscillating:
-            raise ValueError(f"no Ziegler–Nichols gains: {self.message}")
-        return ziegler_nichols(self.Ku, self.Tu, kind, rule)
 
     def response(self) -> Response:
         """The run as a :class:`labkit.sim.Response` (``r`` = the setpoint) for plotting.

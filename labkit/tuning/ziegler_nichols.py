@@ -40,7 +40,7 @@ from ..sim import LoopPlant
 
 __all__ = ["NoUltimateGain", "UltimateGain", "ultimate_gain", "PIDGains", "ziegler_nichols",
            "ziegler_nichols_open_loop", "simc", "ReactionCurve", "reaction_curve",
-           "ZN_RULES"]
+           "ZN_RULES", "KuTuEstimate"]
 
 
 # ---------------------------------------------------------------------- gains
@@ -273,8 +273,44 @@ class NoUltimateGain(ValueError):
     """The P loop never becomes marginally stable: there is no ultimate gain Ku."""
 
 
+class KuTuEstimate:
+    """What every ultimate-gain estimate shares: its ``Ku``, ``Tu`` turned into gains.
+
+    :class:`UltimateGain` (from the model), :class:`~labkit.tuning.RelayResult` and
+    :class:`~labkit.tuning.SweepResult` (from experiments) have ``Ku`` and ``Tu``, NaN when
+    the experiment found none (its ``message`` says why).
+    """
+
+    Ku: float
+    Tu: float
+
+    def ziegler_nichols(self, kind: str = "PID", rule: str = "classic") -> PIDGains:
+        """Gains from these Ku, Tu (see :func:`labkit.tuning.ziegler_nichols`).
+
+        Parameters
+        ----------
+        kind : {"P", "PI", "PID"}
+            Controller structure.
+        rule : {"classic", "paper", "tyreus-luyben"}
+            Which closed-loop rule (:data:`ZN_RULES`); "tyreus-luyben" has no P setting.
+
+        Returns
+        -------
+        PIDGains
+            Parallel-form ``kp``, ``ki`` (1/s), ``kd`` (s).
+
+        Raises
+        ------
+        ValueError
+            If there is no Ku or Tu (the estimate's ``message`` says why).
+        """
+        if not (math.isfinite(self.Ku) and math.isfinite(self.Tu)):
+            raise ValueError(f"no Ziegler–Nichols gains: {getattr(self, 'message', '')}")
+        return ziegler_nichols(self.Ku, self.Tu, kind, rule)
+
+
 @dataclass(frozen=True)
-class UltimateGain:
+class UltimateGain(KuTuEstimate):
     """Ultimate gain and period of a loop under proportional control.
 
     Attributes
@@ -294,23 +330,6 @@ class UltimateGain:
     Tu: float
     wu: float
     loop: ct.TransferFunction | None = None
-
-    def ziegler_nichols(self, kind: str = "PID", rule: str = "classic") -> PIDGains:
-        """Gains from these Ku, Tu (see :func:`ziegler_nichols`).
-
-        Parameters
-        ----------
-        kind : {"P", "PI", "PID"}
-            Controller structure.
-        rule : {"classic", "paper", "tyreus-luyben"}
-            Which closed-loop rule (:data:`ZN_RULES`); "tyreus-luyben" has no P setting.
-
-        Returns
-        -------
-        PIDGains
-            Parallel-form ``kp``, ``ki`` (1/s), ``kd`` (s).
-        """
-        return ziegler_nichols(self.Ku, self.Tu, kind, rule)
 
     def __str__(self) -> str:
         return (f"Ku = {self.Ku:.4g}, Tu = {self.Tu:.4g} s "
