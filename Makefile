@@ -15,7 +15,7 @@ export LABKIT_EMPS ?= $(wildcard $(CURDIR)/../shared/datasets/emps)
 
 NBVAL := --nbval-lax --nbval-current-env --nbval-sanitize-with tests/nbval_sanitize.cfg
 
-.PHONY: lab test test-load unit notebooks bench lint clean report
+.PHONY: lab test test-load test-sources unit notebooks bench lint clean report
 
 $(STAMP): environment.txt pyproject.toml
 	@test -n "$(PYTHON)" || { echo "make: Python 3.11 is needed (python3.11 or python3 on PATH)"; exit 1; }
@@ -32,7 +32,7 @@ lab: $(STAMP)  ## open JupyterLab on the notebooks (recorded data by default)
 	MPLBACKEND=module://matplotlib_inline.backend_inline $(BIN)/jupyter lab $(ROOT_FLAG) notebooks/
 
 test: $(STAMP)  ## every test: unit tests, then nbval over every notebook
-	$(BIN)/python -m pytest tests notebooks exercises solutions $(NBVAL) -m "not load"
+	$(BIN)/python -m pytest tests notebooks exercises solutions $(NBVAL) -m "not load and not sources"
 
 # The rig, notebook 09 and grading on a loaded machine: 2 busy processes per core the whole
 # time (conftest.py --busy), and the tests marked `load` (notebook 09's step ten times, two
@@ -42,8 +42,14 @@ LOADED := tests/test_rig.py tests/test_rig_safety.py tests/test_firmware_in_the_
 test-load: $(STAMP)  ## the rig, notebook 09 and grading tests with every core busy
 	$(BIN)/python -m pytest --busy 2 $(LOADED) $(NBVAL)
 
+# Every notebook once more with LABKIT_SOURCE=virtual (its experiments on the virtual rig, in
+# real time), and notebook 02 on a folder recorded by `labkit rig record`: every cell runs and
+# every conclusion the notebooks assert holds (outputs differ from the stored ones).
+test-sources: $(STAMP)  ## the notebooks on the virtual rig and on a folder of recordings
+	$(BIN)/python -m pytest tests/test_notebooks_sources.py -m sources
+
 unit: $(STAMP)
-	$(BIN)/python -m pytest tests
+	$(BIN)/python -m pytest tests -m "not load and not sources"
 
 notebooks: $(STAMP)
 	$(BIN)/python -m pytest notebooks exercises solutions $(NBVAL)

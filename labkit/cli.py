@@ -2,7 +2,7 @@
 
     labkit data list                          the recordings labkit can load by name
     labkit rig check [--port P]               connect, handshake, stream one second, report
-    labkit rig record step|prbs|relay --out F ...  record an experiment to a labkit dataset
+    labkit rig record step|prbs|relay|closed-loop --out F ...  record an experiment
     labkit report [--out DIR] [--only NAME...]  regenerate the report's figures and tables
     labkit assign SOLUTIONS EXERCISES         write student versions (solutions removed)
     labkit grade SUBMISSION... --solutions D  run each in a sandbox, write a gradebook CSV
@@ -48,24 +48,55 @@ def _rig_check(args) -> int:
     return 0 if ok else 1
 
 
+def _record_experiment(args):
+    """The experiment ``labkit rig record`` was asked for: the options given, the
+    experiment's defaults (labkit.rig.experiments) for the rest."""
+    from .controllers import PID
+    from .rig import experiments
+
+    given = {k: v for k, v in vars(args).items() if v is not None}
+    common = {k: given[k] for k in ("duration", "decimation") if k in given}
+    if args.experiment == "step":
+        return experiments.step(**common, **{k: given[k] for k in ("amplitude", "pre")
+                                             if k in given})
+    if args.experiment == "prbs":
+        if "amplitude" in given:  # the older name of the random test's ±level
+            given.setdefault("level", given["amplitude"])
+        return experiments.prbs(**common, **{k: given[k] for k in
+                                             ("level", "hold", "offset", "seed", "levels")
+                                             if k in given})
+    if args.experiment == "relay":
+        return experiments.relay(**common, **{k: given[k] for k in
+                                              ("amplitude", "reference", "hysteresis", "bias")
+                                              if k in given})
+    if args.kp is None:
+        raise ValueError("closed-loop needs the gains: --kp (and --ki, --kd)")
+    pid = PID(args.kp, args.ki or 0.0, args.kd or 0.0, N=args.N,
+              u_min=-12.0 if args.u_min is None else args.u_min,
+              u_max=12.0 if args.u_max is None else args.u_max)
+    if args.steps:
+        try:
+            reference = [tuple(float(x) for x in pair.split(":")) for pair in
+                         args.steps.split(",")]
+        except ValueError:
+            raise ValueError(f"--steps must be t:value pairs separated by commas, e.g. "
+                             f"0:0,0.1:200; got {args.steps!r}") from None
+    else:
+        reference = 200.0 if args.reference is None else args.reference
+    return experiments.closed_loop(pid, reference, given.get("duration", 1.0),
+                                   pre=given.get("pre", 0.1), decimation=common.get(
+                                       "decimation", 1))
+
+
 def _rig_record(args) -> int:
     from .rig import connect
 
     out = Path(args.out)
-    amplitude = args.amplitude
-    if amplitude is None:
-        amplitude = 3.0 if args.experiment == "relay" else 6.0
+    experiment = _record_experiment(args)
     with connect(args.port) as rig:
-        if args.experiment == "step":
-            data = rig.step_test(amplitude, args.duration, path=out)
-        elif args.experiment == "prbs":
-            data = rig.prbs_test(amplitude, args.duration, offset=args.offset,
-                                 hold=args.hold, seed=args.seed, path=out)
-        else:
-            data = rig.relay_test(amplitude, args.reference, args.duration,
-                                  hysteresis=args.hysteresis, bias=args.bias, path=out)
+        data = rig.run(experiment, path=out)
     print(f"wrote {out}: {data}")
-    if args.experiment == "relay":
+    if experiment.kind == "relay":
         from .tuning import relay_from_data
 
         print(relay_from_data(data).message)
@@ -123,22 +154,34 @@ def _parser() -> argparse.ArgumentParser:
     check.add_argument("--port", default="virtual")
     check.set_defaults(run=_rig_check)
     rec = rig.add_parser("record", help="record an experiment to a dataset file")
-    rec.add_argument("experiment", choices=["step", "prbs", "relay"])
+    rec.add_argument("experiment", choices=["step", "prbs", "relay", "closed-loop"])
     rec.add_argument("--out", required=True, help="output .csv (written as samples arrive)")
     rec.add_argument("--port", default="virtual")
-    rec.add_argument("--amplitude", type=float, default=None,
-                     help="step size, ±level of the random test, or the relay's ±d (V); "
-                          "default 6, or 3 for the relay")
-    rec.add_argument("--duration", type=float, default=1.0, help="seconds")
-    rec.add_argument("--offset", type=float, default=6.0, help="random test's mean (V)")
-    rec.add_argument("--hold", type=float, default=0.05, help="random test's hold (s)")
-    rec.add_argument("--seed", type=int, default=0)
-    rec.add_argument("--reference", type=float, default=200.0,
-                     help="relay: the speed it switches about (rad/s)")
-    rec.add_argument("--hysteresis", type=float, default=3.0,
-                     help="relay: hysteresis, a few times the sensor noise (rad/s)")
-    rec.add_argument("--bias", type=float, default=6.0,
-                     help="relay: the voltage that holds --reference (V)")
+    rec.add_argument("--duration", type=float, help="seconds (default: the experiment's)")
+    rec.add_argument("--decimation", type=int, help="a row every so many board ticks")
+    rec.add_argument("--amplitude", type=float,
+                     help="step size or the relay's ±d (V); default 6, or 3 for the relay")
+    rec.add_argument("--pre", type=float, help="time of the step (s); default 0.1")
+    rec.add_argument("--level", type=float, help="random test: ±level about --offset (V)")
+    rec.add_argument("--offset", type=float, help="random test's mean (V); default 6")
+    rec.add_argument("--hold", type=float, help="random test's hold (s); default 0.1")
+    rec.add_argument("--levels", type=int,
+                     help="random test: 2 (binary) … 16 levels; default 7")
+    rec.add_argument("--seed", type=int, help="random test's seed; default 2")
+    rec.add_argument("--reference", type=float,
+                     help="relay and closed loop: the speed (rad/s); default 200")
+    rec.add_argument("--hysteresis", type=float,
+                     help="relay: hysteresis, a few times the sensor noise (rad/s); default 3")
+    rec.add_argument("--bias", type=float,
+                     help="relay: the voltage that holds --reference (V); default 6")
+    rec.add_argument("--kp", type=float, help="closed loop: kp (V·s/rad)")
+    rec.add_argument("--ki", type=float, help="closed loop: ki (V/rad)")
+    rec.add_argument("--kd", type=float, help="closed loop: kd (V·s²/rad)")
+    rec.add_argument("--N", type=float, help="closed loop: derivative filter (none by default)")
+    rec.add_argument("--u-min", type=float, dest="u_min", help="closed loop: lowest output (V)")
+    rec.add_argument("--u-max", type=float, dest="u_max", help="closed loop: highest output (V)")
+    rec.add_argument("--steps", help="closed loop: reference steps t:value,… instead of "
+                                     "--reference and --pre")
     rec.set_defaults(run=_rig_record)
     rep = sub.add_parser("report", help="regenerate the report's figures and tables")
     rep.add_argument("--out", default="reports", help="output folder (default: reports)")

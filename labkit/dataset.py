@@ -61,7 +61,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-__all__ = ["Dataset", "DatasetError", "DatasetWriter", "read", "DATA_DIR", "UNITS"]
+__all__ = ["Dataset", "DatasetError", "DatasetWriter", "read", "read_header", "DATA_DIR",
+           "UNITS"]
 
 FORMAT_VERSION = 1
 DATA_DIR = Path(os.environ.get("LABKIT_DATA", Path(__file__).resolve().parent.parent / "data"))
@@ -477,6 +478,42 @@ class DatasetWriter:
 
 
 # ---------------------------------------------------------------------- reading
+def read_header(path: Path | str) -> dict:
+    """The metadata of one recording, without reading its table (a folder is searched fast).
+
+    Parameters
+    ----------
+    path : pathlib.Path or str
+        The ``.csv`` file.
+
+    Returns
+    -------
+    dict
+        The ``# key: value`` lines as a dictionary (``rig``, ``name``, ``units``, …).
+
+    Raises
+    ------
+    DatasetError
+        If the file cannot be read or is not a labkit dataset (no ``labkit-dataset`` line).
+    """
+    path = Path(path)
+    head = {}
+    try:
+        with path.open("rb") as file:
+            for number, raw in enumerate(file, start=1):
+                raw = raw.removeprefix(b"\xef\xbb\xbf") if number == 1 else raw
+                line = _decode_line(raw, 0, len(raw.rstrip(b"\r\n")), path, number)
+                if not line.startswith("#"):
+                    break
+                head.update(_parse_header_line(line, path, number))
+    except OSError as exc:
+        raise DatasetError(f"cannot read it: {exc.strerror or exc}", path=path) from None
+    if "labkit-dataset" not in head:
+        raise DatasetError("no '# labkit-dataset: 1' header line: not a labkit dataset (see "
+                           "labkit.data for the format)", path=path, line=1)
+    return head
+
+
 def read(path: Path | str) -> Dataset:
     """Read and check one recording in labkit's format (see the module docstring).
 

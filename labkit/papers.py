@@ -18,9 +18,11 @@ import numpy as np
 import pandas as pd
 
 from .controllers import IMC, PID, Cascade, default_template
+from .identify import arx
 from .metrics import StepMetrics, step_metrics
 from .models import DCMotor, LeadScrewServo, LinearSlide
 from .sim import Response, SlideResponse, closed_loop, simulate_slide
+from .sources import RecordedSource, Source, response_of
 from .tuning import (
     Objective,
     OptimResult,
@@ -33,7 +35,8 @@ from .tuning import (
     ultimate_gain,
 )
 
-__all__ = ["TABLE_IV_SEDC", "table_iv_sedc", "comparison", "EQ6", "EQ8", "eq6_vs_eq8",
+__all__ = ["LAB_TUNING_T", "LAB_TUNING_BOUNDS", "LAB_SPEED", "tune_on_lab",
+           "TABLE_IV_SEDC", "table_iv_sedc", "comparison", "EQ6", "EQ8", "eq6_vs_eq8",
            "TABLE2_LEADSCREW", "leadscrew_table2",
            "TABLE_IV_GA_BOUNDS", "table_iv_ga_objective", "table_iv_ga",
            "DATADRIVEN_PID", "DATADRIVEN_GA_BOUNDS", "datadriven_itae_objective",
@@ -666,33 +669,109 @@ def zn_rule_runs(t=None) -> tuple[pd.DataFrame, list[Response]]:
     return pd.DataFrame(rows).set_index(["rule", "kind"]), runs
 
 
-def reaction_curve_pis(curve: ReactionCurve) -> tuple[pd.DataFrame, list[Response]]:
-    """The open-loop Ziegler–Nichols and SIMC PIs of a reaction curve, run on the lab motor.
+def reaction_curve_pis(curve: ReactionCurve, lab: Source | None = None
+                       ) -> tuple[pd.DataFrame, list[Response]]:
+    """The open-loop Ziegler–Nichols and SIMC PIs of a reaction curve, run on the rig.
 
-    Each PI runs as the rig would: sampled at 1 ms, output 0–12 V, on
-    ``DCMotor.preset("lab_pmdc_12v")`` (dead zone, friction), for a 200 rad/s step over 0.4 s
-    (notebook 04 and the report).
+    Each PI runs on the board of ``lab`` (:meth:`labkit.sources.Source.closed_loop`): its
+    PID at the 1 kHz tick on the tachometer, output 0–12 V, a 200 rad/s step at t = 0 for
+    0.4 s (notebook 04 and the report).
 
     Parameters
     ----------
     curve : ReactionCurve
         From :func:`labkit.tuning.reaction_curve` of a recorded step.
+    lab : Source, optional
+        Where to run them; the shipped recordings' virtual board (offline) by default.
 
     Returns
     -------
     table : pandas.DataFrame
         One row per tuning: kp, ki, rise (ms), settling (ms), overshoot (%).
     runs : list of Response
+        The recorded loops from the step on.
     """
-    rig, t = DCMotor.preset("lab_pmdc_12v"), np.arange(400) * 1e-3
+    lab = lab or RecordedSource()
     rows, runs = {}, []
     for name, g in {"open-loop ZN PI": curve.ziegler_nichols("PI"),
                     "SIMC PI": curve.simc()}.items():
-        resp = closed_loop(rig, PID(g.kp, g.ki, Ts=1e-3, u_min=0.0, u_max=12.0), t, r=200.0,
-                           label=name)
+        pid = PID(g.kp, g.ki, Ts=1e-3, u_min=0.0, u_max=12.0)
+        resp = response_of(lab.closed_loop(pid, 200.0, 0.4), label=name)
         runs.append(resp)
         rows[name] = {"kp": g.kp, "ki": g.ki, **resp.metrics().row()}
     return pd.DataFrame(rows).T.rename_axis("tuning"), runs
+
+
+LAB_TUNING_T = np.arange(400) * 1e-3
+"""Time grid of the lab-motor tuning (s): 0.4 s at the board's 1 ms tick."""
+LAB_TUNING_BOUNDS = [(0.0, 1.0), (0.0, 100.0)]
+"""Search box of the lab-motor PI: kp in V·s/rad, ki in V/rad."""
+LAB_SPEED = 200.0
+"""The lab-motor tuning's step (rad/s)."""
+
+
+def tune_on_lab(lab: Source, method: str = "ga", *, saturation_weights=(0.0, 1.0),
+                seed: int = 1) -> tuple[pd.DataFrame, list[Response]]:
+    """Tune the lab motor's PI on a model identified from ``lab``, then run it on ``lab``.
+
+    An ARX(2,2,1) model from the first 70 % of ``lab.prbs()``; a PI (the board's: 1 ms,
+    0–12 V) minimising ITAE of a 200 rad/s step over 0.4 s plus ``w`` × the fraction of
+    the time the output sits at a limit, by the GA or harmony search, once per weight
+    ``w``; each result predicted on the model and run on the rig (``lab.closed_loop``).
+    Notebooks 05 (GA) and 06 (HS).
+
+    Parameters
+    ----------
+    lab : Source
+        Where to measure and run (:func:`labkit.source`); it must run experiments.
+    method : {"ga", "hs"}
+        The optimiser.
+    saturation_weights : sequence of float
+        The weights of the time at a limit to tune with (0: ITAE alone).
+    seed : int
+        The optimiser's seed.
+
+    Returns
+    -------
+    table : pandas.DataFrame
+        One row per weight: kp, ki, rise and settling predicted and on the rig (ms), their
+        ratio, the rig's overshoot (%) and its ripple over the last 0.2 s (rad/s).
+    runs : list of Response
+        The rig's loops from the step on.
+
+    Raises
+    ------
+    ValueError
+        For an unknown ``method``, or a source that cannot run new gains.
+    """
+    if method not in ("ga", "hs"):
+        raise ValueError(f"tune_on_lab: method must be 'ga' or 'hs', got {method!r}")
+    if not lab.runs_experiments:
+        raise ValueError(f"tune_on_lab: {lab!r} cannot run new gains; use a rig or "
+                         "'recorded'")
+    model = arx(lab.prbs().split(0.7)[0], na=2, nb=2, nk=1)
+    template = PID(0, 0, Ts=1e-3, u_min=0.0, u_max=12.0)
+    search = ga if method == "ga" else harmony_search
+    rows, runs = {}, []
+    for weight in saturation_weights:
+        objective = pid_objective(model, LAB_TUNING_T, r=LAB_SPEED, cost="itae",
+                                  structure="PI", template=template, saturation_weight=weight)
+        pid = template.with_gains(*search(objective, LAB_TUNING_BOUNDS, seed=seed).x, 0.0)
+        predicted = closed_loop(model, pid, LAB_TUNING_T, r=LAB_SPEED).metrics()
+        measured = lab.closed_loop(pid, LAB_SPEED, LAB_TUNING_T[-1])
+        run = response_of(measured, label=f"{method.upper()} PI, weight {weight:g}")
+        runs.append(run)
+        achieved = run.metrics()
+        rows[f"ITAE + {weight:g} × time at a limit"] = {
+            "kp (V·s/rad)": pid.kp, "ki (V/rad)": pid.ki,
+            "rise on model (ms)": 1e3 * predicted.rise_time,
+            "rise on rig (ms)": 1e3 * achieved.rise_time,
+            "settling on model (ms)": 1e3 * predicted.settling_time,
+            "settling on rig (ms)": 1e3 * achieved.settling_time,
+            "settling rig / model": achieved.settling_time / predicted.settling_time,
+            "overshoot on rig (%)": achieved.overshoot,
+            "ripple on rig, last 0.2 s (rad/s)": float(np.ptp(measured.y[measured.t >= 0.2]))}
+    return pd.DataFrame(rows).T.rename_axis("cost"), runs
 
 
 def hs_and_ga(*, progress: bool = False) -> tuple[OptimResult, OptimResult]:

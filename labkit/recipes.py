@@ -11,14 +11,19 @@ benchmark data is :func:`labkit.data.load` ``("emps")``.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from .data import Dataset
 from .models import DCMotor, LeadScrewServo
 from .models.leadscrew import INCH
-from .sensors import Tachometer
+from .rig import experiments
+from .rig.offline import run_offline
+from .rig.virtual import VirtualRig
 
-__all__ = ["RECIPES", "random_levels", "pmdc_step", "pmdc_prbs", "datadriven_pmdc_id",
+__all__ = ["RECIPES", "RIG_RECORDINGS", "RIG_BOARD_SEEDS", "rig_board", "random_levels",
+           "pmdc_step", "pmdc_prbs", "pmdc_relay", "datadriven_pmdc_id",
            "leadscrew_random"]
 
 
@@ -54,67 +59,94 @@ def random_levels(t: np.ndarray, levels: tuple[float, float], hold: tuple[float,
     return u
 
 
-def _tach_run(motor: DCMotor, t, u, seed: int, tach: Tachometer, substeps: int = 1):
-    rng = np.random.default_rng(seed)
-    run = motor.simulate(t, u, substeps=substeps)
-    return tach.measure(t, run.omega, rng=rng)
+RIG_RECORDINGS = {"step": "pmdc_step", "prbs": "pmdc_prbs", "relay": "pmdc_relay"}
+"""The shipped recording of each rig experiment, made with the experiment's defaults."""
+
+RIG_BOARD_SEEDS = {"step": 1, "prbs": 2, "relay": 3, "closed_loop": 4}
+"""Seed of the virtual board's sensor noise for each kind of shipped rig experiment."""
 
 
-_PMDC = "lab_pmdc_12v"
-_PMDC_RIG = {"board": "Arduino Mega 2560 (simulated)", "driver": "L293D H-bridge, PWM",
-             "sensor": "tachometer 1.9 V/1000 rpm, level shifter 0-8.5 V to 0-5 V, RC filter "
-                       "2 ms, 10-bit ADC", "sample_time_s": 0.001}
+def rig_board(kind: str, seed: int | None = None) -> VirtualRig:
+    """The virtual board that makes the shipped recordings of experiments of ``kind``.
+
+    Parameters
+    ----------
+    kind : str
+        ``"step"``, ``"prbs"``, ``"relay"`` or ``"closed_loop"``.
+    seed : int, optional
+        Seed of the sensor noise; the kind's (:data:`RIG_BOARD_SEEDS`) by default.
+
+    Returns
+    -------
+    VirtualRig
+        The lab's 12 V motor (``DCMotor.preset("lab_pmdc_12v")``: dead zone, Coulomb and
+        static friction, 12 V limit) and its bidirectional tachometer (1.9 V/1000 rpm, 2 ms
+        RC filter, 10-bit ADC, 4 mV noise) at 1 kHz, with the kind's noise seed. Not started:
+        :func:`labkit.rig.offline.run_offline` uses its settings.
+    """
+    return VirtualRig(seed=RIG_BOARD_SEEDS[kind] if seed is None else seed)
 
 
-def pmdc_step(seed: int = 1) -> Dataset:
-    """A 6 V open-loop step of the lab PMDC motor, 1 s at 1 ms (reaction-curve data).
+def _rig_recording(kind: str, experiment, seed: int | None) -> Dataset:
+    board = rig_board(kind, seed)
+    data = run_offline(experiment, board=board)
+    name = RIG_RECORDINGS[kind]
+    return dataclasses.replace(
+        data, name=name,
+        how=f"labkit.recipes.{name}(seed={board.seed}): labkit.rig.offline.run_offline("
+            f"labkit.rig.experiments.{kind}(), board=labkit.recipes.rig_board({kind!r}, "
+            f"{board.seed})) — {experiment.description}")
+
+
+def pmdc_step(seed: int = RIG_BOARD_SEEDS["step"]) -> Dataset:
+    """The standard step experiment on the virtual rig: 0 → 6 V at 0.1 s, 1 s at 1 ms.
 
     Parameters
     ----------
     seed : int
-        Seed of the tachometer noise.
+        Seed of the board's sensor noise.
 
     Returns
     -------
     Dataset
-        ``pmdc_step``: the step at 0.1 s, u in V, y (tachometer reading) in rad/s.
+        ``pmdc_step``: u in V, y (tachometer reading) and r in rad/s; the settings in
+        ``rig["experiment"]`` (:func:`labkit.rig.experiments.step`'s defaults).
     """
-    t = np.round(np.arange(1000) * 1e-3, 9)
-    u = np.where(t >= 0.1 - 1e-12, 6.0, 0.0)
-    y = _tach_run(DCMotor.preset(_PMDC), t, u, seed, Tachometer())
-    return Dataset(
-        t=t, u=u, y=y, units={"t": "s", "u": "V", "y": "rad/s"}, name="pmdc_step",
-        description="open-loop 0 → 6 V step of a small 12 V PMDC motor, speed by tachometer",
-        source=f"labkit simulated rig: DCMotor.preset('{_PMDC}') with its dead zone, Coulomb "
-               "and static friction, read by labkit.sensors.Tachometer()",
-        how=f"labkit.recipes.pmdc_step(seed={seed})", rig=_PMDC_RIG)
+    return _rig_recording("step", experiments.step(), seed)
 
 
-def pmdc_prbs(seed: int = 2) -> Dataset:
-    """Multi-level pseudo-random voltage (0–12 V, 50–400 ms holds), 20 s at 1 ms.
+def pmdc_prbs(seed: int = RIG_BOARD_SEEDS["prbs"]) -> Dataset:
+    """The standard pseudo-random experiment: seven levels 0 … 12 V held 0.1 s, 20 s at 1 ms.
 
     Parameters
     ----------
     seed : int
-        Seed of the input levels and holds; the tachometer noise uses ``seed + 1000``.
+        Seed of the board's sensor noise (the input's seed is the experiment's).
 
     Returns
     -------
     Dataset
-        ``pmdc_prbs``: u in V (0 before 0.1 s), y (tachometer reading) in rad/s.
+        ``pmdc_prbs``: u in V, y and r in rad/s (:func:`labkit.rig.experiments.prbs`'s
+        defaults: levels 0, 2, …, 12 V, seed 2).
     """
-    rng = np.random.default_rng(seed)
-    t = np.round(np.arange(20000) * 1e-3, 9)
-    u = random_levels(t, (0.0, 12.0), (0.05, 0.4), rng, start=0.1)
-    y = _tach_run(DCMotor.preset(_PMDC), t, u, seed + 1000, Tachometer())
-    return Dataset(
-        t=t, u=u, y=y, units={"t": "s", "u": "V", "y": "rad/s"}, name="pmdc_prbs",
-        description="multi-level pseudo-random voltage on a small 12 V PMDC motor, speed by "
-                    "tachometer (identification data)",
-        source=f"labkit simulated rig: DCMotor.preset('{_PMDC}') with its dead zone, Coulomb "
-               "and static friction, read by labkit.sensors.Tachometer()",
-        how=f"labkit.recipes.pmdc_prbs(seed={seed}): levels U(0, 12) V held U(0.05, 0.4) s",
-        rig=_PMDC_RIG)
+    return _rig_recording("prbs", experiments.prbs(), seed)
+
+
+def pmdc_relay(seed: int = RIG_BOARD_SEEDS["relay"]) -> Dataset:
+    """The standard relay experiment: ±3 V about 6 V switching about 200 rad/s, 1 s.
+
+    Parameters
+    ----------
+    seed : int
+        Seed of the board's sensor noise.
+
+    Returns
+    -------
+    Dataset
+        ``pmdc_relay``: u in V, y and r in rad/s; the relay's settings in ``rig["relay"]``
+        (:func:`labkit.rig.experiments.relay`'s defaults).
+    """
+    return _rig_recording("relay", experiments.relay(), seed)
 
 
 def datadriven_pmdc_id(seed: int = 3, noise: float = 0.02) -> Dataset:
@@ -198,5 +230,6 @@ def leadscrew_random(seed: int = 7, duration: float = 40.0) -> Dataset:
              "lead_in": 0.2, "sample_time_s": dt, "input_hold_s": 0.05})
 
 
-RECIPES = {f.__name__: f for f in (pmdc_step, pmdc_prbs, datadriven_pmdc_id, leadscrew_random)}
+RECIPES = {f.__name__: f for f in (pmdc_step, pmdc_prbs, pmdc_relay, datadriven_pmdc_id,
+                                    leadscrew_random)}
 """Dataset name → function making it (with its default seed)."""

@@ -23,7 +23,7 @@ LAYERS = [
     {"labkit.sim", "labkit.public_data", "labkit.data"},
     {"labkit.identify", "labkit.tuning", "labkit.cascade", "labkit.imc", "labkit.recipes",
      "labkit.rig"},
-    {"labkit.papers", "labkit.plots", "labkit.tables", "labkit.widgets"},
+    {"labkit.papers", "labkit.plots", "labkit.tables", "labkit.widgets", "labkit.sources"},
     {"labkit.report", "labkit.grading", "labkit.sandbox", "labkit.cli", "labkit"},
 ]
 #: The documented exception: a result's ``.plot()`` (any function) may import the plots.

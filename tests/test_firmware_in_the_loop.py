@@ -43,7 +43,7 @@ def rig(executable):
 
 
 def test_handshake_info_from_the_cpp_core(rig):
-    assert (rig.info.major, rig.info.minor) == (p.PROTOCOL_MAJOR, p.PROTOCOL_MINOR) == (1, 2)
+    assert (rig.info.major, rig.info.minor) == (p.PROTOCOL_MAJOR, p.PROTOCOL_MINOR) == (1, 3)
     assert rig.info.tick_hz == 1000
     assert rig.info.name == "labkit-fw-host" and rig.info.sensor == 0
 
@@ -59,6 +59,17 @@ def test_the_boards_pseudo_random_levels_are_the_hosts_bit_for_bit(rig):
     np.testing.assert_array_equal(data.u, plan.targets()[::2].astype(float))
     assert set(np.unique(data.u)) == {-1.75, 2.25}
     assert data.sample_time == pytest.approx(2e-3) and len(data) == 251
+
+
+def test_the_boards_multi_level_random_plan_is_the_hosts_bit_for_bit(rig):
+    """Protocol 1.3: seven levels from 0 to 12 V, drawn in the C++ core's float32."""
+    from labkit.rig.plan import Plan, prbs_state
+
+    data = rig.prbs_test(6.0, 1.0, offset=6.0, hold=0.01, seed=11, levels=7)
+    plan = Plan(p.MODE_OPEN_LOOP, Plan.ticks_for(1.0, 1000, 1), 1, prbs_hold=10,
+                prbs_seed=prbs_state(11), prbs_level=6.0, prbs_offset=6.0, prbs_steps=7)
+    np.testing.assert_array_equal(data.u, plan.targets().astype(float))
+    assert set(np.unique(data.u)) == {0.0, 2.0, 4.0, 6.0, 8.0, 10.0, 12.0}
 
 
 def test_step_test_rises_toward_k_u(rig):

@@ -287,6 +287,16 @@ def test_prbs_and_auto_without_board(monkeypatch):
     with connect("virtual", speed=5) as rig:
         data = rig.prbs_test(6.0, 0.3, hold=0.02, seed=1)
     assert set(np.unique(data.u)) <= {-6.0, 6.0} and len(np.unique(data.u)) == 2
+    with connect("virtual", speed=5) as rig:
+        data = rig.prbs_test(1.5, 0.5, hold=0.01, offset=1.5, levels=4, seed=1)
+    np.testing.assert_array_equal(np.unique(data.u), [0.0, 1.0, 2.0, 3.0])
+    with connect("virtual", speed=5, minor=2) as rig:  # a 1.2 board: binary only
+        with pytest.raises(RigError,
+                           match=r"prbs_test needs .*1\.3.*speaks 1\.2.*levels=2, a binary one"):
+            rig.prbs_test(1.5, 0.5, levels=4)
+        with pytest.raises(ValueError, match="levels must be a whole number in 2 … 16"):
+            rig.prbs_test(1.5, 0.5, levels=17)
+        assert len(np.unique(rig.prbs_test(1.5, 0.2, hold=0.01).u)) == 2
     from serial.tools import list_ports
     monkeypatch.setattr(list_ports, "comports", lambda: [])
     with pytest.raises(RigError, match=r"Arduino \(VID 2341\).*CH340.*FTDI"):
@@ -317,12 +327,12 @@ def test_a_live_callback_sees_every_sample_and_is_finished(tmp_path):
 
 def test_recording_rows_follow_board_time_across_gaps_wraps_and_resets():
     """The row placement behind every recording, fed frames directly."""
-    from labkit.rig.host import _Recording
+    from labkit.rig.recording import Recording
 
     def sample(us, y):
         return p.Sample(time_us=us & 0xFFFFFFFF, u=1.0, y=float(y), r=0.0)
 
-    rec = _Recording(6, 1e-3, {})
+    rec = Recording(6, 1e-3, {})
     start = (1 << 32) - 2000  # the board clock wraps at 2**32 µs in the middle
     for k in (0, 1, 3, 4):    # the sample at k = 2 is lost
         rec.add(sample(start + 1000 * k, y=k))
@@ -331,11 +341,11 @@ def test_recording_rows_follow_board_time_across_gaps_wraps_and_resets():
     assert rec.full and rec.lost_rows == [2]
     np.testing.assert_array_equal(rec.rows[:, 2], [0, 1, np.nan, 3, 4, 5])
     np.testing.assert_allclose(rec.rows[:, 0], np.arange(6) * 1e-3)
-    reset = _Recording(10, 1e-3, {})
+    reset = Recording(10, 1e-3, {})
     reset.add(sample(5_000_000, y=0))
     with pytest.raises(RigError, match="clock went back from 5000000 to 10000 µs.*reset"):
         reset.add(sample(10_000, y=1))  # a rebooted board starts its clock again
-    stalled = _Recording(10, 1e-3, {})
+    stalled = Recording(10, 1e-3, {})
     stalled.add(sample(0, y=0))
     with pytest.raises(RigError, match="clock jumped by 2 s.*reset"):
         stalled.add(sample(2_000_000, y=1))

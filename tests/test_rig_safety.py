@@ -169,14 +169,14 @@ def test_a_slow_host_cannot_delay_the_step(tmp_path):
 def test_a_board_that_does_not_apply_the_plan_is_caught(tmp_path, monkeypatch):
     """A recording must be what the motor did: a board that applies another voltage than
     the plan (here: a host plan patched to differ from what is sent) raises."""
-    from labkit.rig import host
+    from labkit.rig.recording import PlanCheck
 
-    real = host._PlanCheck.__init__
+    real = PlanCheck.__init__
 
     def lying(self, plan):
         real(self, plan)
         self.targets = self.targets + np.float32(1.0)
-    monkeypatch.setattr(host._PlanCheck, "__init__", lying)
+    monkeypatch.setattr(PlanCheck, "__init__", lying)
     with connect("virtual", speed=5) as rig:
         with pytest.raises(RigError, match=r"did not apply the experiment's plan.*s\.csv"):
             rig.step_test(3.0, 0.1, path=tmp_path / "s.csv")

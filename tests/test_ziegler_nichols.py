@@ -325,3 +325,18 @@ def test_relay_hysteresis_and_a_nonlinear_motor_run():
                      delay=0.002)
     assert rig.t.size == rig.y.size == rig.u.size
     assert set(np.unique(rig.u)) <= {3.0, 9.0}
+
+
+def test_a_relay_record_of_a_short_noisy_cycle_says_so_not_record_longer():
+    """On the rig's 14-tick cycle the periods differ by a tick and the amplitude by ADC steps
+    long after the transient: the message says that, and does not ask for a longer record."""
+    from labkit.sources import source
+    from labkit.tuning import relay_from_data
+
+    data = source("recorded").relay()
+    message = relay_from_data(data).message
+    assert "record longer" not in message
+    if "differ" in message:
+        assert "noise, on a cycle only 14 samples long" in message
+    short = relay_from_data(data.window(0.0, 0.15), periods=2)
+    assert short.oscillating

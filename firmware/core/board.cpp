@@ -229,9 +229,11 @@ void Board::handle_set_plan(const uint8_t* b) {
     const uint32_t seed = get_u32(b + 10);
     const float level = get_f32(b + 14), offset = get_f32(b + 18);
     // A plan drives one target from tick 0: either up to 16 levels (the first at tick 0)
-    // or pseudo-random levels offset ± level held for `hold` ticks (seed != 0).
+    // or pseudo-random levels held for `hold` ticks (seed != 0): offset ± level (levels 0),
+    // or since 1.3 one of `levels` (3 … 16) evenly spaced from offset - level to + level.
+    const bool random_ok = (levels == 0 || (levels >= 3 && levels <= MAX_PLAN_LEVELS));
     const bool target_ok = hold == 0 ? (levels >= 1 && levels <= MAX_PLAN_LEVELS)
-        : (levels == 0 && seed != 0 && finite(level) && finite(offset) &&
+        : (random_ok && seed != 0 && finite(level) && finite(offset) &&
            finite(offset + level) && finite(offset - level));
     const bool ok = mode >= MODE_OPEN_LOOP && mode <= MODE_RELAY && ticks >= 1 && dec >= 1 &&
                     target_ok && (mode != MODE_PID || gains_set_) &&
@@ -247,7 +249,7 @@ void Board::handle_set_plan(const uint8_t* b) {
     prbs_seed_ = seed;
     prbs_level_ = level;
     prbs_offset_ = offset;
-    plan_ready_ = (levels == 0);
+    plan_ready_ = (levels == 0 || hold > 0);
     send_ack(MSG_SET_PLAN, ACK_OK);
 }
 
@@ -256,7 +258,8 @@ void Board::handle_plan_level(const uint8_t* b) {
     const uint32_t at = get_u32(b + 1);
     const float value = get_f32(b + 5);
     // In order, the first at tick 0, times not decreasing and inside the plan.
-    const bool ok = index == plan_levels_set_ && index < plan_levels_ && finite(value) &&
+    const bool ok = prbs_hold_ == 0 && index == plan_levels_set_ && index < plan_levels_ &&
+                    finite(value) &&
                     at < plan_ticks_ && (index == 0 ? at == 0 : at >= levels_[index - 1].at);
     if (!ok) { send_ack(MSG_PLAN_LEVEL, ACK_BAD_VALUE); return; }
     levels_[index].at = at;
@@ -295,8 +298,15 @@ void Board::plan_target() {
     float target;
     if (prbs_hold_ > 0) {
         if (plan_tick_ % prbs_hold_ != 0) return;
-        const bool high = (xorshift32(prbs_state_) >> 31) != 0;
-        target = high ? prbs_offset_ + prbs_level_ : prbs_offset_ - prbs_level_;
+        const uint32_t draw = xorshift32(prbs_state_);
+        if (plan_levels_ == 0) {  // binary: the top bit
+            target = (draw >> 31) != 0 ? prbs_offset_ + prbs_level_ : prbs_offset_ - prbs_level_;
+        } else {  // multi-level (1.3): index floor(draw * levels / 2^32), float32 steps
+            const uint8_t index = static_cast<uint8_t>(
+                (static_cast<uint64_t>(draw) * plan_levels_) >> 32);
+            const float step = (2.0f * prbs_level_) / static_cast<float>(plan_levels_ - 1);
+            target = (prbs_offset_ - prbs_level_) + static_cast<float>(index) * step;
+        }
     } else {
         if (plan_next_ >= plan_levels_ || levels_[plan_next_].at > plan_tick_) return;
         while (plan_next_ < plan_levels_ && levels_[plan_next_].at <= plan_tick_) ++plan_next_;

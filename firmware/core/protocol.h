@@ -1,4 +1,4 @@
-// labkit rig protocol 1.2 (firmware/PROTOCOL.md): payload = type u8 | seq u16 |
+// labkit rig protocol 1.3 (firmware/PROTOCOL.md): payload = type u8 | seq u16 |
 // body, frame = payload | crc16 (little-endian) -> COBS -> 0x00.
 #ifndef LABKIT_PROTOCOL_H
 #define LABKIT_PROTOCOL_H
@@ -9,7 +9,8 @@
 namespace labkit {
 
 const uint8_t PROTOCOL_MAJOR = 1;
-const uint8_t PROTOCOL_MINOR = 2;  // 1.1: relay mode; 1.2: board-side plans, ACK busy
+const uint8_t PROTOCOL_MINOR = 3;  // 1.1: relay mode; 1.2: board-side plans, ACK busy;
+                                   // 1.3: multi-level pseudo-random plans
 
 const size_t MAX_PAYLOAD = 64;
 const size_t HEADER_LEN = 3;                        // type + seq

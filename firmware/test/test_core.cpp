@@ -871,6 +871,23 @@ static void test_board_plan_prbs_and_aborts() {
     for (int k = 0; k < 50; ++k) CHECK(b.tick(0.0f, 1000u * (k + 1)) == want[k / 10]);
     CHECK(b.tick(0.0f, 51000u) == 0.0f && b.mode() == MODE_OFF);
     s.drain();
+    // Five levels (1.3) from -6.5 to 5.5 V: index floor(draw * 5 / 2^32) of the same draws
+    // (computed independently in Python: 4, 2, 1, 0, 4); a PLAN_LEVEL is refused; two and
+    // seventeen levels are refused.
+    send_plan(b, MODE_OPEN_LOOP, 50, 1, 5, 10, 0x2545F491u, 6.0f, -0.5f, 52000);
+    expect_ack(s, MSG_SET_PLAN, ACK_OK);
+    send_level(b, 0, 0, 1.0f, 52000);
+    expect_ack(s, MSG_PLAN_LEVEL, ACK_BAD_VALUE);
+    send_to(b, MSG_RUN_PLAN, 52000);
+    expect_ack(s, MSG_RUN_PLAN, ACK_OK);
+    const float multi[5] = {5.5f, -0.5f, -3.5f, -6.5f, 5.5f};
+    for (int k = 0; k < 50; ++k) CHECK(b.tick(0.0f, 53000u + 1000u * k) == multi[k / 10]);
+    CHECK(b.tick(0.0f, 103000u) == 0.0f && b.mode() == MODE_OFF);
+    s.drain();
+    send_plan(b, MODE_OPEN_LOOP, 50, 1, 2, 10, 0x2545F491u, 6.0f, -0.5f, 104000);
+    expect_ack(s, MSG_SET_PLAN, ACK_BAD_VALUE);
+    send_plan(b, MODE_OPEN_LOOP, 50, 1, 17, 10, 0x2545F491u, 6.0f, -0.5f, 104000);
+    expect_ack(s, MSG_SET_PLAN, ACK_BAD_VALUE);
     // The watchdog ends a plan: motor at 0, PLAN_EVENT aborted (watchdog), STATUS.
     send_plan(b, MODE_OPEN_LOOP, 100000, 1, 1, 0, 0, 0, 0, 60000);
     send_level(b, 0, 0, 6.0f, 60000);

@@ -6,13 +6,19 @@
 ...     with rig.streaming() as frames:                    # the raw 1 kHz stream
 ...         first = list(frames.take(100))
 
-The wire protocol is ``firmware/PROTOCOL.md`` (:mod:`labkit.rig.protocol`); the simulated
-board is :class:`labkit.rig.virtual.VirtualRig`.
+Every experiment is an :class:`~labkit.rig.experiments.Experiment` (``rig.run(experiment)``;
+the ``*_test`` methods build one); :func:`labkit.rig.offline.run_offline` runs the same one on
+the virtual board in this process, tick after tick. The wire protocol is
+``firmware/PROTOCOL.md`` (:mod:`labkit.rig.protocol`); the simulated board is
+:class:`labkit.rig.virtual.VirtualRig`. Most notebooks reach the rig through
+:func:`labkit.source`.
 """
 
-from .host import USB_IDS, Rig, RigError, RigWarning, SampleStream, connect, find_port
+from .errors import RigError, RigWarning
+from .experiments import Experiment
+from .host import USB_IDS, Rig, SampleStream, connect, find_port
 from .protocol import ProtocolError
 from .virtual import RelayLaw, VirtualRig
 
-__all__ = ["connect", "find_port", "Rig", "RigError", "RigWarning", "SampleStream",
+__all__ = ["connect", "find_port", "Rig", "RigError", "RigWarning", "SampleStream", "Experiment",
            "ProtocolError", "VirtualRig", "RelayLaw", "USB_IDS"]

@@ -26,41 +26,30 @@ from __future__ import annotations
 import atexit
 import contextlib
 import itertools
-import json
-import os
 import queue
 import threading
 import time
 import warnings
 import weakref
 from collections.abc import Iterator
-from pathlib import Path
 
 import numpy as np
 
-from .. import _validate as check
 from .._interrupts import first_interrupt_raises
 from ..controllers import PID
-from ..data import Dataset, DatasetWriter
+from ..data import Dataset
+from . import experiments
 from . import protocol as p
+from .errors import FIRMWARE_HINT, RigError, RigWarning
+from .experiments import Experiment
 from .keepalive import KeepAlive
-from .plan import Plan, float32_gain_problem, prbs_state
+from .plan import Plan, float32_gain_problem
+from .recording import PlanCheck, Recording
 
 __all__ = ["connect", "Rig", "RigError", "RigWarning", "SampleStream", "USB_IDS"]
 
 USB_IDS = {0x2341: "Arduino", 0x1a86: "CH340", 0x0403: "FTDI"}
 """USB vendor IDs that ``connect("auto")`` accepts."""
-
-FIRMWARE_HINT = ("flash the labkit firmware in firmware/ of this repository "
-                 f"(protocol {p.PROTOCOL_MAJOR}.x)")
-
-
-class RigError(RuntimeError):
-    """The rig cannot be used: not found, wrong firmware, refused command, unplugged."""
-
-
-class RigWarning(UserWarning):
-    """The link misbehaved but the recording was kept (e.g. samples lost on the way)."""
 
 
 _OPEN_RIGS: weakref.WeakSet = weakref.WeakSet()
@@ -498,7 +487,7 @@ class Rig:
         Leaving the block turns the stream off (the motor is left as it is). One stream at
         a time: a recording uses one too.
         """
-        decimation = _check_decimation(decimation)
+        decimation = experiments.check_decimation(decimation)
         self._check_error()
         if self._samples is not None:
             raise RigError("the rig is already streaming: one streaming() block or recording "
@@ -517,20 +506,50 @@ class Rig:
                 except RigError:
                     pass
 
-    def _record(self, plan: Plan, *, path=None, name: str, description: str, live=None,
-                settings: dict | None = None) -> Dataset:
-        """Run ``plan`` on the board and record it (rows at plan ticks 0, d, 2d, …).
+    def run(self, experiment: Experiment, *, path=None, live=None) -> Dataset:
+        """Run an :class:`~labkit.rig.experiments.Experiment` on the board and record it.
 
-        The board applies the plan at its own ticks; the host loads it, starts it, records
-        and checks that the recording shows it. Lost samples become NaN rows (see
-        :class:`_Recording`). Every way out stops the motor first (module docstring)."""
-        self._require_protocol(p.PLAN_MINOR, name)
+        The board applies the experiment's plan at its own ticks; the host configures the
+        board (gains, relay), loads the plan, starts it, records (rows at plan ticks 0, d,
+        2d, …) and checks that the recording shows the plan. Lost samples become NaN rows.
+        Every way out stops the motor first (module docstring). :meth:`step_test`,
+        :meth:`prbs_test`, :meth:`closed_loop_test` and :meth:`relay_test` build the
+        experiment and call this.
+
+        Parameters
+        ----------
+        experiment : Experiment
+            What to run (:mod:`labkit.rig.experiments`).
+        path : path, optional
+            A labkit dataset file the rows are written to as they arrive.
+        live : callable, optional
+            Called as ``live(t, u, y, r)`` with each row (then ``live.finish()`` if it has one).
+
+        Returns
+        -------
+        Dataset
+            t (s), u (V), y (rad/s), r (rad/s); its ``rig["experiment"]`` holds the settings.
+
+        Raises
+        ------
+        RigError
+            If the board's protocol is too old for the experiment, the link fails, the board
+            refuses a setting or does not apply the plan, or the file cannot be written.
+        ValueError
+            For a setting the board's tick cannot express (:meth:`Experiment.plan`).
+        """
+        self._require_protocol(experiment.minor, experiment.name)
         self._check_error()
-        dt = plan.decimation / self.tick_hz
-        header = self._header(name, description, dt, plan.decimation,
-                              {**(settings or {}), "plan": plan.describe(self.tick_hz)})
-        recording = _Recording(plan.rows, dt, header, path=path, live=live)
-        check = _PlanCheck(plan)
+        plan = experiment.plan(self.tick_hz)
+        for frame in experiment.setup():
+            self.command(frame)
+        header = experiment.header(plan, self.tick_hz, {
+            "port": self.device, "baud": self.baud,
+            "protocol": f"{self.info.major}.{self.info.minor}"},
+            f"labkit rig {self.info.name!r} on {self.device}")
+        recording = Recording(plan.rows, plan.decimation / self.tick_hz, header, path=path,
+                              live=live)
+        check = PlanCheck(plan)
         with self._interrupts_stop_the_motor():
             try:
                 self._load_plan(plan)
@@ -547,7 +566,7 @@ class Rig:
                 recording.close()
         check.raise_if_not_applied(path)
         if recording.lost_rows:
-            warnings.warn(recording.lost_message(path), RigWarning, stacklevel=3)
+            warnings.warn(recording.lost_message(path), RigWarning, stacklevel=2)
         return recording.dataset()
 
     def _load_plan(self, plan: Plan) -> None:
@@ -562,7 +581,7 @@ class Rig:
         self.keepalive(True)
         self.command(p.RunPlan())
 
-    def _follow_plan(self, recording: _Recording, check: _PlanCheck) -> None:
+    def _follow_plan(self, recording: Recording, check: PlanCheck) -> None:
         """Record SAMPLEs of the running plan until it ends (PLAN_EVENT done)."""
         frames, waiting = self._samples, []  # samples before the plan's start time is known
         queried = 0
@@ -623,16 +642,6 @@ class Rig:
         that no second interrupt can cut the clean-up short."""
         return first_interrupt_raises(self._release_motor)
 
-    def _header(self, name: str, description: str, dt: float, decimation: int,
-                settings: dict | None) -> dict:
-        rig = {"port": self.device, "baud": self.baud, "tick_hz": self.tick_hz,
-               "decimation": decimation, "protocol": f"{self.info.major}.{self.info.minor}"}
-        rig.update(settings or {})
-        return {"labkit-dataset": 1, "name": name, "description": description,
-                "sample_time": dt, "units": {"t": "s", "u": "V", "y": "rad/s", "r": "rad/s"},
-                "source": f"labkit rig {self.info.name!r} on {self.device}",
-                "how": description, "rig": rig, "lost_frames": 0, "lost_rows": []}
-
     # ----------------------------------------------------------- experiments
     def step_test(self, amplitude: float, duration: float, *, path=None, pre: float = 0.1,
                   decimation: int = 1, live=None) -> Dataset:
@@ -672,21 +681,14 @@ class Rig:
         ValueError
             For a non-finite or out-of-range setting.
         """
-        where = "Rig.step_test"
-        amplitude = check.finite("amplitude", amplitude, where=where)
-        duration = check.positive("duration", duration, where=where)
-        pre = check.nonnegative("pre", pre, where=where)
-        plan = Plan.from_steps(p.MODE_OPEN_LOOP, duration, self.tick_hz, [(pre, amplitude)],
-                               initial=0.0, decimation=_check_decimation(decimation))
-        return self._record(plan, path=path, name="step_test", live=live,
-                            description=f"open-loop step of {amplitude:g} V at {pre:g} s, "
-                                        f"{duration:g} s")
+        return self.run(experiments.step(amplitude, duration, pre=pre, decimation=decimation),
+                        path=path, live=live)
 
     def prbs_test(self, level: float, duration: float, *, hold: float = 0.05,
-                  offset: float = 0.0, seed: int = 0, path=None,
+                  offset: float = 0.0, seed: int = 0, levels: int = 2, path=None,
                   decimation: int = 1, live=None) -> Dataset:
-        """Random ±``level`` V (around ``offset``), a new level every ``hold`` s, drawn on
-        the board (xorshift32 from ``seed``: :func:`labkit.rig.plan.prbs_state`).
+        """Random levels in ``offset ± level`` V, a new one every ``hold`` s, drawn on the
+        board (xorshift32 from ``seed``: :func:`labkit.rig.plan.prbs_state`).
 
         Parameters
         ----------
@@ -700,6 +702,10 @@ class Rig:
             Mean voltage the levels switch around (V).
         seed : int
             Seed of the board's random sequence.
+        levels : int
+            2: binary, ``offset ± level`` (a PRBS); 3 … 16: that many evenly spaced levels
+            from ``offset − level`` to ``offset + level`` (needs a protocol 1.3 board), which
+            shows a static nonlinearity (a dead zone) that two levels cannot.
         path, decimation, live
             As for :meth:`step_test`.
 
@@ -711,26 +717,13 @@ class Rig:
         Raises
         ------
         RigError
-            As for :meth:`step_test`.
+            As for :meth:`step_test`, or for ``levels`` > 2 on a board older than 1.3.
         ValueError
             For a non-finite or out-of-range setting (``hold`` included).
         """
-        where = "Rig.prbs_test"
-        level = check.finite("level", level, where=where)
-        offset = check.finite("offset", offset, where=where)
-        duration = check.positive("duration", duration, where=where)
-        hold_ticks = int(round(check.positive("hold", hold, where=where) * self.tick_hz))
-        if not 1 <= hold_ticks <= 0xFFFF:
-            raise ValueError(f"{where}: hold must be 1 … 65535 board ticks "
-                             f"({1 / self.tick_hz:g} … {0xFFFF / self.tick_hz:g} s), "
-                             f"got {hold!r} s")
-        decimation = _check_decimation(decimation)
-        plan = Plan(p.MODE_OPEN_LOOP, Plan.ticks_for(duration, self.tick_hz, decimation),
-                    decimation, prbs_hold=hold_ticks, prbs_seed=prbs_state(seed),
-                    prbs_level=level, prbs_offset=offset)
-        return self._record(plan, path=path, name="prbs_test", live=live,
-                            description=f"random ±{level:g} V around {offset:g} V, holds of "
-                                        f"{hold:g} s (seed {seed}), {duration:g} s")
+        return self.run(experiments.prbs(level, duration, hold=hold, offset=offset, seed=seed,
+                                         levels=levels, decimation=decimation),
+                        path=path, live=live)
 
     def closed_loop_test(self, pid: PID, reference, duration: float, *, path=None,
                          pre: float = 0.0, decimation: int = 1, live=None) -> Dataset:
@@ -763,19 +756,8 @@ class Rig:
             For a ``pid.Ts`` other than the board's tick, gains the board cannot run, or a
             bad setting.
         """
-        if pid.Ts is not None and abs(pid.Ts * self.tick_hz - 1) > 1e-9:
-            raise ValueError(f"the board runs the PID at {self.tick_hz} Hz, but pid.Ts = "
-                             f"{pid.Ts:g} s")
-        steps = [(pre, float(reference))] if np.isscalar(reference) else \
-            [(float(t), float(r)) for t, r in reference]
-        plan = Plan.from_steps(p.MODE_PID, check.positive("duration", duration,
-                                                          where="Rig.closed_loop_test"),
-                               self.tick_hz, steps, initial=0.0,
-                               decimation=_check_decimation(decimation))
-        self.set_gains(pid)
-        return self._record(plan, path=path, name="closed_loop_test", live=live,
-                            description=f"on-board {pid} following {steps} rad/s, "
-                                        f"{duration:g} s")
+        return self.run(experiments.closed_loop(pid, reference, duration, pre=pre,
+                                                decimation=decimation), path=path, live=live)
 
     def relay_test(self, amplitude: float, reference: float, duration: float, *,
                    hysteresis: float = 0.0, bias: float = 0.0, path=None, decimation: int = 1,
@@ -825,22 +807,9 @@ class Rig:
         ValueError
             For a non-finite or out-of-range setting.
         """
-        self._require_protocol(p.PLAN_MINOR, "relay_test")
-        where = "Rig.relay_test"
-        amplitude = check.positive("amplitude", amplitude, where=where)
-        hysteresis = check.nonnegative("hysteresis", hysteresis, where=where)
-        bias = check.finite("bias", bias, where=where)
-        reference = check.finite("reference", reference, where=where)
-        duration = check.positive("duration", duration, where=where)
-        self.command(p.SetRelay(amplitude=amplitude, hysteresis=hysteresis, bias=bias))
-        settings = {"relay": {"amplitude": amplitude, "hysteresis": hysteresis, "bias": bias,
-                              "reference": reference}}
-        plan = Plan.from_steps(p.MODE_RELAY, duration, self.tick_hz, [], initial=reference,
-                               decimation=_check_decimation(decimation))
-        return self._record(plan, path=path, name="relay_test", live=live, settings=settings,
-                            description=f"on-board relay ±{amplitude:g} V around {bias:g} V, "
-                                        f"hysteresis {hysteresis:g} rad/s, about r = "
-                                        f"{reference:g} rad/s, {duration:g} s")
+        return self.run(experiments.relay(amplitude, reference, duration, hysteresis=hysteresis,
+                                          bias=bias, decimation=decimation),
+                        path=path, live=live)
 
     def _require_protocol(self, minor: int, what: str) -> None:
         """RigError unless the board's protocol is at least 1.``minor``."""
@@ -848,9 +817,7 @@ class Rig:
         if (info.major, info.minor) < (p.PROTOCOL_MAJOR, minor):
             raise RigError(f"{what} needs a board with protocol {p.PROTOCOL_MAJOR}.{minor} or "
                            f"later, but the board on {self.device} ({info.name!r}) speaks "
-                           f"{info.major}.{info.minor}: {FIRMWARE_HINT}. (Since 1.2 the board "
-                           "runs every experiment on its own clock, so that a busy computer "
-                           "cannot change what the motor is given.)")
+                           f"{info.major}.{info.minor}: {FIRMWARE_HINT}. {_WHY_MINOR[minor]}")
 
     # ---------------------------------------------------------------- closing
     def close(self, *, stop_motor: bool = True) -> None:
@@ -977,191 +944,11 @@ class SampleStream:
         return (self.next(timeout=timeout) for _ in range(int(n)))
 
 
-class _Recording:
-    """The rows of one recording, placed by board time.
-
-    A sample missing from the stream (lost or rejected frame) still gets its row, so that
-    t stays uniform: its u, y and r are NaN (a missing sample of :mod:`labkit.data`), and
-    its index goes to ``lost_rows`` in the header. Each row is written to ``path`` as it
-    comes (whole rows only: :class:`~labkit.data.DatasetWriter`) and given to
-    ``live(t, u, y, r)``. Row 0 is the board time ``origin_us`` (the plan's tick 0, from
-    its PLAN_EVENT; the first sample's time if not set).
-    """
-
-    def __init__(self, n: int, dt: float, header: dict, *, path=None, live=None) -> None:
-        self.n, self.dt, self.header, self.path, self.live = n, dt, header, path, live
-        self.rows = np.empty((n, 4))
-        self.k = 0
-        self.lost_rows: list[int] = []
-        self.origin_us: int | None = None
-        self._step_us = dt * 1e6
-        self._last_us: int | None = None
-        self._wrap = 0
-        self._writer = DatasetWriter(path, ["t", "u", "y", "r"], header) if path else None
-
-    @property
-    def full(self) -> bool:
-        return self.k >= self.n
-
-    def add(self, frame: p.Sample) -> int | None:
-        """Place one SAMPLE at its row, filling the rows of any samples missed before it;
-        returns its row (None if it repeats a row or lies past the end)."""
-        index = self._index(frame.time_us)
-        if index < self.k:  # not after the last row: nothing a CRC-checked link sends
-            return None
-        if self.k and index - self.k > _MAX_GAP_S / self.dt:
-            raise RigError(f"the board's clock jumped by {(index - self.k) * self.dt:.3g} s "
-                           f"after t = {(self.k - 1) * self.dt:.6g} s: did the board reset? "
-                           "Check its power and the cable, and record again")
-        while self.k < index and not self.full:
-            self._append((np.nan, np.nan, np.nan), lost=True)
-        if self.full:
-            return None
-        self._append((frame.u, frame.y, frame.r))
-        return index
-
-    def finish_lost(self) -> None:
-        """The board has ended: rows not received are samples lost on the link."""
-        while not self.full:
-            self._append((np.nan, np.nan, np.nan), lost=True)
-
-    def _index(self, time_us: int) -> int:
-        """Row of a board time: samples since the origin (board clock wraps at 2³²)."""
-        if self.origin_us is None:
-            self.origin_us = time_us
-        if self._last_us is None:
-            self._last_us = self.origin_us
-            if time_us < self.origin_us and self.origin_us - time_us >= 1 << 31:
-                self._wrap += 1 << 32  # wrapped between the origin and the first sample
-        if time_us < self._last_us:
-            if self._last_us - time_us < 1 << 31:  # not a wrap of the 2³² µs clock
-                raise RigError(f"the board's clock went back from {self._last_us} to "
-                               f"{time_us} µs after t = {(self.k - 1) * self.dt:.6g} s: did "
-                               "the board reset? Check its power and the cable, and record "
-                               "again")
-            self._wrap += 1 << 32
-        self._last_us = time_us
-        return int(round((time_us + self._wrap - self.origin_us) / self._step_us))
-
-    def _append(self, values, *, lost: bool = False) -> None:
-        k = self.k
-        row = self.rows[k]
-        row[0] = k * self.dt
-        row[1:] = values
-        if lost:
-            self.lost_rows.append(k)
-        self.k += 1  # the row is the recording's even if the file or the plot fails
-        if self._writer is not None:
-            self._writer.write(*row)
-        if self.live is not None:
-            self.live(*row)
-
-    def close(self) -> None:
-        """Close the file (noting the lost rows in its header) and finish the live plot.
-        Never raises: it runs on the way out of a failed recording too; a file that
-        cannot be finished keeps its whole rows."""
-        if self._writer is not None:
-            try:
-                self._writer.close()
-                if self.lost_rows:
-                    _rewrite_header(self.path, {"lost_frames": len(self.lost_rows),
-                                                "lost_rows": self.lost_rows})
-            except OSError:
-                pass
-        if self.live is not None and hasattr(self.live, "finish"):
-            try:
-                self.live.finish()
-            except Exception:  # noqa: BLE001 — a plot must not hide the recording's outcome
-                pass
-
-    def cut_short(self, path) -> str:
-        """Where a cut-short recording stands, for an error message."""
-        written = self._writer.rows if self._writer is not None else 0
-        where = f"; the {written} whole rows written are in {path}" if path else ""
-        return f"recording cut short after {self.k} of {self.n} samples{where}"
-
-    def lost_message(self, path) -> str:
-        n_lost = len(self.lost_rows)
-        first = ", ".join(f"{k * self.dt:.4g}" for k in self.lost_rows[:5])
-        more = ", …" if n_lost > 5 else ""
-        where = f" in {path}" if path else ""
-        return (f"{n_lost} of {self.n} samples were lost on the link during the recording "
-                f"(at t = {first}{more} s): those rows hold NaN (missing samples; "
-                f"data.fill_missing() fills them), and the dataset's 'lost_frames' and "
-                f"'lost_rows' say which{where}. Check the "
-                "USB cable and its port, close programs that load the computer, or record "
-                "with decimation > 1 or at a lower baud; repeat the run if these rows matter.")
-
-    def dataset(self) -> Dataset:
-        head, rows = self.header, self.rows[:self.k]
-        return Dataset(t=rows[:, 0], u=rows[:, 1], y=rows[:, 2], r=rows[:, 3],
-                       units=head["units"], name=head["name"], description=head["description"],
-                       source=head["source"], how=head["how"], rig=head["rig"],
-                       meta={"lost_frames": len(self.lost_rows),
-                             "lost_rows": list(self.lost_rows)})
-
-
-class _PlanCheck:
-    """Checks, sample by sample, that the board applied the plan: the open-loop voltage
-    (or, with the PID and the relay, the reference) of each recorded sample is the
-    plan's target at its tick — within the supply where the board flags saturation."""
-
-    def __init__(self, plan: Plan) -> None:
-        self.plan, self.targets = plan, plan.targets()
-        self.first_wrong: tuple[float, float, float] | None = None
-
-    def see(self, row: int | None, frame: p.Sample) -> None:
-        if row is None or self.first_wrong is not None:
-            return
-        tick = row * self.plan.decimation
-        want = float(self.targets[tick])
-        if self.plan.mode == p.MODE_OPEN_LOOP:
-            got = frame.u
-            ok = got == want or (frame.flags & p.FLAG_SATURATED and abs(got) <= abs(want) and
-                                 got * want >= 0)
-        else:
-            got = frame.r
-            ok = got == want
-        if not ok:
-            self.first_wrong = (tick, got, want)
-
-    def raise_if_not_applied(self, path) -> None:
-        if self.first_wrong is None:
-            return
-        tick, got, want = self.first_wrong
-        what = self.plan.target_name
-        where = f" (the recording is in {path})" if path else ""
-        raise RigError(f"the board did not apply the experiment's plan: at plan tick {tick} "
-                       f"it had {what} {got:g} where the plan says {want:g}{where}. Is the "
-                       f"firmware the labkit firmware of this repository? {FIRMWARE_HINT}.")
-
-
 _SILENCE_S = 2.0
 """Seconds without a frame from a running experiment before the host asks the board."""
 
-_MAX_GAP_S = 1.0
-"""A longer gap in board time is a board reset or a dead link, not lost frames (s)."""
-
-
-def _rewrite_header(path, values: dict) -> None:
-    """Replace header lines ``# key: ...`` of a labkit dataset file by ``values`` (JSON)."""
-    path = Path(path)
-    lines = path.read_text(encoding="utf-8").splitlines(keepends=True)
-    for i, line in enumerate(lines):
-        if not line.startswith("#"):
-            break
-        key = line[1:].partition(":")[0].strip()
-        if key in values:
-            lines[i] = f"# {key}: {json.dumps(values[key])}\n"
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text("".join(lines), encoding="utf-8")
-    os.replace(tmp, path)
-
-
-def _check_decimation(decimation) -> int:
-    if isinstance(decimation, bool) or not isinstance(decimation, int | np.integer) or \
-            not 1 <= decimation <= 0xFFFF:
-        raise ValueError(f"decimation must be a whole number of ticks in 1 … 65535, "
-                         f"got {decimation!r}")
-    return int(decimation)
-
+_WHY_MINOR = {
+    p.PLAN_MINOR: "(Since 1.2 the board runs every experiment on its own clock, so that a "
+                  "busy computer cannot change what the motor is given.)",
+    p.MULTILEVEL_MINOR: "(Since 1.3 the board draws multi-level random inputs; levels=2, a "
+                        "binary one, runs on a 1.2 board.)"}

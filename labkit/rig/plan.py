@@ -1,4 +1,5 @@
-"""Experiment plans that the board runs on its own clock (protocol 1.2).
+"""Experiment plans that the board runs on its own clock (protocol 1.2; multi-level
+random plans 1.3).
 
 A host over USB on a busy laptop cannot promise when a command lands: a step sent "at
 0.1 s" may arrive after the recording has ended. So the host sends the whole experiment
@@ -23,7 +24,7 @@ import numpy as np
 
 from . import protocol as p
 
-__all__ = ["Plan", "xorshift32", "prbs_state", "float32_gain_problem"]
+__all__ = ["Plan", "xorshift32", "prbs_target", "prbs_state", "float32_gain_problem"]
 
 _MODES = {p.MODE_OPEN_LOOP: "open-loop voltage", p.MODE_PID: "on-board PID",
           p.MODE_RELAY: "on-board relay"}
@@ -47,6 +48,32 @@ def xorshift32(state: int) -> int:
     state ^= state >> 17
     state ^= (state << 5) & 0xFFFFFFFF
     return state
+
+
+def prbs_target(draw: int, level: float, offset: float, steps: int = 2) -> np.float32:
+    """The board's pseudo-random target for one xorshift32 ``draw``, in float32 as the
+    board computes it (``firmware/core/board.cpp``, ``Board::plan_target``).
+
+    Parameters
+    ----------
+    draw : int
+        The 32-bit state just stepped by :func:`xorshift32`.
+    level, offset : float
+        The levels span ``offset − level`` … ``offset + level``.
+    steps : int
+        2: ``offset + level`` if the draw's top bit is set, else ``offset − level``;
+        3 … 16: level number ``⌊draw · steps / 2³²⌋`` of ``steps`` evenly spaced ones.
+
+    Returns
+    -------
+    numpy.float32
+    """
+    level, offset = np.float32(level), np.float32(offset)
+    if steps == 2:
+        return offset + level if draw >> 31 else offset - level
+    index = (int(draw) * steps) >> 32
+    step = np.float32(2.0) * level / np.float32(steps - 1)
+    return (offset - level) + np.float32(index) * step
 
 
 def prbs_state(seed: int) -> int:
@@ -87,7 +114,12 @@ class Plan:
     prbs_seed : int
         The board's xorshift32 state (see :func:`prbs_state`), ≠ 0 for a random plan.
     prbs_level, prbs_offset : float
-        Random levels are ``prbs_offset ± prbs_level``.
+        Random levels are ``prbs_offset ± prbs_level`` (the extremes, with ``prbs_steps``).
+    prbs_steps : int
+        2: binary levels (the top bit of each draw, protocol 1.2); 3 … 16: that many levels
+        evenly spaced from ``prbs_offset − prbs_level`` to ``prbs_offset + prbs_level``, the
+        index ``⌊draw · steps / 2³²⌋`` (protocol 1.3; a multi-level signal shows a static
+        nonlinearity that two levels cannot).
     """
 
     mode: int
@@ -98,6 +130,7 @@ class Plan:
     prbs_seed: int = 0
     prbs_level: float = 0.0
     prbs_offset: float = 0.0
+    prbs_steps: int = 2
 
     def __post_init__(self) -> None:
         where = "Plan"
@@ -122,6 +155,9 @@ class Plan:
                 _check_f32(name, getattr(self, name), where)
             _check_f32("prbs_offset ± prbs_level", abs(self.prbs_offset) + abs(self.prbs_level),
                        where)
+            if not 2 <= self.prbs_steps <= p.MAX_PLAN_LEVELS:
+                raise ValueError(f"{where}: a pseudo-random plan has 2 … {p.MAX_PLAN_LEVELS} "
+                                 f"levels, got prbs_steps = {self.prbs_steps!r}")
             return
         if not 1 <= len(self.levels) <= p.MAX_PLAN_LEVELS:
             raise ValueError(f"{where}: a plan holds 1 … {p.MAX_PLAN_LEVELS} levels (the "
@@ -232,12 +268,11 @@ class Plan:
         if self.prbs_hold:
             state = self.prbs_seed
             n = -(-self.ticks // self.prbs_hold)
-            high = np.empty(n, dtype=bool)
+            values = np.empty(n, dtype=np.float32)
             for i in range(n):
                 state = xorshift32(state)
-                high[i] = bool(state >> 31)
-            level, offset = np.float32(self.prbs_level), np.float32(self.prbs_offset)
-            values = np.where(high, offset + level, offset - level).astype(np.float32)
+                values[i] = prbs_target(state, self.prbs_level, self.prbs_offset,
+                                        self.prbs_steps)
             out[:] = np.repeat(values, self.prbs_hold)[:self.ticks]
             return out
         for i, (at, value) in enumerate(self.levels):
@@ -255,7 +290,8 @@ class Plan:
             :class:`~labkit.rig.protocol.PlanLevel` per level (none for a random plan).
         """
         head = p.SetPlan(mode=self.mode, ticks=self.ticks, decimation=self.decimation,
-                         levels=len(self.levels), prbs_hold=self.prbs_hold,
+                         levels=len(self.levels) or (self.prbs_steps if self.prbs_steps > 2
+                                                     else 0), prbs_hold=self.prbs_hold,
                          prbs_seed=self.prbs_seed, prbs_level=self.prbs_level,
                          prbs_offset=self.prbs_offset)
         return [head] + [p.PlanLevel(index=i, at=at, value=value)
@@ -275,7 +311,8 @@ class Plan:
         """
         what = _MODES[self.mode]
         if self.prbs_hold:
-            return (f"{what}: random {self.prbs_offset:g} ± {self.prbs_level:g} held "
+            kind = "random" if self.prbs_steps == 2 else f"random ({self.prbs_steps} levels)"
+            return (f"{what}: {kind} {self.prbs_offset:g} ± {self.prbs_level:g} held "
                     f"{self.prbs_hold / tick_hz:g} s, {self.ticks / tick_hz:g} s on the board's "
                     "clock")
         steps = ", ".join(f"{value:g} at {at / tick_hz:g} s" for at, value in self.levels)

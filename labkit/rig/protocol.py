@@ -1,4 +1,4 @@
-"""The labkit rig wire protocol 1.2 (``firmware/PROTOCOL.md``): pure functions, no I/O.
+"""The labkit rig wire protocol 1.3 (``firmware/PROTOCOL.md``): pure functions, no I/O.
 
 A payload is ``type u8 | seq u16 | body`` (little-endian, f32 floats); a frame on the
 wire is COBS(payload | crc16 LE) followed by ``0x00``, with crc = CRC-16/CCITT-FALSE
@@ -24,17 +24,20 @@ __all__ = ["ProtocolError", "PROTOCOL_MAJOR", "PROTOCOL_MINOR", "MAX_PAYLOAD", "
            "ClearWatchdog", "Stop", "SetRelay", "SetPlan", "PlanLevel", "RunPlan", "PlanQuery",
            "Info", "Sample", "Ack", "Pong", "Status", "PlanEvent",
            "FRAME_TYPES", "MODE_OFF", "MODE_OPEN_LOOP", "MODE_PID", "MODE_RELAY",
-           "RELAY_MINOR", "PLAN_MINOR", "MAX_PLAN_LEVELS", "FLAG_WATCHDOG", "FLAG_STOPPED",
+           "RELAY_MINOR", "PLAN_MINOR", "MULTILEVEL_MINOR", "MAX_PLAN_LEVELS", "FLAG_WATCHDOG",
+           "FLAG_STOPPED",
            "FLAG_SATURATED", "FLAG_PLAN", "ACK_OK", "ACK_BAD_VALUE", "ACK_REFUSED", "ACK_BUSY",
            "PLAN_IDLE", "PLAN_RUNNING", "PLAN_DONE", "PLAN_ABORTED", "PLAN_BY_WATCHDOG",
            "PLAN_BY_HOST"]
 
 PROTOCOL_MAJOR = 1
-PROTOCOL_MINOR = 2
+PROTOCOL_MINOR = 3
 RELAY_MINOR = 1
 """The first minor version (of major 1) whose boards have the relay mode and SET_RELAY."""
 PLAN_MINOR = 2
 """The first minor version whose boards run experiment plans (SET_PLAN … PLAN_EVENT)."""
+MULTILEVEL_MINOR = 3
+"""The first minor version whose boards draw multi-level pseudo-random plans (3 … 16 levels)."""
 MAX_PLAN_LEVELS = 16
 MAX_PAYLOAD = 64
 _HEAD = struct.Struct("<BH")
@@ -326,8 +329,10 @@ class SetPlan(_Frame):
     ``mode`` (1 open loop: the target is the voltage; 2 PID, 3 relay: the target is the
     reference), ``ticks`` (length), ``decimation`` (a SAMPLE every so many ticks, from
     tick 0), and the target: ``levels`` PLAN_LEVEL frames (1 … 16, the first at tick 0),
-    or ``levels = 0`` and pseudo-random levels ``prbs_offset ± prbs_level`` held for
-    ``prbs_hold`` ticks, drawn by xorshift32 from ``prbs_seed`` (≠ 0)."""
+    or pseudo-random levels held for ``prbs_hold`` ticks, drawn by xorshift32 from
+    ``prbs_seed`` (≠ 0): ``prbs_offset ± prbs_level`` with ``levels = 0``, or (since 1.3)
+    one of ``levels`` = 3 … 16 evenly spaced from ``prbs_offset − prbs_level`` to
+    ``prbs_offset + prbs_level``."""
 
     TYPE: ClassVar[int] = 0x0B
     FMT: ClassVar[struct.Struct] = struct.Struct("<BIHBHIff")

@@ -48,7 +48,7 @@ from ..controllers import PID, SampledLaw
 from ..models import DCMotor
 from ..sensors import Tachometer
 from . import protocol as p
-from .plan import float32_gain_problem, xorshift32
+from .plan import float32_gain_problem, prbs_target, xorshift32
 
 __all__ = ["VirtualRig", "RelayLaw"]
 
@@ -643,8 +643,10 @@ class _Board:
             frame.prbs_level, frame.prbs_offset, np.float32(frame.prbs_offset) +
             np.float32(frame.prbs_level), np.float32(frame.prbs_offset) -
             np.float32(frame.prbs_level)))
+        random_ok = frame.levels == 0 or (3 <= frame.levels <= p.MAX_PLAN_LEVELS and
+                                          (self.major, self.minor) >= (1, p.MULTILEVEL_MINOR))
         target_ok = (1 <= frame.levels <= p.MAX_PLAN_LEVELS) if frame.prbs_hold == 0 else \
-            (frame.levels == 0 and frame.prbs_seed != 0 and floats_ok)
+            (random_ok and frame.prbs_seed != 0 and floats_ok)
         ok = p.MODE_OPEN_LOOP <= frame.mode <= p.MODE_RELAY and frame.ticks >= 1 and \
             frame.decimation >= 1 and target_ok and \
             (frame.mode != p.MODE_PID or self._pid is not None) and \
@@ -653,12 +655,13 @@ class _Board:
         if not ok:
             return self._ack(frame, p.ACK_BAD_VALUE)
         self._plan, self.step_levels = frame, []
-        self._plan_ready = frame.levels == 0
+        self._plan_ready = frame.levels == 0 or frame.prbs_hold > 0
         self._ack(frame)
 
     def _plan_level(self, frame: p.PlanLevel) -> None:
         plan, levels = self._plan, self.step_levels
-        ok = plan is not None and frame.index == len(levels) and frame.index < plan.levels and \
+        ok = plan is not None and not plan.prbs_hold and frame.index == len(levels) and \
+            frame.index < plan.levels and \
             math.isfinite(frame.value) and frame.at < plan.ticks and \
             (frame.at == 0 if frame.index == 0 else frame.at >= levels[-1][0])
         if not ok:
@@ -685,8 +688,8 @@ class _Board:
             if self._plan_tick % plan.prbs_hold:
                 return
             self._prbs_state = xorshift32(self._prbs_state)
-            level, offset = np.float32(plan.prbs_level), np.float32(plan.prbs_offset)
-            target = float(offset + level if self._prbs_state >> 31 else offset - level)
+            target = float(prbs_target(self._prbs_state, plan.prbs_level, plan.prbs_offset,
+                                       plan.levels or 2))
         else:
             levels, k = self.step_levels, self._plan_next
             if k >= len(levels) or levels[k][0] > self._plan_tick:

@@ -339,13 +339,17 @@ def _span(y: np.ndarray) -> float:
 
 
 def _converged(y: np.ndarray, ups: list[int], tol: float) -> bool:
-    """Whether consecutive periods (between up-switches) agree in length and amplitude."""
+    """Whether consecutive periods (between up-switches) agree in length and amplitude, to
+    within ``tol`` and the resolution of the record: one sample in length, two steps of a
+    quantised measurement (an ADC's) in amplitude."""
     lengths = np.diff(ups).astype(float)
     amps = np.array([_span(y[a:b]) for a, b in zip(ups[:-1], ups[1:], strict=True)])
     if lengths.min() <= 0 or amps.max() <= 0:
         return False
+    levels = np.unique(y[ups[0]:ups[-1]])
+    quantum = float(np.min(np.diff(levels))) if levels.size > 1 else 0.0
     return bool(np.ptp(lengths) <= tol * lengths.mean() + 1.0
-                and np.ptp(amps) <= tol * amps.mean())
+                and np.ptp(amps) <= tol * amps.mean() + 2 * quantum)
 
 
 def _relay_result(t, y, u, e, ups, d, eps, bias, setpoint, dt, hold, periods,
@@ -407,7 +411,12 @@ def _limit_cycle(y: np.ndarray, u: np.ndarray, ups, periods: int, dt: float, bia
         notes += (f"; the cycle is asymmetric (relay high {100 * high_share:.0f} % of the "
                   "time): the describing function assumes a symmetric one, so set bias to the "
                   "input that holds the setpoint")
-    if not converged:
+    if not converged and len(ups) - 1 >= 3 * periods:  # long past any transient
+        notes += (f"; the periods differ from one another by more than {100 * tol:g} % "
+                  f"(noise, on a cycle only {period / dt:.0f} samples long): Ku and Tu are "
+                  f"the mean of the last {periods}; average more (periods=…) or raise the "
+                  "hysteresis")
+    elif not converged:
         notes += (f"; the last periods still differ by more than {100 * tol:g} % (the "
                   f"transient had not died out{longer})")
     return period, a, converged, notes

@@ -15,7 +15,8 @@
 # course.
 #
 # **Data source.** This notebook uses models only: no recording and no rig. (Later notebooks
-# have one setting, `SOURCE = "recorded" | "virtual" | "/dev/ttyACM0"`, at the top.)
+# that measure have one setting at the top, `SOURCE = "recorded"` — or `"virtual"`,
+# `"/dev/ttyACM0"`, a folder of your recordings — and `LABKIT_SOURCE` overrides it.)
 
 # %%
 import numpy as np

@@ -12,29 +12,32 @@
 #
 # **It assumes** notebook 01 (the motor's transfer function, PI control, step metrics).
 #
-# **Data source.** `SOURCE = "recorded"` uses the recordings shipped in `data/` (made by
-# labkit's simulated rig; see `data/README.md`). Recording the same experiments on the virtual
-# or a real rig is notebook 09's job; its datasets load here unchanged with
-# `labkit.data.load(path)`.
+# **Data source.** `SOURCE` says where the measurements come from: `"recorded"` (the
+# recordings shipped in `data/`, made by the virtual rig; see `data/README.md`), a rig
+# (`"virtual"`, `"/dev/ttyACM0"`, `"auto"`), or a folder of your own recordings made with
+# `labkit rig record` (`"my_recordings/"`). The environment variable `LABKIT_SOURCE` overrides
+# it. Section 1 is the data-driven paper's own motor, a simulation of its Table 2 that no rig
+# here can measure, so it always reads its shipped recording.
 
 # %%
 import numpy as np
 import matplotlib.pyplot as plt
 
-from labkit import DCMotor, PID, closed_loop, closed_loop_batch
+import labkit
+from labkit import DCMotor, PID, closed_loop_batch
 from labkit.data import load
 from labkit.identify import arx, tfest, narx, fit_percent
 from labkit.papers import eq6_vs_eq8
 from labkit.sensors import RPM
 from labkit.sim import open_loop
+from labkit.sources import response_of
 from labkit.plots import use_style, response_figure
 from labkit.tables import show
 
 use_style()
 SOURCE = "recorded"
-if SOURCE != "recorded":
-    raise ValueError("this notebook reads recordings; record on a rig with notebook 09 and "
-                     "pass the file to load()")
+lab = labkit.source(SOURCE)
+lab
 
 # %% [markdown]
 # ## 1. Does the identified model match the physics? (data-driven paper, eq. 6 vs eq. 8)
@@ -67,13 +70,14 @@ print("poles (1/s): physical -5.5 ± 31.30j, labkit", np.round(model.poles(), 2)
 #
 # ## 2. A motor that is not linear
 #
-# The lab's small 12 V motor (`pmdc_prbs`) has what real ones have: an H-bridge dead zone,
-# brush and bearing friction that holds it still at low voltage, a 12 V limit, and a
-# tachometer read through a filter and a 10-bit ADC. The recording is a multi-level
-# pseudo-random voltage; the first 70 % estimates models, the last 30 % validates them.
+# The lab's small 12 V motor has what real ones have: an H-bridge dead zone, brush and bearing
+# friction that holds it still at low voltage, a 12 V limit, and a tachometer read through a
+# filter and a 10-bit ADC. `lab.prbs()` is the standard pseudo-random experiment: seven
+# voltage levels from 0 to 12 V drawn on the board, each held 0.1 s, for 20 s (from a rig
+# it takes those 20 s). The first 70 % estimates models, the last 30 % validates them.
 
 # %%
-rec = load("pmdc_prbs")
+rec = lab.prbs()
 est, val = rec.split(0.7)
 print(rec)
 rec.window(2.0, 4.0).plot()
@@ -117,18 +121,29 @@ ax.set(xlabel="time t (s)", ylabel="speed ω (rad/s)", title="free run on valida
 ax.legend(ncol=3, loc="upper left")
 plt.show()
 
+# %%
+# NBVAL_CHECK_OUTPUT
+ranking = fits["validation fit (%)"].sort_values(ascending=False)
+print("validation fit, best to worst:", ", ".join(f"{n} {v:.1f} %" for n, v in ranking.items()))
+assert ranking.index[0] == "NARX degree 3", "the NARX model should fit the validation data best"
+assert ranking.index[-1] == "first principles", "the nameplate model should fit worst"
+
 # %% [markdown]
 # The nameplate model misses the dead zone and the friction, so at low voltage it predicts a
-# speed the motor never reaches; the linear data-driven models average the nonlinearity away;
-# the NARX model's cubic terms bend its gain the way the motor's does.
+# speed the motor never reaches, and it fits worst; the linear data-driven models average the
+# nonlinearity away; the NARX model's cubic terms bend its gain the way the motor's does, and
+# it fits best (the cell above checks this ranking on whatever data `SOURCE` gave).
 #
 # ## 3. Tune on the model, run on the rig (the comparison of the first-principles-vs-data paper)
 #
 # The paper tunes a PID on each model with MATLAB's tuner and compares rise and settling times.
 # Here every model gets the same recipe: the PI gains that minimise ITAE for a 2500 rpm step
 # (262 rad/s), controller at 1 ms, output 0–12 V, chosen from one grid of 900 gain pairs
-# evaluated in one batched simulation per model. Then each PI runs on the rig (the simulated
-# motor with its dead zone and friction).
+# evaluated in one batched simulation per model. Then each PI runs on the rig:
+# `lab.closed_loop(pid, reference, duration)` downloads the gains to the board, whose PID
+# runs at its 1 kHz tick on the tachometer reading. (With `SOURCE = "recorded"` no recording
+# of gains chosen here can exist in advance: the run is made at once, offline, on the same
+# virtual board that made the shipped recordings; its dataset's `source` says so.)
 
 # %%
 t = np.arange(600) * 1e-3
@@ -136,7 +151,7 @@ speed = 2500 * RPM
 rig_pi = PID(0, 0, Ts=1e-3, u_min=0.0, u_max=12.0)
 kp, ki = np.meshgrid(np.geomspace(1e-3, 2.0, 30), np.geomspace(0.05, 1000.0, 30))
 grid = np.column_stack([kp.ravel(), ki.ravel(), np.zeros(kp.size)])
-rig = DCMotor.preset("lab_pmdc_12v")
+band = 0.02 * speed  # the 2 % settling band (rad/s)
 
 rows, rig_runs = [], []
 for name, m in models.items():
@@ -145,15 +160,24 @@ for name, m in models.items():
     best = int(np.argmin(batch.integral_errors()["itae"]))
     gains = grid[best]
     predicted = batch.response(best).metrics()
-    on_rig = closed_loop(rig, rig_pi.with_gains(*gains), t, r=speed, label=name)
-    achieved = on_rig.metrics()
-    rig_runs.append(on_rig)
-    rows.append({"model": name, "kp (V·s/rad)": gains[0], "ki (V/rad)": gains[1],
-                 "rise on model (ms)": 1e3 * predicted.rise_time,
-                 "rise on rig (ms)": 1e3 * achieved.rise_time,
-                 "settling on model (ms)": 1e3 * predicted.settling_time,
-                 "settling on rig (ms)": 1e3 * achieved.settling_time,
-                 "overshoot on rig (%)": achieved.overshoot})
+    if lab.runs_experiments:
+        measured = lab.closed_loop(rig_pi.with_gains(*gains), speed, t[-1])
+    else:  # a folder of recordings has only the runs recorded in it
+        measured = None
+    row = {"model": name, "kp (V·s/rad)": gains[0], "ki (V/rad)": gains[1],
+           "rise on model (ms)": 1e3 * predicted.rise_time,
+           "settling on model (ms)": 1e3 * predicted.settling_time}
+    if measured is not None:
+        on_rig = response_of(measured, label=name)
+        achieved = on_rig.metrics()
+        rig_runs.append(on_rig)
+        ripple = np.ptp(measured.y[measured.t >= t[-1] - 0.2])
+        row |= {"rise on rig (ms)": 1e3 * achieved.rise_time,
+                "settling on rig (ms)": 1e3 * achieved.settling_time,
+                "overshoot on rig (%)": achieved.overshoot,
+                "ripple on rig, last 0.2 s (rad/s)": ripple,
+                "settles on rig": bool(ripple < 2 * band)}
+    rows.append(row)
 tuned = pd.DataFrame(rows).set_index("model")
 
 # %%
@@ -161,35 +185,58 @@ tuned = pd.DataFrame(rows).set_index("model")
 show(tuned)
 
 # %%
-fig = response_figure(rig_runs, title="each model's ITAE-optimal PI, run on the rig")
+if rig_runs:
+    fig = response_figure(rig_runs, title="each model's ITAE-optimal PI, run on the rig")
+else:
+    fig = "this source cannot run new gains: set SOURCE to a rig to see the loops"
 fig
 
 # %% [markdown]
 # **Reading the table.** Two questions, not one: *how well does the loop perform on the rig*,
 # and *how well did the model predict it*. Compare the "on model" and "on rig" columns row by
-# row before you compare rows with each other.
-#
-# - The **nameplate** model knows neither the tachometer's inertia nor the friction: it
-#   promises a loop almost twice as fast as the rig delivers. Its aggressive gains still work
-#   on the rig — the integral action and the 12 V limit hide the error — but nobody could have
-#   known that from the model.
-# - The **ARX** model predicts the rig's rise and settling times to within about 15 %: a
-#   model you can design with.
-# - The **NARX** model fits the open-loop validation data best by far, yet its PI is the
-#   slowest on the rig. Its cubic terms in y extrapolate wildly outside the speeds and
-#   accelerations it was fitted on, so under aggressive gains the *model* diverges (next
-#   cell) and the ITAE search can only choose gentle gains. The paper's "nonlinear model 30 %
-#   faster than the linear one" does not come out here — its nonlinear model was a
-#   Hammerstein–Wiener model (a static nonlinearity around linear dynamics), which
-#   extrapolates far more gracefully than a free polynomial.
+# row before you compare rows with each other. A loop "settles" when its speed stays within
+# the 2 % band, i.e. its ripple over the last 0.2 s is less than twice the band's half-width
+# (10.5 rad/s); otherwise it oscillates (the voltage then hits 0 V and 12 V by turns). The
+# next cell says, model by model, what the table shows:
 
 # %%
 # NBVAL_CHECK_OUTPUT
-arx_gains = tuned.loc["ARX(2,2,1)", ["kp (V·s/rad)", "ki (V/rad)"]].to_numpy()
-for name in ("ARX(2,2,1)", "NARX degree 3"):
-    run = closed_loop(models[name], rig_pi.with_gains(*arx_gains, 0.0), t, r=speed)
-    verdict = "stable" if run.stable else f"UNSTABLE ({run.message})"
-    print(f"{name} under the ARX-tuned PI: {verdict}")
+if "settles on rig" in tuned:
+    for name, row in tuned.iterrows():
+        ratio = row["rise on rig (ms)"] / row["rise on model (ms)"]
+        verdict = (f"settles on the rig in {row['settling on rig (ms)']:.0f} ms"
+                   if row["settles on rig"] else
+                   f"oscillates on the rig (ripple {row['ripple on rig, last 0.2 s (rad/s)']:.0f} "
+                   "rad/s)")
+        print(f"{name}: rise {row['rise on model (ms)']:.1f} ms predicted, "
+              f"{row['rise on rig (ms)']:.1f} ms on the rig (× {ratio:.2f}); its PI {verdict}")
+    best_fit = ranking.index[0]
+    print(f"the best open-loop fit ({best_fit}) gives a PI that "
+          f"{'settles' if tuned.loc[best_fit, 'settles on rig'] else 'does not settle'} "
+          "on the rig")
+    nameplate_row = tuned.loc["first principles"]
+    assert nameplate_row["rise on model (ms)"] < nameplate_row["rise on rig (ms)"], \
+        "the nameplate model should promise a faster loop than the rig gives"
+    assert tuned["settles on rig"].any(), "at least one model's PI should settle on the rig"
+    assert not tuned["settles on rig"].all(), "some model's PI should be too aggressive"
+else:
+    print("no rig runs: this source holds recordings only")
+
+# %% [markdown]
+# - The **nameplate** model knows neither the tachometer's inertia nor the friction: it
+#   promises a faster loop than the rig delivers.
+# - A loop that oscillates on the rig was tuned on a model that is wrong where it matters for
+#   feedback: near the loop's crossover (several hundred rad/s for these gains), where the
+#   tachometer's 2 ms filter and the board's one-sample computation delay add phase lag that
+#   the nameplate model does not have and the identified models capture only roughly. ITAE
+#   on the model then rewards gains with almost no phase margin left on the rig.
+# - So a good open-loop fit (the NARX model's) is not a good model for design by itself: what
+#   counts is how well the model predicts the closed loop you will build with it — here, in
+#   the band around crossover. A tuning that asks for margin (notebook 04's SIMC, or a bound
+#   on the overshoot in the cost) protects against what the model misses.
+# - The paper's "nonlinear model 30 % faster than the linear one" is not tested here: its
+#   nonlinear model was a Hammerstein–Wiener model (a static nonlinearity around linear
+#   dynamics), which labkit does not fit yet; a free polynomial NARX is a different model.
 
 # %% [markdown]
 # ## Try this
@@ -205,5 +252,5 @@ for name in ("ARX(2,2,1)", "NARX degree 3"):
 # on a motor with a dead zone and friction, the nonlinear model fits the validation data far
 # better than the linear ones and than the nameplate model — but a good open-loop fit is not
 # a good model for design: what matters is how well the model predicts the closed loop you
-# will build with it. **Next:** notebook 03 opens the NARX model up: which terms, which
+# will build with it, and the gains that are best on a model can make the rig oscillate. **Next:** notebook 03 opens the NARX model up: which terms, which
 # orders, and why free-run and one-step-ahead scores differ.

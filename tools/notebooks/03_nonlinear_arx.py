@@ -13,14 +13,18 @@
 #
 # **It assumes** notebook 02 (estimation and validation data, fit %, ARX).
 #
-# **Data source.** `SOURCE = "recorded"`: the recordings in `data/`, and the EMPS benchmark
-# when a copy is available (see `labkit.public_data`).
+# **Data source.** Sections 1–3 study the papers' own plants — the data-driven paper's motor
+# and the NPID paper's lead-screw table, simulations no rig here can measure — so they always
+# read their shipped recordings; section 5 is the EMPS benchmark when a copy is available (see
+# `labkit.public_data`). Section 4 ends on the lab rig's motor: `lab.prbs()` from `SOURCE`
+# (notebook 02; `LABKIT_SOURCE` overrides it).
 
 # %%
 import numpy as np
 import pandas as pd
 import matplotlib.pyplot as plt
 
+import labkit
 from labkit.data import load, DatasetError
 from labkit.identify import arx, narx, NARXModel, fit_second_order_gn, fit_percent, mse
 from labkit.papers import leadscrew_table2
@@ -29,6 +33,7 @@ from labkit.tables import show
 
 use_style()
 SOURCE = "recorded"
+lab = labkit.source(SOURCE)
 
 # %% [markdown]
 # ## 1. The model and how its terms are chosen
@@ -174,6 +179,24 @@ show(gap)
 # %% [markdown]
 # The one-step MSE of the linear ARX model is close to the NARX model's; in free run the gap
 # opens. Judged one step ahead you would call the linear model nearly as good — and be wrong.
+#
+# **The same on the lab rig's motor.** The standard pseudo-random test of the 12 V motor
+# (seven levels from 0 to 12 V, dead zone and friction; notebook 02), fitted the same two ways:
+
+# %%
+# NBVAL_CHECK_OUTPUT
+motor_est, motor_val = lab.prbs().split(0.7)
+motor_models = {"ARX(2,2,1)": arx(motor_est, na=2, nb=2, nk=1),
+                "NARX degree 3": narx(motor_est, ny=2, nu=2, degree=3)}
+motor_gap = pd.DataFrame({name: {("free run" if k is None else f"{k} steps"):
+                                 m.compare(motor_val, steps=k)["mse"] for k in horizons}
+                          for name, m in motor_models.items()})
+print("lab motor, validation MSE (rad/s)² by prediction horizon:")
+show(motor_gap)
+ratio = motor_gap["ARX(2,2,1)"] / motor_gap["NARX degree 3"]
+print(f"ARX MSE / NARX MSE: {ratio['1 steps']:.2f} one step ahead, "
+      f"{ratio['free run']:.1f} in free run")
+assert ratio["free run"] > 2 * ratio["1 steps"], "the free run should open the gap"
 #
 # ## 5. Real data: the EMPS benchmark
 #

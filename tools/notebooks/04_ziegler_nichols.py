@@ -13,8 +13,9 @@
 #
 # **It assumes** notebooks 01 (P and PI loops) and 02 (recordings).
 #
-# **Data source.** `SOURCE = "recorded"` uses `data/pmdc_step.csv` for the reaction curve.
-# On a rig, record the same step with notebook 09 and load it here.
+# **Data source.** `SOURCE` (see notebook 02; `LABKIT_SOURCE` overrides it) gives the step of
+# section 5 and runs its PIs: `"recorded"` reads `data/pmdc_step.csv` and runs the PIs on the
+# virtual board that made it, a rig runs both on the board. Sections 1–4 are models.
 
 # %%
 import numpy as np
@@ -22,19 +23,20 @@ import matplotlib.pyplot as plt
 import control as ct
 import ipywidgets as widgets
 
+import labkit
 from labkit import DCMotor, PID, closed_loop
-from labkit.data import load
 from labkit.plots import use_style, response_figure
 from labkit.tables import show
 from labkit.papers import reaction_curve_pis, zn_rule_runs
-from labkit.tuning import NoUltimateGain, p_sweep, reaction_curve, relay_test, ultimate_gain
+from labkit.sources import response_of
+from labkit.tuning import (NoUltimateGain, p_sweep, reaction_curve, relay_from_data,
+                           relay_test, ultimate_gain)
 from labkit.widgets import ResponseDashboard
 
 use_style()
 SOURCE = "recorded"
-if SOURCE != "recorded":
-    raise ValueError("this notebook reads recordings; record on a rig with notebook 09 and "
-                     "pass the file to load()")
+lab = labkit.source(SOURCE)
+lab
 
 # %% [markdown]
 # ## 1. The ultimate gain from a model — and when there is none
@@ -168,12 +170,12 @@ response_figure([r for r in runs if r.label.endswith("PID")],
 #
 # The open-loop method needs only one step: draw the tangent at the inflection point of the
 # response; it crosses the initial level after the apparent dead time $L$ and the final level
-# a time $T$ later; the gain is $K = \Delta y/\Delta u$. On the recorded 6 V step of the lab's
-# small motor:
+# a time $T$ later; the gain is $K = \Delta y/\Delta u$. On the standard 6 V step of the lab's
+# small motor (`lab.step()`):
 
 # %%
 # NBVAL_CHECK_OUTPUT
-step = load("pmdc_step")
+step = lab.step()
 curve = reaction_curve(step)
 print(curve)
 
@@ -191,15 +193,48 @@ plt.show()
 
 # %% [markdown]
 # From $K, L, T$: the open-loop Ziegler–Nichols PI and Skogestad's SIMC PI (closed-loop time
-# constant $\tau_c = L$), each run on the rig (the simulated motor with its dead zone and
-# friction, controller at 1 ms, output 0–12 V) for a 200 rad/s step:
+# constant $\tau_c = L$), each run on the rig — the board's PID at 1 ms on the tachometer,
+# output 0–12 V — for a 200 rad/s step (with `SOURCE = "recorded"`, on the virtual board that
+# made the recording, offline):
 
 # %%
 # NBVAL_CHECK_OUTPUT
-# each PI as closed_loop(DCMotor.preset("lab_pmdc_12v"), PID(kp, ki, Ts=1e-3, u_min=0.0,
-# u_max=12.0), t, r=200.0) for 0.4 s (labkit.papers.reaction_curve_pis, as in the report)
-pi_table, pi_runs = reaction_curve_pis(curve)
+# each PI as response_of(lab.closed_loop(PID(kp, ki, Ts=1e-3, u_min=0.0, u_max=12.0), 200.0,
+# 0.4)) (labkit.papers.reaction_curve_pis, as in the report)
+pi_table, pi_runs = reaction_curve_pis(curve, lab)
 show(pi_table)
+
+# %%
+response_figure(pi_runs, title="the reaction-curve PIs on the rig, 200 rad/s step")
+
+# %% [markdown]
+# ## 6. The relay test on the rig
+#
+# Section 3 ran the relay test on a model. On the rig the board runs it (a relay must decide
+# on every 1 ms tick): `lab.relay()` switches ±3 V about 6 V whenever the speed crosses
+# 200 rad/s by more than the 3 rad/s hysteresis. The limit cycle's amplitude and period give
+# $K_u$ and $T_u$ (describing function, as in section 3), and from them a Ziegler–Nichols PI:
+
+# %%
+# NBVAL_CHECK_OUTPUT
+relay_run = lab.relay()
+rig_estimate = relay_from_data(relay_run, periods=20)  # a 14-tick cycle: average many
+print(rig_estimate)
+assert rig_estimate.oscillating, "the relay should drive the rig into a limit cycle"
+rig_zn = rig_estimate.ziegler_nichols("PI")
+zn_on_rig = response_of(lab.closed_loop(PID(rig_zn.kp, rig_zn.ki, Ts=1e-3, u_min=0.0,
+                                           u_max=12.0), 200.0, 0.4),
+                        label="ZN PI from the rig's relay test")
+print(f"{rig_zn}; on the rig: {zn_on_rig.metrics()}")
+
+# %%
+rig_estimate.plot()
+
+# %% [markdown]
+# The cycle is only about fourteen ticks long, so $T_u$ is known to about a tick; its period is set
+# by what the models of sections 1–3 leave out — the tachometer's 2 ms filter and the board's
+# one-tick delay — which is why a relay test on the real loop is worth more than one on a
+# model.
 
 # %% [markdown]
 # ## Try this

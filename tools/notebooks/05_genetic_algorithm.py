@@ -11,7 +11,9 @@
 #
 # **It assumes** notebooks 01 (PID, step metrics) and 04 (Ziegler–Nichols).
 #
-# **Data source.** Models only; `SOURCE` is not used here.
+# **Data source.** Sections before the last are the papers' models; the last one, "On the rig: tune on a model, run on the board",
+# measures the lab motor and runs its PI on the rig: `SOURCE` (notebook 02; `LABKIT_SOURCE`
+# overrides it). With `"recorded"`, the shipped recording and the virtual board that made it.
 
 # %%
 import numpy as np
@@ -19,8 +21,9 @@ import pandas as pd
 import control as ct
 import ipywidgets as widgets
 
+import labkit
 from labkit import DCMotor, PID, closed_loop
-from labkit.papers import (DATADRIVEN_GA, TABLE_IV_GA, DATADRIVEN_GA_BOUNDS, DATADRIVEN_PID, TABLE_IV_GA_BOUNDS, TUNING_BOUNDS,
+from labkit.papers import (tune_on_lab, DATADRIVEN_GA, TABLE_IV_GA, DATADRIVEN_GA_BOUNDS, DATADRIVEN_PID, TABLE_IV_GA_BOUNDS, TUNING_BOUNDS,
                            TUNING_T, datadriven_ga_table, datadriven_itae_objective, delayed_pmdc,
                            table_iv_ga, table_iv_ga_objective, tuning_template)
 from labkit.plots import use_style, response_figure
@@ -29,6 +32,8 @@ from labkit.tuning import ga, pid_objective
 from labkit.widgets import ResponseDashboard
 
 use_style()
+SOURCE = "recorded"
+lab = labkit.source(SOURCE)
 
 # %% [markdown]
 # ## 1. The data-driven paper's set-up
@@ -205,6 +210,41 @@ show(table_iv_ga(ours.x))
 # settling time, zero overshoot", so its result was not the IAE optimum — the row cannot be
 # reproduced from the cost function the paper names, only from the gains it prints.
 #
+# ## 5. On the rig: tune on a model, run on the board
+#
+# The sections above tune models of the papers' motors. The lab's own motor, measured: an
+# ARX(2,2,1) model from its standard pseudo-random test (`lab.prbs()`), a PI for the board
+# (1 ms, 0–12 V) tuned by GA for a 200 rad/s step — once on ITAE alone, once with a
+# weight on the time the voltage sits at 0 V or 12 V — and each PI then run on the rig
+# (`lab.closed_loop`; with `SOURCE = "recorded"`, on the virtual board that made the
+# recording, offline). `labkit.papers.tune_on_lab` is the whole recipe.
+
+# %%
+# NBVAL_CHECK_OUTPUT
+lab_table, lab_runs = tune_on_lab(lab, "ga")
+show(lab_table)
+
+# %%
+response_figure(lab_runs, title="GA-tuned PIs on the rig, 200 rad/s step")
+
+# %% [markdown]
+# ITAE alone asks for the fastest loop the *model* allows, and the model knows nothing of the
+# tachometer's filter or the board's one-tick delay: on the rig such gains have little phase
+# margin left, so the loop may ring and settle far later than predicted (compare the two
+# settling columns). A small price on saturation buys gentler gains, whose settling on the rig
+# lands near the model's prediction. The cell below states both for whatever data `SOURCE`
+# gave, and checks the second:
+
+# %%
+# NBVAL_CHECK_OUTPUT
+plain, weighted = lab_table.iloc[0], lab_table.iloc[1]
+print(f"settling on the rig / predicted: {plain['settling rig / model']:.1f} with ITAE alone, "
+      f"{weighted['settling rig / model']:.1f} with the weight")
+assert weighted["kp (V·s/rad)"] < plain["kp (V·s/rad)"], "the weight should calm the gains"
+assert weighted["settling rig / model"] < 2, \
+    "with the weight, the rig should settle about as the model predicts"
+
+# %% [markdown]
 # ## Try this
 # - Re-run section 1 with `seed=2`, `3`: how much do the gains move? And the cost?
 # - Add an effort penalty: `pid_objective(..., effort_weight=1e-3)`. What happens to the gains

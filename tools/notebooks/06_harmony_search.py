@@ -10,22 +10,27 @@
 #
 # **It assumes** notebooks 04 (Ziegler–Nichols) and 05 (GA, cost functions).
 #
-# **Data source.** Models only; `SOURCE` is not used here.
+# **Data source.** Sections before the last are the papers' models; the last one, "On the rig: tune on a model, run on the board",
+# measures the lab motor and runs its PI on the rig: `SOURCE` (notebook 02; `LABKIT_SOURCE`
+# overrides it). With `"recorded"`, the shipped recording and the virtual board that made it.
 
 # %%
 import numpy as np
 import matplotlib.pyplot as plt
 import ipywidgets as widgets
 
+import labkit
 from labkit import DCMotor, closed_loop
 from labkit.plots import use_style, response_figure
 from labkit.tables import show
-from labkit.papers import (GA_ITAE, HS_ITAE, TUNING_BOUNDS, TUNING_T, beta_sweep, beta_table,
+from labkit.papers import (tune_on_lab, GA_ITAE, HS_ITAE, TUNING_BOUNDS, TUNING_T, beta_sweep, beta_table,
                            delayed_pmdc, tunings_table, tuning_template)
 from labkit.tuning import ga, harmony_search, pid_objective, ultimate_gain
 from labkit.widgets import ResponseDashboard
 
 use_style()
+SOURCE = "recorded"
+lab = labkit.source(SOURCE)
 
 # %% [markdown]
 # ## 1. Harmony search
@@ -128,6 +133,35 @@ ResponseDashboard({"beta": beta_slider}, lambda beta: by_beta[beta],
                   footer="<i>Look for:</i> a large β buys a smaller overshoot with a longer "
                          "settling; a small β the reverse. The paper recommends β > 0.7 "
                          "against overshoot.")
+
+# ## 4. On the rig: tune on a model, run on the board
+#
+# Notebook 05's last section, by harmony search: the lab motor's ARX model from `lab.prbs()`,
+# a board PI (1 ms, 0–12 V) tuned on it for a 200 rad/s step — on ITAE alone and with a price
+# on the time at 0 V or 12 V — and each PI run on the rig (`labkit.papers.tune_on_lab`).
+
+# %%
+# NBVAL_CHECK_OUTPUT
+lab_table, lab_runs = tune_on_lab(lab, "hs")
+show(lab_table)
+
+# %%
+response_figure(lab_runs, title="harmony search-tuned PIs on the rig, 200 rad/s step")
+
+# %% [markdown]
+# As with the GA in notebook 05: ITAE alone may leave the rig settling far later than the
+# model predicts (the model has neither the tachometer's filter nor the board's delay); the
+# price on saturation brings the rig's settling near the prediction. Checked on whatever data
+# `SOURCE` gave:
+
+# %%
+# NBVAL_CHECK_OUTPUT
+plain, weighted = lab_table.iloc[0], lab_table.iloc[1]
+print(f"settling on the rig / predicted: {plain['settling rig / model']:.1f} with ITAE alone, "
+      f"{weighted['settling rig / model']:.1f} with the weight")
+assert weighted["kp (V·s/rad)"] < plain["kp (V·s/rad)"], "the weight should calm the gains"
+assert weighted["settling rig / model"] < 2, \
+    "with the weight, the rig should settle about as the model predicts"
 
 # %% [markdown]
 # ## Try this

@@ -14,7 +14,9 @@
 # **It assumes** notebooks 03 (the lead-screw model) and 06 (harmony search, eq. 20).
 #
 # **Data source.** Models only: labkit's lead-screw table (`LeadScrewServo`; friction, drive
-# dead zone and limit, backlash).
+# dead zone and limit, backlash). `SOURCE` does not apply: the lab rig is a speed-controlled
+# motor with a tachometer, not a position table with an encoder and a ±5 V drive, so none of
+# this plant can be measured on it (its identification data is notebook 03's recording).
 
 # %%
 import numpy as np

@@ -12,7 +12,9 @@
 #
 # **It assumes** notebooks 01 (PID) and 04 (sampled loops).
 #
-# **Data source.** Models only; `SOURCE` is not used here.
+# **Data source.** Models only: the linear-slide paper's table, with its Dahl friction and
+# preroll. `SOURCE` does not apply: the lab rig is a speed loop on a small motor, with no slide,
+# no position sensor and no friction to compensate at the scale of that paper's axis.
 
 # %%
 import numpy as np

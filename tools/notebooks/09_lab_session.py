@@ -11,11 +11,14 @@
 #
 # **It assumes** notebooks 02 (identification) and 04 (tuning from a step, the relay test).
 #
-# **Data source.** `SOURCE = "virtual"` runs a simulated board behind a pseudo-terminal
-# (`labkit.rig.VirtualRig`): the same serial protocol, the lab's small motor with its dead
-# zone and friction, a tachometer through a 10-bit ADC, in real time. Set `SOURCE = "auto"` to
-# find an Arduino by its USB id, or give the port (`"/dev/ttyACM0"`, `"COM3"`); flash
-# `firmware/` first (see `firmware/README.md`). Recordings go to `RECORDINGS`.
+# **Data source.** This is the one notebook whose subject is the rig itself, so `SOURCE`
+# must name a rig, and its default is `"virtual"`, not `"recorded"`: a simulated board behind
+# a pseudo-terminal (`labkit.rig.VirtualRig`), the same serial protocol, the lab's small motor
+# with its dead zone and friction, a tachometer through a 10-bit ADC, in real time — no
+# hardware needed. Set `SOURCE = "auto"` to find an Arduino by its USB id, or give the port
+# (`"/dev/ttyACM0"`, `"COM3"`); flash `firmware/` first (see `firmware/README.md`).
+# `LABKIT_SOURCE` overrides it, as everywhere. Recordings go to `RECORDINGS`; the recorded
+# data's analysis without a rig is notebook 10.
 #
 # The numbers of this notebook come from a live (if simulated) experiment, so they differ a
 # little from run to run — as a rig's do.
@@ -27,11 +30,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+import labkit
 from labkit import PID, closed_loop
 from labkit.data import load
 from labkit.identify import arx
 from labkit.plots import use_style, response_figure
-from labkit.rig import connect
 from labkit.sim import Response
 from labkit.tables import show
 from labkit.tuning import reaction_curve, relay_from_data
@@ -45,7 +48,7 @@ RECORDINGS = Path(tempfile.mkdtemp(prefix="labkit-recordings-"))
 # %% [markdown]
 # ## 1. Connect and check
 #
-# `connect` opens the port, asks the board who it is (retrying while an Arduino resets on
+# `labkit.source` opens the port, asks the board who it is (retrying while an Arduino resets on
 # open) and refuses a firmware whose protocol version does not match. While an experiment
 # runs, the `Rig` keeps the board's watchdog fed from a background thread; if this notebook
 # dies, the board stops the motor by itself within a quarter of a second, and an interrupt
@@ -53,8 +56,12 @@ RECORDINGS = Path(tempfile.mkdtemp(prefix="labkit-recordings-"))
 
 # %%
 # NBVAL_IGNORE_OUTPUT
-rig = connect(SOURCE)
-print(rig)
+lab = labkit.source(SOURCE)
+if lab.kind != "rig":
+    raise ValueError(f"notebook 09 drives a rig, but SOURCE gives {lab!r}: use 'virtual' "
+                     "(no hardware needed), 'auto' or a port; notebook 10 works on recordings")
+rig = lab.rig  # the connection: its board, its counters, its raw stream
+print(lab)
 print(f"board: {rig.info.name}, protocol {rig.info.major}.{rig.info.minor}, "
       f"{rig.info.tick_hz} Hz control tick")
 
@@ -71,7 +78,7 @@ print(f"board: {rig.info.name}, protocol {rig.info.major}.{rig.info.minor}, "
 # NBVAL_IGNORE_OUTPUT
 live = LivePlot(1.0)
 display(live)
-step = rig.step_test(6.0, 1.0, path=RECORDINGS / "step.csv", live=live)
+step = lab.step(6.0, 1.0, path=RECORDINGS / "step.csv", live=live)
 print(step)
 print(f"frames lost: {rig.lost}, rejected: {rig.rejected}")
 applied_at = step.t[np.flatnonzero(np.nan_to_num(step.u) == 6.0)[0]]
@@ -89,12 +96,12 @@ fig
 # %% [markdown]
 # ## 3. A pseudo-random test, and a model from it
 #
-# Random ±3 V around 6 V, a new level at most every 50 ms, 4 s. The first 70 % estimates an
-# ARX model, the rest validates it in free run.
+# Random ±3 V around 6 V (two levels, a binary PRBS), a new level at most every 50 ms, 4 s.
+# The first 70 % estimates an ARX model, the rest validates it in free run.
 
 # %%
 # NBVAL_IGNORE_OUTPUT
-prbs = rig.prbs_test(3.0, 4.0, offset=6.0, hold=0.05, path=RECORDINGS / "prbs.csv")
+prbs = lab.prbs(3.0, 4.0, offset=6.0, hold=0.05, levels=2, path=RECORDINGS / "prbs.csv")
 est, val = prbs.split(0.7)
 model = arx(est, na=2, nb=2, nk=1)
 print(model)
@@ -112,7 +119,7 @@ print(f"free-run validation fit: {model.compare(val)['fit_percent']:.1f} %")
 gains = curve.simc()
 pid = PID(gains.kp, gains.ki, Ts=1 / rig.info.tick_hz, u_min=0.0, u_max=12.0)
 print(pid)
-measured = rig.closed_loop_test(pid, 200.0, 0.6, pre=0.1, path=RECORDINGS / "closed.csv")
+measured = lab.closed_loop(pid, 200.0, 0.6, pre=0.1, path=RECORDINGS / "closed.csv")
 t = measured.t
 reference = np.where(t >= 0.1, 200.0, 0.0)
 predicted = closed_loop(model, pid, t, r=reference, label="predicted on the ARX model")
@@ -151,7 +158,7 @@ show(pd.DataFrame(rows).T)
 
 # %%
 # NBVAL_IGNORE_OUTPUT
-relay = rig.relay_test(3.0, 200.0, 0.6, hysteresis=3.0, bias=6.0, path=RECORDINGS / "relay.csv")
+relay = lab.relay(3.0, 200.0, 0.6, hysteresis=3.0, bias=6.0, path=RECORDINGS / "relay.csv")
 estimate = relay_from_data(relay)
 print(estimate)
 zn = estimate.ziegler_nichols("PI")
@@ -168,7 +175,7 @@ estimate.plot()
 # %%
 # NBVAL_IGNORE_OUTPUT
 zn_pid = PID(zn.kp, zn.ki, Ts=1 / rig.info.tick_hz, u_min=0.0, u_max=12.0)
-zn_run = rig.closed_loop_test(zn_pid, 200.0, 0.6, pre=0.1, path=RECORDINGS / "closed_zn.csv")
+zn_run = lab.closed_loop(zn_pid, 200.0, 0.6, pre=0.1, path=RECORDINGS / "closed_zn.csv")
 zn_window = zn_run.window(0.1, 0.7)
 zn_metrics = Response(zn_window.t - 0.1, zn_window.r, zn_window.y, zn_window.u).metrics()
 print(zn_pid)
@@ -181,13 +188,14 @@ response_figure([Response(zn_run.t, zn_run.r, zn_run.y, zn_run.u,
 # %% [markdown]
 # ## 6. Close the rig; the recordings stay
 #
-# Leaving the `Rig` (or `rig.close()`) always sends STOP and switches the board off. Every
+# Closing the source (`lab.close()`, or leaving a `with labkit.source(...)` block) always
+# sends STOP and switches the board off. Every
 # recording is a labkit dataset on disk, readable by `labkit.data.load` — even one cut short
 # by an unplugged cable.
 
 # %%
 # NBVAL_IGNORE_OUTPUT
-rig.close()
+lab.close()
 for path in sorted(RECORDINGS.glob("*.csv")):
     print(path.name, "→", load(path))
 

@@ -8,9 +8,11 @@
 #
 # **It assumes** notebooks 02 (identification), 04 (tuning from a step) and 09 (recording).
 #
-# **Data source.** `STEP` and `PRBS` name the two recordings the report is built from: the
-# shipped ones by default (`"pmdc_step"`, `"pmdc_prbs"`), or the files notebook 09 wrote
-# (e.g. `"~/labkit-recordings/step.csv"`). `REPORT` is the folder the report goes to.
+# **Data source.** `SOURCE` says where the report's recordings come from (notebook 02;
+# `LABKIT_SOURCE` overrides it): `"recorded"`, the shipped ones; a folder of your own
+# recordings (`labkit rig record step --out my_recordings/step.csv`, and `prbs`), or a rig,
+# which records them now. The report is built from the standard step (`lab.step()`) and
+# pseudo-random test (`lab.prbs()`). `REPORT` is the folder the report goes to.
 #
 # The instructor's version of this is `make report`, which regenerates the course's own report
 # (the source papers' tables beside labkit's) into `reports/`.
@@ -22,8 +24,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+import labkit
 from labkit import PID, closed_loop
-from labkit.data import load
 from labkit.identify import arx
 from labkit.plots import use_style, response_figure
 from labkit.report import markdown_table, save_figure, save_table
@@ -31,7 +33,8 @@ from labkit.tables import show
 from labkit.tuning import reaction_curve
 
 use_style()
-STEP, PRBS = "pmdc_step", "pmdc_prbs"
+SOURCE = "recorded"
+lab = labkit.source(SOURCE)
 REPORT = Path(tempfile.mkdtemp(prefix="my-lab-report-"))
 written = []
 
@@ -42,7 +45,7 @@ written = []
 # printed report.
 
 # %%
-step, prbs = load(STEP), load(PRBS)
+step, prbs = lab.step(), lab.prbs()
 for data in (step, prbs):
     written += save_figure(data.plot(), REPORT, f"recording_{data.name}")
 step.plot()
@@ -97,7 +100,8 @@ fig
 # %%
 # NBVAL_CHECK_OUTPUT
 front = [f"# Lab report: {step.name} and {prbs.name}", "",
-         f"Recordings: `{STEP}` ({step.description}) and `{PRBS}` ({prbs.description}).", ""]
+         f"Recordings ({lab!r}): `{step.name}` ({step.description}) and `{prbs.name}` "
+         f"({prbs.description}).", ""]
 for title, table in (("Step analysis", step_table), ("Model", fit_table),
                      ("Closed loop (predicted)", loop_table)):
     front += [f"## {title}", "", markdown_table(table)]
@@ -108,9 +112,9 @@ print("\n".join(sorted(p.name for p in written)))
 
 # %% [markdown]
 # ## Try this
-# - Point `STEP` and `PRBS` at your own recordings from notebook 09 and run all cells.
-# - Add the measured closed loop (`rig.closed_loop_test`) to section 4 and a table comparing
-#   it with the prediction.
+# - Point `SOURCE` at a folder of your own recordings and run all cells.
+# - Add the measured closed loop (`lab.closed_loop(pid, 200.0, 0.4)`, on a rig or the shipped
+#   data's virtual board) to section 4 and a table comparing it with the prediction.
 #
 # ## Summary
 # A report is a function of its recordings: keep the recordings, rerun this notebook, and

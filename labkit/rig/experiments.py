@@ -1,0 +1,439 @@
+"""The rig's experiments as values: what to run, in seconds, volts and rad/s.
+
+The defaults are the course's standard experiments on the lab's 12 V motor — the ones
+shipped in ``data/`` (``pmdc_step``, ``pmdc_prbs``, ``pmdc_relay``) and recorded by
+``labkit rig record`` without options: a 6 V step, 20 s of seven random levels from 0 to
+12 V held 0.1 s, a ±3 V relay about 200 rad/s.
+
+An :class:`Experiment` says what the board is to do — an open-loop step, a pseudo-random
+input, an on-board PID or relay — independently of which board runs it. It builds the
+board's :class:`~labkit.rig.plan.Plan` for a tick rate, the frames that configure the
+board first (gains, relay), and the header of the recording. Its :attr:`settings` are the
+recording's key: a folder of recordings is searched for the one whose header holds the
+same settings (:mod:`labkit.source`). The same value runs on a rig over USB
+(:meth:`labkit.rig.Rig.run`) and on the virtual board offline
+(:func:`labkit.rig.offline.run_offline`), so that every source gives the same columns
+and metadata.
+
+>>> step(6.0, 1.0).settings
+{'experiment': 'step', 'amplitude': 6.0, 'duration': 1.0, 'pre': 0.1, 'decimation': 1}
+"""
+
+from __future__ import annotations
+
+import math
+import shlex
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .. import _validate as check
+from ..controllers import PID
+from . import protocol as p
+from .plan import Plan, float32_gain_problem, prbs_state
+
+__all__ = ["Experiment", "step", "prbs", "closed_loop", "relay", "KINDS"]
+
+KINDS = ("step", "prbs", "relay", "closed_loop")
+"""The experiments a source offers (``Experiment.kind``)."""
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """One experiment, independent of the board (build it with :func:`step`, :func:`prbs`,
+    :func:`closed_loop` or :func:`relay`).
+
+    Parameters
+    ----------
+    kind : str
+        One of :data:`KINDS`.
+    settings : dict
+        JSON-able settings, ``{"experiment": kind, …}`` in s, V and rad/s: the key a
+        recording of this experiment carries in its header (``rig["experiment"]``).
+    description : str
+        One line a person can read.
+    minor : int
+        The lowest protocol minor version (of major 1) that runs it.
+    pid_ts : float, optional
+        A closed loop's ``PID.Ts`` (s): checked against the board's tick, not a setting
+        (the board runs its PID at its tick whatever the host's object said).
+    """
+
+    kind: str
+    settings: dict = field(compare=True)
+    description: str = ""
+    minor: int = p.PLAN_MINOR
+    pid_ts: float | None = None
+
+    @property
+    def name(self) -> str:
+        """The recording's name: ``step_test``, ``prbs_test``, ``relay_test`` or
+        ``closed_loop_test``."""
+        return f"{self.kind}_test"
+
+    @property
+    def decimation(self) -> int:
+        return int(self.settings["decimation"])
+
+    # ------------------------------------------------------------ the board
+    def plan(self, tick_hz: int) -> Plan:
+        """The board's plan at ``tick_hz``.
+
+        Parameters
+        ----------
+        tick_hz : int
+            The board's tick rate (Hz).
+
+        Returns
+        -------
+        Plan
+
+        Raises
+        ------
+        ValueError
+            If a setting cannot be expressed in board ticks (a hold too short or too long)
+            or the PID's sample time is not the board's tick.
+        """
+        s, dec = self.settings, self.decimation
+        if self.kind == "step":
+            return Plan.from_steps(p.MODE_OPEN_LOOP, s["duration"], tick_hz,
+                                   [(s["pre"], s["amplitude"])], initial=0.0, decimation=dec)
+        if self.kind == "prbs":
+            hold_ticks = int(round(s["hold"] * tick_hz))
+            if not 1 <= hold_ticks <= 0xFFFF:
+                raise ValueError(f"prbs: hold must be 1 … 65535 board ticks "
+                                 f"({1 / tick_hz:g} … {0xFFFF / tick_hz:g} s), "
+                                 f"got {s['hold']!r} s")
+            return Plan(p.MODE_OPEN_LOOP, Plan.ticks_for(s["duration"], tick_hz, dec), dec,
+                        prbs_hold=hold_ticks, prbs_seed=prbs_state(s["seed"]),
+                        prbs_level=s["level"], prbs_offset=s["offset"],
+                        prbs_steps=s["levels"])
+        if self.kind == "closed_loop":
+            ts = self.pid_ts
+            if ts is not None and abs(ts * tick_hz - 1) > 1e-9:
+                raise ValueError(f"the board runs the PID at {tick_hz} Hz, but pid.Ts = "
+                                 f"{ts:g} s")
+            problem = float32_gain_problem(s["pid"]["kp"], s["pid"]["ki"], s["pid"]["kd"],
+                                           s["pid"]["N"], tick_hz)
+            if problem:
+                raise ValueError(f"closed_loop: {problem}")
+            return Plan.from_steps(p.MODE_PID, s["duration"], tick_hz,
+                                   [tuple(step) for step in s["reference"]], initial=0.0,
+                                   decimation=dec)
+        return Plan.from_steps(p.MODE_RELAY, s["duration"], tick_hz, [],
+                               initial=s["reference"], decimation=dec)
+
+    def setup(self) -> list:
+        """The frames that configure the board before the plan (gains, relay), in order.
+
+        Returns
+        -------
+        list of protocol frames
+            ``[SetGains]`` for a closed loop, ``[SetRelay]`` for a relay test, else empty.
+        """
+        s = self.settings
+        if self.kind == "closed_loop":
+            g = s["pid"]
+            return [p.SetGains(kp=g["kp"], ki=g["ki"], kd=g["kd"], N=g["N"] or 0.0,
+                               u_min=g["u_min"], u_max=g["u_max"],
+                               anti_windup=1 if g["anti_windup"] == "clamp" else 0)]
+        if self.kind == "relay":
+            return [p.SetRelay(amplitude=s["amplitude"], hysteresis=s["hysteresis"],
+                               bias=s["bias"])]
+        return []
+
+    def header(self, plan: Plan, tick_hz: int, rig: dict, source: str) -> dict:
+        """The header of a recording of this experiment (the keys of every labkit rig
+        recording; :class:`labkit.data.Dataset` metadata).
+
+        Parameters
+        ----------
+        plan : Plan
+            The plan the board ran (:meth:`plan`).
+        tick_hz : int
+            The board's tick rate (Hz).
+        rig : dict
+            What ran it: port, baud, protocol, … (goes into ``rig``).
+        source : str
+            Where the data came from, for the header's ``source``.
+
+        Returns
+        -------
+        dict
+        """
+        rig = {**rig, "tick_hz": tick_hz, "decimation": plan.decimation,
+               "experiment": dict(self.settings), "plan": plan.describe(tick_hz)}
+        if self.kind == "relay":  # what labkit.tuning.relay.relay_from_data reads
+            rig["relay"] = {k: self.settings[k]
+                            for k in ("amplitude", "hysteresis", "bias", "reference")}
+        return {"labkit-dataset": 1, "name": self.name, "description": self.description,
+                "sample_time": plan.decimation / tick_hz,
+                "units": {"t": "s", "u": "V", "y": "rad/s", "r": "rad/s"},
+                "source": source, "how": self.description, "rig": rig, "lost_frames": 0,
+                "lost_rows": []}
+
+    # ------------------------------------------------------- the recordings
+    def differences(self, recorded: dict) -> list[str]:
+        """The settings in which a recording's ``rig["experiment"]`` differs from this one.
+
+        Parameters
+        ----------
+        recorded : dict
+            The settings read from a recording's header.
+
+        Returns
+        -------
+        list of str
+            ``"amplitude: recorded 5, asked 6"`` per differing setting; empty if it is this
+            experiment.
+        """
+        out = []
+        for key in sorted(set(self.settings) | set(recorded)):
+            want, got = self.settings.get(key), recorded.get(key)
+            if not _same(want, got):
+                out.append(f"{key}: recorded {_show(got)}, asked {_show(want)}")
+        return out
+
+    def command(self, out: str) -> str:
+        """The ``labkit rig record`` command line that records this experiment to ``out``.
+
+        Parameters
+        ----------
+        out : str
+            The dataset file to write.
+
+        Returns
+        -------
+        str
+        """
+        s = self.settings
+        if self.kind == "closed_loop":
+            g = s["pid"]
+            args = ["closed-loop", "--kp", g["kp"], "--ki", g["ki"], "--kd", g["kd"],
+                    "--u-min", g["u_min"], "--u-max", g["u_max"]]
+            if g["N"] is not None:
+                args += ["--N", g["N"]]
+            ref = s["reference"]
+            args += ["--reference", ref[-1][1], "--pre", ref[-1][0]] if len(ref) == 1 else \
+                ["--steps", ",".join(f"{t:g}:{r:g}" for t, r in ref)]
+        else:
+            args = [self.kind] + [a for key, value in s.items()
+                                  if key not in ("experiment", "decimation")
+                                  for a in (f"--{key}", value)]
+        args += ["--duration", s["duration"]] if self.kind == "closed_loop" else []
+        if s["decimation"] != 1:
+            args += ["--decimation", s["decimation"]]
+        words = ["labkit", "rig", "record", *[f"{a:g}" if isinstance(a, float) else str(a)
+                                               for a in args], "--out", out]
+        return shlex.join(words)
+
+
+def _same(a, b) -> bool:
+    if isinstance(a, float | int) and isinstance(b, float | int) and \
+            not isinstance(a, bool) and not isinstance(b, bool):
+        return math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-12)
+    if isinstance(a, list | tuple) and isinstance(b, list | tuple):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b, strict=True))
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
+    return a == b
+
+
+def _show(value) -> str:
+    if value is None:
+        return "nothing"
+    if isinstance(value, float):
+        return f"{value:g}"
+    return str(value)
+
+
+def check_decimation(decimation) -> int:
+    """``decimation`` as an int, or ValueError unless a whole number of ticks in 1 … 65535."""
+    if isinstance(decimation, bool) or not isinstance(decimation, int | np.integer) or \
+            not 1 <= decimation <= 0xFFFF:
+        raise ValueError(f"decimation must be a whole number of ticks in 1 … 65535, "
+                         f"got {decimation!r}")
+    return int(decimation)
+
+
+# ------------------------------------------------------------------ builders
+def step(amplitude: float = 6.0, duration: float = 1.0, *, pre: float = 0.1,
+         decimation: int = 1) -> Experiment:
+    """An open-loop voltage step of ``amplitude`` V at t = ``pre`` s; ``duration`` s in all.
+
+    Parameters
+    ----------
+    amplitude : float
+        Step voltage (V), from 0 V before it.
+    duration : float
+        Length of the recording (s of board time), > 0.
+    pre : float
+        Time of the step (s), >= 0.
+    decimation : int
+        One row every ``decimation`` board ticks, 1 … 65535.
+
+    Returns
+    -------
+    Experiment
+
+    Raises
+    ------
+    ValueError
+        For a non-finite or out-of-range setting.
+    """
+    where = "step"
+    settings = {"experiment": "step",
+                "amplitude": check.finite("amplitude", amplitude, where=where),
+                "duration": check.positive("duration", duration, where=where),
+                "pre": check.nonnegative("pre", pre, where=where),
+                "decimation": check_decimation(decimation)}
+    return Experiment("step", settings, f"open-loop step of {amplitude:g} V at {pre:g} s, "
+                                        f"{duration:g} s")
+
+
+def prbs(level: float = 6.0, duration: float = 20.0, *, hold: float = 0.1, offset: float = 6.0,
+         seed: int = 2, levels: int = 7, decimation: int = 1) -> Experiment:
+    """Random levels in ``offset ± level`` V, a new one every ``hold`` s, drawn on the board.
+
+    Parameters
+    ----------
+    level : float
+        Half the span of the levels (V).
+    duration : float
+        Length of the recording (s of board time), > 0.
+    hold : float
+        Time each level is held (s), > 0 (1 … 65535 board ticks).
+    offset : float
+        Mean voltage the levels switch around (V).
+    seed : int
+        Seed of the board's random sequence (xorshift32: :func:`labkit.rig.plan.prbs_state`).
+    levels : int
+        2: binary, ``offset ± level`` (a PRBS); 3 … 16: that many evenly spaced levels
+        (protocol 1.3), which show a static nonlinearity (a dead zone) that two cannot.
+    decimation : int
+        One row every ``decimation`` board ticks.
+
+    Returns
+    -------
+    Experiment
+
+    Raises
+    ------
+    ValueError
+        For a non-finite or out-of-range setting.
+    """
+    where = "prbs"
+    if isinstance(levels, bool) or not isinstance(levels, int | np.integer) or \
+            not 2 <= levels <= p.MAX_PLAN_LEVELS:
+        raise ValueError(f"{where}: levels must be a whole number in 2 … "
+                         f"{p.MAX_PLAN_LEVELS}, got {levels!r}")
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer):
+        raise ValueError(f"{where}: seed must be a whole number, got {seed!r}")
+    settings = {"experiment": "prbs", "level": check.finite("level", level, where=where),
+                "duration": check.positive("duration", duration, where=where),
+                "hold": check.positive("hold", hold, where=where),
+                "offset": check.finite("offset", offset, where=where),
+                "seed": int(seed), "levels": int(levels),
+                "decimation": check_decimation(decimation)}
+    kind = "±" if levels == 2 else f"{levels} levels in ±"
+    return Experiment("prbs", settings,
+                      f"random {kind}{level:g} V around {offset:g} V, holds of {hold:g} s "
+                      f"(seed {seed}), {duration:g} s",
+                      minor=p.PLAN_MINOR if levels == 2 else p.MULTILEVEL_MINOR)
+
+
+def closed_loop(pid: PID, reference, duration: float, *, pre: float = 0.0,
+                decimation: int = 1) -> Experiment:
+    """The board's PID with ``pid``'s gains following ``reference`` (rad/s).
+
+    Parameters
+    ----------
+    pid : labkit.PID
+        The controller; its ``Ts`` must be None or the board's tick. Output limits default
+        to ±12 V (the supply).
+    reference : float or sequence of (float, float)
+        A step to this value (rad/s) at ``pre`` s, or (t in s, value in rad/s) steps (at
+        most 16).
+    duration : float
+        Length of the recording (s of board time), > 0.
+    pre : float
+        Time of the step (s) when ``reference`` is a number.
+    decimation : int
+        One row every ``decimation`` board ticks.
+
+    Returns
+    -------
+    Experiment
+
+    Raises
+    ------
+    ValueError
+        For a non-finite setting or a reference that is not a number or (t, value) pairs.
+    """
+    where = "closed_loop"
+    if not isinstance(pid, PID):
+        raise ValueError(f"{where}: pid must be a labkit.PID, got {type(pid).__name__}")
+    if np.isscalar(reference):
+        steps = [[check.nonnegative("pre", pre, where=where),
+                  check.finite("reference", reference, where=where)]]
+    else:
+        try:
+            steps = [[check.nonnegative("reference time", float(t), where=where),
+                      check.finite("reference", float(r), where=where)] for t, r in reference]
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{where}: reference must be a number (rad/s) or (t, value) "
+                             f"pairs: {exc}") from None
+    gains = {"kp": float(pid.kp), "ki": float(pid.ki), "kd": float(pid.kd),
+             "N": None if pid.N is None else float(pid.N),
+             "u_min": -12.0 if pid.u_min is None else float(pid.u_min),
+             "u_max": 12.0 if pid.u_max is None else float(pid.u_max),
+             "anti_windup": "clamp" if pid.anti_windup == "clamp" else "none"}
+    settings = {"experiment": "closed_loop", "pid": gains, "reference": steps,
+                "duration": check.positive("duration", duration, where=where),
+                "decimation": check_decimation(decimation)}
+    shown = ", then ".join(f"{r:g} rad/s at {t:g} s" for t, r in steps)
+    return Experiment("closed_loop", settings,
+                      f"on-board PID kp={pid.kp:g}, ki={pid.ki:g}, kd={pid.kd:g}, reference "
+                      f"{shown}, {duration:g} s",
+                      pid_ts=None if pid.Ts is None else float(pid.Ts))
+
+
+def relay(amplitude: float = 3.0, reference: float = 200.0, duration: float = 1.0, *,
+          hysteresis: float = 3.0, bias: float = 6.0, decimation: int = 1) -> Experiment:
+    """Relay feedback (Åström–Hägglund) run by the board at its tick rate.
+
+    Parameters
+    ----------
+    amplitude : float
+        Relay amplitude d (V), > 0.
+    reference : float
+        The reference the relay switches about (rad/s).
+    duration : float
+        Length of the recording (s of board time), > 0.
+    hysteresis : float
+        Hysteresis ε (rad/s), >= 0.
+    bias : float
+        Constant added to the relay output (V).
+    decimation : int
+        One row every ``decimation`` board ticks.
+
+    Returns
+    -------
+    Experiment
+
+    Raises
+    ------
+    ValueError
+        For a non-finite or out-of-range setting.
+    """
+    where = "relay"
+    settings = {"experiment": "relay",
+                "amplitude": check.positive("amplitude", amplitude, where=where),
+                "reference": check.finite("reference", reference, where=where),
+                "duration": check.positive("duration", duration, where=where),
+                "hysteresis": check.nonnegative("hysteresis", hysteresis, where=where),
+                "bias": check.finite("bias", bias, where=where),
+                "decimation": check_decimation(decimation)}
+    return Experiment("relay", settings,
+                      f"on-board relay ±{amplitude:g} V around {bias:g} V, hysteresis "
+                      f"{hysteresis:g} rad/s, about r = {reference:g} rad/s, {duration:g} s")

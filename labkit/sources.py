@@ -1,0 +1,373 @@
+"""Where measurements come from: one setting for the whole sequence of notebooks.
+
+>>> from labkit.sources import source
+>>> lab = source("recorded")            # or "virtual", "/dev/ttyACM0", "my_recordings/"
+>>> step = lab.step()                   # a Dataset: t, u, y, r and the rig's metadata
+>>> step.rig["experiment"]["amplitude"]
+6.0
+>>> lab.close()
+
+Every notebook that measures starts with ``SOURCE = "recorded"`` and
+``lab = labkit.source(SOURCE)``; the environment variable ``LABKIT_SOURCE``, when set,
+overrides ``SOURCE``, so that a lab PC or CI switches the whole sequence at once
+(``LABKIT_SOURCE=virtual make notebooks-virtual``). The sources:
+
+``"recorded"`` (default)
+    The recordings shipped in ``data/`` (``pmdc_step``, ``pmdc_prbs``, ``pmdc_relay``):
+    made by ``data/generate.py`` on the virtual board, offline (:mod:`labkit.rig.offline`).
+    A closed loop with gains nobody could record in advance runs on that same virtual
+    board, offline, at once; its dataset's ``source`` says so.
+a folder, e.g. ``"my_recordings/"``
+    A student's own recordings (``labkit rig record … --out my_recordings/step.csv``): each
+    experiment is the ``.csv`` whose header holds the same settings. A missing one is an
+    error that names the experiment, the files looked at, and the command that records it.
+    A folder cannot run a closed loop with new gains (``runs_experiments`` is False).
+``"virtual"``, ``"firmware"``, ``"avr-sim"``, ``"auto"`` or a port such as ``"/dev/ttyACM0"``
+    A rig (:func:`labkit.rig.connect`): every experiment runs on the board, on its clock.
+
+Whatever the source, an experiment returns a :class:`~labkit.data.Dataset` with the same
+columns (t in s, u in V, y and r in rad/s), the same header keys, and the experiment's
+settings in ``rig["experiment"]``.
+"""
+
+from __future__ import annotations
+
+import inspect
+import os
+import re
+from abc import ABC, abstractmethod
+from pathlib import Path
+
+from .data import Dataset, load
+from .dataset import DATA_DIR, DatasetError, read_header
+from .recipes import RIG_RECORDINGS, rig_board
+from .rig import connect
+from .rig import experiments as ex
+from .rig.offline import run_offline
+from .sim import Response
+
+__all__ = ["source", "Source", "RecordedSource", "RigSource", "SourceError", "response_of",
+           "ENVIRONMENT", "RIG_PORTS"]
+
+ENVIRONMENT = "LABKIT_SOURCE"
+"""The environment variable that overrides a notebook's ``SOURCE``."""
+
+RIG_PORTS = ("virtual", "firmware", "avr-sim", "auto")
+"""Source names that connect to a rig (besides a device path such as ``/dev/ttyACM0``)."""
+
+class SourceError(ValueError):
+    """A source that cannot be used, or a recording it does not have."""
+
+
+def _runs(builder):
+    """A source method that builds an experiment with ``builder`` and runs it.
+
+    The method has the builder's parameters (and defaults: one place for them) plus
+    ``path`` and ``live``, and returns the recording."""
+    params = list(inspect.signature(builder).parameters.values())
+    extra = [inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=None)
+             for name in ("path", "live")]
+    self = inspect.Parameter("self", inspect.Parameter.POSITIONAL_OR_KEYWORD)
+
+    def method(self, *args, path=None, live=None, **settings) -> Dataset:
+        return self.run(builder(*args, **settings), path=path, live=live)
+
+    method.__name__ = method.__qualname__ = builder.__name__
+    method.__signature__ = inspect.Signature([self, *params, *extra],
+                                             return_annotation=Dataset)
+    doc = inspect.getdoc(builder)
+    summary, _, rest = doc.partition("\n")
+    rest = rest.split("Returns\n-------")[0].rstrip()
+    method.__doc__ = (
+        f"{summary}\n\nRun on this source (:func:`labkit.rig.experiments.{builder.__name__}` "
+        f"builds it).\n{rest}\npath : path, optional\n    A labkit dataset file the rows are "
+        "written to (as they arrive from a rig).\nlive : callable, optional\n    Called as "
+        "``live(t, u, y, r)`` with each row (then ``live.finish()`` if it has one).\n\n"
+        "Returns\n-------\nDataset\n    t (s), u (V), y (rad/s), r (rad/s); the settings in "
+        "``rig[\"experiment\"]``.\n\nRaises\n------\nSourceError\n    If a recorded source "
+        "has no recording of it.\nRigError\n    If a rig fails (see "
+        ":meth:`labkit.rig.Rig.run`).\nValueError\n    For a bad setting.\n")
+    return method
+
+
+class Source(ABC):
+    """Where measurements come from (make one with :func:`source`).
+
+    Its experiments — :meth:`step`, :meth:`prbs`, :meth:`relay`, :meth:`closed_loop` —
+    return a :class:`~labkit.data.Dataset`; their defaults are the course's standard
+    experiments (:mod:`labkit.rig.experiments`). A context manager: leaving it closes a rig.
+    """
+
+    #: What kind of source: "recorded", "folder" or "rig".
+    kind: str = ""
+    #: Whether any experiment can be run (a rig, or the shipped data's virtual board),
+    #: rather than only those recorded.
+    runs_experiments: bool = True
+
+    step = _runs(ex.step)
+    prbs = _runs(ex.prbs)
+    relay = _runs(ex.relay)
+    closed_loop = _runs(ex.closed_loop)
+
+    @abstractmethod
+    def run(self, experiment: ex.Experiment, *, path=None, live=None) -> Dataset:
+        """The recording of ``experiment`` from this source.
+
+        Parameters
+        ----------
+        experiment : Experiment
+            What to measure (:mod:`labkit.rig.experiments`).
+        path : path, optional
+            A labkit dataset file the rows are written to.
+        live : callable, optional
+            Called as ``live(t, u, y, r)`` with each row.
+
+        Returns
+        -------
+        Dataset
+        """
+
+    def close(self) -> None:  # noqa: B027 — recordings hold nothing to release
+        """Release the source (a rig: motor stopped, port closed); recordings: nothing."""
+
+    def __enter__(self) -> Source:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+class RigSource(Source):
+    """Experiments run on a rig (:func:`labkit.rig.connect`; the port is opened at once).
+
+    Parameters
+    ----------
+    port : str
+        ``"virtual"``, ``"firmware"``, ``"avr-sim"``, ``"auto"`` or a device path.
+    **options
+        Passed to :func:`labkit.rig.connect`.
+
+    Attributes
+    ----------
+    rig : labkit.rig.Rig
+        The open connection (its stream, its board, its counters).
+    """
+
+    kind = "rig"
+
+    def __init__(self, port: str, **options) -> None:
+        self.port = port
+        self.rig = connect(port, **options)
+
+    def run(self, experiment: ex.Experiment, *, path=None, live=None) -> Dataset:
+        """Run ``experiment`` on the board (:meth:`labkit.rig.Rig.run`).
+
+        Parameters
+        ----------
+        experiment : Experiment
+            What to run.
+        path : path, optional
+            A labkit dataset file the rows are written to as they arrive.
+        live : callable, optional
+            Called as ``live(t, u, y, r)`` with each row.
+
+        Returns
+        -------
+        Dataset
+        """
+        return self.rig.run(experiment, path=path, live=live)
+
+    def close(self) -> None:
+        """Stop the motor and close the port (:meth:`labkit.rig.Rig.close`)."""
+        self.rig.close()
+
+    def __repr__(self) -> str:
+        info = self.rig.info
+        return (f"RigSource({self.port!r}: {info.name} on {self.rig.device}, protocol "
+                f"{info.major}.{info.minor}, {info.tick_hz} Hz)")
+
+
+class RecordedSource(Source):
+    """Experiments read from recordings: the shipped ones, or a folder of a student's own.
+
+    Parameters
+    ----------
+    folder : path, optional
+        A folder of labkit datasets. None: the shipped recordings in ``data/``.
+    """
+
+    def __init__(self, folder=None) -> None:
+        self.shipped = folder is None
+        self.folder = Path(DATA_DIR if folder is None else folder)
+        self.kind = "recorded" if self.shipped else "folder"
+        self.runs_experiments = self.shipped
+        if not self.folder.is_dir():
+            raise SourceError(f"the recordings folder {self.folder} does not exist")
+
+    def _candidates(self, experiment: ex.Experiment) -> list[Path]:
+        if self.shipped:
+            name = RIG_RECORDINGS.get(experiment.kind)
+            return [self.folder / f"{name}.csv"] if name else []
+        first = self.folder / f"{experiment.kind}.csv"
+        others = sorted(p for p in self.folder.glob("*.csv") if p != first)
+        return ([first] if first.exists() else []) + others
+
+    def run(self, experiment: ex.Experiment, *, path=None, live=None) -> Dataset:
+        """The recording of ``experiment``: the file whose header has its settings.
+
+        The shipped source runs a closed loop that was not recorded on the virtual board
+        that made the recordings, offline (:func:`labkit.rig.offline.run_offline`).
+
+        Parameters
+        ----------
+        experiment : Experiment
+            What was measured.
+        path : path, optional
+            Where to save a copy of the recording.
+        live : callable, optional
+            Called as ``live(t, u, y, r)`` with each row (then ``live.finish()``).
+
+        Returns
+        -------
+        Dataset
+
+        Raises
+        ------
+        SourceError
+            If no recording has these settings (the message names the experiment, the
+            files looked at, and how to record it); also for a folder's unreadable file.
+        """
+        looked = []
+        for candidate in self._candidates(experiment):
+            try:
+                head = read_header(candidate)
+            except DatasetError as exc:
+                if candidate.name == f"{experiment.kind}.csv" or self.shipped:
+                    raise SourceError(f"cannot use {candidate} for the {experiment.kind} "
+                                      f"experiment: {exc}") from None
+                looked.append(f"{candidate.name} (not a labkit dataset)")
+                continue
+            recorded = (head.get("rig") or {}).get("experiment")
+            if not isinstance(recorded, dict):
+                looked.append(f"{candidate.name} (no experiment settings in its header)")
+                continue
+            differences = experiment.differences(recorded)
+            if not differences:
+                return self._deliver(load(candidate), path, live)
+            if recorded.get("experiment") == experiment.kind:
+                looked.append(f"{candidate.name} ({'; '.join(differences)})")
+            else:
+                looked.append(f"{candidate.name} (a {recorded.get('experiment')} experiment)")
+        if self.shipped and experiment.kind == "closed_loop":
+            return run_offline(experiment, board=rig_board("closed_loop"), path=path,
+                               live=live)
+        raise SourceError(self._missing(experiment, looked))
+
+    def _missing(self, experiment: ex.Experiment, looked: list[str]) -> str:
+        what = f"no recording of the {experiment.kind} experiment ({experiment.description})"
+        seen = "; ".join(looked) if looked else "no .csv recordings"
+        if self.shipped:
+            return (f"{what} among the shipped recordings in data/: looked at {seen}. The "
+                    f"shipped ones are the experiments' defaults (call it without settings), "
+                    f"or use a rig: SOURCE = 'virtual'.")
+        out = self.folder / f"{experiment.kind}.csv"
+        return (f"{what} in {self.folder}: looked at {seen}. Record it on the rig with:  "
+                f"{experiment.command(str(out))}")
+
+    @staticmethod
+    def _deliver(data: Dataset, path, live) -> Dataset:
+        if path is not None:
+            data.save(path)
+        if live is not None:
+            for row in zip(data.t, data.u, data.y, data.r, strict=True):
+                live(*row)
+            if hasattr(live, "finish"):
+                live.finish()
+        return data
+
+    def __repr__(self) -> str:
+        return "RecordedSource(shipped data/)" if self.shipped else \
+            f"RecordedSource({str(self.folder)!r})"
+
+
+def response_of(data: Dataset, *, label: str = "") -> Response:
+    """A closed-loop recording as a :class:`~labkit.sim.Response`, from its reference step.
+
+    The recording is cut at its first reference step (``rig["experiment"]["reference"]``;
+    t = 0 if there is none) and its time starts there, so that its metrics and plots line
+    up with a simulated :func:`labkit.closed_loop` of the same step.
+
+    Parameters
+    ----------
+    data : Dataset
+        A recording with a reference ``r`` (a closed loop or a relay test).
+    label : str
+        Legend and table name.
+
+    Returns
+    -------
+    Response
+        t (s from the step), r, y (rad/s) and u (V) of the recording.
+
+    Raises
+    ------
+    SourceError
+        If the recording has no reference column.
+    """
+    if data.r is None:
+        raise SourceError(f"{data.name}: a recording without a reference r is not a closed "
+                          "loop")
+    steps = ((data.rig or {}).get("experiment") or {}).get("reference") or [[0.0, 0.0]]
+    start = float(steps[0][0]) if isinstance(steps, list) else 0.0
+    keep = data.t >= start - 1e-9
+    return Response(data.t[keep] - start, data.r[keep], data.y[keep], data.u[keep],
+                    label=label or data.name, y_label=f"speed ω ({data.units.get('y', '')})",
+                    u_label=f"voltage u ({data.units.get('u', '')})")
+
+
+_DEVICE = re.compile(r"^(/dev/|COM\d+$|\\\\\.\\)")
+
+
+def source(spec: str | os.PathLike | None = None, **options) -> Source:
+    """Open the source of measurements that ``spec`` names — unless ``LABKIT_SOURCE`` is set,
+    which wins (so that a lab PC or CI switches every notebook at once).
+
+    Parameters
+    ----------
+    spec : str or path, optional
+        ``"recorded"`` (the default), ``"virtual"``, ``"firmware"``, ``"avr-sim"``,
+        ``"auto"``, a serial device (``"/dev/ttyACM0"``, ``"COM3"``) or a folder of
+        recordings.
+    **options
+        For a rig: passed to :func:`labkit.rig.connect` (e.g. ``speed=5`` for the virtual
+        one).
+
+    Returns
+    -------
+    Source
+        A :class:`RecordedSource` or a :class:`RigSource`.
+
+    Raises
+    ------
+    SourceError
+        If ``spec`` (or ``LABKIT_SOURCE``) names none of these; the message says which
+        setting it came from.
+    RigError
+        If a rig cannot be opened.
+    """
+    env = os.environ.get(ENVIRONMENT, "").strip()
+    chosen = env or (os.fspath(spec) if spec is not None else "recorded")
+    origin = f"{ENVIRONMENT}={env!r} (from the environment)" if env else f"SOURCE = {chosen!r}"
+    if chosen in RIG_PORTS or _DEVICE.match(chosen):
+        return RigSource(chosen, **options)
+    if options:
+        raise SourceError(f"options {sorted(options)} only apply to a rig, not to {origin}")
+    if chosen == "recorded":
+        return RecordedSource()
+    folder = Path(chosen).expanduser()
+    if folder.is_dir():
+        return RecordedSource(folder)
+    raise SourceError(
+        f"{origin} is not a source of measurements: give 'recorded' (the shipped "
+        f"recordings), a rig ({', '.join(repr(p) for p in RIG_PORTS)} or a port such as "
+        f"'/dev/ttyACM0'), or a folder of recordings that exists (no folder {folder})")

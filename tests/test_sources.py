@@ -1,0 +1,223 @@
+"""labkit.source: one setting for where measurements come from (issue: one source switch)."""
+
+from __future__ import annotations
+
+import inspect
+import shlex
+
+import numpy as np
+import pytest
+
+import labkit
+from labkit import PID
+from labkit.cli import main
+from labkit.data import load
+from labkit.dataset import read_header
+from labkit.recipes import RIG_RECORDINGS
+from labkit.rig import RigError
+from labkit.rig import experiments as ex
+from labkit.rig.offline import run_offline
+from labkit.sources import ENVIRONMENT, RecordedSource, RigSource, SourceError, response_of, source
+
+PID_1MS = PID(0.05, 1.5, Ts=1e-3, u_min=0.0, u_max=12.0)
+HEADER_KEYS = {"name", "description", "sample_time", "units", "source", "how", "rig"}
+RIG_KEYS = {"port", "baud", "protocol", "tick_hz", "decimation", "experiment", "plan"}
+
+
+@pytest.fixture(autouse=True)
+def _no_environment(monkeypatch):
+    monkeypatch.delenv(ENVIRONMENT, raising=False)
+
+
+def _same_shape(a, b):
+    """Two recordings of one experiment: same columns, units, header keys and settings."""
+    assert (a.r is None) == (b.r is None) and len(a) == len(b)
+    assert a.units == b.units and a.sample_time == pytest.approx(b.sample_time)
+    assert RIG_KEYS <= set(a.rig) and RIG_KEYS <= set(b.rig)
+    assert a.rig["experiment"] == b.rig["experiment"]
+
+
+# --------------------------------------------------------------------------- choosing a source
+def test_the_spec_picks_the_source_and_the_environment_overrides_it(monkeypatch, tmp_path):
+    assert isinstance(source(), RecordedSource) and source().kind == "recorded"
+    assert isinstance(labkit.source("recorded"), RecordedSource)
+    folder = source(tmp_path)
+    assert folder.kind == "folder" and not folder.runs_experiments
+    monkeypatch.setenv(ENVIRONMENT, str(tmp_path))
+    assert source("recorded").kind == "folder"  # LABKIT_SOURCE wins over SOURCE
+    monkeypatch.setenv(ENVIRONMENT, "virtual")
+    with source("recorded", speed=5) as lab:
+        assert isinstance(lab, RigSource) and lab.rig.info.name == "labkit-virtual"
+    assert lab.rig._closing.is_set()  # leaving the block closed the rig
+
+
+def test_a_bad_spec_says_what_it_is_and_where_it_came_from(monkeypatch, tmp_path):
+    with pytest.raises(SourceError, match=r"SOURCE = 'recrded' is not a source.*'recorded'"):
+        source("recrded")
+    monkeypatch.setenv(ENVIRONMENT, str(tmp_path / "missing"))
+    with pytest.raises(SourceError, match=r"LABKIT_SOURCE=.*missing.* \(from the environment\)"
+                                          r".*no folder"):
+        source("recorded")
+    monkeypatch.delenv(ENVIRONMENT)
+    with pytest.raises(SourceError, match=r"options \['speed'\] only apply to a rig"):
+        source("recorded", speed=5)
+    with pytest.raises(RigError, match="cannot open the rig port /dev/labkit-no-such-port"):
+        source("/dev/labkit-no-such-port")
+
+
+def test_the_experiment_methods_have_the_builders_settings():
+    lab = source()
+    for name in ("step", "prbs", "relay", "closed_loop"):
+        method = getattr(lab, name)
+        builder = getattr(ex, name)
+        params = inspect.signature(method).parameters
+        assert list(params)[:-2] == list(inspect.signature(builder).parameters)
+        assert list(params)[-2:] == ["path", "live"]
+        assert "Returns\n-------\nDataset" in method.__doc__
+
+
+# ----------------------------------------------------------------------- the shipped recordings
+def test_the_shipped_recordings_are_the_default_experiments_on_the_virtual_board():
+    """Each shipped file is what run_offline gives for the experiment's defaults, to the bit."""
+    lab = source()
+    for kind, name in RIG_RECORDINGS.items():
+        shipped = getattr(lab, kind)()
+        assert shipped.name == name
+        assert shipped.rig["experiment"] == getattr(ex, kind)().settings
+        assert shipped.rig["port"] == "offline" and np.all(np.isfinite(shipped.y))
+    step = lab.step()
+    assert np.all(step.u[step.t < 0.1 - 1e-9] == 0) and np.all(step.u[step.t >= 0.1] == 6.0)
+    prbs = lab.prbs()
+    np.testing.assert_array_equal(np.unique(prbs.u), [0, 2, 4, 6, 8, 10, 12])
+    assert prbs.duration == pytest.approx(20.0)
+
+
+def test_recorded_has_only_what_was_recorded_and_says_how_to_get_the_rest():
+    lab = source()
+    with pytest.raises(SourceError, match=r"no recording of the step experiment \(open-loop "
+                                          r"step of 5 V.*data/.*pmdc_step.csv \(amplitude: "
+                                          r"recorded 6, asked 5\).*SOURCE = 'virtual'"):
+        lab.step(5.0)
+    with pytest.raises(SourceError, match=r"prbs.*levels: recorded 7, asked 2"):
+        lab.prbs(levels=2)
+
+
+def test_a_closed_loop_on_recorded_runs_on_the_virtual_board_offline_and_says_so():
+    lab = source()
+    data = lab.closed_loop(PID_1MS, 200.0, 0.3)
+    again = lab.closed_loop(PID_1MS, 200.0, 0.3)
+    np.testing.assert_array_equal(data.y, again.y)  # deterministic: the board's clock only
+    assert "run offline" in data.source and data.rig["port"] == "offline"
+    assert data.rig["experiment"]["pid"]["kp"] == 0.05
+    run = response_of(data, label="PI")
+    assert run.t[0] == 0 and np.all(run.r == np.float32(200.0))
+    assert run.metrics().overshoot < 20 and abs(run.y[-50:].mean() - 200) < 5
+
+
+def test_a_broken_shipped_recording_is_named(tmp_path, monkeypatch):
+    (tmp_path / "pmdc_step.csv").write_text("t,u,y\n0,0,0\n")
+    lab = RecordedSource()
+    monkeypatch.setattr(lab, "folder", tmp_path)
+    with pytest.raises(SourceError, match=r"cannot use .*pmdc_step.csv for the step experiment"
+                                          r".*labkit-dataset"):
+        lab.step()
+
+
+# ----------------------------------------------------------------------------------- a folder
+def test_a_folder_made_by_labkit_rig_record_gives_the_same_recordings(tmp_path, capsys):
+    """`labkit rig record` with the command an error message gives makes the file the folder
+    source then finds; every source gives the same columns and header."""
+    lab = source(tmp_path)
+    experiments = [ex.step(duration=0.3), ex.prbs(duration=0.5, hold=0.05),
+                   ex.relay(duration=0.3), ex.closed_loop(PID_1MS, 200.0, 0.2, pre=0.05)]
+    for experiment in experiments:
+        with pytest.raises(SourceError, match=r"labkit rig record") as missing:
+            lab.run(experiment)
+        command = str(missing.value).split("Record it on the rig with:")[1].strip()
+        assert main(shlex.split(command)[1:] + ["--port", "virtual"]) == 0
+    capsys.readouterr()
+    for experiment in experiments:
+        mine = lab.run(experiment)
+        offline = run_offline(experiment, path=tmp_path / "offline" / "o.csv")
+        _same_shape(mine, offline)
+        assert mine.source.startswith("labkit rig 'labkit-virtual' on /dev/")
+        assert set(read_header(tmp_path / f"{experiment.kind}.csv")) == \
+            set(read_header(tmp_path / "offline" / "o.csv")) >= HEADER_KEYS
+    with pytest.raises(SourceError, match=r"step.csv \(duration: recorded 0\.3, asked 1\).*"
+                                          r"labkit rig record step --amplitude 6 --duration 1"):
+        lab.step()
+
+
+def test_a_folder_skips_foreign_files_and_names_them(tmp_path):
+    (tmp_path / "notes.csv").write_text("not, a, dataset\n")
+    load("pmdc_step").save(tmp_path / "my_step.csv")  # a labkit dataset, the step's settings
+    lab = source(tmp_path)
+    assert lab.step().rig["experiment"] == ex.step().settings  # found under another name
+    with pytest.raises(SourceError, match=r"my_step.csv \(a step experiment\); notes.csv "
+                                          r"\(not a labkit dataset\)"):
+        lab.relay()
+    with pytest.raises(SourceError, match=r"closed_loop.*labkit rig record closed-loop --kp "
+                                          r"0.05 --ki 1.5"):
+        lab.closed_loop(PID_1MS, 200.0, 0.2)
+
+
+def test_recorded_rows_reach_a_live_plot_and_a_copy(tmp_path):
+    seen = []
+
+    class Live:
+        finished = False
+
+        def __call__(self, *row):
+            seen.append(row)
+
+        def finish(self):
+            Live.finished = True
+
+    data = source().step(path=tmp_path / "copy.csv", live=Live())
+    assert len(seen) == len(data) and Live.finished
+    np.testing.assert_array_equal(load(tmp_path / "copy.csv").y, data.y)
+
+
+# ---------------------------------------------------------------------------- the experiments
+@pytest.mark.parametrize("bad, message", [
+    (lambda: ex.step(float("nan")), "amplitude"),
+    (lambda: ex.prbs(levels=1), "levels must be a whole number in 2 … 16"),
+    (lambda: ex.prbs(levels=2.5), "levels must be a whole number"),
+    (lambda: ex.prbs(hold=1e-5).plan(1000), "hold must be 1 … 65535 board ticks"),
+    (lambda: ex.closed_loop("pid", 200.0, 1.0), "pid must be a labkit.PID"),
+    (lambda: ex.closed_loop(PID_1MS, [(0.0, "fast")], 1.0), "reference must be a number"),
+    (lambda: ex.closed_loop(PID(1, 1, Ts=0.01), 200.0, 1.0).plan(1000),
+     "runs the PID at 1000 Hz, but pid.Ts = 0.01"),
+    (lambda: ex.relay(amplitude=0.0), "amplitude"),
+    (lambda: ex.step(decimation=0), "decimation must be a whole number"),
+])
+def test_bad_settings_are_named(bad, message):
+    with pytest.raises(ValueError, match=message):
+        bad()
+
+
+def test_an_experiment_knows_its_differences_and_its_command():
+    six, five = ex.step(6.0), ex.step(5.0)
+    assert six.differences(six.settings) == []
+    assert six.differences(five.settings) == ["amplitude: recorded 5, asked 6"]
+    assert six.differences({**six.settings, "pre": 0.1 + 1e-12}) == []  # JSON round-off
+    cmd = ex.closed_loop(PID_1MS, [(0.0, 0.0), (0.1, 200.0)], 0.5).command("x.csv")
+    assert "--steps 0:0,0.1:200" in cmd and cmd.endswith("--out x.csv")
+
+
+def test_the_multi_level_plan_is_the_firmware_tests_sequence():
+    """The host's levels for the seed firmware/test/test_core.cpp uses (5 levels, -6.5 … 5.5 V:
+    indices 4, 2, 1, 0, 4), and a plan refuses a level count the board cannot draw."""
+    from labkit.rig import protocol as p
+    from labkit.rig.plan import Plan
+
+    plan = Plan(p.MODE_OPEN_LOOP, 50, prbs_hold=10, prbs_seed=0x2545F491, prbs_level=6.0,
+                prbs_offset=-0.5, prbs_steps=5)
+    np.testing.assert_array_equal(plan.targets()[::10], [5.5, -0.5, -3.5, -6.5, 5.5])
+    assert plan.frames()[0].levels == 5 and "5 levels" in plan.describe(1000)
+    binary = Plan(p.MODE_OPEN_LOOP, 50, prbs_hold=10, prbs_seed=0x2545F491, prbs_level=6.0,
+                  prbs_offset=-0.5)
+    assert binary.frames()[0].levels == 0  # a 1.2 board's binary plan, unchanged
+    np.testing.assert_array_equal(binary.targets()[::10], [5.5, 5.5, -6.5, -6.5, 5.5])
+    with pytest.raises(ValueError, match="2 … 16 levels, got prbs_steps = 17"):
+        Plan(p.MODE_OPEN_LOOP, 50, prbs_hold=10, prbs_seed=1, prbs_steps=17)
