@@ -31,8 +31,10 @@ ROOT_FLAG := $(if $(filter 0,$(shell id -u)),--allow-root)
 lab: $(STAMP)  ## open JupyterLab on the notebooks (recorded data by default)
 	MPLBACKEND=module://matplotlib_inline.backend_inline $(BIN)/jupyter lab $(ROOT_FLAG) notebooks/
 
+# nbval checks the stored outputs, which are those of SOURCE = "recorded": a LABKIT_SOURCE set
+# for the lab (a rig, a folder) is cleared here; make test-sources runs the other sources.
 test: $(STAMP)  ## every test: unit tests, then nbval over every notebook
-	$(BIN)/python -m pytest tests notebooks exercises solutions $(NBVAL) -m "not load and not sources"
+	LABKIT_SOURCE= $(BIN)/python -m pytest tests notebooks exercises solutions $(NBVAL) -m "not load and not sources"
 
 # The rig, notebook 09 and grading on a loaded machine: 2 busy processes per core the whole
 # time (conftest.py --busy), and the tests marked `load` (notebook 09's step ten times, two
@@ -40,7 +42,7 @@ test: $(STAMP)  ## every test: unit tests, then nbval over every notebook
 LOADED := tests/test_rig.py tests/test_rig_safety.py tests/test_firmware_in_the_loop.py \
           tests/test_grading.py tests/test_grading_hostile.py notebooks/09_lab_session.ipynb
 test-load: $(STAMP)  ## the rig, notebook 09 and grading tests with every core busy
-	$(BIN)/python -m pytest --busy 2 $(LOADED) $(NBVAL)
+	LABKIT_SOURCE= $(BIN)/python -m pytest --busy 2 $(LOADED) $(NBVAL)
 
 # Every notebook once more with LABKIT_SOURCE=virtual (its experiments on the virtual rig, in
 # real time), and notebook 02 on a folder recorded by `labkit rig record`: every cell runs and
@@ -52,7 +54,7 @@ unit: $(STAMP)
 	$(BIN)/python -m pytest tests -m "not load and not sources"
 
 notebooks: $(STAMP)
-	$(BIN)/python -m pytest notebooks exercises solutions $(NBVAL)
+	LABKIT_SOURCE= $(BIN)/python -m pytest notebooks exercises solutions $(NBVAL)
 
 bench: $(STAMP)  ## speed against python-control, scipy and peers, as ratios
 	$(BIN)/python -m pip install --quiet --no-deps -r benchmarks/peers.txt

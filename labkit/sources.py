@@ -253,7 +253,7 @@ class RecordedSource(Source):
                 continue
             differences = experiment.differences(recorded)
             if not differences:
-                return self._deliver(load(candidate), path, live)
+                return self._deliver(self._whole(candidate, head, experiment), path, live)
             if recorded.get("experiment") == experiment.kind:
                 looked.append(f"{candidate.name} ({'; '.join(differences)})")
             else:
@@ -262,6 +262,22 @@ class RecordedSource(Source):
             return run_offline(experiment, board=rig_board("closed_loop"), path=path,
                                live=live)
         raise SourceError(self._missing(experiment, looked))
+
+    def _whole(self, path: Path, head: dict, experiment: ex.Experiment) -> Dataset:
+        """The recording at ``path``, unless it was cut short (a rig unplugged mid-run)."""
+        try:
+            data = load(path)
+            rows = experiment.plan(int(head["rig"]["tick_hz"])).rows
+        except (DatasetError, KeyError, TypeError, ValueError) as exc:
+            raise SourceError(f"cannot use {path} for the {experiment.kind} experiment: "
+                              f"{exc}") from None
+        if len(data) < rows:
+            raise SourceError(
+                f"{path} holds {len(data)} of the {rows} samples of its {experiment.kind} "
+                f"experiment: the recording was cut short (the rig stopped or was unplugged "
+                f"at t = {data.t[-1]:.4g} s). Record it again:  "
+                f"{experiment.command(str(path))}")
+        return data
 
     def _missing(self, experiment: ex.Experiment, looked: list[str]) -> str:
         what = f"no recording of the {experiment.kind} experiment ({experiment.description})"

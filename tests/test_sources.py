@@ -221,3 +221,22 @@ def test_the_multi_level_plan_is_the_firmware_tests_sequence():
     np.testing.assert_array_equal(binary.targets()[::10], [5.5, 5.5, -6.5, -6.5, 5.5])
     with pytest.raises(ValueError, match="2 … 16 levels, got prbs_steps = 17"):
         Plan(p.MODE_OPEN_LOOP, 50, prbs_hold=10, prbs_seed=1, prbs_steps=17)
+
+
+def test_a_recording_cut_short_is_refused_with_how_to_redo_it(tmp_path):
+    """A student's rig was unplugged mid-run: the file has the right settings, half the rows."""
+    whole = run_offline(ex.step(duration=0.4))
+    whole.window(0.0, 0.2).save(tmp_path / "step.csv")
+    with pytest.raises(SourceError, match=r"step.csv holds 200 of the 401 samples .*cut short"
+                                          r".*labkit rig record step --amplitude 6 "
+                                          r"--duration 0.4"):
+        source(tmp_path).step(duration=0.4)
+
+
+def test_labkit_rig_record_closed_loop_says_what_is_missing(tmp_path, capsys):
+    out = ["--out", str(tmp_path / "c.csv")]
+    assert main(["rig", "record", "closed-loop", *out]) == 1
+    assert "closed-loop needs the gains: --kp" in capsys.readouterr().err
+    assert main(["rig", "record", "closed-loop", "--kp", "0.05", "--steps", "0:0,fast", *out]) == 1
+    assert "--steps must be t:value pairs" in capsys.readouterr().err
+    assert not (tmp_path / "c.csv").exists()

@@ -330,10 +330,10 @@ def test_relay_hysteresis_and_a_nonlinear_motor_run():
 def test_a_relay_record_of_a_short_noisy_cycle_says_so_not_record_longer():
     """On the rig's 14-tick cycle the periods differ by a tick and the amplitude by ADC steps
     long after the transient: the message says that, and does not ask for a longer record."""
-    from labkit.sources import source
+    from labkit.sources import RecordedSource
     from labkit.tuning import relay_from_data
 
-    data = source("recorded").relay()
+    data = RecordedSource().relay()
     message = relay_from_data(data).message
     assert "record longer" not in message
     if "differ" in message:

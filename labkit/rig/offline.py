@@ -6,10 +6,11 @@ code as :class:`~labkit.rig.virtual.VirtualRig` (its ``_Board``: the rules of
 the frames a host would send, runs its ticks back to back and records the samples it sends
 with the host's own :class:`~labkit.rig.recording.Recording`. The result is the dataset a
 host would record from that board over the link — the same columns, header and checks —
-but it takes as long as the arithmetic (about 20 µs a tick), and it is the same to the bit
-on every run and every machine, because nothing in it depends on the wall clock. That is
-how ``data/generate.py`` makes the shipped recordings, and how the recorded source
-(:mod:`labkit.source`) runs a closed loop with gains nobody recorded.
+but it takes only as long as the arithmetic (20 s of 1 kHz in about 2 s on a quiet 2-core
+machine), and it is the same to the bit on every run and every machine, because nothing in
+it depends on the wall clock. That is how ``data/generate.py`` makes the shipped
+recordings, and how the recorded source (:mod:`labkit.sources`) runs a closed loop with
+gains nobody recorded.
 """
 
 from __future__ import annotations
