@@ -5,8 +5,9 @@ controller :class:`~labkit.controllers.IMC` and the loop :func:`~labkit.sim.simu
 (whose docstring states the law, its units and its conventions).
 """
 
-from .controllers import IMC
+from .controllers.imc import IMC, SLOW_CORNER, SPEED_CROSSOVER, speed_pi
 from .models import LinearSlide
 from .sim.slide import SlideResponse, simulate_slide
 
-__all__ = ["LinearSlide", "IMC", "SlideResponse", "simulate_slide"]
+__all__ = ["LinearSlide", "IMC", "SlideResponse", "simulate_slide", "speed_pi", "SPEED_CROSSOVER",
+           "SLOW_CORNER"]

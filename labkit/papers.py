@@ -18,6 +18,7 @@ import numpy as np
 import pandas as pd
 
 from .controllers import IMC, PID, Cascade, default_template
+from .controllers.imc import SPEED_CROSSOVER, speed_pi
 from .identify import arx
 from .metrics import StepMetrics, step_metrics
 from .models import DCMotor, LeadScrewServo, LinearSlide
@@ -35,7 +36,8 @@ from .tuning import (
     ultimate_gain,
 )
 
-__all__ = ["LAB_TUNING_T", "LAB_TUNING_BOUNDS", "LAB_SPEED", "tune_on_lab",
+__all__ = ["TABLE1_002", "EQ8_002", "EQ9_002", "NONLINEAR_FASTER_PERCENT", "table1_linear_row",
+           "eq9_as_printed", "LAB_TUNING_T", "LAB_TUNING_BOUNDS", "LAB_SPEED", "tune_on_lab",
            "TABLE_IV_SEDC", "table_iv_sedc", "comparison", "EQ6", "EQ8", "eq6_vs_eq8",
            "TABLE2_LEADSCREW", "leadscrew_table2",
            "TABLE_IV_GA_BOUNDS", "table_iv_ga_objective", "table_iv_ga",
@@ -49,7 +51,8 @@ __all__ = ["LAB_TUNING_T", "LAB_TUNING_BOUNDS", "LAB_SPEED", "tune_on_lab",
            "zn_rule_runs", "reaction_curve_pis", "HS_ITAE", "GA_ITAE", "hs_and_ga",
            "tunings_table", "BETAS",
            "beta_sweep", "beta_table", "SLIDE_RATE", "LOAD_AT", "LOAD_TORQUE", "SMALL_STEP",
-           "slide_controllers", "slide_load_runs", "slide_step_runs", "load_recovery_table",
+           "FAIR_PI", "slide_controllers", "slide_load_runs", "slide_step_runs",
+           "load_recovery_table",
            "CASCADE_HS", "CASCADE_T", "tuned_cascades", "DATADRIVEN_GA", "TABLE_IV_GA"]
 
 TABLE_IV_SEDC = {
@@ -215,8 +218,11 @@ def leadscrew_table2(second, nonlinear, validation) -> pd.DataFrame:
     """The NPID paper's Table 2 beside labkit's: validation MSE of two models, and their ratio.
 
     ``second`` and ``nonlinear`` are fitted labkit models (a second-order model and a NARX
-    model); ``validation`` the data they are scored on (free run). The absolute numbers are
-    in our data's unit, (in/s)²; the paper states none, so compare the ratios.
+    model); ``validation`` the data they are scored on: free run from the same initial
+    conditions (``compare``'s default — the NARX from its first measured samples, the
+    second-order model from its least-squares initial state; the slice starts mid-motion).
+    The absolute numbers are in our data's unit, (in/s)²; the paper states none, so compare
+    the ratios.
 
     Parameters
     ----------
@@ -239,6 +245,76 @@ def leadscrew_table2(second, nonlinear, validation) -> pd.DataFrame:
     ratio = [d["second-order model"] / d["nonlinear ARX model"] for d in (TABLE2_LEADSCREW, ours)]
     table.loc["ratio second/NARX"] = ratio
     return table
+
+
+# --- first-principles vs data-driven paper (002): Table 1 -------------------------------------
+
+TABLE1_002 = {
+    # 'First principles vs data driven models of a PMDC motor', Table 1: PID gains tuned with
+    # MATLAB's tuner on each model, and the rise and settling times (s) of each loop.
+    "Simscape model": {"kp": 1.664, "ki": 1.287, "kd": -0.26, "rise_time": 1.84,
+                       "settling_time": 6.65},
+    "linear model": {"kp": 0.00035999, "ki": 0.071998, "kd": 0.0, "rise_time": 2.13,
+                     "settling_time": 3.82},
+    "non-linear model": {"kp": 0.04148351828, "ki": 0.12313, "kd": 0.0, "rise_time": 1.51,
+                         "settling_time": 2.7},
+}
+"""Paper 002's Table 1 (its three models, their PIDs, rise and settling times in s)."""
+
+EQ8_002 = ([4.953], [1.0, -0.5655, -0.07807])
+"""Paper 002's eq. 8, the identified linear model: 4.953 / (1 − 0.5655 z⁻¹ − 0.07807 z⁻²)."""
+
+EQ9_002 = ([0.04978706836, 0.3967, -0.1197], [1.0, -0.9134, -0.9859])
+"""Paper 002's eq. 9, the linear block of its Hammerstein–Wiener model, as printed."""
+
+NONLINEAR_FASTER_PERCENT = 30.0
+"""Paper 002: "settling time and raise time of non-linear data driven model is 30 % faster"."""
+
+
+def table1_linear_row(sample_times=(1e-3, 5e-3, 1e-2)) -> pd.DataFrame:
+    """Table 1's linear row: eq. 8 under the paper's PI, simulated at each sample time.
+
+    The paper states neither eq. 8's sample time nor how its PI was discretised; here eq. 8
+    is taken at each ``Ts`` with the PI by Tustin (python-control), a unit step, 20 s.
+
+    Parameters
+    ----------
+    sample_times : sequence of float
+        Sample times (s) to try.
+
+    Returns
+    -------
+    pandas.DataFrame
+        :func:`comparison` of rise and settling time, one row per sample time.
+    """
+    gains = TABLE1_002["linear model"]
+    paper, ours = {}, {}
+    for ts in sample_times:
+        num, den = EQ8_002
+        plant = ct.tf(num + [0.0] * (len(den) - len(num)), den, dt=ts)
+        pi = ct.sample_system(PID(gains["kp"], gains["ki"]).tf(), ts, "tustin")
+        t = np.arange(0.0, 20.0, ts)
+        _, y = ct.step_response(ct.feedback(pi * plant, 1), t)
+        row = f"eq. 8 + PI, Ts = {1e3 * ts:g} ms"
+        paper[row] = {k: gains[k] for k in ("rise_time", "settling_time")}
+        ours[row] = _step_values(step_metrics(t, np.ravel(y), r=1.0))
+    return comparison(paper, ours, {"rise_time": "rise time (s)",
+                                    "settling_time": "settling time (s)"})
+
+
+def eq9_as_printed() -> dict[str, object]:
+    """What paper 002's eq. 9 (its Hammerstein–Wiener model's linear block) is as printed.
+
+    Returns
+    -------
+    dict
+        ``poles`` (roots in z), ``unstable`` (any |pole| >= 1) and ``dc_gain`` (its value at
+        z = 1).
+    """
+    num, den = EQ9_002
+    poles = np.roots(den)
+    return {"poles": poles, "unstable": bool(np.any(np.abs(poles) >= 1)),
+            "dc_gain": float(np.sum(num) / np.sum(den))}
 
 
 # --- GA-tuning paper (separately excited motor): Table IV, GA (IAE) row -------------------------
@@ -883,8 +959,12 @@ SMALL_STEP = 1e-4
 """The prerolling step of notebook 08: 0.1 mrad of roller angle (1 µm of table travel)."""
 
 
+FAIR_PI = "PI, conventional integral"
+"""The fair baseline of notebook 08: the speed PI with its integral corner at ω_c/5."""
+
+
 def slide_controllers(slide: LinearSlide) -> dict[str, IMC]:
-    """PID alone and PID + IMC for ``slide`` (its J and Km known to the model).
+    """The paper's pair and the fair baseline for ``slide`` (its J and Km known to the model).
 
     Parameters
     ----------
@@ -895,10 +975,16 @@ def slide_controllers(slide: LinearSlide) -> dict[str, IMC]:
     Returns
     -------
     dict of str to IMC
-        ``"PID alone"`` (IMC disabled) and ``"PID + IMC"``, otherwise the IMC defaults.
+        ``"PID alone"`` and ``"PID + IMC"``: the paper's kind of speed PI, with its slow
+        integral (corner 5 rad/s), without and with the compensation; :data:`FAIR_PI` and
+        ``FAIR_PI + " + IMC"``: the same with a conventional integral (corner ω_c/5,
+        :func:`labkit.imc.speed_pi`).
     """
+    fair = speed_pi(slide.J, slide.Km, IMC.Ts, corner=SPEED_CROSSOVER / 5)
     return {"PID alone": IMC(J=slide.J, Km=slide.Km, enabled=False),
-            "PID + IMC": IMC(J=slide.J, Km=slide.Km, enabled=True)}
+            "PID + IMC": IMC(J=slide.J, Km=slide.Km, enabled=True),
+            FAIR_PI: IMC(J=slide.J, Km=slide.Km, pid=fair, enabled=False),
+            f"{FAIR_PI} + IMC": IMC(J=slide.J, Km=slide.Km, pid=fair, enabled=True)}
 
 
 def slide_load_runs(slide: LinearSlide | None = None) -> dict[str, SlideResponse]:

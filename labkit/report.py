@@ -488,7 +488,8 @@ def _npid_responses(out: Path) -> list[Path]:
 
 @_per_build
 def _slide_runs():
-    """The slide under PID alone and PID + IMC: the load step (2 s) and the small step (1.5 s)."""
+    """The slide under the paper's pair and the fair baseline (each with and without the
+    compensation): the load step (2 s) and the small step (1.5 s)."""
     return slide_load_runs(), slide_step_runs()
 
 
@@ -504,7 +505,8 @@ def _imc_friction(out: Path) -> list[Path]:
                       "step: overshoot (%)": m.overshoot}
     return save_table(pd.DataFrame(rows).T.rename_axis("controller"), out, "imc_friction",
                       "Linear slide: load-step recovery and prerolling small-step settling, "
-                      "PID vs IMC")
+                      "the paper's slow PID and a conventional PI, each without and with IMC "
+                      "(a disturbance observer)")
 
 
 def _imc_prerolling(out: Path) -> list[Path]:
@@ -536,14 +538,16 @@ def _imc_figure(out: Path) -> list[Path]:
     axes[1, 1].set(xlabel="time t (s)", ylabel="current i (A)")
     for ax in axes.flat:
         ax.legend(loc="best", fontsize=9)
-    fig.suptitle("Internal Model Control against friction the model does not know")
+    fig.suptitle("The slide paper's IMC (a disturbance observer) against friction the model "
+                 "does not know")
     return save_figure(fig, out, "imc_friction")
 
 
 _DATASET_NOTEBOOK = {"datadriven_pmdc_id": "02_first_principles_vs_data.ipynb",
                      "pmdc_prbs": "02_first_principles_vs_data.ipynb",
                      "leadscrew_random": "03_nonlinear_arx.ipynb",
-                     "pmdc_step": "04_ziegler_nichols.ipynb"}
+                     "pmdc_step": "04_ziegler_nichols.ipynb",
+                     "pmdc_relay": "04_ziegler_nichols.ipynb"}
 
 
 def _dataset_item(name: str) -> Item:
@@ -619,7 +623,8 @@ def _tuning_items() -> list[Item]:
              "table position and drive command: the 7-inch move (left) and the reference "
              "sequence (right), harmony-search-tuned PID vs NPID", _npid_responses),
         Item("imc_friction", _NB08,
-             "linear slide, PID alone vs PID + IMC: a 0.05 N·m load step at 0.5 s (peak "
+             "linear slide, the paper's slow PID and a conventional PI (integral corner at "
+             "ω_c/5), each alone and with IMC: a 0.05 N·m load step at 0.5 s (peak "
              "error, recovery to ±20 µrad, torque estimate) and a 100 µrad step inside the "
              "prerolling regime (rise, settling to 5 %, overshoot)", _imc_friction),
         Item("imc_prerolling_paper", _NB08,
@@ -627,7 +632,8 @@ def _tuning_items() -> list[Item]:
              "IMC almost at once (no number): paper, labkit, difference", _imc_prerolling),
         Item("imc_friction_figure", _NB08,
              "load-step error and torque estimate (left); prerolling small step, position and "
-             "current (right): PID alone vs PID + IMC", _imc_figure),
+             "current (right): the slow and the conventional PI, each alone and with IMC",
+             _imc_figure),
     ]
 
 

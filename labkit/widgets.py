@@ -250,7 +250,8 @@ class MotorDashboard(Dashboard):
     mode : {"open loop", "P", "PI"}
         Initial controller.
     kp, ki : float
-        Initial gains (V per rad/s, and per second).
+        Initial gains: kp in V/(rad/s) (V·s/rad), ki in V/rad (the parallel form, as for
+        :class:`~labkit.controllers.PID`).
     t_end : float, optional
         Simulated time (s); by default long enough for the nominal closed loop.
     n : int

@@ -284,3 +284,16 @@ def test_per_tick_limits_replace_the_controllers_own():
 def test_a_continuous_controller_needs_a_sample_time_for_its_law():
     with pytest.raises(ValueError, match="Ts"):
         PID(1.0).law()
+
+
+def test_gain_units_are_those_of_the_parallel_form():
+    """With kp in V/(rad/s), ki is V/rad and kd V·s²/rad — not "per second" and "seconds"
+    (those are the ideal form's Ti and Td)."""
+    from labkit.tuning.ziegler_nichols import PIDGains
+    from labkit.widgets import MotorDashboard
+
+    assert "V/rad" in PID.__doc__ and "V·s²/rad" in PID.__doc__
+    assert "(per second)" not in PID.__doc__ and "(seconds)" not in PID.__doc__
+    assert "V/rad" in MotorDashboard.__doc__ and "per second" not in MotorDashboard.__doc__
+    shown = str(PIDGains(0.5, 10.0, 0.01))
+    assert "1/s" not in shown and " s" not in shown.replace("parallel form", "")

@@ -456,3 +456,30 @@ def test_package_exports():
                  "residual_test", "narx", "NARXModel"):
         assert hasattr(identify, name), name
     assert identify.arx is arx and identify.tfest is tfest
+
+
+def test_compare_starts_every_model_from_the_state_the_data_shows():
+    """A slice that starts mid-motion: a continuous model from rest is charged for a transient
+    the data never had; from its estimated state (compare's default) it is not, and a
+    discrete model always starts from its measured lags."""
+    from labkit.data import load
+    from labkit.identify import fit_fopdt, fit_second_order_gn
+
+    screw = load("leadscrew_random")
+    est, val = screw.split(0.7)
+    assert abs(val.y[0]) > 1.0  # the table is moving when the slice begins
+    second = fit_second_order_gn(est)
+    rest, estimated = second.compare(val, initial="zero"), second.compare(val)
+    assert estimated["mse"] < 0.8 * rest["mse"]
+    np.testing.assert_array_equal(second.free_run(val, initial="zero"), second.simulate(val))
+    linear = arx(est, 2, 2, 1)
+    np.testing.assert_array_equal(linear.free_run(val), linear.simulate(val))
+    assert linear.compare(val, initial="zero") == linear.compare(val)
+    with pytest.raises(ValueError, match="initial must be 'estimate' or 'zero'"):
+        linear.compare(val, initial="rest")
+    step = load("pmdc_step")
+    fopdt = fit_fopdt(step)
+    late = step.window(0.2, 1.0)  # starts at speed
+    assert fopdt.compare(late)["mse"] < fopdt.compare(late, initial="zero")["mse"]
+    with pytest.raises(ValueError, match="initial must be 'zero' or 'estimate'"):
+        fopdt.simulate(late, initial="rest")

@@ -194,3 +194,24 @@ def test_the_default_speed_pid_follows_the_model_and_the_sample_time():
     assert IMC().replace(Ts=1e-3).pid.Ts == 1e-3
     own = IMC(pid=PID(1.0, 2.0, Ts=1 / 330))
     assert own.replace(J=0.02).pid == own.pid   # a PID the user chose is kept
+
+
+def test_a_conventional_pi_is_the_fair_baseline_and_the_compensation_still_helps_it():
+    """The paper's PID has a slow integral (corner 5 rad/s against a 188 rad/s crossover); a PI
+    with its corner at ω_c/5 recovers from the load faster than the paper's PID + IMC, and the
+    compensation still shortens its load recovery and halves its prerolling settling."""
+    from labkit.imc import SLOW_CORNER, SPEED_CROSSOVER, speed_pi
+    from labkit.papers import FAIR_PI, LOAD_AT, slide_load_runs, slide_step_runs
+
+    slow = speed_pi(0.01, 0.5, 1 / 330)
+    fair = speed_pi(0.01, 0.5, 1 / 330, corner=SPEED_CROSSOVER / 5)
+    assert slow.ki / slow.kp == pytest.approx(SLOW_CORNER)
+    assert fair.ki / fair.kp == pytest.approx(SPEED_CROSSOVER / 5) and fair.kp == slow.kp
+    loads, steps = slide_load_runs(), slide_step_runs()
+    rec = {n: r.recovery_time(after=LOAD_AT) for n, r in loads.items()}
+    settle = {n: r.metrics(settling_band=0.05).settling_time for n, r in steps.items()}
+    assert rec[FAIR_PI] < rec["PID + IMC"] < rec["PID alone"]
+    assert rec[f"{FAIR_PI} + IMC"] < rec[FAIR_PI]
+    assert settle[f"{FAIR_PI} + IMC"] < 0.75 * settle[FAIR_PI] < settle["PID alone"]
+    with pytest.raises(ValueError, match="corner"):
+        speed_pi(0.01, 0.5, 1 / 330, corner=0.0)

@@ -15,24 +15,62 @@ import numpy as np
 from .. import _validate as check
 from .pid import PID
 
-__all__ = ["IMC"]
+__all__ = ["IMC", "speed_pi", "SPEED_CROSSOVER", "SLOW_CORNER"]
+
+SPEED_CROSSOVER = 2 * math.pi * 30.0
+"""Crossover of the default speed loop (rad/s): 30 Hz."""
+SLOW_CORNER = 5.0
+"""The default speed PI's integral corner ki/kp (rad/s): deliberately slow, as in the paper."""
+
+
+def speed_pi(J: float, Km: float, Ts: float, corner: float = SLOW_CORNER) -> PID:
+    """A speed PI for the inertia Km/(J·s): crossover :data:`SPEED_CROSSOVER`, integral
+    corner ``corner``.
+
+    kp = J·ω_c/Km puts the crossover at ω_c; ki = corner·kp. The default corner, 5 rad/s
+    against a 188 rad/s crossover, is the paper's kind of PID, slow to work through a
+    resistant torque; a conventional tuning puts the corner near ω_c/5 (38 rad/s), which
+    recovers from a load several times faster (notebook 08 compares both).
+
+    Parameters
+    ----------
+    J : float
+        Inertia (kg·m²).
+    Km : float
+        Torque constant (N·m/A).
+    Ts : float
+        Sample time (s).
+    corner : float
+        Integral corner ki/kp (rad/s), > 0.
+
+    Returns
+    -------
+    PID
+        kp in A per rad/s, ki in A/rad, sampled at ``Ts``.
+    """
+    kp = J * SPEED_CROSSOVER / Km
+    return PID(kp, kp * check.positive("corner", corner, where="speed_pi"), Ts=Ts)
 
 
 def _default_speed_pid(J: float, Km: float, Ts: float) -> PID:
-    """Speed PI: crossover 2π·30 rad/s on Km/(J·s), a slow (5 rad/s) integral corner."""
-    kp = J * 2 * math.pi * 30.0 / Km
-    return PID(kp, kp * 5.0, Ts=Ts)
+    return speed_pi(J, Km, Ts)
 
 
 @dataclass(frozen=True)
 class IMC:
-    """Cascade position/speed control with Internal Model Control at acceleration level.
+    """Cascade position/speed control with the paper's "Internal Model Control" at
+    acceleration level.
 
-    See the module notes for the law. The defaults are tuned for the default
+    The paper's name is kept, but in control terms this is a *disturbance observer*: the
+    model's acceleration error, low-pass filtered, estimates the resistant torque, which is
+    fed forward as a current. It is not IMC in Morari's sense (a controller built around a
+    plant model and its inverse, the basis of the SIMC rules in notebook 04). See the module
+    notes for the law. The defaults are tuned for the default
     :class:`LinearSlide` (a perfect model): speed loop PI with crossover
     30 Hz (kp = J·ω_c/Km with ω_c = 2π·30 rad/s) and a deliberately slow
     integral (ki = 5·kp, corner 5 rad/s: the PID alone takes long to work
-    through a resistant torque, as in the paper), position loop kp_pos = 40 1/s,
+    through a resistant torque, as in the paper; :func:`speed_pi` with
+    ``corner=SPEED_CROSSOVER / 5`` is the conventional one), position loop kp_pos = 40 1/s,
     IMC filter at 10 Hz. (The paper quotes 110 Hz and 30 Hz for its speed and
     position loops; at a 330 Hz sample rate labkit keeps a safer margin.)
 

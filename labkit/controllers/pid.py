@@ -66,12 +66,11 @@ class PID:
 
     Parameters
     ----------
-    kp : float
-        Proportional gain (controller-output unit per error unit, e.g. V/(rad/s)).
-    ki : float
-        Integral gain (per second).
-    kd : float
-        Derivative gain (seconds).
+    kp, ki, kd : float
+        The gains of the parallel form u = kp·e + ki·∫e dt + kd·de/dt. kp is in output unit
+        per error unit (V/(rad/s), i.e. V·s/rad, for a speed loop), ki in kp's unit per
+        second (V/rad), kd in kp's unit times seconds (V·s²/rad). Seconds and "per second"
+        belong to the ideal form's Ti and Td (ki = kp/Ti, kd = kp·Td).
     N : float, optional
         Derivative filter cut-off (rad/s); ``None`` means an ideal derivative.
     Ts : float, optional
@@ -208,7 +207,8 @@ class PID:
         Parameters
         ----------
         kp, ki, kd : float
-            The new proportional, integral (per second) and derivative (seconds) gains.
+            The new proportional, integral and derivative gains (units as for :class:`PID`:
+            V·s/rad, V/rad and V·s²/rad for a speed loop).
 
         Returns
         -------

@@ -11,6 +11,7 @@ python-control object with ``.tf()``.
 ``fit_fopdt(step)``        first order plus dead time from one step
 ``fit_second_order(step)`` K, ωn, ζ (and a dead time) from one step
 ``narx(data, ...)``        polynomial nonlinear ARX
+``hammerstein_wiener``     static input map, linear output-error dynamics, static output map
 ``gauss_newton(r, θ0)``    the hand-written nonlinear least-squares solver
 ``residual_test(m, data)`` whiteness / input-independence of the residuals
 ``fit_percent``, ``mse``,  quality measures (System Identification Toolbox
@@ -21,6 +22,7 @@ python-control object with ``.tf()``.
 from ._base import Model, fit_percent, fpe, mse
 from .arx import ARXModel, arx
 from .gauss_newton import GaussNewtonResult, fit_second_order_gn, gauss_newton
+from .hammerstein_wiener import HWModel, hammerstein_wiener
 from .narx import NARXModel, narx  # nonlinear ARX: narx.py, written separately
 from .residuals import ResidualTest, residual_test
 from .step import StepModel, fit_fopdt, fit_second_order
@@ -32,4 +34,5 @@ __all__ = ["fit_percent", "mse", "fpe", "Model",
            "fit_fopdt", "fit_second_order", "StepModel",
            "gauss_newton", "GaussNewtonResult", "fit_second_order_gn",
            "residual_test", "ResidualTest",
-           "narx", "NARXModel"]
+           "narx", "NARXModel",
+           "hammerstein_wiener", "HWModel"]

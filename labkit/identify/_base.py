@@ -156,7 +156,29 @@ class Model(ABC):
             Predicted output ŷ(k | k − steps) (the data's output unit).
         """
 
-    def compare(self, data, *, steps: int | None = None) -> dict[str, float]:
+    def free_run(self, data, *, initial: str = "estimate") -> np.ndarray:
+        """The free run that :meth:`compare` scores, from the initial conditions it names.
+
+        Parameters
+        ----------
+        data : labkit.data.Dataset
+            Input ``u`` and measured output ``y``.
+        initial : {"estimate", "zero"}
+            As for :meth:`compare`: a discrete model always starts from its first
+            ``max_lag`` measured outputs; a continuous one from the state that best fits
+            ``data.y`` (``"estimate"``) or from rest (``"zero"``).
+
+        Returns
+        -------
+        ndarray, shape (len(data),)
+            The simulated output (output unit).
+        """
+        if initial not in ("estimate", "zero"):
+            raise ValueError(f"initial must be 'estimate' or 'zero', got {initial!r}")
+        return self.simulate(data)
+
+    def compare(self, data, *, steps: int | None = None,
+                initial: str = "estimate") -> dict[str, float]:
         """Fit % and MSE against ``data``: free run by default, k-step ahead if ``steps``.
 
         Parameters
@@ -166,6 +188,14 @@ class Model(ABC):
         steps : int, optional
             Prediction horizon (samples) for :meth:`predict`; ``None`` (default)
             compares the free run of :meth:`simulate`.
+        initial : {"estimate", "zero"}
+            Where the free run starts. ``"estimate"`` (default): in the state the data
+            shows — a discrete model (ARX, NARX) from its first ``max_lag`` measured
+            outputs, a continuous one (transfer function, step model) from the free
+            response that best fits ``data.y`` — so that models of both kinds are compared
+            from the same initial conditions (the System Identification Toolbox's
+            ``compare`` does the same). ``"zero"``: a continuous model starts at rest; a
+            discrete one still needs its ``max_lag`` measured outputs.
 
         Returns
         -------
@@ -178,7 +208,8 @@ class Model(ABC):
         ValueError
             If the measured output is constant there (the fit % is undefined).
         """
-        y_hat = self.simulate(data) if steps is None else self.predict(data, steps)
+        y_hat = self.free_run(data, initial=initial) if steps is None else \
+            self.predict(data, steps)
         k = self.max_lag
         return {"fit_percent": fit_percent(data.y[k:], y_hat[k:]), "mse": mse(data.y[k:],
                                                                                y_hat[k:])}

@@ -168,9 +168,9 @@ class ARXModel(Model):
             sampled at another rate than ``Ts``.
         """
         u, y = self._check(data)
-        return self._free_run(u, y)
+        return self._run_recursion(u, y)
 
-    def _free_run(self, u: np.ndarray, y: np.ndarray) -> np.ndarray:
+    def _run_recursion(self, u: np.ndarray, y: np.ndarray) -> np.ndarray:
         n0 = self.max_lag
         b = self.b_poly if self.b.size else np.zeros(1)
         out = y.astype(float).copy()
@@ -217,7 +217,7 @@ class ARXModel(Model):
         steps = check_order("steps", steps, minimum=1)
         n, n0 = y.size, self.max_lag
         if steps >= n - n0:
-            return self._free_run(u, y)
+            return self._run_recursion(u, y)
         bu = lfilter(self.b_poly, [1.0], u) if self.b.size else np.zeros(n)
         # recent[-i] = the prediction of y(k) from outputs measured up to k − (j − i),
         # i.e. the pass i passes back; passes before the first are the measured y.

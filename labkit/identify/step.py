@@ -26,7 +26,7 @@ from scipy.signal import lfilter
 
 from .. import _validate as check
 from ._base import check_io, check_order
-from .tfest import TFModel, zoh_filter
+from .tfest import TFModel, with_initial_state, zoh_filter
 
 __all__ = ["fit_fopdt", "fit_second_order", "StepModel", "step_record", "step_levels"]
 
@@ -87,7 +87,7 @@ class StepModel(TFModel):
         super().__init__(num, den, delay=self.L, Ts=Ts, residuals=residuals, y_est=y_est,
                          initial="zero", units=units, result=result, n_params=len(params))
 
-    def simulate(self, data) -> np.ndarray:
+    def simulate(self, data, *, initial: str = "zero") -> np.ndarray:
         """Free-run output ``y₀ + G(s)(u − u₀)`` for ``data.u`` (exact delay, ZOH input).
 
         Parameters
@@ -95,6 +95,9 @@ class StepModel(TFModel):
         data : labkit.data.Dataset
             Input ``u`` (input unit), any sample time; the model starts at rest at
             the operating point (``u = u₀``, ``y = y₀``) before the first sample.
+        initial : {"zero", "estimate"}
+            ``"zero"``: at rest at the operating point; ``"estimate"``: plus the free
+            response that best fits ``data.y`` (as :meth:`TFModel.simulate`).
 
         Returns
         -------
@@ -106,9 +109,12 @@ class StepModel(TFModel):
         ValueError
             If the data is malformed.
         """
-        u, _, ts = check_io(data)
+        u, y, ts = check_io(data)
+        if initial not in ("zero", "estimate"):
+            raise ValueError(f"initial must be 'zero' or 'estimate', got {initial!r}")
         b, a = zoh_filter(self.num, self.den, ts, self.L)
-        return self.y0 + lfilter(b, a, u - self.u0)
+        out = self.y0 + lfilter(b, a, u - self.u0)
+        return with_initial_state(out, a, y) if initial == "estimate" else out
 
     def predict(self, data, steps: int = 1) -> np.ndarray:
         """Equals :meth:`simulate` (an output-error model; see :meth:`TFModel.predict`).

@@ -281,11 +281,23 @@ class TFModel(Model):
             raise ValueError(f"initial must be one of {_INITIAL}, got {initial!r}")
         b, a = zoh_filter(self.num, self.den, ts, self.delay)
         out = lfilter(b, a, u)
-        if initial == "estimate":
-            free = _free_responses(a, y.size)
-            coef, *_ = np.linalg.lstsq(free, y - out, rcond=None)
-            out = out + free @ coef
-        return out
+        return with_initial_state(out, a, y) if initial == "estimate" else out
+
+    def free_run(self, data, *, initial: str = "estimate") -> np.ndarray:
+        """The free run :meth:`compare` scores: :meth:`simulate` from ``initial``.
+
+        Parameters
+        ----------
+        data : labkit.data.Dataset
+            Input ``u`` and measured output ``y``.
+        initial : {"estimate", "zero"}
+            From the least-squares initial state (default) or from rest.
+
+        Returns
+        -------
+        ndarray, shape (len(data),)
+        """
+        return self.simulate(data, initial=initial)
 
     def predict(self, data, steps: int = 1) -> np.ndarray:
         """k-step prediction; for an output-error model it equals :meth:`simulate`.
@@ -334,6 +346,31 @@ class TFModel(Model):
     def __repr__(self) -> str:
         return (f"TFModel(num={np.array2string(self.num, precision=5)}, "
                 f"den={np.array2string(self.den, precision=5)}, delay={self.delay:g})")
+
+
+def with_initial_state(out: np.ndarray, a: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """``out`` plus the free response of the denominator ``a`` that best fits ``y − out``.
+
+    The least-squares initial state of a discrete filter run from rest (as the System
+    Identification Toolbox's ``compare`` estimates it), for a record that starts mid-motion.
+
+    Parameters
+    ----------
+    out : numpy.ndarray
+        The filter's response from rest (output unit).
+    a : numpy.ndarray
+        Its denominator (``a[0] = 1``).
+    y : numpy.ndarray
+        The measured output, same length.
+
+    Returns
+    -------
+    numpy.ndarray
+        The response from the estimated initial state.
+    """
+    free = _free_responses(a, y.size)
+    coef, *_ = np.linalg.lstsq(free, y - out, rcond=None)
+    return out + free @ coef
 
 
 def _free_responses(den_z: np.ndarray, n: int) -> np.ndarray:

@@ -260,11 +260,14 @@ class _Model(Stepper):
     def __init__(self, model, n: int):
         lags = max(int(model.max_lag), 1)
         self.model = model
+        # A model with an internal signal (a Hammerstein–Wiener model's linear output z)
+        # steps that signal and maps it to y with observe(); others step y itself.
+        self._observe = getattr(model, "observe", None)
         self._y, self._u = np.zeros((n, lags)), np.zeros((n, lags))
         self._now = self.model.one_step(self._y, self._u)
 
     def output(self):
-        return self._now
+        return self._now if self._observe is None else self._observe(self._now)
 
     def advance(self, u):
         self._y = np.column_stack([self._now, self._y[:, :-1]])

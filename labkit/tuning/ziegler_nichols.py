@@ -18,7 +18,8 @@ Two families of rules, as in the lab sequence:
 Gains are returned as :class:`PIDGains` in labkit's *parallel* form
 C(s) = kp + ki/s + kd·s (see :mod:`labkit.controllers`). The rules are written
 in the textbook *ideal* form Kp·(1 + 1/(Ti s) + Td s), with Ti and Td in
-seconds, and converted by ki = Kp/Ti (1/s) and kd = Kp·Td (s).
+seconds, and converted by ki = Kp/Ti (Kp's unit per second) and kd = Kp·Td (Kp's unit times
+seconds): for a speed loop kp in V·s/rad, ki in V/rad, kd in V·s²/rad.
 """
 
 from __future__ import annotations
@@ -90,7 +91,9 @@ class PIDGains(NamedTuple):
         return PID(self.kp, self.ki, self.kd, **kwargs)
 
     def __str__(self) -> str:
-        return f"kp = {self.kp:.4g}, ki = {self.ki:.4g} 1/s, kd = {self.kd:.4g} s"
+        # Parallel-form gains: ki is kp's unit per second, kd kp's unit times seconds (for a
+        # speed loop V·s/rad, V/rad, V·s²/rad); "1/s" and "s" are the ideal form's Ti and Td.
+        return f"kp = {self.kp:.4g}, ki = {self.ki:.4g}, kd = {self.kd:.4g} (parallel form)"
 
 
 def _from_ideal(kp: float, Ti: float | None, Td: float | None) -> PIDGains:

@@ -164,10 +164,22 @@ show(table)
 # %% [markdown]
 # The "tuned" row matches to a fraction of a percent. In the "conventional" row labkit's rise
 # time is about 2 % shorter and its overshoot about 0.8 percentage points higher: a loop this
-# fast (rise in 5 ms, a lightly damped pair near 300 rad/s) is sensitive to how the response
-# was sampled, and the paper read its numbers off a Simulink run whose solver step and
-# output interval it does not state. labkit interpolates the crossings, so its numbers do not
-# depend on the grid (try `n=3001` in `table_iv_sedc`).
+# fast (rise in 5 ms, and a lightly damped closed-loop pair — computed below) is sensitive to
+# how the response was sampled, and the paper read its numbers off a Simulink run whose
+# solver step and output interval it does not state. labkit interpolates the crossings, so
+# its numbers do not depend on the grid (try `n=3001` in `table_iv_sedc`).
+
+# %%
+# NBVAL_CHECK_OUTPUT
+import control as ct
+from labkit.papers import TABLE_IV_SEDC
+
+gains = TABLE_IV_SEDC["conventional"]
+loop = ct.feedback(PID(gains["kp"], gains["ki"]).tf()
+                   * DCMotor.preset("separately_excited").speed_tf(), 1)
+pair = max(ct.poles(loop), key=lambda p: p.imag)
+print(f"conventional loop's complex pair: {pair.real:.1f} ± {pair.imag:.1f}j rad/s, "
+      f"|p| = {abs(pair):.0f} rad/s, damping ratio {-pair.real / abs(pair):.2f}")
 
 # %%
 responses = table_iv_loops()   # closed_loop(sedc, PID(kp, ki), t) for the two rows, 0.6 s

@@ -26,10 +26,9 @@ import matplotlib.pyplot as plt
 import labkit
 from labkit import DCMotor, PID, closed_loop_batch
 from labkit.data import load
-from labkit.identify import arx, tfest, narx, fit_percent
-from labkit.papers import eq6_vs_eq8
+from labkit.identify import TFModel, arx, tfest, narx, hammerstein_wiener, fit_percent
+from labkit.papers import NONLINEAR_FASTER_PERCENT, eq6_vs_eq8, eq9_as_printed, table1_linear_row
 from labkit.sensors import RPM
-from labkit.sim import open_loop
 from labkit.sources import response_of
 from labkit.plots import use_style, response_figure
 from labkit.tables import show
@@ -89,9 +88,19 @@ rec.window(2.0, 4.0).plot()
 # $K = 12\,\text{V}/\omega_0$ — and knows nothing of the tachometer's inertia, the friction or
 # the bridge's dead zone.
 #
-# **Data driven.** Three models from the estimation data: ARX(2, 2, 1) by least squares
-# (equation error), a two-pole continuous transfer function by output error, and a polynomial
-# NARX model of degree 3 whose terms FROLS chooses (notebook 03 explains how).
+# **Data driven.** Four models from the estimation data: ARX(2, 2, 1) by least squares
+# (equation error), a two-pole continuous transfer function by output error, a polynomial
+# NARX model of degree 3 whose terms FROLS chooses (notebook 03 explains how), and the
+# paper's nonlinear model class, **Hammerstein–Wiener**: a static input map (it can bend into
+# a dead zone or flatten into a saturation), second-order linear dynamics, and a static output
+# map, all fitted together by output error (`hammerstein_wiener`; its maps are piecewise
+# linear on seven input and seven output knots).
+#
+# All five are scored from the same initial conditions — the state the validation slice
+# starts in, as `model.compare` and `model.free_run` do by default: the discrete models (ARX,
+# NARX) from its first measured samples, the continuous ones (the nameplate's transfer
+# function, the OE fit) from their least-squares initial state. (From rest instead, a
+# continuous model is charged for a transient the data never had.)
 
 # %%
 nameplate = DCMotor(R=12 / 4.8, L=1e-3, J=3.5e-6, b=0.0, K=12 / (4500 * RPM), name="nameplate")
@@ -100,9 +109,12 @@ models = {
     "ARX(2,2,1)": arx(est, na=2, nb=2, nk=1),
     "OE transfer function": tfest(est, poles=2),
     "NARX degree 3": narx(est, ny=2, nu=2, degree=3),
+    "Hammerstein–Wiener": hammerstein_wiener(est),
 }
-free_run = {"first principles": open_loop(nameplate, val.t, val.u).y}
-free_run |= {name: m.simulate(val) for name, m in models.items() if name != "first principles"}
+G_nameplate = nameplate.speed_tf()
+as_model = TFModel(G_nameplate.num[0][0], G_nameplate.den[0][0], Ts=val.sample_time)
+free_run = {"first principles": as_model.free_run(val)}
+free_run |= {name: m.free_run(val) for name, m in models.items() if name != "first principles"}
 
 # %%
 # NBVAL_CHECK_OUTPUT
@@ -125,14 +137,29 @@ plt.show()
 # NBVAL_CHECK_OUTPUT
 ranking = fits["validation fit (%)"].sort_values(ascending=False)
 print("validation fit, best to worst:", ", ".join(f"{n} {v:.1f} %" for n, v in ranking.items()))
-assert ranking.index[0] == "NARX degree 3", "the NARX model should fit the validation data best"
+assert set(ranking.index[:2]) == {"NARX degree 3", "Hammerstein–Wiener"}, \
+    "the two nonlinear models should fit the validation data best"
 assert ranking.index[-1] == "first principles", "the nameplate model should fit worst"
 
 # %% [markdown]
 # The nameplate model misses the dead zone and the friction, so at low voltage it predicts a
 # speed the motor never reaches, and it fits worst; the linear data-driven models average the
-# nonlinearity away; the NARX model's cubic terms bend its gain the way the motor's does, and
-# it fits best (the cell above checks this ranking on whatever data `SOURCE` gave).
+# nonlinearity away; the nonlinear models bend their gain the way the motor's does — the NARX
+# model with cubic terms, the Hammerstein–Wiener model with its input map — and fit best (the
+# cell above checks this ranking on whatever data `SOURCE` gave).
+#
+# The Hammerstein–Wiener model's input map is worth a look: the motor's dead zone and
+# friction show as a flat start, then a straight line.
+
+# %%
+hw = models["Hammerstein–Wiener"]
+fig, ax = plt.subplots(figsize=(6, 3.5))
+u_axis = np.linspace(hw.input_knots[0], hw.input_knots[-1], 200)
+ax.plot(u_axis, hw.input_map(u_axis), label="fitted input map f(u)")
+ax.plot(u_axis, u_axis, "k:", lw=1, label="no nonlinearity")
+ax.set(xlabel="voltage u (V)", ylabel="effective input x (V)", title="Hammerstein–Wiener input map")
+ax.legend()
+plt.show()
 #
 # ## 3. Tune on the model, run on the rig (the comparison of the first-principles-vs-data paper)
 #
@@ -230,13 +257,73 @@ else:
 #   tachometer's 2 ms filter and the board's one-sample computation delay add phase lag that
 #   the nameplate model does not have and the identified models capture only roughly. ITAE
 #   on the model then rewards gains with almost no phase margin left on the rig.
-# - So a good open-loop fit (the NARX model's) is not a good model for design by itself: what
-#   counts is how well the model predicts the closed loop you will build with it — here, in
-#   the band around crossover. A tuning that asks for margin (notebook 04's SIMC, or a bound
-#   on the overshoot in the cost) protects against what the model misses.
-# - The paper's "nonlinear model 30 % faster than the linear one" is not tested here: its
-#   nonlinear model was a Hammerstein–Wiener model (a static nonlinearity around linear
-#   dynamics), which labkit does not fit yet; a free polynomial NARX is a different model.
+# - So a good open-loop fit is not a good model for design by itself: what counts is how well
+#   the model predicts the closed loop you will build with it — here, in the band around
+#   crossover (compare the "on model" and "on rig" columns of the two nonlinear models). A
+#   tuning that asks for margin (notebook 04's SIMC, or a price on saturation as in notebook
+#   05) protects against what the model misses.
+#
+# ## 4. The paper's Table 1, and its "30 % faster"
+#
+# The paper (first principles vs data driven, on a 12 V PMDC motor like this one) tuned a PID
+# with MATLAB's tuner on a Simscape model, on a linear model (its eq. 8) and on a
+# Hammerstein–Wiener model (eq. 9 is its linear block), and reports rise and settling times.
+# Its linear row can be checked, since eq. 8 and the PI are printed: eq. 8 with the paper's
+# PI, at the sample times the paper might have used (it does not say which), beside Table 1:
+
+# %%
+# NBVAL_CHECK_OUTPUT
+linear_row = table1_linear_row()
+show(linear_row)
+worst = float(np.max(np.abs(linear_row["difference"] / linear_row["paper"])))
+print(f"largest difference from the paper: {100 * worst:.1f} %")
+assert worst < 0.05, "Table 1's linear row should reproduce within 5 %"
+
+# %% [markdown]
+# The non-linear row cannot be checked the same way. Eq. 9, the linear block of the paper's
+# Hammerstein–Wiener model, is unstable as printed, with a negative steady-state gain — the
+# paper's text must have lost a sign or a digit, and its static maps are not given at all:
+
+# %%
+# NBVAL_CHECK_OUTPUT
+eq9 = eq9_as_printed()
+print(f"eq. 9 as printed: poles {np.round(eq9['poles'], 3)} (unstable: {eq9['unstable']}), "
+      f"steady-state gain {eq9['dc_gain']:.3f}")
+assert eq9["unstable"] and eq9["dc_gain"] < 0
+
+# %% [markdown]
+# What can be measured is the paper's claim — "settling time and raise time of the non-linear
+# data driven model is 30 % faster than the linear data driven model" — on this motor, from
+# section 3's table: the PI tuned on the Hammerstein–Wiener model against the PI tuned on the
+# linear ARX model, both run on the rig.
+
+# %%
+# NBVAL_CHECK_OUTPUT
+if "settles on rig" in tuned:
+    hw_row, arx_row = tuned.loc["Hammerstein–Wiener"], tuned.loc["ARX(2,2,1)"]
+    for label, key in (("rise", "rise on rig (ms)"), ("settling", "settling on rig (ms)")):
+        faster = 100 * (1 - hw_row[key] / arx_row[key])
+        print(f"{label} on the rig: Hammerstein–Wiener PI {hw_row[key]:.1f} ms, ARX PI "
+              f"{arx_row[key]:.1f} ms → {faster:+.0f} % faster (paper: "
+              f"{NONLINEAR_FASTER_PERCENT:+.0f} %)")
+    print(f"the ARX PI {'settles' if arx_row['settles on rig'] else 'oscillates'} on the rig; "
+          f"the Hammerstein–Wiener PI {'settles' if hw_row['settles on rig'] else 'oscillates'}")
+    predicted = abs(hw_row["settling on rig (ms)"] / hw_row["settling on model (ms)"] - 1)
+    print(f"the Hammerstein–Wiener model predicted its loop's settling within "
+          f"{100 * predicted:.0f} %")
+    assert hw_row["settles on rig"], "the Hammerstein–Wiener model's PI should settle on the rig"
+    assert not arx_row["settles on rig"], "the text below says the ARX PI oscillates"
+    assert abs(1 - hw_row["rise on rig (ms)"] / arx_row["rise on rig (ms)"]) < 0.15, \
+        "the text below says the two rise about equally fast"
+
+# %% [markdown]
+# The claim does not come out as a single number. Tuned by the same ITAE recipe, the two PIs
+# rise about equally fast on the rig; the difference is in settling, where the ARX-tuned loop
+# does not settle at all (it oscillates) and the Hammerstein–Wiener-tuned one does, close to
+# what its model predicted. So the nonlinear model's advantage here is that it *predicts the
+# closed loop* — the dead zone and the saturation are in it — not a fixed percentage: the
+# "faster" figure depends on the tuning recipe and on how badly the linear model's loop
+# behaves, which is why the paper's 30 % cannot be carried from its machine to this one.
 
 # %% [markdown]
 # ## Try this

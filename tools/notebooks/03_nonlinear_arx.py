@@ -94,9 +94,25 @@ print(f"best: {best[0]}, {best[1]} ({orders.stack().max():.2f} %)")
 # The motor is second order, yet (2,2) is not the winner here: an ARX-type model is fitted
 # by *equation error* (one-step prediction), and with noise on the measured output that
 # estimate is biased. Extra lags absorb the bias, so the free-run fit keeps improving up to
-# about (4,3); beyond that the gain flattens. The paper's NARX networks were trained on a
-# noise-free simulation, where the true order wins. Two remedies: fit by output error
-# (`tfest` in notebook 02 recovers the order-2 model to 0.2 %), or use more data.
+# about (4,3); beyond that the gain flattens. The paper does not say how noisy its data were
+# (it reports, for its (2,2) network, MSE 1.042 and FPE 1.053 — not a noise level), so its
+# "(2,2) is best" cannot be set beside this table. Without noise the bias goes, and the true
+# order is enough:
+
+# %%
+# NBVAL_CHECK_OUTPUT
+from labkit.recipes import datadriven_pmdc_id
+
+clean_est, clean_val = datadriven_pmdc_id(noise=0.0).split(0.7)
+clean = {f"({ny},{nu})": narx(clean_est, ny=ny, nu=nu, degree=2).compare(clean_val)["fit_percent"]
+         for ny, nu in [(1, 1), (2, 2), (4, 3)]}
+print("noise-free free-run validation fit (%):",
+      ", ".join(f"{k} {v:.4f}" for k, v in clean.items()))
+assert clean["(2,2)"] > 99.99 and clean["(1,1)"] < 90
+
+# %% [markdown]
+# Two remedies for noisy data: fit by output error (`tfest` in notebook 02 recovers the
+# order-2 model to 0.2 %), or use more data.
 #
 # ## 3. The lead-screw servomechanism (the NPID paper's Table 2)
 #
@@ -114,16 +130,30 @@ nonlinear = narx(s_est, ny=2, nu=2, degree=3)
 print("second-order model:", second.tf())
 print(f"NARX: {nonlinear.n_params} terms of {len(nonlinear.candidates)}")
 
+# %% [markdown]
+# Both models run free on the validation slice **from the same initial conditions**, the state
+# the slice starts in: the NARX model from its first measured samples, the second-order
+# model from its least-squares initial state (`compare`'s default, `initial="estimate"`). The
+# slice starts with the table moving, so a model started from rest would be charged for a
+# transient that is not in the data (the printed line below says by how much):
+
 # %%
 # NBVAL_CHECK_OUTPUT
 table2 = leadscrew_table2(second, nonlinear, s_val)
 show(table2)
+ratio = table2.loc["ratio second/NARX", "labkit MSE (in/s)²"]
+from_rest = second.compare(s_val, initial="zero")["mse"] / nonlinear.compare(s_val)["mse"]
+print(f"MSE ratio second/NARX: {ratio:.2f} from the same initial state (paper 3.34, "
+      f"difference {ratio - 3.337:+.2f}); {from_rest:.2f} if the second-order model starts "
+      "from rest")
+assert 1 < ratio < from_rest
 
 # %% [markdown]
-# Both show the same thing: the nonlinear model's error is about a third of the second-order
-# model's. The absolute numbers cannot match — the paper gives neither its units nor its
-# table's parameters, and its data came from the real machine — but the ratio, which is what
-# the table is about, does: 3.3 in the paper, about 3 here. The NARX model needs degree 3
+# The nonlinear model's error is smaller, but by less than the paper's factor 3.3 (the numbers
+# above). The absolute numbers cannot match — the paper gives neither its units nor its
+# table's parameters, and its data came from the real machine, nor does it say how its
+# second-order model was started — and starting that model from rest would have made the
+# ratio look close to the paper's for the wrong reason. The NARX model needs degree 3
 # because friction and a dead zone are *odd* functions of speed and voltage; degree-2 terms
 # cannot represent them (try `degree=2`: BIC keeps only linear terms).
 

@@ -81,11 +81,33 @@ result.plot()
 
 # %% [markdown]
 # labkit's GA finds a far lower ITAE than the paper's gains give on the same plant, with the
-# integral gain on its upper bound — the message says so. On a delay-free second-order loop
-# more gain is always faster (the loop is stable for every gain, notebook 04), so the optimum
-# runs off to whatever bound the search is given, and the result says more about the bounds
-# than about the motor. The paper's Table 7 times (a rise time of 2 s) cannot come from this
-# plant with a unit step at all: its loop rises in well under a millisecond.
+# integral gain on its upper bound — the message says so. The motor is second order, but the
+# loop with a PID is third order: $s^3 + (11 + 1000 k_d)s^2 + (1010 + 1000 k_p)s + 1000 k_i$,
+# which Routh's test calls stable only while $1000 k_i < (11 + 1000 k_d)(1010 + 1000 k_p)$
+# — with $k_p = k_d = 0$, any $k_i \ge 12$ is unstable. So more gain is not always better:
+
+# %%
+# NBVAL_CHECK_OUTPUT
+box = np.array(DATADRIVEN_GA_BOUNDS, dtype=float)
+sample = box[:, 0] + np.random.default_rng(0).random((200_000, 3)) * (box[:, 1] - box[:, 0])
+kp_, ki_, kd_ = sample.T
+unstable = 1000 * ki_ >= (11 + 1000 * kd_) * (1010 + 1000 * kp_)
+print(f"Routh: {unstable.mean():.2%} of this search box is unstable (200 000 seeded samples)")
+corner = ct.feedback(PID(0.0, 12.0, 0.0).tf() * G, 1)
+print(f"kp = kd = 0, ki = 12: closed-loop poles {np.round(ct.poles(corner), 2)}")
+stiffer = result.x.copy()
+stiffer[0] = 20.0
+ratio = itae(stiffer[None])[0] / result.cost
+print(f"the GA's kp = {result.x[0]:.2f} and kd = {result.x[2]:.3f} lie inside their bounds; "
+      f"kp = 20 (the rest kept) makes ITAE {ratio:.1f} × worse")
+assert np.max(ct.poles(corner).real) > 0 and ratio > 2
+assert box[0, 0] < result.x[0] < box[0, 1] and box[2, 0] < result.x[2] < box[2, 1]
+
+# %% [markdown]
+# Only the integral gain runs to its bound, so the result still says as much about the bounds
+# as about the motor (`ki` would go higher if allowed). The paper's Table 7 times (a rise time
+# of 2 s) cannot come from this plant with a unit step at all: its loop rises in well under a
+# millisecond.
 #
 # ## 2. Can those gains be built?
 #

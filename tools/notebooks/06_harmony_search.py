@@ -74,13 +74,22 @@ plt.show()
 # ## 2. HS vs GA vs Ziegler–Nichols
 #
 # Ziegler–Nichols needs two numbers and no search; the optimisers need a thousand
-# simulations. What does the search buy?
+# simulations. What does the search buy? And is it the optimum? A fair baseline for that is
+# what a user of scipy would try first: a local search (Nelder–Mead, `scipy.optimize.minimize`)
+# on the same ITAE, started from the Ziegler–Nichols gains (unbounded — scipy's bounded variant
+# clips the simplex onto kp = 0 here — and checked to end inside the same bounds).
 
 # %%
+from scipy.optimize import minimize
+
 zn = ultimate_gain(G, delay=0.01).ziegler_nichols("PID")
+nelder = minimize(lambda x: float(itae(np.asarray(x)[None])[0]), [zn.kp, zn.ki, zn.kd],
+                  method="Nelder-Mead", options={"maxfev": 3000, "xatol": 1e-8, "fatol": 1e-12})
+assert nelder.success and all(lo <= x <= hi for x, (lo, hi) in zip(nelder.x, bounds))
 candidates = {"Ziegler–Nichols PID": (np.array([zn.kp, zn.ki, zn.kd]), 1),
               "genetic algorithm": (gen.x, gen.evaluations),
-              "harmony search": (hs.x, hs.evaluations)}
+              "harmony search": (hs.x, hs.evaluations),
+              "Nelder–Mead from ZN (scipy)": (nelder.x, nelder.nfev)}
 tunings, runs = tunings_table(candidates)   # each gain set's unit step on the delayed motor
 
 # %%
@@ -90,11 +99,23 @@ show(tunings)
 # %%
 response_figure(runs, title="three tunings of the same loop")
 
+# %%
+# NBVAL_CHECK_OUTPUT
+best_name = tunings["ITAE"].astype(float).idxmin()
+best_itae = float(tunings.loc[best_name, "ITAE"])
+for name in ("harmony search", "genetic algorithm", "Ziegler–Nichols PID"):
+    above = 100 * (float(tunings.loc[name, "ITAE"]) / best_itae - 1)
+    print(f"{name}: ITAE {above:.0f} % above the best found ({best_name}, {best_itae:.4g})")
+assert best_name == "Nelder–Mead from ZN (scipy)"
+
 # %% [markdown]
-# Both optimisers land on nearly the same gains and cost, far below Ziegler–Nichols' ITAE:
-# the rule aims at a quarter-amplitude decay, which ITAE punishes. Which optimiser is "better"
-# is mostly a matter of seed on a three-parameter problem; their difference shows on larger
-# ones (the ten cascade parameters of notebook 07).
+# Both optimisers land far below Ziegler–Nichols' ITAE (the rule aims at a quarter-amplitude
+# decay, which ITAE punishes) — but neither reaches the optimum: the local search from the
+# Ziegler–Nichols gains ends lower than both, by the margins printed above. On a budget of
+# 1250 simulations a population search is a good global first step, and a local search is
+# the right second one. Which of the two population searches is "better" is mostly a matter
+# of seed on a three-parameter problem; their difference shows on larger ones (the ten
+# cascade parameters of notebook 07).
 #
 # ## 3. The NPID paper's objective and its weight β
 #
@@ -171,7 +192,8 @@ assert weighted["settling rig / model"] < 2, \
 # - Tune a PI only (`structure="PI"`, two bounds): how much ITAE does the derivative buy?
 #
 # ## Summary
-# Harmony search and the GA reach the same optimum on this problem with the same budget;
-# both beat the Ziegler–Nichols starting point by a wide margin on ITAE. The objective is
+# Harmony search and the GA, on the same budget, both beat the Ziegler–Nichols starting point
+# by a wide margin on ITAE, and both stop short of the best ITAE found, which a local search
+# from the Ziegler–Nichols gains reaches. The objective is
 # the design: eq. 20's β slides the optimum between "no overshoot" and "fast". **Next:**
 # notebook 07 uses harmony search to tune the ten parameters of a nonlinear cascade controller.

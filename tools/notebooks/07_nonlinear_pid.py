@@ -27,7 +27,7 @@ import ipywidgets as widgets
 from labkit.cascade import (DEFAULT_BOUNDS, Cascade, simulate_cascade, simulate_cascade_batch)
 from labkit.controllers import NPID
 from labkit.models import LeadScrewServo
-from labkit.papers import (CASCADE_HS, CASCADE_T, NPID_FASTER_PERCENT, tuned_cascades, SEQUENCE_STEPS, leadscrew_table4,
+from labkit.papers import (CASCADE_HS, CASCADE_T, NPID_FASTER_PERCENT, TABLE3_LEADSCREW, tuned_cascades, SEQUENCE_STEPS, leadscrew_table4,
                            move_settling_times, npid_faster, sequence_reference,
                            table3_cascades)
 from labkit.plots import use_style, response_figure
@@ -60,8 +60,8 @@ ax.legend()
 plt.show()
 
 # %% [markdown]
-# The check the issue asks for: $K_{ni}(0) = 1$ and $K_{ni}(\pm e_{max}) = \cosh(w_i e_{max})$,
-# constant beyond.
+# The law's two defining properties, checked: $K_{ni}(0) = 1$ and
+# $K_{ni}(\pm e_{max}) = \cosh(w_i e_{max})$, constant beyond.
 
 # %%
 # NBVAL_CHECK_OUTPUT
@@ -108,7 +108,22 @@ ResponseDashboard({"w1": w1, "e_max": e_max}, lambda w1, e_max: runs_by[w1, e_ma
 #
 # Harmony search over all the cascade's parameters — 5 for the PID cascade, 10 for the NPID
 # one — with the paper's eq. 20 objective (β = 0.7) on the 7-inch reference, 4 s record, the
-# same budget for both.
+# same budget for both. Two choices the paper does not make for us: the range of deviation
+# $e_{max}$ of both NPID loops is fixed at 1 (1 in for the outer loop, 1 in/s for the inner
+# one; the paper gives no value), and the search box (`DEFAULT_BOUNDS`) is labkit's — it leaves
+# out some of the paper's own Table 3 gains, printed here beside it:
+
+# %%
+# NBVAL_CHECK_OUTPUT
+box = pd.DataFrame({"low": {k: lo for k, (lo, hi) in DEFAULT_BOUNDS.items()},
+                    "high": {k: hi for k, (lo, hi) in DEFAULT_BOUNDS.items()}})
+for kind, values in TABLE3_LEADSCREW.items():
+    box[f"Table 3 {kind}"] = pd.Series(values)
+outside = {f"{kind} {k}": v for kind, values in TABLE3_LEADSCREW.items()
+           for k, v in values.items() if not DEFAULT_BOUNDS[k][0] <= v <= DEFAULT_BOUNDS[k][1]}
+show(box)
+print("Table 3 gains outside the search box:",
+      ", ".join(f"{k} = {v:g}" for k, v in outside.items()))
 
 # %%
 # for each kind: objective = cascade_objective(servo, t, 7.0, cost="eq20", beta=0.7, kind=kind)
@@ -137,10 +152,23 @@ show(leadscrew_table4({kind: (kind, resp) for kind, resp in runs.items()}))
 # %%
 response_figure(list(runs.values()), title="7-inch move: PID vs NPID cascades")
 
+# %%
+# NBVAL_CHECK_OUTPUT
+full = servo.simulate(t, np.full_like(t, servo.u_max), substeps=10)  # the drive at its limit
+top = float(np.mean(np.gradient(full.table_inches, t)[-500:]))
+floor = 0.8 * 7.0 / top
+print(f"top speed at {servo.u_max:g} V: {top:.2f} in/s, so 10–90 % of a 7-inch move takes at "
+      f"least {floor:.2f} s whatever the controller")
+for kind, resp in runs.items():
+    print(f"{kind}: rise {resp.metrics().rise_time:.3f} s")
+assert all(resp.metrics().rise_time >= 0.99 * floor for resp in runs.values())
+
 # %% [markdown]
 # On labkit's table both cascades are limited by the drive: at ±5 V the table cannot go faster
-# than about 5.5 in/s, so a 7-inch move takes at least 1.3 s whatever the controller does, and
-# the rise times come out close to each other. The paper's table, driven through its own
+# than its top speed (printed above), so the rise of a 7-inch move has a floor no controller
+# can beat, and both rise times sit just above it. **The paper's "NPID about 40 % faster"
+# cannot be tested on this plant**: whatever the gains, the drive saturates for most of the
+# move. The paper's table, driven through its own
 # identified model, was far from that limit (its PID took 2.7 s to rise), which leaves room
 # for the nonlinear gains to help. The absolute numbers cannot match: the paper gives neither
 # its model's parameters nor its reference's units beyond "7 inches".
@@ -177,10 +205,10 @@ response_figure(list(seq.values()), title="a sequence of position references")
 # %% [markdown]
 # On this plant the two cascades settle within about 1 % of each other (the number above),
 # not 40 % apart: with the drive limit dominating every move, nonlinear gains cannot buy what
-# the motor cannot deliver. (Both outer gains also end close to the search's upper bound of
-# 20, printed above: a wider range may let either cascade go a little faster, still within the
-# drive's limit.) The paper's 40 % was measured on its own machine, whose PID was far from any
-# such limit.
+# the motor cannot deliver. (Both outer gains end close to the search's upper bound of 20,
+# printed above, and the box of section 3 leaves out the paper's larger gains: a wider range
+# may let either cascade go a little faster, still within the drive's limit.) The paper's
+# 40 % was measured on its own machine, whose PID was far from any such limit.
 #
 # ## 6. The paper's Table 3 gains, tried on labkit's table
 #

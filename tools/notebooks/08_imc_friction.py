@@ -1,14 +1,16 @@
 # %% [markdown]
-# # 08 — Internal Model Control against friction the model does not know
+# # 08 — The slide paper's "IMC": a disturbance observer against friction the model does not know
 #
 # **After this notebook you can**
 # - explain the cascade of the high-precision linear slide paper (Mekid and Olejniczak, 2000):
 #   an outer P position loop, an inner PID speed loop, both at 330 Hz;
-# - explain how Internal Model Control (IMC) estimates an unknown resistant torque from the
-#   modelling error at acceleration level and cancels it;
+# - explain how the paper's "Internal Model Control" — in control terms a disturbance
+#   observer — estimates an unknown resistant torque from the modelling error at acceleration
+#   level and cancels it;
 # - reproduce the paper's result — a PID needs a long time to overcome the resistant torque,
-#   IMC compensates almost at once — and its price: noise from differentiating the position
-#   twice, traded by the filter's cut-off.
+#   the compensation acts much sooner — and test it fairly, against a conventionally tuned PI;
+# - weigh its price: noise from differentiating the position twice, traded by the filter's
+#   cut-off.
 #
 # **It assumes** notebooks 01 (PID) and 04 (sampled loops).
 #
@@ -23,7 +25,7 @@ import matplotlib.pyplot as plt
 import ipywidgets as widgets
 
 from labkit.imc import LinearSlide, simulate_slide
-from labkit.papers import (LOAD_AT, LOAD_TORQUE, imc_prerolling_table, load_recovery_table,
+from labkit.papers import (FAIR_PI, LOAD_AT, LOAD_TORQUE, imc_prerolling_table, load_recovery_table,
                            slide_controllers, slide_load_runs, slide_step_runs)
 from labkit.plots import use_style
 from labkit.tables import show
@@ -43,10 +45,17 @@ use_style()
 # acceleration $K_m i/J$; from the encoder it measures it, by differentiating the position
 # twice. The difference is the unknown torque divided by $J$; low-pass filtered at $f_c$ and
 # scaled by $J/K_m$ it becomes an extra current command that cancels the torque.
+#
+# **What to call it.** The paper calls this Internal Model Control, and labkit keeps its name
+# (`labkit.imc.IMC`). In control terms it is a *disturbance observer* on the acceleration-level
+# model error: the model only estimates the disturbance, which is then fed forward. IMC in
+# Morari's sense is something else — a controller built from a model of the plant and its
+# inverse, whose tuning rules are the SIMC PI of notebook 04.
 
 # %%
 slide = LinearSlide()
-pid_only, with_imc = slide_controllers(slide).values()   # IMC(J=slide.J, Km=slide.Km, ...)
+controllers = slide_controllers(slide)   # IMC(J=slide.J, Km=slide.Km, ...): four of them
+with_imc = controllers["PID + IMC"]
 print(slide)
 print(with_imc)
 
@@ -54,8 +63,13 @@ print(with_imc)
 # ## 2. A resistant torque appears
 #
 # A constant load torque of 0.05 N·m switches on at 0.5 s while the slide holds its position.
-# Without IMC only the PID's integral can remove the error it causes; with IMC the estimate
-# catches up within the filter's time constant.
+# Without the compensation only the PI's integral can remove the error it causes; with it,
+# the torque estimate follows the load through the 10 Hz filter.
+#
+# **A fair baseline.** labkit's speed PI, like the paper's PID, has a deliberately slow
+# integral: its corner $k_i/k_p$ = 5 rad/s sits far below the loop's 188 rad/s crossover.
+# A conventional tuning puts it near $\omega_c/5$ (`labkit.imc.speed_pi(J, Km, Ts,
+# corner=SPEED_CROSSOVER / 5)`). Both are run, each without and with the compensation.
 
 # %%
 # simulate_slide(slide, c, t, 0.0, disturbance=load) for both, 2 s at 3.3 kHz
@@ -65,7 +79,17 @@ load = np.where(t >= LOAD_AT, LOAD_TORQUE, 0.0)
 
 # %%
 # NBVAL_CHECK_OUTPUT
-show(load_recovery_table(runs))
+recovery = load_recovery_table(runs)
+show(recovery)
+imc_run = runs["PID + IMC"]
+t90 = imc_run.t[(imc_run.t >= LOAD_AT) & (imc_run.tau_hat >= 0.9 * LOAD_TORQUE)][0] - LOAD_AT
+print(f"the torque estimate reaches 90 % of the load {1e3 * t90:.0f} ms after it appears "
+      f"({t90 * with_imc.Ts ** -1:.0f} control samples; the filter's time constant is "
+      f"{1e3 / (2 * np.pi * with_imc.f_c):.0f} ms); the position takes "
+      f"{recovery.loc['PID + IMC', 'recovery to ±20 µrad (s)']:.2f} s to recover")
+rec = recovery["recovery to ±20 µrad (s)"]
+assert rec[FAIR_PI] < rec["PID + IMC"] < rec["PID alone"], "the fair PI alone recovers fastest"
+assert rec[f"{FAIR_PI} + IMC"] < rec[FAIR_PI], "the compensation still helps the fair PI"
 
 # %%
 fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True)
@@ -99,10 +123,25 @@ show(pd.DataFrame(rows).T)
 show(imc_prerolling_table(steps["PID alone"], steps["PID + IMC"]))
 
 # %% [markdown]
-# The same shape as the paper: the PID alone creeps up on the target while its integral
-# winds up against the friction; IMC removes the friction's effect within a few samples.
-# The numbers differ from the paper's — its friction parameters are not published; labkit's
-# are chosen for a plausible 4 µm prerolling distance (see `labkit/models/slide.py`).
+# %%
+# NBVAL_CHECK_OUTPUT
+settle = {name: resp.metrics(settling_band=0.05).settling_time for name, resp in steps.items()}
+print(f"the compensation shortens the settling to 5 %: {settle['PID alone']:.3f} → "
+      f"{settle['PID + IMC']:.3f} s with the slow PI, {settle[FAIR_PI]:.3f} → "
+      f"{settle[FAIR_PI + ' + IMC']:.3f} s with the conventional one")
+assert settle[FAIR_PI + " + IMC"] < 0.75 * settle[FAIR_PI]
+
+# %% [markdown]
+# The same shape as the paper: the slow PID alone creeps up on the target while its integral
+# winds up against the friction, and the compensation removes most of the friction's effect.
+# Against the fair baseline the picture changes, as the two tables show: a PI with a
+# conventional integral recovers from the load faster than the paper's PID with its
+# compensation, and from prerolling in a fraction of the slow PID's time. The compensation
+# still pays on top of it — a smaller peak error, a somewhat faster load recovery, and about
+# half the settling time in prerolling — but what it buys is far less than "0.8 s against
+# almost at once". The numbers differ from the paper's — its friction parameters are not
+# published; labkit's are chosen for a plausible 4 µm prerolling distance (see
+# `labkit/models/slide.py`).
 #
 # ## 4. The price: noise from differentiating twice, and the filter that trades it
 #
@@ -143,7 +182,8 @@ show(pd.DataFrame(trade).T)
 #   which cut-off would you choose now?
 #
 # ## Summary
-# IMC turns the model's error into an estimate of the torque the model does not know and
-# cancels it: a load or prerolling friction that a PID needs its slow integral to overcome is
-# compensated within the filter's time constant. Its price is the noise of a twice
-# differentiated position, traded by the filter cut-off.
+# The paper's IMC — a disturbance observer — turns the model's acceleration error into an
+# estimate of the torque the model does not know and cancels it. Against the paper's slow
+# PID that looks decisive; against a conventionally tuned PI it still helps (smaller errors,
+# faster prerolling), by much less. Its price is the noise of a twice differentiated position,
+# traded by the filter cut-off. A comparison is only as fair as its baseline.
