@@ -40,3 +40,19 @@ def test_nonlinear_model_runs_and_is_scored_on_the_test_record(emps):
     # Worse than the linear model on this integrating closed-loop record (notebook 03 says
     # why); still far better than predicting the mean.
     assert 30.0 < fit < fit_percent(test.y[20:], arx(est, 2, 2, 1).simulate(test)[20:])
+
+
+def test_the_physical_model_beats_the_benchmarks_reference_fit(emps):
+    """The grey-box rigid-axis model (the benchmark's own model class), IDIM-LS then output
+    error on DATA_EMPS, free run on DATA_EMPS_PULSES: the reference physical model reaches
+    about 88.8 % (RMSE 9.24 mm); labkit's must reach 90 % and beat ARX."""
+    from labkit.identify import fit_rigid_axis
+
+    est, test = emps
+    model = fit_rigid_axis(est, gtau=est.rig["gtau_N_per_V"])
+    y_hat = model.simulate(test)
+    fit = fit_percent(test.y[20:], y_hat[20:])
+    rmse_mm = 1e3 * np.sqrt(np.mean((test.y[20:] - y_hat[20:]) ** 2))
+    assert fit >= 90.0 and rmse_mm < 9.24, (fit, rmse_mm)
+    assert fit > fit_percent(test.y[20:], arx(est, 2, 2, 1).simulate(test)[20:])
+    assert 80 < model.M < 110 and model.Fc > 0  # physical values (kg, N)

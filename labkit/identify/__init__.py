@@ -12,6 +12,7 @@ python-control object with ``.tf()``.
 ``fit_second_order(step)`` K, ωn, ζ (and a dead time) from one step
 ``narx(data, ...)``        polynomial nonlinear ARX
 ``hammerstein_wiener``     static input map, linear output-error dynamics, static output map
+``fit_rigid_axis``         grey-box axis: mass, viscous and Coulomb friction, offset
 ``gauss_newton(r, θ0)``    the hand-written nonlinear least-squares solver
 ``residual_test(m, data)`` whiteness / input-independence of the residuals
 ``fit_percent``, ``mse``,  quality measures (System Identification Toolbox
@@ -25,6 +26,7 @@ from .gauss_newton import GaussNewtonResult, fit_second_order_gn, gauss_newton
 from .hammerstein_wiener import HWModel, hammerstein_wiener
 from .narx import NARXModel, narx  # nonlinear ARX: narx.py, written separately
 from .residuals import ResidualTest, residual_test
+from .rigid_axis import RigidAxisModel, fit_rigid_axis
 from .step import StepModel, fit_fopdt, fit_second_order
 from .tfest import TFModel, tfest
 
@@ -35,4 +37,5 @@ __all__ = ["fit_percent", "mse", "fpe", "Model",
            "gauss_newton", "GaussNewtonResult", "fit_second_order_gn",
            "residual_test", "ResidualTest",
            "narx", "NARXModel",
-           "hammerstein_wiener", "HWModel"]
+           "hammerstein_wiener", "HWModel",
+           "fit_rigid_axis", "RigidAxisModel"]

@@ -26,7 +26,7 @@ import matplotlib.pyplot as plt
 
 import labkit
 from labkit.data import load, DatasetError
-from labkit.identify import arx, narx, NARXModel, fit_second_order_gn, fit_percent, mse
+from labkit.identify import arx, narx, NARXModel, fit_rigid_axis, fit_second_order_gn, fit_percent, mse
 from labkit.papers import leadscrew_table2
 from labkit.plots import use_style
 from labkit.tables import show
@@ -245,20 +245,33 @@ except DatasetError as exc:
     emps_est = None
     print(f"EMPS not available, skipping this section: {exc}")
 if emps_est is not None:
-    results = {}
+    gtau = emps_est.rig["gtau_N_per_V"]
+    results = {"benchmark's reference physical model": {"test free-run fit (%)": 88.8,
+                                                        "test RMSE (mm)": 9.24}}
     for name, fitter in {"ARX(2,2,1)": lambda d: arx(d, 2, 2, 1),
-                         "NARX degree 2": lambda d: narx(d, ny=2, nu=2, degree=2)}.items():
+                         "NARX degree 2": lambda d: narx(d, ny=2, nu=2, degree=2),
+                         "rigid-axis grey box (labkit)": lambda d: fit_rigid_axis(d, gtau=gtau)
+                         }.items():
         y_hat = fitter(emps_est).simulate(emps_test)
         results[name] = {"test free-run fit (%)": fit_percent(emps_test.y[20:], y_hat[20:]),
                          "test RMSE (mm)": 1e3 * np.sqrt(mse(emps_test.y[20:], y_hat[20:]))}
-    show(pd.DataFrame(results).T)
+    emps_table = pd.DataFrame(results).T
+    show(emps_table)
+    grey = emps_table.loc["rigid-axis grey box (labkit)"]
+    assert grey["test free-run fit (%)"] >= 90.0
+    assert grey["test free-run fit (%)"] > emps_table.loc["ARX(2,2,1)", "test free-run fit (%)"]
 
 # %% [markdown]
 # On this real machine the linear model beats the polynomial NARX model in free run: the
 # position is an integrator in closed loop, and small errors in the nonlinear terms drift
-# away over 25 s (degree 3 even diverges). Friction-aware physical models (the benchmark's
-# reference models) or nonlinear structures that extrapolate safely do better — a reminder
-# that "nonlinear" is not automatically "more accurate".
+# away over 25 s (degree 3 even diverges). The benchmark's own model class does better than
+# both: a rigid axis, $g_\tau u = M\ddot q + F_v \dot q + F_c\,\mathrm{sign}(\dot q) +
+# \text{offset}$ — four physical parameters, fitted by the robotics community's IDIM-LS
+# (filtered differentiation and least squares) and refined on the free-run error
+# (`fit_rigid_axis`). It beats the benchmark's published reference (its first row, the paper's
+# number) because the refinement targets the free run the benchmark scores. A few physical
+# parameters in the right structure extrapolate where a free polynomial drifts — a reminder
+# that "nonlinear" is not automatically "more accurate", and "physical" is not "old".
 #
 # ## Try this
 # - In section 1 set the noise to 0.05: which terms does FROLS still find? Switch to
