@@ -810,8 +810,8 @@ def tune_on_lab(lab: Source, method: str = "ga", *, saturation_weights=(0.0, 1.0
     Returns
     -------
     table : pandas.DataFrame
-        One row per weight: kp, ki, rise and settling predicted and on the rig (ms), their
-        ratio, the rig's overshoot (%) and its ripple over the last 0.2 s (rad/s).
+        One row per weight: kp, ki, rise and settling (to a 5 % band) predicted and on the rig
+        (ms), their ratio, the rig's overshoot (%) and its ripple over the last 0.2 s (rad/s).
     runs : list of Response
         The rig's loops from the step on.
 
@@ -833,17 +833,20 @@ def tune_on_lab(lab: Source, method: str = "ga", *, saturation_weights=(0.0, 1.0
         objective = pid_objective(model, LAB_TUNING_T, r=LAB_SPEED, cost="itae",
                                   structure="PI", template=template, saturation_weight=weight)
         pid = template.with_gains(*search(objective, LAB_TUNING_BOUNDS, seed=seed).x, 0.0)
-        predicted = closed_loop(model, pid, LAB_TUNING_T, r=LAB_SPEED).metrics()
+        # A 5 % band: the tachometer's quantised, noisy reading wanders across a 2 % band
+        # (±4 rad/s) by itself, which would make the rig's settling time a matter of luck.
+        predicted = closed_loop(model, pid, LAB_TUNING_T, r=LAB_SPEED).metrics(
+            settling_band=0.05)
         measured = lab.closed_loop(pid, LAB_SPEED, LAB_TUNING_T[-1])
         run = response_of(measured, label=f"{method.upper()} PI, weight {weight:g}")
         runs.append(run)
-        achieved = run.metrics()
+        achieved = run.metrics(settling_band=0.05)
         rows[f"ITAE + {weight:g} × time at a limit"] = {
             "kp (V·s/rad)": pid.kp, "ki (V/rad)": pid.ki,
             "rise on model (ms)": 1e3 * predicted.rise_time,
             "rise on rig (ms)": 1e3 * achieved.rise_time,
-            "settling on model (ms)": 1e3 * predicted.settling_time,
-            "settling on rig (ms)": 1e3 * achieved.settling_time,
+            "settling to 5 % on model (ms)": 1e3 * predicted.settling_time,
+            "settling to 5 % on rig (ms)": 1e3 * achieved.settling_time,
             "settling rig / model": achieved.settling_time / predicted.settling_time,
             "overshoot on rig (%)": achieved.overshoot,
             "ripple on rig, last 0.2 s (rad/s)": float(np.ptp(measured.y[measured.t >= 0.2]))}

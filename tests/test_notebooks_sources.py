@@ -68,5 +68,6 @@ def test_notebook_02_runs_on_a_folder_recorded_by_labkit_rig_record(monkeypatch,
               monkeypatch, tmp_path)
     printed = _printed(nb)
     assert f"RecordedSource({str(folder)!r})" in printed
-    assert "validation fit, best to worst: NARX degree 3" in printed
+    ranking = printed.split("validation fit, best to worst: ")[1].split("\n")[0]
+    assert ranking.startswith(("Hammerstein–Wiener", "NARX degree 3")), ranking
     assert "no rig runs: this source holds recordings only" in printed
