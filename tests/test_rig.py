@@ -188,11 +188,12 @@ def test_relay_test_on_the_virtual_rig_agrees_with_the_model():
     ``VirtualRig.linear_model()`` is the motor sampled at 1 kHz with the tachometer's RC
     filter; the dead zone and Coulomb friction are offsets at 200 rad/s. The same relay
     on that model from rest (``relay_test``) and the rig's record are analysed by the same
-    ``relay_from_data``. Tolerances: Tu within one tick (1 ms) — a half period is a whole
-    number of ticks and noise can move one switch; Ku between 80 % and 105 % of the
-    model's — noise can only widen the peak-to-peak a ≈ 12.7 rad/s (the largest of noisy
-    peaks; 0.75 rad/s rms, 0.92 rad/s ADC steps): by up to about 2σ each side and a step,
-    3 rad/s, so Ku up to 20 % low; 5 % high for an ADC step rounding the peaks down.
+    ``relay_from_data`` (the rig's over its last 20 periods). Tolerances: Tu within one
+    tick (1 ms) — a half period is a whole number of ticks and noise can move switches; Ku
+    between 80 % and 105 % of the model's — noise can only widen the peak-to-peak
+    a ≈ 12.7 rad/s (the largest of noisy peaks; 0.75 rad/s rms, 0.92 rad/s ADC steps): by
+    up to about 2σ each side and a step, 3 rad/s, so Ku up to 20 % low; 5 % high for an ADC
+    step rounding the peaks down.
     Against the model's ultimate gain the sampled relay is coarse: its cycle is 14 ticks
     where the continuous phase crossover would be 11.2, so Tu is within 30 % and Ku
     within 50 % (the describing function's and the 1 kHz sampling's error, 35 % here, and
@@ -204,7 +205,9 @@ def test_relay_test_on_the_virtual_rig_agrees_with_the_model():
         data = rig.relay_test(reference=200.0, duration=0.6, **RELAY)
     assert data.rig["relay"] == {**RELAY, "reference": 200.0}
     assert set(np.unique(data.u)) == {3.0, 9.0} and np.all(data.r == 200.0)
-    rig_result = relay_from_data(data)
+    # The mean of 20 periods: one period of the noisy 14-tick cycle may be 12 ticks (noise
+    # moves a switch), so the mean of the default 4 can be 1.25 ms off on a busy machine.
+    rig_result = relay_from_data(data, periods=20)
     assert rig_result.oscillating, rig_result.message
     bias = 200.0 / float(ct.dcgain(model))  # the model's input that holds 200 rad/s
     sim = relay_test(model, amplitude=3.0, hysteresis=3.0, bias=bias, setpoint=200.0)
