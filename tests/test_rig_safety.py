@@ -403,3 +403,17 @@ def test_a_kernel_restart_with_the_motor_on_stops_it():
             km.shutdown_kernel(now=True)
         log = [(t, u) for t, u in board.output_log if t > restarted_at - 5]
     assert_motor_off_soon_after(log, restarted_at, quiet_for=0.0)
+
+
+def test_a_dead_keepalive_process_is_replaced_before_the_next_experiment():
+    """If the keep-alive process has ended (a failed write to the port), the next experiment
+    starts another instead of being stopped by the watchdog 200 ms in."""
+    import signal
+
+    with connect("virtual") as rig:
+        dead = rig._keepalive.pid
+        os.kill(dead, signal.SIGKILL)
+        time.sleep(0.05)
+        data = rig.step_test(3.0, 0.6)  # three watchdog periods of board time
+        assert len(data) == 601 and rig._keepalive.pid != dead
+        assert not rig.board.watchdog_tripped_at

@@ -291,8 +291,13 @@ class Rig:
         on : bool
             True: send a PING every ``keepalive`` s (see :func:`connect`); False: stop.
         """
-        if self._keepalive is not None:
-            self._keepalive.want = on
+        if self._keepalive is None:
+            return
+        if on and not self._keepalive.alive:
+            # Its process ended (its write to the port failed): start another, rather than
+            # let the watchdog stop an experiment that the host is keeping up with.
+            self._keepalive = KeepAlive(self._serial.fileno(), self._keepalive_period)
+        self._keepalive.want = on
 
     def _release_motor(self) -> None:
         """The first step of every way out: no more keep-alive, and STOP sent within 5 ms

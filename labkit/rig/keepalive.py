@@ -54,6 +54,19 @@ class KeepAlive:
         self.pid: int | None = pid
 
     @property
+    def alive(self) -> bool:
+        """Whether the keep-alive process still runs (it ends when the port is gone)."""
+        if self.pid is None:
+            return False
+        try:
+            done, _ = os.waitpid(self.pid, os.WNOHANG)
+        except ChildProcessError:
+            return False
+        if done:
+            self.pid = None
+        return self.pid is not None
+
+    @property
     def want(self) -> bool:
         """Whether the host wants the motor on (the process pings)."""
         return bool(self._mem[_WANT])
@@ -112,6 +125,12 @@ def _run(fd: int, period: float, mem: mmap.mmap, parent: int) -> None:
             seq = (seq + 1) & 0xFFFF
             try:
                 os.write(fd, p.encode(frame))
+            except (BlockingIOError, InterruptedError):
+                # The port's buffer is full for a moment (the fd is non-blocking): try again
+                # at the next poll — a STOP must not be lost, a PING can wait 5 ms.
+                if isinstance(frame, p.Stop):
+                    stops = (stops - 1) & 0xFF
+                next_ping = time.monotonic()
             except OSError:  # the port is gone: nothing left to keep alive
                 return
         time.sleep(_POLL_S)
