@@ -240,3 +240,10 @@ def test_labkit_rig_record_closed_loop_says_what_is_missing(tmp_path, capsys):
     assert main(["rig", "record", "closed-loop", "--kp", "0.05", "--steps", "0:0,fast", *out]) == 1
     assert "--steps must be t:value pairs" in capsys.readouterr().err
     assert not (tmp_path / "c.csv").exists()
+
+
+def test_an_experiment_of_an_unknown_kind_is_refused_not_run_as_another():
+    with pytest.raises(ValueError, match=r"kind must be one of .*'sine'"):
+        ex.Experiment("sine", {"experiment": "sine", "duration": 1.0, "decimation": 1})
+    with pytest.raises(ValueError, match="match settings"):
+        ex.Experiment("relay", ex.step().settings)

@@ -65,6 +65,13 @@ class Experiment:
     minor: int = p.PLAN_MINOR
     pid_ts: float | None = None
 
+    def __post_init__(self) -> None:
+        # plan() and setup() branch on the kind: an unknown one must not fall through to one
+        if self.kind not in KINDS or self.settings.get("experiment") != self.kind:
+            raise ValueError(f"Experiment: kind must be one of {KINDS} and match "
+                             f"settings['experiment'], got {self.kind!r} and "
+                             f"{self.settings.get('experiment')!r}")
+
     @property
     def name(self) -> str:
         """The recording's name: ``step_test``, ``prbs_test``, ``relay_test`` or
