@@ -14,7 +14,7 @@ BUILD := build
 test: $(BUILD)/test_core
 	$(BUILD)/test_core
 
-TEST_HDR := test/pid_vectors.h test/protocol_vectors.h test/relay_vectors.h
+TEST_HDR := test/pid_vectors.h test/protocol_vectors.h test/relay_vectors.h test/sweep_vectors.h
 
 $(BUILD)/test_core: test/test_core.cpp $(CORE_SRC) $(CORE_HDR) $(TEST_HDR)
 	@mkdir -p $(BUILD)
@@ -55,6 +55,7 @@ $(BUILD)/labkit_avr_board: sim/avr_board.c
 vectors:
 	cd .. && $(PYTHON) firmware/test/make_pid_vectors.py
 	cd .. && $(PYTHON) firmware/test/make_relay_vectors.py
+	cd .. && $(PYTHON) firmware/test/make_sweep_vectors.py
 	$(PYTHON) test/make_protocol_header.py
 
 # Compile-check the core for the ATmega328P if avr-g++ exists (no upload).

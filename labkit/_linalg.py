@@ -8,7 +8,7 @@ import numpy as np
 from scipy.linalg import expm
 from scipy.signal import ss2tf, tf2ss
 
-__all__ = ["zoh", "zoh_filter", "expm_stack"]
+__all__ = ["zoh", "zoh_filter", "expm_stack", "siso_polynomials"]
 
 # Padé(13) numerator coefficients and the norm below which it is accurate to double precision
 # (Higham, "The scaling and squaring method for the matrix exponential revisited", 2005).
@@ -16,6 +16,14 @@ _PADE13 = (64764752532480000.0, 32382376266240000.0, 7771770303897600.0, 1187353
            129060195264000.0, 10559470521600.0, 670442572800.0, 33522128640.0, 1323241920.0,
            40840800.0, 960960.0, 16380.0, 182.0, 1.0)
 _THETA13 = 5.371920351148152
+
+
+def siso_polynomials(sys) -> tuple[np.ndarray, np.ndarray]:
+    """Numerator and denominator of a single-input single-output transfer function, leading
+    zeros trimmed (highest power first, as :func:`numpy.polyval` takes them)."""
+    num, den = (np.trim_zeros(np.atleast_1d(np.asarray(p, float)), "f")
+                for p in (sys.num[0][0], sys.den[0][0]))
+    return (num if num.size else np.zeros(1)), den
 
 
 def zoh(a: np.ndarray, b: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:

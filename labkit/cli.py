@@ -2,7 +2,7 @@
 
     labkit data list                          the recordings labkit can load by name
     labkit rig check [--port P]               connect, handshake, stream one second, report
-    labkit rig record step|prbs|relay|closed-loop --out F ...  record an experiment
+    labkit rig record step|prbs|relay|closed-loop|sine-sweep --out F ...  record one
     labkit report [--out DIR] [--only NAME...]  regenerate the report's figures and tables
     labkit assign SOLUTIONS EXERCISES         write student versions (solutions removed)
     labkit grade SUBMISSION... --solutions D  run each in a sandbox, write a gradebook CSV
@@ -65,6 +65,10 @@ def _record_experiment(args):
         return experiments.prbs(**common, **{k: given[k] for k in
                                              ("level", "hold", "offset", "seed", "levels")
                                              if k in given})
+    if args.experiment == "sine-sweep":
+        return experiments.sine_sweep(**common, **{k: given[k] for k in
+                                                   ("f0", "f1", "amplitude", "offset", "pre")
+                                                   if k in given})
     if args.experiment == "relay":
         return experiments.relay(**common, **{k: given[k] for k in
                                               ("amplitude", "reference", "hysteresis", "bias")
@@ -154,16 +158,22 @@ def _parser() -> argparse.ArgumentParser:
     check.add_argument("--port", default="virtual")
     check.set_defaults(run=_rig_check)
     rec = rig.add_parser("record", help="record an experiment to a dataset file")
-    rec.add_argument("experiment", choices=["step", "prbs", "relay", "closed-loop"])
+    rec.add_argument("experiment", choices=["step", "prbs", "relay", "closed-loop",
+                                            "sine-sweep"])
     rec.add_argument("--out", required=True, help="output .csv (written as samples arrive)")
     rec.add_argument("--port", default="virtual")
     rec.add_argument("--duration", type=float, help="seconds (default: the experiment's)")
     rec.add_argument("--decimation", type=int, help="a row every so many board ticks")
     rec.add_argument("--amplitude", type=float,
-                     help="step size or the relay's ±d (V); default 6, or 3 for the relay")
-    rec.add_argument("--pre", type=float, help="time of the step (s); default 0.1")
+                     help="step size, the relay's or the sweep's ±amplitude (V); "
+                          "default 6, or 3 for the relay and the sweep")
+    rec.add_argument("--pre", type=float, help="time of the step (s); default 0.1 (the "
+                     "sweep's settling at --offset: 1)")
+    rec.add_argument("--f0", type=float, help="sine sweep: first frequency (Hz); default 1")
+    rec.add_argument("--f1", type=float, help="sine sweep: last frequency (Hz); default 100")
     rec.add_argument("--level", type=float, help="random test: ±level about --offset (V)")
-    rec.add_argument("--offset", type=float, help="random test's mean (V); default 6")
+    rec.add_argument("--offset", type=float, help="random test's or sweep's mean (V); "
+                     "default 6")
     rec.add_argument("--hold", type=float, help="random test's hold (s); default 0.1")
     rec.add_argument("--levels", type=int,
                      help="random test: 2 (binary) … 16 levels; default 7")

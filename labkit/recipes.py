@@ -23,7 +23,7 @@ from .rig.offline import run_offline
 from .rig.virtual import VirtualRig
 
 __all__ = ["RECIPES", "RIG_RECORDINGS", "RIG_BOARD_SEEDS", "rig_board", "random_levels",
-           "pmdc_step", "pmdc_prbs", "pmdc_relay", "datadriven_pmdc_id",
+           "pmdc_step", "pmdc_prbs", "pmdc_relay", "pmdc_sweep", "datadriven_pmdc_id",
            "leadscrew_random"]
 
 
@@ -59,10 +59,11 @@ def random_levels(t: np.ndarray, levels: tuple[float, float], hold: tuple[float,
     return u
 
 
-RIG_RECORDINGS = {"step": "pmdc_step", "prbs": "pmdc_prbs", "relay": "pmdc_relay"}
+RIG_RECORDINGS = {"step": "pmdc_step", "prbs": "pmdc_prbs", "relay": "pmdc_relay",
+                  "sine_sweep": "pmdc_sweep"}
 """The shipped recording of each rig experiment, made with the experiment's defaults."""
 
-RIG_BOARD_SEEDS = {"step": 1, "prbs": 2, "relay": 3, "closed_loop": 4}
+RIG_BOARD_SEEDS = {"step": 1, "prbs": 2, "relay": 3, "closed_loop": 4, "sine_sweep": 5}
 """Seed of the virtual board's sensor noise for each kind of shipped rig experiment."""
 
 
@@ -72,7 +73,7 @@ def rig_board(kind: str, seed: int | None = None) -> VirtualRig:
     Parameters
     ----------
     kind : str
-        ``"step"``, ``"prbs"``, ``"relay"`` or ``"closed_loop"``.
+        ``"step"``, ``"prbs"``, ``"relay"``, ``"closed_loop"`` or ``"sine_sweep"``.
     seed : int, optional
         Seed of the sensor noise; the kind's (:data:`RIG_BOARD_SEEDS`) by default.
 
@@ -147,6 +148,23 @@ def pmdc_relay(seed: int = RIG_BOARD_SEEDS["relay"]) -> Dataset:
         (:func:`labkit.rig.experiments.relay`'s defaults).
     """
     return _rig_recording("relay", experiments.relay(), seed)
+
+
+def pmdc_sweep(seed: int = RIG_BOARD_SEEDS["sine_sweep"]) -> Dataset:
+    """The standard frequency-response experiment: ±3 V about 6 V sweeping 1 → 100 Hz.
+
+    Parameters
+    ----------
+    seed : int
+        Seed of the board's sensor noise.
+
+    Returns
+    -------
+    Dataset
+        ``pmdc_sweep``: u in V, y and r in rad/s, 21 s at 1 ms (1 s at 6 V, then the
+        sweep; :func:`labkit.rig.experiments.sine_sweep`'s defaults).
+    """
+    return _rig_recording("sine_sweep", experiments.sine_sweep(), seed)
 
 
 def datadriven_pmdc_id(seed: int = 3, noise: float = 0.02) -> Dataset:
@@ -230,6 +248,7 @@ def leadscrew_random(seed: int = 7, duration: float = 40.0) -> Dataset:
              "lead_in": 0.2, "sample_time_s": dt, "input_hold_s": 0.05})
 
 
-RECIPES = {f.__name__: f for f in (pmdc_step, pmdc_prbs, pmdc_relay, datadriven_pmdc_id,
-                                    leadscrew_random)}
+RECIPES = {f.__name__: f for f in (pmdc_step, pmdc_prbs, pmdc_relay, pmdc_sweep,
+                                    datadriven_pmdc_id, leadscrew_random)}
 """Dataset name → function making it (with its default seed)."""
+

@@ -13,7 +13,8 @@ overrides ``SOURCE``, so that a lab PC or CI switches the whole sequence at once
 (``LABKIT_SOURCE=virtual make notebooks-virtual``). The sources:
 
 ``"recorded"`` (default)
-    The recordings shipped in ``data/`` (``pmdc_step``, ``pmdc_prbs``, ``pmdc_relay``):
+    The recordings shipped in ``data/`` (``pmdc_step``, ``pmdc_prbs``, ``pmdc_relay``,
+    ``pmdc_sweep``):
     made by ``data/generate.py`` on the virtual board, offline (:mod:`labkit.rig.offline`).
     A closed loop with gains nobody could record in advance runs on that same virtual
     board, offline, at once; its dataset's ``source`` says so.
@@ -93,7 +94,8 @@ def _runs(builder):
 class Source(ABC):
     """Where measurements come from (make one with :func:`source`).
 
-    Its experiments — :meth:`step`, :meth:`prbs`, :meth:`relay`, :meth:`closed_loop` —
+    Its experiments — :meth:`step`, :meth:`prbs`, :meth:`relay`, :meth:`closed_loop`,
+    :meth:`sine_sweep` —
     return a :class:`~labkit.data.Dataset`; their defaults are the course's standard
     experiments (:mod:`labkit.rig.experiments`). A context manager: leaving it closes a rig.
     """
@@ -108,6 +110,7 @@ class Source(ABC):
     prbs = _runs(ex.prbs)
     relay = _runs(ex.relay)
     closed_loop = _runs(ex.closed_loop)
+    sine_sweep = _runs(ex.sine_sweep)
 
     @abstractmethod
     def run(self, experiment: ex.Experiment, *, path=None, live=None) -> Dataset:

@@ -22,7 +22,7 @@ LAYERS = [
      "labkit.models"},
     {"labkit.sim", "labkit.public_data", "labkit.data"},
     {"labkit.identify", "labkit.tuning", "labkit.cascade", "labkit.imc", "labkit.recipes",
-     "labkit.rig"},
+     "labkit.rig", "labkit.frequency", "labkit.locus", "labkit.digital"},
     {"labkit.papers", "labkit.plots", "labkit.tables", "labkit.widgets", "labkit.sources"},
     {"labkit.report", "labkit.grading", "labkit.sandbox", "labkit.cli", "labkit"},
 ]

@@ -71,6 +71,17 @@ def test_relay_vectors_are_up_to_date(tmp_path):
             "vectors)")
 
 
+
+def test_sweep_vectors_are_up_to_date(tmp_path):
+    gen = _load("make_sweep_vectors")
+    gen.main(["make_sweep_vectors.py", str(tmp_path)])
+    for rel in ("vectors/sweep.json", "sweep_vectors.h"):
+        assert (tmp_path / rel).read_text() == (TEST_DIR / rel).read_text(), (
+            f"firmware/test/{rel} is stale relative to labkit.rig.sweep: run "
+            "'.venv/bin/python firmware/test/make_sweep_vectors.py' (or make -C firmware "
+            "vectors)")
+
+
 def test_protocol_header_is_up_to_date(tmp_path):
     if not (TEST_DIR / "vectors" / "protocol.json").exists():
         pytest.skip("firmware/test/vectors/protocol.json not written yet")

@@ -25,6 +25,18 @@ uint32_t xorshift32(uint32_t& s) {
 }
 void saturating_inc(uint16_t& n) { if (n != 0xFFFF) ++n; }
 
+// sin(2 pi phase / 2^32) with additions and multiplications only (protocol 1.4), bit for bit
+// as labkit.rig.sweep.sine_of_phase: fold the half turn onto the quarter wave, keep the top
+// 24 bits (exact in float), an odd polynomial for sin(pi/2 t) on -1..1 (error 7.2e-7).
+float sine_of_phase(uint32_t phase) {
+    int32_t x = static_cast<int32_t>(phase);
+    if (x > 0x40000000L) x = static_cast<int32_t>(0x80000000UL - static_cast<uint32_t>(x));
+    else if (x < -0x40000000L) x = static_cast<int32_t>(-static_cast<int64_t>(0x80000000UL) - x);
+    const float t = static_cast<float>(x >> 7) * (1.0f / 8388608.0f);  // 2^-23, exact
+    const float t2 = t * t;
+    return t * (1.570791f + t2 * (-0.6458926f + t2 * (0.07943392f + t2 * -0.00433284f)));
+}
+
 }  // namespace
 
 BoardConfig default_config() {
@@ -46,7 +58,9 @@ Board::Board(TxSink& tx, const BoardConfig& config)
       plan_decimation_(1), plan_levels_(0), plan_levels_set_(0), prbs_hold_(0), prbs_seed_(0),
       prbs_level_(0.0f), prbs_offset_(0.0f), plan_ready_(false), plan_pending_(false),
       plan_state_(PLAN_IDLE), plan_reason_(0), plan_tick_(0), plan_start_us_(0),
-      plan_next_(0), prbs_state_(0) {
+      plan_next_(0), prbs_state_(0), plan_sweep_(false), sweep_start_(0),
+      sweep_increment_(0.0f), sweep_ratio_(1.0f), sweep_amplitude_(0.0f), sweep_offset_(0.0f),
+      sweep_phase_(0), sweep_step_(0.0f) {
 }
 
 void Board::boot(uint32_t now_us) {
@@ -95,7 +109,8 @@ void Board::handle(const Frame& f, uint32_t now_us) {
     if (plan_busy() && (f.type == MSG_SET_VOLTAGE || f.type == MSG_SET_REFERENCE ||
                         f.type == MSG_SET_GAINS || f.type == MSG_SET_RELAY ||
                         f.type == MSG_STREAM || f.type == MSG_SET_PLAN ||
-                        f.type == MSG_PLAN_LEVEL || f.type == MSG_RUN_PLAN)) {
+                        f.type == MSG_PLAN_LEVEL || f.type == MSG_RUN_PLAN ||
+                        f.type == MSG_SET_SWEEP)) {
         send_ack(f.type, ACK_BUSY);
         return;
     }
@@ -154,6 +169,9 @@ void Board::handle(const Frame& f, uint32_t now_us) {
             break;
         case MSG_PLAN_LEVEL:
             handle_plan_level(b);
+            break;
+        case MSG_SET_SWEEP:
+            handle_set_sweep(b);
             break;
         case MSG_RUN_PLAN:
             handle_run_plan();
@@ -230,9 +248,10 @@ void Board::handle_set_plan(const uint8_t* b) {
     const float level = get_f32(b + 14), offset = get_f32(b + 18);
     // A plan drives one target from tick 0: either up to 16 levels (the first at tick 0)
     // or pseudo-random levels held for `hold` ticks (seed != 0): offset ± level (levels 0),
-    // or since 1.3 one of `levels` (3 … 16) evenly spaced from offset - level to + level.
+    // or since 1.3 one of `levels` (3 … 16) evenly spaced from offset - level to + level,
+    // or since 1.4 (levels 0, hold 0) a sine sweep that SET_SWEEP describes.
     const bool random_ok = (levels == 0 || (levels >= 3 && levels <= MAX_PLAN_LEVELS));
-    const bool target_ok = hold == 0 ? (levels >= 1 && levels <= MAX_PLAN_LEVELS)
+    const bool target_ok = hold == 0 ? (levels <= MAX_PLAN_LEVELS)
         : (random_ok && seed != 0 && finite(level) && finite(offset) &&
            finite(offset + level) && finite(offset - level));
     const bool ok = mode >= MODE_OPEN_LOOP && mode <= MODE_RELAY && ticks >= 1 && dec >= 1 &&
@@ -249,8 +268,29 @@ void Board::handle_set_plan(const uint8_t* b) {
     prbs_seed_ = seed;
     prbs_level_ = level;
     prbs_offset_ = offset;
-    plan_ready_ = (levels == 0 || hold > 0);
+    plan_sweep_ = (levels == 0 && hold == 0);
+    plan_ready_ = hold > 0;  // levels wait for PLAN_LEVEL, a sweep for SET_SWEEP
     send_ack(MSG_SET_PLAN, ACK_OK);
+}
+
+void Board::handle_set_sweep(const uint8_t* b) {
+    const uint32_t start = get_u32(b);
+    const float increment = get_f32(b + 4), ratio = get_f32(b + 8);
+    const float amplitude = get_f32(b + 12), offset = get_f32(b + 16);
+    // After a sweep SET_PLAN; the first frequency above 0 and below Nyquist (2^31), a
+    // rising sweep, the targets finite (as labkit.rig.sweep.Sweep accepts them).
+    const bool ok = plan_sweep_ && start < plan_ticks_ && finite(increment) &&
+                    increment >= 1.0f && increment < 2147483648.0f && finite(ratio) &&
+                    ratio >= 1.0f && finite(amplitude) && amplitude >= 0.0f &&
+                    finite(offset) && finite(fabsf(offset) + amplitude);
+    if (!ok) { plan_ready_ = false; send_ack(MSG_SET_SWEEP, ACK_BAD_VALUE); return; }
+    sweep_start_ = start;
+    sweep_increment_ = increment;
+    sweep_ratio_ = ratio;
+    sweep_amplitude_ = amplitude;
+    sweep_offset_ = offset;
+    plan_ready_ = true;
+    send_ack(MSG_SET_SWEEP, ACK_OK);
 }
 
 void Board::handle_plan_level(const uint8_t* b) {
@@ -285,6 +325,8 @@ void Board::start_plan(uint32_t now_us) {
     plan_start_us_ = now_us;
     plan_next_ = 0;
     prbs_state_ = prbs_seed_;
+    sweep_phase_ = 0;
+    sweep_step_ = sweep_increment_;
     if (plan_mode_ == MODE_PID && mode_ != MODE_PID) pid_.reset();
     if (plan_mode_ == MODE_RELAY && mode_ != MODE_RELAY) relay_.reset();
     mode_ = static_cast<Mode>(plan_mode_);
@@ -296,7 +338,16 @@ void Board::start_plan(uint32_t now_us) {
 
 void Board::plan_target() {
     float target;
-    if (prbs_hold_ > 0) {
+    if (plan_sweep_) {  // 1.4: offset until the start, then offset + amplitude sin(phase)
+        if (plan_tick_ < sweep_start_) {
+            target = sweep_offset_;
+        } else {
+            target = sweep_offset_ + sweep_amplitude_ * sine_of_phase(sweep_phase_);
+            sweep_phase_ += static_cast<uint32_t>(sweep_step_);
+            const float next = sweep_step_ * sweep_ratio_;
+            if (next < 2147483648.0f) sweep_step_ = next;  // never past Nyquist
+        }
+    } else if (prbs_hold_ > 0) {
         if (plan_tick_ % prbs_hold_ != 0) return;
         const uint32_t draw = xorshift32(prbs_state_);
         if (plan_levels_ == 0) {  // binary: the top bit

@@ -69,6 +69,7 @@ private:
     void handle_set_relay(const uint8_t* body);
     void handle_set_plan(const uint8_t* body);
     void handle_plan_level(const uint8_t* body);
+    void handle_set_sweep(const uint8_t* body);
     void handle_run_plan();
     bool plan_busy() const { return plan_state_ == PLAN_RUNNING || plan_pending_; }
     void start_plan(uint32_t now_us);
@@ -126,6 +127,14 @@ private:
     uint32_t plan_start_us_;     // board time of its tick 0
     uint8_t plan_next_;          // next level to apply
     uint32_t prbs_state_;        // xorshift32
+    // The sine sweep (1.4): SET_PLAN with levels 0 and prbs_hold 0, then SET_SWEEP.
+    bool plan_sweep_;            // the plan's target is a sweep
+    uint32_t sweep_start_;       // plan tick of the sine's start (offset before it)
+    float sweep_increment_;      // phase step at the start (2^-32 turns per tick)
+    float sweep_ratio_;          // growth of the step per tick (>= 1)
+    float sweep_amplitude_, sweep_offset_;
+    uint32_t sweep_phase_;       // running phase (a turn is 2^32)
+    float sweep_step_;           // running phase step
 };
 
 }  // namespace labkit

@@ -36,6 +36,8 @@ LAYOUT = {
                 ("prbs_hold", 8, "h"), ("prbs_seed", 10, "w"), ("prbs_level", 14, "f"),
                 ("prbs_offset", 18, "f")],
     "PlanLevel": [("index", 0, "b"), ("at", 1, "w"), ("value", 5, "f")],
+    "SetSweep": [("start", 0, "w"), ("increment", 4, "f"), ("ratio", 8, "f"),
+                 ("amplitude", 12, "f"), ("offset", 16, "f")],
     "PlanEvent": [("state", 0, "b"), ("reason", 1, "b"), ("start_us", 2, "w"),
                   ("ticks", 6, "w")],
 }

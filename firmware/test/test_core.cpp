@@ -13,6 +13,7 @@
 #include "pid_vectors.h"
 #include "protocol_vectors.h"
 #include "relay_vectors.h"
+#include "sweep_vectors.h"
 
 using namespace labkit;
 
@@ -855,6 +856,78 @@ static void test_board_plan_levels() {
     CHECK(q.size() == 1 && q[0].type == MSG_PLAN_EVENT && q[0].body[0] == PLAN_DONE);
 }
 
+// ---------------------------------------------------------------- sweeps (1.4)
+
+static void send_sweep(Board& b, uint32_t start, float increment, float ratio, float amplitude,
+                       float offset, uint32_t now) {
+    uint8_t body[20];
+    put_u32(body, start);
+    put_f32(body + 4, increment);
+    put_f32(body + 8, ratio);
+    put_f32(body + 12, amplitude);
+    put_f32(body + 16, offset);
+    send_to(b, MSG_SET_SWEEP, body, sizeof body, now);
+}
+
+static void test_board_plan_sweep() {
+    FakeSink s;
+    Board b(s, default_config());
+    b.boot(0);
+    s.drain();
+    uint32_t t = 0;
+    // Every target of every shared case bit for bit (labkit.rig.sweep.Sweep.targets).
+    for (int c = 0; c < SWEEP_CASE_COUNT; ++c) {
+        const SweepCase& k = SWEEP_CASES[c];
+        send_plan(b, MODE_OPEN_LOOP, k.ticks, 1, 0, 0, 0, 0.0f, 0.0f, t);
+        expect_ack(s, MSG_SET_PLAN, ACK_OK);
+        send_to(b, MSG_RUN_PLAN, t);  // not ready before SET_SWEEP
+        expect_ack(s, MSG_RUN_PLAN, ACK_BAD_VALUE);
+        send_level(b, 0, 0, 1.0f, t);  // a sweep takes no levels
+        expect_ack(s, MSG_PLAN_LEVEL, ACK_BAD_VALUE);
+        send_sweep(b, k.start, k.increment, k.ratio, k.amplitude, k.offset, t);
+        expect_ack(s, MSG_SET_SWEEP, ACK_OK);
+        send_to(b, MSG_RUN_PLAN, t);
+        expect_ack(s, MSG_RUN_PLAN, ACK_OK);
+        for (uint32_t i = 0; i < k.ticks; ++i) {
+            t += 1000;
+            if (i % 100 == 0) {  // keep the watchdog fed
+                const uint8_t token[4] = {1, 2, 3, 4};
+                send_to(b, MSG_PING, token, sizeof token, t);
+            }
+            CHECK(b.tick(0.0f, t) == k.targets[i]);
+        }
+        t += 1000;
+        CHECK(b.tick(0.0f, t) == 0.0f && b.mode() == MODE_OFF);
+        s.drain();
+    }
+    // Refused: no sweep SET_PLAN before it, a start past the end, 0 Hz, Nyquist, a falling
+    // sweep, a negative or infinite amplitude; a running sweep is busy.
+    send_plan(b, MODE_OPEN_LOOP, 100, 1, 2, 0, 0, 0.0f, 0.0f, t);
+    expect_ack(s, MSG_SET_PLAN, ACK_OK);
+    send_sweep(b, 0, 1000.0f, 1.0f, 1.0f, 0.0f, t);
+    expect_ack(s, MSG_SET_SWEEP, ACK_BAD_VALUE);
+    send_plan(b, MODE_OPEN_LOOP, 100, 1, 0, 0, 0, 0.0f, 0.0f, t);
+    expect_ack(s, MSG_SET_PLAN, ACK_OK);
+    const float bad[6][4] = {{0.5f, 1.0f, 1.0f, 0.0f}, {2147483648.0f, 1.0f, 1.0f, 0.0f},
+                             {1000.0f, 0.999f, 1.0f, 0.0f}, {1000.0f, 1.0f, -1.0f, 0.0f},
+                             {1000.0f, 1.0f, INFINITY, 0.0f}, {NAN, 1.0f, 1.0f, 0.0f}};
+    for (int i = 0; i < 6; ++i) {
+        send_sweep(b, 0, bad[i][0], bad[i][1], bad[i][2], bad[i][3], t);
+        expect_ack(s, MSG_SET_SWEEP, ACK_BAD_VALUE);
+    }
+    send_sweep(b, 100, 1000.0f, 1.0f, 1.0f, 0.0f, t);  // start past the last tick
+    expect_ack(s, MSG_SET_SWEEP, ACK_BAD_VALUE);
+    send_sweep(b, 99, 1000.0f, 1.0f, 1.0f, 0.0f, t);
+    expect_ack(s, MSG_SET_SWEEP, ACK_OK);
+    send_to(b, MSG_RUN_PLAN, t);
+    expect_ack(s, MSG_RUN_PLAN, ACK_OK);
+    t += 1000;
+    b.tick(0.0f, t);
+    s.drain();
+    send_sweep(b, 0, 1000.0f, 1.0f, 1.0f, 0.0f, t);
+    expect_ack(s, MSG_SET_SWEEP, ACK_BUSY);
+}
+
 static void test_board_plan_prbs_and_aborts() {
     FakeSink s;
     Board b(s, default_config());
@@ -993,8 +1066,10 @@ int main() {
     test_board_relay();
     test_board_plan_levels();
     test_board_plan_prbs_and_aborts();
+    test_board_plan_sweep();
     test_board_gains_never_give_a_non_finite_output();
-    printf("ALL TESTS PASSED: 19 groups, %d checks (%d protocol vectors, %d PID cases, "
-           "%d relay cases)\n", g_checks, PV_FRAME_COUNT, PID_CASE_COUNT, RELAY_CASE_COUNT);
+    printf("ALL TESTS PASSED: 20 groups, %d checks (%d protocol vectors, %d PID cases, "
+           "%d relay cases, %d sweeps)\n", g_checks, PV_FRAME_COUNT, PID_CASE_COUNT,
+           RELAY_CASE_COUNT, SWEEP_CASE_COUNT);
     return 0;
 }

@@ -3,7 +3,8 @@
 The defaults are the course's standard experiments on the lab's 12 V motor — the ones
 shipped in ``data/`` (``pmdc_step``, ``pmdc_prbs``, ``pmdc_relay``) and recorded by
 ``labkit rig record`` without options: a 6 V step, 20 s of seven random levels from 0 to
-12 V held 0.1 s, a ±3 V relay about 200 rad/s.
+12 V held 0.1 s, a ±3 V relay about 200 rad/s, and a ±3 V sine sweeping 1 … 100 Hz about
+6 V (protocol 1.4).
 
 An :class:`Experiment` says what the board is to do — an open-loop step, a pseudo-random
 input, an on-board PID or relay — independently of which board runs it. It builds the
@@ -31,17 +32,18 @@ from .. import _validate as check
 from ..controllers import PID
 from . import protocol as p
 from .plan import Plan, float32_gain_problem, prbs_state
+from .sweep import Sweep
 
-__all__ = ["Experiment", "step", "prbs", "closed_loop", "relay", "KINDS"]
+__all__ = ["Experiment", "step", "prbs", "closed_loop", "relay", "sine_sweep", "KINDS"]
 
-KINDS = ("step", "prbs", "relay", "closed_loop")
+KINDS = ("step", "prbs", "relay", "closed_loop", "sine_sweep")
 """The experiments a source offers (``Experiment.kind``)."""
 
 
 @dataclass(frozen=True)
 class Experiment:
     """One experiment, independent of the board (build it with :func:`step`, :func:`prbs`,
-    :func:`closed_loop` or :func:`relay`).
+    :func:`closed_loop`, :func:`relay` or :func:`sine_sweep`).
 
     Parameters
     ----------
@@ -74,8 +76,8 @@ class Experiment:
 
     @property
     def name(self) -> str:
-        """The recording's name: ``step_test``, ``prbs_test``, ``relay_test`` or
-        ``closed_loop_test``."""
+        """The recording's name: ``step_test``, ``prbs_test``, ``relay_test``,
+        ``closed_loop_test`` or ``sine_sweep_test``."""
         return f"{self.kind}_test"
 
     @property
@@ -115,6 +117,18 @@ class Experiment:
                         prbs_hold=hold_ticks, prbs_seed=prbs_state(s["seed"]),
                         prbs_level=s["level"], prbs_offset=s["offset"],
                         prbs_steps=s["levels"])
+        if self.kind == "sine_sweep":
+            ticks = Plan.ticks_for(s["duration"], tick_hz, dec)
+            start = int(round(s["pre"] * tick_hz))
+            if not start < ticks - 1:
+                raise ValueError(f"sine_sweep: pre ({s['pre']:g} s) leaves no time to sweep in a "
+                                 f"{s['duration']:g} s recording")
+            if not s["f1"] < tick_hz / 2:
+                raise ValueError(f"sine_sweep: f1 = {s['f1']:g} Hz must be below half the board's "
+                                 f"tick rate ({tick_hz / 2:g} Hz)")
+            return Plan(p.MODE_OPEN_LOOP, ticks, dec, sweep=Sweep.between(
+                s["f0"], s["f1"], duration=(ticks - 1 - start) / tick_hz, tick_hz=tick_hz,
+                amplitude=s["amplitude"], offset=s["offset"], start=start))
         if self.kind == "closed_loop":
             ts = self.pid_ts
             if ts is not None and abs(ts * tick_hz - 1) > 1e-9:
@@ -224,7 +238,7 @@ class Experiment:
             args += ["--reference", ref[-1][1], "--pre", ref[-1][0]] if len(ref) == 1 else \
                 ["--steps", ",".join(f"{t:g}:{r:g}" for t, r in ref)]
         else:
-            args = [self.kind] + [a for key, value in s.items()
+            args = [self.kind.replace("_", "-")] + [a for key, value in s.items()
                                   if key not in ("experiment", "decimation")
                                   for a in (f"--{key}", value)]
         args += ["--duration", s["duration"]] if self.kind == "closed_loop" else []
@@ -444,3 +458,56 @@ def relay(amplitude: float = 3.0, reference: float = 200.0, duration: float = 1.
     return Experiment("relay", settings,
                       f"on-board relay ±{amplitude:g} V around {bias:g} V, hysteresis "
                       f"{hysteresis:g} rad/s, about r = {reference:g} rad/s, {duration:g} s")
+
+
+def sine_sweep(f0: float = 1.0, f1: float = 100.0, duration: float = 21.0, *,
+               amplitude: float = 3.0, offset: float = 6.0, pre: float = 1.0,
+               decimation: int = 1) -> Experiment:
+    """An open-loop sine of ``amplitude`` V about ``offset`` V sweeping ``f0`` → ``f1`` Hz,
+    drawn by the board (protocol 1.4; :mod:`labkit.rig.sweep`).
+
+    The frequency rises exponentially (equal time per decade) from t = ``pre`` s to the end;
+    before it the input is ``offset``, so the motor is at its operating point when the sine
+    starts (the offset keeps it clear of the dead zone).
+
+    Parameters
+    ----------
+    f0, f1 : float
+        First and last frequency (Hz), 0 < f0 ≤ f1 < half the board's tick rate.
+    duration : float
+        Length of the recording (s of board time), > ``pre``.
+    amplitude : float
+        Sine amplitude (V), ≥ 0.
+    offset : float
+        Operating point (V).
+    pre : float
+        Seconds at ``offset`` before the sine starts, ≥ 0.
+    decimation : int
+        One row every ``decimation`` board ticks.
+
+    Returns
+    -------
+    Experiment
+
+    Raises
+    ------
+    ValueError
+        For a non-finite or out-of-range setting.
+    """
+    where = "sine_sweep"
+    f0 = check.positive("f0", f0, where=where)
+    f1 = check.positive("f1", f1, where=where)
+    if f1 < f0:
+        raise ValueError(f"{where}: f1 ({f1:g} Hz) must not be below f0 ({f0:g} Hz)")
+    duration = check.positive("duration", duration, where=where)
+    pre = check.nonnegative("pre", pre, where=where)
+    if pre >= duration:
+        raise ValueError(f"{where}: pre ({pre:g} s) must be shorter than the recording "
+                         f"({duration:g} s)")
+    settings = {"experiment": "sine_sweep", "f0": f0, "f1": f1,
+                "amplitude": check.nonnegative("amplitude", amplitude, where=where),
+                "offset": check.finite("offset", offset, where=where), "pre": pre,
+                "duration": duration, "decimation": check_decimation(decimation)}
+    return Experiment("sine_sweep", settings,
+                      f"open-loop sine ±{amplitude:g} V about {offset:g} V sweeping {f0:g} → "
+                      f"{f1:g} Hz from {pre:g} s, {duration:g} s", minor=p.SWEEP_MINOR)

@@ -956,4 +956,5 @@ _WHY_MINOR = {
     p.PLAN_MINOR: "(Since 1.2 the board runs every experiment on its own clock, so that a "
                   "busy computer cannot change what the motor is given.)",
     p.MULTILEVEL_MINOR: "(Since 1.3 the board draws multi-level random inputs; levels=2, a "
-                        "binary one, runs on a 1.2 board.)"}
+                        "binary one, runs on a 1.2 board.)",
+    p.SWEEP_MINOR: "(Since 1.4 the board draws sine sweeps for frequency responses.)"}

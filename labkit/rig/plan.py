@@ -1,5 +1,5 @@
 """Experiment plans that the board runs on its own clock (protocol 1.2; multi-level
-random plans 1.3).
+random plans 1.3; sine sweeps 1.4, :mod:`labkit.rig.sweep`).
 
 A host over USB on a busy laptop cannot promise when a command lands: a step sent "at
 0.1 s" may arrive after the recording has ended. So the host sends the whole experiment
@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import protocol as p
+from .sweep import Sweep
 
 __all__ = ["Plan", "xorshift32", "prbs_target", "prbs_state", "float32_gain_problem"]
 
@@ -120,6 +121,8 @@ class Plan:
         evenly spaced from ``prbs_offset − prbs_level`` to ``prbs_offset + prbs_level``, the
         index ``⌊draw · steps / 2³²⌋`` (protocol 1.3; a multi-level signal shows a static
         nonlinearity that two levels cannot).
+    sweep : Sweep, optional
+        A sine sweep gives the target (protocol 1.4); then no levels and no random plan.
     """
 
     mode: int
@@ -131,6 +134,7 @@ class Plan:
     prbs_level: float = 0.0
     prbs_offset: float = 0.0
     prbs_steps: int = 2
+    sweep: Sweep | None = None
 
     def __post_init__(self) -> None:
         where = "Plan"
@@ -142,6 +146,13 @@ class Plan:
         if not 1 <= self.decimation <= 0xFFFF:
             raise ValueError(f"{where}: decimation must be 1 … 65535 ticks, "
                              f"got {self.decimation}")
+        if self.sweep is not None:
+            if self.levels or self.prbs_hold:
+                raise ValueError(f"{where}: a sweep plan has no levels and no random target")
+            if not self.sweep.start < self.ticks:
+                raise ValueError(f"{where}: the sweep starts at tick {self.sweep.start}, past "
+                                 f"the end ({self.ticks} ticks)")
+            return
         if self.prbs_hold:
             if self.levels:
                 raise ValueError(f"{where}: give levels or a pseudo-random target, not both")
@@ -264,6 +275,8 @@ class Plan:
             The voltage (V, open loop) or the reference (measurement unit) at plan ticks
             0 … ``ticks`` − 1.
         """
+        if self.sweep is not None:
+            return self.sweep.targets(self.ticks)
         out = np.empty(self.ticks, dtype=np.float32)
         if self.prbs_hold:
             state = self.prbs_seed
@@ -281,14 +294,21 @@ class Plan:
         return out
 
     def frames(self) -> list:
-        """The frames that load this plan: SET_PLAN, then one PLAN_LEVEL per level.
+        """The frames that load this plan: SET_PLAN, then one PLAN_LEVEL per level (or the
+        SET_SWEEP of a sweep).
 
         Returns
         -------
         list of protocol frames
             A :class:`~labkit.rig.protocol.SetPlan`, then one
-            :class:`~labkit.rig.protocol.PlanLevel` per level (none for a random plan).
+            :class:`~labkit.rig.protocol.PlanLevel` per level (none for a random plan), or
+            one :class:`~labkit.rig.protocol.SetSweep`.
         """
+        if self.sweep is not None:
+            s = self.sweep
+            return [p.SetPlan(mode=self.mode, ticks=self.ticks, decimation=self.decimation),
+                    p.SetSweep(start=s.start, increment=s.increment, ratio=s.ratio,
+                               amplitude=s.amplitude, offset=s.offset)]
         head = p.SetPlan(mode=self.mode, ticks=self.ticks, decimation=self.decimation,
                          levels=len(self.levels) or (self.prbs_steps if self.prbs_steps > 2
                                                      else 0), prbs_hold=self.prbs_hold,
@@ -310,6 +330,12 @@ class Plan:
         str
         """
         what = _MODES[self.mode]
+        if self.sweep is not None:
+            f = self.sweep.frequency_hz(self.ticks - self.sweep.start, tick_hz)
+            return (f"{what}: {self.target_name} {self.sweep.offset:g}, from "
+                    f"{self.sweep.start / tick_hz:g} s a sine of ±{self.sweep.amplitude:g} "
+                    f"sweeping {f[0]:.4g} … {f[-1]:.4g} Hz; {self.ticks / tick_hz:g} s on the "
+                    "board's clock")
         if self.prbs_hold:
             kind = "random" if self.prbs_steps == 2 else f"random ({self.prbs_steps} levels)"
             return (f"{what}: {kind} {self.prbs_offset:g} ± {self.prbs_level:g} held "

@@ -22,22 +22,24 @@ __all__ = ["ProtocolError", "PROTOCOL_MAJOR", "PROTOCOL_MINOR", "MAX_PAYLOAD", "
            "cobs_encode", "cobs_decode", "encode", "decode", "decode_payload", "FrameReader",
            "Hello", "SetMode", "SetVoltage", "SetReference", "SetGains", "Stream", "Ping",
            "ClearWatchdog", "Stop", "SetRelay", "SetPlan", "PlanLevel", "RunPlan", "PlanQuery",
-           "Info", "Sample", "Ack", "Pong", "Status", "PlanEvent",
+           "SetSweep", "Info", "Sample", "Ack", "Pong", "Status", "PlanEvent",
            "FRAME_TYPES", "MODE_OFF", "MODE_OPEN_LOOP", "MODE_PID", "MODE_RELAY",
-           "RELAY_MINOR", "PLAN_MINOR", "MULTILEVEL_MINOR", "MAX_PLAN_LEVELS", "FLAG_WATCHDOG",
-           "FLAG_STOPPED",
+           "RELAY_MINOR", "PLAN_MINOR", "MULTILEVEL_MINOR", "SWEEP_MINOR", "MAX_PLAN_LEVELS",
+           "FLAG_WATCHDOG", "FLAG_STOPPED",
            "FLAG_SATURATED", "FLAG_PLAN", "ACK_OK", "ACK_BAD_VALUE", "ACK_REFUSED", "ACK_BUSY",
            "PLAN_IDLE", "PLAN_RUNNING", "PLAN_DONE", "PLAN_ABORTED", "PLAN_BY_WATCHDOG",
            "PLAN_BY_HOST"]
 
 PROTOCOL_MAJOR = 1
-PROTOCOL_MINOR = 3
+PROTOCOL_MINOR = 4
 RELAY_MINOR = 1
 """The first minor version (of major 1) whose boards have the relay mode and SET_RELAY."""
 PLAN_MINOR = 2
 """The first minor version whose boards run experiment plans (SET_PLAN … PLAN_EVENT)."""
 MULTILEVEL_MINOR = 3
 """The first minor version whose boards draw multi-level pseudo-random plans (3 … 16 levels)."""
+SWEEP_MINOR = 4
+"""The first minor version whose boards run sine-sweep plans (SET_SWEEP)."""
 MAX_PLAN_LEVELS = 16
 MAX_PAYLOAD = 64
 _HEAD = struct.Struct("<BH")
@@ -395,6 +397,32 @@ class PlanQuery(_Frame):
 
 
 @dataclass(frozen=True)
+class SetSweep(_Frame):
+    """The sine sweep of a plan (protocol 1.4), after a SET_PLAN with ``levels`` 0 and
+    ``prbs_hold`` 0: from plan tick ``start`` the target is ``offset + amplitude ·
+    sin(phase)``, the phase advancing ``increment`` (2⁻³² turns per tick) times ``ratio``
+    per tick (:mod:`labkit.rig.sweep`); the offset before ``start``."""
+
+    TYPE: ClassVar[int] = 0x0F
+    FMT: ClassVar[struct.Struct] = struct.Struct("<Iffff")
+    start: int = 0
+    increment: float = 0.0
+    ratio: float = 1.0
+    amplitude: float = 0.0
+    offset: float = 0.0
+
+    def body(self):
+        """The body values in wire order, as ``FMT`` packs them.
+
+        Returns
+        -------
+        tuple
+            ``(start, increment, ratio, amplitude, offset)``: plan tick u32, then f32.
+        """
+        return (self.start, self.increment, self.ratio, self.amplitude, self.offset)
+
+
+@dataclass(frozen=True)
 class Info(_Frame):
     TYPE: ClassVar[int] = 0x81
     FMT: ClassVar[struct.Struct] = struct.Struct("<BBHB16s")
@@ -557,7 +585,7 @@ class PlanEvent(_Frame):
 
 FRAME_TYPES: dict[int, type[_Frame]] = {cls.TYPE: cls for cls in (
     Hello, SetMode, SetVoltage, SetReference, SetGains, Stream, Ping, ClearWatchdog, Stop,
-    SetRelay, SetPlan, PlanLevel, RunPlan, PlanQuery, Info, Sample, Ack, Pong, Status,
+    SetRelay, SetPlan, PlanLevel, RunPlan, PlanQuery, SetSweep, Info, Sample, Ack, Pong, Status,
     PlanEvent)}
 """Frame class by type byte."""
 

@@ -49,6 +49,7 @@ from ..models import DCMotor
 from ..sensors import Tachometer
 from . import protocol as p
 from .plan import float32_gain_problem, prbs_target, xorshift32
+from .sweep import Sweep
 
 __all__ = ["VirtualRig", "RelayLaw"]
 
@@ -427,6 +428,7 @@ class _Board:
         self._plan_ready = self._plan_pending = False
         self.plan_state, self._plan_reason = p.PLAN_IDLE, 0
         self._plan_tick = self._plan_start_us = self._plan_next = self._prbs_state = 0
+        self._sweep_targets: np.ndarray | None = None  # a sweep plan's targets (1.4)
 
     # ------------------------------------------------------------------- loop
     def run(self) -> None:
@@ -528,6 +530,8 @@ class _Board:
             return version >= (1, p.RELAY_MINOR)
         if isinstance(frame, p.SetPlan | p.PlanLevel | p.RunPlan | p.PlanQuery):
             return version >= (1, p.PLAN_MINOR)
+        if isinstance(frame, p.SetSweep):
+            return version >= (1, p.SWEEP_MINOR)
         return True
 
     def _ack(self, frame, status: int = p.ACK_OK) -> None:
@@ -535,7 +539,7 @@ class _Board:
 
     # -------------------------------------------------------------- commands
     _BUSY = (p.SetVoltage, p.SetReference, p.SetGains, p.SetRelay, p.Stream, p.SetPlan,
-             p.PlanLevel, p.RunPlan)
+             p.PlanLevel, p.RunPlan, p.SetSweep)
 
     @property
     def _plan_busy(self) -> bool:
@@ -576,6 +580,8 @@ class _Board:
             self._set_plan(frame)
         elif isinstance(frame, p.PlanLevel):
             self._plan_level(frame)
+        elif isinstance(frame, p.SetSweep):
+            self._set_sweep(frame)
         elif isinstance(frame, p.RunPlan):
             if self.watchdog_latched:
                 return self._ack(frame, p.ACK_REFUSED)
@@ -645,8 +651,9 @@ class _Board:
             np.float32(frame.prbs_level)))
         random_ok = frame.levels == 0 or (3 <= frame.levels <= p.MAX_PLAN_LEVELS and
                                           (self.major, self.minor) >= (1, p.MULTILEVEL_MINOR))
-        target_ok = (1 <= frame.levels <= p.MAX_PLAN_LEVELS) if frame.prbs_hold == 0 else \
-            (random_ok and frame.prbs_seed != 0 and floats_ok)
+        sweep_ok = (self.major, self.minor) >= (1, p.SWEEP_MINOR)  # levels 0, hold 0
+        target_ok = ((1 if not sweep_ok else 0) <= frame.levels <= p.MAX_PLAN_LEVELS) \
+            if frame.prbs_hold == 0 else (random_ok and frame.prbs_seed != 0 and floats_ok)
         ok = p.MODE_OPEN_LOOP <= frame.mode <= p.MODE_RELAY and frame.ticks >= 1 and \
             frame.decimation >= 1 and target_ok and \
             (frame.mode != p.MODE_PID or self._pid is not None) and \
@@ -654,8 +661,22 @@ class _Board:
         self._plan_ready = False
         if not ok:
             return self._ack(frame, p.ACK_BAD_VALUE)
-        self._plan, self.step_levels = frame, []
-        self._plan_ready = frame.levels == 0 or frame.prbs_hold > 0
+        self._plan, self.step_levels, self._sweep_targets = frame, [], None
+        self._plan_ready = frame.prbs_hold > 0  # levels wait for PLAN_LEVEL, a sweep for SET_SWEEP
+        self._ack(frame)
+
+    def _set_sweep(self, frame: p.SetSweep) -> None:
+        plan = self._plan
+        self._plan_ready = False
+        if plan is None or plan.levels or plan.prbs_hold or not frame.start < plan.ticks:
+            return self._ack(frame, p.ACK_BAD_VALUE)
+        try:
+            sweep = Sweep(frame.start, frame.increment, frame.ratio, frame.amplitude,
+                          frame.offset)
+        except ValueError:
+            return self._ack(frame, p.ACK_BAD_VALUE)
+        self._sweep_targets = sweep.targets(plan.ticks)  # float32, bit for bit as the board
+        self._plan_ready = True
         self._ack(frame)
 
     def _plan_level(self, frame: p.PlanLevel) -> None:
@@ -684,7 +705,9 @@ class _Board:
 
     def _plan_target(self) -> None:
         plan = self._plan
-        if plan.prbs_hold:
+        if self._sweep_targets is not None:
+            target = float(self._sweep_targets[self._plan_tick])
+        elif plan.prbs_hold:
             if self._plan_tick % plan.prbs_hold:
                 return
             self._prbs_state = xorshift32(self._prbs_state)
