@@ -54,7 +54,7 @@ def rig(board_and_rig):
 
 
 def test_handshake_info_from_the_real_sketch(rig):
-    assert (rig.info.major, rig.info.minor) == (p.PROTOCOL_MAJOR, p.PROTOCOL_MINOR) == (1, 3)
+    assert (rig.info.major, rig.info.minor) == (p.PROTOCOL_MAJOR, p.PROTOCOL_MINOR) == (1, 4)
     assert rig.info.tick_hz == 1000
     assert rig.info.name == "labkit-uno" and rig.info.sensor == 0
 
@@ -107,6 +107,17 @@ def test_step_test_rises_toward_k_u_through_the_pwm_duty(rig):
     at_tau = data.y[k0 + int(TAU * 1000) - 1: k0 + int(TAU * 1000) + 3]
     assert at_tau.min() - RAD_S_PER_COUNT <= (1 - math.exp(-1)) * final <= \
         at_tau.max() + RAD_S_PER_COUNT
+
+
+def test_the_sine_sweep_is_drawn_bit_for_bit_by_the_atmega(rig):
+    """The host checks every SAMPLE's u against the plan's float32 targets exactly, so a
+    sweep the AVR's soft-float arithmetic drew differently would fail the recording."""
+    from labkit.rig import experiments as ex
+
+    e = ex.sine_sweep(2.0, 200.0, 0.5, amplitude=3.0, offset=6.0, pre=0.05)
+    data = rig.run(e)
+    assert len(data) == 501
+    np.testing.assert_array_equal(data.u.astype(np.float32), e.plan(1000).targets())
 
 
 def test_on_board_pid_tracks_the_reference(rig):

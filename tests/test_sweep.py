@@ -13,7 +13,7 @@ import pytest
 import labkit
 from labkit.cli import main
 from labkit.data import Dataset, load
-from labkit.identify.frequency_response import estimate_frequency_response, fit_frequency_response
+from labkit.identify import estimate_frequency_response, fit_frequency_response
 from labkit.rig import RigError, connect
 from labkit.rig import experiments as ex
 from labkit.rig import protocol as p

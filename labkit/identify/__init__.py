@@ -13,6 +13,8 @@ python-control object with ``.tf()``.
 ``narx(data, ...)``        polynomial nonlinear ARX
 ``hammerstein_wiener``     static input map, linear output-error dynamics, static output map
 ``fit_rigid_axis``         grey-box axis: mass, viscous and Coulomb friction, offset
+``estimate_frequency_      Welch H1 estimate and coherence (a sine sweep, a PRBS);
+response(data)``           ``fit_frequency_response`` fits B(s)/A(s) to it
 ``gauss_newton(r, θ0)``    the hand-written nonlinear least-squares solver
 ``residual_test(m, data)`` whiteness / input-independence of the residuals
 ``fit_percent``, ``mse``,  quality measures (System Identification Toolbox
@@ -22,6 +24,7 @@ python-control object with ``.tf()``.
 
 from ._base import Model, fit_percent, fpe, mse
 from .arx import ARXModel, arx
+from .frf import FrequencyResponseEstimate, estimate_frequency_response, fit_frequency_response
 from .gauss_newton import GaussNewtonResult, fit_second_order_gn, gauss_newton
 from .hammerstein_wiener import HWModel, hammerstein_wiener
 from .narx import NARXModel, narx  # nonlinear ARX: narx.py, written separately
@@ -38,4 +41,5 @@ __all__ = ["fit_percent", "mse", "fpe", "Model",
            "residual_test", "ResidualTest",
            "narx", "NARXModel",
            "hammerstein_wiener", "HWModel",
+           "estimate_frequency_response", "fit_frequency_response", "FrequencyResponseEstimate",
            "fit_rigid_axis", "RigidAxisModel"]

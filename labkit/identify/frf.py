@@ -1,5 +1,5 @@
-"""A measured frequency response: Welch's cross-spectral estimate, its coherence, and a
-transfer function fitted to it.
+"""A measured frequency response function (FRF): Welch's cross-spectral estimate, its
+coherence, and a transfer function fitted to it.
 
 Conventions
 -----------
