@@ -18,6 +18,7 @@ Conventions
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 
 import control as ct
@@ -27,7 +28,7 @@ from . import _validate as check
 from ._linalg import siso_polynomials
 
 __all__ = ["LoopMargins", "loop_margins", "UltimatePoint", "ultimate_point",
-           "lead_for_phase_margin", "frequency_grid", "evaluate"]
+           "lead_for_phase_margin", "frequency_grid", "evaluate", "frequency_at_phase"]
 
 
 def frequency_grid(loop, points: int = 600, *, decades_beyond: float = 1.5) -> np.ndarray:
@@ -77,6 +78,45 @@ def evaluate(loop, omega) -> np.ndarray:
     return np.asarray(loop(np.exp(1j * np.asarray(omega) * loop.dt)
                            if loop.isdtime(strict=True) else 1j * np.asarray(omega)),
                       dtype=complex).reshape(-1)
+
+
+def frequency_at_phase(loop, phase: float, omega=None) -> float:
+    """The lowest frequency (rad/s) at which the phase of ``loop`` falls to ``phase`` degrees.
+
+    The phase is unwrapped from the lowest frequency of the grid (as a Bode plot draws
+    it), and the crossing refined by bisection between grid points.
+
+    Parameters
+    ----------
+    loop : control.LTI
+        Continuous or discrete.
+    phase : float
+        The phase (degrees), e.g. −180 for the phase crossover, −167 for the point a relay
+        with hysteresis oscillates at.
+    omega : array_like, optional
+        The grid searched; :func:`frequency_grid` by default.
+
+    Returns
+    -------
+    float
+        ω (rad/s), or ``nan`` if the phase never reaches ``phase`` on the grid.
+    """
+    omega = frequency_grid(loop, 2000) if omega is None else np.asarray(omega, float)
+    unwrapped = np.degrees(np.unwrap(np.angle(evaluate(loop, omega))))
+    below = np.flatnonzero(unwrapped <= phase)
+    if below.size == 0 or below[0] == 0:
+        return math.nan
+    lo, hi = omega[below[0] - 1], omega[below[0]]
+    at_hi, ref = unwrapped[below[0]], np.angle(evaluate(loop, [hi])[0])
+
+    def unwrapped_at(w: float) -> float:  # on the branch of the grid's value at hi
+        step = np.angle(evaluate(loop, [w])[0]) - ref
+        return at_hi + math.degrees((step + math.pi) % (2 * math.pi) - math.pi)
+
+    for _ in range(60):
+        mid = math.sqrt(lo * hi)
+        lo, hi = (mid, hi) if unwrapped_at(mid) > phase else (lo, mid)
+    return math.sqrt(lo * hi)
 
 
 @dataclass(frozen=True)
@@ -167,7 +207,11 @@ def loop_margins(loop, omega=None) -> LoopMargins:
     if loop.ninputs != 1 or loop.noutputs != 1:
         raise ValueError(f"loop_margins: a single-input single-output loop is needed, got "
                          f"{loop.ninputs} inputs and {loop.noutputs} outputs")
-    gm, pm, w_pc, w_gc = ct.margin(loop)
+    with warnings.catch_warnings():
+        # python-control says when it falls back from polynomial roots to its frequency
+        # grid for accuracy: the margins are then still its own, and the best it has
+        warnings.filterwarnings("ignore", "stability_margins: Falling back", UserWarning)
+        gm, pm, w_pc, w_gc = ct.margin(loop)
     omega = frequency_grid(loop, 2000) if omega is None else np.asarray(omega, float)
     ms, ms_at = _peak(lambda w: np.abs(1.0 / (1.0 + evaluate(loop, w))), omega)
     mt, _ = _peak(lambda w: np.abs(evaluate(loop, w) / (1.0 + evaluate(loop, w))), omega)

@@ -23,7 +23,8 @@ import numpy as np
 
 from ._linalg import siso_polynomials
 
-__all__ = ["LocusGeometry", "locus_geometry", "closed_loop_poles"]
+__all__ = ["LocusGeometry", "locus_geometry", "closed_loop_poles", "gain_for_damping",
+           "dominant_pair"]
 
 
 def _polynomials(loop) -> tuple[np.ndarray, np.ndarray]:
@@ -194,3 +195,64 @@ def _imaginary_crossings(num, den, tolerance) -> tuple[np.ndarray, np.ndarray]:
             gains.append(k.real)
     order = np.argsort(gains)
     return np.array(omegas)[order], np.array(gains)[order]
+
+
+def dominant_pair(poles) -> complex | None:
+    """The complex pole (upper half-plane) nearest the imaginary axis, or None if all are real.
+
+    Parameters
+    ----------
+    poles : array_like of complex
+        Closed-loop poles.
+
+    Returns
+    -------
+    complex or None
+    """
+    poles = np.asarray(poles, complex)
+    pairs = poles[poles.imag > 1e-9 * np.maximum(1.0, np.abs(poles))]
+    return None if pairs.size == 0 else complex(pairs[np.argmax(pairs.real)])
+
+
+def gain_for_damping(loop, zeta: float, gain_range=(1e-6, 1e6)) -> float:
+    """The smallest gain K at which the dominant complex pair of K·L's closed loop
+    (:func:`dominant_pair`) has damping ratio ``zeta`` (the classic root-locus design: the
+    gain where the locus meets the line of constant damping).
+
+    Parameters
+    ----------
+    loop : control.TransferFunction
+        L(s), continuous.
+    zeta : float
+        Damping ratio, 0 < ζ < 1 (0.7 gives about 5 % overshoot for a pure pair).
+    gain_range : (float, float)
+        K searched.
+
+    Returns
+    -------
+    float
+        K, or ``nan`` if no gain in the range gives that damping (the pair never gets
+        that oscillatory, or the poles stay real).
+
+    Raises
+    ------
+    ValueError
+        If ``zeta`` is not between 0 and 1.
+    """
+    if not 0 < zeta < 1:
+        raise ValueError(f"gain_for_damping: zeta must be between 0 and 1, got {zeta!r}")
+
+    def damping(k: float) -> float:
+        pair = dominant_pair(closed_loop_poles(loop, k))
+        return 1.0 if pair is None else float(-pair.real / abs(pair))
+
+    gains = np.geomspace(*gain_range, 2000)
+    values = np.array([damping(k) for k in gains])
+    below = np.flatnonzero(values <= zeta)
+    if below.size == 0 or below[0] == 0:
+        return math.nan
+    lo, hi = gains[below[0] - 1], gains[below[0]]
+    for _ in range(60):
+        mid = math.sqrt(lo * hi)
+        lo, hi = (mid, hi) if damping(mid) > zeta else (lo, mid)
+    return math.sqrt(lo * hi)

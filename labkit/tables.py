@@ -25,14 +25,18 @@ def format_table(table: pd.DataFrame, digits: int = 4) -> str:
     return table.to_string(float_format=lambda x: f"{x:.{digits}g}")
 
 
-def show(table: pd.DataFrame, digits: int = 4) -> None:
+def show(table: pd.DataFrame | list[dict], digits: int = 4) -> None:
     """Print :func:`format_table` of ``table`` (what the notebooks' checked cells print).
 
     Parameters
     ----------
-    table : pandas.DataFrame
-        The table to print.
+    table : pandas.DataFrame or list of dict
+        The table to print; a list of rows (column → value) is printed without its index.
     digits : int
         Significant digits of every float.
     """
-    print(format_table(table, digits))
+    if isinstance(table, pd.DataFrame):
+        print(format_table(table, digits))
+    else:
+        print(pd.DataFrame(table).to_string(index=False,
+                                            float_format=lambda x: f"{x:.{digits}g}"))

@@ -21,7 +21,7 @@ from nbclient.exceptions import CellExecutionError
 from labkit.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
-NOTEBOOKS = sorted((ROOT / "notebooks").glob("[0-9][0-9]_*.ipynb"))
+NOTEBOOKS = sorted((ROOT / "notebooks").glob("[0-9][0-9]*_*.ipynb"))
 
 pytestmark = pytest.mark.sources
 

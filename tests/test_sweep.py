@@ -143,6 +143,14 @@ def test_the_estimate_matches_the_boards_model_within_the_stated_band(shipped):
     assert deg_motor > 5 * BAND_DEG
 
 
+def test_the_continuous_model_of_the_board_is_its_sampled_one_below_100_hz():
+    board = VirtualRig()
+    w = 2 * np.pi * np.logspace(0, 2, 200)
+    ratio = board.continuous_model()(1j * w) / board.linear_model()(np.exp(1j * w * 1e-3))
+    assert np.max(np.abs(20 * np.log10(np.abs(ratio)))) < 0.05
+    assert np.max(np.abs(np.degrees(np.angle(ratio)))) < 1.5
+
+
 def test_the_fitted_transfer_function_finds_the_physical_poles(shipped):
     est = estimate_frequency_response(shipped)
     fit = fit_frequency_response(est, poles=2, delay=1.5e-3)

@@ -7,6 +7,8 @@
   an inner PID/NPID on speed, and its parameter rows.
 * :mod:`~labkit.controllers.imc` — :class:`IMC`: position/speed control with internal model
   control at acceleration level.
+* :mod:`~labkit.controllers.practice` — :class:`PracticePID`: derivative on the measurement,
+  setpoint weighting, anti-windup by clamping or back-calculation, bumpless transfer.
 
 The loops they close are simulated by :mod:`labkit.sim`.
 """
@@ -14,6 +16,7 @@ The loops they close are simulated by :mod:`labkit.sim`.
 from .cascade import COLUMNS, DEFAULT_BOUNDS, Cascade, default_template
 from .imc import IMC
 from .pid import NPID, PID, PIDState, SampledLaw
+from .practice import PracticeLaw, PracticePID
 
-__all__ = ["PID", "NPID", "PIDState", "SampledLaw", "Cascade", "IMC",
+__all__ = ["PID", "NPID", "PIDState", "SampledLaw", "PracticePID", "PracticeLaw", "Cascade", "IMC",
            "COLUMNS", "DEFAULT_BOUNDS", "default_template"]

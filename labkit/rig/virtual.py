@@ -193,6 +193,33 @@ class VirtualRig:
         a = math.exp(-ts / tau)
         return motor * ct.tf([1.0 - a], [1.0, -a], ts)
 
+    def continuous_model(self, pade_order: int = 3):
+        """:meth:`linear_model` in continuous time, for Bode plots and loop shaping.
+
+        The motor's speed transfer function, the tachometer's RC filter 1/(τ_rc·s + 1), and
+        e^{−Ts·s} as a Padé approximation of ``pade_order``: half a sample for the hold on
+        the voltage and half for the filter run on samples of the speed. Within 0.05 dB and
+        1.5° of :meth:`linear_model` up to a tenth of the tick rate at 1 kHz
+        (``tests/test_sweep.py``).
+
+        Parameters
+        ----------
+        pade_order : int
+            Order of the delay's Padé approximation.
+
+        Returns
+        -------
+        control.TransferFunction
+            Continuous, u (V) → y (rad/s).
+        """
+        import control as ct
+
+        model = self.motor.linear().speed_tf()
+        tau = self.tachometer.rc_time_constant
+        if tau > 0:
+            model = model * ct.tf([1.0], [tau, 1.0])
+        return model * ct.tf(*ct.pade(1.0 / self.tick_hz, pade_order))
+
     # ------------------------------------------------- state seen by the host
     mode = property(lambda self: int(self._shared.get("mode")), doc="The board's mode.")
     voltage = property(lambda self: self._shared.get("voltage"),

@@ -8,6 +8,8 @@
   simulators need) and :func:`stepper`, which every sampled loop steps its plant through.
 * :mod:`labkit.sim.cascade` — the lead-screw table's cascade position loop.
 * :mod:`labkit.sim.slide` — the linear slide under IMC.
+* :mod:`labkit.sim.practice` — a :class:`~labkit.controllers.PracticePID` loop with a manual
+  mode (:func:`practice_loop`).
 """
 
 from .cascade import CascadeBatch, CascadeResponse, simulate_cascade, simulate_cascade_batch
@@ -20,8 +22,10 @@ from .loop import (
     open_loop,
 )
 from .plant import LoopPlant, stepper
+from .practice import practice_loop
 from .slide import SlideResponse, simulate_slide
 
 __all__ = ["Response", "BatchResponse", "UnstableLoopError", "closed_loop", "closed_loop_batch",
            "open_loop", "LoopPlant", "stepper", "CascadeResponse", "CascadeBatch",
-           "simulate_cascade", "simulate_cascade_batch", "SlideResponse", "simulate_slide"]
+           "simulate_cascade", "simulate_cascade_batch", "SlideResponse", "simulate_slide",
+           "practice_loop"]

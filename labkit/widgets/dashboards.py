@@ -22,11 +22,11 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.patches import Rectangle
 from matplotlib.transforms import Bbox
 
-from .controllers import PID
-from .metrics import MetricsError
-from .models import DCMotor
-from .plots import UNSTABLE_COLOR, figure, pole_map
-from .sim import Response, closed_loop, open_loop
+from ..controllers import PID
+from ..metrics import MetricsError
+from ..models import DCMotor
+from ..plots import UNSTABLE_COLOR, figure, pole_map
+from ..sim import Response, closed_loop, open_loop
 
 __all__ = ["Dashboard", "MotorDashboard", "ResponseDashboard", "LivePlot"]
 
