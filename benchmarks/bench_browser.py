@@ -18,6 +18,11 @@ over seven runs: the Dashboard 55–69 ms median (68–105 ms p95), interact
 53–56 ms median. The browser's own part is 3–4 ms: nearly all of what remains
 of a Dashboard step is Jupyter's message round trip (mostly the way back,
 kernel → server → page), not labkit's simulate-and-draw.
+
+A fourth row is notebook 01a's LoopShapingDashboard (Bode with |S| and |T|, Nyquist, the
+closed-loop step and python-control's margins on every step), its kp slider: 58.5 ms median
+(67.6 ms p95) in the run that added it, beside 58.8 ms for notebook 01's dashboard and a
+53.6 ms floor — as fast as notebook 01's.
 """
 
 from __future__ import annotations
@@ -52,7 +57,8 @@ import matplotlib.pyplot as plt
 import ipywidgets as widgets
 from labkit import DCMotor
 from labkit.plots import use_style
-from labkit.widgets import MotorDashboard, _log_slider  # the very same J slider
+from labkit.widgets import MotorDashboard
+from labkit.widgets.dashboards import _log_slider  # the very same J slider
 
 sys.path.insert(0, {str(ROOT / "benchmarks")!r})
 from bench_slider import interact_figure  # the figure bench_slider.py times in the kernel
@@ -141,8 +147,9 @@ def peer_notebook(folder: Path) -> Path:
     return path
 
 
-def step_latencies(page: Page, root_selector: str) -> np.ndarray:
-    """Per measured J-slider step under ``root_selector``: seconds (total, browser, server+kernel).
+def step_latencies(page: Page, root_selector: str, slider: str = "J (") -> np.ndarray:
+    """Per measured step of the slider labelled ``slider`` under ``root_selector``: seconds
+    (total, browser, server+kernel).
 
     total runs from the key press to the new image in the DOM; browser is the
     key press to the first websocket message sent plus the last message
@@ -152,7 +159,7 @@ def step_latencies(page: Page, root_selector: str) -> np.ndarray:
     root = page.locator(root_selector)
     root.scroll_into_view_if_needed()
     root.evaluate(INSTALL_PROBE)
-    handle = root.locator(".widget-slider").filter(has_text="J (").locator(".noUi-handle")
+    handle = root.locator(".widget-slider").filter(has_text=slider).locator(".noUi-handle")
     keys = ["ArrowRight"] * WARMUP_STEPS + (["ArrowRight"] * (MEASURED_STEPS // 2)
                                             + ["ArrowLeft"] * (MEASURED_STEPS // 2))
     rows = []
@@ -174,14 +181,20 @@ def measure(work: Path) -> dict[str, np.ndarray]:
             browser.NOTEBOOKS / "01_first_principles.ipynb"))
         browser.run_all_cells(page)
         ours = step_latencies(page, ".labkit-dashboard")
-        lab.shut_down_kernels()  # the peer gets the cores to itself, as ours did
+        lab.shut_down_kernels()  # each notebook gets the cores to itself
+        browser.open_notebook(page, lab, lab.add_notebook(
+            browser.NOTEBOOKS / "01a_frequency_response.ipynb"))
+        browser.run_all_cells(page)
+        shaping = step_latencies(page, ".labkit-dashboard", slider="kp (")
+        lab.shut_down_kernels()
         browser.open_notebook(page, lab, lab.add_notebook(peer_notebook(work)))
         browser.run_all_cells(page)
         peer = step_latencies(page, ".peer")
         floor = step_latencies(page, ".floor")
     return {"labkit MotorDashboard (notebook 01)": ours,
             "ipywidgets.interact, inline backend": peer,
-            "floor: a ready PNG into an Image": floor}
+            "floor: a ready PNG into an Image": floor,
+            "labkit LoopShapingDashboard (01a, kp)": shaping}
 
 
 def main() -> int:
@@ -195,7 +208,7 @@ def main() -> int:
         return 1
     with tempfile.TemporaryDirectory(prefix="labkit-bench-browser-") as tmp:
         results = measure(Path(tmp))
-    print(f"  J slider, {MEASURED_STEPS} steps after {WARMUP_STEPS} warm-up, "
+    print(f"  J slider (kp for 01a), {MEASURED_STEPS} steps after {WARMUP_STEPS} warm-up, "
           "key press → new image in the DOM (medians of the split on the right):")
     print(f"  {'':40s} {'key → image':>35s}   {'browser':>8s} {'server+kernel':>14s}")
     for name, seconds in results.items():

@@ -124,6 +124,29 @@ def test_notebook_01_slider_redraws_the_motor_dashboard(page, lab):
     assert float(readout.text_content()) > float(old_readout)
 
 
+def test_notebook_01a_kp_slider_reshapes_bode_nyquist_and_margins(page, lab):
+    _run_notebook(page, lab, browser.NOTEBOOKS / "01a_frequency_response.ipynb")
+    dashboard = page.locator(".labkit-dashboard")
+    assert dashboard.count() == 1
+    dashboard.scroll_into_view_if_needed()
+    image = dashboard.locator("img.widget-image")
+    status = dashboard.locator(".labkit-status")
+    slider = dashboard.locator(".widget-slider").filter(
+        has=page.locator("label.widget-label", has_text="kp (V·s/rad)"))
+    readout = slider.locator(".widget-readout")
+    old_src, old_png = image.get_attribute("src"), browser.image_digest(image)
+    old_status, old_readout = status.text_content(), readout.text_content()
+    assert "PM" in old_status and "GM" in old_status and "Ms" in old_status
+
+    slider.locator(".noUi-handle").press("ArrowRight")  # one step: kp × 10^0.02
+
+    _wait_for_new_image(image, old_src, after="the kp slider step")
+    assert browser.image_digest(image) != old_png, "the slider moved but the plot did not"
+    new_status = _wait_for_text_change(status, old_status, after="the kp slider step")
+    assert "PM" in new_status and new_status != old_status
+    assert float(readout.text_content()) > float(old_readout)
+
+
 def test_notebook_05_button_reruns_the_ga_and_redraws(page, lab):
     _run_notebook(page, lab, browser.NOTEBOOKS / "05_genetic_algorithm.ipynb")
     button = page.locator("button", has_text="run again, next seed")

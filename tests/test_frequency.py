@@ -194,3 +194,28 @@ def test_alias_folds_into_the_first_nyquist_band():
     assert np.allclose(np.cos(2 * np.pi * 990 * k / fs), np.cos(2 * np.pi * 10 * k / fs))
     with pytest.raises(ValueError):
         alias_frequency(1.0, 0.0)
+
+
+def test_frequency_at_phase_is_the_phase_crossover_and_other_phases():
+    from labkit.frequency import frequency_at_phase
+    from labkit.rig.virtual import VirtualRig
+
+    board = VirtualRig().linear_model()
+    assert frequency_at_phase(board, -180.0) == pytest.approx(ultimate_point(board).omega,
+                                                            rel=1e-9)
+    w = frequency_at_phase(board, -150.0)
+    assert np.degrees(np.angle(evaluate(board, [w])[0])) == pytest.approx(-150.0, abs=1e-6)
+    assert math.isnan(frequency_at_phase(PAPER.speed_tf(), -180.0))   # never gets there
+
+
+def test_gain_for_damping_puts_the_dominant_pair_on_the_damping_line():
+    from labkit.locus import dominant_pair, gain_for_damping
+
+    for zeta in (0.5, 0.7, 0.9):
+        k = gain_for_damping(LAB.position_tf(), zeta)
+        pair = dominant_pair(closed_loop_poles(LAB.position_tf(), k))
+        assert -pair.real / abs(pair) == pytest.approx(zeta, abs=1e-9)
+    assert math.isnan(gain_for_damping(LAB.speed_tf() * 0 + ct.tf([1], [1, 1]), 0.5))
+    with pytest.raises(ValueError, match="zeta"):
+        gain_for_damping(LAB.position_tf(), 1.2)
+    assert dominant_pair(np.array([-1.0, -2.0])) is None

@@ -34,8 +34,10 @@ from .checks import (
     check_between,
     check_cascade_step,
     check_close,
+    check_frequency_response,
     check_function,
     check_gains,
+    check_loop_shape,
     check_model_fit,
     check_step_response,
     check_tuning,
@@ -48,7 +50,8 @@ from .checks import (
 
 __all__ = ["Result", "check", "check_close", "check_between", "check_function",
            "check_step_response", "check_model_fit", "check_cascade_step", "check_gains",
-           "check_tuning", "held_out", "summary", "results", "reset", "grading_context",
+           "check_tuning", "check_loop_shape", "check_frequency_response", "held_out",
+           "summary", "results", "reset", "grading_context",
            "assign", "assign_notebook", "cell_kind", "student_source", "stub", "grade",
            "grade_notebook", "write_gradebook", "Gradebook", "DEFAULT_LIMITS", "GRADEBOOK",
            "NOT_ANSWERED", "STUB"]

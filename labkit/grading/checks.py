@@ -20,8 +20,8 @@ from dataclasses import dataclass
 
 __all__ = ["Result", "check", "check_close", "check_between", "check_function",
            "check_step_response", "check_model_fit", "check_cascade_step", "check_gains",
-           "check_tuning", "held_out", "summary", "results", "reset", "grading_context",
-           "NOT_ANSWERED"]
+           "check_tuning", "check_loop_shape", "check_frequency_response", "held_out",
+           "summary", "results", "reset", "grading_context", "NOT_ANSWERED"]
 
 NOT_ANSWERED = "not yet answered"
 
@@ -399,6 +399,172 @@ def check_step_response(question: str, plant, kp, ki=0.0, kd=0.0, *, max_oversho
                        + " and ".join(problems) + (f". Hint: {hint}" if hint else ""))
     return _record(question, True, points, f"correct: your gains ({label}) give "
                    + " and ".join(measured))
+
+
+def _siso_lti(value, what: str):
+    """``value`` as a SISO python-control system (a PID becomes its C(s)), or a message."""
+    import control as ct
+
+    from ..controllers import PID
+
+    if isinstance(value, PID):
+        return value.tf(), ""
+    if not isinstance(value, ct.LTI):
+        return None, (f"your {what} is a {type(value).__name__}, not a transfer function "
+                      "(make one with control.tf(num, den) or labkit.PID(...).tf())")
+    if value.ninputs != 1 or value.noutputs != 1:
+        return None, f"your {what} must have one input and one output"
+    return value, ""
+
+
+def check_loop_shape(question: str, controller, plant, *, min_phase_margin: float | None = None,
+                     min_gain_margin_db: float | None = None, crossover=None,
+                     max_sensitivity: float | None = None, hint: str = "",
+                     points: float = 1.0) -> Result:
+    """Does the loop ``controller``·``plant`` have the margins and crossover asked for?
+
+    The grader computes everything from the controller (python-control's margins,
+    :func:`labkit.frequency.loop_margins`); a number the student computed is never trusted.
+
+    Parameters
+    ----------
+    question : str
+        Question id.
+    controller : control.TransferFunction or labkit.PID or None
+        C(s) (None: not yet answered).
+    plant : control.TransferFunction
+        G(s).
+    min_phase_margin : float, optional
+        Phase margin (degrees) at least this.
+    min_gain_margin_db : float, optional
+        Gain margin (dB) at least this.
+    crossover : (float, float), optional
+        The gain crossover (rad/s) inside this band.
+    max_sensitivity : float, optional
+        Ms = max |S| at most this.
+    hint : str
+        Appended to a miss.
+    points : float
+        Points for a pass.
+
+    Returns
+    -------
+    Result
+        The measured margins, crossover and Ms against each target; an unstable closed loop
+        fails whatever its margins say.
+    """
+    if controller is None:
+        return _record(question, None, points, NOT_ANSWERED)
+    c, problem = _siso_lti(controller, "controller")
+    if c is None:
+        return _record(question, False, points, problem)
+    try:
+        import numpy as np
+
+        from ..frequency import loop_margins
+
+        if c.isdtime(strict=True):
+            return _record(question, False, points, "your controller is discrete; this loop is "
+                                                    "continuous (C(s))")
+        num, den = (np.atleast_1d(np.squeeze(p)) for p in (c.num[0][0], c.den[0][0]))
+        if np.count_nonzero(np.trim_zeros(num, "f")) and \
+                len(np.trim_zeros(num, "f")) > len(np.trim_zeros(den, "f")):
+            return _record(question, False, points, "your controller is improper (more zeros "
+                                                    "than poles): filter its derivative")
+        m = loop_margins(c * plant)
+    except Exception as exc:  # a degenerate controller: report, never raise
+        return _record(question, False, points, f"your controller cannot be analysed: {exc}"[:300])
+    measured = (f"PM {m.phase_margin:.3g}° at {m.gain_crossover:.4g} rad/s, GM "
+                f"{m.gain_margin_db:.3g} dB, Ms {m.sensitivity_peak:.3g}")
+    if not m.stable:
+        return _record(question, False, points, f"your controller makes the closed loop "
+                       f"unstable ({measured})" + (f". Hint: {hint}" if hint else ""))
+    problems = []
+    if min_phase_margin is not None and not m.phase_margin >= min_phase_margin:
+        problems.append(f"phase margin {m.phase_margin:.3g}° (target at least "
+                        f"{min_phase_margin:g}°)")
+    if min_gain_margin_db is not None and not m.gain_margin_db >= min_gain_margin_db:
+        problems.append(f"gain margin {m.gain_margin_db:.3g} dB (target at least "
+                        f"{min_gain_margin_db:g} dB)")
+    if crossover is not None:
+        lo, hi = crossover
+        if not lo <= m.gain_crossover <= hi:
+            problems.append(f"gain crossover {m.gain_crossover:.4g} rad/s (target "
+                            f"{lo:g} … {hi:g} rad/s)")
+    if max_sensitivity is not None and not m.sensitivity_peak <= max_sensitivity:
+        problems.append(f"Ms {m.sensitivity_peak:.3g} (target at most {max_sensitivity:g})")
+    if problems:
+        return _record(question, False, points, "your loop has " + " and ".join(problems)
+                       + (f". Hint: {hint}" if hint else ""))
+    return _record(question, True, points, f"correct: your loop has {measured}")
+
+
+def check_frequency_response(question: str, system, reference, omega, *,
+                             max_db: float = 0.01, max_deg: float = 0.1, name: str = "system",
+                             hint: str = "", points: float = 1.0) -> Result:
+    """Is ``system``'s frequency response ``reference``'s at ``omega``, within tolerances?
+
+    Compares responses, not coefficients, so any equivalent realisation passes (a common
+    factor, another scaling, a state-space form).
+
+    Parameters
+    ----------
+    question : str
+        Question id.
+    system : control.LTI or labkit.PID or None
+        The student's system (None: not yet answered).
+    reference : control.LTI
+        The right one; its sample time ``dt`` must match (0 for continuous).
+    omega : array_like
+        Frequencies (rad/s) compared.
+    max_db, max_deg : float
+        Largest accepted differences in magnitude (dB) and phase (degrees).
+    name : str
+        How the message names the answer.
+    hint : str
+        Appended to a miss.
+    points : float
+        Points for a pass.
+
+    Returns
+    -------
+    Result
+        The largest differences found, and where.
+    """
+    if system is None:
+        return _record(question, None, points, NOT_ANSWERED)
+    g, problem = _siso_lti(system, name)
+    if g is None:
+        return _record(question, False, points, problem)
+    import numpy as np
+
+    from ..frequency import evaluate
+
+    if bool(g.isdtime(strict=True)) != bool(reference.isdtime(strict=True)) or \
+            (reference.isdtime(strict=True) and not math.isclose(g.dt, reference.dt)):
+        want = f"discrete with dt = {reference.dt:g} s" if reference.isdtime(strict=True) \
+            else "continuous"
+        got = f"discrete with dt = {g.dt:g} s" if g.isdtime(strict=True) else "continuous"
+        return _record(question, False, points, f"your {name} is {got}; it should be {want}"
+                       + (f". Hint: {hint}" if hint else ""))
+    w = np.asarray(omega, float)
+    try:
+        with np.errstate(all="ignore"):
+            ratio = evaluate(g, w) / evaluate(reference, w)
+    except Exception as exc:
+        return _record(question, False, points, f"your {name} cannot be evaluated: {exc}"[:300])
+    if not np.all(np.isfinite(ratio)) or np.any(ratio == 0):
+        return _record(question, False, points, f"your {name} is zero or infinite at some of "
+                       "the frequencies checked" + (f". Hint: {hint}" if hint else ""))
+    db = np.abs(20 * np.log10(np.abs(ratio)))
+    deg = np.abs(np.degrees(np.angle(ratio)))
+    worst = int(np.argmax(db / max_db + deg / max_deg))
+    if db.max() <= max_db and deg.max() <= max_deg:
+        return _record(question, True, points, f"correct: your {name} matches within "
+                       f"{db.max():.2g} dB and {deg.max():.2g}°")
+    return _record(question, False, points, f"your {name} is off by {db[worst]:.3g} dB and "
+                   f"{deg[worst]:.3g}° at {w[worst]:.4g} rad/s" + (f". Hint: {hint}" if hint
+                                                                  else ""))
 
 
 def results() -> list[Result]:
