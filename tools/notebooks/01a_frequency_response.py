@@ -253,6 +253,9 @@ assert abs(lead_m.gain_crossover - crossover) < 1e-6 * crossover
 
 # %%
 sweep = lab.sine_sweep()
+if sweep.missing.any():  # rows a busy link lost (flagged in the file): filled, and said so
+    print(f"{int(sweep.missing.sum())} samples were lost on the link: filled linearly")
+    sweep = sweep.fill_missing()
 estimate = estimate_frequency_response(sweep, segment=2.0)
 trusted = estimate.trusted(0.9)
 board_response = evaluate(Gboard, estimate.omega)
