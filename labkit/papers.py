@@ -19,9 +19,16 @@ import pandas as pd
 
 from .controllers import IMC, PID, Cascade, default_template
 from .controllers.imc import SPEED_CROSSOVER, speed_pi
-from .identify import arx
+from .dataset import Dataset
+from .identify import (
+    FrequencyResponseEstimate,
+    arx,
+    estimate_frequency_response,
+    fit_frequency_response,
+)
 from .metrics import StepMetrics, step_metrics
 from .models import DCMotor, LeadScrewServo, LinearSlide
+from .rig.virtual import VirtualRig
 from .sim import Response, SlideResponse, closed_loop, simulate_slide
 from .sources import RecordedSource, Source, response_of
 from .tuning import (
@@ -53,7 +60,8 @@ __all__ = ["TABLE1_002", "EQ8_002", "EQ9_002", "NONLINEAR_FASTER_PERCENT", "tabl
            "beta_sweep", "beta_table", "SLIDE_RATE", "LOAD_AT", "LOAD_TORQUE", "SMALL_STEP",
            "FAIR_PI", "slide_controllers", "slide_load_runs", "slide_step_runs",
            "load_recovery_table",
-           "CASCADE_HS", "CASCADE_T", "tuned_cascades", "DATADRIVEN_GA", "TABLE_IV_GA"]
+           "CASCADE_HS", "CASCADE_T", "tuned_cascades", "DATADRIVEN_GA", "TABLE_IV_GA",
+           "SWEEP_FIT", "rig_frequency_response"]
 
 TABLE_IV_SEDC = {
     # 'GA-tuned PID speed control of a separately excited DC motor', Table IV.
@@ -950,6 +958,50 @@ def beta_table(sweep: Mapping[float, tuple[OptimResult, Response]]) -> pd.DataFr
                       "ts − tr (ms)": 1e3 * (m.settling_time - m.rise_time),
                       "f (eq. 20)": eq20_score(m, beta)}
     return pd.DataFrame(rows).T.rename_axis("β")
+
+
+# --- the lab rig's frequency response (notebook 01a and the report) ------------------------------
+
+#: The fit of notebook 01a: two poles and a known delay (the hold's and the filter's half samples
+#: plus the lag of the electrical pole the sweep does not reach).
+SWEEP_FIT = {"poles": 2, "delay": 1.5e-3}
+
+
+def rig_frequency_response(sweep: Dataset, board: VirtualRig | None = None
+                           ) -> tuple[FrequencyResponseEstimate, ct.TransferFunction,
+                                      pd.DataFrame]:
+    """The sine sweep's frequency response, the two-pole fit, and the fit beside the physics.
+
+    Parameters
+    ----------
+    sweep : Dataset
+        A sine-sweep recording (``labkit.source(...).sine_sweep()``); lost samples filled.
+    board : VirtualRig, optional
+        Whose motor and tachometer give the physical values; the shipped recordings' board
+        by default.
+
+    Returns
+    -------
+    estimate : FrequencyResponseEstimate
+        Welch's estimate, 2 s segments.
+    fit : control.TransferFunction
+        B(s)/A(s) fitted with :data:`SWEEP_FIT` (without the delay).
+    table : pandas.DataFrame
+        Mechanical pole, filter pole and DC gain: fitted, physical and the difference (%).
+    """
+    board = board or VirtualRig()
+    estimate = estimate_frequency_response(sweep, segment=2.0)
+    fit = fit_frequency_response(estimate, SWEEP_FIT["poles"], delay=SWEEP_FIT["delay"])
+    motor = board.motor.linear().speed_tf()
+    found = np.sort(-ct.poles(fit).real)
+    physical = {"mechanical pole (rad/s)": (found[0], float(np.min(-ct.poles(motor).real))),
+                "RC filter pole (rad/s)": (found[1], 1 / board.tachometer.rc_time_constant),
+                "DC gain ((rad/s)/V)": (float(ct.dcgain(fit)), float(ct.dcgain(motor)))}
+    table = pd.DataFrame({"fitted": {k: v[0] for k, v in physical.items()},
+                          "physical": {k: v[1] for k, v in physical.items()},
+                          "difference (%)": {k: 100 * (v[0] / v[1] - 1)
+                                             for k, v in physical.items()}})
+    return estimate, fit, table
 
 
 # --- the IMC lesson's runs (notebook 08 and the report) ------------------------------------------

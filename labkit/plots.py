@@ -15,7 +15,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 __all__ = ["STYLE", "use_style", "figure", "signal_axes", "response_figure", "pole_map",
-           "UNSTABLE_COLOR"]
+           "frequency_response_figure", "UNSTABLE_COLOR"]
 
 STYLE = Path(__file__).with_name("labkit.mplstyle")
 """Path of the matplotlib style file every labkit figure uses."""
@@ -168,3 +168,50 @@ def pole_map(ax, poles: np.ndarray, *, label: str = "", marker: str = "x", **kw)
     ax.set_xlabel("real part (1/s)")
     ax.set_ylabel("imaginary part (rad/s)")
     return art
+
+
+def frequency_response_figure(estimate, models=None, *, min_coherence: float = 0.9,
+                              title: str | None = None) -> Figure:
+    """A measured frequency response over models' Bode plots, with its coherence below.
+
+    Parameters
+    ----------
+    estimate : labkit.identify.FrequencyResponseEstimate
+        The measurement; only frequencies with coherence ≥ ``min_coherence`` are drawn as
+        points (the coherence panel shows all).
+    models : dict of str → control.LTI, optional
+        Bode curves drawn under the points (continuous at jω, discrete at e^{jωTs}).
+    min_coherence : float
+        The threshold, drawn as a dashed line on the coherence panel.
+    title : str, optional
+        Title of the magnitude panel.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Magnitude (dB), phase (degrees) and coherence against frequency (Hz).
+    """
+    fig, axes = figure(3, 1, figsize=(9, 8), sharex=True, height_ratios=[2, 2, 1])
+    ax_m, ax_p, ax_c = axes[:, 0]
+    f_hz = estimate.omega / (2 * np.pi)
+    for i, (name, model) in enumerate((models or {}).items()):
+        w = estimate.omega
+        z = np.exp(1j * w * model.dt) if model.isdtime(strict=True) else 1j * w
+        g = np.asarray(model(z), complex).reshape(-1)
+        ax_m.semilogx(f_hz, 20 * np.log10(np.abs(g)), color=f"{0.55 + 0.15 * i:.2f}", lw=3,
+                      label=name)
+        ax_p.semilogx(f_hz, np.degrees(np.unwrap(np.angle(g))), color=f"{0.55 + 0.15 * i:.2f}",
+                      lw=3)
+    keep = estimate.trusted(min_coherence)
+    ax_m.semilogx(f_hz[keep], estimate.magnitude_db[keep], ".", ms=3, color="C0",
+                  label=f"measured (γ² ≥ {min_coherence:g})")
+    ax_p.semilogx(f_hz[keep], estimate.phase_deg[keep], ".", ms=3, color="C0")
+    ax_c.semilogx(f_hz, estimate.coherence, color="C0")
+    ax_c.axhline(min_coherence, color=UNSTABLE_COLOR, lw=1, ls="--")
+    ax_m.set_ylabel("magnitude (dB)")
+    ax_p.set_ylabel("phase (°)")
+    ax_c.set(xlabel="frequency (Hz)", ylabel="coherence γ²", ylim=(0, 1.05))
+    ax_m.legend(loc="best")
+    if title:
+        ax_m.set_title(title)
+    return fig

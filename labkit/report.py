@@ -46,6 +46,7 @@ from .papers import (
     load_recovery_table,
     move_settling_times,
     reaction_curve_pis,
+    rig_frequency_response,
     sequence_reference,
     slide_load_runs,
     slide_step_runs,
@@ -58,7 +59,8 @@ from .papers import (
     tunings_table,
     zn_rule_runs,
 )
-from .plots import STYLE, figure, response_figure
+from .plots import STYLE, figure, frequency_response_figure, response_figure
+from .rig.virtual import VirtualRig
 from .sim import simulate_cascade
 from .tuning import (
     ga,
@@ -228,6 +230,26 @@ def _per_build(fn):
     cached = functools.cache(fn)
     _PER_BUILD.append(cached)
     return cached
+
+
+@_per_build
+def _sweep_runs():
+    """Notebook 01a's frequency response of the shipped sine sweep, and its fit."""
+    return rig_frequency_response(load("pmdc_sweep"))
+
+
+def _sweep_figure(out: Path) -> list[Path]:
+    fig = frequency_response_figure(_sweep_runs()[0], {"the board's model": VirtualRig()
+                                                       .linear_model()},
+                                    title="the rig's speed loop: sine sweep 1–100 Hz")
+    return save_figure(fig, out, "rig_frequency_response")
+
+
+def _sweep_fit(out: Path) -> list[Path]:
+    table = _sweep_runs()[2]
+    table.index.name = "quantity"
+    return save_table(table, out, "rig_frequency_fit",
+                      "Two-pole fit to the measured frequency response vs the physical values")
 
 
 def _response_grid(columns: list[tuple[list, str]], suptitle: str | None = None, *,
@@ -544,6 +566,7 @@ def _imc_figure(out: Path) -> list[Path]:
 
 
 _DATASET_NOTEBOOK = {"datadriven_pmdc_id": "02_first_principles_vs_data.ipynb",
+                     "pmdc_sweep": "01a_frequency_response.ipynb",
                      "pmdc_prbs": "02_first_principles_vs_data.ipynb",
                      "leadscrew_random": "03_nonlinear_arx.ipynb",
                      "pmdc_step": "04_ziegler_nichols.ipynb",
@@ -653,6 +676,12 @@ def items() -> list[Item]:
         Item("table_iv_steps", "01_first_principles.ipynb",
              "step responses of the Table IV loops, PI(100, 100) and PI(2.182, 35.81)",
              _table_iv_steps),
+        Item("rig_frequency_response", "01a_frequency_response.ipynb",
+             "the rig's speed loop measured by the board's sine sweep (Welch estimate, "
+             "coherence) over the board's model", _sweep_figure),
+        Item("rig_frequency_fit", "01a_frequency_response.ipynb",
+             "a two-pole fit to that frequency response: fitted vs physical poles and DC gain",
+             _sweep_fit),
         Item("eq6_vs_eq8", "02_first_principles_vs_data.ipynb",
              "tfest coefficients vs the physical eq. 8 and the paper's identified eq. 6",
              _eq6_vs_eq8),

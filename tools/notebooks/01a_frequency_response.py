@@ -30,9 +30,10 @@ import labkit
 from labkit import DCMotor, PID
 from labkit.frequency import (evaluate, frequency_at_phase, lead_for_phase_margin,
                               loop_margins, ultimate_point)
-from labkit.identify import estimate_frequency_response, fit_frequency_response
-from labkit.plots import use_style
+from labkit.papers import SWEEP_FIT, rig_frequency_response
+from labkit.plots import frequency_response_figure, use_style
 from labkit.rig.virtual import VirtualRig
+from labkit.tables import show
 from labkit.tuning import relay_from_data
 from labkit.widgets import LoopShapingDashboard
 
@@ -256,25 +257,9 @@ sweep = lab.sine_sweep()
 if sweep.missing.any():  # rows a busy link lost (flagged in the file): filled, and said so
     print(f"{int(sweep.missing.sum())} samples were lost on the link: filled linearly")
     sweep = sweep.fill_missing()
-estimate = estimate_frequency_response(sweep, segment=2.0)
-trusted = estimate.trusted(0.9)
-board_response = evaluate(Gboard, estimate.omega)
-fig, (ax_m, ax_p, ax_c) = plt.subplots(3, 1, figsize=(9, 8), sharex=True,
-                                       height_ratios=[2, 2, 1])
-f_hz = estimate.omega / (2 * np.pi)
-ax_m.semilogx(f_hz, 20 * np.log10(np.abs(board_response)), color="0.6", lw=3,
-              label="the board's model")
-ax_m.semilogx(f_hz[trusted], estimate.magnitude_db[trusted], ".", ms=3,
-              label="measured (γ² ≥ 0.9)")
-ax_p.semilogx(f_hz, np.degrees(np.unwrap(np.angle(board_response))), color="0.6", lw=3)
-ax_p.semilogx(f_hz[trusted], estimate.phase_deg[trusted], ".", ms=3)
-ax_c.semilogx(f_hz, estimate.coherence)
-ax_c.axhline(0.9, color="C3", lw=1, ls="--")
-ax_m.set(ylabel="|H| (dB re 1 (rad/s)/V)", title=f"sine sweep: {sweep.description}")
-ax_p.set(ylabel="phase (°)")
-ax_c.set(xlabel="frequency (Hz)", ylabel="coherence γ²", ylim=(0, 1.05))
-ax_m.legend()
-plt.show()
+estimate, fit, fit_table = rig_frequency_response(sweep, board)   # also fits: section 8
+frequency_response_figure(estimate, {"the board's model": Gboard},
+                          title=f"sine sweep: {sweep.description}")
 
 # %% [markdown]
 # How close, where the coherence is high (on the virtual board — shipped recordings or
@@ -284,7 +269,8 @@ plt.show()
 # %%
 # NBVAL_CHECK_OUTPUT
 db, deg = estimate.compare(Gboard, 0.9)
-f_trusted = f_hz[trusted]
+trusted = estimate.trusted(0.9)
+f_trusted = estimate.omega[trusted] / (2 * np.pi)
 print(f"trusted: {trusted.mean():.0%} of the frequencies, {f_trusted.min():.1f} … "
       f"{f_trusted.max():.1f} Hz")
 print(f"largest difference from the board's model: {db:.2f} dB, {deg:.1f}°")
@@ -300,7 +286,8 @@ if on_the_virtual_board:
 #
 # ## 8. A transfer function fitted to the measurement
 #
-# `fit_frequency_response` fits $B(s)/A(s)$ to the trusted points (weighted least squares
+# `fit_frequency_response` (called by `rig_frequency_response` above) fits $B(s)/A(s)$ to the
+# trusted points (weighted least squares
 # on the complex error, Sanathanan–Koerner iterations then a Levenberg–Marquardt polish). Two
 # poles and a known delay: the fit should find the motor's mechanical pole, the filter's pole
 # at $1/\tau_{rc}$ = 500 rad/s, and the motor's DC gain. The fast electrical pole (2453 rad/s)
@@ -309,18 +296,11 @@ if on_the_virtual_board:
 
 # %%
 # NBVAL_CHECK_OUTPUT
-fit = fit_frequency_response(estimate, poles=2, delay=1.5e-3)
-found = np.sort(-ct.poles(fit).real)
-truth = {"mechanical pole (rad/s)": (found[0], corners[0]),
-         "RC filter pole (rad/s)": (found[1], 1 / board.tachometer.rc_time_constant),
-         "DC gain ((rad/s)/V)": (ct.dcgain(fit), dc)}
-for name, (got, want) in truth.items():
-    print(f"{name:26s} fitted {got:8.2f}   physical {want:8.2f}   "
-          f"difference {100 * (got / want - 1):+.1f} %")
-fit_db, fit_deg = estimate.compare(fit * ct.tf(*ct.pade(1.5e-3, 5)), 0.9)
+show(fit_table)
+fit_db, fit_deg = estimate.compare(fit * ct.tf(*ct.pade(SWEEP_FIT["delay"], 5)), 0.9)
 print(f"the fit against the measurement: within {fit_db:.2f} dB and {fit_deg:.1f}°")
 if on_the_virtual_board:
-    assert abs(found[0] / corners[0] - 1) < 0.05 and abs(ct.dcgain(fit) / dc - 1) < 0.02
+    assert abs(fit_table["difference (%)"]).max() < 5.0
 
 # %% [markdown]
 # ## Try this
