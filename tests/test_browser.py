@@ -101,50 +101,39 @@ def test_the_harness_sees_a_cell_that_raises(page, lab, tmp_path):
     assert len(errors) == 1 and "on purpose" in errors[0]
 
 
-def test_notebook_01_slider_redraws_the_motor_dashboard(page, lab):
-    _run_notebook(page, lab, browser.NOTEBOOKS / "01_first_principles.ipynb")
+def _one_slider_step_redraws(page, lab, notebook: str, label: str, words: tuple) -> None:
+    """Run ``notebook``, press ArrowRight once on its dashboard's ``label`` slider, and check
+    that the plot, the status line (which holds every one of ``words``) and the readout move."""
+    _run_notebook(page, lab, browser.NOTEBOOKS / notebook)
     dashboard = page.locator(".labkit-dashboard")
     assert dashboard.count() == 1
     dashboard.scroll_into_view_if_needed()
     image = dashboard.locator("img.widget-image")
     status = dashboard.locator(".labkit-status")
     slider = dashboard.locator(".widget-slider").filter(
-        has=page.locator("label.widget-label", has_text="J (kg·m²)"))
+        has=page.locator("label.widget-label", has_text=label))
     readout = slider.locator(".widget-readout")
     old_src, old_png = image.get_attribute("src"), browser.image_digest(image)
     old_status, old_readout = status.text_content(), readout.text_content()
-    assert "rise" in old_status and "overshoot" in old_status
+    assert all(word in old_status for word in words), old_status
 
-    slider.locator(".noUi-handle").press("ArrowRight")  # one step: J × 10^0.02
+    slider.locator(".noUi-handle").press("ArrowRight")  # one step: × 10^0.02
 
-    _wait_for_new_image(image, old_src, after="the slider step")
+    _wait_for_new_image(image, old_src, after=f"the {label} slider step")
     assert browser.image_digest(image) != old_png, "the slider moved but the plot did not"
-    new_status = _wait_for_text_change(status, old_status, after="the slider step")
-    assert "rise" in new_status and new_status != old_status
+    new_status = _wait_for_text_change(status, old_status, after=f"the {label} slider step")
+    assert all(word in new_status for word in words) and new_status != old_status
     assert float(readout.text_content()) > float(old_readout)
+
+
+def test_notebook_01_slider_redraws_the_motor_dashboard(page, lab):
+    _one_slider_step_redraws(page, lab, "01_first_principles.ipynb", "J (kg·m²)",
+                             ("rise", "overshoot"))
 
 
 def test_notebook_01a_kp_slider_reshapes_bode_nyquist_and_margins(page, lab):
-    _run_notebook(page, lab, browser.NOTEBOOKS / "01a_frequency_response.ipynb")
-    dashboard = page.locator(".labkit-dashboard")
-    assert dashboard.count() == 1
-    dashboard.scroll_into_view_if_needed()
-    image = dashboard.locator("img.widget-image")
-    status = dashboard.locator(".labkit-status")
-    slider = dashboard.locator(".widget-slider").filter(
-        has=page.locator("label.widget-label", has_text="kp (V·s/rad)"))
-    readout = slider.locator(".widget-readout")
-    old_src, old_png = image.get_attribute("src"), browser.image_digest(image)
-    old_status, old_readout = status.text_content(), readout.text_content()
-    assert "PM" in old_status and "GM" in old_status and "Ms" in old_status
-
-    slider.locator(".noUi-handle").press("ArrowRight")  # one step: kp × 10^0.02
-
-    _wait_for_new_image(image, old_src, after="the kp slider step")
-    assert browser.image_digest(image) != old_png, "the slider moved but the plot did not"
-    new_status = _wait_for_text_change(status, old_status, after="the kp slider step")
-    assert "PM" in new_status and new_status != old_status
-    assert float(readout.text_content()) > float(old_readout)
+    _one_slider_step_redraws(page, lab, "01a_frequency_response.ipynb", "kp (V·s/rad)",
+                             ("PM", "GM", "Ms"))
 
 
 def test_notebook_05_button_reruns_the_ga_and_redraws(page, lab):
