@@ -4,7 +4,9 @@ One JupyterLab server (from this environment, all its folders in a temporary
 directory) and one browser serve every test here; each notebook is a copy, run
 with Run → Run All Cells as a student would. Needs Playwright (environment.txt)
 and Debian's ``chromium`` (.ci/run installs both); where either is missing the
-test fails saying what to install, unless ``LABKIT_SKIP_BROWSER=1`` asks to skip.
+tests are skipped with what to install as the reason (``make test`` prints it in its
+summary), or fail so if ``LABKIT_REQUIRE_BROWSER=1``; ``LABKIT_SKIP_BROWSER=1`` skips them
+even where everything is installed.
 """
 
 from __future__ import annotations
@@ -25,18 +27,20 @@ if TYPE_CHECKING:
     from playwright.sync_api import Locator, Page
 
 SKIP_VARIABLE = "LABKIT_SKIP_BROWSER"
+REQUIRE_VARIABLE = "LABKIT_REQUIRE_BROWSER"
 # The widgets answer in well under a second; a loaded 2-core machine may take longer.
 WIDGET_ANSWER_MS = 60_000
 
 
 def _require_browser() -> None:
-    """Skip only when asked to; otherwise fail, naming what is missing."""
+    """Skip, saying what to install, where a part is missing (fail if it is required)."""
     if os.environ.get(SKIP_VARIABLE) == "1":
         pytest.skip(f"{SKIP_VARIABLE}=1: browser tests skipped on request")
     missing = browser.missing_browser_parts()
+    if missing and os.environ.get(REQUIRE_VARIABLE) == "1":
+        pytest.fail(f"the browser test needs {missing} ({REQUIRE_VARIABLE}=1)", pytrace=False)
     if missing:
-        pytest.fail(f"the browser test needs {missing}. Install them, or set "
-                    f"{SKIP_VARIABLE}=1 to skip it knowingly.", pytrace=False)
+        pytest.skip(f"the browser tests need {missing}")
 
 
 @pytest.fixture(scope="module")

@@ -138,15 +138,15 @@ def _points(row, stem: str) -> dict[str, float]:
 def test_reference_solution_gets_full_marks(gradebook, stem):
     row = _row(gradebook, stem, "reference")
     assert row["notes"] == ""
-    assert float(row["total"]) == float(row["max"]) > 0
-    assert all(p > 0 for p in _points(row, stem).values())
+    assert float(row["total"]) == float(row["max"]) > 0, row["notes"]
+    assert all(p > 0 for p in _points(row, stem).values()), row["notes"]
 
 
 @pytest.mark.parametrize("stem", GRADED)
 def test_empty_student_version_gets_zero_and_not_yet_answered(gradebook, stem):
     row = _row(gradebook, stem, "empty")
-    assert float(row["total"]) == 0 and float(row["max"]) > 0
-    assert set(_points(row, stem).values()) == {0.0}
+    assert float(row["total"]) == 0 and float(row["max"]) > 0, row["notes"]
+    assert set(_points(row, stem).values()) == {0.0}, row["notes"]
     for q in _questions(stem):
         assert re.search(rf"(^|; ){re.escape(q)}: [^;]*not yet answered", row["notes"]), \
             f"{q} is not reported as not yet answered: {row['notes']}"

@@ -137,6 +137,12 @@ def _points(row) -> tuple[float, ...]:
     return tuple(float(row[q]) for q in ("q1", "q2", "q3", "total"))
 
 
+def _assert_points(row, expected: tuple) -> None:
+    """The row's points, or a failure that says why it has others (a time limit, a crash)."""
+    assert _points(row) == expected, (f"{row['student']} got {_points(row)}, expected "
+                                      f"{expected}; the grader's notes: {row['notes'] or 'none'}")
+
+
 def test_every_submission_gets_a_row(gradebook):
     assert sorted(gradebook) == ["corrupt", "deleted", "empty", "loops", "raises", "reference",
                                  "wrong"]
@@ -144,28 +150,28 @@ def test_every_submission_gets_a_row(gradebook):
 
 
 def test_reference_gets_full_marks_and_empty_gets_zero(gradebook):
-    assert _points(gradebook["reference"]) == (1, 1, 1, 3)
+    _assert_points(gradebook["reference"], (1, 1, 1, 3))
     assert gradebook["reference"]["notes"] == ""
-    assert _points(gradebook["empty"]) == (0, 0, 0, 0)
+    _assert_points(gradebook["empty"], (0, 0, 0, 0))
     assert gradebook["empty"]["notes"].count("not yet answered") == 3
 
 
 def test_wrong_answers_get_partial_marks_naming_what_was_measured(gradebook):
     row = gradebook["wrong"]
-    assert _points(row) == (0, 1, 0, 1)
+    _assert_points(row, (0, 1, 0, 1))
     assert "DC gain is 1.2" in row["notes"] and "too high" in row["notes"]
     assert "overshoot 53.5 %" in row["notes"]
 
 
 def test_crashes_loops_and_deleted_cells_still_get_rows(gradebook):
-    assert _points(gradebook["raises"]) == (1, 0, 1, 2)
+    _assert_points(gradebook["raises"], (1, 0, 1, 2))
     assert "cell 7 raised RuntimeError: boom" in gradebook["raises"]["notes"]
     assert "e_ss" in gradebook["raises"]["notes"]
-    assert _points(gradebook["loops"]) == (1, 1, 0, 2)
+    _assert_points(gradebook["loops"], (1, 1, 0, 2))
     assert "cell 10 used its 15 s of CPU: stopped" in gradebook["loops"]["notes"]
-    assert _points(gradebook["deleted"]) == (0, 0, 0, 0)
+    _assert_points(gradebook["deleted"], (0, 0, 0, 0))
     assert "dc_gain" in gradebook["deleted"]["notes"]
-    assert _points(gradebook["corrupt"]) == (0, 0, 0, 0)
+    _assert_points(gradebook["corrupt"], (0, 0, 0, 0))
     assert "could not read" in gradebook["corrupt"]["notes"]
 
 

@@ -5,22 +5,22 @@ Skipped, saying why, when no copy of the benchmark is beside the project.
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
-from labkit.data import load
+from labkit.data import DatasetError, load
 from labkit.identify import arx, fit_percent, narx
-
-EMPS = Path(__file__).resolve().parents[1].parent / "shared" / "datasets" / "emps"
+from labkit.public_data import EMPS_URL, emps_folder
 
 
 @pytest.fixture(scope="module")
 def emps():
-    if not (EMPS / "DATA_EMPS.mat").is_file():
-        pytest.skip(f"EMPS benchmark copy not found at {EMPS}")
-    return load("emps", folder=EMPS), load("emps_pulses", folder=EMPS)
+    try:  # $LABKIT_EMPS (make sets it to ../shared/datasets/emps), data/emps/, the cache
+        folder = emps_folder(download=False)
+    except DatasetError as exc:
+        pytest.skip(f"{exc}: put DATA_EMPS.mat and DATA_EMPS_PULSES.mat (from {EMPS_URL}) in "
+                    "data/emps/, or set LABKIT_EMPS to their folder")
+    return load("emps", folder=folder), load("emps_pulses", folder=folder)
 
 
 def test_linear_model_free_run_on_the_test_record(emps):

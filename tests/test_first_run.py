@@ -1,0 +1,57 @@
+"""What a newcomer meets first: a light ``import labkit`` and ``labkit --help``, and the
+README's library snippet doing what its comments say."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+HEAVY = ("control", "scipy.signal", "matplotlib.pyplot", "pandas", "ipywidgets")
+
+
+def _heavy_modules_after(code: str) -> list[str]:
+    probe = (f"{code}\nimport sys\n"
+             f"print(sorted(m for m in {HEAVY!r} if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                         cwd=ROOT, timeout=120, check=True).stdout.strip().splitlines()
+    return eval(out[-1])  # a list of names printed by the probe above
+
+
+def test_import_labkit_loads_nothing_heavy_until_a_name_is_used():
+    assert _heavy_modules_after("import labkit") == []
+    assert "control" in _heavy_modules_after("import labkit\nlabkit.PID")
+    assert _heavy_modules_after("import labkit\ndir(labkit)") == []
+
+
+def test_the_labkit_command_answers_help_without_the_heavy_modules():
+    code = ("import contextlib, io\nfrom labkit.cli import main\n"
+            "with contextlib.redirect_stdout(io.StringIO()):\n"
+            "    try:\n        main(['--help'])\n    except SystemExit:\n        pass")
+    assert _heavy_modules_after(code) == []
+
+
+def test_an_unknown_name_is_an_attribute_error_naming_it():
+    import labkit
+
+    assert set(labkit.__all__) == set(labkit._LAZY) | {"__version__"}
+    try:
+        labkit.no_such_thing  # noqa: B018
+    except AttributeError as exc:
+        assert "no_such_thing" in str(exc)
+    else:
+        raise AssertionError("labkit.no_such_thing did not raise")
+
+
+def test_the_readme_library_snippet_prints_what_its_comments_promise(tmp_path):
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    section = text[text.index("## The library"):]
+    snippet = re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    run = subprocess.run([sys.executable, "-c", snippet], capture_output=True, text=True,
+                         cwd=tmp_path, timeout=300, env={"MPLBACKEND": "Agg",
+                                                         "PATH": "/usr/bin:/bin"})
+    assert run.returncode == 0, run.stderr
+    assert "rise" in run.stdout and "overshoot" in run.stdout and "IAE" in run.stdout
+    assert (tmp_path / "step.png").stat().st_size > 10_000
