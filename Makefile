@@ -15,7 +15,7 @@ export LABKIT_EMPS ?= $(wildcard $(CURDIR)/../shared/datasets/emps)
 
 NBVAL := --nbval-lax --nbval-current-env --nbval-sanitize-with tests/nbval_sanitize.cfg
 
-.PHONY: lab test test-load test-sources unit notebooks bench lint clean report
+.PHONY: lab test test-load test-sources unit notebooks bench lint clean report demo
 
 $(STAMP): environment.txt pyproject.toml
 	@test -n "$(PYTHON)" || { echo "make: Python 3.11 is needed (python3.11 or python3 on PATH)"; exit 1; }
@@ -59,6 +59,9 @@ notebooks: $(STAMP)
 bench: $(STAMP)  ## speed against python-control, scipy and peers, as ratios
 	$(BIN)/python -m pip install --quiet --no-deps -r benchmarks/peers.txt
 	@for b in benchmarks/bench_*.py; do echo "== $$b"; $(BIN)/python $$b || exit 1; done
+
+demo: $(STAMP)  ## the lecture demos as code-free pages on http://127.0.0.1:8866 (Voilà)
+	$(BIN)/labkit demo --out demos
 
 report: $(STAMP)  ## regenerate every figure and table of the lab report into reports/
 	$(BIN)/labkit report --out reports

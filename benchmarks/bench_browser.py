@@ -22,7 +22,8 @@ kernel → server → page), not labkit's simulate-and-draw.
 A fourth row is notebook 01a's LoopShapingDashboard (Bode with |S| and |T|, Nyquist, the
 closed-loop step and python-control's margins on every step), its kp slider: 58.5 ms median
 (67.6 ms p95) in the run that added it, beside 58.8 ms for notebook 01's dashboard and a
-53.6 ms floor — as fast as notebook 01's.
+53.6 ms floor — as fast as notebook 01's. A fifth is the same dashboard on its lecture-demo
+page, served by Voilà (``make demo``).
 """
 
 from __future__ import annotations
@@ -147,7 +148,8 @@ def peer_notebook(folder: Path) -> Path:
     return path
 
 
-def step_latencies(page: Page, root_selector: str, slider: str = "J (") -> np.ndarray:
+def step_latencies(page: Page, root_selector: str, slider: str = "J (", *,
+                   settle=browser.wait_for_idle_kernel) -> np.ndarray:
     """Per measured step of the slider labelled ``slider`` under ``root_selector``: seconds
     (total, browser, server+kernel).
 
@@ -169,7 +171,7 @@ def step_latencies(page: Page, root_selector: str, slider: str = "J (") -> np.nd
         page.wait_for_function("() => window.__probe.shown !== null",
                                timeout=STEP_TIMEOUT_MS, polling="raf")
         rows.append(page.evaluate(SPLIT_STEP))
-        browser.wait_for_idle_kernel(page)  # one step at a time, as a careful student moves
+        settle(page)  # one step at a time, as a careful student moves
     return np.array(rows[WARMUP_STEPS:]) / 1e3
 
 
@@ -191,10 +193,19 @@ def measure(work: Path) -> dict[str, np.ndarray]:
         browser.run_all_cells(page)
         peer = step_latencies(page, ".peer")
         floor = step_latencies(page, ".floor")
+        lab.shut_down_kernels()
+    with browser.voila_session(work) as url, browser.chromium_page(work) as page:
+        page.add_init_script(WEBSOCKET_PROBE)
+        page.goto(f"{url}/voila/render/05_loop_shaping.ipynb", wait_until="domcontentloaded")
+        page.locator(".labkit-dashboard").wait_for(timeout=STEP_TIMEOUT_MS)
+        # a Voilà page has no execution indicator: let the kernel finish the step's redraw
+        demo = step_latencies(page, ".labkit-dashboard", slider="kp (",
+                              settle=lambda p: p.wait_for_timeout(400))
     return {"labkit MotorDashboard (notebook 01)": ours,
             "ipywidgets.interact, inline backend": peer,
             "floor: a ready PNG into an Image": floor,
-            "labkit LoopShapingDashboard (01a, kp)": shaping}
+            "labkit LoopShapingDashboard (01a, kp)": shaping,
+            "the same, lecture demo page (Voilà)": demo}
 
 
 def main() -> int:

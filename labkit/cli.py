@@ -4,6 +4,7 @@
     labkit rig check [--port P]               connect, handshake, stream one second, report
     labkit rig record step|prbs|relay|closed-loop|sine-sweep --out F ...  record one
     labkit report [--out DIR] [--only NAME...]  regenerate the report's figures and tables
+    labkit demo [--out DIR] [--port N]        serve the lecture demos (Voilà, no code shown)
     labkit assign SOLUTIONS EXERCISES         write student versions (solutions removed)
     labkit grade SUBMISSION... --solutions D  run each in a sandbox, write a gradebook CSV
 
@@ -107,6 +108,12 @@ def _rig_record(args) -> int:
     return 0
 
 
+def _demo(args) -> int:
+    from .demos import run
+
+    return run(args.out, port=args.port)
+
+
 def _report(args) -> int:
     from .report import build
 
@@ -193,6 +200,10 @@ def _parser() -> argparse.ArgumentParser:
     rec.add_argument("--steps", help="closed loop: reference steps t:value,… instead of "
                                      "--reference and --pre")
     rec.set_defaults(run=_rig_record)
+    dem = sub.add_parser("demo", help="serve the lecture demos as code-free pages (Voilà)")
+    dem.add_argument("--out", default="demos", help="folder for the pages (default: demos)")
+    dem.add_argument("--port", type=int, default=8866, help="TCP port (default: 8866)")
+    dem.set_defaults(run=_demo, what=None)
     rep = sub.add_parser("report", help="regenerate the report's figures and tables")
     rep.add_argument("--out", default="reports", help="output folder (default: reports)")
     rep.add_argument("--only", nargs="+", metavar="NAME", help="build just these items")

@@ -19,23 +19,43 @@ __all__ = ["STYLE", "use_style", "figure", "signal_axes", "response_figure", "po
 
 STYLE = Path(__file__).with_name("labkit.mplstyle")
 """Path of the matplotlib style file every labkit figure uses."""
+PROJECTOR = Path(__file__).with_name("labkit-projector.mplstyle")
+"""Laid over :data:`STYLE` for lecture demos (``use_style("projector")``)."""
+_STYLES = {"report": [STYLE], "projector": [STYLE, PROJECTOR]}
+_active = _STYLES["report"]
 
 UNSTABLE_COLOR = "#B00020"
 
 
-def use_style() -> None:
-    """Make labkit's style the default for pyplot figures too (notebooks call this once).
+def use_style(name: str = "report") -> None:
+    """Make labkit's style the default for pyplot figures and :func:`figure` (notebooks call
+    this once).
 
     Importing pyplot here also activates the notebook's inline backend, which is
     what makes a returned :class:`~matplotlib.figure.Figure` display as a picture
     even in a notebook that never imports pyplot itself.
+
+    Parameters
+    ----------
+    name : {"report", "projector"}
+        The report style, or the report style with the projector's larger type and
+        thicker lines over it (the lecture demos).
+
+    Raises
+    ------
+    ValueError
+        For another name.
     """
+    global _active
+    if name not in _STYLES:
+        raise ValueError(f"use_style: the styles are {sorted(_STYLES)}, got {name!r}")
     import matplotlib.pyplot as plt
 
     # Loading the backend module now (pyplot otherwise waits for its first figure) is
     # what registers the inline backend's display hooks in a notebook.
     plt.switch_backend(mpl.get_backend())
-    mpl.style.use(STYLE)
+    _active = _STYLES[name]
+    mpl.style.use(_active)
 
 
 def figure(nrows: int = 1, ncols: int = 1, *, figsize=None, sharex=False, **kw):
@@ -59,7 +79,7 @@ def figure(nrows: int = 1, ncols: int = 1, *, figsize=None, sharex=False, **kw):
     axes : numpy.ndarray of Axes, shape (nrows, ncols)
         Always two-dimensional, even for a single axes.
     """
-    with mpl.style.context(STYLE):
+    with mpl.style.context(_active):
         fig = Figure(figsize=figsize, layout="constrained")
         axes = fig.subplots(nrows, ncols, sharex=sharex, squeeze=False, **kw)
     return fig, axes

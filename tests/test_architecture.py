@@ -24,7 +24,8 @@ LAYERS = [
     {"labkit.identify", "labkit.tuning", "labkit.cascade", "labkit.imc", "labkit.recipes",
      "labkit.rig", "labkit.frequency", "labkit.locus", "labkit.digital"},
     {"labkit.papers", "labkit.plots", "labkit.tables", "labkit.widgets", "labkit.sources"},
-    {"labkit.report", "labkit.grading", "labkit.sandbox", "labkit.cli", "labkit"},
+    {"labkit.report", "labkit.grading", "labkit.sandbox", "labkit.cli", "labkit.demos",
+     "labkit"},
 ]
 #: The documented exception: a result's ``.plot()`` (any function) may import the plots.
 PLOTS = "labkit.plots"

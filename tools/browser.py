@@ -203,6 +203,40 @@ def lab_session(work_dir: Path) -> Iterator[Lab]:
 
 
 @contextmanager
+def voila_session(work_dir: Path) -> Iterator[str]:
+    """Write the lecture demos' pages and serve them with Voilà on 127.0.0.1 (as ``make
+    demo`` does, its folders isolated like JupyterLab's); yield the base URL, stop it after."""
+    from labkit.demos import voila_command, write_pages
+
+    home, root = work_dir / "voila-home", work_dir / "demos"
+    write_pages(root)
+    env = _isolated_env(home)
+    port = _free_port()
+    log = work_dir / "voila.log"
+    with log.open("w") as out:
+        process = subprocess.Popen(voila_command(root, port=port), env=env, stdout=out,
+                                   stderr=subprocess.STDOUT, cwd=root, start_new_session=True)
+    url = f"http://127.0.0.1:{port}"
+    try:
+        deadline = time.monotonic() + SERVER_START_S
+        while True:
+            if process.poll() is not None:
+                raise RuntimeError(f"Voilà exited ({process.returncode}):\n"
+                                   + log.read_text()[-3000:])
+            try:
+                with urllib.request.urlopen(url + "/", timeout=5):
+                    break
+            except (urllib.error.URLError, ConnectionError, TimeoutError):
+                if time.monotonic() > deadline:
+                    raise TimeoutError(f"Voilà did not answer in {SERVER_START_S:.0f} s:\n"
+                                       + log.read_text()[-3000:]) from None
+                time.sleep(0.5)
+        yield url
+    finally:
+        _stop(process)
+
+
+@contextmanager
 def chromium_page(work_dir: Path, *, timeout_ms: float = 60_000) -> Iterator[Page]:
     """A page of headless Debian Chromium with a fresh profile; closed after."""
     from playwright.sync_api import sync_playwright

@@ -298,7 +298,7 @@ class MotorDashboard(Dashboard):
                                   facecolors="none", edgecolors="C0")
         self.loop_pts = pole_map(self.ax_p, motor_poles, marker="x", label="closed loop",
                                  color="C1")
-        self.ax_p.legend(loc="upper center", bbox_to_anchor=(0.5, -0.22), ncol=3, fontsize=8,
+        self.ax_p.legend(loc="upper center", bbox_to_anchor=(0.5, -0.22), ncol=3, fontsize="small",
                          handletextpad=0.2, columnspacing=0.8)
         self.warning = self.ax_y.text(0.02, 0.95, "", transform=self.ax_y.transAxes,
                                       color=UNSTABLE_COLOR, va="top")

@@ -186,14 +186,14 @@ class LoopShapingDashboard(Dashboard):
         self.ax_ph.set(xlabel="frequency ω (rad/s)", ylabel="phase of L (°)")
         self.ax_mag.set_xlim(w_[0], w_[-1])
         self.ax_ph.set_xlim(w_[0], w_[-1])
-        self.ax_mag.legend(loc="lower left", fontsize=8, ncol=2)
+        self.ax_mag.legend(loc="lower left", fontsize="small", ncol=2)
         self.ax_nyq.set(xlim=(-3.0, 1.5), ylim=(-2.5, 1.5), xlabel="real part",
                         ylabel="imaginary part", title="Nyquist near −1")
         self.ax_nyq.set_aspect("equal", adjustable="box")
-        self.ax_nyq.legend(loc="lower left", fontsize=8)
+        self.ax_nyq.legend(loc="lower left", fontsize="small")
         self.ax_step.set(xlabel="time t (s)", ylabel="output", title="closed-loop step",
                          xlim=(0, t_end))
-        self.ax_step.legend(loc="lower right", fontsize=8)
+        self.ax_step.legend(loc="lower right", fontsize="small")
         moving = [self.l_mag, self.s_mag, self.t_mag, self.l_ph, self.gc_line, self.pc_line,
                   self.nyq, self.nyq_neg, self.ms_circle, self.step, self.warning]
         super().__init__(controls, fig, moving, footer=(
@@ -319,7 +319,7 @@ class RootLocusDashboard(Dashboard):
         self.ax_rl.axhline(0.0, color="0.4", lw=0.8)
         self.ax_rl.set(xlabel="real part (1/s)", ylabel="imaginary part (rad/s)",
                        title="root locus of K·L")
-        self.ax_rl.legend(loc="upper left", fontsize=8)
+        self.ax_rl.legend(loc="upper left", fontsize="small")
         (self.step,) = self.ax_step.plot(self.t, np.zeros_like(self.t), color="C1")
         self.ax_step.axhline(1.0, color="k", ls="--", lw=1)
         self.ax_step.set(xlabel="time t (s)", ylabel="output", title="closed-loop step",
