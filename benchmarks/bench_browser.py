@@ -23,7 +23,8 @@ A fourth row is notebook 01a's LoopShapingDashboard (Bode with |S| and |T|, Nyqu
 closed-loop step and python-control's margins on every step), its kp slider: 58.5 ms median
 (67.6 ms p95) in the run that added it, beside 58.8 ms for notebook 01's dashboard and a
 53.6 ms floor — as fast as notebook 01's. A fifth is the same dashboard on its lecture-demo
-page, served by Voilà (``make demo``).
+page, served by Voilà (``make demo``): 48.9 ms median (60.7 ms p95) in the run that added it
+(notebook 01's 58.6, the floor 53.7 in JupyterLab: Voilà's relay is the shorter one).
 """
 
 from __future__ import annotations
