@@ -21,7 +21,9 @@ STYLE = Path(__file__).with_name("labkit.mplstyle")
 """Path of the matplotlib style file every labkit figure uses."""
 PROJECTOR = Path(__file__).with_name("labkit-projector.mplstyle")
 """Laid over :data:`STYLE` for lecture demos (``use_style("projector")``)."""
-_STYLES = {"report": [STYLE], "projector": [STYLE, PROJECTOR]}
+# Each starts from matplotlib's defaults, so that one style never leaves settings behind for
+# the next (the projector's line widths in a report figure would change its bytes).
+_STYLES = {"report": ["default", STYLE], "projector": ["default", STYLE, PROJECTOR]}
 _active = _STYLES["report"]
 
 UNSTABLE_COLOR = "#B00020"

@@ -751,7 +751,8 @@ def build(out_dir, *, only: Iterable[str] | None = None) -> list[Path]:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     written = []
-    with mpl.style.context(STYLE), mpl.rc_context({"svg.hashsalt": _HASHSALT}):
+    # from matplotlib's defaults: whatever style the process used before, the same bytes
+    with mpl.style.context(["default", STYLE]), mpl.rc_context({"svg.hashsalt": _HASHSALT}):
         for item in selected:
             written.append((item, item.make(out)))
     for cached in _PER_BUILD:
