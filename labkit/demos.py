@@ -4,8 +4,9 @@
 to show the class, and the dashboard — into a folder and serves it with Voilà, which runs
 each page in its own kernel and shows only its outputs: no code on the screen. Every demo is
 one builder below, the same dashboard the notebook builds (notebook 01's motor, 04's P-gain
-sweep, 05's GA re-run by seed, 07's NPID weights, 01a's loop shaping), drawn in the projector
-style (``labkit-projector.mplstyle``: large type, thick lines, high contrast).
+sweep, 05's GA re-run by seed, 07's NPID weights, 01a's loop shaping; notebooks 05 and 07
+call these builders themselves), drawn in the projector style
+(``labkit-projector.mplstyle``: large type, thick lines, high contrast).
 """
 
 from __future__ import annotations
@@ -74,7 +75,7 @@ def genetic_algorithm() -> w.VBox:
     delayed, t, template, bounds = delayed_pmdc(), TUNING_T, tuning_template(), TUNING_BOUNDS
     itae = pid_objective(delayed, t, cost="itae", template=template)
     full = ga(itae, bounds, seed=2)
-    reference = closed_loop(delayed, template.with_gains(*full.x), t, label="GA 50 × 25")
+    reference = closed_loop(delayed, template.with_gains(*full.x), t, label="ITAE")
 
     def small(seed):
         res = ga(itae, bounds, population=10, generations=5, seed=seed)
@@ -86,7 +87,10 @@ def genetic_algorithm() -> w.VBox:
     again = w.Button(description="run again, next seed", icon="refresh")
     again.on_click(lambda _: setattr(seed, "value", seed.value + 1))
     dash = ResponseDashboard({"seed": seed}, small, reference=reference,
-                             title="GA with 10 candidates × 5 generations (grey: 50 × 25)")
+                             title="GA with 10 candidates × 5 generations (grey: 50 × 25)",
+                             footer="<i>Look for:</i> how far the gains and the ITAE move from "
+                                    "seed to seed, and how close the best runs come to the grey "
+                                    "loop.")
     return w.VBox([again, dash.widget])
 
 

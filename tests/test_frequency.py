@@ -215,7 +215,7 @@ def test_gain_for_damping_puts_the_dominant_pair_on_the_damping_line():
         k = gain_for_damping(LAB.position_tf(), zeta)
         pair = dominant_pair(closed_loop_poles(LAB.position_tf(), k))
         assert -pair.real / abs(pair) == pytest.approx(zeta, abs=1e-9)
-    assert math.isnan(gain_for_damping(LAB.speed_tf() * 0 + ct.tf([1], [1, 1]), 0.5))
+    assert math.isnan(gain_for_damping(ct.tf([1], [1, 1]), 0.5))   # one pole: never complex
     with pytest.raises(ValueError, match="zeta"):
         gain_for_damping(LAB.position_tf(), 1.2)
     assert dominant_pair(np.array([-1.0, -2.0])) is None

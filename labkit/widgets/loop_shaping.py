@@ -293,6 +293,7 @@ class RootLocusDashboard(Dashboard):
         self._branches = {name: closed_loop_poles(loop, self.gains)
                           for name, loop in self.loops.items()}
         self._geometry = {name: locus_geometry(loop) for name, loop in self.loops.items()}
+        self._polynomials = {name: siso_polynomials(loop) for name, loop in self.loops.items()}
         first = next(iter(self.loops))
         lo, hi = (math.log10(g) for g in gain_range)
         controls = {
@@ -381,9 +382,9 @@ class RootLocusDashboard(Dashboard):
         """
         if loop != self._shown:
             self._draw_locus(loop)
-        poles = closed_loop_poles(self.loops[loop], K)
+        num, den = self._polynomials[loop]
+        poles = np.roots(np.polyadd(den, K * num))     # closed_loop_poles, without the sort
         self.now.set_data(poles.real, poles.imag)
-        num, den = siso_polynomials(self.loops[loop])
         y, stable = feedback_step(K * num, den, self.t)
         self.step.set_ydata(y)
         finite = y[np.isfinite(y)]

@@ -19,7 +19,6 @@
 import numpy as np
 import pandas as pd
 import control as ct
-import ipywidgets as widgets
 
 import labkit
 from labkit import DCMotor, PID, closed_loop
@@ -29,7 +28,7 @@ from labkit.papers import (tune_on_lab, DATADRIVEN_GA, TABLE_IV_GA, DATADRIVEN_G
 from labkit.plots import use_style, response_figure
 from labkit.tables import show
 from labkit.tuning import ga, pid_objective
-from labkit.widgets import ResponseDashboard
+from labkit.demos import genetic_algorithm
 
 use_style()
 SOURCE = "recorded"
@@ -188,27 +187,9 @@ response_figure(runs, title="GA-tuned PID (N = 100) for each cost function")
 # ITAE loop (grey).
 
 # %%
-t_luck = t  # section 4 reuses the name t; the button's runs keep this 2 s grid
-itae_n100 = pid_objective(delayed, t_luck, cost="itae", template=template)
-
-
-def small_ga_loop(seed):
-    """A 10 × 5 GA from this seed: its loop, and a line with its gains and cost."""
-    res = ga(itae_n100, bounds, population=10, generations=5, seed=seed)
-    loop = closed_loop(delayed, template.with_gains(*res.x), t_luck, label=f"seed {seed}")
-    return loop, (f"seed {seed}: kp = {res.x[0]:.3f}, ki = {res.x[1]:.1f}, "
-                  f"kd = {res.x[2]:.4f}, ITAE = {res.cost:.3g}")
-
-
-seed_box = widgets.BoundedIntText(value=1, min=0, max=9999, description="seed")
-next_seed = widgets.Button(description="run again, next seed", icon="refresh")
-next_seed.on_click(lambda _: setattr(seed_box, "value", seed_box.value + 1))
-luck = ResponseDashboard({"seed": seed_box}, small_ga_loop, reference=runs[2],
-                         title="GA with 10 candidates × 5 generations",
-                         footer="<i>Look for:</i> how far the gains and the ITAE move from "
-                                "seed to seed, and how close the best runs come to the grey "
-                                "loop.")
-widgets.VBox([next_seed, luck.widget])
+# labkit.demos.genetic_algorithm: the ITAE GA above (seed 2) in grey, and a 10 × 5 GA from the
+# seed in the box (the lecture demo's page is this same dashboard)
+genetic_algorithm()
 
 # %% [markdown]
 # ## 4. The GA-tuning paper's Table IV, IAE row

@@ -22,9 +22,8 @@
 import numpy as np
 import pandas as pd
 import matplotlib.pyplot as plt
-import ipywidgets as widgets
 
-from labkit.cascade import (DEFAULT_BOUNDS, Cascade, simulate_cascade, simulate_cascade_batch)
+from labkit.cascade import (DEFAULT_BOUNDS, simulate_cascade)
 from labkit.controllers import NPID
 from labkit.models import LeadScrewServo
 from labkit.papers import (CASCADE_HS, CASCADE_T, NPID_FASTER_PERCENT, TABLE3_LEADSCREW, tuned_cascades, SEQUENCE_STEPS, leadscrew_table4,
@@ -32,7 +31,7 @@ from labkit.papers import (CASCADE_HS, CASCADE_T, NPID_FASTER_PERCENT, TABLE3_LE
                            table3_cascades)
 from labkit.plots import use_style, response_figure
 from labkit.tables import show
-from labkit.widgets import ResponseDashboard
+from labkit.demos import nonlinear_pid
 
 use_style()
 servo = LeadScrewServo()
@@ -80,28 +79,10 @@ print("cosh(w·e_max) =", np.round(np.cosh(np.array([0.67, 0.034, 0.93])), 4))
 # falls back to the linear one.
 
 # %%
-t = np.arange(0, 3.0, 1e-3)
-base = Cascade(NPID(10.0, kd=0.05, N=50.0, Ts=1e-3, u_min=-6.0, u_max=6.0),
-               NPID(2.0, 20.0, N=200.0, Ts=1e-3, u_min=-5.0, u_max=5.0))
-# One batched simulation per band width, every w1 at once, done here so the sliders answer at
-# once (a single 3 s cascade run takes about a quarter of a second).
-weights = np.round(np.arange(0.0, 1.51, 0.1), 2)
-bands = [0.25, 0.5, 1.0, 2.0, 4.0]
-runs_by = {}
-for band in bands:
-    template = Cascade(NPID(0.0, N=50.0, Ts=1e-3, u_min=-6.0, u_max=6.0, e_max=band),
-                       base.inner)
-    rows = [np.r_[10.0, 0.05, w, 0.0, base.inner.kp, base.inner.ki, 0.0, 0.0, 0.0, 0.0]
-            for w in weights]
-    batch = simulate_cascade_batch(servo, template, rows, t, 3.0)
-    for i, w in enumerate(weights):
-        runs_by[float(w), band] = batch.response(i, label=f"NPD–PI, w1 = {w:g}")
-w1 = widgets.SelectionSlider(options=[float(w) for w in weights], value=0.0,
-                             description="outer w1")
-e_max = widgets.SelectionSlider(options=bands, value=1.0, description="e_max (in)")
-ResponseDashboard({"w1": w1, "e_max": e_max}, lambda w1, e_max: runs_by[w1, e_max],
-                  reference=simulate_cascade(servo, base, t, 3.0, label="PD–PI (w = 0)"),
-                  title="a 3-inch move of the lead-screw table")
+# labkit.demos.nonlinear_pid: a hand-tuned PD–PI (outer kp 10, kd 0.05; inner kp 2, ki 20) as
+# the reference (grey); every w1 of each band in one batched run, so the sliders only look up
+# (a single 3 s cascade run takes about a quarter of a second)
+nonlinear_pid()
 
 # %% [markdown]
 # ## 3. Tuning every parameter by harmony search (the paper's procedure)
