@@ -313,12 +313,17 @@ if "settles on rig" in tuned:
           f"{100 * predicted:.0f} %")
     assert hw_row["settles on rig"], "the Hammerstein–Wiener model's PI should settle on the rig"
     assert not arx_row["settles on rig"], "the text below says the ARX PI oscillates"
-    assert abs(1 - hw_row["rise on rig (ms)"] / arx_row["rise on rig (ms)"]) < 0.15, \
-        "the text below says the two rise about equally fast"
+    rise_ratio = hw_row["rise on rig (ms)"] / arx_row["rise on rig (ms)"]
+    print(f"rise time, Hammerstein–Wiener PI over ARX PI: {rise_ratio:.2f}")
+    assert 0.9 < rise_ratio < 1.35, \
+        "the text below says the Hammerstein–Wiener PI rises no faster, and at most a third slower"
 
 # %% [markdown]
-# The claim does not come out as a single number. Tuned by the same ITAE recipe, the two PIs
-# rise about equally fast on the rig; the difference is in settling, where the ARX-tuned loop
+# The claim does not come out as a single number. Tuned by the same ITAE recipe, the
+# Hammerstein–Wiener PI does not rise faster on the rig: it is a few to twenty per cent slower,
+# by how aggressive the ARX fit of a given recording makes its PI (6 % on the shipped
+# recordings, 17–21 % in runs on the virtual rig, whose noise differs from run to run; the
+# assertion allows 0.9–1.35). The difference is in settling, where the ARX-tuned loop
 # does not settle at all (it oscillates) and the Hammerstein–Wiener-tuned one does, close to
 # what its model predicted. So the nonlinear model's advantage here is that it *predicts the
 # closed loop* — the dead zone and the saturation are in it — not a fixed percentage: the
