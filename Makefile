@@ -15,14 +15,16 @@ export LABKIT_EMPS ?= $(wildcard $(CURDIR)/../shared/datasets/emps)
 
 NBVAL := --nbval-lax --nbval-current-env --nbval-sanitize-with tests/nbval_sanitize.cfg
 
-.PHONY: lab test test-load test-sources unit notebooks bench lint clean report demo
+.PHONY: lab test test-all test-long test-load test-sources unit notebooks bench lint clean report demo
 
 $(STAMP): environment.txt pyproject.toml
 	@test -n "$(PYTHON)" || { echo "make: Python 3.11 is needed (python3.11 or python3 on PATH)"; exit 1; }
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -r environment.txt
-	$(BIN)/python -m pip install --quiet --no-deps -e .
+	@# (setuptools' editable build warns that a folder named labkit may shadow the package:
+	@# that folder is the package itself here)
+	PYTHONWARNINGS=ignore $(BIN)/python -m pip install --quiet --no-deps -e .
 	@touch $@
 
 # JupyterLab refuses to run as root unless told; containers and lab PCs often are root.
@@ -33,8 +35,18 @@ lab: $(STAMP)  ## open JupyterLab on the notebooks (recorded data by default)
 
 # nbval checks the stored outputs, which are those of SOURCE = "recorded": a LABKIT_SOURCE set
 # for the lab (a rig, a folder) is cleared here; make test-sources runs the other sources.
-test: $(STAMP)  ## every test: unit tests, then nbval over every notebook
-	LABKIT_SOURCE= $(BIN)/python -m pytest tests notebooks exercises solutions $(NBVAL) -m "not load and not sources"
+# Test files run side by side, one per core (pytest-xdist; a notebook's cells, and a file's
+# shared fixtures, stay in one process). The long runs are in make test-all.
+JOBS ?= auto
+PARALLEL := -n $(JOBS) --dist loadfile
+test: $(STAMP)  ## the unit tests and nbval over every notebook, in parallel (make test-all: the rest)
+	LABKIT_SOURCE= $(BIN)/python -m pytest tests notebooks exercises solutions $(NBVAL) $(PARALLEL) -m "not load and not sources and not long"
+
+# Everything make test leaves out: the 60 s rig soak and the real-browser tests (test-long),
+# the loaded-machine pass and the notebooks on other sources. CI runs it after make test.
+test-all: test-long test-load test-sources  ## what make test leaves out (CI runs both)
+test-long: $(STAMP)  ## the 60 s rig soak, and the notebooks and demos in headless Chromium
+	LABKIT_SOURCE= $(BIN)/python -m pytest tests -m long
 
 # The rig, notebook 09 and grading on a loaded machine: 2 busy processes per core the whole
 # time (conftest.py --busy), and the tests marked `load` (notebook 09's step ten times, two

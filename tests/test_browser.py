@@ -26,6 +26,9 @@ import browser  # noqa: E402
 if TYPE_CHECKING:
     from playwright.sync_api import Locator, Page
 
+# A long run: make test-all (and CI), not make test.
+pytestmark = pytest.mark.long
+
 SKIP_VARIABLE = "LABKIT_SKIP_BROWSER"
 REQUIRE_VARIABLE = "LABKIT_REQUIRE_BROWSER"
 # The widgets answer in well under a second; a loaded 2-core machine may take longer.

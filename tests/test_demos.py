@@ -16,6 +16,9 @@ sys.path.insert(0, str(ROOT / "tools"))
 import browser  # noqa: E402
 from test_browser import _require_browser, _wait_for_new_image  # noqa: E402
 
+# A long run: make test-all (and CI), not make test.
+pytestmark = pytest.mark.long
+
 EVERY_DEMO = list(demos.DEMOS)
 
 

@@ -24,6 +24,9 @@ import pytest
 
 from labkit.rig import connect
 
+# A long run: make test-all (and CI), not make test.
+pytestmark = pytest.mark.long
+
 SECONDS = 60
 TICK_HZ = 1000
 N = SECONDS * TICK_HZ + 1

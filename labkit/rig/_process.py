@@ -7,6 +7,7 @@ command they run; the pty, the process's life and its log are here once.
 
 from __future__ import annotations
 
+import fcntl
 import os
 import subprocess
 import tempfile
@@ -26,12 +27,22 @@ def stale(product: Path, sources: list[Path]) -> bool:
 
 def make(target: str, product: Path, sources: list[Path], build_dir: Path) -> Path:
     """``make -C firmware TARGET BUILD=build_dir`` if ``product`` is stale; returns it.
-    Raises :class:`RuntimeError` with make's output if the build fails."""
-    if stale(product, sources):
-        args = ["make", "-C", str(FIRMWARE_DIR), target, f"BUILD={build_dir}"]
-        result = subprocess.run(args, capture_output=True, text=True)
-        if result.returncode != 0 or not product.exists():
-            raise RuntimeError(f"{' '.join(args)} failed:\n{result.stdout}{result.stderr}")
+    Raises :class:`RuntimeError` with make's output if the build fails.
+
+    One build at a time per ``build_dir`` (a lock file there): two processes that need the
+    board at once — two notebooks, two test workers — would otherwise both write it, and one
+    could run a half-written executable.
+    """
+    if not stale(product, sources):
+        return product
+    build_dir.mkdir(parents=True, exist_ok=True)
+    with open(build_dir / ".build.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
+        if stale(product, sources):       # another process may have built it meanwhile
+            args = ["make", "-C", str(FIRMWARE_DIR), target, f"BUILD={build_dir}"]
+            result = subprocess.run(args, capture_output=True, text=True)
+            if result.returncode != 0 or not product.exists():
+                raise RuntimeError(f"{' '.join(args)} failed:\n{result.stdout}{result.stderr}")
     return product
 
 
