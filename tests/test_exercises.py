@@ -24,6 +24,7 @@ from pathlib import Path
 import control as ct
 import numpy as np
 import pytest
+from scipy.optimize import minimize
 
 from labkit import PID, DCMotor, grading
 from labkit.cli import main
@@ -297,12 +298,29 @@ def test_a_relay_estimate_passes_exercise_03_with_any_reasonable_hysteresis():
     assert not _run_check("03_ziegler_nichols", "q1", Ku=0.8 * model.Ku).correct
 
 
+def _exercise_04_itae():
+    G = DCMotor.preset("datadriven_pmdc").speed_tf()
+    return G, pid_objective(G * ct.tf(*ct.pade(0.01, 5)), np.arange(2000) * 1e-3,
+                            cost="itae", template=PID(0.0, 0.0, 0.0, N=100.0))
+
+
+def test_exercise_04_best_known_itae_is_what_nelder_mead_finds():
+    """The checks of q2 and q3 state the best known ITAE instead of searching for it on
+    every submission: it must be what the search they describe finds."""
+    G, objective = _exercise_04_itae()
+    found = minimize(objective, np.array(ultimate_gain(G, delay=0.01).ziegler_nichols("PID")),
+                     method="Nelder-Mead",
+                     options={"xatol": 1e-8, "fatol": 1e-12, "maxfev": 3000}).fun
+    for question in ("q2", "q3"):
+        stated = re.search(r"^_best = ([-+.\de]+)$", _check_cell("04_ga_hs", question), re.M)
+        assert stated, f"exercise 04 {question}: no '_best = …' line in its check cell"
+        assert float(stated.group(1)) == pytest.approx(found, rel=1e-5), question
+
+
 def test_exercise_04_q2_passes_every_seed_of_both_methods_and_not_ziegler_nichols():
     """What the text claims: the 75 % band is reached by every seed (checked here on five of
     each method), while the Ziegler–Nichols PID is about 20 times the best ITAE."""
-    G = DCMotor.preset("datadriven_pmdc").speed_tf()
-    objective = pid_objective(G * ct.tf(*ct.pade(0.01, 5)), np.arange(2000) * 1e-3,
-                              cost="itae", template=PID(0.0, 0.0, 0.0, N=100.0))
+    G, objective = _exercise_04_itae()
     bounds = [(0.0, 2.0), (0.0, 100.0), (0.0, 0.1)]
     for seed in range(5):
         for result in (harmony_search(objective, bounds, memory_size=10, improvisations=1240,
