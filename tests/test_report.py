@@ -20,31 +20,32 @@ from labkit.tuning import ga
 
 
 @pytest.fixture(scope="module")
-def twice(tmp_path_factory):
-    """Two independent builds: ``labkit report`` in a fresh process (as ``make report`` runs
-    it) alongside ``build`` in this one — on two cores in about the time of one."""
-    a, b = tmp_path_factory.mktemp("a"), tmp_path_factory.mktemp("b")
-    cli = subprocess.Popen([sys.executable, "-m", "labkit.cli", "report", "--out", str(a)],
-                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    files_b = build(b)
-    output, _ = cli.communicate(timeout=600)
-    assert cli.returncode == 0, f"labkit report failed:\n{output}"
-    return a, sorted(a.iterdir()), b, files_b  # a: what the command left in its folder
+def built(tmp_path_factory):
+    """``labkit report`` in a fresh process, as ``make report`` runs it: its folder and files."""
+    a = tmp_path_factory.mktemp("a")
+    cli = subprocess.run([sys.executable, "-m", "labkit.cli", "report", "--out", str(a)],
+                         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                         timeout=600)
+    assert cli.returncode == 0, f"labkit report failed:\n{cli.stdout}"
+    return a, sorted(a.iterdir())
 
 
-def test_two_builds_give_the_same_files_byte_for_byte(twice):
-    a, files_a, b, files_b = twice
-    names = [p.relative_to(b) for p in files_b]  # the files build() says it wrote
+@pytest.mark.long  # a second whole build: make test-all
+def test_two_builds_give_the_same_files_byte_for_byte(built, tmp_path):
+    """``build`` in this process gives what the command gave, byte for byte."""
+    a, files_a = built
+    files_b = build(tmp_path)
+    names = [p.relative_to(tmp_path) for p in files_b]  # the files build() says it wrote
     assert sorted(p.relative_to(a) for p in files_a) == sorted(names)
-    assert sorted(p.name for p in b.iterdir()) == sorted(str(n) for n in names)
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(str(n) for n in names)
     for name in names:
-        assert (a / name).read_bytes() == (b / name).read_bytes(), name
+        assert (a / name).read_bytes() == (tmp_path / name).read_bytes(), name
     kinds = {p.suffix for p in files_a}
     assert kinds == {".png", ".svg", ".csv", ".md"}
 
 
-def test_readme_lists_every_file_and_its_notebook(twice):
-    a, _, _, files = twice
+def test_readme_lists_every_file_and_its_notebook(built):
+    a, files = built
     readme = (a / "README.md").read_text()
     for path in files:
         if path.name != "README.md":
@@ -53,8 +54,8 @@ def test_readme_lists_every_file_and_its_notebook(twice):
         assert item.notebook in readme and item.description in readme
 
 
-def test_table_iv_csv_has_paper_and_labkit_values(twice):
-    a, _, _, _ = twice
+def test_table_iv_csv_has_paper_and_labkit_values(built):
+    a, _ = built
     table = pd.read_csv(a / "table_iv_sedc.csv").set_index(["row", "quantity"])
     assert {"paper", "labkit"} <= set(table.columns)
     rise = table.loc[("tuned", "rise time (s)")]
@@ -63,8 +64,8 @@ def test_table_iv_csv_has_paper_and_labkit_values(twice):
     assert table.loc[("conventional", "overshoot (%)"), "paper"] == 59.2
 
 
-def test_identification_tables_match_the_papers_story(twice):
-    a, _, _, _ = twice
+def test_identification_tables_match_the_papers_story(built):
+    a, _ = built
     eq = pd.read_csv(a / "eq6_vs_eq8.csv").set_index("coefficient")
     assert eq.loc["a1", "labkit"] == pytest.approx(11, rel=0.02)
     assert eq.loc["a0", "labkit"] == pytest.approx(1010, rel=0.02)
@@ -84,8 +85,8 @@ COMPARISONS = ["table_iv_sedc", "ga_datadriven_tables5_7", "ga_table_iv_iae", "n
 
 
 @pytest.mark.parametrize("stem", COMPARISONS)
-def test_every_paper_table_shows_paper_labkit_and_their_difference(twice, stem):
-    table = _comparison(twice[0], stem)
+def test_every_paper_table_shows_paper_labkit_and_their_difference(built, stem):
+    table = _comparison(built[0], stem)
     assert {"paper", "labkit", "difference", "relative"} <= set(table.columns)
     assert np.isfinite(table["labkit"]).all()
     given = table["paper"].notna()
@@ -96,8 +97,8 @@ def test_every_paper_table_shows_paper_labkit_and_their_difference(twice, stem):
     assert (table.loc[~given, "relative"] == "paper gives none").all()
 
 
-def test_ga_tables_hold_the_papers_numbers_and_labkits(twice):
-    table = _comparison(twice[0], "ga_datadriven_tables5_7")
+def test_ga_tables_hold_the_papers_numbers_and_labkits(built):
+    table = _comparison(built[0], "ga_datadriven_tables5_7")
     auto, paper_ga = papers.DATADRIVEN_PID["auto-tuned"], papers.DATADRIVEN_PID["GA (ITAE)"]
     assert table.loc[("GA (Table 6 gains)", "ITAE"), "paper"] == paper_ga["itae"] == 0.3102
     assert table.loc[("auto-tuned (Table 5 gains)", "settling time (s)"), "paper"] == 1.889
@@ -120,7 +121,7 @@ def test_ga_tables_hold_the_papers_numbers_and_labkits(twice):
     # The paper's 2 s rise cannot come from its plant: labkit's loop rises in under 1 ms.
     assert ours[("GA (Table 6 gains)", "rise time (s)")] < 1e-3
 
-    iv = _comparison(twice[0], "ga_table_iv_iae")
+    iv = _comparison(built[0], "ga_table_iv_iae")
     row = papers.TABLE_IV_SEDC["GA (IAE)"]
     sim = "paper's gains, simulated"
     assert iv.loc[(sim, "rise time (s)"), "paper"] == row["rise_time"] == 0.03357
@@ -145,8 +146,8 @@ def _itae_by_python_control(gains, big_n) -> float:
     return float(np.trapezoid(t * np.abs(e), t))
 
 
-def test_ziegler_nichols_tables_match_notebook_04(twice):
-    a = twice[0]
+def test_ziegler_nichols_tables_match_notebook_04(built):
+    a = built[0]
     ku = pd.read_csv(a / "zn_ultimate_gain.csv").set_index("method")
     delayed = ku.loc["model: phase crossover with a 10 ms delay"]
     # Ku is the gain margin of the delayed loop and Tu = 2π/ω180, both from python-control.
@@ -166,8 +167,8 @@ def test_ziegler_nichols_tables_match_notebook_04(twice):
             > 2 * rules.loc[("classic", "PID"), "settling (s)"])
 
 
-def test_harmony_search_tables_match_notebook_06(twice):
-    a = twice[0]
+def test_harmony_search_tables_match_notebook_06(built):
+    a = built[0]
     hs = pd.read_csv(a / "hs_ga_zn.csv").set_index("tuning")
     assert np.isfinite(hs.drop(columns="simulations")).all().all()
     zn = hs.loc["Ziegler–Nichols PID", "ITAE"]
@@ -187,10 +188,11 @@ def test_harmony_search_tables_match_notebook_06(twice):
     assert beta.loc[0.9, "ts − tr (ms)"] > beta.loc[0.2, "ts − tr (ms)"]
 
 
-def test_npid_table_4_holds_the_papers_numbers_and_labkits(twice):
-    table = _comparison(twice[0], "npid_table4")
+def test_npid_table_4_holds_the_papers_numbers_and_labkits(built):
+    table = _comparison(built[0], "npid_table4")
     names = {"rise_time": "rise time (s)", "settling_time": "settling time (s)",
              "overshoot": "overshoot (%)"}
+    full_drive_rise = _full_drive_rise(7.0)
     for kind in ("PID", "NPID"):
         for source in ("labkit HS", "paper's Table 3 gains"):
             for key, name in names.items():
@@ -202,13 +204,13 @@ def test_npid_table_4_holds_the_papers_numbers_and_labkits(twice):
             # travel 10 % → 90 % of it at full drive, whatever the gains; it settles by 1.5 s
             # and barely overshoots.
             ours = table.loc[f"{kind}, {source}", "labkit"]
-            assert ours["rise time (s)"] == pytest.approx(_full_drive_rise(7.0), rel=0.05)
+            assert ours["rise time (s)"] == pytest.approx(full_drive_rise, rel=0.05)
             assert 1.0 < ours["settling time (s)"] < 1.5
             assert ours["overshoot (%)"] < 2.0
     claim = table.loc[("sequence of references", "NPID faster than PID (%)")]
     assert claim["paper"] == papers.NPID_FASTER_PERCENT == 40.0
     assert abs(claim["labkit"]) < 5  # notebook 07: under 1 % on this drive-limited plant
-    seq = pd.read_csv(twice[0] / "npid_sequence.csv").set_index("move")
+    seq = pd.read_csv(built[0] / "npid_sequence.csv").set_index("move")
     assert seq.loc["mean", "NPID faster (%)"] == pytest.approx(claim["labkit"], abs=1e-6)
     assert list(seq.index) == ["0 → 3 in", "3 → 7 in", "7 → 2 in", "2 → 5 in", "mean"]
 
@@ -222,8 +224,8 @@ def _full_drive_rise(move: float) -> float:
     return float(np.interp(0.9 * move, x, t) - np.interp(0.1 * move, x, t))
 
 
-def test_imc_tables_show_the_papers_friction_result(twice):
-    a = twice[0]
+def test_imc_tables_show_the_papers_friction_result(built):
+    a = built[0]
     pre = _comparison(a, "imc_prerolling_paper")
     name = "time to overcome friction: settling to 5 % (s)"
     assert pre.loc[("PID alone", name), "paper"] == papers.PREROLLING_PID_SECONDS == 0.8
