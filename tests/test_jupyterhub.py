@@ -21,6 +21,7 @@ import subprocess
 import sys
 import threading
 import time
+import urllib.request
 from pathlib import Path
 
 import psutil
@@ -131,7 +132,6 @@ def hub(tmp_path_factory):
                                stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
     url = f"http://127.0.0.1:{port}"
     deadline = time.monotonic() + 120
-    import urllib.request
     while True:
         try:
             urllib.request.urlopen(f"{url}/hub/api", timeout=2)
@@ -156,10 +156,10 @@ def hub(tmp_path_factory):
 
 
 async def _student(hub: hub_class.Hub, name: str, link: str) -> hub_class.StudentRun:
-    await hub.log_in(name, "any password")
+    session = await hub.log_in(name, "any password")
     token = await hub.user_token(name)
     await hub.start_server(name, token)
-    await hub.pull(name, token, link)
+    await hub.pull(name, token, session, link)
     run = await hub.run_notebook(name, token, f"labkit/{NOTEBOOK}")
     run.pulled = True
     return run
@@ -183,8 +183,9 @@ def test_five_students_run_notebook_01_at_once(hub, request):
         watch.join()
     elapsed = time.monotonic() - start
     limit = _bytes(_config_value("MEMORY_LIMIT"))
-    lines = [f"{r.name}: {r.cells} cells in {r.seconds:.1f} s, peak {watch.peak[r.name] / 2**20:.0f}"
-             f" MiB, CPU {sum(watch.cpu[r.name].values()):.1f} s" for r in runs]
+    lines = [f"{r.name}: {r.cells} cells in {r.seconds:.1f} s, peak "
+             f"{watch.peak[r.name] / 2**20:.0f} MiB, CPU {sum(watch.cpu[r.name].values()):.1f} s"
+             for r in runs]
     _report(request, f"JupyterHub: {len(runs)} students ran notebook 01 at once in "
                      f"{elapsed:.1f} s", lines)
     for run in runs:

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import struct
 import time
 import uuid
 from dataclasses import dataclass, field
@@ -82,8 +83,9 @@ class Hub:
             return response
         return json.loads(response.body) if response.body else None
 
-    async def log_in(self, name: str, password: str) -> None:
-        """Log in through the login form, as a browser does (the authenticator decides)."""
+    async def log_in(self, name: str, password: str) -> dict[str, str]:
+        """Log in through the login form, as a browser does (the authenticator decides);
+        returns the session's cookies (the hub's pages, unlike its API, take no token)."""
         page = await self.http.fetch(self.url + "/hub/login", raise_error=False)
         cookies = _cookies(page)
         xsrf = cookies.get("_xsrf", "")
@@ -92,8 +94,10 @@ class Hub:
                               follow_redirects=False, request_timeout=self.timeout,
                               headers={"Cookie": "; ".join(f"{k}={v}" for k, v in cookies.items())})
         response = await self.http.fetch(request, raise_error=False)
-        if response.code != 302 or "jupyterhub-hub-login" not in _cookies(response):
+        session = _cookies(response)
+        if response.code != 302 or "jupyterhub-hub-login" not in session:
             raise RuntimeError(f"{name} could not log in: HTTP {response.code}")
+        return session
 
     async def user_token(self, name: str) -> str:
         """A token of the student's own (only their server answers it)."""
@@ -116,15 +120,22 @@ class Hub:
     async def stop_server(self, name: str) -> None:
         await self._call("DELETE", f"/hub/api/users/{name}/server", body=None)
 
-    async def pull(self, name: str, token: str, link: str) -> None:
-        """Follow the nbgitpuller link as the student's browser would, then run the pull it
-        leads to (nbgitpuller's event stream) to the end."""
+    async def pull(self, name: str, token: str, session: dict[str, str], link: str) -> None:
+        """Follow the nbgitpuller link as the student's browser would (with the login's
+        ``session`` cookies), then run the pull it leads to (nbgitpuller's event stream)."""
         path = link[len(self.url):] if link.startswith(self.url) else link
-        redirect = await self._call("GET", path, token=token, follow=False, raw=True)
-        target = redirect.headers.get("Location", "")
-        if redirect.code != 302 or f"/user/{name}/git-pull?" not in target:
-            raise RuntimeError(f"the nbgitpuller link led {name} to {target!r} "
-                               f"(HTTP {redirect.code})")
+        cookie = "; ".join(f"{k}={v}" for k, v in session.items())
+        target, hops = path, []
+        while f"/user/{name}/git-pull?" not in target.split("?", 1)[0] + "?":
+            if len(hops) == 5:
+                raise RuntimeError(f"the nbgitpuller link led {name} round {hops}")
+            redirect = await self._call("GET", target, token=token, follow=False, raw=True,
+                                        headers={"Cookie": cookie})
+            if redirect.code not in (301, 302, 303, 307):
+                raise RuntimeError(f"the nbgitpuller link led {name} to {target!r} "
+                                   f"(HTTP {redirect.code}) after {hops}")
+            target = redirect.headers["Location"]
+            hops.append(target.split("?", 1)[0])
         query = target.split("?", 1)[1]
         page = await self._call("GET", f"/user/{name}/git-pull?{query}", token=token, raw=True)
         if b"nbgitpuller" not in page.body.lower():
@@ -153,6 +164,7 @@ class Hub:
             request_timeout=self.timeout))
         session = uuid.uuid4().hex
         try:
+            await _wait_until_ready(socket, session, self.timeout)
             for cell in nb["cells"]:
                 if cell["cell_type"] != "code" or not "".join(cell["source"]).strip():
                     continue
@@ -169,15 +181,44 @@ class Hub:
         return run
 
 
+def _message(session: str, kind: str, content: dict) -> tuple[str, str]:
+    """A shell message of Jupyter's JSON websocket protocol: (its id, its text)."""
+    msg_id = uuid.uuid4().hex
+    return msg_id, json.dumps({
+        "header": {"msg_id": msg_id, "msg_type": kind, "session": session, "username": "",
+                   "version": "5.3", "date": ""},
+        "parent_header": {}, "metadata": {}, "channel": "shell", "buffers": [],
+        "content": content})
+
+
+async def _wait_until_ready(socket, session: str, timeout: float) -> None:
+    """Ask for kernel_info until the kernel answers (as JupyterLab and nbclient do): a request
+    sent before the kernel's channels are up is lost, and its reply never comes."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        msg_id, text = _message(session, "kernel_info_request", {})
+        await socket.write_message(text)
+        answer_by = time.monotonic() + 2.0
+        while (left := answer_by - time.monotonic()) > 0:
+            try:
+                message = await asyncio.wait_for(socket.read_message(), left)
+            except TimeoutError:
+                break
+            if message is None:
+                raise RuntimeError("the kernel's websocket closed before the kernel was ready")
+            msg = _decode(message)
+            if msg.get("parent_header", {}).get("msg_id") == msg_id and \
+                    msg["header"]["msg_type"] == "kernel_info_reply":
+                return
+    raise RuntimeError(f"the kernel did not answer kernel_info within {timeout:.0f} s")
+
+
 async def _execute(socket, session: str, code: str, timeout: float) -> str | None:
     """Send one execute_request; the error it raised ("Name: value"), or None."""
-    msg_id = uuid.uuid4().hex
-    await socket.write_message(json.dumps({
-        "header": {"msg_id": msg_id, "msg_type": "execute_request", "session": session,
-                   "username": "", "version": "5.3", "date": ""},
-        "parent_header": {}, "metadata": {}, "channel": "shell", "buffers": [],
-        "content": {"code": code, "silent": False, "store_history": True,
-                    "user_expressions": {}, "allow_stdin": False, "stop_on_error": True}}))
+    msg_id, text = _message(session, "execute_request", {
+        "code": code, "silent": False, "store_history": True, "user_expressions": {},
+        "allow_stdin": False, "stop_on_error": True})
+    await socket.write_message(text)
     error = None
     deadline = time.monotonic() + timeout
     while True:
@@ -187,7 +228,7 @@ async def _execute(socket, session: str, code: str, timeout: float) -> str | Non
         message = await asyncio.wait_for(socket.read_message(), left)
         if message is None:
             return "the kernel's websocket closed"
-        msg = json.loads(message)
+        msg = _decode(message)
         if msg.get("parent_header", {}).get("msg_id") != msg_id:
             continue
         kind = msg["header"]["msg_type"]
@@ -197,6 +238,17 @@ async def _execute(socket, session: str, code: str, timeout: float) -> str | Non
             if msg["content"]["status"] != "ok" and error is None:
                 error = msg["content"].get("ename", msg["content"]["status"])
             return error
+
+
+def _decode(message: str | bytes) -> dict:
+    """A websocket message: JSON text, or (with binary buffers, e.g. a widget's image) the
+    binary frame of Jupyter Server's protocol: count n, n offsets, the JSON, the buffers."""
+    if isinstance(message, str):
+        return json.loads(message)
+    count = struct.unpack("!I", message[:4])[0]
+    offsets = struct.unpack(f"!{count}I", message[4:4 * (count + 1)])
+    end = offsets[1] if count > 1 else len(message)
+    return json.loads(message[offsets[0]:end].decode())
 
 
 def _cookies(response) -> dict[str, str]:
