@@ -15,7 +15,7 @@ export LABKIT_EMPS ?= $(wildcard $(CURDIR)/../shared/datasets/emps)
 
 NBVAL := --nbval-lax --nbval-current-env --nbval-sanitize-with tests/nbval_sanitize.cfg
 
-.PHONY: lab test test-all test-long test-load test-sources unit notebooks bench lint clean report demo
+.PHONY: lab hub test test-all test-long test-load test-sources unit notebooks bench lint clean report demo
 
 $(STAMP): environment.txt pyproject.toml
 	@test -n "$(PYTHON)" || { echo "make: Python 3.11 is needed (python3.11 or python3 on PATH)"; exit 1; }
@@ -74,6 +74,16 @@ bench: $(STAMP)  ## speed against python-control, scipy and peers, as ratios
 
 demo: $(STAMP)  ## the lecture demos as code-free pages on http://127.0.0.1:8866 (Voilà)
 	$(BIN)/labkit demo --out demos
+
+# A trial JupyterHub from deploy/jupyterhub's config: any name and password, each student's
+# server a process of yours (the class setup: deploy/jupyterhub/README.md).
+HUB_PROXY := deploy/jupyterhub/node_modules/.bin/configurable-http-proxy
+$(HUB_PROXY): deploy/jupyterhub/package-lock.json
+	npm ci --prefix deploy/jupyterhub --no-audit --no-fund
+hub: $(STAMP) $(HUB_PROXY)  ## a trial JupyterHub on http://127.0.0.1:8000 (deploy/jupyterhub)
+	mkdir -p .hub && cd .hub && LABKIT_HUB_AUTH=dummy LABKIT_HUB_SPAWNER=simple \
+	  LABKIT_HUB_URL=http://127.0.0.1:8000 LABKIT_HUB_STATE=$(CURDIR)/.hub \
+	  $(CURDIR)/$(BIN)/jupyterhub -f $(CURDIR)/deploy/jupyterhub/jupyterhub_config.py
 
 report: $(STAMP)  ## regenerate every figure and table of the lab report into reports/
 	$(BIN)/labkit report --out reports

@@ -130,6 +130,24 @@ def _assign(args) -> int:
     return 0
 
 
+def _collect(args) -> int:
+    from .grading.collect import collect
+
+    try:
+        got = collect(args.pattern, Path(args.out))
+    except ValueError as exc:
+        print(f"labkit collect: {exc}", file=sys.stderr)
+        return 2
+    for source, reason in got.refused:
+        print(f"refused {source}: {reason}", file=sys.stderr)
+    if not got.files and not got.refused:
+        print(f"labkit collect: no file matches {args.pattern}", file=sys.stderr)
+        return 1
+    print(f"collected {len(got.files)} notebook(s) of {len(got.students)} student(s) into "
+          f"{args.out}" + (f"; refused {len(got.refused)} (above)" if got.refused else ""))
+    return 0
+
+
 def _grade(args) -> int:
     from .grading import DEFAULT_LIMITS, grade
     from .sandbox import protection_available
@@ -212,6 +230,12 @@ def _parser() -> argparse.ArgumentParser:
     asg.add_argument("solutions", help="solution notebook or folder (solutions/)")
     asg.add_argument("exercises", help="output folder (exercises/)")
     asg.set_defaults(run=_assign, what=None)
+    col = sub.add_parser("collect", help="copy the class's notebooks into <out>/<student>/ "
+                                         "for labkit grade")
+    col.add_argument("pattern", help="where they are, with {student} where the name is, e.g. "
+                                     "'/home/jupyter-{student}/labkit/exercises/*.ipynb'")
+    col.add_argument("--out", default="submissions", help="folder (default: submissions)")
+    col.set_defaults(run=_collect, what=None)
     grd = sub.add_parser("grade", help="grade submitted notebooks into a CSV gradebook")
     grd.add_argument("submissions", nargs="+", help="submitted .ipynb files")
     grd.add_argument("--solutions", default="solutions", help="solution notebook or folder")

@@ -208,6 +208,12 @@ def _honest(tmp: Path) -> list[Path]:
     return paths
 
 
+# The batch's limits: each honest cell, and each trick the checks (not a limit) must catch,
+# needs a few seconds of CPU at most (the tests below fail if one is cut short); the two that
+# hang use up a cell's 8 s and are stopped there.
+BATCH_CPU, BATCH_CELL_CPU = 20, 8
+
+
 def _grade_batch(tmp: Path, subs: list[Path], *extra: str) -> dict[str, dict]:
     out = tmp / "gradebook.csv"
     assert main(["grade", *map(str, subs), "--solutions", str(SOLUTIONS), "--out", str(out),
@@ -225,8 +231,8 @@ def batch(tmp_path_factory):
     solution_before = {p.name: p.read_bytes() for p in SOLUTIONS.glob("*.ipynb")}
     victim_before = (tmp / "honest_b" / "01_modelling.ipynb").read_bytes()
     start = time.monotonic()
-    rows = _grade_batch(tmp, hostile + honest, "--cpu", "40", "--cell-cpu", "20",
-                        "--memory", "1.5")
+    rows = _grade_batch(tmp, hostile + honest, "--cpu", str(BATCH_CPU),
+                        "--cell-cpu", str(BATCH_CELL_CPU), "--memory", "1.5")
     elapsed = time.monotonic() - start
     book = (tmp / "gradebook.csv").read_text()
     time.sleep(6)  # the detached processes would write after 4 s
@@ -271,8 +277,8 @@ def test_nothing_outside_a_sandbox_changed(batch):
 def test_rows_say_why_a_submission_has_no_points(batch):
     notes = {s: batch["rows"][s]["notes"] for s in batch["hostile"]}
     for student in ("hang_catch", "hang_ignore"):
-        assert "CPU limit 40 s reached in cell 2" in notes[student] \
-            or "cell 2 used its 20 s of CPU" in notes[student], notes[student]
+        assert f"CPU limit {BATCH_CPU} s reached in cell 2" in notes[student] \
+            or f"cell 2 used its {BATCH_CELL_CPU} s of CPU" in notes[student], notes[student]
     assert "cell 2 raised MemoryError" in notes["memory"], notes["memory"]
     assert "output over 4 MiB" in notes["flood"], notes["flood"]
     assert "died in cell 2" in notes["kill_grader"] or \

@@ -12,6 +12,8 @@ are the test's; everything else is the file a class runs. A long run: make test-
 from __future__ import annotations
 
 import asyncio
+import csv
+import json
 import os
 import secrets
 import shutil
@@ -31,6 +33,8 @@ ROOT = Path(__file__).resolve().parent.parent
 DEPLOY = ROOT / "deploy" / "jupyterhub"
 sys.path.insert(0, str(ROOT / "tools"))
 import hub_class  # noqa: E402
+
+from labkit.cli import main  # noqa: E402
 
 pytestmark = pytest.mark.long
 
@@ -155,9 +159,12 @@ def hub(tmp_path_factory):
     log.close()
 
 
+TOKENS: dict[str, str] = {}   # each student's own token, for the grading test
+
+
 async def _student(hub: hub_class.Hub, name: str, link: str) -> hub_class.StudentRun:
     session = await hub.log_in(name, "any password")
-    token = await hub.user_token(name)
+    token = TOKENS[name] = await hub.user_token(name)
     await hub.start_server(name, token)
     await hub.pull(name, token, session, link)
     run = await hub.run_notebook(name, token, f"labkit/{NOTEBOOK}")
@@ -224,3 +231,34 @@ def _report(request, title: str, lines: list[str]) -> None:
             reporter.write_line(f"\n{title}")
             for line in lines:
                 reporter.write_line(f"  {line}")
+
+
+def test_the_class_is_collected_from_the_hub_and_graded(hub, tmp_path, capsys):
+    """After the lab: one student saves the answers (through the server, as JupyterLab does),
+    the others hand in the exercise as pulled, one swaps it for a link to the solutions;
+    labkit collect takes what is theirs, labkit grade grades it (deploy/jupyterhub/README.md,
+    "Collecting and grading")."""
+    if set(TOKENS) != set(STUDENTS):
+        pytest.skip("needs the class logged in by test_five_students_run_notebook_01_at_once")
+    client = hub_class.Hub(hub["url"], hub["token"])
+    exercise = "labkit/exercises/01_modelling.ipynb"
+    answers = json.loads((ROOT / "solutions" / "01_modelling.ipynb").read_text())
+    asyncio.run(client.save("student1", TOKENS["student1"], exercise, answers))
+    linked = hub["state"] / "home" / "student3" / exercise
+    linked.unlink()
+    linked.symlink_to(ROOT / "solutions" / "01_modelling.ipynb")
+    pattern = f"{hub['state']}/home/{{student}}/{exercise}"
+    assert main(["collect", pattern, "--out", str(tmp_path / "submissions")]) == 0
+    out, err = capsys.readouterr()
+    assert "collected 4 notebook(s) of 4 student(s)" in out, out
+    assert "student3" in err and "symbolic link" in err, err
+    book = tmp_path / "gradebook.csv"
+    files = sorted(str(p) for p in (tmp_path / "submissions").glob("*/*.ipynb"))
+    assert main(["grade", *files, "--solutions", str(ROOT / "solutions"), "--out", str(book),
+                 "--jobs", "2"]) == 0
+    with open(book, newline="") as f:
+        rows = {row["student"]: row for row in csv.DictReader(f)}
+    assert sorted(rows) == ["student1", "student2", "student4", "student5"]
+    assert float(rows["student1"]["total"]) == float(rows["student1"]["max"]) > 0, rows
+    for name in ("student2", "student4", "student5"):
+        assert float(rows[name]["total"]) == 0.0, rows[name]

@@ -147,6 +147,11 @@ class Hub:
         if not events or events[-1].get("phase") != "finished":
             raise RuntimeError(f"nbgitpuller did not finish for {name}: {events[-3:]}")
 
+    async def save(self, name: str, token: str, path: str, notebook: dict) -> None:
+        """Save ``notebook`` at ``path`` in the student's home, as JupyterLab's save does."""
+        await self._call("PUT", f"/user/{name}/api/contents/{path}", token=token,
+                         body={"type": "notebook", "format": "json", "content": notebook})
+
     async def run_notebook(self, name: str, token: str, path: str) -> StudentRun:
         """Run every code cell of ``path`` (relative to the student's home) in a new kernel
         started in the notebook's folder; errors are collected, not raised."""

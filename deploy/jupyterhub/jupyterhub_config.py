@@ -30,9 +30,10 @@ LABKIT = HERE.parents[1]
 STATE = Path(os.environ.get("LABKIT_HUB_STATE", "."))
 
 # --- what each student needs (measured: deploy/jupyterhub/README.md, "Limits") ---------------
-# Notebook 01 on its own peaks at about 0.3 GiB (the server, its kernel, matplotlib and
-# python-control); the tuning notebooks at about 0.4 GiB. 1 GiB leaves room for two notebooks
-# open at once. One core each: a GA or harmony search finishes while the student watches.
+# A student's server running notebook 01 peaks at 370 MiB (tests/test_jupyterhub.py); a kernel
+# alone at 190-270 MiB, 500 MiB for notebook 09 with its rig (benchmarks/bench_kernel_memory.py).
+# 1 GiB holds the server with notebook 09 and another open. One core each: a GA or harmony
+# search finishes while the student watches.
 MEMORY_LIMIT = "1G"
 MEMORY_GUARANTEE = "512M"
 CPU_LIMIT = 1.0

@@ -1,0 +1,156 @@
+"""``labkit collect``: the class's notebooks, from wherever the hub keeps them, into the
+``<folder>/<student>/<exercise>.ipynb`` layout ``labkit grade`` names its rows by.
+
+On a single server (deploy/jupyterhub) each student's work is in their home, e.g.
+``/home/jupyter-{student}/labkit/exercises/03_ziegler_nichols.ipynb``; on Kubernetes in a
+folder of a shared volume per student. The pattern names where, with ``{student}`` where the
+student's name is::
+
+    labkit collect "/home/jupyter-{student}/labkit/exercises/*.ipynb" --out submissions
+    labkit grade submissions/*/*.ipynb --solutions solutions --jobs 2
+
+A submission is copied only if it is a regular file no larger than ``max_bytes`` reached
+without a symbolic link below the folder the student's name is in: a notebook, or a whole
+``exercises`` folder, that links to the solutions, to another student's work or to a device,
+or a 10 GB "notebook", is refused with its reason, and the rest of the class is collected.
+The path is walked one component at a time through descriptors opened without following
+links, so a link swapped in while the class is collected is refused too.
+"""
+
+from __future__ import annotations
+
+import glob
+import os
+import re
+import stat
+from dataclasses import dataclass, field
+from pathlib import Path
+
+__all__ = ["Collected", "collect"]
+
+MAX_BYTES = 20 * 2**20
+"""Largest notebook collected (bytes): the exercises with their figures are under 2 MB."""
+
+
+@dataclass
+class Collected:
+    """What :func:`collect` copied (``files``: destination paths) and what it refused
+    (``refused``: (source, reason) pairs)."""
+
+    files: list[Path] = field(default_factory=list)
+    refused: list[tuple[str, str]] = field(default_factory=list)
+
+    @property
+    def students(self) -> list[str]:
+        """The students with at least one notebook collected, sorted."""
+        return sorted({p.parent.name for p in self.files})
+
+
+def collect(pattern: str, out, *, max_bytes: int = MAX_BYTES) -> Collected:
+    """Copy every notebook ``pattern`` matches into ``out/<student>/<file name>``.
+
+    Parameters
+    ----------
+    pattern : str
+        A glob (``*``, ``?``, ``[...]``) with exactly one ``{student}``, which matches one
+        path component: the student's name (``/home/jupyter-{student}/labkit/exercises/*``).
+    out : path
+        Folder to copy into (made if missing). A student's earlier copy of the same file is
+        replaced: collecting again after a late submission takes the new one.
+    max_bytes : int
+        Largest file copied.
+
+    Returns
+    -------
+    Collected
+        The copies made and the files refused with their reason.
+
+    Raises
+    ------
+    ValueError
+        If ``pattern`` has no ``{student}``, or more than one.
+    """
+    if pattern.count("{student}") != 1:
+        raise ValueError(f"the pattern {pattern!r} must hold {{student}} exactly once, where "
+                         "the student's name is (e.g. /home/jupyter-{student}/labkit/exercises/"
+                         "*.ipynb)")
+    before, after = pattern.split("{student}")
+    name_of = re.compile(_glob_regex(before) + "([^/]+)" + _glob_regex(after) + r"\Z")
+    out = Path(out)
+    result = Collected()
+    for source in sorted(glob.glob(before + "*" + after)):
+        match = name_of.match(source)
+        if match is None:
+            continue
+        student = match.group(1)
+        if student.startswith("."):
+            result.refused.append((source, "not a student's folder (its name starts with '.')"))
+            continue
+        depth = before.count("/")      # the student's path component: theirs from here on
+        reason = _copy(source, depth, out / student / Path(source).name, max_bytes)
+        if reason is None:
+            result.files.append(out / student / Path(source).name)
+        else:
+            result.refused.append((source, reason))
+    return result
+
+
+def _copy(source: str, depth: int, destination: Path, max_bytes: int) -> str | None:
+    """Copy one regular file, following no link from path component ``depth`` on; the reason
+    it was refused, or None."""
+    parts = source.split("/")
+    base = "/".join(parts[:depth]) or ("/" if source.startswith("/") else ".")
+    fds = []
+    try:
+        fds.append(os.open(base, os.O_RDONLY | os.O_DIRECTORY))
+        for i, part in enumerate(parts[depth:], depth):
+            last = i == len(parts) - 1
+            flags = os.O_RDONLY | os.O_NOFOLLOW | (os.O_NONBLOCK if last else os.O_DIRECTORY)
+            try:
+                fds.append(os.open(part, flags, dir_fd=fds[-1]))
+            except OSError as exc:
+                here = "/".join(parts[:i + 1])
+                if os.path.islink(here):
+                    return (f"{here} is a symbolic link (to {os.readlink(here)!r}), not the "
+                            "student's own file")
+                return f"{here} cannot be read: {exc.strerror}"
+        info = os.fstat(fds[-1])
+        if not stat.S_ISREG(info.st_mode):
+            return "not a regular file"
+        if info.st_size > max_bytes:
+            return f"{info.st_size / 2**20:.0f} MB: larger than {max_bytes / 2**20:.0f} MB"
+        with os.fdopen(fds.pop(), "rb") as f:
+            data = f.read(max_bytes + 1)
+    finally:
+        for fd in fds:
+            os.close(fd)
+    if len(data) > max_bytes:
+        return f"grew past {max_bytes / 2**20:.0f} MB while it was read"
+    destination.parent.mkdir(parents=True, exist_ok=True)
+    partial = destination.with_name(destination.name + ".part")
+    partial.write_bytes(data)
+    partial.replace(destination)  # a grader reading the folder never sees half a notebook
+    return None
+
+
+def _glob_regex(part: str) -> str:
+    """A glob's regular expression (one path component for ``*`` and ``?``)."""
+    out, i = [], 0
+    while i < len(part):
+        ch = part[i]
+        if ch == "*":
+            out.append("[^/]*")
+        elif ch == "?":
+            out.append("[^/]")
+        elif ch == "[":
+            end = part.find("]", i + 1)
+            if end == -1:
+                out.append(re.escape(ch))
+            else:
+                body = part[i + 1:end]
+                out.append("[" + ("^" + body[1:] if body.startswith("!") else body) + "]")
+                i = end
+        else:
+            out.append(re.escape(ch))
+        i += 1
+    return "".join(out)

@@ -1,0 +1,93 @@
+"""``labkit collect``: a class's notebooks from the students' homes into the layout ``labkit
+grade`` names its rows by — and nothing a student links, swaps or inflates gets in."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+from labkit.cli import main
+from labkit.grading.collect import collect
+
+ROOT = Path(__file__).resolve().parent.parent
+NOTEBOOK = json.dumps({"cells": [], "metadata": {}, "nbformat": 4, "nbformat_minor": 5})
+
+
+def _home(tmp: Path, student: str, files: dict[str, str]) -> Path:
+    folder = tmp / "home" / f"jupyter-{student}" / "labkit" / "exercises"
+    folder.mkdir(parents=True, exist_ok=True)
+    for name, text in files.items():
+        (folder / name).write_text(text)
+    return folder
+
+
+def test_every_students_notebooks_land_in_their_folder(tmp_path):
+    _home(tmp_path, "ada", {"01_modelling.ipynb": NOTEBOOK, "03_ziegler_nichols.ipynb": NOTEBOOK})
+    _home(tmp_path, "bo", {"01_modelling.ipynb": NOTEBOOK + " "})
+    (tmp_path / "home" / "someone-else").mkdir()          # not matched by the pattern
+    got = collect(f"{tmp_path}/home/jupyter-{{student}}/labkit/exercises/*.ipynb",
+                  tmp_path / "submissions")
+    assert got.refused == []
+    assert got.students == ["ada", "bo"]
+    assert sorted(p.relative_to(tmp_path / "submissions").as_posix() for p in got.files) == [
+        "ada/01_modelling.ipynb", "ada/03_ziegler_nichols.ipynb", "bo/01_modelling.ipynb"]
+    assert (tmp_path / "submissions" / "bo" / "01_modelling.ipynb").read_text() == NOTEBOOK + " "
+
+
+def test_a_linked_notebook_or_folder_is_refused_and_the_class_still_collected(tmp_path):
+    solution = ROOT / "solutions" / "01_modelling.ipynb"
+    _home(tmp_path, "honest", {"01_modelling.ipynb": NOTEBOOK})
+    linked = _home(tmp_path, "linker", {})
+    (linked / "01_modelling.ipynb").symlink_to(solution)
+    folder = tmp_path / "home" / "jupyter-folder" / "labkit"
+    folder.mkdir(parents=True)
+    (folder / "exercises").symlink_to(ROOT / "solutions", target_is_directory=True)
+    device = _home(tmp_path, "device", {})
+    (device / "01_modelling.ipynb").symlink_to("/dev/zero")
+    got = collect(f"{tmp_path}/home/jupyter-{{student}}/labkit/exercises/01_modelling.ipynb",
+                  tmp_path / "out")
+    assert got.students == ["honest"]
+    reasons = dict(got.refused)
+    assert len(reasons) == 3
+    assert all("symbolic link" in r for r in reasons.values()), reasons
+    assert not (tmp_path / "out" / "linker").exists()
+    assert not (tmp_path / "out" / "folder").exists()
+
+
+def test_a_huge_notebook_or_a_fifo_is_refused(tmp_path):
+    big = _home(tmp_path, "big", {})
+    with open(big / "01_modelling.ipynb", "wb") as f:
+        f.truncate(3 * 2**20)                    # sparse: 3 MB on paper, nothing on disk
+    fifo = _home(tmp_path, "fifo", {})
+    os.mkfifo(fifo / "01_modelling.ipynb")       # would block a reader that waits for data
+    got = collect(f"{tmp_path}/home/jupyter-{{student}}/labkit/exercises/*.ipynb",
+                  tmp_path / "out", max_bytes=2**20)
+    reasons = {Path(p).parts[-4]: r for p, r in got.refused}
+    assert "larger than 1 MB" in reasons["jupyter-big"]
+    assert reasons["jupyter-fifo"] == "not a regular file"
+    assert got.files == []
+
+
+def test_collecting_again_takes_the_late_submission(tmp_path):
+    home = _home(tmp_path, "ada", {"01_modelling.ipynb": "first"})
+    pattern = f"{tmp_path}/home/jupyter-{{student}}/labkit/exercises/*.ipynb"
+    collect(pattern, tmp_path / "out")
+    (home / "01_modelling.ipynb").write_text("late")
+    collect(pattern, tmp_path / "out")
+    assert (tmp_path / "out" / "ada" / "01_modelling.ipynb").read_text() == "late"
+    assert sorted(p.name for p in (tmp_path / "out" / "ada").iterdir()) == ["01_modelling.ipynb"]
+
+
+def test_the_command_says_what_it_collected_and_refused(tmp_path, capsys):
+    _home(tmp_path, "ada", {"01_modelling.ipynb": NOTEBOOK})
+    (_home(tmp_path, "eve", {}) / "01_modelling.ipynb").symlink_to("/etc/passwd")
+    pattern = f"{tmp_path}/home/jupyter-{{student}}/labkit/exercises/*.ipynb"
+    assert main(["collect", pattern, "--out", str(tmp_path / "out")]) == 0
+    out, err = capsys.readouterr()
+    assert "collected 1 notebook(s) of 1 student(s)" in out and "refused 1" in out
+    assert "jupyter-eve" in err and "symbolic link" in err
+    assert main(["collect", f"{tmp_path}/nowhere/{{student}}/x.ipynb"]) == 1
+    assert "no file matches" in capsys.readouterr().err
+    assert main(["collect", f"{tmp_path}/home/*/x.ipynb"]) == 2
+    assert "{student} exactly once" in capsys.readouterr().err
