@@ -80,9 +80,9 @@ def _balance(a: np.ndarray, sweeps: int = 20) -> tuple[np.ndarray, np.ndarray]:
     whose entries span many decades (a transfer function's) otherwise forces dozens of
     squarings, which amplify rounding; e^A = D e^(D⁻¹AD) D⁻¹. Returns (D⁻¹AD, diag D).
     """
-    if a.shape[0] == 1:   # one loop (a harmony search's or Nelder–Mead's step): 4× faster so
-        b, d = _balance_one(a[0].tolist(), sweeps)
-        return np.array(b)[None], np.array(d)[None]
+    if a.shape[0] <= _FEW:   # a harmony search's batch, a Nelder–Mead step: faster one by one
+        pairs = [_balance_one(matrix.tolist(), sweeps) for matrix in a]
+        return np.array([b for b, _ in pairs]), np.array([d for _, d in pairs])
     a = a.copy()
     n, m, _ = a.shape
     d = np.ones((n, m))
@@ -104,6 +104,10 @@ def _balance(a: np.ndarray, sweeps: int = 20) -> tuple[np.ndarray, np.ndarray]:
         if not changed:
             break
     return a, d
+
+
+_FEW = 32   # up to this many matrices, Python floats beat numpy's per-call cost (11×11: 16 ms
+           # for a stack of 10 against 0.4 ms a matrix)
 
 
 def _balance_one(a: list[list[float]], sweeps: int) -> tuple[list[list[float]], list[float]]:

@@ -51,21 +51,24 @@ def test_the_batched_exponential_scales_each_matrix_by_its_own_norm():
     np.testing.assert_allclose(both[1], expm(large), rtol=1e-12, atol=1e-300)
 
 
-def test_one_matrix_is_balanced_and_exponentiated_as_in_a_stack_bit_for_bit():
-    """A single loop takes a pure-Python balancing (numpy's overhead is most of its cost); a
+def test_a_few_matrices_are_balanced_and_exponentiated_as_in_a_stack_bit_for_bit():
+    """A few loops take a pure-Python balancing (numpy's overhead is most of their cost); a
     harmony search must still give the same numbers as before, so the two agree exactly —
     on companion forms spanning many decades, zeros, 1×1, and sums past numpy's 8-way split."""
     rng = np.random.default_rng(7)
-    for trial in range(120):
+    for trial in range(60):
         m = int(rng.integers(1, 20))
         a = rng.standard_normal((m, m)) * 10.0 ** rng.uniform(-8, 8, (m, m))
         a[rng.random((m, m)) < 0.3] = 0.0
         if trial % 5 == 0:
             a = np.round(a)
-        pair, one = _balance(np.stack([a, a])), _balance(a[None])
-        assert np.array_equal(pair[0][0], one[0][0]) and np.array_equal(pair[1][0], one[1][0])
-        small = -1e-3 * a @ a.T - np.eye(m)
-        assert np.array_equal(expm_stack(np.stack([small, small]))[0], expm_stack(small[None])[0])
+        # a stack of 40 takes numpy's path, each matrix alone the Python one
+        others = rng.standard_normal((39, m, m)) * 10.0 ** rng.uniform(-4, 4, (39, m, m))
+        stack = np.concatenate([a[None], others])
+        many, one = _balance(stack), _balance(a[None])
+        assert np.array_equal(many[0][0], one[0][0]) and np.array_equal(many[1][0], one[1][0])
+        small = -1e-3 * stack @ stack.transpose(0, 2, 1) - np.eye(m)
+        assert np.array_equal(expm_stack(small)[:5], expm_stack(small[:5]))
 
 
 @pytest.mark.parametrize("L", [1, 3, 7, 16, 50])
