@@ -46,7 +46,7 @@ test: $(STAMP)  ## the unit tests and nbval over every notebook, in parallel (ma
 # the loaded-machine pass and the notebooks on other sources. CI runs it after make test.
 test-all: test-long test-load test-sources  ## what make test leaves out (CI runs both)
 test-long: $(STAMP)  ## the 60 s rig soak, and the notebooks and demos in headless Chromium
-	LABKIT_SOURCE= $(BIN)/python -m pytest tests -m long
+	LABKIT_SOURCE= $(BIN)/python -m pytest tests -m long $(PARALLEL)
 
 # The rig, notebook 09 and grading on a loaded machine: 2 busy processes per core the whole
 # time (conftest.py --busy), and the tests marked `load` (notebook 09's step ten times, two
