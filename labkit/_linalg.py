@@ -4,6 +4,8 @@ delay."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from scipy.linalg import expm
 from scipy.signal import ss2tf, tf2ss
@@ -122,9 +124,11 @@ def _balance_one(a: list[list[float]], sweeps: int) -> tuple[list[list[float]], 
             r = _numpy_sum([abs(a[i][j]) for j in range(m) if j != i])
             f = 1.0
             if c > 0 and r > 0:
-                # numpy's log2 (not math's: their last bits may differ) and round-half-even
-                f = 2.0 ** round(0.5 * float(np.log2(np.array([r / c]))[0]))
-                if not (c * f + r / f) < 0.95 * (c + r):
+                # numpy's own expression (its log2's last bits may differ from math's); an
+                # extreme ratio gives 0 or inf, which numpy's test below refuses too
+                with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+                    f = float((2.0 ** np.round(0.5 * np.log2(np.array([r / c]))))[0])
+                if not 0.0 < f < math.inf or not (c * f + r / f) < 0.95 * (c + r):
                     f = 1.0
             if f != 1.0:
                 changed = True

@@ -69,6 +69,13 @@ def test_a_few_matrices_are_balanced_and_exponentiated_as_in_a_stack_bit_for_bit
         assert np.array_equal(many[0][0], one[0][0]) and np.array_equal(many[1][0], one[1][0])
         small = -1e-3 * stack @ stack.transpose(0, 2, 1) - np.eye(m)
         assert np.array_equal(expm_stack(small)[:5], expm_stack(small[:5]))
+    # a wild candidate's loop: entries from 1e-300 to 1e300, infinities, NaN
+    wild = np.array([[1e300, 1e-300, 0.0], [1e-300, -1e300, 1e300], [3.0, 1e-300, 1.0]])
+    for a in (wild, wild.T, np.where(wild > 1e299, np.inf, wild), np.full((3, 3), np.nan)):
+        with np.errstate(all="ignore"):
+            many, one = _balance(np.concatenate([a[None]] * 40)), _balance(a[None])
+        assert np.array_equal(many[0][0], one[0][0], equal_nan=True)
+        assert np.array_equal(many[1][0], one[1][0], equal_nan=True)
 
 
 @pytest.mark.parametrize("L", [1, 3, 7, 16, 50])

@@ -4,6 +4,7 @@ recording, the Welch estimate against the board's model, and the fitted transfer
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import control as ct
@@ -141,6 +142,23 @@ def test_the_estimate_matches_the_boards_model_within_the_stated_band(shipped):
     # and it can fail: the motor alone (no tachometer filter, no hold) is far outside it
     db_motor, deg_motor = est.compare(VirtualRig().motor.linear().speed_tf(), 0.9)
     assert deg_motor > 5 * BAND_DEG
+
+
+def test_the_magnitude_stays_within_its_own_standard_errors_of_the_boards_model(shipped):
+    """The notebook's noise-aware band: every trusted frequency within 3 standard errors
+    (Bendat–Piersol, from the coherence); the motor alone is several outside."""
+    est = estimate_frequency_response(shipped)
+    assert est.magnitude_deviation(VirtualRig().linear_model(), 0.9) < 3.0
+    assert est.magnitude_deviation(VirtualRig().motor.linear().speed_tf(), 0.9) > 5.0
+    # ε = √(1 − γ²)/(|γ|√(2n)): 0.2357 at γ² = 0.9 and one average, 0 at 1, ∝ 1/√n
+    unit = dataclasses.replace(est, coherence=np.array([0.9, 1.0, 0.0]),
+                               omega=est.omega[:3], response=est.response[:3])
+    eps = unit.standard_error()
+    assert eps[0] == pytest.approx(math.sqrt(0.1 / 1.8)) and eps[1] == 0.0 and eps[2] == np.inf
+    assert unit.standard_error(averages=4)[0] == pytest.approx(eps[0] / 2)
+    with pytest.raises(ValueError, match="no frequency has coherence"):
+        dataclasses.replace(est, coherence=np.zeros_like(est.coherence)).magnitude_deviation(
+            VirtualRig().linear_model())
 
 
 def test_the_continuous_model_of_the_board_is_its_sampled_one_below_100_hz():

@@ -77,6 +77,60 @@ class FrequencyResponseEstimate:
         """
         return self.coherence >= min_coherence
 
+    def standard_error(self, averages: int = 1) -> np.ndarray:
+        """Normalised random error of the estimate at each frequency (Bendat & Piersol):
+        ε = √(1 − γ²) / (|γ| √(2 n)), the standard deviation of |Ĥ|/|H| − 1 and of the phase
+        (rad) for n independent averages.
+
+        Parameters
+        ----------
+        averages : int
+            Independent averages n behind each frequency. A sweep passes each frequency in
+            about one Welch segment, so 1 (the default) is the honest, conservative count.
+
+        Returns
+        -------
+        numpy.ndarray
+            ε per frequency (inf where γ² = 0).
+        """
+        gamma2 = np.clip(self.coherence, 0.0, 1.0)
+        with np.errstate(divide="ignore"):
+            return np.sqrt(1.0 - gamma2) / (np.sqrt(gamma2) * np.sqrt(2.0 * averages))
+
+    def magnitude_deviation(self, model, min_coherence: float = 0.9) -> float:
+        """Largest |ln |Ĥ/G|| / ε over the trusted frequencies: how many of its own standard
+        errors (:meth:`standard_error`, from the coherence) the measured magnitude is from
+        ``model``'s at worst. Noise alone keeps it within about 3; a fixed dB band does not
+        say that where the coherence is near the threshold.
+
+        Parameters
+        ----------
+        model : control.LTI
+            As for :meth:`compare`.
+        min_coherence : float
+            Frequencies with a lower coherence are left out.
+
+        Returns
+        -------
+        float
+            The largest deviation, in standard errors.
+        """
+        keep = self._kept(min_coherence)
+        ratio = self.response[keep] / self._model_at(model, self.omega[keep])
+        return float(np.max(np.abs(np.log(np.abs(ratio))) / self.standard_error()[keep]))
+
+    def _kept(self, min_coherence: float) -> np.ndarray:
+        keep = self.trusted(min_coherence)
+        if not keep.any():
+            raise ValueError(f"compare: no frequency has coherence ≥ {min_coherence} (the "
+                             f"highest is {self.coherence.max():.2f})")
+        return keep
+
+    @staticmethod
+    def _model_at(model, w: np.ndarray) -> np.ndarray:
+        return np.asarray(model(np.exp(1j * w * model.dt) if model.isdtime(strict=True)
+                                else 1j * w), complex).reshape(-1)
+
     def compare(self, model, min_coherence: float = 0.9) -> tuple[float, float]:
         """Largest differences from ``model``'s Bode over the trusted frequencies.
 
@@ -98,14 +152,8 @@ class FrequencyResponseEstimate:
         ValueError
             If no frequency is trusted.
         """
-        keep = self.trusted(min_coherence)
-        if not keep.any():
-            raise ValueError(f"compare: no frequency has coherence ≥ {min_coherence} (the "
-                             f"highest is {self.coherence.max():.2f})")
-        w = self.omega[keep]
-        g = np.asarray(model(np.exp(1j * w * model.dt) if model.isdtime(strict=True)
-                             else 1j * w), complex).reshape(-1)
-        ratio = self.response[keep] / g
+        keep = self._kept(min_coherence)
+        ratio = self.response[keep] / self._model_at(model, self.omega[keep])
         return (float(np.max(np.abs(20 * np.log10(np.abs(ratio))))),
                 float(np.max(np.abs(np.degrees(np.angle(ratio))))))
 

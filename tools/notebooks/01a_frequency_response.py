@@ -262,9 +262,13 @@ frequency_response_figure(estimate, {"the board's model": Gboard},
                           title=f"sine sweep: {sweep.description}")
 
 # %% [markdown]
-# How close, where the coherence is high (on the virtual board — shipped recordings or
-# `"virtual"` — the measurement must agree with the model within 1 dB and 5°; on a real motor
-# these numbers measure how good your model is):
+# How close, where the coherence is high? An estimate is itself noisy: its magnitude's
+# standard error is $\varepsilon = \sqrt{1-\gamma^2}/(|\gamma|\sqrt{2 n})$ (Bendat and Piersol;
+# $n$ averages, about 1 for a sweep, which passes each frequency once), so at $\gamma^2 = 0.9$
+# a single frequency may be off by a dB or two and at $\gamma^2 = 0.999$ by a tenth. On the
+# virtual board (shipped recordings or `"virtual"`) the measured magnitude must be within
+# 3 of its standard errors of the model at every trusted frequency, and the phase within 5°;
+# on a real motor these numbers measure how good your model is:
 
 # %%
 # NBVAL_CHECK_OUTPUT
@@ -274,11 +278,14 @@ f_trusted = estimate.omega[trusted] / (2 * np.pi)
 print(f"trusted: {trusted.mean():.0%} of the frequencies, {f_trusted.min():.1f} … "
       f"{f_trusted.max():.1f} Hz")
 print(f"largest difference from the board's model: {db:.2f} dB, {deg:.1f}°")
+spread = estimate.magnitude_deviation(Gboard, 0.9)
+print(f"largest magnitude difference in the estimate's own standard errors: {spread:.1f}")
 db_motor, deg_motor = estimate.compare(G, 0.9)
-print(f"… from the motor alone (no filter, no hold): {db_motor:.2f} dB, {deg_motor:.1f}°")
+print(f"… from the motor alone (no filter, no hold): {db_motor:.2f} dB, {deg_motor:.1f}°, "
+      f"{estimate.magnitude_deviation(G, 0.9):.0f} standard errors")
 on_the_virtual_board = lab.kind == "recorded" or getattr(lab, "port", "") == "virtual"
 if on_the_virtual_board:
-    assert db < 1.0 and deg < 5.0 and deg_motor > 25.0
+    assert spread < 3.0 and deg < 5.0 and deg_motor > 25.0
 
 # %% [markdown]
 # The motor alone misses by tens of degrees at high frequency: the sensor filter and the
