@@ -66,7 +66,11 @@ class Hub:
 
     def __init__(self, url: str, token: str, *, timeout: float = 300.0) -> None:
         self.url, self.token, self.timeout = url.rstrip("/"), token, timeout
-        self.http = AsyncHTTPClient()
+
+    @property
+    def http(self) -> AsyncHTTPClient:
+        """Tornado's client of the running event loop (one per loop: each asyncio.run)."""
+        return AsyncHTTPClient()
 
     async def _call(self, method: str, path: str, *, token: str | None = None, body=None,
                     headers: dict | None = None, follow: bool = True, raw: bool = False):
