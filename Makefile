@@ -38,7 +38,7 @@ lab: $(STAMP)  ## open JupyterLab on the notebooks (recorded data by default)
 # Test files run side by side, one per core (pytest-xdist; a notebook's cells, and a file's
 # shared fixtures, stay in one process). The long runs are in make test-all.
 JOBS ?= auto
-PARALLEL := -n $(JOBS) --dist loadfile
+PARALLEL := -n $(JOBS) --dist loadfile --no-loadscope-reorder
 test: $(STAMP)  ## the unit tests and nbval over every notebook, in parallel (make test-all: the rest)
 	LABKIT_SOURCE= $(BIN)/python -m pytest tests notebooks exercises solutions $(NBVAL) $(PARALLEL) -m "not load and not sources and not long"
 

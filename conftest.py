@@ -65,6 +65,25 @@ def pytest_sessionfinish(session, exitstatus):
     _busy.clear()
 
 
+# The files that take longest, longest first (measured with --durations on a 2-core machine).
+# make test runs files side by side (pytest-xdist, --no-loadscope-reorder keeps this order):
+# starting the long ones first lets the workers end together instead of one waiting on the
+# last long file (longest-processing-time-first scheduling). Within a file nothing moves.
+_LONGEST_FIRST = (
+    "tests/test_grading_hostile.py", "tests/test_report.py", "tests/test_rig_safety.py",
+    "tests/test_exercises.py", "notebooks/06_harmony_search.ipynb",
+    "notebooks/07_nonlinear_pid.ipynb", "tests/test_grading.py", "tests/test_sandbox.py",
+    "notebooks/05_genetic_algorithm.ipynb", "solutions/04_ga_hs.ipynb",
+    "exercises/04_ga_hs.ipynb", "notebooks/09_lab_session.ipynb", "tests/test_firmware.py",
+    "tests/test_firmware_in_the_loop.py", "tests/test_data_files.py",
+)
+
+
+def pytest_collection_modifyitems(config, items):
+    rank = {path: i for i, path in enumerate(_LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.nodeid.split("::", 1)[0], len(rank)))
+
+
 def pytest_report_header(config):
     per_core = config.getoption("--busy")
     if per_core > 0:
