@@ -133,11 +133,7 @@ def _assign(args) -> int:
 def _collect(args) -> int:
     from .grading.collect import collect
 
-    try:
-        got = collect(args.pattern, Path(args.out))
-    except ValueError as exc:
-        print(f"labkit collect: {exc}", file=sys.stderr)
-        return 2
+    got = collect(args.pattern, Path(args.out))   # a bad pattern, a full disk: main says so
     for source, reason in got.refused:
         print(f"refused {source}: {reason}", file=sys.stderr)
     if not got.files and not got.refused:

@@ -7,15 +7,16 @@ dashboards can redraw it without pyplot's bookkeeping), and returns the figure.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import contextlib
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 import matplotlib as mpl
 import numpy as np
 from matplotlib.figure import Figure
 
-__all__ = ["STYLE", "use_style", "figure", "signal_axes", "response_figure", "pole_map",
-           "frequency_response_figure", "UNSTABLE_COLOR"]
+__all__ = ["STYLE", "use_style", "style_context", "figure", "signal_axes", "response_figure",
+           "pole_map", "frequency_response_figure", "UNSTABLE_COLOR"]
 
 STYLE = Path(__file__).with_name("labkit.mplstyle")
 """Path of the matplotlib style file every labkit figure uses."""
@@ -58,6 +59,28 @@ def use_style(name: str = "report") -> None:
     plt.switch_backend(mpl.get_backend())
     _active = _STYLES[name]
     mpl.style.use(_active)
+
+
+@contextlib.contextmanager
+def style_context(name: str = "report") -> Iterator[None]:
+    """Draw in one of labkit's styles for the length of a ``with`` block — pyplot and
+    :func:`figure` both — whatever :func:`use_style` chose before (the report is drawn in its
+    own style in a process that showed the projector's).
+
+    Parameters
+    ----------
+    name : {"report", "projector"}
+        As for :func:`use_style`.
+    """
+    global _active
+    if name not in _STYLES:
+        raise ValueError(f"style_context: the styles are {sorted(_STYLES)}, got {name!r}")
+    before, _active = _active, _STYLES[name]
+    try:
+        with mpl.style.context(_active):
+            yield
+    finally:
+        _active = before
 
 
 def figure(nrows: int = 1, ncols: int = 1, *, figsize=None, sharex=False, **kw):

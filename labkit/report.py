@@ -59,7 +59,7 @@ from .papers import (
     tunings_table,
     zn_rule_runs,
 )
-from .plots import STYLE, figure, frequency_response_figure, response_figure
+from .plots import figure, frequency_response_figure, response_figure, style_context
 from .rig.virtual import VirtualRig
 from .sim import simulate_cascade
 from .tuning import (
@@ -751,8 +751,8 @@ def build(out_dir, *, only: Iterable[str] | None = None) -> list[Path]:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     written = []
-    # from matplotlib's defaults: whatever style the process used before, the same bytes
-    with mpl.style.context(["default", STYLE]), mpl.rc_context({"svg.hashsalt": _HASHSALT}):
+    # whatever style the process used before (a demo's projector style), the same bytes
+    with style_context("report"), mpl.rc_context({"svg.hashsalt": _HASHSALT}):
         for item in selected:
             written.append((item, item.make(out)))
     for cached in _PER_BUILD:

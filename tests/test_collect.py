@@ -3,6 +3,7 @@ grade`` names its rows by — and nothing a student links, swaps or inflates get
 
 from __future__ import annotations
 
+import errno
 import json
 import os
 from pathlib import Path
@@ -89,5 +90,37 @@ def test_the_command_says_what_it_collected_and_refused(tmp_path, capsys):
     assert "jupyter-eve" in err and "symbolic link" in err
     assert main(["collect", f"{tmp_path}/nowhere/{{student}}/x.ipynb"]) == 1
     assert "no file matches" in capsys.readouterr().err
-    assert main(["collect", f"{tmp_path}/home/*/x.ipynb"]) == 2
-    assert "{student} exactly once" in capsys.readouterr().err
+    assert main(["collect", f"{tmp_path}/home/*/x.ipynb"]) == 1
+    assert "labkit collect: the pattern" in capsys.readouterr().err
+
+
+def test_two_files_of_one_name_are_not_collected_over_each_other(tmp_path):
+    home = _home(tmp_path, "ada", {})
+    for week in ("week1", "week2"):
+        (home / week).mkdir()
+        (home / week / "01_modelling.ipynb").write_text(week)
+    got = collect(f"{tmp_path}/home/jupyter-{{student}}/labkit/exercises/*/01_modelling.ipynb",
+                  tmp_path / "out")
+    assert (tmp_path / "out" / "ada" / "01_modelling.ipynb").read_text() == "week1"
+    ((source, reason),) = got.refused
+    assert "week2" in source and "week1" in reason and "same name" in reason
+
+
+def test_a_full_disk_stops_with_one_line_and_leaves_no_half_copy(tmp_path, capsys, monkeypatch):
+    _home(tmp_path, "ada", {"01_modelling.ipynb": NOTEBOOK})
+    _home(tmp_path, "bo", {"01_modelling.ipynb": NOTEBOOK})
+    real = Path.write_bytes
+
+    def full_after_one(self, data):
+        if self.parent.name == "bo":
+            real(self, data[:10])                  # the disk fills while it writes
+            raise OSError(errno.ENOSPC, "No space left on device", str(self))
+        return real(self, data)
+
+    monkeypatch.setattr(Path, "write_bytes", full_after_one)
+    pattern = f"{tmp_path}/home/jupyter-{{student}}/labkit/exercises/*.ipynb"
+    assert main(["collect", pattern, "--out", str(tmp_path / "out")]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("labkit collect: ") and "No space left on device" in err, err
+    assert (tmp_path / "out" / "ada" / "01_modelling.ipynb").read_text() == NOTEBOOK
+    assert sorted(p.name for p in (tmp_path / "out" / "bo").iterdir()) == []

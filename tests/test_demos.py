@@ -16,9 +16,6 @@ sys.path.insert(0, str(ROOT / "tools"))
 import browser  # noqa: E402
 from test_browser import _require_browser, _wait_for_new_image  # noqa: E402
 
-# A long run: make test-all (and CI), not make test.
-pytestmark = pytest.mark.long
-
 EVERY_DEMO = list(demos.DEMOS)
 
 
@@ -72,6 +69,7 @@ def served(tmp_path_factory):
     session.__exit__(None, None, None)
 
 
+@pytest.mark.long  # in a real browser: make test-all
 @pytest.mark.parametrize("index, name", list(enumerate(EVERY_DEMO, start=1)))
 def test_every_demo_page_loads_without_an_error_and_shows_no_code(served, index, name):
     url, page = served
@@ -85,6 +83,7 @@ def test_every_demo_page_loads_without_an_error_and_shows_no_code(served, index,
     assert demos.DEMOS[name].title in text
 
 
+@pytest.mark.long
 def test_a_slider_on_the_loop_shaping_page_redraws(served):
     url, page = served
     page.goto(f"{url}/voila/render/05_loop_shaping.ipynb", wait_until="domcontentloaded")

@@ -240,6 +240,28 @@ def test_imc_tables_show_the_papers_friction_result(built):
         0.05, rel=0.1)  # the estimate converges on the 0.05 N·m load
 
 
+def test_a_build_after_the_projector_style_gives_the_same_bytes(tmp_path):
+    """A lecture's demos (use_style("projector")) then the report, in one process: the
+    report's figures are drawn in its own style, figure() included."""
+    from labkit.plots import figure, style_context, use_style
+
+    item = ["dataset_pmdc_step"]                      # a figure, quickly
+    plain = {p.name: p.read_bytes() for p in build(tmp_path / "a", only=item)}
+    try:
+        use_style("projector")
+        after = {p.name: p.read_bytes() for p in build(tmp_path / "b", only=item)}
+        projector_size = figure()[0].axes[0].xaxis.label.get_fontsize()
+    finally:
+        use_style("report")
+    assert after == plain
+    with style_context("projector"):                  # and the block's style ends with it
+        assert figure()[0].axes[0].xaxis.label.get_fontsize() == projector_size
+    assert figure()[0].axes[0].xaxis.label.get_fontsize() < projector_size
+    with pytest.raises(ValueError, match="style_context: the styles are"):
+        with style_context("neon"):
+            pass
+
+
 def test_only_builds_a_subset(tmp_path):
     files = build(tmp_path, only=["table_iv_sedc"])
     assert sorted(p.name for p in files) == ["README.md", "table_iv_sedc.csv", "table_iv_sedc.md"]

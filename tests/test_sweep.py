@@ -154,9 +154,18 @@ def test_the_magnitude_stays_within_its_own_standard_errors_of_the_boards_model(
     unit = dataclasses.replace(est, coherence=np.array([0.9, 1.0, 0.0]),
                                omega=est.omega[:3], response=est.response[:3])
     eps = unit.standard_error()
-    assert eps[0] == pytest.approx(math.sqrt(0.1 / 1.8)) and eps[1] == 0.0 and eps[2] == np.inf
+    assert eps[0] == pytest.approx(math.sqrt(0.1 / 1.8)) and 0 < eps[1] < 1e-6
+    assert eps[2] == np.inf
     assert unit.standard_error(averages=4)[0] == pytest.approx(eps[0] / 2)
-    with pytest.raises(ValueError, match="no frequency has coherence"):
+    # a noise-free record (γ² = 1) allows only rounding: the model itself passes, a
+    # measurement a tenth of a dB off is thousands of standard errors away
+    board = VirtualRig().linear_model()
+    exact = dataclasses.replace(est, coherence=np.ones_like(est.coherence),
+                                response=board(np.exp(1j * est.omega * board.dt)))
+    assert exact.magnitude_deviation(board) < 1e-3
+    assert dataclasses.replace(exact, response=exact.response * 10 ** (0.1 / 20)
+                               ).magnitude_deviation(board) > 1e3
+    with pytest.raises(ValueError, match="magnitude_deviation: no frequency has coherence"):
         dataclasses.replace(est, coherence=np.zeros_like(est.coherence)).magnitude_deviation(
             VirtualRig().linear_model())
 

@@ -130,7 +130,7 @@ class Hub:
         path = link[len(self.url):] if link.startswith(self.url) else link
         cookie = "; ".join(f"{k}={v}" for k, v in session.items())
         target, hops = path, []
-        while f"/user/{name}/git-pull?" not in target.split("?", 1)[0] + "?":
+        while not target.split("?", 1)[0].endswith(f"/user/{name}/git-pull"):
             if len(hops) == 5:
                 raise RuntimeError(f"the nbgitpuller link led {name} round {hops}")
             redirect = await self._call("GET", target, token=token, follow=False, raw=True,

@@ -54,12 +54,12 @@ c.Spawner.environment = {
 }
 # the single-user server and kernels come from labkit's own environment (make lab built it)
 c.Spawner.cmd = [str(Path(sys.executable).with_name("jupyterhub-singleuser"))]
-if os.geteuid() == 0 and os.environ.get("LABKIT_HUB_SPAWNER", "systemd") == "simple":
-    c.Spawner.args = ["--allow-root"]  # "simple" runs every server as the hub's user
 c.Spawner.start_timeout = 120          # a class logging in at once on a busy server
 c.Spawner.http_timeout = 120
 
 spawner = os.environ.get("LABKIT_HUB_SPAWNER", "systemd")
+if spawner == "simple" and os.geteuid() == 0:
+    c.Spawner.args = ["--allow-root"]  # "simple" runs every server as the hub's user
 if spawner == "systemd":
     c.JupyterHub.spawner_class = "systemdspawner.SystemdSpawner"
     c.SystemdSpawner.dynamic_users = True             # a system user per student, made by systemd

@@ -69,6 +69,9 @@ def collect(pattern: str, out, *, max_bytes: int = MAX_BYTES) -> Collected:
     ------
     ValueError
         If ``pattern`` has no ``{student}``, or more than one.
+    OSError
+        If a copy cannot be written (a full disk): the copies made before it are kept, and no
+        half-written one is left.
     """
     if pattern.count("{student}") != 1:
         raise ValueError(f"the pattern {pattern!r} must hold {{student}} exactly once, where "
@@ -76,20 +79,23 @@ def collect(pattern: str, out, *, max_bytes: int = MAX_BYTES) -> Collected:
                          "*.ipynb)")
     before, after = pattern.split("{student}")
     name_of = re.compile(_glob_regex(before) + "([^/]+)" + _glob_regex(after) + r"\Z")
+    depth = before.count("/")      # the student's path component: theirs from here on
     out = Path(out)
     result = Collected()
+    taken: dict[Path, str] = {}
     for source in sorted(glob.glob(before + "*" + after)):
         match = name_of.match(source)
         if match is None:
             continue
-        student = match.group(1)
-        if student.startswith("."):
-            result.refused.append((source, "not a student's folder (its name starts with '.')"))
+        destination = out / match.group(1) / Path(source).name
+        if destination in taken:   # e.g. ".../{student}/*/x.ipynb": two files, one name
+            result.refused.append((source, f"another file of this student, {taken[destination]}, "
+                                           "has the same name"))
             continue
-        depth = before.count("/")      # the student's path component: theirs from here on
-        reason = _copy(source, depth, out / student / Path(source).name, max_bytes)
+        reason = _copy(source, depth, destination, max_bytes)
         if reason is None:
-            result.files.append(out / student / Path(source).name)
+            taken[destination] = source
+            result.files.append(destination)
         else:
             result.refused.append((source, reason))
     return result
@@ -128,8 +134,12 @@ def _copy(source: str, depth: int, destination: Path, max_bytes: int) -> str | N
         return f"grew past {max_bytes / 2**20:.0f} MB while it was read"
     destination.parent.mkdir(parents=True, exist_ok=True)
     partial = destination.with_name(destination.name + ".part")
-    partial.write_bytes(data)
-    partial.replace(destination)  # a grader reading the folder never sees half a notebook
+    try:
+        partial.write_bytes(data)
+        partial.replace(destination)  # a grader reading the folder never sees half a notebook
+    except BaseException:             # a full disk, Ctrl-C: no half-written copy is left
+        partial.unlink(missing_ok=True)
+        raise
     return None
 
 

@@ -91,9 +91,11 @@ class FrequencyResponseEstimate:
         Returns
         -------
         numpy.ndarray
-            ε per frequency (inf where γ² = 0).
+            ε per frequency: inf where γ² = 0, and never below rounding (γ² taken at most
+            1 − 10⁻¹², ε ≈ 7·10⁻⁷: a noise-free record is compared to rounding, not divided
+            by zero).
         """
-        gamma2 = np.clip(self.coherence, 0.0, 1.0)
+        gamma2 = np.clip(self.coherence, 0.0, 1.0 - 1e-12)
         with np.errstate(divide="ignore"):
             return np.sqrt(1.0 - gamma2) / (np.sqrt(gamma2) * np.sqrt(2.0 * averages))
 
@@ -115,14 +117,14 @@ class FrequencyResponseEstimate:
         float
             The largest deviation, in standard errors.
         """
-        keep = self._kept(min_coherence)
+        keep = self._kept(min_coherence, "magnitude_deviation")
         ratio = self.response[keep] / self._model_at(model, self.omega[keep])
         return float(np.max(np.abs(np.log(np.abs(ratio))) / self.standard_error()[keep]))
 
-    def _kept(self, min_coherence: float) -> np.ndarray:
+    def _kept(self, min_coherence: float, caller: str) -> np.ndarray:
         keep = self.trusted(min_coherence)
         if not keep.any():
-            raise ValueError(f"compare: no frequency has coherence ≥ {min_coherence} (the "
+            raise ValueError(f"{caller}: no frequency has coherence ≥ {min_coherence} (the "
                              f"highest is {self.coherence.max():.2f})")
         return keep
 
@@ -152,7 +154,7 @@ class FrequencyResponseEstimate:
         ValueError
             If no frequency is trusted.
         """
-        keep = self._kept(min_coherence)
+        keep = self._kept(min_coherence, "compare")
         ratio = self.response[keep] / self._model_at(model, self.omega[keep])
         return (float(np.max(np.abs(20 * np.log10(np.abs(ratio))))),
                 float(np.max(np.abs(np.degrees(np.angle(ratio))))))

@@ -281,11 +281,13 @@ print(f"largest difference from the board's model: {db:.2f} dB, {deg:.1f}°")
 spread = estimate.magnitude_deviation(Gboard, 0.9)
 print(f"largest magnitude difference in the estimate's own standard errors: {spread:.1f}")
 db_motor, deg_motor = estimate.compare(G, 0.9)
+spread_motor = estimate.magnitude_deviation(G, 0.9)
 print(f"… from the motor alone (no filter, no hold): {db_motor:.2f} dB, {deg_motor:.1f}°, "
-      f"{estimate.magnitude_deviation(G, 0.9):.0f} standard errors")
+      f"{spread_motor:.0f} standard errors")
 on_the_virtual_board = lab.kind == "recorded" or getattr(lab, "port", "") == "virtual"
 if on_the_virtual_board:
-    assert spread < 3.0 and deg < 5.0 and deg_motor > 25.0
+    assert spread < 3.0 and deg < 5.0, "the sweep should agree with the board's model"
+    assert spread_motor > 3.0 and deg_motor > 25.0, "the motor alone should be outside it"
 
 # %% [markdown]
 # The motor alone misses by tens of degrees at high frequency: the sensor filter and the
