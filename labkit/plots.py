@@ -71,6 +71,11 @@ def style_context(name: str = "report") -> Iterator[None]:
     ----------
     name : {"report", "projector"}
         As for :func:`use_style`.
+
+    Returns
+    -------
+    contextlib.AbstractContextManager
+        The ``with`` block's context; on leaving it the style chosen before is back.
     """
     global _active
     if name not in _STYLES:
