@@ -405,15 +405,35 @@ def test_a_kernel_restart_with_the_motor_on_stops_it():
     assert_motor_off_soon_after(log, restarted_at, quiet_for=0.0)
 
 
-def test_a_dead_keepalive_process_is_replaced_before_the_next_experiment():
-    """If the keep-alive process has ended (a failed write to the port), the next experiment
-    starts another instead of being stopped by the watchdog 200 ms in."""
+@pytest.mark.parametrize("signal_name", ["SIGKILL", "SIGSTOP"])
+def test_a_dead_keepalive_process_is_replaced_before_the_next_experiment(signal_name):
+    """If the keep-alive process has ended (a failed write to the port) or hangs — SIGSTOP
+    stands for a killed process a loaded machine has not ended yet, which CI met: the
+    experiment started and the watchdog stopped it 200 ms in — the next experiment starts
+    another and runs to its end."""
     import signal
 
     with connect("virtual") as rig:
-        dead = rig._keepalive.pid
-        os.kill(dead, signal.SIGKILL)
-        time.sleep(0.05)
-        data = rig.step_test(3.0, 0.6)  # three watchdog periods of board time
-        assert len(data) == 601 and rig._keepalive.pid != dead
-        assert not rig.board.watchdog_tripped_at
+        old = rig._keepalive.pid
+        os.kill(old, getattr(signal, signal_name))  # no sleep: at once, the harder case
+        data = rig.step_test(3.0, 0.6)  # three watchdog periods of board time, not aborted
+        assert len(data) == 601 and rig._keepalive.pid != old
+        assert not np.isnan(data.y).any() and data.u.max() == 3.0
+
+
+def test_a_keepalive_that_never_pings_keeps_the_motor_off(monkeypatch):
+    """No PING from two keep-alive processes: the experiment is refused before the motor
+    starts, saying why, and the rig works again once the computer can keep it alive."""
+    from labkit.rig import host
+    from labkit.rig.keepalive import KeepAlive
+
+    with connect("virtual") as rig:
+        started = time.monotonic()
+        monkeypatch.setattr(host, "_KEEPALIVE_START_S", 0.05)
+        monkeypatch.setattr(KeepAlive, "start", lambda self, timeout: False)
+        with pytest.raises(RigError, match="sent no PING within 0.05 s.*not started"):
+            rig.step_test(3.0, 0.3)
+        assert rig.board.plan_state == p.PLAN_IDLE
+        assert all(u == 0.0 for t, u in rig.board.output_log if t > started)
+        monkeypatch.undo()
+        assert len(rig.step_test(3.0, 0.3)) == 301 and not rig.board.watchdog_tripped_at

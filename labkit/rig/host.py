@@ -289,15 +289,40 @@ class Rig:
         Parameters
         ----------
         on : bool
-            True: send a PING every ``keepalive`` s (see :func:`connect`); False: stop.
+            True: send a PING every ``keepalive`` s (see :func:`connect`), returning once
+            the first has gone out; False: stop.
+
+        Raises
+        ------
+        RigError
+            If no keep-alive process sends a PING within 1 s (two tried): the motor is not
+            to be started.
         """
         if self._keepalive is None:
             return
-        if on and not self._keepalive.alive:
-            # Its process ended (its write to the port failed): start another, rather than
-            # let the watchdog stop an experiment that the host is keeping up with.
-            self._keepalive = KeepAlive(self._serial.fileno(), self._keepalive_period)
-        self._keepalive.want = on
+        if not on or (self._keepalive.want and self._keepalive.alive):
+            self._keepalive.want = on
+            return
+        # The motor starts only once a PING has gone out; a process that has ended (its
+        # write to the port failed) or is ending is replaced first, rather than let the
+        # watchdog stop an experiment that the host is keeping up with.
+        for _attempt in range(2):
+            if not self._keepalive.alive:
+                self._keepalive = KeepAlive(self._serial.fileno(), self._keepalive_period)
+            if self._keepalive.start(_KEEPALIVE_START_S):
+                return
+            self._keepalive.close()
+        raise RigError(f"the keep-alive process on {self.device} sent no PING within "
+                       f"{_KEEPALIVE_START_S:g} s, twice: this computer is too busy to keep "
+                       "the motor safe — the motor was not started")
+
+    def _wake(self) -> None:
+        """Keep-alive on before the motor starts; a watchdog that latched while the host was
+        idle (the motor off, as meant — perhaps while the keep-alive started) is cleared."""
+        idle = self._keepalive is None or not self._keepalive.want
+        self.keepalive(True)
+        if idle:
+            self.command(p.ClearWatchdog())
 
     def _release_motor(self) -> None:
         """The first step of every way out: no more keep-alive, and STOP sent within 5 ms
@@ -393,8 +418,7 @@ class Rig:
         if mode == p.MODE_OFF:
             self.keepalive(False)
         else:
-            self._clear_latch()
-            self.keepalive(True)
+            self._wake()
         self.command(p.SetMode(mode=mode))
 
     def set_voltage(self, volts: float) -> None:
@@ -456,11 +480,6 @@ class Rig:
 
     def clear_watchdog(self) -> None:
         self.command(p.ClearWatchdog())
-
-    def _clear_latch(self) -> None:
-        """Clear a watchdog the idle host let latch (the motor was off, as meant)."""
-        if not (self._keepalive is not None and self._keepalive.want):
-            self.command(p.ClearWatchdog())
 
     def stop(self) -> None:
         """Emergency stop: mode off, motor at 0 (and the keep-alive off)."""
@@ -575,15 +594,14 @@ class Rig:
         return recording.dataset()
 
     def _load_plan(self, plan: Plan) -> None:
-        """Send the plan, ready the stream, start it on the board, keep it alive."""
-        self._clear_latch()
+        """Keep the board alive, send the plan, ready the stream and start it on the board."""
         if self._samples is not None:
             raise RigError("the rig is already streaming: one streaming() block or recording "
                            "at a time")
+        self._wake()
         for frame in plan.frames():
             self.command(frame)
         self._samples = queue.Queue()
-        self.keepalive(True)
         self.command(p.RunPlan())
 
     def _follow_plan(self, recording: Recording, check: PlanCheck) -> None:
@@ -950,6 +968,7 @@ class SampleStream:
 
 
 _SILENCE_S = 2.0
+_KEEPALIVE_START_S = 1.0  # for the keep-alive's first PING, before the motor may start
 """Seconds without a frame from a running experiment before the host asks the board."""
 
 _WHY_MINOR = {

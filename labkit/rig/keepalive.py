@@ -24,7 +24,7 @@ from . import protocol as p
 
 __all__ = ["KeepAlive"]
 
-_WANT, _STOP, _CLOSING = 0, 1, 2
+_WANT, _STOP, _CLOSING, _PINGED = 0, 1, 2, 3  # bytes of the shared memory
 _POLL_S = 0.005
 
 
@@ -74,6 +74,32 @@ class KeepAlive:
     @want.setter
     def want(self, on: bool) -> None:
         self._mem[_WANT] = 1 if on else 0
+
+    def start(self, timeout: float) -> bool:
+        """Set :attr:`want` and wait until the process has sent a PING since.
+
+        The host starts the motor only after this: a keep-alive that has been killed but
+        not yet ended (a loaded machine delivers the signal late), or a new one not yet
+        scheduled, would otherwise leave the board's watchdog to stop the experiment.
+
+        Parameters
+        ----------
+        timeout : float
+            Seconds to wait.
+
+        Returns
+        -------
+        bool
+            True once a PING went out; False if the process ended or ``timeout`` passed.
+        """
+        pinged = self._mem[_PINGED]
+        self.want = True
+        deadline = time.monotonic() + timeout
+        while self._mem[_PINGED] == pinged:
+            if time.monotonic() > deadline or not self.alive:
+                return False
+            time.sleep(_POLL_S / 5)
+        return True
 
     def stop_now(self) -> None:
         """No more PINGs, and a STOP sent within 5 ms, whatever the host does next."""
@@ -125,6 +151,8 @@ def _run(fd: int, period: float, mem: mmap.mmap, parent: int) -> None:
             seq = (seq + 1) & 0xFFFF
             try:
                 os.write(fd, p.encode(frame))
+                if isinstance(frame, p.Ping):
+                    mem[_PINGED] = (mem[_PINGED] + 1) & 0xFF
             except (BlockingIOError, InterruptedError):
                 # The port's buffer is full for a moment (the fd is non-blocking): try again
                 # at the next poll — a STOP must not be lost, a PING can wait 5 ms.
