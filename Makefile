@@ -40,7 +40,7 @@ lab: $(STAMP)  ## open JupyterLab on the notebooks (recorded data by default)
 JOBS ?= auto
 PARALLEL := -n $(JOBS) --dist loadfile --no-loadscope-reorder
 test: $(STAMP)  ## the unit tests and nbval over every notebook, in parallel (make test-all: the rest)
-	LABKIT_SOURCE= $(BIN)/python -m pytest tests notebooks exercises solutions $(NBVAL) $(PARALLEL) -m "not load and not sources and not long"
+	LABKIT_SOURCE= $(BIN)/python -m pytest tests notebooks exercises solutions $(NBVAL) --fork-kernels $(PARALLEL) -m "not load and not sources and not long"
 
 # Everything make test leaves out: the 60 s rig soak and the real-browser tests (test-long),
 # the loaded-machine pass and the notebooks on other sources. CI runs it after make test.

@@ -10,9 +10,12 @@ from __future__ import annotations
 
 import contextlib
 import os
+import shutil
 import subprocess
 import sys
+import tempfile
 import time
+from pathlib import Path
 
 _BUSY_LOOP = ("import os\nparent = os.getppid()\n"
               "while os.getppid() == parent:\n    for _ in range(200000): pass\n")
@@ -47,6 +50,57 @@ def pytest_addoption(parser):
     parser.addoption("--busy", type=int, default=int(os.environ.get("LABKIT_BUSY") or 0),
                      metavar="N", help="run N busy processes per core during the session "
                                        "(a loaded machine); default $LABKIT_BUSY or 0")
+    parser.addoption("--fork-kernels", action="store_true",
+                     help="nbval's kernels forked from a process that has imported numpy, "
+                          "scipy, control, pandas and matplotlib (tests/forked_kernels.py)")
+
+
+def pytest_configure(config):
+    if config.getoption("--fork-kernels"):
+        _fork_nbval_kernels()
+
+
+_ZYGOTE = Path(__file__).with_name("tests") / "forked_kernels.py"
+_zygote: list = []  # [process, folder], started at the first kernel
+
+
+def _fork_nbval_kernels() -> None:
+    """nbval's current-environment kernel (``--nbval-current-env``) started through
+    :mod:`tests.forked_kernels`: the same ipykernel, ~3 s less CPU per notebook."""
+    from jupyter_client.kernelspec import KernelSpec
+    from nbval import kernel
+
+    def spec(manager, name):
+        if name != kernel.CURRENT_ENV_KERNEL_NAME:
+            return original(manager, name)
+        if not _zygote:
+            _zygote.extend(_start_zygote())
+        return KernelSpec(argv=[sys.executable, str(_ZYGOTE), "launch", "-f",
+                                "{connection_file}"],
+                          display_name="Python 3 (forked)", language="python",
+                          env={"LABKIT_KERNEL_ZYGOTE": str(_zygote[1] / "zygote")})
+
+    original = kernel.NbvalKernelspecManager.get_kernel_spec
+    kernel.NbvalKernelspecManager.get_kernel_spec = spec
+
+
+def _start_zygote():
+    folder = Path(tempfile.mkdtemp(prefix="labkit-zygote-"))
+    proc = subprocess.Popen([sys.executable, str(_ZYGOTE), "serve", str(folder / "zygote")],
+                            stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    if proc.stdout.readline().strip() != "ready":
+        raise RuntimeError(f"the kernel zygote did not start (status {proc.wait()})")
+    return proc, folder
+
+
+def pytest_unconfigure(config):
+    if _zygote:
+        proc, folder = _zygote
+        proc.terminate()
+        proc.wait()
+        shutil.rmtree(folder, ignore_errors=True)
+        _zygote.clear()
 
 
 def pytest_sessionstart(session):

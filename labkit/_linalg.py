@@ -120,25 +120,38 @@ def _balance_one(a: list[list[float]], sweeps: int) -> tuple[list[list[float]], 
     for _ in range(sweeps):
         changed = False
         for i in range(m):
-            c = _numpy_sum([abs(a[j][i]) for j in range(m) if j != i])
-            r = _numpy_sum([abs(a[i][j]) for j in range(m) if j != i])
-            f = 1.0
+            column = [abs(row[i]) for row in a]
+            del column[i]
+            row = [abs(x) for x in a[i]]
+            del row[i]
+            c, r = _numpy_sum(column), _numpy_sum(row)
             if c > 0 and r > 0:
-                # numpy's own expression (its log2's last bits may differ from math's); an
-                # extreme ratio gives 0 or inf, which numpy's test below refuses too
-                with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
-                    f = float((2.0 ** np.round(0.5 * np.log2(np.array([r / c]))))[0])
-                if not 0.0 < f < math.inf or not (c * f + r / f) < 0.95 * (c + r):
-                    f = 1.0
-            if f != 1.0:
-                changed = True
-                for row in a:
-                    row[i] *= f
-                a[i] = [x / f for x in a[i]]
-                d[i] *= f
+                f = _power_of_two(r / c)
+                # an extreme ratio gives 0 or inf, which numpy's test refuses too
+                if f != 1.0 and 0.0 < f < math.inf and (c * f + r / f) < 0.95 * (c + r):
+                    changed = True
+                    for row in a:
+                        row[i] *= f
+                    a[i] = [x / f for x in a[i]]
+                    d[i] *= f
         if not changed:
             break
     return a, d
+
+
+def _power_of_two(ratio: float) -> float:
+    """``2 ** round(log2(ratio) / 2)`` exactly as numpy computes it in :func:`_balance`.
+
+    math's log2 may differ from numpy's in the last bit, which changes the rounded
+    exponent only when log2(ratio)/2 lies within rounding of a half-integer: there (and
+    for a ratio of 0, inf or NaN) numpy's own expression decides, elsewhere math's (6× faster).
+    """
+    if 0.0 < ratio < math.inf:
+        half = 0.5 * math.log2(ratio)
+        if abs(half) < 1000.0 and abs(half - math.floor(half) - 0.5) > 1e-9:
+            return math.ldexp(1.0, round(half))
+    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+        return float((2.0 ** np.round(0.5 * np.log2(np.array([ratio]))))[0])
 
 
 def _numpy_sum(v: list[float]) -> float:
@@ -148,6 +161,11 @@ def _numpy_sum(v: list[float]) -> float:
     if n < 8:
         total = 0.0
         for x in v:
+            total += x
+        return total
+    if n < 16:  # the loops' usual size, written out
+        total = ((v[0] + v[1]) + (v[2] + v[3])) + ((v[4] + v[5]) + (v[6] + v[7]))
+        for x in v[8:]:
             total += x
         return total
     if n > 128:

@@ -208,10 +208,13 @@ def _honest(tmp: Path) -> list[Path]:
     return paths
 
 
-# The batch's limits: each honest cell, and each trick the checks (not a limit) must catch,
-# needs a few seconds of CPU at most (the tests below fail if one is cut short); the two that
-# hang use up a cell's 8 s and are stopped there.
-BATCH_CPU, BATCH_CELL_CPU = 20, 8
+# The batch's limits. Measured: the costliest honest cell takes 0.5–1 s of CPU, the costliest
+# honest submission (exercise 04) about 3.5 s; the tricks the checks (not a limit) must catch
+# take less (the tests below fail if one is cut short). The hang that catches every interrupt
+# and the one that ignores the signals run to the submission's limit and are killed there: each
+# costs the whole BATCH_CPU, which is why it is no higher than the margin needs (2× on a loaded
+# machine, where make test-load runs this).
+BATCH_CPU, BATCH_CELL_CPU = 8, 3
 
 
 def _grade_batch(tmp: Path, subs: list[Path], *extra: str) -> dict[str, dict]:

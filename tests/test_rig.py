@@ -190,15 +190,16 @@ def test_relay_test_on_the_virtual_rig_agrees_with_the_model():
     on that model from rest (``relay_test``) and the rig's record are analysed by the same
     ``relay_from_data`` (the rig's over its last 20 periods). Tolerances: Tu within one
     tick (1 ms) — a half period is a whole number of ticks and noise can move switches; Ku
-    between 80 % and 105 % of the model's — noise can only widen the peak-to-peak
-    a ≈ 12.7 rad/s (the largest of noisy peaks; 0.75 rad/s rms, 0.92 rad/s ADC steps): by
-    up to about 2σ each side and a step, 3 rad/s, so Ku up to 20 % low; 5 % high for an ADC
-    step rounding the peaks down.
+    between 70 % and 105 % of the model's — noise can only widen the peak-to-peak
+    a ≈ 12.7 rad/s (the largest of noisy peaks over 20 periods; 0.75 rad/s rms, 0.92 rad/s
+    ADC steps), so Ku comes out low: over 300 noise realisations (the same relay offline,
+    seeds 0–299) 0.72–0.95 of the model's, median 0.83 — which one a live run gets depends
+    on the tick the plan starts at, so on how busy the machine is (0.78 was seen under
+    load); 5 % high for an ADC step rounding the peaks down.
     Against the model's ultimate gain the sampled relay is coarse: its cycle is 14 ticks
     where the continuous phase crossover would be 11.2, so Tu is within 30 % and Ku
-    within 50 % (the describing function's and the 1 kHz sampling's error, 35 % here, and
-    the noise's up to 20 % above: where the cycle starts against the ticks depends on
-    when the host's SET_MODE lands, so a run's Ku moves within that band).
+    within 55 % (the describing function's and the 1 kHz sampling's error, 31 % low here,
+    times the noise's 0.72–0.95 above: 50–34 % low).
     """
     with connect("virtual", speed=4, seed=0) as rig:
         model = rig.board.linear_model()
@@ -213,10 +214,10 @@ def test_relay_test_on_the_virtual_rig_agrees_with_the_model():
     sim = relay_test(model, amplitude=3.0, hysteresis=3.0, bias=bias, setpoint=200.0)
     model_result = relay_from_data((sim.t, sim.y, sim.u), hysteresis=3.0)
     assert abs(rig_result.Tu - model_result.Tu) <= 1e-3 + 1e-9
-    assert 0.80 <= rig_result.Ku / model_result.Ku <= 1.05
+    assert 0.70 <= rig_result.Ku / model_result.Ku <= 1.05
     ultimate = ultimate_gain(model)
     assert rig_result.Tu == pytest.approx(ultimate.Tu, rel=0.30)
-    assert rig_result.Ku == pytest.approx(ultimate.Ku, rel=0.50)
+    assert rig_result.Ku == pytest.approx(ultimate.Ku, rel=0.55)
     gains = rig_result.ziegler_nichols("PI")
     assert gains.kp > 0 and gains.ki > 0
 
