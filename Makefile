@@ -37,7 +37,9 @@ lab: $(STAMP)  ## open JupyterLab on the notebooks (recorded data by default)
 # for the lab (a rig, a folder) is cleared here; make test-sources runs the other sources.
 # Test files run side by side, one per core (pytest-xdist; a notebook's cells, and a file's
 # shared fixtures, stay in one process). The long runs are in make test-all.
-JOBS ?= auto
+# One worker more than the cores: a third of the suite waits on real time (the rig's boards,
+# the sandboxes' limits), and the extra worker keeps the cores busy meanwhile.
+JOBS ?= $(shell n=$$(nproc 2>/dev/null || echo 1); echo $$((n + 1)))
 PARALLEL := -n $(JOBS) --dist loadfile --no-loadscope-reorder
 test: $(STAMP)  ## the unit tests and nbval over every notebook, in parallel (make test-all: the rest)
 	LABKIT_SOURCE= $(BIN)/python -m pytest tests notebooks exercises solutions $(NBVAL) --fork-kernels $(PARALLEL) -m "not load and not sources and not long"

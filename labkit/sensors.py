@@ -13,9 +13,11 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import lfilter
 
 from . import _validate as check
+from ._lazy import lazy_module
+
+signal = lazy_module("scipy.signal")
 
 __all__ = ["Tachometer", "Encoder", "RPM"]
 
@@ -109,7 +111,7 @@ class Tachometer:
             # Exact for an input held over each sample: v[n] = a·v[n−1] + (1 − a)·x[n−1],
             # starting settled at x[0].
             a = math.exp(-dt / self.rc_time_constant)
-            x = lfilter([0.0, 1 - a], [1, -a], x, zi=[x[0]])[0]
+            x = signal.lfilter([0.0, 1 - a], [1, -a], x, zi=[x[0]])[0]
         x = x + rng.normal(0.0, self.noise_rms / self.v_ref, size=x.shape)
         top = 2 ** self.bits - 1
         code = np.clip(np.round(x * top), 0, top)

@@ -50,10 +50,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import control as ct
 import numpy as np
 
 from .. import _validate as check
+from .._lazy import lazy_module
+
+ct = lazy_module("control")
 
 __all__ = ["PID", "NPID", "PIDState", "SampledLaw"]
 

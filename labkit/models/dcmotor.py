@@ -24,11 +24,13 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 from types import MappingProxyType
 
-import control as ct
 import numpy as np
 
 from .. import _validate as check
+from .._lazy import lazy_module
 from .._linalg import zoh
+
+ct = lazy_module("control")
 
 __all__ = ["DCMotor", "MotorRun", "PRESETS", "DiscreteMotor"]
 

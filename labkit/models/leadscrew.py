@@ -36,12 +36,14 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import control as ct
 import numpy as np
 
 from .. import _validate as check
+from .._lazy import lazy_module
 from ..sensors import Encoder
 from .dcmotor import DCMotor
+
+ct = lazy_module("control")
 
 __all__ = ["LeadScrewServo", "ServoRun", "INCH"]
 

@@ -833,8 +833,12 @@ class _Board:
                 self._decim_count = 0
                 self._send_sample(p.Sample(time_us=time_us, u=u, y=y, r=r,
                                            flags=self._flags(saturated)))
-        self._x, self._stuck = self._plant.step(self._x, self.motor.drive(np.array([u])),
-                                                self._stuck)
+        current = float(self._x[0, 0])
+        if not (u == 0.0 and self._stuck[0] and current == 0.0 and math.copysign(1.0, current) > 0):
+            self._x, self._stuck = self._plant.step(self._x, self.motor.drive(np.array([u])),
+                                                    self._stuck)
+        # else at rest, held by stiction, undriven: the step would leave every bit of the
+        # state as it is, and skipping it halves an idle board's CPU
         self.ticks += 1
         if in_plan:
             self._plan_tick += 1
