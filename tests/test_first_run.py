@@ -13,8 +13,11 @@ HEAVY = ("control", "scipy.signal", "matplotlib.pyplot", "pandas", "ipywidgets")
 
 
 def _heavy_modules_after(code: str) -> list[str]:
+    """The heavy modules imported after ``code`` in a fresh interpreter (one that
+    labkit._lazy has only registered, not yet run, does not count)."""
     probe = (f"{code}\nimport sys\n"
-             f"print(sorted(m for m in {HEAVY!r} if m in sys.modules))")
+             f"print(sorted(m for m in {HEAVY!r} if m in sys.modules "
+             "and type(sys.modules[m]).__name__ != '_LazyModule'))")
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
                          cwd=ROOT, timeout=120, check=True).stdout.strip().splitlines()
     return eval(out[-1])  # a list of names printed by the probe above
@@ -22,8 +25,19 @@ def _heavy_modules_after(code: str) -> list[str]:
 
 def test_import_labkit_loads_nothing_heavy_until_a_name_is_used():
     assert _heavy_modules_after("import labkit") == []
-    assert "control" in _heavy_modules_after("import labkit\nlabkit.PID")
     assert _heavy_modules_after("import labkit\ndir(labkit)") == []
+    assert "control" in _heavy_modules_after("import labkit\nlabkit.PID(1.0, 2.0).tf()")
+
+
+def test_the_rig_host_and_board_load_neither_control_nor_scipy_signal():
+    """A student's rig script, ``labkit rig record`` and the rig's safety checks start in
+    about 1 s instead of 3; the first use of python-control still works."""
+    assert _heavy_modules_after("from labkit.rig import connect, VirtualRig\n"
+                                "import labkit.rig.offline") == ["pandas"]
+    code = ("from labkit.rig import VirtualRig\nimport control\n"
+            "model = VirtualRig().linear_model()\n"
+            "assert isinstance(model, control.TransferFunction), type(model)")
+    assert {"control", "scipy.signal"} <= set(_heavy_modules_after(code))
 
 
 def test_the_labkit_command_answers_help_without_the_heavy_modules():

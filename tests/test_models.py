@@ -362,3 +362,15 @@ def test_simulate_bad_signals(kwargs, match):
 def test_discretize_bad_step():
     with pytest.raises(ValueError, match=r"\bh must be > 0"):
         MOTOR.discretize(0.0)
+
+
+def test_a_resting_stuck_undriven_rotor_steps_to_exactly_itself():
+    """What lets an idle virtual board skip its motor step (labkit.rig.virtual): at rest,
+    held by stiction, no current and 0 V, one step changes no bit of the state — from any
+    angle, with the friction of the lab motor."""
+    motor = DCMotor.preset("lab_pmdc_12v")
+    step = motor.discretize(1e-3)
+    for angle in (0.0, -3.5, 1e6, 5e-324):
+        x = np.array([[0.0, 0.0, angle]])
+        new, stuck = step.step(x, motor.drive(np.array([0.0])), np.array([True]))
+        assert new.tobytes() == x.tobytes() and stuck.tolist() == [True]
