@@ -10,6 +10,10 @@ STAMP  := $(VENV)/.labkit-installed
 export OMP_NUM_THREADS ?= 1
 export OPENBLAS_NUM_THREADS ?= 1
 export MPLBACKEND ?= Agg
+# Python caches compiled modules (and pytest its rewritten tests) even where the machine's
+# environment says not to: without the cache every kernel, worker, grader and rig process
+# compiles labkit again (make test: several seconds of CPU per process on a fresh clone).
+unexport PYTHONDONTWRITEBYTECODE
 # The EMPS benchmark copy kept beside the project for tests (absent elsewhere: skipped).
 export LABKIT_EMPS ?= $(wildcard $(CURDIR)/../shared/datasets/emps)
 
@@ -25,6 +29,7 @@ $(STAMP): environment.txt pyproject.toml
 	@# (setuptools' editable build warns that a folder named labkit may shadow the package:
 	@# that folder is the package itself here)
 	PYTHONWARNINGS=ignore $(BIN)/python -m pip install --quiet --no-deps -e .
+	$(BIN)/python -m compileall -q labkit tests tools
 	@touch $@
 
 # JupyterLab refuses to run as root unless told; containers and lab PCs often are root.

@@ -94,21 +94,29 @@ def serve(socket_path: str) -> None:
         except TimeoutError:
             continue
         with conn:
-            conn.settimeout(10.0)
             chunks, fds = [], []
-            while True:
-                data, more, _flags, _addr = socket.recv_fds(conn, 1 << 20, 3)
-                fds += more
-                if not data:
-                    break
-                chunks.append(data)
+            try:
+                conn.settimeout(10.0)
+                while True:
+                    data, more, _flags, _addr = socket.recv_fds(conn, 1 << 20, 3)
+                    fds += more
+                    if not data:
+                        break
+                    chunks.append(data)
+            except OSError:  # a launcher that hung or went away: it falls back by itself
+                for fd in fds:
+                    os.close(fd)
+                continue
             pid = os.fork()
             if pid == 0:
                 server.close()
                 _kernel(json.loads(b"".join(chunks)), fds)  # never returns
             for fd in fds:
                 os.close(fd)
-            conn.sendall(str(pid).encode())
+            try:
+                conn.sendall(str(pid).encode())
+            except OSError:
+                os.kill(pid, signal.SIGKILL)  # nobody is waiting for this kernel
     server.close()
 
 

@@ -968,8 +968,9 @@ class SampleStream:
 
 
 _SILENCE_S = 2.0
-_KEEPALIVE_START_S = 1.0  # for the keep-alive's first PING, before the motor may start
 """Seconds without a frame from a running experiment before the host asks the board."""
+_KEEPALIVE_START_S = 1.0
+"""Seconds for a keep-alive's first PING, before the motor may start (:meth:`Rig.keepalive`)."""
 
 _WHY_MINOR = {
     p.PLAN_MINOR: "(Since 1.2 the board runs every experiment on its own clock, so that a "
