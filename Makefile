@@ -40,10 +40,11 @@ lab: $(STAMP)  ## open JupyterLab on the notebooks (recorded data by default)
 
 # nbval checks the stored outputs, which are those of SOURCE = "recorded": a LABKIT_SOURCE set
 # for the lab (a rig, a folder) is cleared here; make test-sources runs the other sources.
-# Test files run side by side, one per core (pytest-xdist; a notebook's cells, and a file's
-# shared fixtures, stay in one process). The long runs are in make test-all.
-# One worker more than the cores: a third of the suite waits on real time (the rig's boards,
-# the sandboxes' limits), and the extra worker keeps the cores busy meanwhile.
+# Test files run side by side (pytest-xdist; a notebook's cells, and a file's shared fixtures,
+# stay in one process), nbval's kernels forked from a warm process (tests/forked_kernels.py).
+# The long runs are in make test-all.
+# One worker more than the cores: with one per core the two cores here were 70 % busy (the
+# rig's boards and the sandboxes' limits wait on real time); with one more, 97 %.
 JOBS ?= $(shell n=$$(nproc 2>/dev/null || echo 1); echo $$((n + 1)))
 PARALLEL := -n $(JOBS) --dist loadfile --no-loadscope-reorder
 test: $(STAMP)  ## the unit tests and nbval over every notebook, in parallel (make test-all: the rest)

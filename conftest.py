@@ -66,7 +66,7 @@ _zygote: list = []  # [process, folder], started at the first kernel
 
 def _fork_nbval_kernels() -> None:
     """nbval's current-environment kernel (``--nbval-current-env``) started through
-    :mod:`tests.forked_kernels`: the same ipykernel, ~3 s less CPU per notebook."""
+    :mod:`tests.forked_kernels`: the same ipykernel, about 1.3 s less CPU per notebook."""
     from jupyter_client.kernelspec import KernelSpec
     from nbval import kernel
 

@@ -1,8 +1,8 @@
 """Notebook kernels forked from a warm process, for nbval in ``make test`` (``--fork-kernels``).
 
-Every notebook's kernel spends about 3 s of CPU importing numpy, scipy, python-control,
-pandas and matplotlib before its first cell: with 30 notebooks that is a quarter of the
-test suite's time on two cores. Here one process per test worker (the *zygote*) imports them
+A notebook's kernel spends up to 3 s of CPU importing numpy, scipy, python-control, pandas
+and matplotlib before its first cell (measured: the eight exercise notebooks take 25 s of CPU
+in normal kernels, 15 s in these). Here one process per test worker (the *zygote*) imports them
 once; each kernel is a fork of it, started by a small launcher that Jupyter runs as the
 kernel's process:
 
