@@ -16,7 +16,8 @@ def lazy_module(name: str) -> ModuleType:
     """Module ``name``, imported when one of its attributes is first used.
 
     The standard library's :class:`importlib.util.LazyLoader`; a module already imported is
-    returned as it is.
+    returned as it is. Python 3.11's loader is not thread-safe on that first use: labkit's
+    threads (the rig's reader, the grader's pool) use neither module.
 
     Parameters
     ----------

@@ -117,17 +117,17 @@ _FEW = 32   # up to this many matrices, Python floats beat numpy's per-call cost
 
 def _balance_one(a: list[list[float]], sweeps: int) -> tuple[list[list[float]], list[float]]:
     """:func:`_balance` of one matrix in Python floats, bit for bit the same (tested): numpy's
-    per-call overhead on an (1, n, n) stack is most of a single closed loop's simulation."""
+    per-call overhead on a stack of a few matrices is most of their closed loops' simulation."""
     m = len(a)
     d = [1.0] * m
     for _ in range(sweeps):
         changed = False
         for i in range(m):
-            column = [abs(row[i]) for row in a]
-            del column[i]
-            row = [abs(x) for x in a[i]]
-            del row[i]
-            c, r = _numpy_sum(column), _numpy_sum(row)
+            column_i = [abs(row[i]) for row in a]
+            del column_i[i]
+            row_i = [abs(x) for x in a[i]]
+            del row_i[i]
+            c, r = _numpy_sum(column_i), _numpy_sum(row_i)
             if c > 0 and r > 0:
                 f = _power_of_two(r / c)
                 # an extreme ratio gives 0 or inf, which numpy's test refuses too

@@ -33,7 +33,7 @@ import sys
 
 PRELOAD = ("numpy", "scipy.signal", "scipy.linalg", "scipy.optimize", "scipy.interpolate",
            "scipy.stats", "control", "pandas", "matplotlib.pyplot", "IPython",
-           "ipykernel.kernelapp", "nbformat", "jupyter_client")
+           "ipykernel.kernelapp")  # not nbformat: no notebook's kernel imports it
 INLINE = "module://matplotlib_inline.backend_inline"  # what ipykernel sets, before matplotlib
 
 

@@ -437,3 +437,26 @@ def test_a_keepalive_that_never_pings_keeps_the_motor_off(monkeypatch):
         assert all(u == 0.0 for t, u in rig.board.output_log if t > started)
         monkeypatch.undo()
         assert len(rig.step_test(3.0, 0.3)) == 301 and not rig.board.watchdog_tripped_at
+
+
+def test_ctrl_c_while_waiting_for_the_first_ping_leaves_the_keepalive_off(monkeypatch):
+    """A student's Ctrl-C during the wait for the keep-alive's first PING: the interrupt goes
+    through, the keep-alive is left off (the motor never started) and its process closes."""
+    from labkit.rig import keepalive
+
+    read, write = os.pipe()
+    ka = keepalive.KeepAlive(write, 0.025)
+    try:
+        def interrupted(_seconds):
+            raise KeyboardInterrupt
+
+        monkeypatch.setattr(keepalive.time, "sleep", interrupted)
+        with pytest.raises(KeyboardInterrupt):
+            ka.start(1.0)
+        monkeypatch.undo()
+        assert not ka.want and ka.alive
+    finally:
+        ka.close()
+        os.close(read)
+        os.close(write)
+    assert not ka.alive

@@ -78,6 +78,23 @@ def test_a_few_matrices_are_balanced_and_exponentiated_as_in_a_stack_bit_for_bit
         assert np.array_equal(many[1][0], one[1][0], equal_nan=True)
 
 
+def test_the_balancings_power_of_two_is_numpys_for_every_ratio():
+    """math's log2 decides only away from half-integers of log2(r)/2; exact powers of two
+    (which land on them), extremes, 0, inf and NaN take numpy's own expression."""
+    from labkit._linalg import _power_of_two
+
+    rng = np.random.default_rng(3)
+    ratios = np.concatenate([10.0 ** rng.uniform(-300, 300, 5000),
+                             2.0 ** np.arange(-1074, 1024, dtype=float),
+                             np.nextafter(2.0 ** np.arange(-60, 61, dtype=float), np.inf),
+                             np.nextafter(2.0 ** np.arange(-60, 61, dtype=float), 0.0),
+                             [0.0, np.inf, np.nan, 5e-324, 1.7e308]])
+    with np.errstate(all="ignore"):
+        expected = 2.0 ** np.round(0.5 * np.log2(ratios))
+    got = np.array([_power_of_two(float(r)) for r in ratios])
+    assert np.array_equal(got, expected, equal_nan=True)
+
+
 @pytest.mark.parametrize("L", [1, 3, 7, 16, 50])
 def test_block_recursion_equals_the_sample_by_sample_recursion(monkeypatch, L):
     A, B, C, D = _stable_stack(6, 4, 2, 3)

@@ -95,10 +95,14 @@ class KeepAlive:
         pinged = self._mem[_PINGED]
         self.want = True
         deadline = time.monotonic() + timeout
-        while self._mem[_PINGED] == pinged:
-            if time.monotonic() > deadline or not self.alive:
-                return False
-            time.sleep(_POLL_S / 5)
+        try:
+            while self._mem[_PINGED] == pinged:
+                if time.monotonic() > deadline or not self.alive:
+                    return False
+                time.sleep(_POLL_S / 5)
+        except BaseException:  # Ctrl-C while waiting: the motor was not started, keep it so
+            self.want = False
+            raise
         return True
 
     def stop_now(self) -> None:
