@@ -469,11 +469,15 @@ def test_a_submission_finds_nothing_an_earlier_one_left_in_the_fork_server():
 # ---------------------------------------------------------------------------- Ctrl-C twice
 
 def _sandboxes_of(folder: Path) -> list[int]:
-    """Processes whose command line names ``folder`` (the sandboxes' working folders)."""
+    """Processes working in ``folder`` or whose command line names it: the sandboxes (bwrap
+    names its working folder; without bubblewrap the submission runs with it as its cwd)."""
     found = []
     for entry in Path("/proc").iterdir():
         try:
-            if entry.name.isdigit() and str(folder).encode() in (entry / "cmdline").read_bytes():
+            if not entry.name.isdigit():
+                continue
+            if (str(folder).encode() in (entry / "cmdline").read_bytes()
+                    or os.readlink(entry / "cwd").startswith(f"{folder}/")):
                 found.append(int(entry.name))
         except OSError:
             continue
