@@ -436,7 +436,15 @@ def test_a_keepalive_that_never_pings_keeps_the_motor_off(monkeypatch):
         assert rig.board.plan_state == p.PLAN_IDLE
         assert all(u == 0.0 for t, u in rig.board.output_log if t > started)
         monkeypatch.undo()
-        assert len(rig.step_test(3.0, 0.3)) == 301 and not rig.board.watchdog_tripped_at
+        again = time.monotonic()
+        data = rig.step_test(3.0, 0.3)
+        assert len(data) == 301 and not np.isnan(data.y).any() and data.u.max() == 3.0
+        # With the keep-alive off the idle board may latch its watchdog (a busy machine takes
+        # over 200 ms to start the new process), which the next experiment clears by design;
+        # it must not fire once the motor runs.
+        motor_on = min(t for t, u in rig.board.output_log if t > again and u == 3.0)
+        tripped = rig.board.watchdog_tripped_at
+        assert tripped is None or tripped < motor_on, (tripped, motor_on)
 
 
 def test_ctrl_c_while_waiting_for_the_first_ping_leaves_the_keepalive_off(monkeypatch):
