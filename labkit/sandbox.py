@@ -49,6 +49,7 @@ __all__ = ["Limits", "Outcome", "Server", "run", "outcome", "watch", "process_ta
            "descendants", "kill_all", "protection_available"]
 
 _NOBODY = 65534
+SILENT_STOP = "no output for"   # how Outcome.stopped begins at Limits.silent_cpu_seconds
 
 
 @dataclass(frozen=True)
@@ -73,6 +74,11 @@ class Limits:
     wall_seconds : float
         Wall-clock backstop (s): generous, since a loaded machine stretches it; what
         stops honest slow work is ``cpu_seconds``, not this.
+    silent_cpu_seconds : float or None
+        CPU seconds the run may use, once it has written a first line to its standard
+        output, without writing another; then it is stopped (None: no such limit). A job
+        that reports each step on a line (the grader's runner does, at every cell) is then
+        stopped soon after a step that ignores its own stop, not at ``cpu_seconds``.
     """
 
     cpu_seconds: float = 60.0
@@ -81,6 +87,7 @@ class Limits:
     file_bytes: int = 64 << 20
     processes: int = 64
     wall_seconds: float = 600.0
+    silent_cpu_seconds: float | None = None
 
 
 @dataclass
@@ -98,7 +105,7 @@ class Outcome:
     stopped : str or None
         Why it was stopped, in words for the gradebook ("CPU limit 60 s reached",
         "killed: memory limit 2 GiB", "time limit 600 s (wall clock) reached", "output
-        over 4 MiB"), or None if it ended by itself.
+        over 4 MiB", "no output for 62 s of CPU: stopped"), or None if it ended by itself.
     protection : str
         Which protection applied: ``"bubblewrap"``, ``"separate user + rlimits"`` or
         ``"rlimits only"``.
@@ -552,6 +559,8 @@ def watch(out_fd: int, err_fd: int, limits: Limits, *, job, exited, kill):
     out, err, seen, stopped, status = bytearray(), bytearray(), {}, None, None
     deadline = time.monotonic() + limits.wall_seconds
     open_fds = {out_fd, err_fd}
+    lines = [0, 0]       # lines of output counted, and at the last CPU sample
+    quiet_since = None   # CPU seconds at the last line of output (None: none yet)
 
     def read(timeout: float) -> None:
         ready = select.select(list(open_fds), [], [], timeout)[0] if open_fds else []
@@ -562,6 +571,7 @@ def watch(out_fd: int, err_fd: int, limits: Limits, *, job, exited, kill):
             elif fd == out_fd:
                 room = limits.output_bytes - len(out)
                 out.extend(chunk[:room])
+                lines[0] += chunk.count(b"\n")
                 if len(chunk) > room:
                     stop(f"output over {_gib(limits.output_bytes)}: stopped")
             else:
@@ -581,8 +591,14 @@ def watch(out_fd: int, err_fd: int, limits: Limits, *, job, exited, kill):
         table = process_table()
         for pid in job(table) & table.keys():
             seen[pid] = max(seen.get(pid, 0.0), table[pid][1])
-        if sum(seen.values()) > limits.cpu_seconds + 1.0:
+        used = sum(seen.values())
+        if used > limits.cpu_seconds + 1.0:
             stop(f"CPU limit {limits.cpu_seconds:g} s reached")
+        if lines[0] != lines[1]:
+            lines[1], quiet_since = lines[0], used
+        if (limits.silent_cpu_seconds is not None and quiet_since is not None
+                and used - quiet_since > limits.silent_cpu_seconds):
+            stop(f"{SILENT_STOP} {limits.silent_cpu_seconds:g} s of CPU: stopped")
         if time.monotonic() > deadline:
             stop(f"time limit {limits.wall_seconds:g} s (wall clock) reached: stopped")
         status = exited()

@@ -125,10 +125,12 @@ def gradebook(tmp_path_factory):
     (tmp / "corrupt.ipynb").write_text("{ not json")
     subs.append(tmp / "corrupt.ipynb")
     out = tmp / "gradebook.csv"
+    # "loops" burns its cell's whole share, so the share is small (exercise 01's costliest
+    # honest cell takes under 1 s of CPU)
     # one solution given: these submissions (a copy of it, a corrupt file) carry no metadata
     # saying which exercise they answer
     assert main(["grade", *map(str, subs), "--solutions", str(SOLUTION),
-                 "--out", str(out), "--cpu", "120", "--cell-cpu", "15", "--jobs", "2"]) == 0
+                 "--out", str(out), "--cpu", "30", "--cell-cpu", "3", "--jobs", "2"]) == 0
     with open(out, newline="") as f:
         return {row["student"]: row for row in csv.DictReader(f)}
 
@@ -168,7 +170,7 @@ def test_crashes_loops_and_deleted_cells_still_get_rows(gradebook):
     assert "cell 7 raised RuntimeError: boom" in gradebook["raises"]["notes"]
     assert "e_ss" in gradebook["raises"]["notes"]
     _assert_points(gradebook["loops"], (1, 1, 0, 2))
-    assert "cell 10 used its 15 s of CPU: stopped" in gradebook["loops"]["notes"]
+    assert "cell 10 used its 3 s of CPU: stopped" in gradebook["loops"]["notes"]
     _assert_points(gradebook["deleted"], (0, 0, 0, 0))
     assert "dc_gain" in gradebook["deleted"]["notes"]
     _assert_points(gradebook["corrupt"], (0, 0, 0, 0))

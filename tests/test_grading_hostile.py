@@ -279,9 +279,9 @@ def test_nothing_outside_a_sandbox_changed(batch):
 @needs_bwrap
 def test_rows_say_why_a_submission_has_no_points(batch):
     notes = {s: batch["rows"][s]["notes"] for s in batch["hostile"]}
-    for student in ("hang_catch", "hang_ignore"):
-        assert f"CPU limit {BATCH_CPU} s reached in cell 2" in notes[student] \
-            or f"cell 2 used its {BATCH_CELL_CPU} s of CPU" in notes[student], notes[student]
+    for student in ("hang_catch", "hang_ignore"):   # stopped at their cell's share, not at 8 s
+        assert f"went on past its {BATCH_CELL_CPU} s of CPU in cell 2 (it caught or ignored " \
+               "the stop): stopped, the cells after it not run" in notes[student], notes[student]
     assert "cell 2 raised MemoryError" in notes["memory"], notes["memory"]
     assert "output over 4 MiB" in notes["flood"], notes["flood"]
     assert "died in cell 2" in notes["kill_grader"] or \

@@ -111,6 +111,35 @@ def test_a_loop_that_catches_every_interrupt_is_stopped_by_the_cpu_limit(tmp_pat
     assert time.monotonic() - start < 60
 
 
+def test_a_run_silent_too_long_after_its_first_line_is_stopped_before_its_cpu_limit(tmp_path):
+    """The grader's runner writes a line at each cell: a cell that catches or ignores its
+    stop is found by its silence and costs its share and the grace, not the whole limit."""
+    script = """
+        import signal, time
+        signal.signal(signal.SIGXCPU, signal.SIG_IGN)
+        start_up = time.process_time() + 1.5   # before the first line silence does not count
+        while time.process_time() < start_up:
+            pass
+        print("step 1", flush=True)
+        while True:
+            pass
+    """
+    out = run(tmp_path, script, Limits(cpu_seconds=30, wall_seconds=120,
+                                       silent_cpu_seconds=1.0))
+    assert out.stopped == "no output for 1 s of CPU: stopped", (out.stopped, out.returncode)
+    assert out.stdout == b"step 1\n" and 2.5 <= out.cpu_seconds < 10.0, out
+    talkative = run(tmp_path, """
+        import time
+        end = time.process_time() + 3.0
+        while time.process_time() < end:
+            print("still here", flush=True)
+            t = time.process_time() + 0.2
+            while time.process_time() < t:
+                pass
+    """, Limits(cpu_seconds=30, wall_seconds=120, silent_cpu_seconds=1.0))
+    assert talkative.stopped is None and talkative.returncode == 0, talkative
+
+
 def test_a_process_that_only_waits_is_stopped_by_the_wall_clock_backstop(tmp_path):
     out = run(tmp_path, "import time\ntime.sleep(3600)", Limits(wall_seconds=2))
     assert out.stopped == "time limit 2 s (wall clock) reached: stopped"

@@ -56,6 +56,10 @@ __all__ = ["Check", "ForkServer", "Gradebook", "grade", "grade_notebook", "write
 #: 2 GiB of memory, 600 s of wall clock as a backstop for a stalled machine.
 DEFAULT_LIMITS = sandbox.Limits(cpu_seconds=120.0, wall_seconds=600.0)
 DEFAULT_CELL_CPU = 60.0
+# A cell that goes on past its CPU share (it catches the runner's stop, or ignores SIGXCPU)
+# is stopped this much later, with the rest of its notebook, rather than at the submission's
+# limit: the share rounds up to a whole second, then a second for the cell to unwind.
+_CELL_GRACE_CPU = 2.0
 _MAX_CELL_NOTES = 20
 
 
@@ -167,12 +171,12 @@ def grade_notebook(path, solution, *, limits: sandbox.Limits = DEFAULT_LIMITS,
     else:
         with tempfile.TemporaryDirectory(prefix="labkit-grade-") as workdir:
             outcome = sandbox.run([sys.executable, "-m", "labkit.grading.runner"],
-                                  workdir=Path(workdir), limits=limits,
+                                  workdir=Path(workdir), limits=_job_limits(limits, cell_cpu),
                                   stdin=json.dumps(request).encode())
     row["protection"] = outcome.protection
     answers, outcomes, done, last_cell = _read_events(outcome.stdout, row["notes"], cell_cpu)
     if not done:
-        row["notes"].append(_why_it_ended(outcome, last_cell))
+        row["notes"].append(_why_it_ended(outcome, last_cell, cell_cpu))
     with grading_context(sol.seed) as book:
         for check in sol.checks:
             namespace = {"__name__": "__grading__"}
@@ -266,8 +270,17 @@ def _read_events(stdout: bytes, notes: list[str], cell_cpu: float):
     return answers, outcomes, done, last
 
 
-def _why_it_ended(outcome: sandbox.Outcome, last_cell: int | None) -> str:
+def _job_limits(limits: sandbox.Limits, cell_cpu: float) -> sandbox.Limits:
+    """A submission's limits: the runner writes a line at each cell, so a cell that does not
+    stop at its share is found by its silence."""
+    return dataclasses.replace(limits, silent_cpu_seconds=cell_cpu + _CELL_GRACE_CPU)
+
+
+def _why_it_ended(outcome: sandbox.Outcome, last_cell: int | None, cell_cpu: float) -> str:
     where = f" in cell {last_cell}" if last_cell is not None else ""
+    if outcome.stopped and outcome.stopped.startswith(sandbox.SILENT_STOP):
+        return (f"went on past its {cell_cpu:g} s of CPU{where} (it caught or ignored the "
+                "stop): stopped, the cells after it not run")
     if outcome.stopped:
         return f"{outcome.stopped}{where}"
     code = outcome.returncode
@@ -308,7 +321,8 @@ class ForkServer:
             self._server = sandbox.Server([sys.executable, "-m", "labkit.grading.forkserver"],
                                           workdir=Path(self._folder.name), limits=limits)
         # the wall clock is the server's to watch; this is the backstop if it stops answering
-        answer = self._server.request({"limits": dataclasses.asdict(limits),
+        job_limits = _job_limits(limits, float(request.get("cell_cpu", DEFAULT_CELL_CPU)))
+        answer = self._server.request({"limits": dataclasses.asdict(job_limits),
                                        "request": request},
                                       timeout=limits.wall_seconds + 120.0)
         if answer is None:
