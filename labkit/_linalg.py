@@ -1,6 +1,6 @@
-"""Small linear-algebra helpers shared by the simulators, the identification and the tuning code:
+"""Small numerical helpers shared by the simulators, the identification and the tuning code:
 the exact zero-order hold of a state-space system (batched) and of a transfer function with a
-delay."""
+delay, and the per-tick clip."""
 
 from __future__ import annotations
 
@@ -13,7 +13,11 @@ from ._lazy import lazy_module
 
 signal = lazy_module("scipy.signal")
 
-__all__ = ["zoh", "zoh_filter", "expm_stack", "siso_polynomials"]
+__all__ = ["zoh", "zoh_filter", "expm_stack", "siso_polynomials", "clip"]
+
+clip = np._core.umath.clip
+"""What :func:`numpy.clip` computes for float arrays and two bounds (its own ufunc), without
+its Python wrapper: ≈3 µs a call, which the simulators' per-tick laws pay several times."""
 
 # Padé(13) numerator coefficients and the norm below which it is accurate to double precision
 # (Higham, "The scaling and squaring method for the matrix exponential revisited", 2005).

@@ -54,6 +54,7 @@ import numpy as np
 
 from .. import _validate as check
 from .._lazy import lazy_module
+from .._linalg import clip
 
 ct = lazy_module("control")
 
@@ -337,7 +338,7 @@ class SampledLaw:
             step = self.ki * self.Ts * e
         u = v
         if lo is not None or hi is not None:
-            u = np.clip(v, -np.inf if lo is None else lo, np.inf if hi is None else hi)
+            u = clip(v, -np.inf if lo is None else lo, np.inf if hi is None else hi)
             if self.clamp:
                 # Hold the integrator while saturated and the error pushes further out.
                 winding = (u != v) & (np.sign(step) == np.sign(v - u))
@@ -508,7 +509,7 @@ class NPID:
 
 
 def _cosh_gains(e, w1, w2, w3, e_max):
-    ec = np.clip(e, -e_max, e_max)
+    ec = clip(e, -e_max, e_max)
     return np.cosh(w1 * ec), np.cosh(w2 * ec), np.cosh(w3 * ec)
 
 

@@ -28,7 +28,7 @@ import numpy as np
 
 from .. import _validate as check
 from .._lazy import lazy_module
-from .._linalg import zoh
+from .._linalg import clip, zoh
 
 ct = lazy_module("control")
 
@@ -269,7 +269,7 @@ class DCMotor:
         """
         v = np.asarray(v, dtype=float)
         if self.v_max is not None:
-            v = np.clip(v, -self.v_max, self.v_max)
+            v = clip(v, -self.v_max, self.v_max)
         if self.dead_zone > 0:
             v = np.sign(v) * np.maximum(np.abs(v) - self.dead_zone, 0.0)
         return v
@@ -387,14 +387,18 @@ class DiscreteMotor:
             Which rotors are held by stiction at the end of the step.
         """
         m = self.motor
+        # (a per-tick call of a closed loop: element-wise numpy only, no stack/broadcast_to
+        # helpers, whose Python overhead was half of this step's cost for one loop)
+        u = np.empty(v.shape + (2,))
+        u[..., 0] = v
         if not self._frictional:
-            u = np.stack([v, -np.broadcast_to(load, v.shape)], axis=-1)
+            u[..., 1] = -load
             return x @ self._phiT + u @ self._gamT, stuck
         omega = x[..., 1]
-        drive_torque = m.K * x[..., 0] - np.broadcast_to(load, v.shape)
+        drive_torque = m.K * x[..., 0] - load
         direction = np.where(omega != 0, np.sign(omega), np.sign(drive_torque))
         friction = m.coulomb * direction
-        u = np.stack([v, -(friction + load)], axis=-1)
+        u[..., 1] = -(friction + load)
         moving = x @ self._phiT + u @ self._gamT
         crossed = (moving[..., 1] * direction <= 0) & ~stuck
         held = x.copy()

@@ -22,7 +22,7 @@ import control as ct
 import numpy as np
 from scipy.linalg import matrix_balance
 
-from .._linalg import zoh
+from .._linalg import clip, zoh
 from ..models import DCMotor, LeadScrewServo, LinearSlide
 from ..models.leadscrew import INCH
 
@@ -321,7 +321,7 @@ class LeadScrewTable(Stepper):
     def advance(self, u):
         self._motor.advance(u)
         nut = self._motor.x[:, 2] * self._to_in
-        self.table = np.clip(self.table, nut - self._half, nut + self._half) \
+        self.table = clip(self.table, nut - self._half, nut + self._half) \
             if self._half else nut
 
     def drop(self, rows):
