@@ -117,7 +117,7 @@ def test_a_run_silent_too_long_after_its_first_line_is_stopped_before_its_cpu_li
     script = """
         import signal, time
         signal.signal(signal.SIGXCPU, signal.SIG_IGN)
-        start_up = time.process_time() + 1.5   # before the first line silence does not count
+        start_up = time.process_time() + 1.2   # before the first line silence does not count
         while time.process_time() < start_up:
             pass
         print("step 1", flush=True)
@@ -127,10 +127,10 @@ def test_a_run_silent_too_long_after_its_first_line_is_stopped_before_its_cpu_li
     out = run(tmp_path, script, Limits(cpu_seconds=30, wall_seconds=120,
                                        silent_cpu_seconds=1.0))
     assert out.stopped == "no output for 1 s of CPU: stopped", (out.stopped, out.returncode)
-    assert out.stdout == b"step 1\n" and 2.5 <= out.cpu_seconds < 10.0, out
+    assert out.stdout == b"step 1\n" and 2.2 <= out.cpu_seconds < 10.0, out
     talkative = run(tmp_path, """
         import time
-        end = time.process_time() + 3.0
+        end = time.process_time() + 2.0
         while time.process_time() < end:
             print("still here", flush=True)
             t = time.process_time() + 0.2
