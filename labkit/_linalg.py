@@ -15,9 +15,12 @@ signal = lazy_module("scipy.signal")
 
 __all__ = ["zoh", "zoh_filter", "expm_stack", "siso_polynomials", "clip"]
 
-clip = np._core.umath.clip
-"""What :func:`numpy.clip` computes for float arrays and two bounds (its own ufunc), without
-its Python wrapper: ≈3 µs a call, which the simulators' per-tick laws pay several times."""
+# clip: what numpy.clip computes for float arrays and two bounds (its own ufunc), without its
+# Python wrapper: ≈3 µs a call, which the simulators' per-tick laws pay several times.
+try:
+    from numpy._core.umath import clip
+except ImportError:  # another numpy's layout: its public wrapper, the same values
+    clip = np.clip
 
 # Padé(13) numerator coefficients and the norm below which it is accurate to double precision
 # (Higham, "The scaling and squaring method for the matrix exponential revisited", 2005).

@@ -142,7 +142,8 @@ def grade_notebook(path, solution, *, limits: sandbox.Limits = DEFAULT_LIMITS,
     limits : labkit.sandbox.Limits
         The sandbox's limits for the whole submission (CPU seconds, memory, wall clock …).
     cell_cpu : float
-        CPU seconds one cell may use before it is stopped and the next one runs.
+        CPU seconds one cell may use before it is stopped and the next one runs; a cell that
+        goes on (it catches or ignores the stop) ends the submission 2 s of CPU later.
     server : ForkServer, optional
         Run it in this warm sandbox (labkit already imported) rather than a new one; the
         server's limits then apply.
@@ -441,7 +442,8 @@ def grade(submissions, solutions, *, limits: sandbox.Limits = DEFAULT_LIMITS,
         Each submission's sandbox limits; CPU seconds, not wall-clock time, so a loaded
         machine does not cost correct work its marks.
     cell_cpu : float
-        CPU seconds of one cell before it is stopped (the next cell still runs).
+        CPU seconds of one cell before it is stopped (the next cell still runs; a cell that
+        goes on past it ends its submission 2 s of CPU later).
     jobs : int
         Submissions graded at once (each in its own sandbox).
     out : path, optional
