@@ -322,12 +322,20 @@ def test_exercise_04_q2_passes_every_seed_of_both_methods_and_not_ziegler_nichol
     each method), while the Ziegler–Nichols PID is about 20 times the best ITAE."""
     G, objective = _exercise_04_itae()
     bounds = [(0.0, 2.0), (0.0, 100.0), (0.0, 0.1)]
-    for seed in range(5):
-        for result in (harmony_search(objective, bounds, memory_size=10, improvisations=1240,
-                                      seed=seed),
-                       ga(objective, bounds, population=50, generations=25, seed=seed)):
+    # The check grades the search a result records by running it again (its gains, not the
+    # result's): a student's run with another seed is seed 0's result with that seed in its
+    # settings, and each seed's search runs once, in the check.
+    for first in (harmony_search(objective, bounds, memory_size=10, improvisations=1240,
+                                 seed=0),
+                  ga(objective, bounds, population=50, generations=25, seed=0)):
+        for seed in range(5):
+            result = dataclasses.replace(first, settings={**first.settings, "seed": seed})
             check = _run_check("04_ga_hs", "q2", result=result)
             assert check.correct, (result.method, seed, check.message)
+            if seed == 0:   # the check's own run is the student's, gain for gain
+                gains = re.search(r"your gains \((.*?)\)", check.message).group(1)
+                assert gains == grading.checks._gain_label(("kp", "ki", "kd"),
+                                                          [float(v) for v in first.x]), gains
     zn = np.array(ultimate_gain(G, delay=0.01).ziegler_nichols("PID"))
     miss = grading.check_tuning("q", zn, objective, best_cost=1.2456e-3, within=0.75).message
     zn_itae = float(re.search(r"ITAE ([-+.\de]+),", miss).group(1))
