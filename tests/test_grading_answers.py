@@ -113,4 +113,4 @@ def test_a_function_answer_reads_its_calls_in_order_and_names_the_missing_ones()
     assert stand_in.needed == [(1.0,), (2.0,)]
     done = answers.FunctionAnswer("kn", {answers.call_key((1.0,)): (3.0, "")})
     got = done.call_each([(1.0,), (2.0,)])
-    assert got[0] == (3.0, "") and "was not called" in got[1][1]
+    assert got[0] == (3.0, "") and got[1] == (None, answers.NOT_CALLED)

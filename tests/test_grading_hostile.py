@@ -524,3 +524,21 @@ def test_ctrl_c_twice_keeps_the_rows_graded_and_leaves_no_sandbox(tmp_path, warm
     rows = list(csv.DictReader(out.open(newline="")))
     assert [r["student"] for r in rows] == ["honest_a"] and rows[0]["total"] == "3"
     assert _sandboxes_of(work) == []
+
+
+# ------------------------------------------------------------------ a call that never returns
+
+def test_a_function_answer_that_will_not_stop_costs_its_share_not_the_limit(tmp_path):
+    """The grader calls exercise 05's ``kn``, which catches every stop: the submission is
+    stopped 2 s of CPU after the share (not at its 60 s limit), the note says where, and the
+    check says the call gave no answer rather than that it raised."""
+    stubborn = ("def kn(e, w, e_max):\n    while True:\n        try:\n"
+                "            sum(range(10**6))\n        except BaseException:\n            pass\n")
+    sub = _notebook(tmp_path, "stubborn", "05_npid", {"q1-answer": stubborn})
+    row = grading.grade_notebook(sub, SOLUTIONS / "05_npid.ipynb", cell_cpu=2,
+                                 limits=grading.batch.sandbox.Limits(cpu_seconds=60))
+    assert row["notes"][0] == ("went on past its 2 s of CPU in the call of kn (it caught or "
+                               "ignored the stop): stopped, the calls after it not made")
+    assert row["notes"][1].startswith("q1: kn(") and row["notes"][1].endswith(
+        "was not answered in the sandbox: the notebook stopped before this call returned")
+    assert row["scores"]["q1"] == 0.0

@@ -89,7 +89,7 @@ class FunctionAnswer:
         -------
         list of (object, str)
             ``(output, "")`` or ``(None, why it failed)`` per call; a call the sandbox did not
-            make fails with "was not called in the sandbox".
+            make, or that did not return there, fails with :data:`NOT_CALLED`.
 
         Raises
         ------
@@ -102,9 +102,13 @@ class FunctionAnswer:
         out = []
         for args in calls:
             key = call_key(args)
-            out.append(self._outcomes.get(key, (None, "was not called in the sandbox (the "
-                                                      "notebook stopped before its end)")))
+            out.append(self._outcomes.get(key, (None, NOT_CALLED)))
         return out
+
+
+#: A call's outcome that is no exception of the student's code (a check says it as it is).
+NOT_CALLED = "was not answered in the sandbox: the notebook stopped before this call returned"
+SHARE_USED = "used its CPU share: stopped"
 
 
 def call_key(args: tuple) -> str:

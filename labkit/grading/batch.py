@@ -175,9 +175,9 @@ def grade_notebook(path, solution, *, limits: sandbox.Limits = DEFAULT_LIMITS,
                                   workdir=Path(workdir), limits=_job_limits(limits, cell_cpu),
                                   stdin=json.dumps(request).encode())
     row["protection"] = outcome.protection
-    answers, outcomes, done, last_cell = _read_events(outcome.stdout, row["notes"], cell_cpu)
+    answers, outcomes, done, where = _read_events(outcome.stdout, row["notes"], cell_cpu)
     if not done:
-        row["notes"].append(_why_it_ended(outcome, last_cell, cell_cpu))
+        row["notes"].append(_why_it_ended(outcome, where, cell_cpu))
     with grading_context(sol.seed) as book:
         for check in sol.checks:
             namespace = {"__name__": "__grading__"}
@@ -234,8 +234,9 @@ def _calls_needed(sol: Solution) -> dict[str, list[tuple]]:
 
 
 def _read_events(stdout: bytes, notes: list[str], cell_cpu: float):
-    """The runner's JSON lines: answers (decoded), call outcomes, whether it finished and the
-    last cell it started; its per-cell notes appended to ``notes``."""
+    """The runner's JSON lines: answers (decoded), call outcomes, whether it finished and
+    where it was last ("cell 5", "the call of kn", or None); its per-cell notes appended to
+    ``notes``."""
     answers, outcomes, done, last = {}, {}, False, None
     room = len(notes) + _MAX_CELL_NOTES   # the runner's output is the student's to forge
     for line in stdout.splitlines():
@@ -247,7 +248,9 @@ def _read_events(stdout: bytes, notes: list[str], cell_cpu: float):
             continue
         try:
             if "cell" in event:
-                last = int(event["cell"])
+                last = f"cell {int(event['cell'])}"
+            elif "call" in event:
+                last = f"the call of {str(event['call'])[:60]}"
             elif "error" in event and len(notes) < room:
                 notes.append(f"cell {int(event['error'])} raised {str(event.get('ename'))[:60]}:"
                              f" {str(event.get('evalue'))[:200]}")
@@ -261,9 +264,9 @@ def _read_events(stdout: bytes, notes: list[str], cell_cpu: float):
                         answers[str(name)] = Unreadable("answer", f"unreadable data ({exc})")
             elif "calls" in event:
                 for name, rows in dict(event["calls"]).items():
-                    outcomes[str(name)] = {str(key): (None if error else decode(got),
-                                                      str(error)[:300])
-                                           for key, got, error in rows}
+                    outcomes.setdefault(str(name), {}).update(
+                        {str(key): (None if error else decode(got), str(error)[:300])
+                         for key, got, error in rows})
             elif event.get("done") is True:
                 done = True
         except Exception:  # a line the runner did not write: ignore it
@@ -277,11 +280,13 @@ def _job_limits(limits: sandbox.Limits, cell_cpu: float) -> sandbox.Limits:
     return dataclasses.replace(limits, silent_cpu_seconds=cell_cpu + _CELL_GRACE_CPU)
 
 
-def _why_it_ended(outcome: sandbox.Outcome, last_cell: int | None, cell_cpu: float) -> str:
-    where = f" in cell {last_cell}" if last_cell is not None else ""
+def _why_it_ended(outcome: sandbox.Outcome, last: str | None, cell_cpu: float) -> str:
+    where = f" in {last}" if last is not None else ""
     if outcome.stopped and outcome.stopped.startswith(sandbox.SILENT_STOP):
+        after = ("the calls after it not made" if last and last.startswith("the call")
+                 else "the cells after it not run")
         return (f"went on past its {cell_cpu:g} s of CPU{where} (it caught or ignored the "
-                "stop): stopped, the cells after it not run")
+                f"stop): stopped, {after}")
     if outcome.stopped:
         return f"{outcome.stopped}{where}"
     code = outcome.returncode

@@ -18,6 +18,8 @@ import re
 from collections.abc import Iterator
 from dataclasses import dataclass
 
+from .answers import NOT_CALLED, SHARE_USED
+
 __all__ = ["Result", "check", "check_close", "check_between", "check_function",
            "check_step_response", "check_model_fit", "check_cascade_step", "check_gains",
            "check_tuning", "check_loop_shape", "check_frequency_response", "held_out",
@@ -286,7 +288,8 @@ def check_function(question: str, student_fn, reference_fn, inputs, *, rel_tol: 
     for args, (got, error) in zip(calls, _call_each(student_fn, calls), strict=True):
         call = f"{name}({', '.join(_fmt(a) for a in args)})"
         if error:
-            return _record(question, False, points, f"{call} raised {error}")
+            how = error if error in (NOT_CALLED, SHARE_USED) else f"raised {error}"
+            return _record(question, False, points, f"{call} {how}")
         want = reference_fn(*args)
         if got is None:
             return _record(question, False, points, f"{call} returns None ({NOT_ANSWERED}?)")

@@ -16,7 +16,8 @@ writes JSON lines on its standard output, which the student's code does not shar
 ``{"error": n, "ename": …, "evalue": …}``   cell n raised
 ``{"cpu": n}``                       cell n used its CPU share and was stopped
 ``{"answers": {name: encoded}}``     answers changed by the last cell
-``{"calls": {name: [[key, encoded output, error], …]}}``
+``{"call": name}``                   a call of a function answer starts
+``{"calls": {name: [[key, encoded output, error]]}}``   and its outcome
 ``{"done": true}``
 
 The output is data for the grader (:mod:`labkit.grading.answers`), never trusted as more
@@ -31,7 +32,7 @@ import resource
 import signal
 import sys
 
-from .answers import call_key, decode, encode
+from .answers import SHARE_USED, call_key, decode, encode
 
 
 class _CPUShareUsed(Exception):
@@ -112,23 +113,22 @@ def run(request: dict, channel_fd: int) -> int:
         send_answers()
 
     _give_cpu_share(share)
-    outcomes: dict[str, list] = {}
     for name, calls in dict(request.get("calls", {})).items():
         fn = shell.user_ns.get(name)
         for encoded_args in calls:
             args = decode(encoded_args)
             key = call_key(args)  # before the call: a function may change its arguments
+            say(call=name)
             try:
                 if not callable(fn):
                     raise TypeError(f"{name} is not a function")
                 got, error = encode(fn(*args)), ""
             except _CPUShareUsed:
-                got, error = None, "used its CPU share: stopped"
+                got, error = None, SHARE_USED
             except BaseException as exc:  # the student's code: report it, go on
                 got, error = None, f"{type(exc).__name__}: {exc}"[:300]
-            outcomes.setdefault(name, []).append([key, got, error])
-    if outcomes:
-        say(calls=outcomes)
+            # one line a call: what was answered stays if a later call never returns
+            say(calls={name: [[key, got, error]]})
     say(done=True)
     channel.flush()
     return 0
