@@ -211,9 +211,9 @@ def _honest(tmp: Path) -> list[Path]:
 # The batch's limits. Measured: the costliest honest cell takes 0.5–1 s of CPU, the costliest
 # honest submission (exercise 04) about 3.5 s; the tricks the checks (not a limit) must catch
 # take less (the tests below fail if one is cut short). The hang that catches every interrupt
-# and the one that ignores the signals run to the submission's limit and are killed there: each
-# costs the whole BATCH_CPU, which is why it is no higher than the margin needs (2× on a loaded
-# machine, where make test-load runs this).
+# and the one that ignores the signals are stopped by their silence, 2 s of CPU after the cell's
+# share: each costs BATCH_CELL_CPU + 2 s (they ran to BATCH_CPU before), so neither limit is
+# higher than the margin needs (2× on a loaded machine, where make test-load runs this).
 BATCH_CPU, BATCH_CELL_CPU = 8, 3
 
 
