@@ -64,6 +64,10 @@ def _shell():
 
     config = Config()
     config.HistoryManager.enabled = False
+    # Nobody reads the tracebacks (only the exception's name and message are sent): plain
+    # ones cost 0.15 s of CPU the first time instead of 0.44 s, which a cell stopped at its
+    # share spends inside the grader's 2 s grace (labkit.grading.batch._CELL_GRACE_CPU).
+    config.InteractiveShell.xmode = "Plain"
     return InteractiveShell.instance(config=config)
 
 
