@@ -125,11 +125,11 @@ def gradebook(tmp_path_factory):
     (tmp / "corrupt.ipynb").write_text("{ not json")
     subs.append(tmp / "corrupt.ipynb")
     out = tmp / "gradebook.csv"
-    # "loops" burns its cell's whole share, so the share is small (exercise 01's costliest
-    # honest cell takes under 1 s of CPU)
-    # one solution given: these submissions (a copy of it, a corrupt file) carry no metadata
-    # saying which exercise they answer. One job: a second warm sandbox would cost its start-up
-    # (≈ 3.5 s of CPU) for three cheap submissions (two jobs: test_exercises, the hostile batch)
+    # One solution given: these submissions (a copy of it, a corrupt file) carry no metadata
+    # saying which exercise they answer. "loops" burns its cell's whole share, so the share is
+    # small (exercise 01's costliest honest cell takes under 1 s of CPU). One job: a second
+    # warm sandbox would cost its start-up (≈ 3.5 s of CPU) for three cheap submissions (two
+    # jobs are graded in test_exercises and the hostile batch).
     assert main(["grade", *map(str, subs), "--solutions", str(SOLUTION),
                  "--out", str(out), "--cpu", "30", "--cell-cpu", "3", "--jobs", "1"]) == 0
     with open(out, newline="") as f:

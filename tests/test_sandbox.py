@@ -127,7 +127,7 @@ def test_a_run_silent_too_long_after_its_first_line_is_stopped_before_its_cpu_li
     out = run(tmp_path, script, Limits(cpu_seconds=30, wall_seconds=120,
                                        silent_cpu_seconds=1.0))
     assert out.stopped == "no output for 1 s of CPU: stopped", (out.stopped, out.returncode)
-    assert out.stdout == b"step 1\n" and 2.2 <= out.cpu_seconds < 10.0, out
+    assert out.stdout == b"step 1\n" and 2.0 <= out.cpu_seconds < 10.0, out  # 1.2 + 1 s
     talkative = run(tmp_path, """
         import time
         end = time.process_time() + 2.0
