@@ -45,6 +45,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from . import _validate as check
+
 __all__ = ["Limits", "Outcome", "Server", "run", "outcome", "watch", "process_table",
            "descendants", "kill_all", "protection_available"]
 
@@ -88,6 +90,15 @@ class Limits:
     processes: int = 64
     wall_seconds: float = 600.0
     silent_cpu_seconds: float | None = None
+
+    def __post_init__(self) -> None:
+        # A typo (--cpu -5, --wall nan) must not grade a class zero: say which limit.
+        where = "the sandbox's limits"
+        for name in ("cpu_seconds", "wall_seconds", "memory_bytes", "output_bytes",
+                     "file_bytes", "processes"):
+            check.positive(name, getattr(self, name), where=where)
+        if self.silent_cpu_seconds is not None:
+            check.positive("silent_cpu_seconds", self.silent_cpu_seconds, where=where)
 
 
 @dataclass
@@ -559,7 +570,7 @@ def watch(out_fd: int, err_fd: int, limits: Limits, *, job, exited, kill):
     out, err, seen, stopped, status = bytearray(), bytearray(), {}, None, None
     deadline = time.monotonic() + limits.wall_seconds
     open_fds = {out_fd, err_fd}
-    lines = [0, 0]       # lines of output counted, and at the last CPU sample
+    spoke = [False]      # a line of output since the last CPU sample
     quiet_since = None   # CPU seconds at the last line of output (None: none yet)
 
     def read(timeout: float) -> None:
@@ -571,7 +582,7 @@ def watch(out_fd: int, err_fd: int, limits: Limits, *, job, exited, kill):
             elif fd == out_fd:
                 room = limits.output_bytes - len(out)
                 out.extend(chunk[:room])
-                lines[0] += chunk.count(b"\n")
+                spoke[0] = spoke[0] or b"\n" in chunk
                 if len(chunk) > room:
                     stop(f"output over {_gib(limits.output_bytes)}: stopped")
             else:
@@ -594,8 +605,8 @@ def watch(out_fd: int, err_fd: int, limits: Limits, *, job, exited, kill):
         used = sum(seen.values())
         if used > limits.cpu_seconds + 1.0:
             stop(f"CPU limit {limits.cpu_seconds:g} s reached")
-        if lines[0] != lines[1]:
-            lines[1], quiet_since = lines[0], used
+        if spoke[0]:
+            spoke[0], quiet_since = False, used
         if (limits.silent_cpu_seconds is not None and quiet_since is not None
                 and used - quiet_since > limits.silent_cpu_seconds):
             stop(f"{SILENT_STOP} {limits.silent_cpu_seconds:g} s of CPU: stopped")

@@ -334,8 +334,8 @@ def test_exercise_04_q2_passes_every_seed_of_both_methods_and_not_ziegler_nichol
             assert check.correct, (result.method, seed, check.message)
             if seed == 0:   # the check's own run is the student's, gain for gain
                 gains = re.search(r"your gains \((.*?)\)", check.message).group(1)
-                assert gains == grading.checks._gain_label(("kp", "ki", "kd"),
-                                                          [float(v) for v in first.x]), gains
+                said = [float(v) for v in re.findall(r"= ([-+.\de]+)", gains)]
+                assert said == pytest.approx(list(first.x), rel=1e-3), (gains, first.x)
     zn = np.array(ultimate_gain(G, delay=0.01).ziegler_nichols("PID"))
     miss = grading.check_tuning("q", zn, objective, best_cost=1.2456e-3, within=0.75).message
     zn_itae = float(re.search(r"ITAE ([-+.\de]+),", miss).group(1))

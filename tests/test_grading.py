@@ -189,6 +189,23 @@ def test_a_submission_that_matches_no_exercise_gets_a_row_and_the_rest_are_grade
         grading.grade([tmp_path / "mystery.ipynb"], ROOT / "solutions", jobs=0)
 
 
+@pytest.mark.parametrize("flag, value, says", [
+    ("--cell-cpu", "nan", "cell_cpu must be finite, got nan"),
+    ("--cell-cpu", "0", "cell_cpu must be > 0, got 0.0"),
+    ("--cpu", "-5", "the sandbox's limits: cpu_seconds must be > 0, got -5.0"),
+    ("--wall", "inf", "the sandbox's limits: wall_seconds must be finite, got inf"),
+    ("--memory", "0", "the sandbox's limits: memory_bytes must be > 0, got 0.0")])
+def test_a_limit_that_is_no_positive_number_is_refused_before_any_grading(
+        tmp_path, capsys, flag, value, says):
+    """A typo in a limit once graded every honest submission 0 (a NaN share, a negative CPU
+    limit): now one line names the limit, nothing is graded and no gradebook is written."""
+    out = tmp_path / "gradebook.csv"
+    assert main(["grade", str(SOLUTION), "--solutions", str(SOLUTION), "--out", str(out),
+                 flag, value]) == 1
+    assert capsys.readouterr().err == f"labkit grade: {says}\n"
+    assert not out.exists()
+
+
 def test_a_file_name_matches_the_most_specific_exercise(tmp_path):
     """"ex10_alice" answers ex10, not ex1, whatever order the solutions come in."""
     from labkit.grading.batch import _match

@@ -128,16 +128,19 @@ def test_a_run_silent_too_long_after_its_first_line_is_stopped_before_its_cpu_li
                                        silent_cpu_seconds=1.0))
     assert out.stopped == "no output for 1 s of CPU: stopped", (out.stopped, out.returncode)
     assert out.stdout == b"step 1\n" and 2.0 <= out.cpu_seconds < 10.0, out  # 1.2 + 1 s
+    # a job that talks (a hostile cell writing to the grader's channel to look busy) is not
+    # stopped by its silence, and gets no more than the CPU limit for it
     talkative = run(tmp_path, """
-        import time
-        end = time.process_time() + 2.0
-        while time.process_time() < end:
+        import signal, time
+        signal.signal(signal.SIGXCPU, signal.SIG_IGN)
+        while True:
             print("still here", flush=True)
             t = time.process_time() + 0.2
             while time.process_time() < t:
                 pass
-    """, Limits(cpu_seconds=30, wall_seconds=120, silent_cpu_seconds=1.0))
-    assert talkative.stopped is None and talkative.returncode == 0, talkative
+    """, Limits(cpu_seconds=2, wall_seconds=120, silent_cpu_seconds=1.0))
+    assert talkative.stopped == "CPU limit 2 s reached", talkative
+    assert talkative.stdout.count(b"still here\n") >= 5
 
 
 def test_a_process_that_only_waits_is_stopped_by_the_wall_clock_backstop(tmp_path):

@@ -34,6 +34,7 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from .. import _validate as validate
 from .. import sandbox
 from .._interrupts import first_interrupt_raises
 from .answers import (
@@ -468,7 +469,7 @@ def grade(submissions, solutions, *, limits: sandbox.Limits = DEFAULT_LIMITS,
     Raises
     ------
     ValueError
-        For no solutions or a bad ``jobs``.
+        For no solutions, a bad ``jobs`` or a ``cell_cpu`` that is not a number > 0.
     RuntimeError
         If a solution notebook changed during the batch (every row is written first).
     """
@@ -478,6 +479,7 @@ def grade(submissions, solutions, *, limits: sandbox.Limits = DEFAULT_LIMITS,
         raise ValueError(f"{solutions}: no solution notebooks (*.ipynb)")
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise ValueError(f"jobs must be a whole number >= 1, got {jobs!r}")
+    validate.positive("cell_cpu", cell_cpu)
     sols = [Solution.read(p) for p in paths]
     prefixed = len(sols) > 1
     book = Gradebook(out, _columns(sols, prefixed)) if out is not None else None
