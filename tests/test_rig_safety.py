@@ -402,7 +402,32 @@ def test_a_kernel_restart_with_the_motor_on_stops_it():
             kc.stop_channels()
             km.shutdown_kernel(now=True)
         log = [(t, u) for t, u in board.output_log if t > restarted_at - 5]
-    assert_motor_off_soon_after(log, restarted_at, quiet_for=0.0)
+        tripped = board.watchdog_tripped_at
+    delay = assert_motor_off_soon_after(log, restarted_at, quiet_for=0.0)
+    # The kernel's shutdown SIGTERMs its children: the keep-alive's STOP, not the watchdog
+    # 200 ms later (CI, with every core busy, saw the watchdog's 262 ms).
+    assert tripped is None or tripped > restarted_at + delay, "stopped by the watchdog"
+
+
+def test_a_keepalive_asked_to_end_sends_stop_first():
+    """SIGTERM to the keep-alive process (what a kernel's shutdown sends every child, what
+    ``kill`` and systemd send): a STOP at once, not the watchdog 200 ms later; the next
+    experiment starts another keep-alive and runs whole."""
+    import signal
+
+    with connect("virtual") as rig:
+        board = rig.board
+        rig.set_mode(p.MODE_OPEN_LOOP)
+        rig.set_voltage(6.0)
+        assert eventually(lambda: board.applied == 6.0)
+        asked_at = time.monotonic()
+        os.kill(rig._keepalive.pid, signal.SIGTERM)
+        assert eventually(lambda: board.applied == 0.0)
+        off = [t for t, u in board.output_log if u == 0.0 and t > asked_at]
+        tripped = board.watchdog_tripped_at
+        assert off and (tripped is None or tripped > off[0]), "stopped by the watchdog"
+        assert eventually(lambda: not rig._keepalive.alive)
+        assert len(rig.step_test(3.0, 0.3)) == 301
 
 
 @pytest.mark.parametrize("signal_name", ["SIGKILL", "SIGSTOP"])

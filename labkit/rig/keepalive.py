@@ -8,7 +8,9 @@ once when the host asks — both flags in a few bytes of shared memory, set by t
 without waiting for anything. It shares the port's file descriptor: a write to a tty is
 atomic per call (the kernel's tty write lock), so its frames never mix with the host's.
 It dies with the host (PR_SET_PDEATHSIG on Linux, and a parent check every 5 ms), so a
-host that is killed stops pinging and the watchdog stops the motor.
+host that is killed stops pinging and the watchdog stops the motor. Asked to end (SIGTERM:
+what a Jupyter kernel sends its children when it shuts down or restarts, and what ``kill``
+and systemd send) it sends STOP first, so the motor stops at once, not 200 ms later.
 """
 
 from __future__ import annotations
@@ -139,12 +141,14 @@ def _die_with_parent() -> None:
 def _run(fd: int, period: float, mem: mmap.mmap, parent: int) -> None:
     _die_with_parent()
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the host's to handle
+    terminated = []  # SIGTERM: a STOP (tried until the port takes it), then end
+    signal.signal(signal.SIGTERM, lambda *_: terminated.append(True))
     gc.disable()  # nothing of the host's, copied by fork, may be finalised here
     stops, token, seq = mem[_STOP], 0, 0x8000
     next_ping = time.monotonic()
     while not mem[_CLOSING] and os.getppid() == parent:
         frame = None
-        if mem[_STOP] != stops:
+        if mem[_STOP] != stops or terminated:
             stops = mem[_STOP]
             frame = p.Stop(seq=seq)
         elif mem[_WANT] and time.monotonic() >= next_ping:
@@ -155,6 +159,8 @@ def _run(fd: int, period: float, mem: mmap.mmap, parent: int) -> None:
             seq = (seq + 1) & 0xFFFF
             try:
                 os.write(fd, p.encode(frame))
+                if terminated and isinstance(frame, p.Stop):
+                    return
                 if isinstance(frame, p.Ping):
                     mem[_PINGED] = (mem[_PINGED] + 1) & 0xFF
             except (BlockingIOError, InterruptedError):
