@@ -15,9 +15,9 @@ __all__ = ["lazy_module"]
 def lazy_module(name: str) -> ModuleType:
     """Module ``name``, imported when one of its attributes is first used.
 
-    The standard library's :class:`importlib.util.LazyLoader`; a module already imported is
-    returned as it is. Python 3.11's loader is not thread-safe on that first use: labkit's
-    threads (the rig's reader, the grader's pool) use neither module.
+    A module already imported is returned as it is. Not thread-safe on that first use
+    (nor is Python 3.11's :class:`importlib.util.LazyLoader`): labkit's threads (the rig's
+    reader, the grader's pool) use neither module.
 
     Parameters
     ----------
@@ -33,8 +33,31 @@ def lazy_module(name: str) -> ModuleType:
     spec = importlib.util.find_spec(name)
     if spec is None or spec.loader is None:
         raise ModuleNotFoundError(f"no module named {name!r}", name=name)
-    spec.loader = importlib.util.LazyLoader(spec.loader)
     module = importlib.util.module_from_spec(spec)
+    module.__class__ = _DeferredModule
     sys.modules[name] = module
-    spec.loader.exec_module(module)
     return module
+
+
+class _DeferredModule(ModuleType):
+    """A module whose code runs at the first use of one of its attributes.
+
+    Written here, not :class:`importlib.util.LazyLoader`, for what happens when that first
+    use is interrupted (Ctrl-C during the 2 s import of python-control, a grading cell
+    stopped at its CPU share): the standard loader leaves a half-run module in
+    ``sys.modules``, and every later use fails with a puzzling "cannot import name"; this
+    one puts the module back as it was, and the next use imports it again.
+    """
+
+    def __getattribute__(self, attr: str):
+        namespace = ModuleType.__getattribute__(self, "__dict__")
+        before = dict(namespace)
+        self.__class__ = ModuleType      # from here on, attributes are the module's own
+        try:
+            namespace["__spec__"].loader.exec_module(self)
+        except BaseException:
+            namespace.clear()
+            namespace.update(before)
+            self.__class__ = _DeferredModule
+            raise
+        return getattr(self, attr)

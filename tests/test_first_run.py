@@ -17,7 +17,7 @@ def _heavy_modules_after(code: str) -> list[str]:
     labkit._lazy has only registered, not yet run, does not count)."""
     probe = (f"{code}\nimport sys\n"
              f"print(sorted(m for m in {HEAVY!r} if m in sys.modules "
-             "and type(sys.modules[m]).__name__ != '_LazyModule'))")
+             "and type(sys.modules[m]).__name__ != '_DeferredModule'))")
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
                          cwd=ROOT, timeout=120, check=True).stdout.strip().splitlines()
     return eval(out[-1])  # a list of names printed by the probe above

@@ -41,6 +41,7 @@ import time
 from pathlib import Path
 
 from .. import sandbox
+from .runner import warm
 
 _PR_SET_DUMPABLE = 4
 
@@ -49,24 +50,6 @@ def _not_dumpable() -> None:
     libc = ctypes.CDLL(None, use_errno=True)
     if libc.prctl(_PR_SET_DUMPABLE, 0, 0, 0, 0) != 0:
         raise OSError(ctypes.get_errno(), "prctl(PR_SET_DUMPABLE, 0) failed")
-
-
-def _warm() -> None:
-    """Import what every submission imports, once."""
-    import control  # noqa: F401
-    import IPython.core.interactiveshell  # noqa: F401
-    import matplotlib.pyplot  # noqa: F401
-    import scipy.optimize  # noqa: F401
-    import scipy.signal  # noqa: F401
-
-    import labkit  # noqa: F401
-    import labkit.cascade  # noqa: F401
-    import labkit.data  # noqa: F401
-    import labkit.grading.runner  # noqa: F401
-    import labkit.identify  # noqa: F401
-    import labkit.models  # noqa: F401
-    import labkit.plots  # noqa: F401
-    import labkit.tuning  # noqa: F401
 
 
 def _empty(folder: Path) -> None:
@@ -171,7 +154,7 @@ def serve() -> int:
     null = os.open(os.devnull, os.O_RDWR)
     os.dup2(null, 0)
     os.dup2(null, 1)
-    _warm()
+    warm()
     workdir = Path.cwd()
     for line in requests:
         try:

@@ -35,12 +35,28 @@ import sys
 from .answers import SHARE_USED, call_key, decode, encode
 
 
-class _CPUShareUsed(Exception):
-    """The running cell used its CPU share (SIGXCPU at the soft RLIMIT_CPU)."""
+class _CPUShareUsed(BaseException):
+    """The running cell used its CPU share (SIGXCPU at the soft RLIMIT_CPU). A
+    BaseException, as KeyboardInterrupt is: a library's ``except Exception`` fallback
+    must not take it for an error of its own."""
+
+
+_in_student_code = False   # the stop is raised there only, never in the runner's own lines
 
 
 def _on_sigxcpu(signum, frame):
-    raise _CPUShareUsed("the cell used its CPU share")
+    if _in_student_code:
+        raise _CPUShareUsed("the cell used its CPU share")
+
+
+def _student_code(run, *args, **kwargs):
+    """``run(*args, **kwargs)`` with the CPU-share stop armed."""
+    global _in_student_code
+    _in_student_code = True
+    try:
+        return run(*args, **kwargs)
+    finally:
+        _in_student_code = False
 
 
 def _cpu_used() -> float:
@@ -56,6 +72,25 @@ def _give_cpu_share(seconds: float) -> None:
     if hard != resource.RLIM_INFINITY:
         soft = min(soft, hard)
     resource.setrlimit(resource.RLIMIT_CPU, (soft, hard))
+
+
+def warm() -> None:
+    """Import what every submission imports, before its first cell: a cell's CPU share is
+    for the student's code, not for labkit's 2 s of imports (a cold sandbox's import cell
+    stopped at a 2 s share on a busy machine). The fork server runs it once for all."""
+    import control  # noqa: F401
+    import IPython.core.interactiveshell  # noqa: F401
+    import matplotlib.pyplot  # noqa: F401
+    import scipy.optimize  # noqa: F401
+    import scipy.signal  # noqa: F401
+
+    import labkit  # noqa: F401
+    import labkit.cascade  # noqa: F401
+    import labkit.data  # noqa: F401
+    import labkit.identify  # noqa: F401
+    import labkit.models  # noqa: F401
+    import labkit.plots  # noqa: F401
+    import labkit.tuning  # noqa: F401
 
 
 def _shell():
@@ -78,6 +113,7 @@ def main() -> int:
     quiet = os.open(os.devnull, os.O_RDWR)
     for fd in (0, 1):
         os.dup2(quiet, fd)
+    warm()
     return run(request, channel)
 
 
@@ -108,8 +144,12 @@ def run(request: dict, channel_fd: int) -> int:
     for number, source in request.get("cells", []):
         say(cell=int(number))
         _give_cpu_share(share)
-        result = shell.run_cell(str(source), store_history=False, silent=False)
-        error = result.error_before_exec or result.error_in_exec
+        try:
+            result = _student_code(shell.run_cell, str(source), store_history=False,
+                                   silent=False)
+            error = result.error_before_exec or result.error_in_exec
+        except _CPUShareUsed as stop:  # in IPython's own lines around the cell
+            error = stop
         if isinstance(error, _CPUShareUsed):
             say(cpu=int(number))
         elif error is not None:
@@ -126,7 +166,7 @@ def run(request: dict, channel_fd: int) -> int:
             try:
                 if not callable(fn):
                     raise TypeError(f"{name} is not a function")
-                got, error = encode(fn(*args)), ""
+                got, error = encode(_student_code(fn, *args)), ""
             except _CPUShareUsed:
                 got, error = None, SHARE_USED
             except BaseException as exc:  # the student's code: report it, go on
