@@ -62,6 +62,7 @@ from ..controllers import PID
 from ..metrics import StepMetrics, integral_errors, step_metrics_batch
 from ..models import DCMotor
 from ..sim import BatchResponse, Response, closed_loop, closed_loop_batch
+from ..sim.plant import LoopPlant
 
 __all__ = ["COSTS", "STRUCTURES", "UNSETTLED_COST", "UNSTABLE_COST", "step_cost",
            "eq20_score", "eq20_weights", "BatchObjective", "Objective", "Evaluation",
@@ -385,7 +386,10 @@ class Objective(BatchObjective):
                  saturation_weight, method, output, settle_fraction, bounds):
         super().__init__(t, r, cost=cost, beta=beta, settle_fraction=settle_fraction,
                          where="pid_objective")
-        self.plant = plant
+        self._plant = plant
+        # the plant's state-space adapter, made once, not at every evaluation (a search's
+        # 1000 evaluations spent 6 % of their time converting the same plant)
+        self._loop = LoopPlant.of(plant, output)
         key = str(structure).upper()
         if key not in STRUCTURES:
             raise ValueError(f"structure must be one of {', '.join(STRUCTURES)}, got "
@@ -409,8 +413,13 @@ class Objective(BatchObjective):
         self.bounds = None if bounds is None else self._check_bounds(bounds)
         # Simulate one do-nothing candidate now, so a bad plant/method fails here, not
         # inside an optimiser.
-        closed_loop_batch(plant, template, np.zeros((1, 3)), self.t, self.r,
+        closed_loop_batch(self._loop, template, np.zeros((1, 3)), self.t, self.r,
                           output=output, method=method)
+
+    @property
+    def plant(self):
+        """The plant the candidates are simulated on (fixed when the objective is made)."""
+        return self._plant
 
     # -- mapping ---------------------------------------------------------------
     def gains(self, X) -> np.ndarray:
@@ -469,7 +478,7 @@ class Objective(BatchObjective):
         Evaluation
         """
         G = self.gains(X)
-        batch = closed_loop_batch(self.plant, self.template, G, self.t, self.r,
+        batch = closed_loop_batch(self._loop, self.template, G, self.t, self.r,
                                   output=self.output, method=self.method)
         self.calls += 1
         self.evaluations += G.shape[0]
