@@ -179,6 +179,16 @@ def test_counters_single_candidates_and_response():
     assert f.bounds.shape == (3, 2)
 
 
+def test_the_plant_is_fixed_when_the_objective_is_made():
+    """Its state-space form is made once: a plant swapped afterwards would be simulated
+    as the old one, so the swap is refused."""
+    f = pid_objective(MOTOR, T_MOTOR)
+    before = f(STABLE_PID)
+    with pytest.raises(AttributeError):
+        f.plant = DCMotor.preset("datadriven_pmdc", J=1.0)
+    assert f.plant is MOTOR and np.array_equal(f(STABLE_PID), before)
+
+
 def test_construction_errors():
     with pytest.raises(ValueError, match="cost must be one of"):
         pid_objective(MOTOR, T_MOTOR, cost="mse")
