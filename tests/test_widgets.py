@@ -100,3 +100,16 @@ def test_live_plot_draws_every_sample_it_was_given():
     assert live.line_y.get_xdata().size == 500
     assert live.ax_y.get_ylim()[1] >= 998.0  # the axis grew to the data
     assert bytes(live.image.value)[:4] == b"\x89PNG"
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"ki": 0.0}, "MotorDashboard: ki must be > 0, got 0.0"),
+    ({"kp": float("nan")}, "MotorDashboard: kp"),
+    ({"mode": "PID"}, "MotorDashboard: mode must be one of 'open loop', 'P', 'PI', got 'PID'"),
+])
+def test_a_gain_the_log_sliders_cannot_show_is_named(kwargs, message):
+    """ki = 0 (no integral action: that is mode "P") used to end in log10's "math domain
+    error"; an unknown mode in a traitlets traceback."""
+    with pytest.raises(ValueError) as e:
+        MotorDashboard(DCMotor.preset("datadriven_pmdc"), **kwargs)
+    assert str(e.value).startswith(message)

@@ -22,6 +22,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.patches import Rectangle
 from matplotlib.transforms import Bbox
 
+from .. import _validate as check
 from ..controllers import PID
 from ..metrics import MetricsError
 from ..models import DCMotor
@@ -235,6 +236,9 @@ def _log_slider(name: str, nominal: float, unit: str, decades: float = 1.0) -> w
                             continuous_update=True, style={"description_width": "initial"})
 
 
+_MODES = ("open loop", "P", "PI")
+
+
 class MotorDashboard(Dashboard):
     """Notebook 01: how R, L, J, b, K and a P/PI controller shape a motor's speed response.
 
@@ -260,6 +264,12 @@ class MotorDashboard(Dashboard):
 
     def __init__(self, motor: DCMotor, *, mode: str = "PI", kp: float = 1.0, ki: float = 10.0,
                  t_end: float | None = None, n: int = 600) -> None:
+        if mode not in _MODES:
+            raise ValueError(f"MotorDashboard: mode must be one of {', '.join(map(repr, _MODES))}"
+                             f", got {mode!r}")
+        # the gain sliders are logarithmic: no 0 on them (mode "P" is the loop without ki)
+        kp, ki = (check.positive(name, value, where="MotorDashboard")
+                  for name, value in (("kp", kp), ("ki", ki)))
         self.nominal = motor.linear()
         controls = {
             "R": _log_slider("R", motor.R, "Ω"),
@@ -267,7 +277,7 @@ class MotorDashboard(Dashboard):
             "J": _log_slider("J", motor.J, "kg·m²"),
             "b": _log_slider("b", max(motor.b, 1e-9), "N·m·s/rad"),
             "K": _log_slider("K", motor.K, "N·m/A"),
-            "mode": w.ToggleButtons(options=["open loop", "P", "PI"], value=mode,
+            "mode": w.ToggleButtons(options=list(_MODES), value=mode,
                                     description="control"),
             "kp": _log_slider("kp", kp, "V·s/rad", decades=2),
             "ki": _log_slider("ki", ki, "V/rad", decades=2),
