@@ -296,6 +296,18 @@ def test_p_sweep_with_a_delay_matches_the_delayed_model():
     assert sweep.Ku == pytest.approx(1.138, rel=0.03)
 
 
+def test_p_sweep_of_a_loop_that_runs_away_without_oscillating_has_no_tu():
+    """A motor wired backwards (negative gain): above kp = 0.5 the loop's real pole is in
+    the right half-plane; there is no cycle, and the sweep says so instead of "Tu ≈ nan"."""
+    sweep = p_sweep(ct.tf([-2.0], [0.5, 1.0]), [0.1, 0.3, 1.0, 2.0], t=np.linspace(0, 10, 2001))
+    assert sweep.status.tolist() == [SETTLES, SETTLES, DIVERGES, DIVERGES]
+    assert sweep.Ku == 1.0 and math.isnan(sweep.Tu)
+    assert "diverges without oscillating from kp ≈ 1" in sweep.message
+    assert "nan" not in sweep.message
+    with pytest.raises(ValueError, match="no Ziegler–Nichols gains: the loop diverges"):
+        sweep.ziegler_nichols("PI")
+
+
 def test_p_sweep_that_does_not_bracket_ku():
     t = np.linspace(0, 60, 3001)
     low = p_sweep(CUBIC, [1.0, 2.0, 3.0], t=t)

@@ -236,4 +236,9 @@ def _ultimate_from_sweep(kps, status, growth, period):
         ku, tu = float(kps[i]), float(period[i])
         how = (f"the first gain that does not decay (kp = {kps[i]:.4g}, {status[i]}); the "
                "gain below it does not oscillate, so no interpolation")
+    if not math.isfinite(tu):   # a real pole crossed over: the loop runs away, no cycle
+        return ku, math.nan, (
+            f"the loop diverges without oscillating from kp ≈ {ku:.4g} on ({how}): there is "
+            "no ultimate cycle, so no Tu, and the Ziegler–Nichols ultimate-cycle rules do not "
+            "apply (a plant whose gain has the wrong sign, a motor wired backwards, does this)")
     return ku, tu, f"Ku ≈ {ku:.4g}, Tu ≈ {tu:.4g} s: {how}"
