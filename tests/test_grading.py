@@ -50,6 +50,16 @@ def test_stubs_keep_names_and_indentation():
         "def f(x, k=2):\n    return None  # your code here\nz = None  # your answer here")
 
 
+def test_a_stub_never_erases_an_object_its_cell_only_changes():
+    """``gains[i] = …`` and ``rig.kp = …`` change objects made in earlier cells: stubbing
+    ``gains``, ``i`` or ``rig`` to None would break the student's notebook from there on."""
+    src = "# SOLUTION\ngains[i] = 2.0\nrig.kp = 1.0\na, (b, *c) = 1, (2, 3)\nn += 1"
+    assert grading.student_source(src, "solution") == "\n".join(
+        f"{name} = None  # your answer here" for name in "abcn")
+    assert grading.student_source("# SOLUTION\ngains[0] = 1.0", "solution") == \
+        "# your code here"
+
+
 # ---------------------------------------------------------------------------- checks
 
 def test_checks_accept_tolerance_and_explain_misses(capsys):

@@ -106,10 +106,22 @@ def stub(code: str, indent: str = "") -> str:
             lines += [f"def {node.name}({args}):", "    return None  # your code here"]
             continue
         for target in targets:
-            names = [n.id for n in ast.walk(target) if isinstance(n, ast.Name)]
-            lines += [f"{n} = {STUB}" for n in names if f"{n} = {STUB}" not in lines]
+            lines += [f"{n} = {STUB}" for n in _bound_names(target)
+                      if f"{n} = {STUB}" not in lines]
     lines = lines or ["# your code here"]
     return "\n".join(indent + line for line in lines)
+
+
+def _bound_names(target: ast.expr) -> list[str]:
+    """The names an assignment target binds: ``a``, ``a, (b, *c)``; none for ``x[i] = …`` or
+    ``x.a = …``, which change an object made elsewhere (stubbing ``x`` would erase it)."""
+    if isinstance(target, ast.Name):
+        return [target.id]
+    if isinstance(target, (ast.Tuple, ast.List)):
+        return [name for element in target.elts for name in _bound_names(element)]
+    if isinstance(target, ast.Starred):
+        return _bound_names(target.value)
+    return []
 
 
 def student_source(src: str, kind: str) -> str:
