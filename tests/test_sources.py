@@ -223,6 +223,19 @@ def test_the_multi_level_plan_is_the_firmware_tests_sequence():
         Plan(p.MODE_OPEN_LOOP, 50, prbs_hold=10, prbs_seed=1, prbs_steps=17)
 
 
+def test_reference_steps_land_on_ticks_and_two_at_one_time_are_refused():
+    """Steps in any order; of two that land on one tick the later counts; two at the same
+    time to different targets are a mistake, named (the larger one used to win)."""
+    from labkit.rig import protocol as p
+    from labkit.rig.plan import Plan
+
+    plan = Plan.from_steps(p.MODE_PID, 0.01, 1000, [(0.0052, 3.0), (0.002, 1.0), (0.0049, 2.0)],
+                           initial=0.0)
+    assert plan.levels == ((0, 0.0), (2, 1.0), (5, 3.0))
+    with pytest.raises(ValueError, match="two steps at t = 0.5 s, to 100 and to 0"):
+        ex.closed_loop(PID(1.0, 1.0, Ts=1e-3), [(0.5, 100.0), (0.5, 0.0)], 1.0).plan(1000)
+
+
 def test_a_recording_cut_short_is_refused_with_how_to_redo_it(tmp_path):
     """A student's rig was unplugged mid-run: the file has the right settings, half the rows."""
     whole = run_offline(ex.step(duration=0.4))

@@ -17,6 +17,7 @@ The board's pseudo-random levels are :func:`xorshift32`'s top bit, bit for bit a
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -192,8 +193,8 @@ class Plan:
         first; ``duration`` s, ``tick_hz`` the board's tick rate.
 
         Each step lands on the nearest board tick. A step at or before t = 0 replaces
-        ``initial``; steps at or past the end are left out; of steps on the same tick the
-        last after sorting by (t, target) is kept.
+        ``initial``; steps at or past the end are left out; of steps that land on the same
+        tick the latest is kept.
 
         Parameters
         ----------
@@ -218,11 +219,17 @@ class Plan:
         Raises
         ------
         ValueError
-            If the plan is invalid (see :class:`Plan`), e.g. more than 16 levels.
+            If the plan is invalid (see :class:`Plan`), e.g. more than 16 levels, or two
+            steps at the same time go to different targets.
         """
         ticks = cls.ticks_for(duration, tick_hz, decimation)
         levels = [(0, float(initial))]
-        for t, value in sorted((float(t), float(v)) for t, v in steps):
+        ordered = sorted(((float(t), float(v)) for t, v in steps), key=lambda step: step[0])
+        for (t0, v0), (t1, v1) in itertools.pairwise(ordered):
+            if t0 == t1 and v0 != v1:
+                raise ValueError(f"two steps at t = {t0:g} s, to {v0:g} and to {v1:g}: "
+                                 "give one target per time")
+        for t, value in ordered:
             at = int(round(t * tick_hz))
             if at <= 0:
                 levels[0] = (0, value)
