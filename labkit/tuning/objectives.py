@@ -216,14 +216,17 @@ class Evaluation:
     base : numpy.ndarray
         The step cost alone (``inf`` where undefined).
     effort : numpy.ndarray
-        ∫u² dt per row (plant-input unit² · s); NaN for unstable rows.
+        ∫u² dt per row (plant-input unit² · s); NaN for unstable rows, and for every row of
+        a cascade objective (which has no effort term).
     saturation : numpy.ndarray
-        Fraction of the time (0–1) the controller output is at a limit.
+        Fraction of the time (0–1) the controller output is at a limit; NaN for a cascade
+        objective.
     status : numpy.ndarray of str
         ``"ok"``, ``"unsettled"`` or ``"unstable"``.
-    gains : numpy.ndarray, shape (n, 3)
-        The (kp, ki, kd) simulated.
-    batch : BatchResponse
+    gains : numpy.ndarray, shape (n, 3) or (n, k)
+        What was simulated: the (kp, ki, kd) of a PID objective; a cascade objective's
+        parameter rows, columns its ``names``.
+    batch : BatchResponse or CascadeBatch
         The simulated responses.
     """
 
