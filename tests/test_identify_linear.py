@@ -483,3 +483,9 @@ def test_compare_starts_every_model_from_the_state_the_data_shows():
     assert fopdt.compare(late)["mse"] < fopdt.compare(late, initial="zero")["mse"]
     with pytest.raises(ValueError, match="initial must be 'zero' or 'estimate'"):
         fopdt.simulate(late, initial="rest")
+
+
+def test_tf_model_dc_gain_cancels_a_common_s_and_keeps_an_integrator():
+    assert TFModel([2.0, 0.0], [1.0, 3.0, 0.0]).dcgain() == pytest.approx(2 / 3)  # s·2/(s(s+3))
+    assert TFModel([2.0], [1.0, 3.0, 0.0]).dcgain() == float("inf")
+    assert TFModel([2.0], [1.0, 4.0]).dcgain() == pytest.approx(0.5)

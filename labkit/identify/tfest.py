@@ -219,9 +219,13 @@ class TFModel(Model):
         Returns
         -------
         float
-            ``num(0)/den(0)``, or ``inf`` when ``den(0) = 0``.
+            ``num(0)/den(0)`` after cancelling common factors s, or ``inf`` when ``den(0)``
+            is still 0 (an integrator).
         """
-        return float(self.num[-1] / self.den[-1]) if self.den[-1] != 0 else float("inf")
+        num, den = np.asarray(self.num, float), np.asarray(self.den, float)
+        while num.size > 1 and den.size > 1 and num[-1] == 0 and den[-1] == 0:
+            num, den = num[:-1], den[:-1]      # s·N(s) / (s·D(s)) = N(s)/D(s)
+        return float(num[-1] / den[-1]) if den[-1] != 0 else float("inf")
 
     def tf(self, pade_order: int = 5) -> ct.TransferFunction:
         """The model as a continuous :class:`control.TransferFunction` (monic denominator).
