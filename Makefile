@@ -32,10 +32,20 @@ $(STAMP): environment.txt pyproject.toml
 	$(BIN)/python -m compileall -q labkit tests tools
 	@touch $@
 
+# Every Jupyter server this environment starts (make lab, the hub's single-user servers)
+# encrypts its kernels' channels (CurveZMQ, which ipykernel's kernelspec offers): otherwise
+# each kernel start prints "running over TCP without encryption … susceptible to
+# eavesdropping" in the student's terminal. Voilà takes the same setting on its command line.
+JUPYTER_CONFIG := $(VENV)/etc/jupyter/jupyter_server_config.json
+$(JUPYTER_CONFIG): deploy/jupyter/jupyter_server_config.json $(STAMP)
+	@mkdir -p $(dir $@)
+	cp $< $@
+SETUP := $(STAMP) $(JUPYTER_CONFIG)
+
 # JupyterLab refuses to run as root unless told; containers and lab PCs often are root.
 ROOT_FLAG := $(if $(filter 0,$(shell id -u)),--allow-root)
 
-lab: $(STAMP)  ## open JupyterLab on the notebooks (recorded data by default)
+lab: $(SETUP)  ## open JupyterLab on the notebooks (recorded data by default)
 	MPLBACKEND=module://matplotlib_inline.backend_inline $(BIN)/jupyter lab $(ROOT_FLAG) notebooks/
 
 # nbval checks the stored outputs, which are those of SOURCE = "recorded": a LABKIT_SOURCE set
@@ -47,13 +57,13 @@ lab: $(STAMP)  ## open JupyterLab on the notebooks (recorded data by default)
 # rig's boards and the sandboxes' limits wait on real time); with one more, 97 %.
 JOBS ?= $(shell n=$$(nproc 2>/dev/null || echo 1); echo $$((n + 1)))
 PARALLEL := -n $(JOBS) --dist loadfile --no-loadscope-reorder
-test: $(STAMP)  ## the unit tests and nbval over every notebook, in parallel (make test-all: the rest)
+test: $(SETUP)  ## the unit tests and nbval over every notebook, in parallel (make test-all: the rest)
 	LABKIT_SOURCE= $(BIN)/python -m pytest tests notebooks exercises solutions $(NBVAL) --fork-kernels $(PARALLEL) -m "not load and not sources and not long"
 
 # Everything make test leaves out: the 60 s rig soak and the real-browser tests (test-long),
 # the loaded-machine pass and the notebooks on other sources. CI runs it after make test.
 test-all: test-long test-load test-sources  ## what make test leaves out (CI runs both)
-test-long: $(STAMP)  ## the 60 s rig soak, and the notebooks and demos in headless Chromium
+test-long: $(SETUP)  ## the 60 s rig soak, and the notebooks and demos in headless Chromium
 	LABKIT_SOURCE= $(BIN)/python -m pytest tests -m long $(PARALLEL)
 
 # The rig, notebook 09 and grading on a loaded machine: 2 busy processes per core the whole
@@ -61,26 +71,26 @@ test-long: $(STAMP)  ## the 60 s rig soak, and the notebooks and demos in headle
 # hanging submissions beside an honest one).
 LOADED := tests/test_rig.py tests/test_rig_safety.py tests/test_firmware_in_the_loop.py \
           tests/test_grading.py tests/test_grading_hostile.py notebooks/09_lab_session.ipynb
-test-load: $(STAMP)  ## the rig, notebook 09 and grading tests with every core busy
+test-load: $(SETUP)  ## the rig, notebook 09 and grading tests with every core busy
 	LABKIT_SOURCE= $(BIN)/python -m pytest --busy 2 $(LOADED) $(NBVAL)
 
 # Every notebook once more with LABKIT_SOURCE=virtual (its experiments on the virtual rig, in
 # real time), and notebook 02 on a folder recorded by `labkit rig record`: every cell runs and
 # every conclusion the notebooks assert holds (outputs differ from the stored ones).
-test-sources: $(STAMP)  ## the notebooks on the virtual rig and on a folder of recordings
+test-sources: $(SETUP)  ## the notebooks on the virtual rig and on a folder of recordings
 	$(BIN)/python -m pytest tests/test_notebooks_sources.py -m sources
 
-unit: $(STAMP)
+unit: $(SETUP)
 	$(BIN)/python -m pytest tests -m "not load and not sources"
 
-notebooks: $(STAMP)
+notebooks: $(SETUP)
 	LABKIT_SOURCE= $(BIN)/python -m pytest notebooks exercises solutions $(NBVAL)
 
-bench: $(STAMP)  ## speed against python-control, scipy and peers, as ratios
+bench: $(SETUP)  ## speed against python-control, scipy and peers, as ratios
 	$(BIN)/python -m pip install --quiet --no-deps -r benchmarks/peers.txt
 	@for b in benchmarks/bench_*.py; do echo "== $$b"; $(BIN)/python $$b || exit 1; done
 
-demo: $(STAMP)  ## the lecture demos as code-free pages on http://127.0.0.1:8866 (Voilà)
+demo: $(SETUP)  ## the lecture demos as code-free pages on http://127.0.0.1:8866 (Voilà)
 	$(BIN)/labkit demo --out demos
 
 # A trial JupyterHub from deploy/jupyterhub's config: any name and password, each student's
@@ -88,15 +98,15 @@ demo: $(STAMP)  ## the lecture demos as code-free pages on http://127.0.0.1:8866
 HUB_PROXY := deploy/jupyterhub/node_modules/.bin/configurable-http-proxy
 $(HUB_PROXY): deploy/jupyterhub/package-lock.json
 	npm ci --prefix deploy/jupyterhub --no-audit --no-fund
-hub: $(STAMP) $(HUB_PROXY)  ## a trial JupyterHub on http://127.0.0.1:8000 (deploy/jupyterhub)
+hub: $(SETUP) $(HUB_PROXY)  ## a trial JupyterHub on http://127.0.0.1:8000 (deploy/jupyterhub)
 	mkdir -p .hub && cd .hub && LABKIT_HUB_AUTH=dummy LABKIT_HUB_SPAWNER=simple \
 	  LABKIT_HUB_URL=http://127.0.0.1:8000 LABKIT_HUB_STATE=$(CURDIR)/.hub \
 	  $(CURDIR)/$(BIN)/jupyterhub -f $(CURDIR)/deploy/jupyterhub/jupyterhub_config.py
 
-report: $(STAMP)  ## regenerate every figure and table of the lab report into reports/
+report: $(SETUP)  ## regenerate every figure and table of the lab report into reports/
 	$(BIN)/labkit report --out reports
 
-lint: $(STAMP)
+lint: $(SETUP)
 	$(BIN)/ruff check .
 
 clean:

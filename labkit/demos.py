@@ -186,10 +186,14 @@ def write_pages(folder) -> list[Path]:
     Returns
     -------
     list of pathlib.Path
-        The pages, in :data:`DEMOS` order, named ``01_motor.ipynb`` and so on.
+        The pages, in :data:`DEMOS` order, named ``01_motor.ipynb`` and so on, signed as
+        trusted in this user's Jupyter signature store.
     """
+    from nbformat.sign import NotebookNotary
+
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
+    notary = NotebookNotary()
     pages = []
     for i, (name, demo) in enumerate(DEMOS.items(), start=1):
         nb = nbformat.v4.new_notebook()
@@ -201,6 +205,10 @@ def write_pages(folder) -> list[Path]:
                     nbformat.v4.new_code_cell(f"from labkit.demos import show\n\n"
                                               f"show({name!r})")]
         path = folder / f"{i:02d}_{name}.ipynb"
+        try:   # labkit's own two cells: trusted, so Voilà does not warn that they are not
+            notary.sign(nb)
+        except Exception:  # noqa: BLE001 — no writable signature store: the page still works
+            pass
         nbformat.write(nb, path)
         pages.append(path)
     return pages
@@ -237,8 +245,11 @@ def voila_command(folder, *, port: int = 8866, root: bool | None = None) -> list
                                     "pip install -r environment.txt")
         voila = Path(found)
     root = (os.geteuid() == 0) if root is None else root
+    # CurveZMQ on the kernels' channels, as make lab's (deploy/jupyter/jupyter_server_config.json):
+    # Voilà reads no jupyter_server config, and ipykernel warns of eavesdropping without it
     return [str(voila), str(folder), "--no-browser", f"--port={port}", "--Voila.ip=127.0.0.1",
-            "--show_tracebacks=False", *(["--ServerApp.allow_root=True"] if root else [])]
+            "--show_tracebacks=False", "--KernelManager.transport_encryption=auto",
+            *(["--ServerApp.allow_root=True"] if root else [])]
 
 
 def run(folder, *, port: int = 8866) -> int:

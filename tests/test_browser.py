@@ -47,9 +47,14 @@ def _require_browser() -> None:
 
 
 @pytest.fixture(scope="module")
-def lab(tmp_path_factory):
+def lab_work(tmp_path_factory):
+    return tmp_path_factory.mktemp("lab")
+
+
+@pytest.fixture(scope="module")
+def lab(lab_work):
     _require_browser()
-    with browser.lab_session(tmp_path_factory.mktemp("lab")) as session:
+    with browser.lab_session(lab_work) as session:
         yield session
 
 
@@ -162,3 +167,12 @@ def test_notebook_05_button_reruns_the_ga_and_redraws(page, lab):
     _wait_for_new_image(image, old_src, after="the button click")
     assert browser.image_digest(image) != old_png, "the GA re-ran but the plot did not change"
     assert dashboard.locator("input").input_value() == "2"
+
+
+def test_the_students_terminal_shows_no_eavesdropping_warning(lab, lab_work):
+    """After the notebooks above ran: the kernels' channels are encrypted (make's
+    deploy/jupyter/jupyter_server_config.json), so ipykernel does not print "running over
+    TCP without encryption … susceptible to eavesdropping" at each kernel start."""
+    log = (lab_work / "jupyterlab.log").read_text()
+    assert "Kernel started" in log
+    assert "without encryption" not in log, log[-3000:]

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import nbformat
 import pytest
+from nbformat.sign import NotebookNotary
 
 from labkit import demos
 
@@ -30,7 +31,9 @@ def test_pages_have_a_caption_and_one_code_cell(tmp_path):
     pages = demos.write_pages(tmp_path)
     assert [p.name for p in pages] == [f"{i:02d}_{n}.ipynb"
                                        for i, n in enumerate(EVERY_DEMO, start=1)]
+    notary = NotebookNotary()
     for page, name in zip(pages, EVERY_DEMO, strict=True):
+        assert notary.check_signature(nbformat.read(page, as_version=4)), page.name
         cells = nbformat.read(page, as_version=4).cells
         assert [c.cell_type for c in cells] == ["markdown", "code"]
         assert demos.DEMOS[name].caption in cells[0].source
@@ -56,11 +59,15 @@ def test_the_projector_style_is_larger_and_the_report_style_comes_back():
 
 
 @pytest.fixture(scope="module")
-def served(tmp_path_factory):
+def voila_work(tmp_path_factory):
+    return tmp_path_factory.mktemp("voila")
+
+
+@pytest.fixture(scope="module")
+def served(voila_work, tmp_path_factory):
     _require_browser()
-    work = tmp_path_factory.mktemp("voila")
     try:
-        session = browser.voila_session(work)
+        session = browser.voila_session(voila_work)
         url = session.__enter__()
     except FileNotFoundError as exc:   # voila not installed next to this Python
         pytest.fail(str(exc), pytrace=False)
@@ -99,3 +106,13 @@ def test_a_slider_on_the_loop_shaping_page_redraws(served):
     page.wait_for_function("([el, old]) => el.textContent !== old",
                            arg=[status.element_handle(), old_status], timeout=60_000)
     assert "PM" in status.text_content()
+
+
+@pytest.mark.long
+def test_voila_says_nothing_alarming_in_the_lecturers_terminal(served, voila_work):
+    """After the pages above ran: no "running over TCP without encryption … eavesdropping"
+    (the kernels' channels are encrypted) and no "not trusted" (the pages are signed)."""
+    log = (voila_work / "voila.log").read_text()
+    assert "Kernel started" in log
+    for noise in ("without encryption", "is not trusted"):
+        assert noise not in log, log[-3000:]

@@ -8,5 +8,7 @@ USER root
 COPY --chown=${NB_UID}:${NB_GID} . /opt/labkit
 USER ${NB_UID}
 RUN pip install --no-cache-dir -r /opt/labkit/environment.txt \
- && PYTHONWARNINGS=ignore pip install --no-cache-dir --no-deps -e /opt/labkit
+ && PYTHONWARNINGS=ignore pip install --no-cache-dir --no-deps -e /opt/labkit \
+ && etc="$(python -c 'import sys; print(sys.prefix)')/etc/jupyter" && mkdir -p "$etc" \
+ && cp /opt/labkit/deploy/jupyter/jupyter_server_config.json "$etc/"
 ENV OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 LABKIT_SOURCE=recorded
