@@ -82,6 +82,14 @@ def assert_motor_off_soon_after(log, event: float, *, quiet_for: float = 0.5) ->
     return delay
 
 
+def _at_6_volts(rig):
+    """The rig's motor on at 6 V in open loop; returns its (virtual) board."""
+    rig.set_mode(p.MODE_OPEN_LOOP)
+    rig.set_voltage(6.0)
+    assert eventually(lambda: rig.board.applied == 6.0)
+    return rig.board
+
+
 def wait_for_log(board, since: float, seconds: float = 0.6):
     time.sleep(seconds)
     return [(t, u) for t, u in board.output_log if t >= since - 5.0]
@@ -337,10 +345,7 @@ def test_the_virtual_boards_watchdog_is_on_time_while_the_host_process_is_busy()
     import threading
 
     with connect("virtual") as rig:
-        board = rig.board
-        rig.set_mode(p.MODE_OPEN_LOOP)
-        rig.set_voltage(6.0)
-        assert eventually(lambda: board.applied == 6.0)
+        board = _at_6_volts(rig)
         stop = threading.Event()
 
         def hog():  # pure Python: holds the GIL but for the 5 ms switch interval
@@ -416,10 +421,7 @@ def test_a_keepalive_asked_to_end_sends_stop_first():
     import signal
 
     with connect("virtual") as rig:
-        board = rig.board
-        rig.set_mode(p.MODE_OPEN_LOOP)
-        rig.set_voltage(6.0)
-        assert eventually(lambda: board.applied == 6.0)
+        board = _at_6_volts(rig)
         asked_at = time.monotonic()
         os.kill(rig._keepalive.pid, signal.SIGTERM)
         assert eventually(lambda: board.applied == 0.0)
