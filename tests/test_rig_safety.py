@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import signal
 import subprocess
 import sys
 import time
@@ -47,17 +48,24 @@ def board(request):
     b.stop()
 
 
-def run_student(scenario: str, port: str, folder: Path, *, kill_when_running=False):
-    """Run one scenario; returns (result dict or None, the time it was killed or None)."""
+def run_student(scenario: str, port: str, folder: Path, *, kill_when_running=False,
+                with_its_children=False):
+    """Run one scenario; returns (result dict or None, the time it was killed or None).
+    ``with_its_children``: the kill takes the student's whole process group (its rig's
+    keep-alive too), as the OOM killer or a frozen laptop might."""
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     proc = subprocess.Popen([sys.executable, str(SCRIPT), scenario, port, str(folder)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+                            start_new_session=with_its_children)
     killed_at = None
     if kill_when_running:
         line = proc.stdout.readline()
         assert line.strip() == "RUNNING", proc.stderr.read()
         killed_at = time.monotonic()
-        proc.kill()
+        if with_its_children:
+            os.killpg(proc.pid, signal.SIGKILL)
+        else:
+            proc.kill()
     out, err = proc.communicate(timeout=120)
     lines = [json.loads(x) for x in out.splitlines() if x.startswith("{")]
     if not kill_when_running and scenario not in ("exit", "os-exit"):
@@ -104,19 +112,34 @@ def test_two_ctrl_c_a_few_ms_apart_stop_the_motor(board, tmp_path):
         assert_motor_off_soon_after(log, event)
 
 
-def test_a_killed_process_stops_the_motor_by_the_watchdog(board, tmp_path):
+# The board's watchdog fires 200 ms after the last PING (175–200 ms after an event); the
+# keep-alive's STOP, sent when its host dies, comes within a few ms.
+BY_THE_WATCHDOG = 0.1  # s
+
+
+def test_a_killed_process_stops_the_motor_at_once(board, tmp_path):
+    """SIGKILL to the student's process: its keep-alive finds its host gone and sends STOP."""
     start = time.monotonic()
     _, killed_at, _ = run_student("wait-to-be-killed", board.port, tmp_path,
                                   kill_when_running=True)
-    log = wait_for_log(board, start)
-    delay = assert_motor_off_soon_after(log, killed_at)
-    assert delay >= 0.1  # nothing sent STOP: this was the board's watchdog (200 ms)
+    delay = assert_motor_off_soon_after(wait_for_log(board, start), killed_at)
+    assert delay < BY_THE_WATCHDOG, "the keep-alive sent no STOP: the watchdog stopped it"
 
 
-def test_os_exit_with_the_motor_on_stops_it_by_the_watchdog(board, tmp_path):
+def test_a_process_killed_with_its_keepalive_stops_the_motor_by_the_watchdog(board, tmp_path):
+    start = time.monotonic()
+    _, killed_at, _ = run_student("wait-to-be-killed", board.port, tmp_path,
+                                  kill_when_running=True, with_its_children=True)
+    delay = assert_motor_off_soon_after(wait_for_log(board, start), killed_at)
+    assert delay >= BY_THE_WATCHDOG  # nothing sent STOP: this was the board's watchdog
+
+
+def test_os_exit_with_the_motor_on_stops_it_at_once(board, tmp_path):
+    """os._exit: no atexit, no clean-up in the student's process; its keep-alive's STOP."""
     start = time.monotonic()
     result, _, _ = run_student("os-exit", board.port, tmp_path)
-    assert_motor_off_soon_after(wait_for_log(board, start), result["events"][0])
+    delay = assert_motor_off_soon_after(wait_for_log(board, start), result["events"][0])
+    assert delay < BY_THE_WATCHDOG
 
 
 def test_interpreter_exit_with_a_rig_left_open_stops_the_motor(tmp_path):
@@ -418,7 +441,6 @@ def test_a_keepalive_asked_to_end_sends_stop_first():
     """SIGTERM to the keep-alive process (what a kernel's shutdown sends every child, what
     ``kill`` and systemd send): a STOP at once, not the watchdog 200 ms later; the next
     experiment starts another keep-alive and runs whole."""
-    import signal
 
     with connect("virtual") as rig:
         board = _at_6_volts(rig)
@@ -438,7 +460,6 @@ def test_a_dead_keepalive_process_is_replaced_before_the_next_experiment(signal_
     stands for a killed process a loaded machine has not ended yet, which CI met: the
     experiment started and the watchdog stopped it 200 ms in — the next experiment starts
     another and runs to its end."""
-    import signal
 
     with connect("virtual") as rig:
         old = rig._keepalive.pid

@@ -18,7 +18,9 @@ motor on (an experiment, or a mode set by hand). Every way out of an experiment 
 stops the keep-alive and has that process send STOP at once, then stops the board with an
 acknowledged STOP: an exception, a full disk, a first Ctrl-C (a second one, while it is
 stopping, is held back until the motor is off), closing the rig, the interpreter's exit.
-A kernel killed outright stops pinging: the watchdog sets the motor to 0 V within 200 ms.
+A kernel killed outright, or ended by os._exit, leaves its keep-alive behind, which sends
+STOP at once; if both are gone (the whole process group killed), the board's watchdog
+sets the motor to 0 V within 225 ms of the host's last word.
 """
 
 from __future__ import annotations

@@ -7,10 +7,11 @@ no other work sends PING every ``period`` while the host wants the motor on, and
 once when the host asks — both flags in a few bytes of shared memory, set by the host
 without waiting for anything. It shares the port's file descriptor: a write to a tty is
 atomic per call (the kernel's tty write lock), so its frames never mix with the host's.
-It dies with the host (PR_SET_PDEATHSIG on Linux, and a parent check every 5 ms), so a
-host that is killed stops pinging and the watchdog stops the motor. Asked to end (SIGTERM:
-what a Jupyter kernel sends its children when it shuts down or restarts, and what ``kill``
-and systemd send) it sends STOP first, so the motor stops at once, not 200 ms later.
+Asked to end (SIGTERM: what a Jupyter kernel sends its children when it shuts down or
+restarts, what ``kill`` and systemd send) or finding its host gone (killed, crashed: the
+kernel's PR_SET_PDEATHSIG on Linux, and a parent check every 5 ms), it sends STOP and ends,
+so the motor stops at once. The board's 200 ms watchdog is left for when no process is
+left to send anything (both killed, the cable pulled, the laptop frozen).
 """
 
 from __future__ import annotations
@@ -131,22 +132,24 @@ class KeepAlive:
             pass
 
 
-def _die_with_parent() -> None:
+def _told_when_the_parent_dies() -> None:
     try:
-        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
     except (OSError, AttributeError):
         pass  # not Linux: the parent check below does it, within 5 ms
 
 
 def _run(fd: int, period: float, mem: mmap.mmap, parent: int) -> None:
-    _die_with_parent()
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the host's to handle
-    terminated = []  # SIGTERM: a STOP (tried until the port takes it), then end
+    terminated = []  # SIGTERM or the host gone: a STOP (tried until the port takes it), end
     signal.signal(signal.SIGTERM, lambda *_: terminated.append(True))
+    _told_when_the_parent_dies()
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the host's to handle
     gc.disable()  # nothing of the host's, copied by fork, may be finalised here
     stops, token, seq = mem[_STOP], 0, 0x8000
     next_ping = time.monotonic()
-    while not mem[_CLOSING] and os.getppid() == parent:
+    while not mem[_CLOSING]:
+        if os.getppid() != parent:
+            terminated.append(True)
         frame = None
         if mem[_STOP] != stops or terminated:
             stops = mem[_STOP]
