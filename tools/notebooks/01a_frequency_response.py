@@ -267,8 +267,11 @@ frequency_response_figure(estimate, {"the board's model": Gboard},
 # $n$ averages, about 1 for a sweep, which passes each frequency once), so at $\gamma^2 = 0.9$
 # a single frequency may be off by a dB or two and at $\gamma^2 = 0.999$ by a tenth. On the
 # virtual board (shipped recordings or `"virtual"`) the measured magnitude must be within
-# 3 of its standard errors of the model at every trusted frequency, and the phase within 5°;
-# on a real motor these numbers measure how good your model is:
+# 3 of its standard errors of the model at every trusted frequency, and the phase within 5°
+# or, where the noise is larger, within 3 standard errors (ε in radians; near the highest
+# trusted frequencies, where $\gamma^2 \approx 0.9$, ε is about 13°: there the largest
+# difference is found, and it differs from run to run on the live board); on a real motor
+# these numbers measure how good your model is:
 
 # %%
 # NBVAL_CHECK_OUTPUT
@@ -284,9 +287,13 @@ db_motor, deg_motor = estimate.compare(G, 0.9)
 spread_motor = estimate.magnitude_deviation(G, 0.9)
 print(f"… from the motor alone (no filter, no hold): {db_motor:.2f} dB, {deg_motor:.1f}°, "
       f"{spread_motor:.0f} standard errors")
+phase_error = np.degrees(np.abs(np.angle(
+    estimate.response[trusted] / evaluate(Gboard, estimate.omega[trusted]))))
+phase_band = np.maximum(5.0, 3 * np.degrees(estimate.standard_error()[trusted]))
 on_the_virtual_board = lab.kind == "recorded" or getattr(lab, "port", "") == "virtual"
 if on_the_virtual_board:
-    assert spread < 3.0 and deg < 5.0, "the sweep should agree with the board's model"
+    assert spread < 3.0 and np.all(phase_error <= phase_band), \
+        "the sweep should agree with the board's model"
     assert spread_motor > 3.0 and deg_motor > 25.0, "the motor alone should be outside it"
 
 # %% [markdown]
