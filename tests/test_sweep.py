@@ -165,6 +165,13 @@ def test_the_magnitude_stays_within_its_own_standard_errors_of_the_boards_model(
     assert exact.magnitude_deviation(board) < 1e-3
     assert dataclasses.replace(exact, response=exact.response * 10 ** (0.1 / 20)
                                ).magnitude_deviation(board) > 1e3
+    # the phase: its largest error is compare()'s, its standard error the same ε in degrees
+    error, se = est.phase_errors(VirtualRig().linear_model(), 0.9)
+    assert error.max() == pytest.approx(est.compare(VirtualRig().linear_model(), 0.9)[1])
+    np.testing.assert_allclose(se, np.degrees(est.standard_error()[est.trusted(0.9)]))
+    assert np.all(error <= np.maximum(5.0, 3 * se))                  # notebook 01a's band
+    motor_error, motor_se = est.phase_errors(VirtualRig().motor.linear().speed_tf(), 0.9)
+    assert not np.all(motor_error <= np.maximum(5.0, 3 * motor_se))  # and it can fail
     with pytest.raises(ValueError, match="magnitude_deviation: no frequency has coherence"):
         dataclasses.replace(est, coherence=np.zeros_like(est.coherence)).magnitude_deviation(
             VirtualRig().linear_model())

@@ -118,8 +118,34 @@ class FrequencyResponseEstimate:
             The largest deviation, in standard errors.
         """
         keep = self._kept(min_coherence, "magnitude_deviation")
-        ratio = self.response[keep] / self._model_at(model, self.omega[keep])
-        return float(np.max(np.abs(np.log(np.abs(ratio))) / self.standard_error()[keep]))
+        return float(np.max(np.abs(np.log(np.abs(self._ratio(model, keep))))
+                            / self.standard_error()[keep]))
+
+    def phase_errors(self, model, min_coherence: float = 0.9) -> tuple[np.ndarray, np.ndarray]:
+        """|∠(Ĥ/G)| and the phase's own standard error at each trusted frequency.
+
+        A fixed band in degrees is too tight where the coherence is near the threshold (one
+        standard error is about 13° at γ² = 0.9) and too loose where it is near 1; compare
+        the two arrays, e.g. ``np.all(error <= np.maximum(5, 3 * se))``.
+
+        Parameters
+        ----------
+        model : control.LTI
+            As for :meth:`compare`.
+        min_coherence : float
+            Frequencies with a lower coherence are left out.
+
+        Returns
+        -------
+        error_deg, standard_error_deg : numpy.ndarray
+            Per trusted frequency, in degrees (:meth:`standard_error`, one average).
+        """
+        keep = self._kept(min_coherence, "phase_errors")
+        return (np.degrees(np.abs(np.angle(self._ratio(model, keep)))),
+                np.degrees(self.standard_error()[keep]))
+
+    def _ratio(self, model, keep: np.ndarray) -> np.ndarray:
+        return self.response[keep] / self._model_at(model, self.omega[keep])
 
     def _kept(self, min_coherence: float, caller: str) -> np.ndarray:
         keep = self.trusted(min_coherence)
@@ -154,8 +180,7 @@ class FrequencyResponseEstimate:
         ValueError
             If no frequency is trusted.
         """
-        keep = self._kept(min_coherence, "compare")
-        ratio = self.response[keep] / self._model_at(model, self.omega[keep])
+        ratio = self._ratio(model, self._kept(min_coherence, "compare"))
         return (float(np.max(np.abs(20 * np.log10(np.abs(ratio))))),
                 float(np.max(np.abs(np.degrees(np.angle(ratio))))))
 

@@ -287,12 +287,10 @@ db_motor, deg_motor = estimate.compare(G, 0.9)
 spread_motor = estimate.magnitude_deviation(G, 0.9)
 print(f"… from the motor alone (no filter, no hold): {db_motor:.2f} dB, {deg_motor:.1f}°, "
       f"{spread_motor:.0f} standard errors")
-phase_error = np.degrees(np.abs(np.angle(
-    estimate.response[trusted] / evaluate(Gboard, estimate.omega[trusted]))))
-phase_band = np.maximum(5.0, 3 * np.degrees(estimate.standard_error()[trusted]))
+phase_error, phase_se = estimate.phase_errors(Gboard, 0.9)   # degrees, per frequency
 on_the_virtual_board = lab.kind == "recorded" or getattr(lab, "port", "") == "virtual"
 if on_the_virtual_board:
-    assert spread < 3.0 and np.all(phase_error <= phase_band), \
+    assert spread < 3.0 and np.all(phase_error <= np.maximum(5.0, 3 * phase_se)), \
         "the sweep should agree with the board's model"
     assert spread_motor > 3.0 and deg_motor > 25.0, "the motor alone should be outside it"
 
