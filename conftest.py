@@ -17,6 +17,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from labkit._computed_once import FOLDER_VARIABLE as _SHARED
+
 _BUSY_LOOP = ("import os\nparent = os.getppid()\n"
               "while os.getppid() == parent:\n    for _ in range(200000): pass\n")
 _busy: list[subprocess.Popen] = []
@@ -58,6 +60,14 @@ def pytest_addoption(parser):
 def pytest_configure(config):
     if config.getoption("--fork-kernels"):
         _fork_nbval_kernels()
+    if not hasattr(config, "workerinput") and _SHARED not in os.environ:
+        # One folder for the run, which the workers, their kernels and the report's process
+        # inherit: the report and notebooks 06–07 run their searches once (_computed_once).
+        os.environ[_SHARED] = tempfile.mkdtemp(prefix="labkit-shared-")
+        _shared_folder.append(os.environ[_SHARED])
+
+
+_shared_folder: list[str] = []   # the one this session made, removed at its end
 
 
 _ZYGOTE = Path(__file__).with_name("tests") / "forked_kernels.py"
@@ -95,6 +105,10 @@ def _start_zygote():
 
 
 def pytest_unconfigure(config):
+    for folder in _shared_folder:
+        shutil.rmtree(folder, ignore_errors=True)
+        os.environ.pop(_SHARED, None)
+    _shared_folder.clear()
     if _zygote:
         proc, folder = _zygote
         proc.terminate()

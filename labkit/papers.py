@@ -17,6 +17,7 @@ import control as ct
 import numpy as np
 import pandas as pd
 
+from ._computed_once import computed_once
 from .controllers import IMC, PID, Cascade, default_template
 from .controllers.imc import SPEED_CROSSOVER, speed_pi
 from .dataset import Dataset
@@ -495,6 +496,7 @@ CASCADE_T = np.arange(0, 4.0, 1e-3)
 """The cascade tuning record: a 7-inch move over 4 s at 1 ms."""
 
 
+@computed_once(shown_only=("progress",))
 def tuned_cascades(*, progress: bool = False) -> dict[str, Cascade]:
     """PID and NPID cascades tuned by harmony search with the paper's eq. 20 (β = 0.7).
 
@@ -861,6 +863,7 @@ def tune_on_lab(lab: Source, method: str = "ga", *, saturation_weights=(0.0, 1.0
     return pd.DataFrame(rows).T.rename_axis("cost"), runs
 
 
+@computed_once(shown_only=("progress",))
 def hs_and_ga(*, progress: bool = False) -> tuple[OptimResult, OptimResult]:
     """Harmony search and the GA minimising ITAE on :func:`delayed_pmdc`, on about one budget.
 
@@ -913,6 +916,7 @@ BETAS = np.round(np.linspace(0.1, 0.9, 9), 2)
 """The weights β of eq. 20 that notebook 06 sweeps."""
 
 
+@computed_once()
 def beta_sweep(betas=BETAS, seed: int = 5) -> dict[float, tuple[OptimResult, Response]]:
     """One harmony search per β of eq. 20 on :func:`delayed_pmdc`, and its optimum's step.
 

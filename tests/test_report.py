@@ -12,6 +12,7 @@ import pandas as pd
 import pytest
 
 from labkit import DCMotor, papers
+from labkit._computed_once import FOLDER_VARIABLE
 from labkit.cli import main
 from labkit.models import LeadScrewServo
 from labkit.models.leadscrew import INCH
@@ -31,8 +32,9 @@ def built(tmp_path_factory):
 
 
 @pytest.mark.long  # a second whole build: make test-all
-def test_two_builds_give_the_same_files_byte_for_byte(built, tmp_path):
+def test_two_builds_give_the_same_files_byte_for_byte(built, tmp_path, monkeypatch):
     """``build`` in this process gives what the command gave, byte for byte."""
+    monkeypatch.delenv(FOLDER_VARIABLE, raising=False)   # every search run again, here
     a, files_a = built
     files_b = build(tmp_path)
     names = [p.relative_to(tmp_path) for p in files_b]  # the files build() says it wrote
