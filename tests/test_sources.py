@@ -126,7 +126,9 @@ def test_a_broken_shipped_recording_is_named(tmp_path, monkeypatch):
 # ----------------------------------------------------------------------------------- a folder
 def test_a_folder_made_by_labkit_rig_record_gives_the_same_recordings(tmp_path, capsys):
     """`labkit rig record` with the command an error message gives makes the file the folder
-    source then finds; every source gives the same columns and header."""
+    source then finds; every source gives the same columns and header. Each recording starts
+    a board at rest, so the live virtual board gives what run_offline gives, to the bit (each
+    plan draws its noise from the board's seed)."""
     lab = source(tmp_path)
     experiments = [ex.step(duration=0.3), ex.prbs(duration=0.5, hold=0.05),
                    ex.relay(duration=0.3), ex.closed_loop(PID_1MS, 200.0, 0.2, pre=0.05)]
@@ -140,6 +142,10 @@ def test_a_folder_made_by_labkit_rig_record_gives_the_same_recordings(tmp_path, 
         mine = lab.run(experiment)
         offline = run_offline(experiment, path=tmp_path / "offline" / "o.csv")
         _same_shape(mine, offline)
+        on_disk = load(tmp_path / "offline" / "o.csv")
+        for column in ("t", "u", "y", "r"):
+            assert np.array_equal(getattr(mine, column), getattr(on_disk, column),
+                                  equal_nan=True), (experiment.kind, column)
         assert mine.source.startswith("labkit rig 'labkit-virtual' on /dev/")
         assert set(read_header(tmp_path / f"{experiment.kind}.csv")) == \
             set(read_header(tmp_path / "offline" / "o.csv")) >= HEADER_KEYS

@@ -127,7 +127,9 @@ class VirtualRig:
         The speed sensor; a bidirectional :class:`Tachometer` by default (reverse speed reads
         negative, so ±PRBS experiments see both directions).
     seed : int
-        Seed of the sensor noise and of the corruption.
+        Seed of the sensor noise and of the corruption. Every plan's noise starts again
+        from it, so an experiment run from rest records what
+        :func:`~labkit.rig.offline.run_offline` gives, to the bit, whenever it starts.
     corrupt : float
         Probability that each byte the board sends is replaced by a random byte.
     drop : float
@@ -725,6 +727,9 @@ class _Board:
         self.plan_state, self._plan_reason = p.PLAN_RUNNING, 0
         self._plan_tick, self._plan_start_us, self._plan_next = 0, time_us, 0
         self._prbs_state = plan.prbs_seed
+        # Each plan draws the same noise, however long the board ran before it: a live run
+        # from rest gives what run_offline gives, to the bit.
+        self._rng = np.random.default_rng(self.rig.seed)
         self._enter(plan.mode)
         self.streaming, self.decimation = True, plan.decimation
         self._decim_count = plan.decimation - 1  # tick 0 is sent
