@@ -137,7 +137,7 @@ def test_no_module_reaches_into_another_packages_private_names():
         for node in ast.walk(tree):
             if not isinstance(node, ast.ImportFrom) or node.module == "__future__":
                 continue
-            for target, _, line in _imports(name, path):
+            for target, _, line in GRAPH[name]:
                 if line != node.lineno or target not in MODULES:
                     continue
                 names = [a.name for a in node.names if a.name.startswith("_")
