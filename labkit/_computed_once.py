@@ -46,6 +46,11 @@ def computed_once(*, shown_only: tuple[str, ...] = ()) -> Callable[[F], F]:
     shown_only : tuple of str
         Names of arguments that change only what is displayed (e.g. ``"progress"``): left
         out of the key.
+
+    Returns
+    -------
+    callable
+        The decorator; the function it returns takes and gives what ``fn`` does.
     """
     def decorate(fn: F) -> F:
         signature = inspect.signature(fn)
