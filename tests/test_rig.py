@@ -353,3 +353,52 @@ def test_recording_rows_follow_board_time_across_gaps_wraps_and_resets():
     stalled.add(sample(0, y=0))
     with pytest.raises(RigError, match="clock jumped by 2 s.*reset"):
         stalled.add(sample(2_000_000, y=1))
+
+
+# -------------------------------------------------------------- every experiment from rest
+def _same_rows(a, b) -> bool:
+    return all((getattr(a, c) is None and getattr(b, c) is None)
+               or np.array_equal(getattr(a, c), getattr(b, c), equal_nan=True) for c in "tuyr")
+
+
+def test_back_to_back_experiments_each_start_from_rest_and_record_what_offline_gives():
+    """The host stops the motor and waits for it before each plan: a step started while the
+    last one's motor still coasts (at 200 rad/s) records what the offline board gives from
+    rest, to the bit; so does each experiment after it."""
+    from labkit.rig import experiments as ex
+    from labkit.rig.offline import run_offline
+
+    runs = [ex.step(duration=0.3), ex.step(duration=0.3), ex.prbs(duration=0.5, hold=0.05),
+            ex.closed_loop(labkit.PID(0.05, 1.0, 0.0, Ts=1e-3), 200.0, 0.2, pre=0.05),
+            ex.relay(duration=0.3)]
+    with connect("virtual") as rig:   # in real time: the motor needs its 40 ms to stop
+        for experiment in runs:
+            assert _same_rows(rig.run(experiment), run_offline(experiment)), experiment.kind
+
+
+def test_a_heavy_rotor_is_waited_for_and_a_short_timeout_warns_and_starts_anyway():
+    import dataclasses
+
+    from labkit import DCMotor
+    from labkit.rig import experiments as ex
+
+    lab = DCMotor.preset("lab_pmdc_12v")
+    heavy = dataclasses.replace(lab, J=50 * lab.J)      # coasts for seconds, not 40 ms
+    with VirtualRig(motor=heavy, speed=5) as board, connect(board.port) as rig:
+        spun = rig.run(ex.step(duration=1.0))
+        assert spun.y[-1] > 50
+        assert rig.wait_for_rest() > 0.5                   # s of board time, coasting
+        first = rig.run(ex.step(duration=0.2))
+        assert abs(first.y[0]) <= rig.rest_band            # this one started at rest
+        rig.run(ex.step(duration=1.0))
+        rig.rest_timeout = 0.3
+        with pytest.warns(RigWarning, match=r"still turning \(\d+.*rad/s\) 0\.3 s after it "
+                                            r"was stopped.*rig\.rest_timeout"):
+            late = rig.run(ex.step(duration=0.2))
+        assert late.y[0] > 20 and len(late) == 201         # from where it was, whole
+        for name, value in (("rest_band", float("nan")), ("rest_timeout", 0.0)):
+            setattr(rig, name, value)
+            with pytest.raises(ValueError, match=f"wait_for_rest: rig.{name} must be"):
+                rig.run(ex.step(duration=0.2))
+            setattr(rig, name, getattr(type(rig), name))
+        assert abs(rig.run(ex.step(duration=0.2)).y[0]) <= rig.rest_band   # still usable

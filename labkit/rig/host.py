@@ -6,6 +6,9 @@ are :class:`~labkit.rig.plan.Plan` s: the host sends the whole experiment first 
 board runs it on its own clock (protocol 1.2), so a slow or busy host can lose frames but
 never change what the motor was given; the host records SAMPLE frames by board time,
 writes each whole row to disk as it arrives, and checks that the recording shows the plan.
+Each plan starts from rest: the host stops the motor and waits, on the board's clock, until
+it is (:meth:`Rig.wait_for_rest`), so a live run of the virtual board records what
+:func:`~labkit.rig.offline.run_offline` gives, to the bit, however soon after another it runs.
 A sample lost on the link keeps its row: NaN in u, y and r (a missing sample of
 :mod:`labkit.data`), listed in the dataset's ``lost_rows``; the recording ends with a
 :class:`RigWarning` instead of an error. :meth:`Rig.streaming` gives the raw frames.
@@ -37,6 +40,7 @@ from collections.abc import Iterator
 
 import numpy as np
 
+from .. import _validate
 from .._interrupts import first_interrupt_raises
 from ..controllers import PID
 from ..data import Dataset
@@ -532,10 +536,69 @@ class Rig:
                 except RigError:
                     pass
 
+    rest_band = 2.0
+    """Speed (rad/s) below which the motor counts as at rest (:meth:`wait_for_rest`): a
+    tachometer's mean reading over 0.1 s, or an encoder's change over it per second."""
+    rest_timeout = 5.0
+    """Longest wait (s of board time) for the motor to come to rest before an experiment."""
+
+    def wait_for_rest(self) -> float:
+        """Stop the motor and wait until it is at rest, as every experiment starts.
+
+        The recordings, the offline board and the models all start at rest; a step run while
+        the last one's motor still coasts would not (200 rad/s at its start, on the virtual
+        rig). At rest: the speed, averaged over 0.1 s of board time, is within
+        :attr:`rest_band`. :meth:`run` calls this first.
+
+        Returns
+        -------
+        float
+            Seconds of board time waited (0.1 at least: one window at rest).
+
+        Raises
+        ------
+        ValueError
+            If :attr:`rest_band` is not a finite number >= 0, or :attr:`rest_timeout` not one
+            > 0.
+
+        Warns
+        -----
+        RigWarning
+            If the motor is not at rest after :attr:`rest_timeout` s (a heavy rotor still
+            coasting, or a tachometer that reads an offset at rest); the experiment then
+            starts from where it is.
+        """
+        band = _validate.nonnegative("rig.rest_band", self.rest_band, where="wait_for_rest")
+        timeout = _validate.positive("rig.rest_timeout", self.rest_timeout, where="wait_for_rest")
+        self._release_motor()
+        self.command(p.Stop())
+        decimation = max(1, round(self.tick_hz / 200))   # a reading every 5 ms
+        window = max(2, round(0.1 * self.tick_hz / decimation))
+        readings: list[float] = []
+        speed = float("nan")
+        with self.streaming(decimation) as frames:
+            limit = max(window, round(timeout * self.tick_hz / decimation))
+            for n, sample in enumerate(frames.take(limit), 1):
+                readings = [*readings[1 - window:], sample.y]
+                if len(readings) < window:
+                    continue
+                span = (window - 1) * decimation / self.tick_hz
+                speed = ((readings[-1] - readings[0]) / span if self.info.sensor == 1
+                         else sum(readings) / window)
+                if abs(speed) <= band:
+                    return n * decimation / self.tick_hz
+        warnings.warn(f"the motor on {self.device} was still turning ({speed:.3g} rad/s) "
+                      f"{timeout:g} s after it was stopped (rig.rest_timeout): the "
+                      "experiment starts from there, not from rest. A heavy rotor needs a "
+                      "longer rig.rest_timeout; a tachometer that reads an offset at rest, a "
+                      "larger rig.rest_band", RigWarning, stacklevel=3)
+        return limit * decimation / self.tick_hz
+
     def run(self, experiment: Experiment, *, path=None, live=None) -> Dataset:
         """Run an :class:`~labkit.rig.experiments.Experiment` on the board and record it.
 
-        The board applies the experiment's plan at its own ticks; the host configures the
+        The board applies the experiment's plan at its own ticks; the host first stops the
+        motor and waits for it to come to rest (:meth:`wait_for_rest`), configures the
         board (gains, relay), loads the plan, starts it, records (rows at plan ticks 0, d,
         2d, …) and checks that the recording shows the plan. Lost samples become NaN rows.
         Every way out stops the motor first (module docstring). :meth:`step_test`,
@@ -562,11 +625,13 @@ class Rig:
             If the board's protocol is too old for the experiment, the link fails, the board
             refuses a setting or does not apply the plan, or the file cannot be written.
         ValueError
-            For a setting the board's tick cannot express (:meth:`Experiment.plan`).
+            For a setting the board's tick cannot express (:meth:`Experiment.plan`), or a
+            ``rest_band`` / ``rest_timeout`` that is not a number (:meth:`wait_for_rest`).
         """
         self._require_protocol(experiment.minor, experiment.name)
         self._check_error()
         plan = experiment.plan(self.tick_hz)
+        self.wait_for_rest()
         for frame in experiment.setup():
             self.command(frame)
         header = experiment.header(plan, self.tick_hz, {
