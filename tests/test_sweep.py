@@ -169,9 +169,25 @@ def test_the_magnitude_stays_within_its_own_standard_errors_of_the_boards_model(
     error, se = est.phase_errors(VirtualRig().linear_model(), 0.9)
     assert error.max() == pytest.approx(est.compare(VirtualRig().linear_model(), 0.9)[1])
     np.testing.assert_allclose(se, np.degrees(est.standard_error()[est.trusted(0.9)]))
-    assert np.all(error <= np.maximum(5.0, 3 * se))                  # notebook 01a's band
+    assert np.all(error < 3 * se)                                     # notebook 01a's band
     motor_error, motor_se = est.phase_errors(VirtualRig().motor.linear().speed_tf(), 0.9)
-    assert not np.all(motor_error <= np.maximum(5.0, 3 * motor_se))  # and it can fail
+    assert not np.all(motor_error < 3 * motor_se)                     # and it can fail
+
+
+def test_a_sweeps_band_leaves_out_the_bin_at_f0_whose_neighbour_below_is_not_excited(shipped):
+    """The Hann window mixes each bin with the ones beside it: at f0 the one below has no
+    excitation, which biases its phase by several standard errors; f0 + one bin is clean."""
+    board = VirtualRig().linear_model()
+    est = estimate_frequency_response(shipped)
+    f = est.omega / (2 * math.pi)
+    assert f.min() == pytest.approx(1.5) and f.max() <= 100.0     # f0 = 1 Hz, 2 s segments
+    error, se = est.phase_errors(board, 0.9)
+    assert np.max(error / se) < 1.0
+    with_f0 = estimate_frequency_response(shipped, band=(1.0, 100.0))
+    error, se = with_f0.phase_errors(board, 0.9)
+    assert with_f0.omega[0] / (2 * math.pi) == pytest.approx(1.0) and error[0] / se[0] > 3.0
+    assert estimate_frequency_response(shipped, segment=4.0).omega[0] / (2 * math.pi) \
+        == pytest.approx(1.25)
     with pytest.raises(ValueError, match="magnitude_deviation: no frequency has coherence"):
         dataclasses.replace(est, coherence=np.zeros_like(est.coherence)).magnitude_deviation(
             VirtualRig().linear_model())

@@ -201,8 +201,11 @@ def estimate_frequency_response(data: Dataset, *, segment: float = 2.0, start: f
         Leave out the samples before this time (s): the settling at the operating point.
         Default: the recording's ``pre`` setting when it has one, else 0.
     band : (float, float), optional
-        Keep frequencies in this band (Hz), e.g. the sweep's f0 … f1 (the default for a
-        sweep recording); else every frequency above 0 up to Nyquist.
+        Keep frequencies in this band (Hz); else every frequency above 0 up to Nyquist. For
+        a sweep recording the default is its f0 + 1/``segment`` … f1: the Hann window mixes
+        each frequency with its neighbours one bin away, and the one below f0 is not excited
+        (on the shipped sweep the f0 bin is 2.7° off, 3.8 of its standard errors, where every
+        other frequency is within 0.9).
 
     Returns
     -------
@@ -221,7 +224,7 @@ def estimate_frequency_response(data: Dataset, *, segment: float = 2.0, start: f
     if start is None:
         start = float(settings.get("pre", 0.0))
     if band is None and settings.get("experiment") == "sine_sweep":
-        band = (float(settings["f0"]), float(settings["f1"]))
+        band = (float(settings["f0"]) + 1.0 / segment, float(settings["f1"]))
     if data.missing.any():
         raise ValueError(f"estimate_frequency_response: {data.name or 'the data'} has "
                          f"{int(data.missing.sum())} missing samples: fill them first "

@@ -266,12 +266,12 @@ frequency_response_figure(estimate, {"the board's model": Gboard},
 # standard error is $\varepsilon = \sqrt{1-\gamma^2}/(|\gamma|\sqrt{2 n})$ (Bendat and Piersol;
 # $n$ averages, about 1 for a sweep, which passes each frequency once), so at $\gamma^2 = 0.9$
 # a single frequency may be off by a dB or two and at $\gamma^2 = 0.999$ by a tenth. On the
-# virtual board (shipped recordings or `"virtual"`) the measured magnitude must be within
-# 3 of its standard errors of the model at every trusted frequency, and the phase within 5°
-# or, where the noise is larger, within 3 standard errors (ε in radians; near the highest
-# trusted frequencies, where $\gamma^2 \approx 0.9$, ε is about 13°: there the largest
-# difference is found, and it differs from run to run on the live board); on a real motor
-# these numbers measure how good your model is:
+# virtual board (shipped recordings or `"virtual"`) the measured magnitude and phase must
+# both be within 3 of their standard errors of the model at every trusted frequency (the
+# phase's is ε in radians: a tenth of a degree where $\gamma^2 \approx 0.999$, about 13°
+# near the highest trusted frequencies, where $\gamma^2 \approx 0.9$ and the largest
+# difference in degrees is found); on a real motor these numbers measure how good your
+# model is:
 
 # %%
 # NBVAL_CHECK_OUTPUT
@@ -282,15 +282,16 @@ print(f"trusted: {trusted.mean():.0%} of the frequencies, {f_trusted.min():.1f} 
       f"{f_trusted.max():.1f} Hz")
 print(f"largest difference from the board's model: {db:.2f} dB, {deg:.1f}°")
 spread = estimate.magnitude_deviation(Gboard, 0.9)
-print(f"largest magnitude difference in the estimate's own standard errors: {spread:.1f}")
+phase_error, phase_se = estimate.phase_errors(Gboard, 0.9)   # degrees, per frequency
+print(f"largest differences in the estimate's own standard errors: magnitude {spread:.1f}, "
+      f"phase {np.max(phase_error / phase_se):.1f}")
 db_motor, deg_motor = estimate.compare(G, 0.9)
 spread_motor = estimate.magnitude_deviation(G, 0.9)
 print(f"… from the motor alone (no filter, no hold): {db_motor:.2f} dB, {deg_motor:.1f}°, "
       f"{spread_motor:.0f} standard errors")
-phase_error, phase_se = estimate.phase_errors(Gboard, 0.9)   # degrees, per frequency
 on_the_virtual_board = lab.kind == "recorded" or getattr(lab, "port", "") == "virtual"
 if on_the_virtual_board:
-    assert spread < 3.0 and np.all(phase_error <= np.maximum(5.0, 3 * phase_se)), \
+    assert spread < 3.0 and np.all(phase_error < 3 * phase_se), \
         "the sweep should agree with the board's model"
     assert spread_motor > 3.0 and deg_motor > 25.0, "the motor alone should be outside it"
 
