@@ -402,3 +402,16 @@ def test_a_heavy_rotor_is_waited_for_and_a_short_timeout_warns_and_starts_anyway
                 rig.run(ex.step(duration=0.2))
             setattr(rig, name, getattr(type(rig), name))
         assert abs(rig.run(ex.step(duration=0.2)).y[0]) <= rig.rest_band   # still usable
+
+
+def test_an_experiment_asked_for_inside_a_stream_is_refused_and_leaves_the_motor_alone():
+    from labkit.rig import experiments as ex
+
+    with connect("virtual", speed=5) as rig:
+        rig.set_mode(p.MODE_OPEN_LOOP)
+        rig.set_voltage(6.0)
+        with rig.streaming() as frames:
+            with pytest.raises(RigError, match="already streaming"):
+                rig.run(ex.step(duration=0.2))
+            assert next(frames.take(1)).u == 6.0 and rig.board.applied == 6.0
+        rig.stop()

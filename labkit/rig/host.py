@@ -570,13 +570,13 @@ class Rig:
         """
         band = _validate.nonnegative("rig.rest_band", self.rest_band, where="wait_for_rest")
         timeout = _validate.positive("rig.rest_timeout", self.rest_timeout, where="wait_for_rest")
-        self._release_motor()
-        self.command(p.Stop())
         decimation = max(1, round(self.tick_hz / 200))   # a reading every 5 ms
         window = max(2, round(0.1 * self.tick_hz / decimation))
         readings: list[float] = []
         speed = float("nan")
-        with self.streaming(decimation) as frames:
+        with self.streaming(decimation) as frames:   # refused, motor untouched, if one runs
+            self._release_motor()
+            self.command(p.Stop())
             limit = max(window, round(timeout * self.tick_hz / decimation))
             for n, sample in enumerate(frames.take(limit), 1):
                 readings = [*readings[1 - window:], sample.y]
