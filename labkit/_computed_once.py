@@ -63,12 +63,12 @@ def computed_once(*, shown_only: tuple[str, ...] = ()) -> Callable[[F], F]:
             bound = signature.bind(*args, **kwargs)
             bound.apply_defaults()
             arguments = {k: v for k, v in bound.arguments.items() if k not in shown_only}
-            key = hashlib.sha256(pickle.dumps(
-                (fn.__module__, fn.__qualname__, _source_digest(), arguments), protocol=4))
-            path = Path(folder) / f"{fn.__name__}-{key.hexdigest()[:24]}.pickle"
             try:
+                key = hashlib.sha256(pickle.dumps(
+                    (fn.__module__, fn.__qualname__, _source_digest(), arguments), protocol=4))
+                path = Path(folder) / f"{fn.__name__}-{key.hexdigest()[:24]}.pickle"
                 lock = open(path.with_suffix(".lock"), "a")
-            except OSError:                            # no such folder, or not ours: no sharing
+            except Exception:   # an argument pickle cannot key, no such folder: no sharing
                 return fn(*args, **kwargs)
             with lock:
                 fcntl.flock(lock, fcntl.LOCK_EX)       # released on close, or if we die
@@ -87,13 +87,14 @@ def computed_once(*, shown_only: tuple[str, ...] = ()) -> Callable[[F], F]:
 
 
 def _store(result, path: Path) -> None:
-    """Write ``result`` whole or not at all: a full disk costs the sharing, not the result."""
+    """Write ``result`` whole or not at all: a full disk, or a result pickle cannot write,
+    costs the sharing, not the result."""
     part = path.with_name(f"{path.name}.{os.getpid()}.part")
     try:
         with open(part, "wb") as f:
             pickle.dump(result, f, protocol=pickle.HIGHEST_PROTOCOL)
         os.replace(part, path)
-    except OSError:
+    except Exception:  # noqa: BLE001 — OSError, PicklingError, TypeError: all the same here
         part.unlink(missing_ok=True)
 
 

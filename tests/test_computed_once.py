@@ -28,6 +28,8 @@ _SEARCH = textwrap.dedent('''
         time.sleep(pause)
         if seed < 0:
             raise KeyboardInterrupt
+        if seed == 99:
+            return {"sum": float(np.sum(betas)) + seed, "not picklable": lambda: None}
         return {"sum": float(np.sum(betas)) + seed, "pid": os.getpid()}
 ''')
 
@@ -112,6 +114,16 @@ def test_a_full_disk_or_a_missing_folder_costs_the_sharing_not_the_result(search
     assert _runs(tmp_path) == 2
 
 
+def test_what_pickle_cannot_write_is_computed_and_returned_not_shared(search, tmp_path):
+    assert search(seed=99)["sum"] == pytest.approx(99.6)         # a result with a lambda
+    assert search(np.array([0.1]), seed=5, pause=0.0)["sum"] == pytest.approx(5.1)
+    assert not list((tmp_path / "shared").glob("search-*.pickle.*.part"))
+    assert len(list((tmp_path / "shared").glob("search-*.pickle"))) == 1   # the second only
+    with pytest.raises(TypeError):     # an argument pickle cannot key: run as it is (and
+        search(betas=lambda: None)     # the toy's own np.sum refuses it)
+    assert _runs(tmp_path) == 3
+
+
 def test_an_edit_of_labkit_is_never_read_as_the_old_result(search, tmp_path, monkeypatch):
     search()
     monkeypatch.setattr(_computed_once, "_source_digest", lambda: "after an edit")
@@ -128,7 +140,9 @@ def test_the_digest_covers_every_source_file_of_labkit():
 
 def test_notebook_06_and_the_report_ask_for_the_same_beta_sweep():
     """Notebook 06 passes its own β array, the report the default: one key (the same bytes)."""
-    ours = np.round(np.linspace(0.1, 0.9, 9), 2)           # notebook 06's cell
+    source = (Path(__file__).parents[1] / "tools" / "notebooks" / "06_harmony_search.py")
+    (line,) = [s for s in source.read_text().splitlines() if s.startswith("betas = ")]
+    ours = eval(line.split("=", 1)[1], {"np": np})             # notebook 06's own expression
     assert pickle.dumps(ours, protocol=4) == pickle.dumps(papers.BETAS, protocol=4)
 
 

@@ -404,6 +404,29 @@ def test_a_heavy_rotor_is_waited_for_and_a_short_timeout_warns_and_starts_anyway
         assert abs(rig.run(ex.step(duration=0.2)).y[0]) <= rig.rest_band   # still usable
 
 
+def test_ctrl_c_while_waiting_for_rest_leaves_the_motor_off_and_the_rig_usable(monkeypatch):
+    from labkit.rig import experiments as ex
+    from labkit.rig.host import SampleStream
+
+    take = SampleStream.take
+
+    def interrupted(self, n, **kwargs):
+        for i, frame in enumerate(take(self, n, **kwargs)):
+            if i == 5:
+                raise KeyboardInterrupt
+            yield frame
+
+    with connect("virtual", speed=5) as rig:
+        rig.set_mode(p.MODE_OPEN_LOOP)
+        rig.set_voltage(6.0)
+        monkeypatch.setattr(SampleStream, "take", interrupted)
+        with pytest.raises(KeyboardInterrupt):
+            rig.run(ex.step(duration=0.2))
+        assert eventually(lambda: rig.board.applied == 0.0 and not rig.board.streaming)
+        monkeypatch.undo()
+        assert len(rig.run(ex.step(duration=0.2))) == 201
+
+
 def test_an_experiment_asked_for_inside_a_stream_is_refused_and_leaves_the_motor_alone():
     from labkit.rig import experiments as ex
 

@@ -126,7 +126,7 @@ class FrequencyResponseEstimate:
 
         A fixed band in degrees is too tight where the coherence is near the threshold (one
         standard error is about 13° at γ² = 0.9) and too loose where it is near 1; compare
-        the two arrays, e.g. ``np.all(error <= np.maximum(5, 3 * se))``.
+        the two arrays, e.g. ``np.all(error < 3 * se)`` (notebook 01a's band).
 
         Parameters
         ----------

@@ -29,6 +29,7 @@ sets the motor to 0 V within 225 ms of the host's last word.
 from __future__ import annotations
 
 import atexit
+import collections
 import contextlib
 import itertools
 import queue
@@ -572,14 +573,13 @@ class Rig:
         timeout = _validate.positive("rig.rest_timeout", self.rest_timeout, where="wait_for_rest")
         decimation = max(1, round(self.tick_hz / 200))   # a reading every 5 ms
         window = max(2, round(0.1 * self.tick_hz / decimation))
-        readings: list[float] = []
+        readings: collections.deque[float] = collections.deque(maxlen=window)
         speed = float("nan")
         with self.streaming(decimation) as frames:   # refused, motor untouched, if one runs
-            self._release_motor()
-            self.command(p.Stop())
+            self.stop()
             limit = max(window, round(timeout * self.tick_hz / decimation))
             for n, sample in enumerate(frames.take(limit), 1):
-                readings = [*readings[1 - window:], sample.y]
+                readings.append(sample.y)
                 if len(readings) < window:
                     continue
                 span = (window - 1) * decimation / self.tick_hz
