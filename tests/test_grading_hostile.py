@@ -512,7 +512,7 @@ def test_ctrl_c_twice_keeps_the_rows_graded_and_leaves_no_sandbox(tmp_path, warm
             time.sleep(0.1)
         else:
             pytest.fail(f"the batch never reached its second submission: {out.read_text()!r}")
-        time.sleep(2.0)  # inside the hanging cell
+        time.sleep(1.0)  # inside the hanging submission (its imports or its hanging cell)
         proc.send_signal(signal.SIGINT)
         time.sleep(0.05)
         proc.send_signal(signal.SIGINT)
