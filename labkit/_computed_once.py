@@ -21,7 +21,6 @@ Only name a folder no one else can write: reading a pickle runs the code in it.
 
 from __future__ import annotations
 
-import fcntl
 import functools
 import hashlib
 import inspect
@@ -30,6 +29,8 @@ import pickle
 from collections.abc import Callable
 from pathlib import Path
 from typing import TypeVar
+
+from ._filelock import lock_exclusive
 
 __all__ = ["computed_once", "FOLDER_VARIABLE"]
 
@@ -71,7 +72,7 @@ def computed_once(*, shown_only: tuple[str, ...] = ()) -> Callable[[F], F]:
             except Exception:   # an argument pickle cannot key, no such folder: no sharing
                 return fn(*args, **kwargs)
             with lock:
-                fcntl.flock(lock, fcntl.LOCK_EX)       # released on close, or if we die
+                lock_exclusive(lock)                   # released on close, or if we die
                 try:
                     with open(path, "rb") as f:
                         return pickle.load(f)

@@ -18,7 +18,7 @@ PACKAGE = ROOT / "labkit"
 #: Lowest first; a module may import its own layer and the ones below (ARCHITECTURE.md).
 LAYERS = [
     {"labkit._validate", "labkit._linalg", "labkit._interrupts", "labkit._lazy",
-     "labkit._computed_once"},
+     "labkit._computed_once", "labkit._filelock"},
     {"labkit.sensors", "labkit.metrics", "labkit.controllers", "labkit.dataset",
      "labkit.models"},
     {"labkit.sim", "labkit.public_data", "labkit.data"},

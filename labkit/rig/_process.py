@@ -7,13 +7,14 @@ command they run; the pty, the process's life and its log are here once.
 
 from __future__ import annotations
 
-import fcntl
 import os
 import subprocess
 import tempfile
 import tty
 from abc import ABC, abstractmethod
 from pathlib import Path
+
+from .._filelock import lock_exclusive
 
 FIRMWARE_DIR = Path(__file__).resolve().parents[2] / "firmware"
 """The ``firmware/`` directory of this repository."""
@@ -37,7 +38,7 @@ def make(target: str, product: Path, sources: list[Path], build_dir: Path) -> Pa
         return product
     build_dir.mkdir(parents=True, exist_ok=True)
     with open(build_dir / ".build.lock", "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
+        lock_exclusive(lock)  # released when the file closes
         if stale(product, sources):       # another process may have built it meanwhile
             args = ["make", "-C", str(FIRMWARE_DIR), target, f"BUILD={build_dir}"]
             result = subprocess.run(args, capture_output=True, text=True)
