@@ -146,8 +146,9 @@ def _collect(args) -> int:
 
 def _grade(args) -> int:
     from .grading import DEFAULT_LIMITS, grade
-    from .sandbox import protection_available
+    from .sandbox import protection_available, require_linux
 
+    require_linux()
     limits = dataclasses.replace(DEFAULT_LIMITS, cpu_seconds=args.cpu, wall_seconds=args.wall,
                                  memory_bytes=int(args.memory * 2**30))
     print(f"grading {len(args.submissions)} submission(s) under {protection_available()}; "

@@ -32,7 +32,6 @@ cut the network. See :func:`run`.
 from __future__ import annotations
 
 import os
-import resource
 import select
 import shutil
 import signal
@@ -47,8 +46,37 @@ from pathlib import Path
 
 from . import _validate as check
 
+try:
+    import resource
+except ModuleNotFoundError:  # Windows: no rlimits, and no grading (require_linux says so)
+    resource = None
+
 __all__ = ["Limits", "Outcome", "Server", "run", "outcome", "watch", "process_table",
-           "descendants", "kill_all", "protection_available"]
+           "descendants", "kill_all", "protection_available", "require_linux", "LINUX_ONLY"]
+
+LINUX_ONLY = ("grading runs on Linux only: its sandbox is made of Linux's bubblewrap, "
+              "rlimits and /proc, and this is {platform}. Grade on the class's Linux server, in "
+              "WSL on Windows or in a Linux container; the exercises' own checks (the # CHECK "
+              "cells) run everywhere")
+"""What :func:`require_linux` says elsewhere."""
+
+
+def require_linux() -> None:
+    """Refuse to grade anywhere but on Linux, saying where to grade instead.
+
+    Returns
+    -------
+    None
+
+    Raises
+    ------
+    RuntimeError
+        On Windows, macOS or any other system, or where Python has no ``resource`` module.
+    """
+    if not sys.platform.startswith("linux") or resource is None:
+        raise RuntimeError(LINUX_ONLY.format(platform=sys.platform if resource is not None
+                                             else f"{sys.platform} without rlimits"))
+
 
 _NOBODY = 65534
 SILENT_STOP = "no output for"   # how Outcome.stopped begins at Limits.silent_cpu_seconds

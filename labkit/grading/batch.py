@@ -471,8 +471,10 @@ def grade(submissions, solutions, *, limits: sandbox.Limits = DEFAULT_LIMITS,
     ValueError
         For no solutions, a bad ``jobs`` or a ``cell_cpu`` that is not a number > 0.
     RuntimeError
-        If a solution notebook changed during the batch (every row is written first).
+        If a solution notebook changed during the batch (every row is written first), or
+        off Linux (:func:`labkit.sandbox.require_linux`: the sandbox is Linux's).
     """
+    sandbox.require_linux()
     solutions = Path(solutions)
     paths = sorted(solutions.glob("*.ipynb")) if solutions.is_dir() else [solutions]
     if not paths:

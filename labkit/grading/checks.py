@@ -110,8 +110,21 @@ def _fmt(x) -> str:
     return f"{x:.4g}" if isinstance(x, (int, float)) else repr(x)
 
 
+def _fmt_apart(x: float, bound: float) -> tuple[str, str]:
+    """``x`` and ``bound`` with as many digits as it takes to tell them apart (4 at least):
+    never "your Ts is 0.007851 s; it should be at most 0.007851 s"."""
+    for digits in range(4, 18):
+        a, b = f"{x:.{digits}g}", f"{bound:.{digits}g}"
+        if a != b:
+            return a, b
+    return a, b
+
+
 def _number(value) -> float | None:
-    """A real number from a float, an int, a 0-d/1-element array; ``None`` if not one."""
+    """A real number from a float, an int, a 0-d/1-element array; ``None`` if not one (a
+    string such as ``"0.0078"`` is not one, though numpy would read it)."""
+    if isinstance(value, str | bytes):
+        return None
     try:
         import numpy as np
 
@@ -234,9 +247,11 @@ def check_between(question: str, value, low: float | None = None, high: float | 
         return _record(question, False, points, f"your {name} ({_fmt(value)}) is not a number")
     u = _u(unit)
     if low is not None and x < low:
-        msg = f"your {name} is {_fmt(x)}{u}; it should be at least {_fmt(low)}{u}"
+        mine, bound = _fmt_apart(x, low)
+        msg = f"your {name} is {mine}{u}; it should be at least {bound}{u}"
     elif high is not None and x > high:
-        msg = f"your {name} is {_fmt(x)}{u}; it should be at most {_fmt(high)}{u}"
+        mine, bound = _fmt_apart(x, high)
+        msg = f"your {name} is {mine}{u}; it should be at most {bound}{u}"
     else:
         return _record(question, True, points, f"correct: your {name} is {_fmt(x)}{u}")
     return _record(question, False, points, msg + (f". Hint: {hint}" if hint else ""))

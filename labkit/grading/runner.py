@@ -28,11 +28,15 @@ from __future__ import annotations
 
 import json
 import os
-import resource
 import signal
 import sys
 
 from .answers import SHARE_USED, call_key, decode, encode
+
+try:
+    import resource
+except ModuleNotFoundError:  # Windows: this runs only in the Linux sandbox (sandbox.require_linux)
+    resource = None
 
 
 class _CPUShareUsed(BaseException):

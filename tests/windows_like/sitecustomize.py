@@ -8,7 +8,9 @@ student's Windows laptop fails here too (``../shared/notes/portability.md``):
   cell, ``__main__``) raises ModuleNotFoundError. Other packages keep theirs: on Windows they
   take their own Windows paths (pyserial's ``serialwin32``), which a Linux CPython cannot;
 - ``os`` has no ``fork``, ``forkpty``, ``openpty``, ``setsid``, ``killpg``, …, for everyone;
-- multiprocessing starts its processes by ``spawn``, Windows' only method.
+- multiprocessing starts its processes by ``spawn``, Windows' only method;
+- ``import msvcrt`` in labkit gives a stand-in of Windows' file locks (``msvcrt.locking``,
+  made of ``fcntl.lockf``), so labkit's Windows branch of a lock runs here.
 
 What it cannot imitate (designed for on paper): ``select`` on sockets only, no SIGKILL,
 one process per COM port, path separators and case-insensitive names. ``LABKIT_WINDOWS_LIKE``
@@ -26,10 +28,13 @@ REMOVED_OS_FUNCTIONS = ("fork", "forkpty", "openpty", "setsid", "killpg", "getpg
 CHECKED_IMPORTERS = ("labkit", "__main__")  # module names whose imports are refused
 
 
-def _refused(name, importer):
-    top = name.partition(".")[0]
-    return top in BLOCKED_MODULES and importer is not None and \
+def _checked(importer):
+    return importer is not None and \
         any(importer == p or importer.startswith(p + ".") for p in CHECKED_IMPORTERS)
+
+
+def _refused(name, importer):
+    return name.partition(".")[0] in BLOCKED_MODULES and _checked(importer)
 
 
 def _error(name, importer):
@@ -45,6 +50,8 @@ def _checked_import(name, globals=None, locals=None, fromlist=(), level=0):
     importer = (globals or {}).get("__name__")
     if level == 0 and _refused(name, importer):
         raise _error(name, importer)
+    if level == 0 and name == "msvcrt" and _checked(importer):
+        return _Msvcrt  # for labkit only: the standard library would take this for Windows
     return _import(name, globals, locals, fromlist, level)
 
 
@@ -90,4 +97,3 @@ class _Msvcrt:
             fcntl.lockf(fd, fcntl.LOCK_EX, nbytes, start)
 
 
-sys.modules.setdefault("msvcrt", _Msvcrt)

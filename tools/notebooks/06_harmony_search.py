@@ -77,14 +77,17 @@ plt.show()
 # simulations. What does the search buy? And is it the optimum? A fair baseline for that is
 # what a user of scipy would try first: a local search (Nelder–Mead, `scipy.optimize.minimize`)
 # on the same ITAE, started from the Ziegler–Nichols gains (unbounded — scipy's bounded variant
-# clips the simplex onto kp = 0 here — and checked to end inside the same bounds).
+# clips the simplex onto kp = 0 here — and checked to end inside the same bounds). It stops
+# when the simplex is within 1e-6 in the gains and 1e-9 in ITAE (a millionth of the cost):
+# a tighter stop would compare costs that differ only in their last bits, and the number of
+# simulations it takes would then change from CPU to CPU.
 
 # %%
 from scipy.optimize import minimize
 
 zn = ultimate_gain(G, delay=0.01).ziegler_nichols("PID")
 nelder = minimize(lambda x: float(itae(np.asarray(x)[None])[0]), [zn.kp, zn.ki, zn.kd],
-                  method="Nelder-Mead", options={"maxfev": 3000, "xatol": 1e-8, "fatol": 1e-12})
+                  method="Nelder-Mead", options={"maxfev": 3000, "xatol": 1e-6, "fatol": 1e-9})
 assert nelder.success and all(lo <= x <= hi for x, (lo, hi) in zip(nelder.x, bounds))
 candidates = {"Ziegler–Nichols PID": (np.array([zn.kp, zn.ki, zn.kd]), 1),
               "genetic algorithm": (gen.x, gen.evaluations),

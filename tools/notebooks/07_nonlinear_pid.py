@@ -198,6 +198,10 @@ response_figure(list(seq.values()), title="a sequence of position references")
 
 # %%
 # NBVAL_CHECK_OUTPUT
+# A loop that saturates its drive, with friction and backlash, is sensitive to the last bits
+# of the arithmetic: on other CPUs (other BLAS kernels, other SIMD units) the NPID's settling
+# moves by ±0.003 s and its overshoot by ±0.05 % (0.72–0.77 % seen). So each number is printed
+# to the precision that holds on every CPU: rise to 3 digits, settling to 2, overshoot to 1 %.
 for kind, c in table3_cascades().items():
     name = f"Table 3 {kind}"
     resp = simulate_cascade(servo, c, t, 7.0)
@@ -206,8 +210,8 @@ for kind, c in table3_cascades().items():
         continue
     m = resp.metrics()
     settled = "settles" if np.isfinite(m.settling_time) else "does not settle"
-    print(f"{name}: rise {m.rise_time:.3g} s, {settled} (settling {m.settling_time:.3g} s), "
-          f"overshoot {m.overshoot:.3g} %")
+    print(f"{name}: rise {m.rise_time:.3g} s, {settled} (settling {m.settling_time:.2g} s), "
+          f"overshoot {m.overshoot:.0f} %")
 
 # %% [markdown]
 # They happen to work here: labkit's table is drive-limited, and almost any gain set strong
