@@ -9,7 +9,6 @@ The check cell runs here as it runs when grading: in the grader's process, on th
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import nbformat
@@ -17,7 +16,7 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from labkit import DCMotor, PID
+from labkit import PID, DCMotor
 from labkit.digital import discretize_pid, sampled_loop
 from labkit.frequency import loop_margins
 from labkit.grading import check_between, grading_context
