@@ -68,7 +68,7 @@ def test_every_honest_method_passes(method):
 
 
 @pytest.mark.parametrize("answer, words", [
-    (0.0080, "phase margin at your Ts_max = 0.008 s is 59."),    # 1.9 % past the crossing
+    (0.0080, "your phase margin at Ts_max = 0.008 s is 59."),    # 1.9 % past the crossing
     (0.01, "your sample time is past the crossing"),
     (0.0070, "it should be at least"),                           # 11 % too short
     (1.0, "longest sample time is 1 s; it should be at most 0.05 s"),
