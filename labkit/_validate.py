@@ -15,7 +15,10 @@ __all__ = ["positive", "finite", "nonnegative", "time_vector", "uniform_step", "
 
 
 def finite(name: str, value, *, where: str = "") -> float:
-    """Return ``value`` as a float, or raise if it is not a finite number."""
+    """Return ``value`` as a float, or raise if it is not a finite number (a string such as
+    ``"2"`` or a bool is not one, though ``float`` would take it)."""
+    if isinstance(value, str | bytes | bool | np.bool_):
+        raise ValueError(f"{_prefix(where)}{name} must be a number, got {value!r}")
     try:
         x = float(value)
     except (TypeError, ValueError):

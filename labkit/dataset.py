@@ -582,8 +582,8 @@ def read(path: Path | str) -> Dataset:
     declared = head.get("sample_time")
     if declared is not None:
         actual = (arrays["t"][-1] - arrays["t"][0]) / (arrays["t"].size - 1)
-        if not isinstance(declared, int | float) or declared <= 0 or \
-                abs(actual - declared) > _TIME_RTOL * declared:
+        if not isinstance(declared, int | float) or not math.isfinite(declared) or \
+                declared <= 0 or abs(actual - declared) > _TIME_RTOL * declared:
             raise DatasetError(f"sample_time in the metadata is {declared!r} s but the time "
                                f"column steps by {actual:.6g} s", path=path,
                                line=_header_line_of(lines, "sample_time"))

@@ -138,8 +138,30 @@ def delay_phase_lag(omega, Ts: float, samples: float = 1.0):
     Returns
     -------
     float or numpy.ndarray
+
+    Raises
+    ------
+    ValueError
+        For a frequency that is not finite, a sample time that is not > 0, or a delay that
+        is not a finite number >= 0.
     """
-    return np.degrees(np.asarray(omega) * samples * Ts)
+    Ts = check.positive("Ts", Ts, where="delay_phase_lag")
+    samples = check.nonnegative("samples", samples, where="delay_phase_lag")
+    return np.degrees(_frequencies("omega", omega, "delay_phase_lag") * samples * Ts)
+
+
+def _frequencies(name: str, value, where: str) -> np.ndarray:
+    """``value`` as a float array of finite frequencies >= 0, or a ValueError naming it."""
+    wrong = ValueError(f"{where}: {name} must be a frequency or an array of them, "
+                       f"got {value!r}")
+    if isinstance(value, str | bytes | bool) or np.asarray(value).dtype.kind not in "iuf":
+        raise wrong
+    f = np.asarray(value, dtype=float)
+    bad = np.flatnonzero(~np.isfinite(f) | (f < 0))
+    if bad.size:
+        at = f" (element {bad[0]})" if f.ndim else ""
+        raise ValueError(f"{where}: {name} must be finite and >= 0, got {f.flat[bad[0]]}{at}")
+    return f
 
 
 def hold_phase_lag(omega, Ts: float):
@@ -175,7 +197,7 @@ def alias_frequency(frequency_hz, sample_rate_hz: float):
         |f − fs·round(f/fs)|.
     """
     fs = check.positive("sample_rate_hz", sample_rate_hz, where="alias_frequency")
-    f = np.asarray(frequency_hz, float)
+    f = _frequencies("frequency_hz", frequency_hz, "alias_frequency")
     return np.abs(f - fs * np.round(f / fs))
 
 

@@ -100,7 +100,13 @@ def frequency_at_phase(loop, phase: float, omega=None) -> float:
     -------
     float
         ω (rad/s), or ``nan`` if the phase never reaches ``phase`` on the grid.
+
+    Raises
+    ------
+    ValueError
+        If ``phase`` is not a finite number.
     """
+    phase = check.finite("phase", phase, where="frequency_at_phase")
     omega = frequency_grid(loop, 2000) if omega is None else np.asarray(omega, float)
     unwrapped = np.degrees(np.unwrap(np.angle(evaluate(loop, omega))))
     below = np.flatnonzero(unwrapped <= phase)
@@ -202,8 +208,11 @@ def loop_margins(loop, omega=None) -> LoopMargins:
     Raises
     ------
     ValueError
-        If ``loop`` is not single-input single-output.
+        If ``loop`` is not a python-control system, or not single-input single-output.
     """
+    if not isinstance(loop, ct.LTI):
+        raise ValueError(f"loop_margins: loop must be a python-control system (a "
+                         f"TransferFunction or StateSpace, e.g. control.tf(...)), got {loop!r}")
     if loop.ninputs != 1 or loop.noutputs != 1:
         raise ValueError(f"loop_margins: a single-input single-output loop is needed, got "
                          f"{loop.ninputs} inputs and {loop.noutputs} outputs")
