@@ -1,4 +1,4 @@
-"""labkit's set-up and test commands, on every OS: ``python make.py lab`` and ``python make.py test``.
+"""labkit's set-up and test commands on every OS: ``python make.py lab`` and ``… test``.
 
 The same two commands as ``make lab`` and ``make test`` (the Makefile calls this file), for a
 machine without ``make`` — Windows' PowerShell (``py -3.11 make.py lab``), a Mac without the
