@@ -26,10 +26,13 @@ REMOVED_OS_FUNCTIONS = ("fork", "forkpty", "openpty", "setsid", "killpg", "getpg
 CHECKED_IMPORTERS = ("labkit", "__main__")  # module names whose imports are refused
 
 
-def _refused(name, importer):
-    top = name.partition(".")[0]
-    return top in BLOCKED_MODULES and importer is not None and \
+def _checked(importer):
+    return importer is not None and \
         any(importer == p or importer.startswith(p + ".") for p in CHECKED_IMPORTERS)
+
+
+def _refused(name, importer):
+    return name.partition(".")[0] in BLOCKED_MODULES and _checked(importer)
 
 
 def _error(name, importer):
@@ -45,6 +48,8 @@ def _checked_import(name, globals=None, locals=None, fromlist=(), level=0):
     importer = (globals or {}).get("__name__")
     if level == 0 and _refused(name, importer):
         raise _error(name, importer)
+    if level == 0 and name == "msvcrt" and _checked(importer):
+        return _Msvcrt
     return _import(name, globals, locals, fromlist, level)
 
 
@@ -69,8 +74,9 @@ multiprocessing.set_start_method("spawn", force=True)
 
 class _Msvcrt:
     """The part of Windows' ``msvcrt`` that labkit uses (``locking``), made of ``fcntl.lockf``
-    here, so that labkit's Windows branch runs: byte-range locks of ``nbytes`` from the
-    current position, released on close or at the process's end, as on Windows."""
+    here, so that labkit's Windows branch runs (``import msvcrt`` in labkit gives it):
+    byte-range locks of ``nbytes`` from the current position, released on close or at the
+    process's end, as on Windows."""
 
     LK_UNLCK, LK_LOCK, LK_NBLCK, LK_RLCK, LK_NBRLCK = 0, 1, 2, 3, 4
 
@@ -89,5 +95,5 @@ class _Msvcrt:
         else:
             fcntl.lockf(fd, fcntl.LOCK_EX, nbytes, start)
 
-
-sys.modules.setdefault("msvcrt", _Msvcrt)
+# Only labkit (and notebook cells) find it: in sys.modules, the standard library's own probes
+# (``subprocess``, ``getpass``: ``try: import msvcrt``) would take this for Windows.
