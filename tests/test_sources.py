@@ -146,7 +146,7 @@ def test_a_folder_made_by_labkit_rig_record_gives_the_same_recordings(tmp_path, 
         for column in ("t", "u", "y", "r"):
             assert np.array_equal(getattr(mine, column), getattr(on_disk, column),
                                   equal_nan=True), (experiment.kind, column)
-        assert mine.source.startswith("labkit rig 'labkit-virtual' on /dev/")
+        assert mine.source.startswith("labkit rig 'labkit-virtual' on socket://127.0.0.1:")
         assert set(read_header(tmp_path / f"{experiment.kind}.csv")) == \
             set(read_header(tmp_path / "offline" / "o.csv")) >= HEADER_KEYS
     with pytest.raises(SourceError, match=r"step.csv \(duration: recorded 0\.3, asked 1\).*"

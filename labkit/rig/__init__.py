@@ -1,4 +1,4 @@
-"""labkit.rig — the lab rig over USB serial, or a simulated one behind a pty.
+"""labkit.rig — the lab rig over USB serial, or a simulated one on a local socket.
 
 >>> with labkit.rig.connect("virtual") as rig:            # doctest: +SKIP
 ...     data = rig.step_test(6.0, 0.5, path="step.csv")
@@ -10,8 +10,9 @@ Every experiment is an :class:`~labkit.rig.experiments.Experiment` (``rig.run(ex
 the ``*_test`` methods build one); :func:`labkit.rig.offline.run_offline` runs the same one on
 the virtual board in this process, tick after tick. The wire protocol is
 ``firmware/PROTOCOL.md`` (:mod:`labkit.rig.protocol`); the simulated board is
-:class:`labkit.rig.virtual.VirtualRig`. Most notebooks reach the rig through
-:func:`labkit.source`.
+:class:`labkit.rig.virtual.VirtualRig` (the firmware twin :class:`labkit.rig.board.Board` in
+a process of its own, :mod:`labkit.rig.board_server`), the same on Windows, macOS and Linux.
+Most notebooks reach the rig through :func:`labkit.source`.
 """
 
 from .errors import RigError, RigWarning

@@ -2,19 +2,22 @@
 
 :class:`~labkit.rig.firmware.FirmwareRig` (the C++ core compiled for the host) and
 :class:`~labkit.rig.avrsim.AvrSimRig` (the Uno sketch in simavr) differ only in the
-command they run; the pty, the process's life and its log are here once.
+command they run; the pty, the process's life and its log are here once. Ptys are POSIX's
+(Linux, macOS): on a system without them (Windows) :meth:`PtyProcessBoard.start` raises a
+:class:`~labkit.rig.errors.RigError` saying so, and ``connect("virtual")`` works everywhere.
 """
 
 from __future__ import annotations
 
 import os
 import subprocess
+import sys
 import tempfile
-import tty
 from abc import ABC, abstractmethod
 from pathlib import Path
 
 from .._filelock import lock_exclusive
+from .errors import RigError
 
 FIRMWARE_DIR = Path(__file__).resolve().parents[2] / "firmware"
 """The ``firmware/`` directory of this repository."""
@@ -55,6 +58,9 @@ class PtyProcessBoard(ABC):
     leaves the process's exit status in ``returncode`` and its stderr in ``log``.
     """
 
+    NEEDS = "make and a C++ compiler"
+    """What the board needs besides a pty, for the message where there is none."""
+
     def __init__(self) -> None:
         self.returncode: int | None = None
         self.port: str | None = None
@@ -74,6 +80,13 @@ class PtyProcessBoard(ABC):
         """Build if needed, open the pty and start the board (it sends INFO at boot)."""
         if self.process is not None:
             return self
+        if not hasattr(os, "openpty"):
+            raise RigError(f"{type(self).__name__} runs the board behind a pseudo-terminal, "
+                           f"which this system ({sys.platform}) does not have: it needs Linux "
+                           f"or macOS, with {self.NEEDS}. connect('virtual') works on every "
+                           "OS")
+        import tty  # POSIX only, as ptys are
+
         self._prepare()
         master, slave = os.openpty()
         self._stderr = tempfile.TemporaryFile(mode="w+", prefix="labkit-board-")

@@ -107,6 +107,8 @@ class AvrSimRig(PtyProcessBoard):
         simulator's top speed, not for talking to the board.
     """
 
+    NEEDS = "make, a C compiler, gcc-avr, avr-libc, arduino-core-avr and simavr"
+
     def __init__(self, simulator: str | os.PathLike | None = None,
                  elf: str | os.PathLike | None = None, *, free_run: bool = False) -> None:
         if (simulator is None) != (elf is None):

@@ -81,6 +81,8 @@ class FirmwareRig(PtyProcessBoard):
         Log every change of the applied output (``--log-output``): :attr:`output_log`.
     """
 
+    NEEDS = "make and g++"
+
     def __init__(self, executable: str | os.PathLike | None = None, *, corrupt: float = 0.0,
                  seed: int = 1, unplug_after: float | None = None,
                  log_output: bool = False) -> None:

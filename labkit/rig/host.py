@@ -24,6 +24,12 @@ stopping, is held back until the motor is off), closing the rig, the interpreter
 A kernel killed outright, or ended by os._exit, leaves its keep-alive behind, which sends
 STOP at once; if both are gone (the whole process group killed), the board's watchdog
 sets the motor to 0 V within 225 ms of the host's last word.
+
+The port is a device (``/dev/ttyACM0``, ``COM3``, ``/dev/cu.usbmodem…``) or a pyserial URL
+(``socket://127.0.0.1:PORT``: the virtual board), opened by the same code
+(``serial.serial_for_url``). One Rig per port: a device is opened exclusively (flock on
+POSIX; Windows opens a COM port once only), a ``socket://`` URL by a lock file in the
+temporary folder.
 """
 
 from __future__ import annotations
@@ -32,7 +38,10 @@ import atexit
 import collections
 import contextlib
 import itertools
+import os
 import queue
+import select
+import tempfile
 import threading
 import time
 import warnings
@@ -42,6 +51,7 @@ from collections.abc import Iterator
 import numpy as np
 
 from .. import _validate
+from .._filelock import try_lock_exclusive
 from .._interrupts import first_interrupt_raises
 from ..controllers import PID
 from ..data import Dataset
@@ -79,11 +89,13 @@ def connect(port: str = "virtual", *, baud: int = 500000, timeout: float = 5.0,
     Parameters
     ----------
     port : str
-        ``"virtual"`` (start a :class:`~labkit.rig.virtual.VirtualRig` and connect to its pty),
+        ``"virtual"`` (start a :class:`~labkit.rig.virtual.VirtualRig` and connect to its
+        ``socket://`` port),
         ``"firmware"`` (the same with :class:`~labkit.rig.firmware.FirmwareRig`, the C++ core),
         ``"avr-sim"`` (the Uno sketch's binary in simavr, :class:`~labkit.rig.avrsim.AvrSimRig`),
-        ``"auto"`` (the first board with an Arduino/CH340/FTDI USB vendor ID) or a device
-        path such as ``"/dev/ttyACM0"``.
+        ``"auto"`` (the first board with an Arduino/CH340/FTDI USB vendor ID), a device
+        such as ``"/dev/ttyACM0"`` or ``"COM3"``, or a pyserial URL such as
+        ``"socket://127.0.0.1:5000"``.
     baud : int
         Link speed (500000 default; 1000000 for CH340/FTDI, 250000 as a fallback).
     timeout : float
@@ -159,6 +171,32 @@ def find_port() -> str:
                    "connect('/dev/ttyACM0'), or use connect('virtual').")
 
 
+def _in_use(device: str) -> RigError:
+    return RigError(f"the rig on {device} is already in use: another Rig (this notebook, "
+                    "another notebook or a labkit command) has it open. Close that one first "
+                    "(rig.close(), or restart its kernel)")
+
+
+def _lock_url(device: str):
+    """For a network URL (``socket://``), which pyserial cannot open exclusively: a lock
+    file in the temporary folder, held while the Rig is open (released if its process
+    dies), so that one Rig per port holds there too. None for a device or ``loop://``.
+
+    Raises
+    ------
+    RigError
+        If another Rig holds it.
+    """
+    if "://" not in device or device.startswith("loop://"):
+        return None
+    name = "".join(c if c.isalnum() else "_" for c in device)
+    lock = open(os.path.join(tempfile.gettempdir(), f"labkit-rig-{name}.lock"), "a")
+    if not try_lock_exclusive(lock):
+        lock.close()
+        raise _in_use(device)
+    return lock
+
+
 class Rig:
     """An open connection to a board (use :func:`connect`). A context manager: leaving it
     always sends STOP and mode off, whatever happened."""
@@ -185,16 +223,23 @@ class Rig:
         self.duplicates = 0    # board frames that repeated the last seq
         self._keepalive_period = keepalive
         self._keepalive: KeepAlive | None = None  # from the handshake on
+        self._lock_file = None
+        # socket:// (the virtual board): in_waiting says only 0 or 1, so the reader waits
+        # with select (sockets can, on every OS) and takes what is there in one read.
+        self._socket = device.startswith("socket://")
         try:
-            # exclusive: one Rig per port (flock), so two notebooks cannot fight over it
-            self._serial = serial.Serial(device, baud, timeout=0.02, write_timeout=1.0,
-                                         exclusive=True)
+            self._lock_file = _lock_url(device)
+            # exclusive: one Rig per port (flock on POSIX; a COM port is exclusive anyway),
+            # so two notebooks cannot fight over it. A URL opens as pyserial's handler.
+            self._serial = serial.serial_for_url(device, baud, timeout=0 if self._socket
+                                                 else 0.02, write_timeout=1.0,
+                                                 exclusive=True)
         except serial.SerialException as exc:
-            if "lock" in str(exc).lower():
-                raise RigError(f"the rig on {device} is already in use: another Rig (this "
-                               "notebook, another notebook or a labkit command) has it open. "
-                               "Close that one first (rig.close(), or restart its kernel)") \
-                    from None
+            if self._lock_file is not None:
+                self._lock_file.close()
+            text = str(exc).lower()
+            if "lock" in text or "access is denied" in text:  # flock; Windows' second open
+                raise _in_use(device) from None
             raise RigError(f"cannot open the rig port {device}: {exc}") from None
         self._serial.reset_input_buffer()
         self._rx = threading.Thread(target=self._read_loop, name="labkit-rig-rx", daemon=True)
@@ -205,7 +250,7 @@ class Rig:
             self.close(stop_motor=False)
             raise
         # Off until the host wants the motor on (an experiment, or set_mode by hand).
-        self._keepalive = KeepAlive(self._serial.fileno(), keepalive)
+        self._keepalive = self._new_keepalive()
         _OPEN_RIGS.add(self)
 
     # ------------------------------------------------------------ properties
@@ -247,7 +292,7 @@ class Rig:
     def _read_loop(self) -> None:
         try:
             while not self._closing.is_set():
-                data = self._serial.read(max(1, self._serial.in_waiting))
+                data = self._read_some()
                 if data:
                     for frame in self._reader.feed(data):
                         self._dispatch(frame)
@@ -259,6 +304,14 @@ class Rig:
             frames = self._samples
             if frames is not None:
                 frames.put(None)
+
+    def _read_some(self) -> bytes:
+        """What the port has (up to 20 ms' wait for it)."""
+        if self._socket:
+            if not select.select([self._serial.fileno()], [], [], 0.02)[0]:
+                return b""
+            return self._serial.read(65536)  # timeout 0: one recv of what is there
+        return self._serial.read(max(1, self._serial.in_waiting))
 
     def _dispatch(self, frame) -> None:
         self.received += 1
@@ -315,13 +368,17 @@ class Rig:
         # watchdog stop an experiment that the host is keeping up with.
         for _attempt in range(2):
             if not self._keepalive.alive:
-                self._keepalive = KeepAlive(self._serial.fileno(), self._keepalive_period)
+                self._keepalive = self._new_keepalive()
             if self._keepalive.start(_KEEPALIVE_START_S):
                 return
             self._keepalive.close()
         raise RigError(f"the keep-alive process on {self.device} sent no PING within "
                        f"{_KEEPALIVE_START_S:g} s, twice: this computer is too busy to keep "
                        "the motor safe — the motor was not started")
+
+    def _new_keepalive(self) -> KeepAlive:
+        """A keep-alive process sharing the port's file descriptor."""
+        return KeepAlive(self._serial.fileno(), self._keepalive_period)
 
     def _wake(self) -> None:
         """Keep-alive on before the motor starts; a watchdog that latched while the host was
@@ -935,6 +992,10 @@ class Rig:
             self._serial.close()
         except Exception:  # noqa: BLE001
             pass
+        if self._lock_file is not None:  # after the keep-alive process that shares it ended
+            with contextlib.suppress(OSError):  # held, so no other Rig has it (Windows: kept)
+                os.remove(self._lock_file.name)
+            self._lock_file.close()
         if self.board is not None:
             self.board.stop()
 

@@ -1,7 +1,7 @@
-"""The virtual board's firmware run in this process, one tick after another: no pty, no clock.
+"""The virtual board's firmware run in this process, one tick after another: no link, no clock.
 
 :func:`run_offline` gives an :class:`~labkit.rig.experiments.Experiment` to the same board
-code as :class:`~labkit.rig.virtual.VirtualRig` (its ``_Board``: the rules of
+code as :class:`~labkit.rig.virtual.VirtualRig` (:class:`~labkit.rig.board.Board`: the rules of
 ``firmware/core/board.cpp``, the motor, the tachometer chain, the seeded noise), feeds it
 the frames a host would send, runs its ticks back to back and records the samples it sends
 with the host's own :class:`~labkit.rig.recording.Recording`. The result is the dataset a
@@ -17,10 +17,11 @@ from __future__ import annotations
 
 from ..data import Dataset
 from . import protocol as p
+from .board import Board
 from .errors import RigError
 from .experiments import Experiment
 from .recording import PlanCheck, Recording
-from .virtual import VirtualRig, _Board
+from .virtual import VirtualRig
 
 __all__ = ["run_offline", "OFFLINE_PORT"]
 
@@ -28,15 +29,15 @@ OFFLINE_PORT = "offline"
 """The ``rig["port"]`` of a recording made by :func:`run_offline`."""
 
 
-class _OfflineBoard(_Board):
-    """The virtual board with its output kept as frames (no pty, no shared memory log).
+class _OfflineBoard(Board):
+    """The virtual board with its output kept as frames (no link, no output log).
 
     Every frame goes through the wire format both ways (:func:`~labkit.rig.protocol.encode`
     then :func:`~labkit.rig.protocol.decode`), so that the board sees and sends the 32-bit
     floats a link carries, exactly."""
 
     def __init__(self, rig: VirtualRig) -> None:
-        super().__init__(rig, None)
+        super().__init__(rig)
         self.sent: list = []
 
     def _send(self, frame) -> None:
@@ -48,7 +49,7 @@ class _OfflineBoard(_Board):
     def command(self, frame) -> None:
         """Handle one host frame; RigError unless the board acknowledges it with OK."""
         before = len(self.sent)
-        self._handle(_wire(frame))
+        self.handle(_wire(frame))
         acks = [f for f in self.sent[before:] if isinstance(f, p.Ack)]
         if not acks or acks[-1].status != p.ACK_OK:
             status = acks[-1].status if acks else None
@@ -116,7 +117,7 @@ def run_offline(experiment: Experiment, *, board: VirtualRig | None = None, path
         while chip.plan_state != p.PLAN_DONE:
             due = k / tick_hz
             chip.last_command_at = due  # a host that keeps the board alive
-            chip._tick(due)
+            chip.tick(due)
             k += 1
             for frame in chip.sent:
                 if isinstance(frame, p.PlanEvent) and frame.state == p.PLAN_RUNNING:
