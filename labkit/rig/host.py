@@ -13,17 +13,19 @@ A sample lost on the link keeps its row: NaN in u, y and r (a missing sample of
 :mod:`labkit.data`), listed in the dataset's ``lost_rows``; the recording ends with a
 :class:`RigWarning` instead of an error. :meth:`Rig.streaming` gives the raw frames.
 
-The motor-off guarantee. A keep-alive process (:mod:`labkit.rig.keepalive`: a thread could be
-held up by a plot for longer than the watchdog) sends PING every 25 ms, so that the board's
-200 ms watchdog fires only when the host is really gone (and, when it is, at most 225 ms
-after its last word) — but only while the host wants the
-motor on (an experiment, or a mode set by hand). Every way out of an experiment first
-stops the keep-alive and has that process send STOP at once, then stops the board with an
-acknowledged STOP: an exception, a full disk, a first Ctrl-C (a second one, while it is
-stopping, is held back until the motor is off), closing the rig, the interpreter's exit.
-A kernel killed outright, or ended by os._exit, leaves its keep-alive behind, which sends
-STOP at once; if both are gone (the whole process group killed), the board's watchdog
-sets the motor to 0 V within 225 ms of the host's last word.
+The motor-off guarantee. A keep-alive (:mod:`labkit.rig.keepalive`) sends PING every 25 ms,
+so that the board's 200 ms watchdog fires only when the host is really gone (and, when it
+is, at most 225 ms after its last word) — but only while the host wants the motor on (an
+experiment, or a mode set by hand). On Linux it is a forked process (a thread could be held
+up by a plot for longer than the watchdog); on Windows and macOS, a thread of the host
+writing through the same port object. Every way out of an experiment first stops the
+keep-alive and has it send STOP at once, then stops the board with an acknowledged STOP: an
+exception, a full disk, a first Ctrl-C (a second one, while it is stopping, is held back
+until the motor is off), closing the rig, the interpreter's exit. On Linux a kernel killed
+outright, or ended by os._exit, leaves its keep-alive process behind, which sends STOP at
+once; where nothing is left to send (the whole process group killed on Linux; the host
+killed on Windows or macOS, its thread with it), the board's watchdog sets the motor to 0 V
+within 225 ms of the host's last word.
 
 The port is a device (``/dev/ttyACM0``, ``COM3``, ``/dev/cu.usbmodem…``) or a pyserial URL
 (``socket://127.0.0.1:PORT``: the virtual board), opened by the same code
@@ -56,10 +58,10 @@ from .._interrupts import first_interrupt_raises
 from ..controllers import PID
 from ..data import Dataset
 from . import experiments
+from . import keepalive as _keepalive
 from . import protocol as p
 from .errors import FIRMWARE_HINT, RigError, RigWarning
 from .experiments import Experiment
-from .keepalive import KeepAlive
 from .plan import Plan, float32_gain_problem
 from .recording import PlanCheck, Recording
 
@@ -222,7 +224,7 @@ class Rig:
         self._error: RigError | None = None
         self.duplicates = 0    # board frames that repeated the last seq
         self._keepalive_period = keepalive
-        self._keepalive: KeepAlive | None = None  # from the handshake on
+        self._keepalive = None  # KeepAlive or KeepAliveThread, from the handshake on
         self._lock_file = None
         # socket:// (the virtual board): in_waiting says only 0 or 1, so the reader waits
         # with select (sockets can, on every OS) and takes what is there in one read.
@@ -376,9 +378,20 @@ class Rig:
                        f"{_KEEPALIVE_START_S:g} s, twice: this computer is too busy to keep "
                        "the motor safe — the motor was not started")
 
-    def _new_keepalive(self) -> KeepAlive:
-        """A keep-alive process sharing the port's file descriptor."""
-        return KeepAlive(self._serial.fileno(), self._keepalive_period)
+    def _new_keepalive(self):
+        """The keep-alive this OS has (:func:`labkit.rig.keepalive.for_port`)."""
+        return _keepalive.for_port(self._serial, self._write_raw, self._keepalive_period)
+
+    def _write_raw(self, data: bytes) -> None:
+        """Bytes to the port under the write lock (the keep-alive thread's way): a full
+        port for ``write_timeout`` raises TimeoutError, a gone one SerialException."""
+        import serial
+
+        with self._write_lock:
+            try:
+                self._serial.write(data)
+            except serial.SerialTimeoutException as exc:
+                raise TimeoutError(str(exc)) from None
 
     def _wake(self) -> None:
         """Keep-alive on before the motor starts; a watchdog that latched while the host was
