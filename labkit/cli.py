@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import dataclasses
+import functools
 import signal
 import sys
 from pathlib import Path
@@ -167,8 +168,18 @@ def _grade(args) -> int:
     return 0
 
 
+def _grader_unavailable(reason: str, args) -> int:
+    print(f"labkit grade: the grader's sandbox runs on Linux only (resource limits, fork): "
+          f"{reason}", file=sys.stderr)
+    return 1
+
+
 def _parser() -> argparse.ArgumentParser:
-    from .grading.batch import DEFAULT_CELL_CPU, DEFAULT_LIMITS
+    try:
+        from .grading.batch import DEFAULT_CELL_CPU, DEFAULT_LIMITS
+    except ModuleNotFoundError as exc:  # Windows: no resource module; the rest still runs
+        DEFAULT_CELL_CPU = DEFAULT_LIMITS = None
+        no_grader = str(exc)
 
     parser = argparse.ArgumentParser(prog="labkit", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -236,6 +247,9 @@ def _parser() -> argparse.ArgumentParser:
     grd.add_argument("submissions", nargs="+", help="submitted .ipynb files")
     grd.add_argument("--solutions", default="solutions", help="solution notebook or folder")
     grd.add_argument("--out", default="gradebook.csv", help="CSV to write")
+    if DEFAULT_LIMITS is None:
+        grd.set_defaults(run=functools.partial(_grader_unavailable, no_grader), what=None)
+        return parser
     limits = DEFAULT_LIMITS
     grd.add_argument("--cpu", type=float, default=limits.cpu_seconds,
                      help=f"CPU seconds of one submission (default {limits.cpu_seconds:g})")

@@ -344,7 +344,8 @@ def response_of(data: Dataset, *, label: str = "") -> Response:
                     u_label=f"voltage u ({data.units.get('u', '')})")
 
 
-_DEVICE = re.compile(r"^(/dev/|COM\d+$|\\\\\.\\)")
+_DEVICE = re.compile(r"^(/dev/|COM\d+$|\\\\\.\\|(socket|rfc2217)://)")
+"""A serial device, or a pyserial URL of one (``socket://host:port``, as the virtual rig's)."""
 
 
 def source(spec: str | os.PathLike | None = None, **options) -> Source:
