@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import json
 import os
-import resource
 import signal
 import sys
 import threading
@@ -82,6 +81,8 @@ def live_raises(rig, folder: Path) -> dict:
 
 
 def disk_full(rig, folder: Path) -> dict:
+    import resource  # POSIX only: the other scenarios run in a Windows-like Python too
+
     path = folder / "full.csv"
     signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # EFBIG instead of a fatal signal
     resource.setrlimit(resource.RLIMIT_FSIZE, (40_000, resource.getrlimit(
