@@ -23,6 +23,7 @@ import numpy as np
 import pytest
 from test_rig_safety import BY_THE_WATCHDOG, assert_motor_off_soon_after, wait_for_log
 
+from conftest import eventually
 from labkit.data import load
 from labkit.rig import VirtualRig
 from labkit.rig import experiments as ex
@@ -206,3 +207,36 @@ def test_c_code_holding_the_interpreter_for_500_ms_stops_the_experiment_safely()
     assert "watchdog stopped it" in got["error"], got
     assert got["applied"] == 0.0 and got["latched"]
     assert got["again"] == 301  # and the next experiment runs
+
+
+def _gone(pid: int) -> bool:
+    """Whether process ``pid`` has ended (a zombie no one has reaped yet counts)."""
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (OSError, IndexError):
+        return True
+    return state == "Z"
+
+
+def test_the_board_ends_when_its_stdin_closes_and_when_its_host_is_killed():
+    """stop() closes the board's stdin: it ends by itself (status 0, not killed 2 s later);
+    a host killed outright closes it too."""
+    proc = subprocess.Popen([sys.executable, "-c",
+                             "import time\n"
+                             "from labkit.rig import VirtualRig\n"
+                             "first = VirtualRig().start()\n"
+                             "first.stop()\n"
+                             "board = VirtualRig().start()\n"
+                             "print(first.returncode, board._process.pid, flush=True)\n"
+                             "time.sleep(120)\n"],
+                            env=_env(), cwd=ROOT, stdout=subprocess.PIPE, text=True)
+    try:
+        status, pid = (int(x) for x in proc.stdout.readline().split())
+        assert status == 0
+        assert not _gone(pid)
+        proc.kill()
+        proc.wait(timeout=60)
+        assert eventually(lambda: _gone(pid), timeout=20), "the board outlived its host"
+    finally:
+        proc.kill()
+        proc.wait(timeout=60)

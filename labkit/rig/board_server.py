@@ -12,8 +12,10 @@ ms after the last command) and waits for the next.
 
 It runs the firmware's tick at ``tick_hz`` on a wall-clock schedule (``speed`` times faster
 if asked); bytes are stamped when read, each tick with its scheduled time. It ends when its
-stdin reaches EOF — the process that started it has closed it or is gone, killed or not: no
-parent-pid polling, which Windows cannot do reliably — or on SIGTERM where there is one.
+stdin reaches EOF — the process that started it has closed it or is gone, killed or not,
+which works on every OS (a parent pid cannot tell on Windows) — or on SIGTERM where there is
+one. On POSIX it also ends when its parent's pid changes: a child the host forked (its
+keep-alive, a notebook's worker) holds a copy of the pipe and may outlive it for a while.
 ``unplug`` closes the connection and the listening socket, like a pulled cable, and ends.
 """
 
@@ -154,21 +156,29 @@ def serve(settings: dict, state_path: str, *, announce=print) -> None:
             pass
         stopping.set()
     threading.Thread(target=watch_host, name="labkit-board-host", daemon=True).start()
+    if os.name == "posix":
+        parent = os.getppid()
+
+        def orphaned() -> bool:
+            return os.getppid() != parent
+    else:
+        def orphaned() -> bool:
+            return False
     _raise_priority()
     gc.disable()  # a collection pause must not hold up a tick; the loop makes no cycles
     board.boot()
     board.publish()
     announce(f"PORT {link.port}")
     try:
-        _run(board, link, rig, stopping)
+        _run(board, link, rig, stopping, orphaned)
     finally:
         board.publish()
         link.close()
 
 
-def _run(board: Board, link: _Link, rig, stopping: threading.Event) -> None:
+def _run(board: Board, link: _Link, rig, stopping: threading.Event, orphaned) -> None:
     if rig.tick_hz <= 0:  # a broken firmware for the host's tests: answers, never ticks
-        while not stopping.is_set():
+        while not stopping.is_set() and not orphaned():
             link.accept(board)
             link.receive(board, time.monotonic())
             link.flush(board)
@@ -178,7 +188,7 @@ def _run(board: Board, link: _Link, rig, stopping: threading.Event) -> None:
     t0 = time.monotonic()
     unplug_at = None if rig.unplug_after is None else t0 + rig.unplug_after
     k = 0
-    while not stopping.is_set():
+    while not stopping.is_set() and not orphaned():
         now = time.monotonic()
         link.accept(board)
         if (unplug_at is not None and now >= unplug_at) or board.shared.unplug_requested:

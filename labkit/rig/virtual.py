@@ -246,12 +246,18 @@ class VirtualRig:
         self.returncode = None
         # The board's stderr is the host's: a traceback from the board shows where the
         # host's does. Its stdin stays open while the host wants it; EOF ends it.
+        # On Windows no console window of its own (a Jupyter started without one would
+        # otherwise open one for the board).
         proc = subprocess.Popen([sys.executable, "-m", "labkit.rig.board_server"],
                                 stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                env=_child_env())
+                                env=_child_env(),
+                                creationflags=getattr(subprocess, "CREATE_NO_WINDOW", 0))
         try:
-            proc.stdin.write(pickle.dumps((self._settings(), path)))
-            proc.stdin.flush()
+            try:
+                proc.stdin.write(pickle.dumps((self._settings(), path)))
+                proc.stdin.flush()
+            except OSError:  # the board ended at once: _read_port says how
+                pass
             port = _read_port(proc)
         except BaseException:
             _end(proc)
