@@ -356,8 +356,8 @@ def source(spec: str | os.PathLike | None = None, **options) -> Source:
     ----------
     spec : str or path, optional
         ``"recorded"`` (the default), ``"virtual"``, ``"firmware"``, ``"avr-sim"``,
-        ``"auto"``, a serial device (``"/dev/ttyACM0"``, ``"COM3"``) or a folder of
-        recordings.
+        ``"auto"``, a serial device (``"/dev/ttyACM0"``, ``"COM3"``, ``"/dev/cu.usbmodem…"``),
+        a pyserial URL (``"socket://127.0.0.1:PORT"``) or a folder of recordings.
     **options
         For a rig: passed to :func:`labkit.rig.connect` (e.g. ``speed=5`` for the virtual
         one).
