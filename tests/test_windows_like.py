@@ -80,6 +80,11 @@ def test_a_virtual_step_is_the_offline_one_to_the_bit():
                "with connect('virtual') as rig:\n"
                "    keepalive, port = type(rig._keepalive).__name__, rig.device\n"
                "    live = rig.step_test(6.0, 0.5)\n"
+               "    try:\n"
+               "        connect(rig.device)\n"
+               "        second = 'connected'\n"
+               "    except RigError as exc:\n"
+               "        second = str(exc)\n"
                "offline = run_offline(ex.step(6.0, 0.5))\n"
                "same = all(np.array_equal(getattr(live, c), getattr(offline, c))\n"
                "           for c in 'tuyr')\n"
@@ -90,10 +95,11 @@ def test_a_virtual_step_is_the_offline_one_to_the_bit():
                "    firmware = str(exc)\n"
                "print(json.dumps({'keepalive': keepalive, 'port': port, 'same': same,\n"
                "                  'rows': len(live), 'top': float(live.u.max()),\n"
-               "                  'firmware': firmware}))\n")
+               "                  'firmware': firmware, 'second': second}))\n")
     assert got["keepalive"] == "KeepAliveThread" and got["port"].startswith("socket://127.0.0.1:")
     assert got["rows"] == 501 and got["top"] == 6.0 and got["same"]
     assert "pseudo-terminal" in got["firmware"] and "connect('virtual')" in got["firmware"]
+    assert "already in use" in got["second"]  # one Rig per port, as a COM port
 
 
 def test_labkit_rig_record_step(tmp_path):

@@ -7,7 +7,8 @@ board's settings to its stdin as a pickle (it is our own process). The board lis
 port the system picks, says ``PORT n`` on stdout, and the host opens it as pyserial's
 ``socket://127.0.0.1:n``: the same :class:`~labkit.rig.host.Rig` code as a real port.
 One host at a time, as one USB cable: a connection made while another is open is closed at
-once; when a host closes its end the board keeps ticking (its watchdog stops the motor 200
+once, before a word (the host says the port is in use); when a host closes its end the board
+keeps ticking (its watchdog stops the motor 200
 ms after the last command) and waits for the next.
 
 It runs the firmware's tick at ``tick_hz`` on a wall-clock schedule (``speed`` times faster
@@ -77,6 +78,8 @@ class _Link:
                 return
             except OSError:  # the listener is closed
                 return
+            if self.conn is not None and self._host_left():
+                self.drop()  # its EOF not read yet: the newcomer is the next host, not a second
             if self.conn is not None:  # the port is in use: as a second open of a COM port
                 conn.close()
                 continue
@@ -84,6 +87,15 @@ class _Link:
             conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)  # frames, not streams
             self.conn = conn
             board.new_host()
+
+    def _host_left(self) -> bool:
+        """Whether the host has closed its end (peeked: its unread bytes stay)."""
+        try:
+            return self.conn.recv(1, socket.MSG_PEEK) == b""
+        except (BlockingIOError, InterruptedError):
+            return False
+        except OSError:
+            return True
 
     def receive(self, board: Board, now: float) -> None:
         while self.conn is not None:

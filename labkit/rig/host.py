@@ -30,8 +30,8 @@ within 225 ms of the host's last word.
 The port is a device (``/dev/ttyACM0``, ``COM3``, ``/dev/cu.usbmodem…``) or a pyserial URL
 (``socket://127.0.0.1:PORT``: the virtual board), opened by the same code
 (``serial.serial_for_url``). One Rig per port: a device is opened exclusively (flock on
-POSIX; Windows opens a COM port once only), a ``socket://`` URL by a lock file in the
-temporary folder.
+POSIX; Windows opens a COM port once only), and the virtual board serves one connection at a
+time (it closes a second one before a word, which the host reports as the port in use).
 """
 
 from __future__ import annotations
@@ -40,10 +40,8 @@ import atexit
 import collections
 import contextlib
 import itertools
-import os
 import queue
 import select
-import tempfile
 import threading
 import time
 import warnings
@@ -53,7 +51,6 @@ from collections.abc import Iterator
 import numpy as np
 
 from .. import _validate
-from .._filelock import try_lock_exclusive
 from .._interrupts import first_interrupt_raises
 from ..controllers import PID
 from ..data import Dataset
@@ -179,26 +176,6 @@ def _in_use(device: str) -> RigError:
                     "(rig.close(), or restart its kernel)")
 
 
-def _lock_url(device: str):
-    """For a network URL (``socket://``), which pyserial cannot open exclusively: a lock
-    file in the temporary folder, held while the Rig is open (released if its process
-    dies), so that one Rig per port holds there too. None for a device or ``loop://``.
-
-    Raises
-    ------
-    RigError
-        If another Rig holds it.
-    """
-    if "://" not in device or device.startswith("loop://"):
-        return None
-    name = "".join(c if c.isalnum() else "_" for c in device)
-    lock = open(os.path.join(tempfile.gettempdir(), f"labkit-rig-{name}.lock"), "a")
-    if not try_lock_exclusive(lock):
-        lock.close()
-        raise _in_use(device)
-    return lock
-
-
 class Rig:
     """An open connection to a board (use :func:`connect`). A context manager: leaving it
     always sends STOP and mode off, whatever happened."""
@@ -225,20 +202,16 @@ class Rig:
         self.duplicates = 0    # board frames that repeated the last seq
         self._keepalive_period = keepalive
         self._keepalive = None  # KeepAlive or KeepAliveThread, from the handshake on
-        self._lock_file = None
         # socket:// (the virtual board): in_waiting says only 0 or 1, so the reader waits
         # with select (sockets can, on every OS) and takes what is there in one read.
         self._socket = device.startswith("socket://")
         try:
-            self._lock_file = _lock_url(device)
             # exclusive: one Rig per port (flock on POSIX; a COM port is exclusive anyway),
             # so two notebooks cannot fight over it. A URL opens as pyserial's handler.
             self._serial = serial.serial_for_url(device, baud, timeout=0 if self._socket
                                                  else 0.02, write_timeout=1.0,
                                                  exclusive=True)
         except serial.SerialException as exc:
-            if self._lock_file is not None:
-                self._lock_file.close()
             text = str(exc).lower()
             if "lock" in text or "access is denied" in text:  # flock; Windows' second open
                 raise _in_use(device) from None
@@ -250,6 +223,10 @@ class Rig:
             self._handshake(timeout)
         except BaseException:
             self.close(stop_motor=False)
+            if self._socket and self.info is None and self._error is not None:
+                # The board took the connection and closed it before a word: it has a host
+                # already (labkit.rig.board_server), as a COM port refuses a second open.
+                raise _in_use(device) from None
             raise
         # Off until the host wants the motor on (an experiment, or set_mode by hand).
         self._keepalive = self._new_keepalive()
@@ -1005,10 +982,6 @@ class Rig:
             self._serial.close()
         except Exception:  # noqa: BLE001
             pass
-        if self._lock_file is not None:  # after the keep-alive process that shares it ended
-            with contextlib.suppress(OSError):  # held, so no other Rig has it (Windows: kept)
-                os.remove(self._lock_file.name)
-            self._lock_file.close()
         if self.board is not None:
             self.board.stop()
 
