@@ -1,4 +1,4 @@
-"""The host (labkit.rig) against the VirtualRig, through the real pyserial/pty path.
+"""The host (labkit.rig) against the VirtualRig, through the real pyserial path (socket://).
 
 The 60 s soak at 1 kHz is tests/test_rig_soak.py (virtual and firmware boards at once).
 """
@@ -98,6 +98,37 @@ def test_unplug_mid_recording_keeps_partial_file(tmp_path):
 def test_version_mismatch_names_the_firmware():
     with pytest.raises(RigError, match=r"protocol 2\.0.*firmware/"):
         connect("virtual", major=2, minor=0, timeout=1.0)
+
+
+def test_a_host_gone_without_clean_up_leaves_its_board_to_end_cleanly():
+    """os._exit with the motor on: the board's process notices its host is gone (its
+    parent's pid, while the keep-alive child still holds the stdin pipe; then EOF) and ends
+    without an error — a reader thread blocked on stdin once made it abort at shutdown."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = ("import os, time\n"
+              "from labkit.rig import connect, protocol as p\n"
+              "rig = connect('virtual')\n"
+              "rig.set_mode(p.MODE_OPEN_LOOP)\n"
+              "rig.set_voltage(3.0)\n"
+              "print(rig.board._process.pid, flush=True)\n"
+              "time.sleep(0.3)\n"
+              "os._exit(0)\n")
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          timeout=120)
+    pid = int(done.stdout.split()[0])
+
+    def gone() -> bool:
+        try:
+            stat = Path(f"/proc/{pid}/stat").read_text()
+        except OSError:
+            return True
+        return stat.rsplit(")", 1)[1].split()[0] == "Z"
+    assert eventually(gone, timeout=20), "the board outlived its host"
+    assert "Fatal Python error" not in done.stderr and "Traceback" not in done.stderr, \
+        done.stderr
 
 
 def test_exit_always_stops_the_motor():

@@ -135,7 +135,7 @@ class _Link:
         self.listener.close()
 
 
-def serve(settings: dict, state_path: str, *, announce=print) -> None:
+def serve(settings: dict, state_path: str, *, announce=print, stdin: int = 0) -> None:
     """Run the board until the host is gone, SIGTERM, or an unplug.
 
     Parameters
@@ -146,6 +146,8 @@ def serve(settings: dict, state_path: str, *, announce=print) -> None:
         The file of the board's :class:`~labkit.rig.board.SharedState`, made by the host.
     announce : callable
         Called with ``"PORT n"`` once the board listens (stdout by default).
+    stdin : int
+        The file descriptor whose EOF means the host is gone (the standard input).
     """
     from .virtual import VirtualRig
 
@@ -161,10 +163,13 @@ def serve(settings: dict, state_path: str, *, announce=print) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
     def watch_host() -> None:  # EOF: the host closed our stdin, or its process is gone
+        # The descriptor, not sys.stdin: a thread blocked in a buffered read holds the
+        # reader's lock, and an interpreter ending meanwhile (an unplug, SIGTERM) aborts
+        # with "could not acquire lock for <stdin> at interpreter shutdown".
         try:
-            while sys.stdin.buffer.read(4096):
+            while os.read(stdin, 4096):
                 pass
-        except (OSError, ValueError):
+        except OSError:
             pass
         stopping.set()
     threading.Thread(target=watch_host, name="labkit-board-host", daemon=True).start()
