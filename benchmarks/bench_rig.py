@@ -1,8 +1,8 @@
-"""The rig link through a pseudo-terminal: sustained frame rate and host CPU.
+"""The rig link to the virtual board: sustained frame rate and host CPU.
 
 The board is labkit's VirtualRig in a separate process (so the host's CPU time is the
-host's alone), speaking the real protocol over a pty; the host is labkit.rig's Rig, the
-same code that drives a real Arduino. Two runs:
+host's alone), speaking the real protocol over a local TCP socket (pyserial's
+``socket://``); the host is labkit.rig's Rig, the same code that drives a real Arduino. Two runs:
 
 * **1 kHz** — the board's real-time tick, as in a lab: frames per second received, frames
   lost (by sequence number) and rejected (bad CRC/COBS), host CPU as a share of one core;
