@@ -344,7 +344,8 @@ def response_of(data: Dataset, *, label: str = "") -> Response:
                     u_label=f"voltage u ({data.units.get('u', '')})")
 
 
-_DEVICE = re.compile(r"^(/dev/|COM\d+$|\\\\\.\\)")
+_DEVICE = re.compile(r"^(/dev/|COM\d+$|\\\\\.\\|(socket|rfc2217)://)")
+"""A serial device, or a pyserial URL of one (``socket://host:port``, as the virtual rig's)."""
 
 
 def source(spec: str | os.PathLike | None = None, **options) -> Source:
@@ -355,8 +356,8 @@ def source(spec: str | os.PathLike | None = None, **options) -> Source:
     ----------
     spec : str or path, optional
         ``"recorded"`` (the default), ``"virtual"``, ``"firmware"``, ``"avr-sim"``,
-        ``"auto"``, a serial device (``"/dev/ttyACM0"``, ``"COM3"``) or a folder of
-        recordings.
+        ``"auto"``, a serial device (``"/dev/ttyACM0"``, ``"COM3"``, ``"/dev/cu.usbmodem…"``),
+        a pyserial URL (``"socket://127.0.0.1:PORT"``) or a folder of recordings.
     **options
         For a rig: passed to :func:`labkit.rig.connect` (e.g. ``speed=5`` for the virtual
         one).

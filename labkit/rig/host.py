@@ -13,17 +13,25 @@ A sample lost on the link keeps its row: NaN in u, y and r (a missing sample of
 :mod:`labkit.data`), listed in the dataset's ``lost_rows``; the recording ends with a
 :class:`RigWarning` instead of an error. :meth:`Rig.streaming` gives the raw frames.
 
-The motor-off guarantee. A keep-alive process (:mod:`labkit.rig.keepalive`: a thread could be
-held up by a plot for longer than the watchdog) sends PING every 25 ms, so that the board's
-200 ms watchdog fires only when the host is really gone (and, when it is, at most 225 ms
-after its last word) — but only while the host wants the
-motor on (an experiment, or a mode set by hand). Every way out of an experiment first
-stops the keep-alive and has that process send STOP at once, then stops the board with an
-acknowledged STOP: an exception, a full disk, a first Ctrl-C (a second one, while it is
-stopping, is held back until the motor is off), closing the rig, the interpreter's exit.
-A kernel killed outright, or ended by os._exit, leaves its keep-alive behind, which sends
-STOP at once; if both are gone (the whole process group killed), the board's watchdog
-sets the motor to 0 V within 225 ms of the host's last word.
+The motor-off guarantee. A keep-alive (:mod:`labkit.rig.keepalive`) sends PING every 25 ms,
+so that the board's 200 ms watchdog fires only when the host is really gone (and, when it
+is, at most 225 ms after its last word) — but only while the host wants the motor on (an
+experiment, or a mode set by hand). On Linux it is a forked process (a thread could be held
+up by a plot for longer than the watchdog); on Windows and macOS, a thread of the host
+writing through the same port object. Every way out of an experiment first stops the
+keep-alive and has it send STOP at once, then stops the board with an acknowledged STOP: an
+exception, a full disk, a first Ctrl-C (a second one, while it is stopping, is held back
+until the motor is off), closing the rig, the interpreter's exit. On Linux a kernel killed
+outright, or ended by os._exit, leaves its keep-alive process behind, which sends STOP at
+once; where nothing is left to send (the whole process group killed on Linux; the host
+killed on Windows or macOS, its thread with it), the board's watchdog sets the motor to 0 V
+within 225 ms of the host's last word.
+
+The port is a device (``/dev/ttyACM0``, ``COM3``, ``/dev/cu.usbmodem…``) or a pyserial URL
+(``socket://127.0.0.1:PORT``: the virtual board), opened by the same code
+(``serial.serial_for_url``). One Rig per port: a device is opened exclusively (flock on
+POSIX; Windows opens a COM port once only), and the virtual board serves one connection at a
+time (it closes a second one before a word, which the host reports as the port in use).
 """
 
 from __future__ import annotations
@@ -33,6 +41,7 @@ import collections
 import contextlib
 import itertools
 import queue
+import select
 import threading
 import time
 import warnings
@@ -46,10 +55,10 @@ from .._interrupts import first_interrupt_raises
 from ..controllers import PID
 from ..data import Dataset
 from . import experiments
+from . import keepalive as _keepalive
 from . import protocol as p
 from .errors import FIRMWARE_HINT, RigError, RigWarning
 from .experiments import Experiment
-from .keepalive import KeepAlive
 from .plan import Plan, float32_gain_problem
 from .recording import PlanCheck, Recording
 
@@ -79,11 +88,13 @@ def connect(port: str = "virtual", *, baud: int = 500000, timeout: float = 5.0,
     Parameters
     ----------
     port : str
-        ``"virtual"`` (start a :class:`~labkit.rig.virtual.VirtualRig` and connect to its pty),
+        ``"virtual"`` (start a :class:`~labkit.rig.virtual.VirtualRig` and connect to its
+        ``socket://`` port),
         ``"firmware"`` (the same with :class:`~labkit.rig.firmware.FirmwareRig`, the C++ core),
         ``"avr-sim"`` (the Uno sketch's binary in simavr, :class:`~labkit.rig.avrsim.AvrSimRig`),
-        ``"auto"`` (the first board with an Arduino/CH340/FTDI USB vendor ID) or a device
-        path such as ``"/dev/ttyACM0"``.
+        ``"auto"`` (the first board with an Arduino/CH340/FTDI USB vendor ID), a device
+        such as ``"/dev/ttyACM0"`` or ``"COM3"``, or a pyserial URL such as
+        ``"socket://127.0.0.1:5000"``.
     baud : int
         Link speed (500000 default; 1000000 for CH340/FTDI, 250000 as a fallback).
     timeout : float
@@ -159,6 +170,12 @@ def find_port() -> str:
                    "connect('/dev/ttyACM0'), or use connect('virtual').")
 
 
+def _in_use(device: str) -> RigError:
+    return RigError(f"the rig on {device} is already in use: another Rig (this notebook, "
+                    "another notebook or a labkit command) has it open. Close that one first "
+                    "(rig.close(), or restart its kernel)")
+
+
 class Rig:
     """An open connection to a board (use :func:`connect`). A context manager: leaving it
     always sends STOP and mode off, whatever happened."""
@@ -184,17 +201,20 @@ class Rig:
         self._error: RigError | None = None
         self.duplicates = 0    # board frames that repeated the last seq
         self._keepalive_period = keepalive
-        self._keepalive: KeepAlive | None = None  # from the handshake on
+        self._keepalive = None  # KeepAlive or KeepAliveThread, from the handshake on
+        # socket:// (the virtual board): in_waiting says only 0 or 1, so the reader waits
+        # with select (sockets can, on every OS) and takes what is there in one read.
+        self._socket = device.startswith("socket://")
         try:
-            # exclusive: one Rig per port (flock), so two notebooks cannot fight over it
-            self._serial = serial.Serial(device, baud, timeout=0.02, write_timeout=1.0,
-                                         exclusive=True)
+            # exclusive: one Rig per port (flock on POSIX; a COM port is exclusive anyway),
+            # so two notebooks cannot fight over it. A URL opens as pyserial's handler.
+            self._serial = serial.serial_for_url(device, baud, timeout=0 if self._socket
+                                                 else 0.02, write_timeout=1.0,
+                                                 exclusive=True)
         except serial.SerialException as exc:
-            if "lock" in str(exc).lower():
-                raise RigError(f"the rig on {device} is already in use: another Rig (this "
-                               "notebook, another notebook or a labkit command) has it open. "
-                               "Close that one first (rig.close(), or restart its kernel)") \
-                    from None
+            text = str(exc).lower()
+            if "lock" in text or "access is denied" in text:  # flock; Windows' second open
+                raise _in_use(device) from None
             raise RigError(f"cannot open the rig port {device}: {exc}") from None
         self._serial.reset_input_buffer()
         self._rx = threading.Thread(target=self._read_loop, name="labkit-rig-rx", daemon=True)
@@ -203,9 +223,13 @@ class Rig:
             self._handshake(timeout)
         except BaseException:
             self.close(stop_motor=False)
+            if self._socket and self.info is None and self._error is not None:
+                # The board took the connection and closed it before a word: it has a host
+                # already (labkit.rig.board_server), as a COM port refuses a second open.
+                raise _in_use(device) from None
             raise
         # Off until the host wants the motor on (an experiment, or set_mode by hand).
-        self._keepalive = KeepAlive(self._serial.fileno(), keepalive)
+        self._keepalive = self._new_keepalive()
         _OPEN_RIGS.add(self)
 
     # ------------------------------------------------------------ properties
@@ -247,7 +271,7 @@ class Rig:
     def _read_loop(self) -> None:
         try:
             while not self._closing.is_set():
-                data = self._serial.read(max(1, self._serial.in_waiting))
+                data = self._read_some()
                 if data:
                     for frame in self._reader.feed(data):
                         self._dispatch(frame)
@@ -259,6 +283,14 @@ class Rig:
             frames = self._samples
             if frames is not None:
                 frames.put(None)
+
+    def _read_some(self) -> bytes:
+        """What the port has (up to 20 ms' wait for it)."""
+        if self._socket:
+            if not select.select([self._serial.fileno()], [], [], 0.02)[0]:
+                return b""
+            return self._serial.read(65536)  # timeout 0: one recv of what is there
+        return self._serial.read(max(1, self._serial.in_waiting))
 
     def _dispatch(self, frame) -> None:
         self.received += 1
@@ -315,13 +347,28 @@ class Rig:
         # watchdog stop an experiment that the host is keeping up with.
         for _attempt in range(2):
             if not self._keepalive.alive:
-                self._keepalive = KeepAlive(self._serial.fileno(), self._keepalive_period)
+                self._keepalive = self._new_keepalive()
             if self._keepalive.start(_KEEPALIVE_START_S):
                 return
             self._keepalive.close()
         raise RigError(f"the keep-alive process on {self.device} sent no PING within "
                        f"{_KEEPALIVE_START_S:g} s, twice: this computer is too busy to keep "
                        "the motor safe — the motor was not started")
+
+    def _new_keepalive(self):
+        """The keep-alive this OS has (:func:`labkit.rig.keepalive.for_port`)."""
+        return _keepalive.for_port(self._serial, self._write_raw, self._keepalive_period)
+
+    def _write_raw(self, data: bytes) -> None:
+        """Bytes to the port under the write lock (the keep-alive thread's way): a full
+        port for ``write_timeout`` raises TimeoutError, a gone one SerialException."""
+        import serial
+
+        with self._write_lock:
+            try:
+                self._serial.write(data)
+            except serial.SerialTimeoutException as exc:
+                raise TimeoutError(str(exc)) from None
 
     def _wake(self) -> None:
         """Keep-alive on before the motor starts; a watchdog that latched while the host was

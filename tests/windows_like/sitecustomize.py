@@ -76,8 +76,9 @@ multiprocessing.set_start_method("spawn", force=True)
 
 class _Msvcrt:
     """The part of Windows' ``msvcrt`` that labkit uses (``locking``), made of ``fcntl.lockf``
-    here, so that labkit's Windows branch runs: byte-range locks of ``nbytes`` from the
-    current position, released on close or at the process's end, as on Windows."""
+    here, so that labkit's Windows branch runs (``import msvcrt`` in labkit gives it):
+    byte-range locks of ``nbytes`` from the current position, released on close or at the
+    process's end, as on Windows."""
 
     LK_UNLCK, LK_LOCK, LK_NBLCK, LK_RLCK, LK_NBRLCK = 0, 1, 2, 3, 4
 
@@ -97,3 +98,5 @@ class _Msvcrt:
             fcntl.lockf(fd, fcntl.LOCK_EX, nbytes, start)
 
 
+# Only labkit (and notebook cells) find it: in sys.modules, the standard library's own probes
+# (``subprocess``, ``getpass``: ``try: import msvcrt``) would take this for Windows.
