@@ -55,6 +55,7 @@ import io
 import json
 import math
 import os
+import stat
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -499,7 +500,7 @@ def read_header(path: Path | str) -> dict:
     path = Path(path)
     head = {}
     try:
-        with path.open("rb") as file:
+        with _open_regular(path) as file:
             for number, raw in enumerate(file, start=1):
                 raw = raw.removeprefix(b"\xef\xbb\xbf") if number == 1 else raw
                 line = _decode_line(raw, 0, len(raw.rstrip(b"\r\n")), path, number)
@@ -512,6 +513,34 @@ def read_header(path: Path | str) -> dict:
         raise DatasetError("no '# labkit-dataset: 1' header line: not a labkit dataset (see "
                            "labkit.data for the format)", path=path, line=1)
     return head
+
+
+_KINDS = ((stat.S_ISFIFO, "a FIFO (named pipe)"), (stat.S_ISCHR, "a character device"),
+          (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket"),
+          (stat.S_ISDIR, "a folder"))
+
+
+def _open_regular(path: Path):
+    """``path`` opened for reading in binary, or a DatasetError if it is not a regular file.
+
+    A FIFO or a device named ``*.csv`` (or a link to one, such as ``/dev/zero``) would block
+    the open or never end the read: it is refused by what it is, before a byte is read. The
+    file is opened first without blocking (``O_NONBLOCK`` where the OS has it) and checked on
+    the open descriptor, so a file swapped in between cannot slip through.
+    """
+    fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0))
+    try:
+        mode = os.fstat(fd).st_mode
+        if not stat.S_ISREG(mode):
+            what = next((name for test, name in _KINDS if test(mode)), "not a regular file")
+            raise DatasetError(f"it is {what}, not a recording: only regular files are read",
+                               path=path)
+        if hasattr(os, "set_blocking"):
+            os.set_blocking(fd, True)
+        return os.fdopen(fd, "rb")
+    except BaseException:
+        os.close(fd)
+        raise
 
 
 def read(path: Path | str) -> Dataset:
@@ -536,7 +565,11 @@ def read(path: Path | str) -> Dataset:
         or column, and what is wrong.
     """
     path = Path(path)
-    raw_bytes = path.read_bytes()
+    try:
+        with _open_regular(path) as file:
+            raw_bytes = file.read()
+    except OSError as exc:
+        raise DatasetError(f"cannot read it: {exc.strerror or exc}", path=path) from None
     if raw_bytes.startswith(b"\xef\xbb\xbf"):  # a UTF-8 byte-order mark (Excel, Notepad)
         raw_bytes = raw_bytes[3:]
     if not raw_bytes.strip():

@@ -248,7 +248,9 @@ class RecordedSource(Source):
                 if candidate.name == f"{experiment.kind}.csv" or self.shipped:
                     raise SourceError(f"cannot use {candidate} for the {experiment.kind} "
                                       f"experiment: {exc}") from None
-                looked.append(f"{candidate.name} (not a labkit dataset)")
+                # a file that is not a dataset at all (a FIFO, unreadable) says what it is
+                looked.append(f"{candidate.name} ("
+                              f"{exc.reason if exc.line is None else 'not a labkit dataset'})")
                 continue
             recorded = (head.get("rig") or {}).get("experiment")
             if not isinstance(recorded, dict):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import inspect
+import os
 import shlex
 
 import numpy as np
@@ -266,3 +267,38 @@ def test_an_experiment_of_an_unknown_kind_is_refused_not_run_as_another():
         ex.Experiment("sine", {"experiment": "sine", "duration": 1.0, "decimation": 1})
     with pytest.raises(ValueError, match="match settings"):
         ex.Experiment("relay", ex.step().settings)
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="no FIFOs on this OS (Windows)")
+@pytest.mark.parametrize("make, what", [
+    (lambda p: os.mkfifo(p), "a FIFO"),
+    (lambda p: os.symlink("/dev/zero", p), "a character device"),
+    (lambda p: p.mkdir(), "a folder"),
+])
+def test_a_folder_reads_regular_files_only(tmp_path, make, what):
+    """A FIFO, a device or a link to one named *.csv hung source(folder).step() for ever (the
+    open of a FIFO blocks; /dev/zero never ends): each is refused by what it is, at once."""
+    import threading
+
+    make(tmp_path / "step.csv")
+    result = {}
+
+    def step():
+        try:
+            source(tmp_path).step()
+        except SourceError as exc:
+            result["error"] = str(exc)
+
+    worker = threading.Thread(target=step, daemon=True)
+    worker.start()
+    worker.join(20.0)  # a busy machine; the check itself reads no byte
+    assert not worker.is_alive(), "source(folder).step() hangs on step.csv"
+    assert "step.csv" in result["error"] and f"it is {what}" in result["error"]
+    # under another name, beside a recording of the step, it is skipped and named
+    other = tmp_path / "other"
+    other.mkdir()
+    make(other / "notes.csv")
+    load("pmdc_step").save(other / "my_step.csv")
+    assert source(other).step().rig["experiment"] == ex.step().settings
+    with pytest.raises(SourceError, match=f"notes.csv \\(it is {what}"):
+        source(other).relay()
