@@ -6,7 +6,9 @@ config sets. The peak memory and the CPU time of each student are printed (READM
 deploy/jupyterhub, "Limits").
 
 Only the authenticator ("dummy": any name) and the spawner ("simple": processes of this user)
-are the test's; everything else is the file a class runs. A long run: make test-all.
+are the test's; everything else is the file a class runs. The class's own login (one account
+per student, approved by the instructor) runs on a second hub: a student cannot log in as
+another. A long run: make test-all.
 """
 
 from __future__ import annotations
@@ -113,13 +115,12 @@ class MemoryWatch(threading.Thread):
             self.stop.wait(0.1)
 
 
-@pytest.fixture(scope="module")
-def hub(tmp_path_factory):
+def _start_hub(state: Path, auth: str):
+    """The shipped config, then this test's driver: a service allowed to manage the class;
+    the authenticator ``auth``, every server a process of this user. Yields the hub."""
     proxy = _proxy()
-    state = tmp_path_factory.mktemp("hub")
     token = secrets.token_hex(32)
     port = _free_port()
-    # the shipped file, then this test's driver: a service allowed to manage the class
     (state / "test_config.py").write_text(
         "c = get_config()\n"
         f"load_subconfig({str(DEPLOY / 'jupyterhub_config.py')!r})\n"
@@ -128,7 +129,7 @@ def hub(tmp_path_factory):
         "    'scopes': ['admin:users', 'admin:servers', 'tokens', 'access:servers']}]\n"
         f"c.ConfigurableHTTPProxy.api_url = 'http://127.0.0.1:{_free_port()}'\n"
         f"c.JupyterHub.hub_bind_url = 'http://127.0.0.1:{_free_port()}'\n")
-    env = {**os.environ, "LABKIT_HUB_AUTH": "dummy", "LABKIT_HUB_SPAWNER": "simple",
+    env = {**os.environ, "LABKIT_HUB_AUTH": auth, "LABKIT_HUB_SPAWNER": "simple",
            "LABKIT_HUB_URL": f"http://127.0.0.1:{port}", "LABKIT_HUB_STATE": str(state)}
     log = open(state / "hub.log", "w")
     process = subprocess.Popen([str(Path(sys.executable).with_name("jupyterhub")), "-f",
@@ -157,6 +158,54 @@ def hub(tmp_path_factory):
     except ProcessLookupError:
         pass
     log.close()
+
+
+@pytest.fixture(scope="module")
+def hub(tmp_path_factory):
+    yield from _start_hub(tmp_path_factory.mktemp("hub"), "dummy")
+
+
+@pytest.fixture(scope="module")
+def native_hub(tmp_path_factory):
+    """The class's default login: an account per student, approved by the instructor."""
+    yield from _start_hub(tmp_path_factory.mktemp("native-hub"), "native")
+
+
+def test_a_student_cannot_log_in_as_another(native_hub):
+    """Before, one shared class password let any student log in under any name."""
+    passwords = {"instructor": "torque-constant-K-1.28", "alice": "alice-rise-time-0.21",
+                 "bob": "bob-settling-band-2pc", "carol": "carol-never-approved-9"}
+
+    async def go():
+        hub = hub_class.Hub(native_hub["url"], native_hub["token"], timeout=60)
+        for name, password in passwords.items():
+            await hub.sign_up(name, password)
+        refused = []
+
+        async def refused_login(name, password):
+            try:
+                await hub.log_in(name, password)
+            except RuntimeError:
+                refused.append((name, password))
+
+        await refused_login("alice", passwords["alice"])          # not yet approved
+        admin = await hub.log_in("instructor", passwords["instructor"])  # approved at once
+        for student in ("alice", "bob"):
+            await hub.authorize(student, admin)
+        await hub.log_in("alice", passwords["alice"])              # now she can
+        await hub.log_in("bob", passwords["bob"])
+        await refused_login("bob", passwords["alice"])             # her password, his name
+        await refused_login("alice", passwords["bob"])
+        await refused_login("carol", passwords["carol"])           # never approved
+        taken = await hub.sign_up("alice", "mallory-takes-over-1")  # her name again
+        await refused_login("alice", "mallory-takes-over-1")
+        return refused, taken
+
+    refused, taken = asyncio.run(go())
+    assert refused == [("alice", "alice-rise-time-0.21"), ("bob", "alice-rise-time-0.21"),
+                       ("alice", "bob-settling-band-2pc"),
+                       ("carol", "carol-never-approved-9"), ("alice", "mallory-takes-over-1")]
+    assert "username is already in use" in taken
 
 
 TOKENS: dict[str, str] = {}   # each student's own token, for the grading test

@@ -103,6 +103,35 @@ class Hub:
             raise RuntimeError(f"{name} could not log in: HTTP {response.code}")
         return session
 
+    async def _form(self, page: str, fields: dict[str, str],
+                    cookies: dict[str, str] | None = None):
+        """POST ``fields`` to the form at ``page`` as a browser does (its _xsrf cookie first)."""
+        got = await self.http.fetch(self.url + page, raise_error=False)
+        jar = {**(cookies or {}), **_cookies(got)}
+        form = urlencode({**fields, "_xsrf": jar.get("_xsrf", "")})
+        request = HTTPRequest(self.url + page, method="POST", body=form, follow_redirects=False,
+                              request_timeout=self.timeout,
+                              headers={"Cookie": "; ".join(f"{k}={v}" for k, v in jar.items())})
+        return await self.http.fetch(request, raise_error=False)
+
+    async def sign_up(self, name: str, password: str) -> str:
+        """Sign up at /hub/signup (NativeAuthenticator); returns the page's text."""
+        response = await self._form("/hub/signup", {
+            "username": name, "signup_password": password,
+            "signup_password_confirmation": password})
+        if response.code != 200:
+            raise RuntimeError(f"{name} could not sign up: HTTP {response.code}")
+        return response.body.decode(errors="replace")
+
+    async def authorize(self, name: str, admin_session: dict[str, str]) -> None:
+        """Approve ``name``'s sign-up as the admin whose login gave ``admin_session``."""
+        request = HTTPRequest(self.url + f"/hub/authorize/{name}", follow_redirects=False,
+                              request_timeout=self.timeout, headers={"Cookie": "; ".join(
+                                  f"{k}={v}" for k, v in admin_session.items())})
+        response = await self.http.fetch(request, raise_error=False)
+        if response.code != 302:
+            raise RuntimeError(f"the admin could not approve {name}: HTTP {response.code}")
+
     async def user_token(self, name: str) -> str:
         """A token of the student's own (only their server answers it)."""
         got = await self._call("POST", f"/hub/api/users/{name}/tokens",

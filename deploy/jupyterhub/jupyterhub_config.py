@@ -6,10 +6,16 @@
 # deploy/jupyterhub/README.md says how to install it and what each setting is for. Settings
 # that differ between a class and a trial run come from the environment:
 #
-#   LABKIT_HUB_AUTH      "shared-password" (default: every student logs in with the class
-#                        password and a name of their choice; LABKIT_HUB_PASSWORD, and
-#                        LABKIT_HUB_ADMIN_PASSWORD for the instructor), "pam" (the server's
-#                        own accounts) or "dummy" (any name and password: trials and tests)
+#   LABKIT_HUB_AUTH      "native" (default: one account per student — each signs up at
+#                        /hub/signup with a password of their own, and logs in only once the
+#                        instructor has approved the sign-up at /hub/authorize; the instructor
+#                        signs up first, as "instructor", and is approved at once), "pam" (the
+#                        server's own accounts), "shared-password" (only by name: one class
+#                        password, so anyone who knows it can log in under any name;
+#                        LABKIT_HUB_PASSWORD and LABKIT_HUB_ADMIN_PASSWORD, refused when empty,
+#                        shorter than 12 characters or a placeholder) or "dummy" (any name and
+#                        password: trials and tests). A university login (OAuth, LTI):
+#                        oauthenticator or ltiauthenticator, deploy/jupyterhub/README.md.
 #   LABKIT_HUB_SPAWNER   "systemd" (default: one transient unit per student, memory and CPU
 #                        enforced; pip install jupyterhub-systemdspawner) or "simple" (every
 #                        server a process of the hub's user, home /tmp/<name>: trials, tests)
@@ -75,12 +81,65 @@ else:
     raise ValueError(f"LABKIT_HUB_SPAWNER={spawner!r}: use 'systemd' or 'simple'")
 
 # --- who logs in -----------------------------------------------------------------------------
-auth = os.environ.get("LABKIT_HUB_AUTH", "shared-password")
+PLACEHOLDERS = ("change me", "changeme", "change-me", "password", "secret", "xxx")
+
+
+def class_password(variable: str) -> str:
+    """A shared password from the environment, refused when empty, short or a placeholder."""
+    value = os.environ.get(variable, "")
+    if not value.strip():
+        raise SystemExit(f"jupyterhub_config: {variable} is empty: set a password of your own "
+                         f"(12 characters or more), or use LABKIT_HUB_AUTH=native")
+    if len(value) < 12:
+        raise SystemExit(f"jupyterhub_config: {variable} has {len(value)} characters: use 12 "
+                         f"or more")
+    if any(word in value.lower() for word in PLACEHOLDERS):
+        raise SystemExit(f"jupyterhub_config: {variable} is a placeholder (it contains "
+                         f"one of {', '.join(PLACEHOLDERS)}): set a password of your own")
+    return value
+
+
+auth = os.environ.get("LABKIT_HUB_AUTH", "native")
 c.Authenticator.admin_users = {"instructor"}
-if auth == "shared-password":
+if auth == "native":
+    import nativeauthenticator
+    from nativeauthenticator.handlers import LoginHandler as NativeLogin
+
+    # NativeAuthenticator 1.3.0, its latest release, predates JupyterHub 6: its login handler
+    # times itself with the handlers' statsd, which JupyterHub 6 dropped (every login was
+    # HTTP 500), and JupyterHub 6 renders an error page through _render(sync=…). Bridged here
+    # only while that is so (tests/test_jupyterhub.py logs students in through it).
+    class _NoTimer:
+        def timer(self, name):
+            return self
+
+        def start(self):
+            return self
+
+        def stop(self, send=True):
+            pass
+
+    if not hasattr(NativeLogin, "statsd"):
+        NativeLogin.statsd = _NoTimer()
+    if "sync" not in NativeLogin._render.__code__.co_varnames:
+        _native_render = NativeLogin._render
+        NativeLogin._render = lambda self, login_error=None, username=None, **_: \
+            _native_render(self, login_error=login_error, username=username)
+
+    c.JupyterHub.authenticator_class = "native"
+    c.JupyterHub.template_paths = [str(Path(nativeauthenticator.__file__).parent / "templates")]
+    c.NativeAuthenticator.open_signup = False          # the instructor approves each account
+    c.NativeAuthenticator.minimum_password_length = 10
+    c.NativeAuthenticator.check_common_password = True
+    c.NativeAuthenticator.allowed_failed_logins = 5     # then a minute's wait: no guessing
+    c.NativeAuthenticator.seconds_before_next_try = 60
+    c.Authenticator.allow_all = True                    # every approved account (JupyterHub 5+)
+elif auth == "shared-password":
+    print("jupyterhub_config: LABKIT_HUB_AUTH=shared-password — one class password: anyone "
+          "who knows it can log in under any student's name", file=sys.stderr)
     c.JupyterHub.authenticator_class = "shared-password"
-    c.SharedPasswordAuthenticator.user_password = os.environ["LABKIT_HUB_PASSWORD"]
-    c.SharedPasswordAuthenticator.admin_password = os.environ["LABKIT_HUB_ADMIN_PASSWORD"]
+    c.SharedPasswordAuthenticator.user_password = class_password("LABKIT_HUB_PASSWORD")
+    c.SharedPasswordAuthenticator.admin_password = class_password("LABKIT_HUB_ADMIN_PASSWORD")
     c.Authenticator.allow_all = True
 elif auth == "pam":
     c.JupyterHub.authenticator_class = "pam"
@@ -88,7 +147,8 @@ elif auth == "pam":
 elif auth == "dummy":
     c.JupyterHub.authenticator_class = "dummy"
 else:
-    raise ValueError(f"LABKIT_HUB_AUTH={auth!r}: use 'shared-password', 'pam' or 'dummy'")
+    raise ValueError(f"LABKIT_HUB_AUTH={auth!r}: use 'native', 'pam', 'shared-password' or "
+                     "'dummy'")
 
 # --- the hub itself --------------------------------------------------------------------------
 c.JupyterHub.bind_url = os.environ.get("LABKIT_HUB_URL", "http://:8000")

@@ -16,14 +16,35 @@
 hub:
   config:
     JupyterHub:
-      authenticator_class: shared-password
+      # One account per student: each signs up at /hub/signup with a password of their own
+      # and logs in once the instructor approves it at /hub/authorize (sign up first, as
+      # "instructor": an admin is approved at once). A university login instead: oauthenticator
+      # or ltiauthenticator (README.md, "Who logs in"). A shared class password lets anyone who
+      # knows it log in as anyone: only by choice, and the hook below refuses a placeholder.
+      authenticator_class: native
       concurrent_spawn_limit: 20       # a lecture room logging in in the same minute
+    NativeAuthenticator:
+      open_signup: false               # the instructor approves each account
+      minimum_password_length: 10
+      check_common_password: true
+      allowed_failed_logins: 5         # then a minute's wait: no guessing
+      seconds_before_next_try: 60
     Authenticator:
       admin_users: [instructor]
-      allow_all: true
-    SharedPasswordAuthenticator:
-      user_password: "change me: the class password"      # or a secret: hub.existingSecret
-      admin_password: "change me: the instructor's password"
+      allow_all: true                  # every approved account
+  # NativeAuthenticator 1.3.0 predates JupyterHub 6 (every login an HTTP 500): with a chart
+  # whose hub is JupyterHub 6, copy the bridge at the top of jupyterhub_config.py's "native"
+  # branch into this hook too (not tested here: no Kubernetes on labkit's CI machines).
+  extraConfig:
+    labkit-login: |
+      import os, nativeauthenticator
+      c.JupyterHub.template_paths = [os.path.join(os.path.dirname(nativeauthenticator.__file__), "templates")]
+      # a shared password, if one was chosen, must be a real one
+      for key in ("user_password", "admin_password"):
+          value = str(c.SharedPasswordAuthenticator.get(key, "") or "")
+          if c.JupyterHub.authenticator_class == "shared-password" and (
+                  len(value) < 12 or "change me" in value.lower()):
+              raise SystemExit(f"SharedPasswordAuthenticator.{key} is empty, short or a placeholder")
 
 singleuser:
   image:
