@@ -52,7 +52,8 @@ def test_a_shared_password_that_is_no_password_is_refused(monkeypatch, password,
 
 def test_a_shared_password_is_taken_only_by_name_and_said_so(monkeypatch, capsys):
     c = _load(monkeypatch, LABKIT_HUB_AUTH="shared-password",
-              LABKIT_HUB_PASSWORD="blue-motor-42-torque", LABKIT_HUB_ADMIN_PASSWORD="gear-ratio-31-backlash")
+              LABKIT_HUB_PASSWORD="blue-motor-42-torque",
+              LABKIT_HUB_ADMIN_PASSWORD="gear-ratio-31-backlash")
     assert c.JupyterHub.authenticator_class == "shared-password"
     assert "anyone who knows it can log in under any student's name" in capsys.readouterr().err
     with pytest.raises(SystemExit, match="LABKIT_HUB_ADMIN_PASSWORD is empty"):
