@@ -15,36 +15,28 @@ try:
 except ModuleNotFoundError:  # Windows (tests/windows_like stands in an msvcrt for it)
     import msvcrt
 
-    def lock_exclusive(file: IO) -> None:
-        """Block until this process holds the lock on ``file`` (released on close).
+    fcntl = None
 
-        Parameters
-        ----------
-        file : file object
-            Open for writing or appending.
 
-        Returns
-        -------
-        None
-        """
-        file.seek(0)
-        while True:  # LK_LOCK gives up after 10 s; wait as long as flock does
-            try:
-                msvcrt.locking(file.fileno(), msvcrt.LK_NBLCK, 1)
-                return
-            except OSError:
-                time.sleep(0.05)
-else:
-    def lock_exclusive(file: IO) -> None:
-        """Block until this process holds the lock on ``file`` (released on close).
+def lock_exclusive(file: IO) -> None:
+    """Block until this process holds the lock on ``file`` (released on close).
 
-        Parameters
-        ----------
-        file : file object
-            Open for writing or appending.
+    Parameters
+    ----------
+    file : file object
+        Open for writing or appending.
 
-        Returns
-        -------
-        None
-        """
+    Returns
+    -------
+    None
+    """
+    if fcntl is not None:
         fcntl.flock(file, fcntl.LOCK_EX)
+        return
+    file.seek(0)
+    while True:  # msvcrt's LK_LOCK gives up after 10 s; wait as long as flock does
+        try:
+            msvcrt.locking(file.fileno(), msvcrt.LK_NBLCK, 1)
+            return
+        except OSError:
+            time.sleep(0.05)
