@@ -108,3 +108,27 @@ def test_grading_says_it_runs_on_linux_only_on_a_windows_like_python(tmp_path):
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          cwd=ROOT, env=env, timeout=300)
     assert out.returncode == 0 and out.stdout.strip().endswith("True"), out.stderr
+
+
+def test_the_windows_branch_of_the_file_lock_excludes_another_process(tmp_path):
+    """labkit._filelock's msvcrt branch (the shim's msvcrt): a second process waits for the
+    first to close its file, as flock does on POSIX."""
+    env = {**os.environ, "PYTHONPATH": f"{SHIM}{os.pathsep}{ROOT}"}
+    code = ("import sys, time\n"
+            "from labkit import _filelock\n"
+            "assert _filelock.fcntl is None, 'not the Windows branch'\n"
+            "with open(sys.argv[1], 'a') as f:\n"
+            "    _filelock.lock_exclusive(f)\n"
+            "    print(f'{time.time():.3f} in', flush=True)\n"
+            "    time.sleep(float(sys.argv[2]))\n"
+            "    print(f'{time.time():.3f} out', flush=True)\n")
+    lock = str(tmp_path / "x.lock")
+    first = subprocess.Popen([sys.executable, "-c", code, lock, "1.5"], env=env, cwd=ROOT,
+                             stdout=subprocess.PIPE, text=True)
+    assert first.stdout.readline().endswith(" in\n")  # it holds the lock
+    second = subprocess.run([sys.executable, "-c", code, lock, "0"], env=env, cwd=ROOT,
+                            capture_output=True, text=True, timeout=120)
+    out_first = float(first.stdout.readline().split()[0])
+    first.wait(60)
+    assert second.returncode == 0, second.stderr
+    assert float(second.stdout.split()[0]) >= out_first, "both held the lock at once"
