@@ -273,6 +273,7 @@ class Board:
 
     def __init__(self, rig, shared: SharedState | None = None) -> None:
         self.rig, self.shared = rig, shared if shared is not None else SharedState()
+        self._slots = None
         self.tick_hz, self.motor, self.tachometer = rig.tick_hz, rig.motor, rig.tachometer
         self.major, self.minor = rig.major, rig.minor
         self._rng = np.random.default_rng(rig.seed)
@@ -324,11 +325,13 @@ class Board:
     # ------------------------------------------------------------------- link
     def publish(self) -> None:
         """Write the board's state to :attr:`shared` for another process to read."""
-        self.shared.publish((
+        if self._slots is None:  # a view kept for the board's life: 5 µs a tick otherwise
+            self._slots = self.shared.values
+        self._slots[:len(SharedState.NAMES)] = (
             self.mode, self.watchdog_latched, self.streaming, self.unplugged, self.plan_state,
             self.voltage, self.reference, self.applied, float(self._x[0, 1]), self.tripped_at,
             self.last_command_at, self.ticks, self.rx_bad, self.tx_dropped,
-            self.samples_dropped, self.n_dropped, self.n_log))
+            self.samples_dropped, self.n_dropped, self.n_log)
 
     def receive(self, data: bytes, now: float) -> None:
         """Decode bytes from the host and handle every whole frame among them.

@@ -25,6 +25,7 @@ from __future__ import annotations
 import gc
 import os
 import pickle
+import select
 import signal
 import socket
 import sys
@@ -96,6 +97,19 @@ class _Link:
             return False
         except OSError:
             return True
+
+    def service(self, board: Board, now: float) -> None:
+        """Take a new host and the bytes the host sent, if any: one select a tick (an accept
+        or a recv that finds nothing raises, and costs a tick 15 µs or 4 µs here)."""
+        watched = [self.listener] if self.conn is None else [self.listener, self.conn]
+        try:
+            ready = select.select(watched, [], [], 0)[0]
+        except (OSError, ValueError):  # a socket closed under us: find out below
+            ready = watched
+        if self.listener in ready:
+            self.accept(board)
+        if self.conn is not None and self.conn in ready:
+            self.receive(board, now)
 
     def receive(self, board: Board, now: float) -> None:
         while self.conn is not None:
@@ -196,8 +210,7 @@ def serve(settings: dict, state_path: str, *, announce=print, stdin: int = 0) ->
 def _run(board: Board, link: _Link, rig, stopping: threading.Event, orphaned) -> None:
     if rig.tick_hz <= 0:  # a broken firmware for the host's tests: answers, never ticks
         while not stopping.is_set() and not orphaned():
-            link.accept(board)
-            link.receive(board, time.monotonic())
+            link.service(board, time.monotonic())
             link.flush(board)
             time.sleep(0.005)
         return
@@ -207,7 +220,6 @@ def _run(board: Board, link: _Link, rig, stopping: threading.Event, orphaned) ->
     k = 0
     while not stopping.is_set() and not orphaned():
         now = time.monotonic()
-        link.accept(board)
         if (unplug_at is not None and now >= unplug_at) or board.shared.unplug_requested:
             board.unplugged = True  # the cable pulled: the host's next read fails
             link.close()
@@ -221,7 +233,7 @@ def _run(board: Board, link: _Link, rig, stopping: threading.Event, orphaned) ->
         # descheduled for a moment replays its ticks on schedule, so the watchdog fires at
         # the tick it is due, and a command read late is never older than the tick that
         # checks it.
-        link.receive(board, now)
+        link.service(board, now)
         board.tick(due)
         link.flush(board)
         board.publish()
