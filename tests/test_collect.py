@@ -124,3 +124,53 @@ def test_a_full_disk_stops_with_one_line_and_leaves_no_half_copy(tmp_path, capsy
     assert err.startswith("labkit collect: ") and "No space left on device" in err, err
     assert (tmp_path / "out" / "ada" / "01_modelling.ipynb").read_text() == NOTEBOOK
     assert sorted(p.name for p in (tmp_path / "out" / "bo").iterdir()) == []
+
+
+def test_a_name_that_would_leave_out_is_refused_and_nothing_is_written_outside(tmp_path):
+    """``jupyter-..`` once wrote ``out/../01_modelling.ipynb``; a name holding a backslash or
+    a newline is not one folder name either; a link planted in ``out`` leads nowhere."""
+    for student in ("..", "back\\slash", "new\nline", "ada", "eve"):
+        _home(tmp_path, student, {"01_modelling.ipynb": NOTEBOOK})
+    out = tmp_path / "out" / "inner"
+    (out / "eve").parent.mkdir(parents=True)
+    (tmp_path / "elsewhere").mkdir()
+    (out / "eve").symlink_to(tmp_path / "elsewhere", target_is_directory=True)
+    got = collect(f"{tmp_path}/home/jupyter-{{student}}/labkit/exercises/*.ipynb", out)
+    assert got.students == ["ada"]
+    reasons = {Path(p).parts[-4]: r for p, r in got.refused}
+    assert "'..' is not a name" in reasons["jupyter-.."], reasons
+    assert "holds '\\\\'" in reasons["jupyter-back\\slash"], reasons
+    assert "holds '\\n'" in reasons["jupyter-new\nline"], reasons
+    assert "is a link" in reasons["jupyter-eve"] and "nothing is written outside" in \
+        reasons["jupyter-eve"], reasons
+    written = sorted(p.relative_to(tmp_path).as_posix() for p in tmp_path.rglob("*.ipynb")
+                     if "home" not in p.relative_to(tmp_path).parts)
+    assert written == ["out/inner/ada/01_modelling.ipynb"], written
+
+
+def test_a_name_is_one_nfc_path_component():
+    import pytest
+
+    from labkit.grading.collect import student_name
+
+    assert student_name("zoe\u0308") == "zo\u00eb" == student_name("zo\u00eb")
+    for bad, says in (("a/b", "holds '/'"), ("a\\b", "holds '\\\\'"), ("a\tb", "holds '\\t'"),
+                      ("..", "is not a name"), ("", "is not a name")):
+        with pytest.raises(ValueError, match=says.replace("\\", "\\\\")):
+            student_name(bad)
+
+
+def test_names_that_normalise_alike_are_one_student_and_a_clash_is_named(tmp_path):
+    """macOS writes ``zoë`` decomposed (NFD), a Linux keyboard composed (NFC): one student,
+    and two files of one name from the two spellings are a conflict the output names."""
+    nfc, nfd = "zo\u00eb", "zoe\u0308"
+    _home(tmp_path, nfc, {"01_modelling.ipynb": "composed"})
+    _home(tmp_path, nfd, {"01_modelling.ipynb": "decomposed", "03_ziegler_nichols.ipynb": "x"})
+    got = collect(f"{tmp_path}/home/jupyter-{{student}}/labkit/exercises/*.ipynb",
+                  tmp_path / "out")
+    assert got.students == [nfc]
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == [nfc]
+    assert sorted(p.name for p in (tmp_path / "out" / nfc).iterdir()) == [
+        "01_modelling.ipynb", "03_ziegler_nichols.ipynb"]
+    ((source, reason),) = got.refused
+    assert "same name" in reason and "differ only in Unicode form: one student" in reason

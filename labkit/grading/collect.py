@@ -15,6 +15,14 @@ without a symbolic link below the folder the student's name is in: a notebook, o
 or a 10 GB "notebook", is refused with its reason, and the rest of the class is collected.
 The path is walked one component at a time through descriptors opened without following
 links, so a link swapped in while the class is collected is refused too.
+
+Nothing is written outside ``out``. A student's name is one path component, NFC-normalised
+(:func:`student_name`): a folder named ``jupyter-..``, or a name holding a separator or a
+control character (a newline), is refused by name; every target folder is resolved and
+checked to be ``out/<name>`` (a link planted there is refused). Two folders whose names differ
+only in their Unicode form (``zoë`` typed as one character or as ``e`` and a combining
+diaeresis) are one student; two files of theirs with one name are a conflict, named in the
+refusal.
 """
 
 from __future__ import annotations
@@ -23,10 +31,11 @@ import glob
 import os
 import re
 import stat
+import unicodedata
 from dataclasses import dataclass, field
 from pathlib import Path
 
-__all__ = ["Collected", "collect"]
+__all__ = ["Collected", "collect", "student_name"]
 
 MAX_BYTES = 20 * 2**20
 """Largest notebook collected (bytes): the exercises with their figures are under 2 MB."""
@@ -46,6 +55,37 @@ class Collected:
         return sorted({p.parent.name for p in self.files})
 
 
+def student_name(raw: str) -> str:
+    """A student's name as the one path component of their folder in ``out``.
+
+    Parameters
+    ----------
+    raw : str
+        The name as the pattern's ``{student}`` matched it.
+
+    Returns
+    -------
+    str
+        ``raw`` in Unicode's NFC form (``unicodedata.normalize("NFC", raw)``): names that
+        differ only in how an accent is encoded are one student.
+
+    Raises
+    ------
+    ValueError
+        For an empty name, ``.`` or ``..``, or one holding ``/``, ``\\`` or a control
+        character (a newline, a tab, NUL …), naming it.
+    """
+    name = unicodedata.normalize("NFC", str(raw))
+    if name in ("", ".", ".."):
+        raise ValueError(f"{raw!r} is not a name: a student's folder would be "
+                         f"{'out itself' if name != '..' else 'outside out'}")
+    bad = next((c for c in name if c in "/\\" or unicodedata.category(c) == "Cc"), None)
+    if bad is not None:
+        raise ValueError(f"the name {raw!r} holds {bad!r} (a path separator or a control "
+                         "character): not one folder name")
+    return name
+
+
 def collect(pattern: str, out, *, max_bytes: int = MAX_BYTES) -> Collected:
     """Copy every notebook ``pattern`` matches into ``out/<student>/<file name>``.
 
@@ -63,7 +103,8 @@ def collect(pattern: str, out, *, max_bytes: int = MAX_BYTES) -> Collected:
     Returns
     -------
     Collected
-        The copies made and the files refused with their reason.
+        The copies made and the files refused with their reason (a name that is not one
+        folder name, a file whose target is not in ``out``, a second file of one name).
 
     Raises
     ------
@@ -87,10 +128,20 @@ def collect(pattern: str, out, *, max_bytes: int = MAX_BYTES) -> Collected:
         match = name_of.match(source)
         if match is None:
             continue
-        destination = out / match.group(1) / Path(source).name
+        try:
+            name = student_name(match.group(1))
+            file_name = student_name(Path(source).name)
+        except ValueError as exc:
+            result.refused.append((source, str(exc)))
+            continue
+        destination = out / name / file_name
         if destination in taken:   # e.g. ".../{student}/*/x.ipynb": two files, one name
-            result.refused.append((source, f"another file of this student, {taken[destination]}, "
-                                           "has the same name"))
+            first = taken[destination]
+            alike = "" if name_of.match(first).group(1) == match.group(1) else (
+                f" (their folders' names, {name_of.match(first).group(1)!r} and "
+                f"{match.group(1)!r}, differ only in Unicode form: one student)")
+            result.refused.append((source, f"another file of this student, {first}, "
+                                           f"has the same name{alike}"))
             continue
         reason = _copy(source, depth, destination, max_bytes)
         if reason is None:
@@ -132,7 +183,14 @@ def _copy(source: str, depth: int, destination: Path, max_bytes: int) -> str | N
             os.close(fd)
     if len(data) > max_bytes:
         return f"grew past {max_bytes / 2**20:.0f} MB while it was read"
-    destination.parent.mkdir(parents=True, exist_ok=True)
+    destination.parent.parent.mkdir(parents=True, exist_ok=True)
+    home = destination.parent.parent.resolve() / destination.parent.name
+    if destination.parent.is_symlink() or (destination.parent.exists()
+                                           and destination.parent.resolve() != home):
+        return (f"its folder {destination.parent} is a link (to "
+                f"{os.path.realpath(destination.parent)}): nothing is written outside "
+                f"{destination.parent.parent}")
+    destination.parent.mkdir(exist_ok=True)
     partial = destination.with_name(destination.name + ".part")
     try:
         partial.write_bytes(data)
