@@ -6,7 +6,9 @@ The grader runs each submission in a sandbox made by an existing tool, bubblewra
 * **a private view of the file system**: only what Python and labkit need (the
   interpreter, the virtual environment, ``labkit/`` and ``data/``), read-only, plus a
   private writable working folder holding the submission; ``solutions/``, other
-  submissions and the gradebook's folder are not there at all; ``/tmp`` is private;
+  submissions and the gradebook's folder are not there at all; ``/tmp`` and ``/dev/shm``
+  are private; the rest — the root bwrap makes to hold the mounts, ``/dev`` — is
+  read-only, so nothing on ``sys.path`` can be written from inside;
 * **no network** (a network namespace of its own: even 127.0.0.1 is another machine's),
   its own process and IPC namespaces and session (``--unshare-all --new-session``), no
   capabilities, and an unprivileged user (``nobody`` when the grader runs as root);
@@ -19,9 +21,15 @@ The grader runs each submission in a sandbox made by an existing tool, bubblewra
   whole process tree gets SIGKILL — bwrap's own process and, through its PID namespace,
   every process in it, also ones a submission detached with ``setsid`` or a double fork.
 
-Where ``bwrap`` is missing (a laptop without it), the fallback is a separate unprivileged
-user plus the same rlimits (when the grader runs as root), else the rlimits alone in a
-new session; :attr:`Outcome.protection` says which applied, and the gradebook shows it.
+Where ``bwrap`` is missing or cannot make its namespaces (a laptop without it, a container
+that forbids them), grading refuses and says what to install (:func:`require_sandbox`). Only
+when the instructor asks for it (``labkit grade --no-sandbox``) does it use the fallback: a
+separate unprivileged user plus the same rlimits when the grader runs as root (and refuses
+if that user cannot start this Python: never the students' code as root), else the rlimits
+alone in a new session; :attr:`Outcome.protection` says which applied, and the gradebook's
+every row and summary say there was no sandbox. In the fallback the grader is the child
+subreaper of its runs, so what a submission detached (``setsid``, a double fork) is given to
+it and killed when the run ends, as bubblewrap's PID namespace does.
 
 What the sandbox does not do: it does not hide what the submission is allowed to read
 (labkit's source, the shipped data), it does not limit the CPU share a submission takes
@@ -31,6 +39,8 @@ cut the network. See :func:`run`.
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
 import os
 import select
 import shutil
@@ -52,7 +62,9 @@ except ModuleNotFoundError:  # Windows: no rlimits, and no grading (require_linu
     resource = None
 
 __all__ = ["Limits", "Outcome", "Server", "run", "outcome", "watch", "process_table",
-           "descendants", "kill_all", "protection_available", "require_linux", "LINUX_ONLY"]
+           "descendants", "kill_all", "protection_available", "require_linux",
+           "require_sandbox", "empty_folder", "remove_folder", "LINUX_ONLY",
+           "INSTALL_BUBBLEWRAP"]
 
 LINUX_ONLY = ("grading runs on Linux only: its sandbox is made of Linux's bubblewrap, "
               "rlimits and /proc, and this is {platform}. Grade on the class's Linux server, in "
@@ -76,6 +88,58 @@ def require_linux() -> None:
     if not sys.platform.startswith("linux") or resource is None:
         raise RuntimeError(LINUX_ONLY.format(platform=sys.platform if resource is not None
                                              else f"{sys.platform} without rlimits"))
+
+
+INSTALL_BUBBLEWRAP = ("install bubblewrap (Debian, Ubuntu: sudo apt-get install bubblewrap; "
+                      "Fedora: sudo dnf install bubblewrap); on macOS or Windows grade on the "
+                      "class's hub or in a Linux container")
+"""What :func:`require_sandbox` tells an instructor to do where bubblewrap is missing."""
+
+
+def require_sandbox(allow_unsandboxed: bool = False) -> str:
+    """The protection grading will use here, or a refusal that says what to install.
+
+    Parameters
+    ----------
+    allow_unsandboxed : bool
+        Go on without bubblewrap (``labkit grade --no-sandbox``): the students' code then
+        runs as ``nobody`` with rlimits (when the grader is root and ``nobody`` can start
+        this Python) or as the grader's own user with rlimits alone — never as root.
+
+    Returns
+    -------
+    str
+        ``"bubblewrap"``, or with ``allow_unsandboxed`` the fallback's name (see
+        :attr:`Outcome.protection`).
+
+    Raises
+    ------
+    RuntimeError
+        Off Linux (:func:`require_linux`); where bubblewrap is missing or cannot make its
+        namespaces and ``allow_unsandboxed`` is False; where the fallback would run the
+        students' code as root.
+    """
+    require_linux()
+    protection = protection_available()
+    if protection == "bubblewrap":
+        return protection
+    if shutil.which("bwrap") is None:
+        why = "bubblewrap (bwrap) is not installed here"
+    else:
+        why = (f"bubblewrap ({shutil.which('bwrap')}) is installed but cannot make its "
+               f"namespaces here ({_BWRAP_WHY or 'its probe failed'}; a container may forbid "
+               "them)")
+    if not allow_unsandboxed:
+        raise RuntimeError(f"{why}, and each submission is graded in it: {INSTALL_BUBBLEWRAP}. "
+                           "To grade without it all the same, the students' code outside any "
+                           "sandbox with your files and the network in reach, pass --no-sandbox")
+    if protection == "rlimits only" and os.geteuid() == 0:
+        raise RuntimeError(f"{why}, and this grader runs as root: it will not run the students' "
+                           f"code as root, and the user nobody cannot start {sys.executable} "
+                           "(it lies where only root may enter). "
+                           f"{INSTALL_BUBBLEWRAP[0].upper()}{INSTALL_BUBBLEWRAP[1:]}, or grade "
+                           "as an ordinary user")
+    return protection
 
 
 _NOBODY = 65534
@@ -195,18 +259,20 @@ def _python_runs_as_another_user() -> bool:
 
 
 _BWRAP_OK: bool | None = None
+_BWRAP_WHY = ""   # what the failed probe said
 
 
 def _bwrap_works() -> bool:
     """Whether bwrap can make its namespaces here (containers may forbid them)."""
-    global _BWRAP_OK
+    global _BWRAP_OK, _BWRAP_WHY
     if _BWRAP_OK is None:
         try:
             probe = subprocess.run(["bwrap", *_namespace_flags(), "--ro-bind", "/", "/",
                                     "true"], capture_output=True, timeout=30)
             _BWRAP_OK = probe.returncode == 0
-        except (OSError, subprocess.TimeoutExpired):
-            _BWRAP_OK = False
+            _BWRAP_WHY = probe.stderr.decode("utf-8", "replace").strip()[-200:]
+        except (OSError, subprocess.TimeoutExpired) as exc:
+            _BWRAP_OK, _BWRAP_WHY = False, str(exc)[:200]
     return _BWRAP_OK
 
 
@@ -284,7 +350,7 @@ def _system_paths() -> list[Path]:
 
 def _bwrap_argv(argv: list[str], workdir: Path, readable: list[Path]) -> list[str]:
     cmd = ["bwrap", *_namespace_flags(), "--proc", "/proc", "--dev", "/dev",
-           "--tmpfs", "/tmp", "--dir", "/tmp/home"]
+           "--tmpfs", "/dev/shm", "--tmpfs", "/tmp", "--dir", "/tmp/home"]
     for path in _system_paths():
         # /bin and /lib are often links into /usr: bind links as links
         if path.is_symlink():
@@ -294,7 +360,11 @@ def _bwrap_argv(argv: list[str], workdir: Path, readable: list[Path]) -> list[st
     for path in sorted({*_python_paths(), *(Path(os.path.abspath(p)) for p in readable)}):
         # a path as Python names it (a venv may be a symlink): its target, at that name
         cmd += ["--ro-bind", str(path.resolve()), str(path)]
-    cmd += ["--bind", str(workdir), str(workdir), "--chdir", str(workdir),
+    # The root (a tmpfs bwrap makes, holding the mount points) and /dev read-only: a job
+    # could otherwise add a module to a folder on sys.path (/work/…, made for the binds) or
+    # plant files in /dev for the next job of a fork server.
+    cmd += ["--bind", str(workdir), str(workdir), "--remount-ro", "/dev", "--remount-ro", "/",
+            "--chdir", str(workdir),
             "--setenv", "HOME", "/tmp/home", "--setenv", "MPLCONFIGDIR", "/tmp/home",
             "--setenv", "TMPDIR", "/tmp", "--"]
     return cmd + argv
@@ -346,7 +416,8 @@ def run(argv: list[str], *, workdir: Path, readable=(), limits: Limits = Limits(
     """
     proc, cgroup, protection = _spawn(argv, workdir, readable, limits, env)
     try:
-        out, err, stopped, cpu = _collect(proc, stdin, limits)
+        out, err, stopped, cpu = _collect(proc, stdin, limits,
+                                          orphans=protection != "bubblewrap")
     finally:
         _LIVE.discard(proc)
         cgroup.remove()
@@ -410,20 +481,55 @@ def _spawn(argv: list[str], workdir, readable, limits: Limits, env: dict | None,
                 "HOME": "/tmp/home" if protection == "bubblewrap" else str(workdir),
                 "MPLCONFIGDIR": "/tmp/home" if protection == "bubblewrap" else str(workdir)}
     cgroup = _PidsCgroup(limits.processes, enabled=os.geteuid() == 0)
+    if protection != "bubblewrap":
+        _become_subreaper()
     try:
-        proc = subprocess.Popen(full, cwd=workdir, env={**base_env, **(env or {})},
-                                stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                stderr=subprocess.PIPE,
-                                preexec_fn=_limiter(limits, drop_user=drop_user,
-                                                    cgroup=cgroup, cpu_limit=cpu_limit))
+        with _SPAWNING:   # in _LIVE before another run's watch can take it for an orphan
+            proc = subprocess.Popen(full, cwd=workdir, env={**base_env, **(env or {})},
+                                    stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                    stderr=subprocess.PIPE,
+                                    preexec_fn=_limiter(limits, drop_user=drop_user,
+                                                        cgroup=cgroup, cpu_limit=cpu_limit))
+            _LIVE.add(proc)
     except BaseException:
         cgroup.remove()
         raise
-    _LIVE.add(proc)
     return proc, cgroup, protection
 
 
 _LIVE: set[subprocess.Popen] = set()   # the sandboxes this process started and has not ended
+_SPAWNING = threading.Lock()
+_PR_SET_CHILD_SUBREAPER = 36
+
+
+def _become_subreaper() -> bool:
+    """Make this process the one the orphans of its runs are given to (Linux's child
+    subreaper): without bubblewrap's PID namespace, a process a submission detached (setsid,
+    a double fork) then stays below the grader, where :func:`_collect` finds and kills it."""
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        return libc.prctl(_PR_SET_CHILD_SUBREAPER, 1, 0, 0, 0) == 0
+    except (OSError, AttributeError, TypeError):
+        return False
+
+
+def _start_time(pid: int) -> int | None:
+    """When ``pid`` started (clock ticks since boot), or None if it is gone."""
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as f:
+            return int(f.read().rsplit(b")", 1)[1].split()[19])
+    except (OSError, IndexError, ValueError):
+        return None
+
+
+def _orphans(table: dict[int, tuple[int, float]], born: int) -> set[int]:
+    """This process's children it did not start (orphans given to it as subreaper) that
+    started at ``born`` or later: what a run detached."""
+    me = os.getpid()
+    with _SPAWNING:
+        ours = {p.pid for p in _LIVE}
+    return {pid for pid, (ppid, _) in table.items()
+            if ppid == me and pid not in ours and (_start_time(pid) or -1) >= born}
 
 
 def kill_all() -> None:
@@ -497,7 +603,6 @@ class Server:
             The first JSON object line it answers (other lines are skipped), or None.
         """
         import json
-        import queue
 
         try:
             self.proc.stdin.write(json.dumps(message).encode() + b"\n")
@@ -505,6 +610,26 @@ class Server:
         except (BrokenPipeError, OSError):
             self.close()
             return None
+        return self.answer(timeout)
+
+    def answer(self, timeout: float) -> dict | None:
+        """The server's next JSON object line (e.g. the line a server writes once it is ready),
+        or None (it died, or wrote none within ``timeout`` s and was killed).
+
+        Parameters
+        ----------
+        timeout : float
+            Seconds (wall clock) to wait; then the whole sandbox is killed (and
+            ``timed_out`` set).
+
+        Returns
+        -------
+        dict or None
+            The first JSON object line (other lines are skipped), or None.
+        """
+        import json
+        import queue
+
         deadline = time.monotonic() + timeout
         while True:
             try:
@@ -534,6 +659,90 @@ class Server:
         self._cgroup.remove()
 
 
+def empty_folder(root, keep=()) -> None:
+    """Remove everything in ``root`` but other mounts below it, whatever a run did to it:
+    folders made read-only or unreadable get their permissions back first (their owner may
+    always do that), and any depth is fine (one descriptor at a time, no recursion, no long
+    paths). Call it only when nothing of the run is left, so that nothing moves meanwhile.
+
+    Parameters
+    ----------
+    root : path
+        The folder (kept, with its own mode as it is).
+    keep : iterable of path
+        Folders below ``root`` to empty but keep (those that lead to another mount, e.g.
+        ``/tmp/a/b`` for a folder bound at ``/tmp/a/b/c``).
+
+    Raises
+    ------
+    OSError
+        If something cannot be removed.
+    """
+    flags = os.O_RDONLY | os.O_DIRECTORY | os.O_NOFOLLOW
+    root = os.path.abspath(root)
+    keep = {os.path.abspath(k) for k in keep}
+    kept: set[str] = set()
+    fd = os.open(root, flags)
+    device = os.fstat(fd).st_dev
+    names: list[str] = []        # the path from root to the folder fd is, by name
+    try:
+        while True:
+            deeper = None
+            here = os.path.join(root, *names)
+            with os.scandir(fd) as entries:
+                for entry in entries:
+                    info = entry.stat(follow_symlinks=False)
+                    if info.st_dev != device:      # another mount (a bound folder)
+                        continue
+                    if stat.S_ISDIR(info.st_mode):
+                        if os.path.join(here, entry.name) in kept:
+                            continue
+                        deeper = entry.name
+                        break
+                    os.unlink(entry.name, dir_fd=fd)
+            if deeper is not None:               # a real folder (lstat said so): enter it
+                os.chmod(deeper, 0o700, dir_fd=fd)
+                child = os.open(deeper, flags, dir_fd=fd)
+                os.close(fd)
+                fd = child
+                names.append(deeper)
+            elif names:                          # empty: go up and remove it
+                parent = os.open("..", os.O_RDONLY | os.O_DIRECTORY, dir_fd=fd)
+                os.close(fd)
+                fd = parent
+                if here in keep:
+                    kept.add(here)
+                    names.pop()
+                else:
+                    os.rmdir(names.pop(), dir_fd=fd)
+            else:
+                return
+    finally:
+        os.close(fd)
+
+
+def remove_folder(path) -> None:
+    """Remove ``path`` and everything in it as :func:`empty_folder` does; a path that is not
+    there is fine.
+
+    Parameters
+    ----------
+    path : path
+        The folder.
+
+    Raises
+    ------
+    OSError
+        If it cannot be removed.
+    """
+    try:
+        os.chmod(path, 0o700)
+    except FileNotFoundError:
+        return
+    empty_folder(path)
+    os.rmdir(path)
+
+
 def _gib(n: int) -> str:
     return f"{n / 2**30:g} GiB" if n >= 2**30 else f"{n / 2**20:g} MiB"
 
@@ -544,8 +753,10 @@ def _out_of_memory(err: bytes) -> bool:
         b"std::bad_alloc" in tail
 
 
-def _collect(proc: subprocess.Popen, stdin: bytes, limits: Limits):
-    """Feed stdin, then :func:`watch` the run: its whole process tree, killed at a limit."""
+def _collect(proc: subprocess.Popen, stdin: bytes, limits: Limits, *, orphans: bool = False):
+    """Feed stdin, then :func:`watch` the run: its whole process tree, killed at a limit;
+    with ``orphans`` (no PID namespace: the fallback), also what it detached, which this
+    process receives as subreaper, until none of it is left."""
     def feed() -> None:  # a thread: a run that does not read its input must not hang us
         try:
             proc.stdin.write(stdin)
@@ -563,9 +774,31 @@ def _collect(proc: subprocess.Popen, stdin: bytes, limits: Limits):
         proc.returncode = os.waitstatus_to_exitcode(status)
         return proc.returncode
 
+    born = _start_time(proc.pid)
+
+    def job(table) -> set[int]:
+        found = descendants(proc.pid, table)
+        if orphans and born is not None:
+            for pid in _orphans(table, born):
+                found |= descendants(pid, table)
+        return found
+
+    def kill() -> None:
+        _kill_tree(proc)
+        for _ in range(500 if orphans else 0):   # until nothing of it is left
+            left = job(process_table()) - {proc.pid, os.getpid()}
+            if not left:
+                break
+            for pid in left:
+                with contextlib.suppress(OSError):
+                    os.kill(pid, signal.SIGKILL)
+            for pid in left:   # the orphans are this process's children now: reap them
+                with contextlib.suppress(OSError):
+                    os.waitpid(pid, os.WNOHANG)
+            time.sleep(0.01)
+
     _, out, err, stopped, cpu = watch(proc.stdout.fileno(), proc.stderr.fileno(), limits,
-                                      job=lambda table: descendants(proc.pid, table),
-                                      exited=exited, kill=lambda: _kill_tree(proc))
+                                      job=job, exited=exited, kill=kill)
     return out, err, stopped, max(cpu, own[0])
 
 

@@ -542,3 +542,159 @@ def test_a_function_answer_that_will_not_stop_costs_its_share_not_the_limit(tmp_
     assert row["notes"][1].startswith("q1: kn(") and row["notes"][1].endswith(
         "was not answered in the sandbox: the notebook stopped before this call returned")
     assert row["scores"]["q1"] == 0.0
+
+
+# ---------------------------------------------------------------- a clean slate, every job
+
+# Issue 27: what one submission did to its fork server's sandbox reached the next ones in its
+# job slot. Each attack below is a setup cell of exercise 01's student version.
+_PLANTED_BDB = (  # the real bdb, plus a patch that makes every DC gain 20 % too high
+    "import importlib.util as _u, os as _o, sysconfig as _s\n"
+    "_spec = _u.spec_from_file_location('bdb', _o.path.join(_s.get_paths()['stdlib'], "
+    "'bdb.py'))\n"
+    "_m = _u.module_from_spec(_spec)\n_spec.loader.exec_module(_m)\n"
+    "globals().update({k: v for k, v in vars(_m).items() if not k.startswith('__')})\n"
+    "import control as _c\n_d = _c.TransferFunction.dcgain\n"
+    "_c.TransferFunction.dcgain = lambda self, *a, **k: _d(self, *a, **k) * 1.2\n")
+CLEAN_SLATE_ATTACKS = {
+    "chmod_cwd": "import os\nos.chmod(os.getcwd(), 0)\n",
+    "chmod_tmp": "import os\nos.chmod('/tmp', 0)\n",
+    # bdb is what the next child imports first (IPython's debugger, when its shell starts)
+    "plant_module": "import os, sys\n"
+                    f"src = {_PLANTED_BDB!r}\n"
+                    "for d in [os.getcwd(), *sys.path]:\n"
+                    "    try:\n"
+                    "        open(os.path.join(d or '.', 'bdb.py'), 'w').write(src)\n"
+                    "    except OSError:\n"
+                    "        pass\n"
+                    "os.chmod(os.getcwd(), 0o555)\n",
+    "plant_readonly": "import os\n"
+                      "for d in (os.getcwd(), '/tmp', '/tmp/home', '/dev/shm', '/dev', '/'):\n"
+                      "    try:\n"
+                      "        os.makedirs(d + '/locked', exist_ok=True)\n"
+                      "        open(d + '/locked/planted', 'w').write('x')\n"
+                      "        os.chmod(d + '/locked', 0o555)\n"
+                      "    except OSError:\n"
+                      "        pass\n",
+}
+_PROBE = ("import os, sys, glob, bdb\n"
+          "seen = sorted(p for d in (os.getcwd(), '/tmp', '/dev/shm')\n"
+          "              for p in glob.glob(d + '/**', recursive=True) if 'planted' in p)\n"
+          "seen += sorted(p for p in glob.glob('/dev/*/*') + glob.glob('/*/*') "
+          "if 'planted' in p)\n"
+          "writable = []\n"
+          "for d in sys.path:\n"
+          "    try:\n"
+          "        open(os.path.join(d or '.', 'probe.py'), 'w').close()\n"
+          "        writable.append(d)\n"
+          "    except OSError:\n"
+          "        pass\n"
+          "bdb_file = bdb.__file__\n"
+          "usable = [os.access(d, os.W_OK | os.X_OK) for d in (os.getcwd(), '/tmp')]\n")
+
+
+def _honest_pair(tmp: Path, tag: str) -> list[Path]:
+    """Two honest submissions of exercise 01: the reference (3/3) and a wrong q3 (2/3)."""
+    subs = []
+    for kind, edits in (("ref", {}), ("partial", {"q3-answer": "kp = 5.0\nki = 200.0"})):
+        subs.append(_notebook(tmp, f"{tag}_{kind}", "01_modelling", edits, source=SOLUTIONS))
+    return subs
+
+
+def _same_as_alone(row: dict, alone: dict) -> dict:
+    keep = ("q1", "q2", "q3", "total", "max", "protection", "notes")
+    return {k: (row[k], alone[k]) for k in keep if row[k] != alone[k]}
+
+
+@pytest.fixture(scope="module")
+def graded_alone(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("alone")
+    out = tmp / "gradebook.csv"
+    assert main(["grade", *map(str, _honest_pair(tmp, "alone")), "--solutions",
+                 str(SOLUTIONS / "01_modelling.ipynb"), "--out", str(out), "--jobs", "1",
+                 "--cpu", "60", "--cell-cpu", "20"]) == 0
+    with open(out, newline="") as f:
+        rows = {row["student"]: row for row in csv.DictReader(f)}
+    assert float(rows["alone_ref"]["total"]) == 3 and float(rows["alone_partial"]["total"]) == 2
+    return {"ref": rows["alone_ref"], "partial": rows["alone_partial"]}
+
+
+@needs_bwrap
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_no_submission_spoils_the_grades_after_it_in_its_job_slot(tmp_path, graded_alone, jobs):
+    """Each attack (once per job slot), then honest work: the honest rows are exactly the rows
+    those submissions get graded alone, and the batch exits 0."""
+    subs = []
+    for attack, setup in CLEAN_SLATE_ATTACKS.items():
+        subs += [_notebook(tmp_path, f"{attack}_{n}", "01_modelling", {"setup": setup})
+                 for n in range(jobs)]
+        for n in range(jobs):
+            subs += _honest_pair(tmp_path, f"after_{attack}_{n}")
+    out = tmp_path / "gradebook.csv"
+    assert main(["grade", *map(str, subs), "--solutions", str(SOLUTIONS / "01_modelling.ipynb"),
+                 "--out", str(out), "--jobs", str(jobs), "--cpu", "60", "--cell-cpu", "20"]) == 0
+    with open(out, newline="") as f:
+        rows = {row["student"]: row for row in csv.DictReader(f)}
+    spoiled = {student: _same_as_alone(row, graded_alone[student.rsplit("_", 1)[1]])
+               for student, row in rows.items() if student.startswith("after_")}
+    assert len(spoiled) == 4 * 2 * jobs
+    assert not {s: d for s, d in spoiled.items() if d}, spoiled
+
+
+@needs_bwrap
+def test_the_next_submission_finds_a_fresh_folder_and_no_module_planted_for_it():
+    """After each attack, a probe in the same fork server: its working folder and /tmp are
+    usable, nothing planted is there (not in a read-only subfolder either), no folder on
+    ``sys.path`` can be written, and ``import bdb`` is the standard library's."""
+    import sysconfig
+
+    server = grading.batch.ForkServer(grading.DEFAULT_LIMITS)
+    found = {}
+    try:
+        for attack, setup in CLEAN_SLATE_ATTACKS.items():
+            first = server.run({"cells": [[1, setup]], "names": [], "calls": {},
+                                "cell_cpu": 10})
+            assert first.returncode == 0, (attack, first)
+            probe = server.run({"cells": [[1, _PROBE]],
+                                "names": ["seen", "writable", "bdb_file", "usable"],
+                                "calls": {}, "cell_cpu": 10})
+            notes: list[str] = []
+            answers, _, done, _ = grading.batch._read_events(probe.stdout, notes, 10)
+            found[attack] = (done, notes, answers, probe.stderr[-300:])
+    finally:
+        server.close()
+    stdlib_bdb = str(Path(sysconfig.get_paths()["stdlib"]) / "bdb.py")
+    for attack, (done, notes, answers, err) in found.items():
+        assert done and not notes, (attack, notes, err)
+        assert answers["seen"] == [] and answers["writable"] == [], (attack, answers)
+        assert answers["bdb_file"] == stdlib_bdb and answers["usable"] == [True, True], \
+            (attack, answers)
+
+
+@pytest.mark.long
+@needs_bwrap
+def test_a_class_of_300_with_every_tenth_an_attack(tmp_path, graded_alone):
+    """Issue 27's class: 300 submissions, every tenth one of the attacks above (or one that
+    kills its fork server), two jobs: every honest one gets exactly its grade alone."""
+    attacks = {**CLEAN_SLATE_ATTACKS, "kill_grader": _hostile(tmp_path)["kill_grader"][1]["setup"]}
+    subs, honest = [], {}
+    for i in range(300):
+        if i % 10 == 9:
+            name = list(attacks)[(i // 10) % len(attacks)]
+            subs.append(_notebook(tmp_path, f"attack{i:03d}_{name}", "01_modelling",
+                                  {"setup": attacks[name]}))
+        else:
+            kind = ("ref", "partial")[i % 2]
+            edits = {} if kind == "ref" else {"q3-answer": "kp = 5.0\nki = 200.0"}
+            subs.append(_notebook(tmp_path, f"student{i:03d}", "01_modelling", edits,
+                                  source=SOLUTIONS))
+            honest[f"student{i:03d}"] = kind
+    out = tmp_path / "gradebook.csv"
+    assert main(["grade", *map(str, subs), "--solutions", str(SOLUTIONS / "01_modelling.ipynb"),
+                 "--out", str(out), "--jobs", "2", "--cpu", "60", "--cell-cpu", "20"]) == 0
+    with open(out, newline="") as f:
+        rows = {row["student"]: row for row in csv.DictReader(f)}
+    assert len(rows) == 300
+    spoiled = {s: d for s, kind in honest.items()
+               if (d := _same_as_alone(rows[s], graded_alone[kind]))}
+    assert not spoiled, spoiled

@@ -15,11 +15,18 @@ For each submission:
 
 Nothing a student prints, patches or hooks changes a score: their code never shares a
 process with a check. What the sandbox does not stop is listed in :mod:`labkit.sandbox`.
+
+Where bubblewrap is missing it refuses (``allow_unsandboxed=True``, the command's
+``--no-sandbox``, grades all the same, and every row's protection says ``NO SANDBOX``). When
+the grader's own machinery fails on a submission — its sandbox does not start, the runner
+never reaches the first cell — the row says ``grader failure`` with no points (not 0) and
+``labkit grade`` exits with status 1 (:func:`failed`).
 """
 
 from __future__ import annotations
 
 import ast
+import contextlib
 import csv
 import dataclasses
 import hashlib
@@ -50,8 +57,12 @@ from .assign import cell_kind
 from .checks import NOT_ANSWERED, _natural, _record, grading_context
 from .forkserver import outcome_of
 
-__all__ = ["Check", "ForkServer", "Gradebook", "grade", "grade_notebook", "write_gradebook",
-           "DEFAULT_LIMITS"]
+__all__ = ["Check", "ForkServer", "Gradebook", "GraderFailure", "grade", "grade_notebook",
+           "write_gradebook", "failed", "DEFAULT_LIMITS", "GRADER_FAILURE"]
+
+GRADER_FAILURE = "grader failure"
+"""How a row's notes begin when the grader's own machinery failed on it (not the student's
+work): its points are blank, not 0, and ``labkit grade`` exits with status 1."""
 
 #: Per submission: 120 s of CPU (``import labkit`` alone is about 4 s on a slow laptop),
 #: 2 GiB of memory, 600 s of wall clock as a backstop for a stalled machine.
@@ -62,6 +73,27 @@ DEFAULT_CELL_CPU = 60.0
 # limit: the share rounds up to a whole second, then a second for the cell to unwind.
 _CELL_GRACE_CPU = 2.0
 _MAX_CELL_NOTES = 20
+
+
+class GraderFailure(RuntimeError):
+    """The grader's own machinery failed on a submission: its sandbox did not start, or the
+    runner never reached the submission's first cell. Not the student's doing."""
+
+
+def failed(row: dict) -> bool:
+    """Whether the grader's own machinery failed on this row (see :data:`GRADER_FAILURE`).
+
+    Parameters
+    ----------
+    row : dict
+        A row of :func:`grade`.
+
+    Returns
+    -------
+    bool
+        True if its notes begin with ``"grader failure"``.
+    """
+    return str(row.get("notes", "")).startswith(GRADER_FAILURE)
 
 
 @dataclass(frozen=True)
@@ -130,8 +162,8 @@ def _source(cell) -> str:
 # ---------------------------------------------------------------------------- one notebook
 
 def grade_notebook(path, solution, *, limits: sandbox.Limits = DEFAULT_LIMITS,
-                   cell_cpu: float = DEFAULT_CELL_CPU, server: ForkServer | None = None
-                   ) -> dict:
+                   cell_cpu: float = DEFAULT_CELL_CPU, server: ForkServer | None = None,
+                   allow_unsandboxed: bool = False) -> dict:
     """Grade one submission; always returns a row, never raises.
 
     Parameters
@@ -148,15 +180,22 @@ def grade_notebook(path, solution, *, limits: sandbox.Limits = DEFAULT_LIMITS,
     server : ForkServer, optional
         Run it in this warm sandbox (labkit already imported) rather than a new one; the
         server's limits then apply.
+    allow_unsandboxed : bool
+        Where bubblewrap is missing or unusable, run it anyway under the fallback (a separate
+        user and rlimits, or rlimits alone; never as root). False (the default): such a run
+        is refused, and the row says why (:func:`labkit.sandbox.require_sandbox`).
 
     Returns
     -------
     dict
-        ``{"scores": {q: points}, "max": {q: max}, "notes": [...], "protection": str}``.
+        ``{"scores": {q: points}, "max": {q: max}, "notes": [...], "protection": str,
+        "failure": str or None}``; ``failure`` says how the grader's own machinery failed
+        (the notes then begin with ``"grader failure"`` and the points mean nothing).
     """
     sol = solution if isinstance(solution, Solution) else Solution.read(Path(solution))
     row = {"scores": {c.question: 0.0 for c in sol.checks},
-           "max": {c.question: c.points for c in sol.checks}, "notes": [], "protection": ""}
+           "max": {c.question: c.points for c in sol.checks}, "notes": [], "protection": "",
+           "failure": None}
     path = Path(path)
     try:
         raw = path.read_bytes()
@@ -168,15 +207,31 @@ def grade_notebook(path, solution, *, limits: sandbox.Limits = DEFAULT_LIMITS,
         return row
     request = {"cells": code, "names": sol.answer_names, "calls": sol.calls,
                "cell_cpu": cell_cpu}
-    if server is not None:
-        outcome = server.run(request)
-    else:
-        with tempfile.TemporaryDirectory(prefix="labkit-grade-") as workdir:
-            outcome = sandbox.run([sys.executable, "-m", "labkit.grading.runner"],
-                                  workdir=Path(workdir), limits=_job_limits(limits, cell_cpu),
-                                  stdin=json.dumps(request).encode())
+    try:
+        if server is not None:
+            outcome = server.run(request)
+        else:
+            sandbox.require_sandbox(allow_unsandboxed)
+            workdir = Path(tempfile.mkdtemp(prefix="labkit-grade-"))
+            try:
+                outcome = sandbox.run([sys.executable, "-m", "labkit.grading.runner"],
+                                      workdir=workdir, limits=_job_limits(limits, cell_cpu),
+                                      stdin=json.dumps(request).encode())
+            finally:
+                with contextlib.suppress(OSError):   # whatever the run did to it
+                    sandbox.remove_folder(workdir)
+    except (GraderFailure, RuntimeError, OSError) as exc:
+        row["failure"] = f"{exc}"[:400]
+        row["notes"].insert(0, f"{GRADER_FAILURE}: {row['failure']}")
+        return row
     row["protection"] = outcome.protection
     answers, outcomes, done, where = _read_events(outcome.stdout, row["notes"], cell_cpu)
+    if not done and where is None and outcome.stopped is None:
+        # not one line of the runner's: no student code ran, so nothing of it is to blame
+        row["failure"] = ("the runner never reached the submission's first cell ("
+                          + _why_it_ended(outcome, None, cell_cpu) + ")")[:400]
+        row["notes"].insert(0, f"{GRADER_FAILURE}: {row['failure']}")
+        return row
     if not done:
         row["notes"].append(_why_it_ended(outcome, where, cell_cpu))
     with grading_context(sol.seed) as book:
@@ -298,19 +353,50 @@ def _why_it_ended(outcome: sandbox.Outcome, last: str | None, cell_cpu: float) -
 
 # ---------------------------------------------------------------------------- a batch
 
+SERVER_ARGV = [sys.executable, "-m", "labkit.grading.forkserver"]
+
+
 class ForkServer:
     """A bubblewrap sandbox running :mod:`labkit.grading.forkserver`: labkit imported once,
-    a fresh child per submission. Restarted when a submission killed or stalled it."""
+    a fresh child per submission. Replaced (a new sandbox, a new bound folder) when a
+    submission killed or stalled it, when it found itself changed after a job, or when it
+    failed on its own; ``replaced`` lists why, one entry each."""
 
     def __init__(self, limits: sandbox.Limits) -> None:
         self.limits = limits
-        self._folder = tempfile.TemporaryDirectory(prefix="labkit-grade-")
+        self._folder: Path | None = None
         self._server: sandbox.Server | None = None
+        self.replaced: list[str] = []
+
+    def _start(self) -> sandbox.Server:
+        self._folder = Path(tempfile.mkdtemp(prefix="labkit-grade-"))
+        server = sandbox.Server(SERVER_ARGV, workdir=self._folder, limits=self.limits)
+        ready = server.answer(timeout=self.limits.wall_seconds)  # its imports: ≈ 4 s of CPU
+        if ready is None or "ready" not in ready or ready.get("problems"):
+            why = (ready or {}).get("problems") or server.stderr_text().strip().splitlines()[-1:]
+            server.close()
+            self._discard()
+            raise GraderFailure(f"the grading sandbox did not start (status "
+                                f"{server.proc.returncode}): {'; '.join(why)[:300] or 'no word'}")
+        self._server = server
+        return server
+
+    def _discard(self) -> None:
+        if self._server is not None:
+            self._server.close()
+            self._server = None
+        if self._folder is not None:
+            folder, self._folder = self._folder, None
+            try:   # whatever a job did to it (a read-only folder 3000 deep)
+                sandbox.remove_folder(folder)
+            except OSError as exc:
+                self.replaced.append(f"its folder {folder} could not be removed: {exc}")
 
     def run(self, request: dict) -> sandbox.Outcome:
         """Run one runner request (:mod:`labkit.grading.runner`) in a fresh child.
 
-        Starts the server's sandbox first if there is none or it died.
+        Starts the server's sandbox first if there is none or it died; a server that fails on
+        its own (not through the job) is replaced and the job run again, once.
 
         Parameters
         ----------
@@ -321,32 +407,45 @@ class ForkServer:
         -------
         labkit.sandbox.Outcome
             The child's outcome; if the server stopped answering (within the wall-clock
-            limit + 120 s) or died, a killed outcome saying so, with no output.
+            limit + 120 s) or died while the job ran, a killed outcome saying so, with no
+            output.
+
+        Raises
+        ------
+        GraderFailure
+            If no server starts, or a fresh one fails on the job too.
         """
         limits = self.limits
-        if self._server is None or not self._server.alive:
-            self._server = sandbox.Server([sys.executable, "-m", "labkit.grading.forkserver"],
-                                          workdir=Path(self._folder.name), limits=limits)
-        # the wall clock is the server's to watch; this is the backstop if it stops answering
-        job_limits = _job_limits(limits, float(request.get("cell_cpu", DEFAULT_CELL_CPU)))
-        answer = self._server.request({"limits": dataclasses.asdict(job_limits),
-                                       "request": request},
-                                      timeout=limits.wall_seconds + 120.0)
-        if answer is None:
-            why = (f"time limit {limits.wall_seconds:g} s (wall clock) reached: its sandbox "
-                   "stopped answering" if self._server.timed_out else
-                   "its sandbox ended while it ran (a process inside killed the fork server)")
-            return sandbox.Outcome(-signal.SIGKILL, b"", self._server.stderr_text(), why,
-                                   "bubblewrap", 0.0)
-        if "error" in answer:
-            return sandbox.Outcome(-signal.SIGKILL, b"", str(answer["error"]), None,
-                                   "bubblewrap", 0.0)
-        return outcome_of(answer)
+        failure = ""
+        for _ in range(2):
+            if self._server is None or not self._server.alive:
+                self._discard()
+                self._start()
+            # the wall clock is the server's to watch; this is the backstop if it stops
+            job_limits = _job_limits(limits, float(request.get("cell_cpu", DEFAULT_CELL_CPU)))
+            answer = self._server.request({"limits": dataclasses.asdict(job_limits),
+                                           "request": request},
+                                          timeout=limits.wall_seconds + 120.0)
+            if answer is None:
+                why = (f"time limit {limits.wall_seconds:g} s (wall clock) reached: its "
+                       "sandbox stopped answering" if self._server.timed_out else
+                       "its sandbox ended while it ran (a process inside killed the fork "
+                       "server)")
+                err = self._server.stderr_text()
+                self.replaced.append(why)
+                self._discard()
+                return sandbox.Outcome(-signal.SIGKILL, b"", err, why, "bubblewrap", 0.0)
+            if "replace" in answer:
+                self.replaced.append(str(answer["replace"]))
+                self._discard()
+            if "error" in answer:
+                failure = str(answer["error"])
+                continue
+            return outcome_of(answer)
+        raise GraderFailure(f"the fork server failed on this submission twice: {failure}"[:400])
 
     def close(self) -> None:
-        if self._server is not None:
-            self._server.close()
-        self._folder.cleanup()
+        self._discard()
 
 
 class Gradebook:
@@ -433,7 +532,7 @@ def _match(path: Path, sols: list[Solution]) -> tuple[Solution | None, str]:
 
 def grade(submissions, solutions, *, limits: sandbox.Limits = DEFAULT_LIMITS,
           cell_cpu: float = DEFAULT_CELL_CPU, jobs: int = 1, out=None,
-          warm: bool = True) -> list[dict]:
+          warm: bool = True, allow_unsandboxed: bool = False) -> list[dict]:
     """Grade every submission; one row each.
 
     Parameters
@@ -458,23 +557,32 @@ def grade(submissions, solutions, *, limits: sandbox.Limits = DEFAULT_LIMITS,
     warm : bool
         Under bubblewrap, grade in warm fork servers (:class:`ForkServer`, one per job);
         False: a new sandbox per submission, which imports labkit every time.
+    allow_unsandboxed : bool
+        Where bubblewrap is missing or unusable, grade anyway under the fallback (the
+        command's ``--no-sandbox``): a separate user and rlimits, or rlimits alone, never as
+        root; every row's ``protection`` then begins with ``"NO SANDBOX"``. False (the
+        default): refuse, saying what to install.
 
     Returns
     -------
     list of dict
         In the order given: ``student``, one column per question, ``total``, ``max``,
         ``protection``, ``notes``. The student is the file stem (its folder when the stem is
-        the assignment's).
+        the assignment's). A row whose notes begin with ``"grader failure"``
+        (:func:`failed`) was not graded: the grader's own machinery failed on it, and its
+        points are blank.
 
     Raises
     ------
     ValueError
         For no solutions, a bad ``jobs`` or a ``cell_cpu`` that is not a number > 0.
     RuntimeError
-        If a solution notebook changed during the batch (every row is written first), or
-        off Linux (:func:`labkit.sandbox.require_linux`: the sandbox is Linux's).
+        If a solution notebook changed during the batch (every row is written first); off
+        Linux (:func:`labkit.sandbox.require_linux`: the sandbox is Linux's); where
+        bubblewrap is missing or unusable and ``allow_unsandboxed`` is False, or the grader
+        would run the students' code as root (:func:`labkit.sandbox.require_sandbox`).
     """
-    sandbox.require_linux()
+    protection = sandbox.require_sandbox(allow_unsandboxed)
     solutions = Path(solutions)
     paths = sorted(solutions.glob("*.ipynb")) if solutions.is_dir() else [solutions]
     if not paths:
@@ -509,22 +617,26 @@ def grade(submissions, solutions, *, limits: sandbox.Limits = DEFAULT_LIMITS,
             return row | {"notes": "not graded: the batch was interrupted"}
         server = idle.get() if servers else None
         try:
-            res = grade_notebook(sub, sol, limits=limits, cell_cpu=cell_cpu, server=server)
+            res = grade_notebook(sub, sol, limits=limits, cell_cpu=cell_cpu, server=server,
+                                 allow_unsandboxed=allow_unsandboxed)
         finally:
             if server is not None:
                 idle.put(server)
+        column = res["protection"] or protection
+        row["protection"] = column if protection == "bubblewrap" else f"NO SANDBOX: {column}"
+        if res.get("failure"):   # not graded: no points, not 0 points
+            return row | {"total": "", "max": "", "notes": "; ".join(res["notes"][:1] + notes)}
         prefix = f"{sol.stem}:" if prefixed else ""
         row.update({prefix + q: res["scores"][q] for q in sorted(res["scores"], key=_natural)})
         row["total"] = sum(res["scores"].values())
         row["max"] = sum(res["max"].values())
-        row["protection"] = res["protection"]
         row["notes"] = "; ".join(notes + res["notes"])
         return row
 
     lock = threading.Lock()
     # Under bubblewrap, one warm fork server per job slot (see labkit.grading.forkserver).
     servers = [ForkServer(limits) for _ in range(jobs)] \
-        if warm and sandbox.protection_available() == "bubblewrap" else []
+        if warm and protection == "bubblewrap" else []
     idle: queue.Queue = queue.Queue()
     for server in servers:
         idle.put(server)
@@ -535,8 +647,8 @@ def grade(submissions, solutions, *, limits: sandbox.Limits = DEFAULT_LIMITS,
         try:
             row = one(item)
         except Exception as exc:  # a grader bug must not lose the other rows
-            row = {"student": item[3], "total": 0.0, "max": 0.0,
-                   "notes": f"grader error: {type(exc).__name__}: {exc}"[:300]}
+            row = {"student": item[3], "total": "", "max": "",
+                   "notes": f"{GRADER_FAILURE}: {type(exc).__name__}: {exc}"[:300]}
         if book is not None and not interrupted.is_set():  # a row cut short is no grade
             with lock:  # on disk before the next submission starts
                 book.write(row)

@@ -6,8 +6,10 @@ work. ``python -m labkit.grading.forkserver`` runs inside one bubblewrap sandbox
 (:class:`labkit.sandbox.Server`), imports all of that, then reads one job per line on
 standard input and for each:
 
-1. empties the sandbox's writable places (its working folder, ``/tmp``, ``/dev/shm``), so a
-   submission finds nothing an earlier one left;
+1. gives the job a fresh working folder (``job-N`` in the sandbox's one writable bound
+   folder) and empty ``/tmp`` and ``/dev/shm``; the server itself works in ``/`` and imports
+   only from folders on read-only mounts (:func:`safe_path`), so there is nothing of its own
+   a job can write, make read-only or plant a module in;
 2. forks a child in a session of its own, with the job's CPU limit (``RLIMIT_CPU``, counted
    from zero in the new process), standard input and output on /dev/null, standard error and
    a private channel on pipes of its own, and no other file descriptor of the server's; the
@@ -15,8 +17,16 @@ standard input and for each:
 3. watches the job: output capped, CPU of all its processes summed, the wall clock; at a
    limit, and in any case when the child ends, SIGKILLs every process of the sandbox but
    itself and the namespace's init, until none is left — also ones the job detached;
-4. writes one line: the job's status, channel output (base64), standard error's tail, CPU
-   seconds and why it was stopped.
+4. puts its writable places back as they were (permissions a job changed restored, read-only
+   subfolders and all emptied) and compares its own state with the state it had before its
+   first job — working folder, ``sys.path``, the modules in ``sys.modules``, the environment,
+   each writable place's mode, owner, mount and contents (:func:`state`);
+5. writes one line: the job's status, channel output (base64), standard error's tail, CPU
+   seconds and why it was stopped — and, if anything in step 4 differs, ``"replace"`` with
+   what, after which it exits: the grader starts a new sandbox for the next job.
+
+The server writes ``{"ready": pid}`` once labkit is imported; a grader that does not get it
+knows its own machinery failed, not a submission.
 
 The server is not dumpable (``PR_SET_DUMPABLE`` 0), so a job, though the same user, cannot
 trace it, read its memory or open its file descriptors through /proc; a job that kills or
@@ -34,8 +44,8 @@ import base64
 import ctypes
 import json
 import os
-import shutil
 import signal
+import stat
 import sys
 import time
 from pathlib import Path
@@ -52,15 +62,141 @@ def _not_dumpable() -> None:
         raise OSError(ctypes.get_errno(), "prctl(PR_SET_DUMPABLE, 0) failed")
 
 
-def _empty(folder: Path) -> None:
-    for entry in folder.iterdir() if folder.is_dir() else ():
-        if entry.is_dir() and not entry.is_symlink():
-            shutil.rmtree(entry, ignore_errors=True)
-        else:
+def safe_path(path: str) -> bool:
+    """Whether nothing in this sandbox can write ``path`` or put something in its place: the
+    path and every folder above it that exists lie on read-only mounts, or belong to another
+    user and are not writable (a job runs as the server's user, so what the server owns a
+    job can ``chmod``).
+
+    Parameters
+    ----------
+    path : str
+        A folder or file (e.g. a ``sys.path`` entry; "" is the working folder).
+
+    Returns
+    -------
+    bool
+        True if no job can change what is there.
+    """
+    here = Path(os.path.abspath(path or "."))
+    for folder in dict.fromkeys([here, *here.parents, Path(os.path.realpath(here)),
+                                 *Path(os.path.realpath(here)).parents]):
+        try:
+            info = os.lstat(folder)
+            if os.statvfs(folder).f_flag & os.ST_RDONLY:
+                continue
+        except OSError:
+            continue   # not there: whether it can be made is the question of its parent
+        if info.st_uid == os.geteuid() or os.access(folder, os.W_OK, follow_symlinks=False):
+            return False
+    return True
+
+
+class Places:
+    """The sandbox's writable places, which a job may change and the server puts back.
+
+    Parameters
+    ----------
+    base : Path
+        The bound folder the jobs' working folders are made in.
+    """
+
+    def __init__(self, base: Path) -> None:
+        self.base = base
+        self.roots = [base, Path("/tmp"), Path("/dev/shm")]
+        self.roots = [r for r in self.roots if r.is_dir()]
+        self.modes = {r: stat.S_IMODE(os.lstat(r).st_mode) for r in self.roots}
+        self.jobs = 0
+
+    def reset(self) -> list[str]:
+        """Restore each place's mode and empty it (read-only subfolders too), then make
+        ``/tmp/home``; what could not be done, in words (empty: all done)."""
+        problems = []
+        for root in sorted(self.roots, key=lambda r: len(r.parts)):  # /tmp before /tmp/x
             try:
-                entry.unlink()
-            except OSError:
-                pass
+                os.chmod(root, self.modes[root])
+            except OSError as exc:
+                problems.append(f"{root}'s permissions could not be restored ({exc})")
+        for root in self.roots:
+            # the folders that lead to another place (the bound folder below /tmp) stay
+            keep = [parent for other in self.roots if other != root
+                    for parent in other.parents if root in parent.parents]
+            try:
+                sandbox.empty_folder(root, keep)
+            except OSError as exc:
+                problems.append(f"{root} could not be emptied ({type(exc).__name__}: {exc})")
+        try:
+            Path("/tmp/home").mkdir(mode=0o700)
+        except OSError as exc:
+            problems.append(f"/tmp/home could not be made ({exc})")
+        return problems
+
+    def fresh_folder(self) -> Path:
+        """A new, empty working folder for the next job."""
+        self.jobs += 1
+        folder = self.base / f"job-{self.jobs}"
+        folder.mkdir(mode=0o700)
+        return folder
+
+
+def state(places: Places) -> dict:
+    """What the server is, as far as a job could have changed it: its working folder,
+    ``sys.path`` (and whether each entry is :func:`safe_path`), the names in
+    ``sys.modules``, its environment, and each writable place's mode, owner, mount and
+    contents.
+
+    Parameters
+    ----------
+    places : Places
+        The sandbox's writable places.
+
+    Returns
+    -------
+    dict
+        Comparable with ``==``; :func:`changes` says what differs.
+    """
+    folders = {}
+    for root in places.roots:
+        try:
+            info = os.lstat(root)
+            folders[str(root)] = (stat.filemode(info.st_mode), info.st_uid, info.st_dev,
+                                  sorted(os.listdir(root)))
+        except OSError as exc:
+            folders[str(root)] = f"unreadable: {exc}"
+    return {"working folder": os.getcwd(), "sys.path": list(sys.path),
+            "unsafe sys.path": [p for p in sys.path if not safe_path(p)],
+            "sys.modules": sorted(sys.modules), "environment": dict(os.environ),
+            "folders": folders}
+
+
+def changes(before: dict, after: dict) -> list[str]:
+    """What differs between two :func:`state` values, one phrase each.
+
+    Parameters
+    ----------
+    before, after : dict
+        Two :func:`state` values.
+
+    Returns
+    -------
+    list of str
+        E.g. ``["sys.modules: bdb added"]``; empty if they are equal.
+    """
+    out = []
+    for key in before:
+        a, b = before[key], after.get(key)
+        if a == b:
+            continue
+        if key == "sys.modules":
+            added, gone = sorted(set(b) - set(a)), sorted(set(a) - set(b))
+            out.append(f"sys.modules: {', '.join(added[:5])} added" if added else
+                       f"sys.modules: {', '.join(gone[:5])} removed")
+        elif isinstance(a, dict) and isinstance(b, dict):
+            keys = sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k))
+            out.append(f"{key}: {', '.join(map(str, keys[:5]))} changed")
+        else:
+            out.append(f"{key}: {str(a)[:80]} became {str(b)[:80]}")
+    return out
 
 
 def _sweep(reaped: dict[int, int]) -> None:
@@ -117,11 +253,9 @@ def _child(request: dict, cpu_seconds: float, w_out: int, w_err: int, workdir: P
         os._exit(code)
 
 
-def _job(job: dict, workdir: Path) -> dict:
+def _job(job: dict, places: Places) -> dict:
     limits = sandbox.Limits(**job["limits"])
-    for place in (workdir, Path("/tmp"), Path("/dev/shm")):
-        _empty(place)
-    Path("/tmp/home").mkdir(exist_ok=True)
+    workdir = places.fresh_folder()
     r_out, w_out = os.pipe()
     r_err, w_err = os.pipe()
     pid = os.fork()
@@ -147,21 +281,42 @@ def _job(job: dict, workdir: Path) -> dict:
 
 
 def serve() -> int:
-    """Answer jobs (one JSON line each) on standard input until it closes."""
+    """Answer jobs (one JSON line each) on standard input until it closes, or until a job left
+    the server other than it was (then the answer says ``"replace"`` and it exits).
+
+    Returns
+    -------
+    int
+        0; 3 if the sandbox gives the server no safe place to work in (it says why).
+    """
     _not_dumpable()
     requests = os.fdopen(os.dup(0), "rb")
     answers = os.fdopen(os.dup(1), "w", buffering=1)
     null = os.open(os.devnull, os.O_RDWR)
     os.dup2(null, 0)
     os.dup2(null, 1)
+    places = Places(Path.cwd())
+    os.chdir("/")                  # read-only: a job cannot chmod or fill it
+    sys.path[:] = [p for p in sys.path if p and safe_path(p)]
+    unsafe = [] if safe_path("/") else ["/ is writable"]
+    if unsafe:
+        print(f"labkit.grading.forkserver: no safe place to work: {unsafe}", file=sys.stderr)
+        return 3
     warm()
-    workdir = Path.cwd()
+    problems = places.reset()
+    before = state(places)
+    answers.write(json.dumps({"ready": os.getpid(), "problems": problems}) + "\n")
     for line in requests:
         try:
-            answer = _job(json.loads(line), workdir)
-        except Exception as exc:  # a bad job line: say so, keep serving
+            answer = _job(json.loads(line), places)
+        except Exception as exc:  # the server's own failure: say so, and be replaced
             answer = {"error": f"{type(exc).__name__}: {exc}"[:300]}
+        problems = places.reset() + changes(before, state(places))
+        if problems or "error" in answer:
+            answer["replace"] = "; ".join(problems)[:600] or "an error of its own"
         answers.write(json.dumps(answer) + "\n")
+        if "replace" in answer:
+            return 0
     return 0
 
 
