@@ -7,6 +7,7 @@
     labkit demo [--out DIR] [--port N]        serve the lecture demos (Voilà, no code shown)
     labkit assign SOLUTIONS EXERCISES         write student versions (solutions removed)
     labkit grade SUBMISSION... --solutions D  run each in a sandbox, write a gradebook CSV
+                                              (refused without bubblewrap unless --no-sandbox)
 
 ``--port`` is ``virtual`` (the simulated board, default), ``auto`` (find an Arduino by
 its USB id) or a device such as ``/dev/ttyACM0``. Errors are printed as one line that
@@ -146,16 +147,21 @@ def _collect(args) -> int:
 
 def _grade(args) -> int:
     from .grading import DEFAULT_LIMITS, grade
-    from .sandbox import protection_available, require_linux
+    from .grading.batch import failed
+    from .sandbox import require_sandbox
 
-    require_linux()
+    protection = require_sandbox(args.no_sandbox)   # refuses, saying what to install
     limits = dataclasses.replace(DEFAULT_LIMITS, cpu_seconds=args.cpu, wall_seconds=args.wall,
                                  memory_bytes=int(args.memory * 2**30))
-    print(f"grading {len(args.submissions)} submission(s) under {protection_available()}; "
+    unsafe = "" if protection == "bubblewrap" else (
+        f"WITHOUT A SANDBOX (--no-sandbox: {protection}; the students' code can read and "
+        "change what this user can, and reach the network)")
+    print(f"grading {len(args.submissions)} submission(s) {unsafe or 'under ' + protection}; "
           f"rows go to {args.out} as they are graded")
     try:
         rows = grade(args.submissions, Path(args.solutions), limits=limits,
-                     cell_cpu=args.cell_cpu, jobs=args.jobs, out=args.out)
+                     cell_cpu=args.cell_cpu, jobs=args.jobs, out=args.out,
+                     allow_unsandboxed=args.no_sandbox)
     except KeyboardInterrupt:
         with contextlib.suppress(ValueError):  # on the way out: another Ctrl-C changes nothing
             signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -163,8 +169,15 @@ def _grade(args) -> int:
               file=sys.stderr)
         return 130
     for row in rows:
-        print(f"{row['student']}: {row['total']:g}/{row['max']:g}")
-    print(f"wrote {args.out}")
+        print(f"{row['student']}: not graded (grader failure)" if failed(row) else
+              f"{row['student']}: {row['total']:g}/{row['max']:g}")
+    print(f"wrote {args.out}" + (f"; graded {unsafe}" if unsafe else ""))
+    broken = [row for row in rows if failed(row)]
+    if broken:
+        print(f"labkit grade: the grader itself failed on {len(broken)} submission(s) (their "
+              f"rows say so, with no points): {broken[0]['notes'][:300]}; grade them again",
+              file=sys.stderr)
+        return 1
     return 0
 
 
@@ -250,6 +263,10 @@ def _parser() -> argparse.ArgumentParser:
                           f"{limits.wall_seconds:g})")
     grd.add_argument("--jobs", type=int, default=1,
                      help="submissions graded at once, each in its own sandbox (default 1)")
+    grd.add_argument("--no-sandbox", action="store_true", dest="no_sandbox",
+                     help="where bubblewrap is missing, grade all the same: the students' "
+                          "code then runs with no sandbox, with your files and the network "
+                          "in reach (rlimits only; never as root)")
     grd.set_defaults(run=_grade, what=None)
     return parser
 

@@ -239,3 +239,114 @@ def test_a_solution_cell_marked_by_its_tag_only_loses_no_line():
     assert "K = " in stubbed and "T = " in stubbed and "2.0" not in stubbed
     marked = student_source("# SOLUTION\nK = 2.0", "solution")
     assert "K = " in marked and "SOLUTION" not in marked and "2.0" not in marked
+
+
+# ---------------------------------------------------------------------------- no unsafe mode
+
+def _without_bwrap(tmp_path, monkeypatch) -> None:
+    """A PATH with no bwrap on it: what an instructor's laptop without bubblewrap looks like."""
+    empty = tmp_path / "bin-without-bwrap"
+    empty.mkdir()
+    monkeypatch.setenv("PATH", str(empty))
+
+
+def test_without_bubblewrap_grading_is_refused_saying_what_to_install(tmp_path, capsys,
+                                                                        monkeypatch):
+    from labkit import sandbox
+
+    _without_bwrap(tmp_path, monkeypatch)
+    out = tmp_path / "gradebook.csv"
+    assert main(["grade", str(SOLUTION), "--solutions", str(SOLUTION), "--out", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("labkit grade: bubblewrap (bwrap) is not "
+                                                   "installed here"), err
+    for says in ("sudo apt-get install bubblewrap", "Debian, Ubuntu", "Fedora: sudo dnf install "
+                 "bubblewrap", "on macOS or Windows grade on the class's hub or in a Linux "
+                 "container", "pass --no-sandbox"):
+        assert says in err, (says, err)
+    assert not out.exists()
+    # the Python API is as safe by default, one submission or a batch
+    with pytest.raises(RuntimeError, match="is not installed here"):
+        grading.grade([SOLUTION], SOLUTION)
+    row = grading.grade_notebook(SOLUTION, SOLUTION)
+    assert row["failure"] and "is not installed here" in row["notes"][0]
+    # installed but unusable (a container that forbids its namespaces): said so
+    monkeypatch.undo()
+    monkeypatch.setattr(sandbox, "_bwrap_works", lambda: False)
+    assert main(["grade", str(SOLUTION), "--solutions", str(SOLUTION), "--out", str(out)]) == 1
+    assert "is installed but cannot make its namespaces here" in capsys.readouterr().err
+
+
+def test_no_sandbox_never_runs_the_students_code_as_root(tmp_path, capsys, monkeypatch):
+    from labkit import sandbox
+
+    _without_bwrap(tmp_path, monkeypatch)
+    monkeypatch.setattr(sandbox.os, "geteuid", lambda: 0)
+    monkeypatch.setattr(sandbox, "_python_runs_as_another_user", lambda: False)
+    out = tmp_path / "gradebook.csv"
+    assert main(["grade", str(SOLUTION), "--solutions", str(SOLUTION), "--out", str(out),
+                 "--no-sandbox"]) == 1
+    err = capsys.readouterr().err
+    assert "this grader runs as root: it will not run the students' code as root" in err, err
+    assert "Install bubblewrap" in err and err.count("\n") == 1 and not out.exists()
+
+
+def test_no_sandbox_says_so_in_every_row_and_leaves_no_process_behind(tmp_path, capsys,
+                                                                      monkeypatch):
+    """``--no-sandbox`` as an ordinary user: graded, every row's protection and the summary
+    say there was no sandbox, and a process a submission detached (setsid, a double fork)
+    dies with its submission's grading instead of writing a file later."""
+    import os
+    import time
+
+    _without_bwrap(tmp_path, monkeypatch)
+    monkeypatch.setattr(os, "geteuid", lambda: 1000)     # an instructor's own account
+    escaped = [tmp_path / "escaped-popen.txt", tmp_path / "escaped-fork.txt"]
+    daemon = ("import os, subprocess, time\n"
+              f"subprocess.Popen(['sh', '-c', 'sleep 3; echo late > {escaped[0]}'], "
+              "start_new_session=True, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, "
+              "stderr=subprocess.DEVNULL)\n"
+              "if os.fork() == 0:\n"
+              "    os.setsid()\n"
+              "    if os.fork() == 0:\n"
+              "        time.sleep(3)\n"
+              f"        open({str(escaped[1])!r}, 'w').write('late')\n"
+              "    os._exit(0)\n"
+              "time.sleep(0.5)\n")
+    subs = [_submission(tmp_path, "daemon", {"setup": daemon}), _submission(tmp_path, "honest")]
+    out = tmp_path / "gradebook.csv"
+    assert main(["grade", *map(str, subs), "--solutions", str(SOLUTION), "--out", str(out),
+                 "--no-sandbox", "--cpu", "60", "--cell-cpu", "20"]) == 0
+    said = capsys.readouterr().out
+    assert "grading 2 submission(s) WITHOUT A SANDBOX (--no-sandbox: rlimits only;" in said
+    assert "; graded WITHOUT A SANDBOX" in said
+    with open(out, newline="") as f:
+        rows = {row["student"]: row for row in csv.DictReader(f)}
+    assert {row["protection"] for row in rows.values()} == {"NO SANDBOX: rlimits only"}
+    _assert_points(rows["honest"], (1, 1, 1, 3))
+    time.sleep(5)   # the detached processes would have written after 3 s
+    assert not [p.name for p in escaped if p.exists()]
+
+
+def test_when_the_graders_own_machinery_fails_the_row_says_so_and_the_command_exits_1(
+        tmp_path, capsys, monkeypatch):
+    """A sandbox that cannot start its Python (here: bubblewrap given no interpreter to bind)
+    is no student's doing: no row gets 0 for it silently."""
+    from labkit import sandbox
+
+    if sandbox.protection_available() != "bubblewrap":
+        pytest.skip("bubblewrap is not usable here (apt-get install bubblewrap)")
+    monkeypatch.setattr(sandbox, "_python_paths", lambda: [])
+    sub = _submission(tmp_path, "honest")
+    out = tmp_path / "gradebook.csv"
+    assert main(["grade", str(sub), "--solutions", str(SOLUTION), "--out", str(out)]) == 1
+    captured = capsys.readouterr()
+    assert "honest: not graded (grader failure)" in captured.out
+    assert "labkit grade: the grader itself failed on 1 submission(s)" in captured.err
+    with open(out, newline="") as f:
+        [row] = csv.DictReader(f)
+    assert row["notes"].startswith("grader failure: the grading sandbox did not start"), row
+    assert row["total"] == "" and row["q1"] == ""
+    [cold] = grading.grade([sub], SOLUTION, warm=False)   # a sandbox per submission
+    assert grading.batch.failed(cold) and "never reached the submission's first cell" in \
+        cold["notes"], cold

@@ -223,3 +223,24 @@ def test_the_separate_user_fallback_is_used_only_where_that_user_can_start_pytho
     if os.geteuid() == 0 and not sandbox._python_runs_as_another_user():
         monkeypatch.setattr(sandbox, "_bwrap_works", lambda: False)
         assert sandbox.protection_available() == "rlimits only"
+
+
+def test_without_bubblewrap_a_detached_grandchild_dies_with_its_run(tmp_path, monkeypatch):
+    """The fallback has no PID namespace: the grader takes what a run detached (setsid and a
+    double fork, a new session) as its subreaper and kills it when the run ends."""
+    monkeypatch.setattr(sandbox, "protection_available", lambda: "rlimits only")
+    late = tmp_path / "still-alive.txt"
+    out = run(tmp_path, f"""
+        import os, time
+        if os.fork() == 0:
+            os.setsid()
+            if os.fork() == 0:          # a daemon: new session, parent gone
+                time.sleep(3)
+                open({str(late)!r}, "w").write("yes")
+            os._exit(0)
+        time.sleep(0.5)
+    """)
+    assert out.returncode == 0 and out.stopped is None, out
+    assert out.protection == "rlimits only"
+    time.sleep(5)
+    assert not late.exists()
