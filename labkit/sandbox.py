@@ -419,7 +419,10 @@ def run(argv: list[str], *, workdir: Path, readable=(), limits: Limits = Limits(
         out, err, stopped, cpu = _collect(proc, stdin, limits,
                                           orphans=protection != "bubblewrap")
     finally:
-        _LIVE.discard(proc)
+        with _SPAWNING:
+            _LIVE.discard(proc)
+            if protection != "bubblewrap" and not _LIVE:
+                _become_subreaper(False)   # its last fallback run: orphans go to init again
         cgroup.remove()
     return outcome(proc.returncode, out, err, stopped, cpu, limits, protection)
 
@@ -481,10 +484,10 @@ def _spawn(argv: list[str], workdir, readable, limits: Limits, env: dict | None,
                 "HOME": "/tmp/home" if protection == "bubblewrap" else str(workdir),
                 "MPLCONFIGDIR": "/tmp/home" if protection == "bubblewrap" else str(workdir)}
     cgroup = _PidsCgroup(limits.processes, enabled=os.geteuid() == 0)
-    if protection != "bubblewrap":
-        _become_subreaper()
     try:
         with _SPAWNING:   # in _LIVE before another run's watch can take it for an orphan
+            if protection != "bubblewrap":
+                _become_subreaper()
             proc = subprocess.Popen(full, cwd=workdir, env={**base_env, **(env or {})},
                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                                     stderr=subprocess.PIPE,
@@ -502,13 +505,14 @@ _SPAWNING = threading.Lock()
 _PR_SET_CHILD_SUBREAPER = 36
 
 
-def _become_subreaper() -> bool:
+def _become_subreaper(on: bool = True) -> bool:
     """Make this process the one the orphans of its runs are given to (Linux's child
-    subreaper): without bubblewrap's PID namespace, a process a submission detached (setsid,
-    a double fork) then stays below the grader, where :func:`_collect` finds and kills it."""
+    subreaper), or no longer: without bubblewrap's PID namespace, a process a submission
+    detached (setsid, a double fork) then stays below the grader, where :func:`_collect`
+    finds and kills it."""
     try:
         libc = ctypes.CDLL(None, use_errno=True)
-        return libc.prctl(_PR_SET_CHILD_SUBREAPER, 1, 0, 0, 0) == 0
+        return libc.prctl(_PR_SET_CHILD_SUBREAPER, int(on), 0, 0, 0) == 0
     except (OSError, AttributeError, TypeError):
         return False
 

@@ -698,3 +698,27 @@ def test_a_class_of_300_with_every_tenth_an_attack(tmp_path, graded_alone):
     spoiled = {s: d for s, kind in honest.items()
                if (d := _same_as_alone(rows[s], graded_alone[kind]))}
     assert not spoiled, spoiled
+
+
+def test_the_fork_servers_self_check_names_what_a_job_changed(tmp_path, monkeypatch):
+    """What the server compares after every job (and is replaced for when it differs): its
+    folders, environment, modules, working folder and whether sys.path can be written."""
+    import types
+
+    from labkit.grading import forkserver
+
+    places = forkserver.Places(tmp_path, home=tmp_path / "home")
+    places.roots = [tmp_path]          # not this machine's own /tmp
+    before = forkserver.state(places)
+    assert forkserver.changes(before, forkserver.state(places)) == []
+    (tmp_path / "planted").write_text("x")
+    monkeypatch.setenv("LABKIT_PLANTED", "1")
+    monkeypatch.setitem(sys.modules, "planted_module", types.ModuleType("planted_module"))
+    monkeypatch.syspath_prepend(str(tmp_path))
+    said = forkserver.changes(before, forkserver.state(places))
+    assert f"folders: {tmp_path} changed" in said, said
+    assert "environment: LABKIT_PLANTED changed" in said
+    assert "sys.modules: planted_module added" in said
+    assert any(s.startswith("unsafe sys.path:") for s in said), said
+    assert not forkserver.safe_path(str(tmp_path))     # a folder this user owns
+    assert places.reset() == [] and not (tmp_path / "planted").exists()

@@ -99,18 +99,20 @@ class Places:
     ----------
     base : Path
         The bound folder the jobs' working folders are made in.
+    home : Path
+        The jobs' home (``HOME``, ``MPLCONFIGDIR``), made anew after each job.
     """
 
-    def __init__(self, base: Path) -> None:
-        self.base = base
+    def __init__(self, base: Path, home: Path = Path("/tmp/home")) -> None:
+        self.base, self.home = base, home
         self.roots = [base, Path("/tmp"), Path("/dev/shm")]
         self.roots = [r for r in self.roots if r.is_dir()]
         self.modes = {r: stat.S_IMODE(os.lstat(r).st_mode) for r in self.roots}
         self.jobs = 0
 
     def reset(self) -> list[str]:
-        """Restore each place's mode and empty it (read-only subfolders too), then make
-        ``/tmp/home``; what could not be done, in words (empty: all done)."""
+        """Restore each place's mode and empty it (read-only subfolders too), then make the
+        jobs' home; what could not be done, in words (empty: all done)."""
         problems = []
         for root in sorted(self.roots, key=lambda r: len(r.parts)):  # /tmp before /tmp/x
             try:
@@ -126,9 +128,9 @@ class Places:
             except OSError as exc:
                 problems.append(f"{root} could not be emptied ({type(exc).__name__}: {exc})")
         try:
-            Path("/tmp/home").mkdir(mode=0o700)
+            self.home.mkdir(mode=0o700)
         except OSError as exc:
-            problems.append(f"/tmp/home could not be made ({exc})")
+            problems.append(f"{self.home} could not be made ({exc})")
         return problems
 
     def fresh_folder(self) -> Path:
