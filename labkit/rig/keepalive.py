@@ -155,18 +155,7 @@ class KeepAlive:
         bool
             True once a PING went out; False if the process ended or ``timeout`` passed.
         """
-        pinged = self._mem[_PINGED]
-        self.want = True
-        deadline = time.monotonic() + timeout
-        try:
-            while self._mem[_PINGED] == pinged:
-                if time.monotonic() > deadline or not self.alive:
-                    return False
-                time.sleep(_POLL_S / 5)
-        except BaseException:  # Ctrl-C while waiting: the motor was not started, keep it so
-            self.want = False
-            raise
-        return True
+        return _wait_for_a_ping(self, lambda: self._mem[_PINGED], timeout)
 
     def stop_now(self) -> None:
         """No more PINGs, and a STOP sent within 5 ms, whatever the host does next."""
@@ -190,6 +179,23 @@ class KeepAlive:
             os.waitpid(pid, 0)
         except (ProcessLookupError, ChildProcessError):
             pass
+
+
+def _wait_for_a_ping(keepalive, pings: Callable[[], int], timeout: float) -> bool:
+    """Set ``keepalive.want`` and wait until ``pings()`` (its count of PINGs sent) moves:
+    :meth:`KeepAlive.start` and :meth:`KeepAliveThread.start`."""
+    pinged = pings()
+    keepalive.want = True
+    deadline = time.monotonic() + timeout
+    try:
+        while pings() == pinged:
+            if time.monotonic() > deadline or not keepalive.alive:
+                return False
+            time.sleep(_POLL_S / 5)
+    except BaseException:  # Ctrl-C while waiting: the motor was not started, keep it so
+        keepalive.want = False
+        raise
+    return True
 
 
 def _told_when_the_parent_dies() -> None:
@@ -299,18 +305,7 @@ class KeepAliveThread:
         bool
             True once a PING went out; False if the thread ended or ``timeout`` passed.
         """
-        pinged = self._pinged
-        self.want = True
-        deadline = time.monotonic() + timeout
-        try:
-            while self._pinged == pinged:
-                if time.monotonic() > deadline or not self.alive:
-                    return False
-                time.sleep(_POLL_S / 5)
-        except BaseException:  # Ctrl-C while waiting: the motor was not started, keep it so
-            self.want = False
-            raise
-        return True
+        return _wait_for_a_ping(self, lambda: self._pinged, timeout)
 
     def stop_now(self) -> None:
         """No more PINGs, and a STOP sent within 5 ms (when the interpreter lets the thread
