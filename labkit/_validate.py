@@ -8,10 +8,12 @@ a student sees the cause instead of a traceback from deep inside numpy.
 from __future__ import annotations
 
 import math
+import numbers
 
 import numpy as np
 
-__all__ = ["positive", "finite", "nonnegative", "time_vector", "uniform_step", "signal", "rows"]
+__all__ = ["positive", "finite", "nonnegative", "count", "time_vector", "uniform_step", "signal",
+           "rows"]
 
 
 def finite(name: str, value, *, where: str = "") -> float:
@@ -42,6 +44,19 @@ def nonnegative(name: str, value, *, where: str = "") -> float:
     if x < 0:
         raise ValueError(f"{_prefix(where)}{name} must be >= 0, got {x}")
     return x
+
+
+def count(name: str, value, minimum: int = 0, maximum: int | None = None, *,
+          where: str = "") -> int:
+    """Return ``value`` as an int in [minimum, maximum], or raise if it is not a whole number
+    (a bool, a float such as ``2.0``, a string or nan is not one; numpy integers are)."""
+    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Integral):
+        raise ValueError(f"{_prefix(where)}{name} must be a whole number, got {value!r}")
+    n = int(value)
+    if n < minimum or (maximum is not None and n > maximum):
+        upper = f" and <= {maximum}" if maximum is not None else ""
+        raise ValueError(f"{_prefix(where)}{name} must be >= {minimum}{upper}, got {n}")
+    return n
 
 
 def time_vector(t, *, name: str = "t", min_len: int = 2) -> np.ndarray:
@@ -79,8 +94,14 @@ def uniform_step(t: np.ndarray, *, name: str = "t", rtol: float = 1e-6) -> float
 
 
 def signal(name: str, value, n: int) -> np.ndarray:
-    """Broadcast a scalar or check a length-``n`` finite 1-D signal."""
-    x = np.asarray(value, dtype=float)
+    """Broadcast a scalar or check a length-``n`` finite 1-D signal (numbers: not a string,
+    nor a lone bool)."""
+    try:
+        if isinstance(value, bool | np.bool_) or np.asarray(value).dtype.kind in "SUV":
+            raise TypeError
+        x = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number or an array of numbers, got {value!r}") from None
     if x.ndim == 0:
         x = np.full(n, float(x))
     if x.shape != (n,):

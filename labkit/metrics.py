@@ -159,7 +159,8 @@ def step_metrics(t, y, r=None, *, y_final: float | None = None, y0: float | None
     MetricsError
         If the response has no step (``y_final == y0``).
     ValueError
-        If the inputs are malformed (lengths, non-finite values, time order).
+        If the inputs are malformed (lengths, non-finite values, time order), or
+        ``settling_band`` or ``rise_limits`` is not a finite number (pair), each named.
 
     See the module docstring for the exact conventions.
 
@@ -210,12 +211,21 @@ def step_metrics_batch(t, Y, r=None, *, y_final=None, y0=None, settling_band: fl
     -------
     dict of str to numpy.ndarray
         Field name of :class:`StepMetrics` → array of shape (n,).
+
+    Raises
+    ------
+    ValueError
+        As for :func:`step_metrics`, naming the argument.
     """
     t = check.time_vector(t)
     Y = np.asarray(Y, dtype=float)
     if Y.ndim != 2 or Y.shape[1] != t.size:
         raise ValueError(f"Y must have shape (n, {t.size}), got {Y.shape}")
-    lo, hi = rise_limits
+    if isinstance(rise_limits, str | bytes) or np.ndim(rise_limits) != 1 or len(rise_limits) != 2:
+        raise ValueError("step_metrics: rise_limits must be a pair (low, high), "
+                         f"got {rise_limits!r}")
+    lo, hi = (check.finite("rise_limits", x, where="step_metrics") for x in rise_limits)
+    settling_band = check.positive("settling_band", settling_band, where="step_metrics")
     if not 0 <= lo < hi <= 1:
         raise ValueError(f"rise_limits must satisfy 0 <= low < high <= 1, got {rise_limits}")
     rows = np.arange(Y.shape[0])

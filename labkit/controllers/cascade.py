@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .. import _validate as check
 from .pid import NPID, PID, SampledLaw
 
 __all__ = ["Cascade", "COLUMNS", "DEFAULT_BOUNDS", "default_template"]
@@ -251,7 +252,16 @@ def default_template(kind: str = "PID", *, Ts: float = 1e-3, speed_limit: float 
     -------
     Cascade
         A template with all gains (and rates) zero, to fill with :meth:`Cascade.with_params`.
+
+    Raises
+    ------
+    ValueError
+        If ``kind`` is unknown, or ``Ts``, a limit or a band is not a finite number > 0,
+        each named.
     """
+    for name, value in (("Ts", Ts), ("speed_limit", speed_limit), ("u_limit", u_limit),
+                        ("e_max_outer", e_max_outer), ("e_max_inner", e_max_inner)):
+        check.positive(name, value, where="default_template")
     outer = PID(0.0, N=50.0, Ts=Ts, u_min=-speed_limit, u_max=speed_limit)
     inner = PID(0.0, N=200.0, Ts=Ts, u_min=-u_limit, u_max=u_limit)
     if _kind(kind) == "NPID":

@@ -94,6 +94,10 @@ class PracticePID:
             if getattr(self, name) is not None:
                 object.__setattr__(self, name, check.positive(name, getattr(self, name),
                                                               where=where))
+        for name in ("u_min", "u_max"):
+            if getattr(self, name) is not None:
+                object.__setattr__(self, name, check.finite(name, getattr(self, name),
+                                                            where=where))
         if self.anti_windup not in ANTI_WINDUP:
             raise ValueError(f"{where}: anti_windup must be one of {ANTI_WINDUP}, got "
                              f"{self.anti_windup!r}")

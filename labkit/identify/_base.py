@@ -16,6 +16,8 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
+from .. import _validate as check
+
 __all__ = ["fit_percent", "mse", "fpe", "Model"]
 
 
@@ -98,8 +100,10 @@ def fpe(residuals, n_params: int) -> float:
     Raises
     ------
     ValueError
-        If there are not more residuals N than parameters d.
+        If there are not more residuals N than parameters d, or ``n_params`` is not a whole
+        number >= 0.
     """
+    n_params = check.count("n_params", n_params, 0, where="fpe")
     e = np.asarray(residuals, dtype=float)
     n = e.size
     if n_params >= n:

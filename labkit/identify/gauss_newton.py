@@ -33,6 +33,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.signal import lfilter
 
+from .. import _validate as check
 from ._base import check_io
 from .arx import arx
 from .tfest import TFModel, _stable_s_poles, zoh_filter
@@ -155,8 +156,8 @@ def gauss_newton(residual: Callable[[np.ndarray], np.ndarray], theta0, *,
         raise ValueError(f"theta0 must be a non-empty 1-D array of finite numbers, got {theta0!r}")
     if isinstance(max_iter, bool) or not isinstance(max_iter, int | np.integer) or max_iter < 1:
         raise ValueError(f"max_iter must be an integer >= 1, got {max_iter!r}")
-    if not (np.isfinite(tol) and tol > 0):
-        raise ValueError(f"tol must be > 0, got {tol!r}")
+    check.positive("tol", tol, where="gauss_newton")
+    max_halvings = check.count("max_halvings", max_halvings, 0, where="gauss_newton")
     r = np.asarray(residual(theta), dtype=float)
     n_fev = 1
     if r.ndim != 1:

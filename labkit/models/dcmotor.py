@@ -315,13 +315,18 @@ class DCMotor:
         -------
         MotorRun
             Time, commanded and applied voltage, current, speed and angle.
+
+        Raises
+        ------
+        ValueError
+            If ``t`` is not uniform and increasing, ``v`` or ``load_torque`` is not finite
+            numbers, or ``substeps`` is not a whole number >= 1, each named.
         """
         t = check.time_vector(t)
         dt = check.uniform_step(t)
         v = check.signal("v", v, t.size)
         tau = check.signal("load_torque", load_torque, t.size)
-        if int(substeps) != substeps or substeps < 1:
-            raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
+        substeps = check.count("substeps", substeps, 1, where="DCMotor.simulate")
         step = self.discretize(dt / substeps)
         if x0 is None:
             x = np.zeros((1, 3))

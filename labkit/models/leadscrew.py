@@ -130,8 +130,7 @@ class LeadScrewServo:
         if self.stiction < 1:
             raise ValueError(f"{where}: stiction must be >= 1 (static >= Coulomb friction), "
                              f"got {self.stiction}")
-        if int(self.encoder_counts) != self.encoder_counts or self.encoder_counts < 1:
-            raise ValueError(f"{where}: encoder_counts must be a positive integer")
+        check.count("encoder_counts", self.encoder_counts, 1, where=where)
 
     # ------------------------------------------------------------- derived
     @property

@@ -22,6 +22,7 @@ import control as ct
 import numpy as np
 from scipy.linalg import matrix_balance
 
+from .. import _validate as check
 from .._linalg import clip, zoh
 from ..models import DCMotor, LeadScrewServo, LinearSlide
 from ..models.leadscrew import INCH
@@ -399,7 +400,16 @@ def stepper(plant, n: int, dt: float, *, output: str = "speed", delay_steps: int
     Returns
     -------
     Stepper
+
+    Raises
+    ------
+    ValueError
+        If ``n`` or ``delay_steps`` is not a whole number (>= 1, >= 0) or ``dt`` is not a
+        finite number > 0, each named.
     """
+    n = check.count("n", n, 1, where="stepper")
+    delay_steps = check.count("delay_steps", delay_steps, 0, where="stepper")
+    check.positive("dt", dt, where="stepper")
     loop = LoopPlant.of(plant, output)
     if loop.model is not None:
         inner: Stepper = _Model(loop.model, n)

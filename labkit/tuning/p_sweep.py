@@ -139,12 +139,13 @@ def p_sweep(plant, kps, *, t, r: float = 1.0, controller_ts: float | None = None
         raise ValueError(f"kps must be finite and > 0, got {kps}")
     tol = check.positive("tol", tol, where="p_sweep")
     delay = check.nonnegative("delay", delay, where="p_sweep")
+    pade_order = check.count("pade_order", pade_order, 1, where="p_sweep")
     loop_plant = plant
     if delay > 0:
         g, model_delay = LoopPlant.of(plant, output).rational()
         if g.isdtime():
             raise ValueError("p_sweep: give a discrete plant its delay as z^-d in the model")
-        loop_plant = g * ct.tf(*ct.pade(delay + model_delay, int(pade_order)))
+        loop_plant = g * ct.tf(*ct.pade(delay + model_delay, pade_order))
         if isinstance(plant, DCMotor) and not plant.is_linear:
             raise ValueError("p_sweep: a delay is modelled by a Padé approximation, which "
                              "needs a linear plant; use plant.linear()")

@@ -185,9 +185,7 @@ def relay_test(plant, *, amplitude: float = 1.0, hysteresis: float = 0.0, bias: 
     eps = check.nonnegative("hysteresis", hysteresis, where="relay_test")
     bias = check.finite("bias", bias, where="relay_test")
     setpoint = check.finite("setpoint", setpoint, where="relay_test")
-    periods = int(periods)
-    if periods < 2:
-        raise ValueError(f"periods must be >= 2, got {periods}")
+    periods = check.count("periods", periods, 2, where="relay_test")
     loop = LoopPlant.of(plant, output)
     g, model_delay = loop.rational()
     delay = check.nonnegative("delay", delay, where="relay_test") + model_delay
@@ -481,9 +479,7 @@ def relay_from_data(data, *, amplitude: float | None = None, hysteresis: float |
     """
     t, dt, y, u, r, settings = _relay_record(data)
     where = "relay_from_data"
-    periods = int(periods)
-    if periods < 2:
-        raise ValueError(f"{where}: periods must be >= 2, got {periods}")
+    periods = check.count("periods", periods, 2, where=where)
     lo, hi = float(np.nanmin(u)), float(np.nanmax(u))
     d = check.positive("amplitude", _setting(amplitude, settings, "amplitude", (hi - lo) / 2),
                        where=where)

@@ -341,6 +341,7 @@ class UltimateGain(KuTuEstimate):
 
 def _loop_tf(plant, delay: float, pade_order: int, Ts: float | None, output: str):
     """The rational loop transfer function seen by a P controller (continuous or sampled)."""
+    pade_order = check.count("pade_order", pade_order, 1)
     g, model_delay = LoopPlant.of(plant, output).rational()
     delay = check.nonnegative("delay", delay, where="ultimate_gain") + model_delay
     if g.isdtime():
@@ -363,10 +364,7 @@ def _loop_tf(plant, delay: float, pade_order: int, Ts: float | None, output: str
         a = np.concatenate([a, np.zeros(n - a.size)])
         return ct.tf(b, a, ts)
     if delay > 0:
-        order = int(pade_order)
-        if order != pade_order or order < 1:
-            raise ValueError(f"pade_order must be a positive integer, got {pade_order!r}")
-        g = g * ct.tf(*ct.pade(delay, order))
+        g = g * ct.tf(*ct.pade(delay, pade_order))
     return g
 
 
@@ -689,8 +687,8 @@ def reaction_curve(t, y=None, *, u_step: float | None = None,
     if window is None:
         window = _auto_window(noise, abs(dy), rise, n)
     else:
-        window = int(window)
-        if window < 5 or window % 2 == 0:
+        window = check.count("window", window, 5, where="reaction_curve")
+        if window % 2 == 0:
             raise ValueError(f"window must be an odd number of samples >= 5, got {window}")
     if window > yy.size:
         raise ValueError(f"window ({window}) is longer than the record ({yy.size} samples)")
