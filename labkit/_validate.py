@@ -12,8 +12,8 @@ import numbers
 
 import numpy as np
 
-__all__ = ["positive", "finite", "nonnegative", "count", "time_vector", "uniform_step", "signal",
-           "rows"]
+__all__ = ["positive", "finite", "nonnegative", "count", "frequencies", "time_vector",
+           "uniform_step", "signal", "rows"]
 
 
 def finite(name: str, value, *, where: str = "") -> float:
@@ -57,6 +57,27 @@ def count(name: str, value, minimum: int = 0, maximum: int | None = None, *,
         upper = f" and <= {maximum}" if maximum is not None else ""
         raise ValueError(f"{_prefix(where)}{name} must be >= {minimum}{upper}, got {n}")
     return n
+
+
+def frequencies(name: str, value, *, where: str = "", signed: bool = False,
+                what: str = "a frequency") -> np.ndarray:
+    """``value`` (a number or an array of them) as a float array of finite frequencies (or
+    other numbers: ``what``), >= 0 unless ``signed``, or a ValueError naming it (and the
+    first bad element)."""
+    wrong = ValueError(f"{_prefix(where)}{name} must be {what} or an array of them, "
+                       f"got {value!r}")
+    try:
+        if isinstance(value, str | bytes | bool) or np.asarray(value).dtype.kind not in "iuf":
+            raise wrong
+    except ValueError:  # a ragged list
+        raise wrong from None
+    f = np.asarray(value, dtype=float)
+    bad = np.flatnonzero(~np.isfinite(f) | (False if signed else f < 0))
+    if bad.size:
+        at = f" (element {bad[0]})" if f.ndim else ""
+        rule = "finite" if signed else "finite and >= 0"
+        raise ValueError(f"{_prefix(where)}{name} must be {rule}, got {f.flat[bad[0]]}{at}")
+    return f
 
 
 def time_vector(t, *, name: str = "t", min_len: int = 2) -> np.ndarray:

@@ -147,21 +147,7 @@ def delay_phase_lag(omega, Ts: float, samples: float = 1.0):
     """
     Ts = check.positive("Ts", Ts, where="delay_phase_lag")
     samples = check.nonnegative("samples", samples, where="delay_phase_lag")
-    return np.degrees(_frequencies("omega", omega, "delay_phase_lag") * samples * Ts)
-
-
-def _frequencies(name: str, value, where: str) -> np.ndarray:
-    """``value`` as a float array of finite frequencies >= 0, or a ValueError naming it."""
-    wrong = ValueError(f"{where}: {name} must be a frequency or an array of them, "
-                       f"got {value!r}")
-    if isinstance(value, str | bytes | bool) or np.asarray(value).dtype.kind not in "iuf":
-        raise wrong
-    f = np.asarray(value, dtype=float)
-    bad = np.flatnonzero(~np.isfinite(f) | (f < 0))
-    if bad.size:
-        at = f" (element {bad[0]})" if f.ndim else ""
-        raise ValueError(f"{where}: {name} must be finite and >= 0, got {f.flat[bad[0]]}{at}")
-    return f
+    return np.degrees(check.frequencies("omega", omega, where="delay_phase_lag") * samples * Ts)
 
 
 def hold_phase_lag(omega, Ts: float):
@@ -197,7 +183,7 @@ def alias_frequency(frequency_hz, sample_rate_hz: float):
         |f − fs·round(f/fs)|.
     """
     fs = check.positive("sample_rate_hz", sample_rate_hz, where="alias_frequency")
-    f = _frequencies("frequency_hz", frequency_hz, "alias_frequency")
+    f = check.frequencies("frequency_hz", frequency_hz, where="alias_frequency")
     return np.abs(f - fs * np.round(f / fs))
 
 
@@ -222,7 +208,15 @@ def sample_time_for_phase_loss(crossover: float, phase_loss: float, *,
     -------
     float
         Ts (s).
+
+    Raises
+    ------
+    ValueError
+        If ``crossover`` or ``phase_loss`` is not a finite number > 0, or
+        ``delay_samples`` is not a whole number >= 0, each named.
     """
+    delay_samples = check.count("delay_samples", delay_samples, 0,
+                                where="sample_time_for_phase_loss")
     crossover = check.positive("crossover", crossover, where="sample_time_for_phase_loss")
     phase_loss = check.positive("phase_loss", phase_loss, where="sample_time_for_phase_loss")
     return math.radians(phase_loss) / ((delay_samples + 0.5) * crossover)

@@ -47,7 +47,15 @@ def frequency_grid(loop, points: int = 600, *, decades_beyond: float = 1.5) -> n
     -------
     numpy.ndarray
         Increasing frequencies (rad/s).
+
+    Raises
+    ------
+    ValueError
+        If ``points`` is not a whole number >= 1 or ``decades_beyond`` is not a finite
+        number >= 0, each named.
     """
+    points = check.count("points", points, 1, where="frequency_grid")
+    check.nonnegative("decades_beyond", decades_beyond, where="frequency_grid")
     roots = np.concatenate([np.atleast_1d(loop.poles()), np.atleast_1d(loop.zeros())])
     if loop.isdtime(strict=True):
         roots = np.log(roots[np.abs(roots) > 0].astype(complex)) / loop.dt
@@ -74,7 +82,13 @@ def evaluate(loop, omega) -> np.ndarray:
     Returns
     -------
     numpy.ndarray of complex
+
+    Raises
+    ------
+    ValueError
+        If ``omega`` is not a finite number or an array of them.
     """
+    check.frequencies("omega", omega, where="evaluate", signed=True)
     return np.asarray(loop(np.exp(1j * np.asarray(omega) * loop.dt)
                            if loop.isdtime(strict=True) else 1j * np.asarray(omega)),
                       dtype=complex).reshape(-1)

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import _validate as check
 from ._linalg import siso_polynomials
 
 __all__ = ["LocusGeometry", "locus_geometry", "closed_loop_poles", "gain_for_damping",
@@ -51,7 +52,13 @@ def closed_loop_poles(loop, gain) -> np.ndarray:
     -------
     numpy.ndarray of complex
         Shape (n,) for one gain, (len(gain), n) for many; each row sorted by real part.
+
+    Raises
+    ------
+    ValueError
+        If ``gain`` is not a finite number or an array of them.
     """
+    check.frequencies("gain", gain, where="closed_loop_poles", signed=True, what="a number")
     num, den = _polynomials(loop)
     gains = np.atleast_1d(np.asarray(gain, float))
     rows = []
@@ -127,8 +134,10 @@ def locus_geometry(loop, *, tolerance: float = 1e-6) -> LocusGeometry:
     Raises
     ------
     ValueError
-        If ``loop`` is discrete or its numerator is zero.
+        If ``loop`` is discrete or its numerator is zero, or ``tolerance`` is not a finite
+        number > 0.
     """
+    check.positive("tolerance", tolerance, where="locus_geometry")
     num, den = _polynomials(loop)
     poles, zeros = np.roots(den), np.roots(num)
     excess = poles.size - zeros.size

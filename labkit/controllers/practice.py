@@ -71,6 +71,12 @@ class PracticePID:
         without a derivative (the usual choice, Åström & Hägglund).
     bumpless : bool
         Whether manual mode makes the integral track the manual output.
+
+    Raises
+    ------
+    ValueError
+        If a gain, weight, rate or limit is not a finite number (N and tracking_time
+        > 0), or ``u_min >= u_max``, each named.
     """
 
     kp: float

@@ -139,7 +139,8 @@ def gauss_newton(residual: Callable[[np.ndarray], np.ndarray], theta0, *,
     ValueError
         If ``theta0`` is not a finite 1-D array, ``residual(theta0)`` is not a
         finite 1-D array with at least as many entries as parameters, or
-        ``max_iter``/``tol`` are out of range.
+        ``max_iter``/``tol``/``max_halvings`` are out of range or not numbers (the
+        counts: whole numbers), each named.
 
     Examples
     --------

@@ -189,6 +189,9 @@ def harmony_search(objective: Objective, bounds, *, memory_size: int = 10, hmcr:
 def _check_bandwidth(bandwidth, d: int) -> np.ndarray:
     """The bandwidth as a (d,) array of fractions of the range, or raise ``ValueError``."""
     try:
+        if (isinstance(bandwidth, str | bytes | bool)
+                or np.asarray(bandwidth).dtype.kind not in "iuf"):
+            raise TypeError  # "0.1" or True: not a number, though float() takes them
         bw = np.asarray(bandwidth, dtype=float)
     except (TypeError, ValueError):
         raise ValueError("bandwidth must be a number or one number per parameter, got "

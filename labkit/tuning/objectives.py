@@ -164,7 +164,14 @@ def step_cost(t, y, r=1.0, kind: str = "itae", *, beta: float = 0.7) -> np.ndarr
         The raw cost: ``inf`` for a row with non-finite samples, or (eq20) one
         that never rises, never settles or has no step. :func:`pid_objective`
         turns those into finite ranked penalties.
+
+    Raises
+    ------
+    ValueError
+        If the arrays are malformed, ``kind`` is unknown or ``beta`` is not a finite
+        number >= 0 (checked whatever the kind), each named.
     """
+    check.nonnegative("beta", beta, where="step_cost")
     t = check.time_vector(t)
     Y = np.asarray(y, dtype=float)
     single = Y.ndim == 1

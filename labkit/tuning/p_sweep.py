@@ -131,6 +131,12 @@ def p_sweep(plant, kps, *, t, r: float = 1.0, controller_ts: float | None = None
     Returns
     -------
     SweepResult
+
+    Raises
+    ------
+    ValueError
+        If ``tol`` or ``delay`` is not a finite number in range, or ``pade_order`` is not a
+        whole number >= 1, each named.
     """
     kps = np.sort(np.atleast_1d(np.asarray(kps, dtype=float)))
     if kps.ndim != 1 or kps.size < 1:

@@ -180,6 +180,12 @@ def relay_test(plant, *, amplitude: float = 1.0, hysteresis: float = 0.0, bias: 
         False with a message saying why when no sustained oscillation was found
         (e.g. a second-order motor without delay: it only chatters at the
         simulation step).
+
+    Raises
+    ------
+    ValueError
+        If a setting is not a finite number in range, or ``periods`` is not a whole
+        number >= 2, each named.
     """
     d = check.positive("amplitude", amplitude, where="relay_test")
     eps = check.nonnegative("hysteresis", hysteresis, where="relay_test")

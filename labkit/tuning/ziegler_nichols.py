@@ -422,6 +422,9 @@ def ultimate_gain(plant, *, delay: float = 0.0, pade_order: int = 5, Ts: float |
         loop's phase never reaches −180° (a first- or second-order plant
         without delay), so the loop is stable for every gain; or the loop is
         unstable already for small gains (an unstable plant).
+    ValueError
+        If ``delay`` is not a finite number >= 0 or ``pade_order`` is not a whole number
+        >= 1, each named.
 
     Examples
     --------
@@ -659,7 +662,8 @@ def reaction_curve(t, y=None, *, u_step: float | None = None,
     Raises
     ------
     ValueError
-        If the record has no step response (output does not move), or is too short.
+        If the record has no step response (output does not move), or is too short, or
+        ``window`` is not an odd whole number >= 5.
 
     Notes
     -----
