@@ -9,6 +9,7 @@ python-control, and a dataset whose header said ``sample_time: 1e400`` loaded.
 from __future__ import annotations
 
 import math
+import re
 
 import control as ct
 import numpy as np
@@ -16,7 +17,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from labkit import NPID, PID, DCMotor
+from labkit import NPID, PID, DCMotor, closed_loop
+from labkit.controllers import PracticePID, default_template
 from labkit.data import DatasetError, load
 from labkit.digital import (
     alias_frequency,
@@ -25,11 +27,29 @@ from labkit.digital import (
     hold_phase_lag,
     sample_time_for_phase_loss,
 )
-from labkit.frequency import frequency_at_phase, loop_margins
+from labkit.frequency import evaluate, frequency_at_phase, frequency_grid, loop_margins
+from labkit.identify import fpe, gauss_newton
+from labkit.locus import closed_loop_poles, locus_geometry
 from labkit.metrics import step_metrics
-from labkit.tuning import simc, ziegler_nichols, ziegler_nichols_open_loop
+from labkit.models import LeadScrewServo
+from labkit.sim import open_loop, stepper
+from labkit.tuning import (
+    harmony_search,
+    p_sweep,
+    reaction_curve,
+    relay_test,
+    simc,
+    step_cost,
+    ultimate_gain,
+    ziegler_nichols,
+    ziegler_nichols_open_loop,
+)
 
-G = DCMotor.preset("lab_pmdc_12v").linear().speed_tf()
+MOTOR = DCMotor.preset("lab_pmdc_12v").linear()
+G = MOTOR.speed_tf()
+T = np.linspace(0.0, 0.02, 21)
+STEP_T = np.linspace(0.0, 1.0, 201)
+STEP_Y = np.where(STEP_T > 0.1, 1.0 - np.exp(-(STEP_T - 0.1) / 0.2), 0.0)
 
 #: name → (the public callable, arguments it accepts): each float among them is replaced by
 #: a bad value in turn.
@@ -47,6 +67,25 @@ CASES = {
     "ziegler_nichols_open_loop": (ziegler_nichols_open_loop, dict(K=2.0, L=0.1, T=1.0)),
     "simc": (simc, dict(K=2.0, tau=1.0, theta=0.1)),
     "frequency_at_phase": (frequency_at_phase, dict(loop=G, phase=-90.0)),
+    # the gains were checked before; the limits were not (kp is an int here: not varied)
+    "PracticePID": (PracticePID, dict(kp=1, u_min=-5.0, u_max=5.0)),
+    "default_template": (default_template, dict(Ts=0.001, speed_limit=6.0, u_limit=5.0,
+                                                e_max_outer=1.0, e_max_inner=1.0)),
+    "DCMotor.simulate": (MOTOR.simulate, dict(t=T, v=1.0, load_torque=0.0)),
+    "closed_loop": (closed_loop, dict(plant=MOTOR, controller=PID(1.0, 1.0), t=T, r=1.0,
+                                      disturbance=0.0)),
+    "open_loop": (open_loop, dict(plant=MOTOR, t=T, u=1.0)),
+    "stepper": (stepper, dict(plant=MOTOR, n=1, dt=0.001)),
+    "step_metrics": (step_metrics, dict(t=STEP_T, y=STEP_Y, settling_band=0.02)),
+    "gauss_newton": (gauss_newton, dict(residual=lambda th: th - 1.0, theta0=[0.0], tol=1e-8)),
+    "step_cost": (step_cost, dict(t=STEP_T, y=STEP_Y, r=1.0, beta=0.7)),
+    "frequency_grid": (frequency_grid, dict(loop=G, points=50, decades_beyond=1.5)),
+    "evaluate": (evaluate, dict(loop=G, omega=10.0)),
+    "locus_geometry": (locus_geometry, dict(loop=G, tolerance=1e-6)),
+    "closed_loop_poles": (closed_loop_poles, dict(loop=G, gain=2.0)),
+    "harmony_search": (harmony_search, dict(objective=lambda X: np.sum(X ** 2, axis=1),
+                                            bounds=[(-1, 1)], memory_size=3, improvisations=3,
+                                            bandwidth=0.05)),
 }
 PARAMETERS = [(case, name) for case, (_, kwargs) in CASES.items()
               for name, value in kwargs.items() if isinstance(value, float)]
@@ -65,12 +104,57 @@ def test_every_case_accepts_its_good_arguments():
 @given(bad=BAD)
 def test_a_bad_number_is_refused_by_name(case, name, bad):
     fn, kwargs = CASES[case]
-    if bad is None and name in ("N", "Ts", "u_min", "u_max"):
+    if bad is None and name in ("N", "Ts", "u_min", "u_max") and case != "default_template":
         return  # None is their documented "none" (no filter, continuous, no limit)
-    if isinstance(bad, list) and name in ("omega", "frequency_hz"):
-        return  # an array of frequencies is what they take
+    if isinstance(bad, list) and name in ("omega", "frequency_hz", "gain"):
+        return  # an array of frequencies (gains) is what they take
     with pytest.raises(ValueError, match=name):
         fn(**{**kwargs, name: bad})
+
+
+#: name → (the public callable, arguments it accepts, its whole-number parameters): each is
+#: replaced in turn by a float (even a whole one), a string, a bool, None, nan, a list.
+COUNTS = {
+    "DCMotor.simulate": (MOTOR.simulate, dict(t=T, v=1.0, substeps=2), ["substeps"]),
+    "LeadScrewServo": (LeadScrewServo, dict(encoder_counts=100), ["encoder_counts"]),
+    "stepper": (stepper, dict(plant=MOTOR, n=2, dt=0.001, delay_steps=1), ["n", "delay_steps"]),
+    "fpe": (fpe, dict(residuals=np.ones(10), n_params=2), ["n_params"]),
+    "gauss_newton": (gauss_newton, dict(residual=lambda th: th - 1.0, theta0=[0.0],
+                                        max_halvings=5), ["max_halvings"]),
+    "ultimate_gain": (ultimate_gain, dict(plant=MOTOR, delay=0.001, pade_order=3),
+                      ["pade_order"]),
+    "p_sweep": (p_sweep, dict(plant=MOTOR, kps=[1.0], t=T, pade_order=3), ["pade_order"]),
+    "relay_test": (relay_test, dict(plant=MOTOR, delay=0.001, periods=2), ["periods"]),
+    "frequency_grid": (frequency_grid, dict(loop=G, points=50), ["points"]),
+    "sample_time_for_phase_loss": (sample_time_for_phase_loss,
+                                   dict(crossover=100.0, phase_loss=10.0, delay_samples=1),
+                                   ["delay_samples"]),
+    "reaction_curve": (reaction_curve, dict(t=STEP_T, y=STEP_Y, u_step=1.0, window=7),
+                       ["window"]),
+}
+BAD_COUNTS = [3.0, 2.5, math.nan, math.inf, "3", True, None, [3]]
+NONE_MEANS_AUTO = {("reaction_curve", "window")}   # its documented "choose for me"
+COUNT_PARAMETERS = [(case, name, bad) for case, (_, _, names) in COUNTS.items() for name in names
+                    for bad in BAD_COUNTS if not (bad is None and (case, name) in NONE_MEANS_AUTO)]
+
+
+def test_every_count_case_accepts_its_good_arguments():
+    for fn, kwargs, _ in COUNTS.values():
+        fn(**kwargs)
+
+
+@pytest.mark.parametrize("case, name, bad", COUNT_PARAMETERS,
+                         ids=[f"{c}.{n}={b!r}" for c, n, b in COUNT_PARAMETERS])
+def test_a_count_must_be_a_whole_number(case, name, bad):
+    fn, kwargs, _ = COUNTS[case]
+    with pytest.raises(ValueError, match=re.escape(f"{name} must be a whole number, got {bad!r}")):
+        fn(**{**kwargs, name: bad})
+
+
+def test_a_numpy_integer_count_is_still_a_count():
+    a = MOTOR.simulate(T, 1.0, substeps=np.int64(2)).omega
+    b = MOTOR.simulate(T, 1.0, substeps=2).omega
+    assert np.array_equal(a, b)
 
 
 @pytest.mark.parametrize("call, words", [
@@ -80,6 +164,12 @@ def test_a_bad_number_is_refused_by_name(case, name, bad):
     (lambda: delay_phase_lag(10, math.inf), "Ts must be finite, got inf"),
     (lambda: loop_margins("x"), "loop must be a python-control system"),
     (lambda: step_metrics(np.linspace(0, 1, 11), np.full(11, math.nan)), "y"),
+    (lambda: PracticePID(1.0, u_max=math.inf), "PracticePID: u_max must be finite, got inf"),
+    (lambda: closed_loop(MOTOR, PID(1.0), T, r="2"), "r must be a number"),
+    (lambda: step_metrics(STEP_T, STEP_Y, rise_limits=(0.1, math.nan)),
+     "step_metrics: rise_limits must be finite, got nan"),
+    (lambda: step_metrics(STEP_T, STEP_Y, rise_limits=0.5), "rise_limits must be a pair"),
+    (lambda: stepper(MOTOR, True, 0.001), "stepper: n must be a whole number, got True"),
 ])
 def test_the_cases_of_the_issue(call, words):
     with pytest.raises(ValueError, match=words.replace("(", r"\(").replace(")", r"\)")):
