@@ -280,8 +280,19 @@ def integral_errors(t, e) -> dict[str, np.ndarray]:
     -------
     dict
         ``{"iae": ..., "ise": ..., "itae": ...}``, each of shape ``e.shape[:-1]``.
+
+    Raises
+    ------
+    ValueError
+        If ``t`` is not a finite increasing time vector, or ``e`` is not numbers with one
+        value per time along its last axis (non-finite errors are allowed: a diverged row
+        gets a non-finite cost).
     """
-    t = np.asarray(t, dtype=float)
+    t = check.time_vector(t)
+    if (isinstance(e, str | bytes | bool) or np.ndim(e) == 0
+            or np.asarray(e).dtype.kind not in "iuf" or np.shape(e)[-1] != t.size):
+        raise ValueError(f"integral_errors: e must be an array of numbers with {t.size} "
+                         f"values (one per time) along its last axis, got {e!r}")
     e = np.asarray(e, dtype=float)
     tau = t - t[0]
     ae = np.abs(e)

@@ -54,6 +54,12 @@ class Tachometer:
         If True, the shifter maps −full scale…+full scale onto 0…v_ref (mid-scale
         is zero speed); if False (the paper's circuit) only forward speed is read
         and reverse speed reads 0.
+
+    Raises
+    ------
+    ValueError
+        If a setting is not a finite number in range or ``bits`` is not a whole
+        number >= 1, each named.
     """
 
     volts_per_krpm: float = 1.9
@@ -69,8 +75,7 @@ class Tachometer:
             check.positive(name, getattr(self, name), where="Tachometer")
         check.nonnegative("rc_time_constant", self.rc_time_constant, where="Tachometer")
         check.nonnegative("noise_rms", self.noise_rms, where="Tachometer")
-        if isinstance(self.bits, bool) or int(self.bits) != self.bits or self.bits < 1:
-            raise ValueError(f"Tachometer: bits must be a positive integer, got {self.bits!r}")
+        check.count("bits", self.bits, 1, where="Tachometer")
 
     @property
     def resolution(self) -> float:
@@ -128,14 +133,17 @@ class Encoder:
     ----------
     counts_per_rev : int
         Counts per shaft revolution after decoding (pulses × edges counted).
+
+    Raises
+    ------
+    ValueError
+        If ``counts_per_rev`` is not a whole number >= 1.
     """
 
     counts_per_rev: int = 400
 
     def __post_init__(self) -> None:
-        if int(self.counts_per_rev) != self.counts_per_rev or self.counts_per_rev < 1:
-            raise ValueError(f"Encoder: counts_per_rev must be a positive integer, "
-                             f"got {self.counts_per_rev!r}")
+        check.count("counts_per_rev", self.counts_per_rev, 1, where="Encoder")
 
     def counts(self, theta) -> np.ndarray:
         """Counter value for shaft angle ``theta`` (rad), starting from 0.

@@ -523,6 +523,8 @@ def tfest(data, poles: int, zeros: int = 0, *, delay: float = 0.0, initial: str 
         raise ValueError(f"zeros ({m}) must not exceed poles ({n}): the model would be "
                          "improper")
     try:
+        if isinstance(delay, str | bytes | bool):
+            raise TypeError  # "2" or True: float() takes them, but they are not seconds
         delay = float(delay)
     except (TypeError, ValueError):
         raise ValueError(f"delay must be a number of seconds, got {delay!r}") from None
