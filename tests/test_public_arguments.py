@@ -19,7 +19,7 @@ from hypothesis import strategies as st
 
 from labkit import NPID, PID, DCMotor, closed_loop
 from labkit.controllers import PracticePID, default_template
-from labkit.data import DatasetError, load
+from labkit.data import Dataset, DatasetError, load
 from labkit.digital import (
     alias_frequency,
     delay_phase_lag,
@@ -28,10 +28,11 @@ from labkit.digital import (
     sample_time_for_phase_loss,
 )
 from labkit.frequency import evaluate, frequency_at_phase, frequency_grid, loop_margins
-from labkit.identify import fpe, gauss_newton
+from labkit.identify import fpe, gauss_newton, tfest
 from labkit.locus import closed_loop_poles, locus_geometry
-from labkit.metrics import step_metrics
+from labkit.metrics import integral_errors, step_metrics
 from labkit.models import LeadScrewServo
+from labkit.sensors import Encoder, Tachometer
 from labkit.sim import open_loop, stepper
 from labkit.tuning import (
     harmony_search,
@@ -50,6 +51,8 @@ G = MOTOR.speed_tf()
 T = np.linspace(0.0, 0.02, 21)
 STEP_T = np.linspace(0.0, 1.0, 201)
 STEP_Y = np.where(STEP_T > 0.1, 1.0 - np.exp(-(STEP_T - 0.1) / 0.2), 0.0)
+DATA = Dataset(t=STEP_T, u=np.ones_like(STEP_T), y=STEP_Y,
+               units={"t": "s", "u": "V", "y": "rad/s"})
 
 #: name → (the public callable, arguments it accepts): each float among them is replaced by
 #: a bad value in turn.
@@ -83,6 +86,7 @@ CASES = {
     "evaluate": (evaluate, dict(loop=G, omega=10.0)),
     "locus_geometry": (locus_geometry, dict(loop=G, tolerance=1e-6)),
     "closed_loop_poles": (closed_loop_poles, dict(loop=G, gain=2.0)),
+    "tfest": (tfest, dict(data=DATA, poles=1, delay=0.0, max_nfev=5)),
     "harmony_search": (harmony_search, dict(objective=lambda X: np.sum(X ** 2, axis=1),
                                             bounds=[(-1, 1)], memory_size=3, improvisations=3,
                                             bandwidth=0.05)),
@@ -129,6 +133,8 @@ COUNTS = {
     "sample_time_for_phase_loss": (sample_time_for_phase_loss,
                                    dict(crossover=100.0, phase_loss=10.0, delay_samples=1),
                                    ["delay_samples"]),
+    "Tachometer": (Tachometer, dict(bits=10), ["bits"]),
+    "Encoder": (Encoder, dict(counts_per_rev=400), ["counts_per_rev"]),
     "reaction_curve": (reaction_curve, dict(t=STEP_T, y=STEP_Y, u_step=1.0, window=7),
                        ["window"]),
 }
@@ -170,6 +176,10 @@ def test_a_numpy_integer_count_is_still_a_count():
      "step_metrics: rise_limits must be finite, got nan"),
     (lambda: step_metrics(STEP_T, STEP_Y, rise_limits=0.5), "rise_limits must be a pair"),
     (lambda: stepper(MOTOR, True, 0.001), "stepper: n must be a whole number, got True"),
+    (lambda: integral_errors(STEP_T, 1.0), "integral_errors: e must be an array of numbers"),
+    (lambda: integral_errors(STEP_T, STEP_Y.astype(str)), "e must be an array of numbers"),
+    (lambda: integral_errors(STEP_T, STEP_Y[:-1]), "with 201 values (one per time)"),
+    (lambda: integral_errors(STEP_T[::-1], STEP_Y), "t must be strictly increasing"),
 ])
 def test_the_cases_of_the_issue(call, words):
     with pytest.raises(ValueError, match=words.replace("(", r"\(").replace(")", r"\)")):
