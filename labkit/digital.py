@@ -102,8 +102,8 @@ def sampled_loop(plant, controller, Ts: float | None = None, *,
     Raises
     ------
     ValueError
-        If the sample time is missing or disagrees with the controller's, or the delay is
-        negative.
+        If the sample time is missing or disagrees with the controller's, or
+        ``delay_samples`` is not a whole number >= 0.
     """
     if isinstance(controller, PID):
         controller = _rig_law(controller, check.positive("Ts", Ts if Ts is not None
@@ -115,9 +115,7 @@ def sampled_loop(plant, controller, Ts: float | None = None, *,
     if not math.isclose(Ts, controller.dt, rel_tol=1e-9):
         raise ValueError(f"sampled_loop: Ts = {Ts} but the controller samples at "
                          f"{controller.dt}")
-    if int(delay_samples) != delay_samples or delay_samples < 0:
-        raise ValueError(f"sampled_loop: delay_samples must be a whole number ≥ 0, "
-                         f"got {delay_samples!r}")
+    delay_samples = check.count("delay_samples", delay_samples, 0, where="sampled_loop")
     g = ct.sample_system(ct.tf(plant), Ts, method="zoh")
     delay = ct.tf([1.0], [1.0] + [0.0] * int(delay_samples), Ts)
     return ct.tf(controller * g * delay)

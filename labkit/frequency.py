@@ -339,10 +339,12 @@ def lead_for_phase_margin(plant, phase_margin: float, crossover: float, *,
     ------
     ValueError
         If one lead cannot give the phase asked (needed lead ≤ 0° or ≥ 90°): a lag (or
-        nothing) or two leads in series is the answer then, and the message says which.
+        nothing) or two leads in series is the answer then, and the message says which;
+        or if ``phase_margin``, ``crossover`` or ``gain`` is not a finite number (each named).
     """
     phase_margin = check.finite("phase_margin", phase_margin, where="lead_for_phase_margin")
     crossover = check.positive("crossover", crossover, where="lead_for_phase_margin")
+    check.finite("gain", gain, where="lead_for_phase_margin")
     if not 0 < phase_margin < 180:
         raise ValueError(f"lead_for_phase_margin: phase_margin must be between 0 and 180°, "
                          f"got {phase_margin}")
