@@ -26,10 +26,17 @@ from labkit.digital import (
     discretize_pid,
     hold_phase_lag,
     sample_time_for_phase_loss,
+    sampled_loop,
 )
-from labkit.frequency import evaluate, frequency_at_phase, frequency_grid, loop_margins
+from labkit.frequency import (
+    evaluate,
+    frequency_at_phase,
+    frequency_grid,
+    lead_for_phase_margin,
+    loop_margins,
+)
 from labkit.identify import fpe, gauss_newton, tfest
-from labkit.locus import closed_loop_poles, locus_geometry
+from labkit.locus import closed_loop_poles, gain_for_damping, locus_geometry
 from labkit.metrics import integral_errors, step_metrics
 from labkit.models import LeadScrewServo
 from labkit.sensors import Encoder, Tachometer
@@ -86,6 +93,10 @@ CASES = {
     "evaluate": (evaluate, dict(loop=G, omega=10.0)),
     "locus_geometry": (locus_geometry, dict(loop=G, tolerance=1e-6)),
     "closed_loop_poles": (closed_loop_poles, dict(loop=G, gain=2.0)),
+    "gain_for_damping": (gain_for_damping, dict(loop=G * G * 3.0, zeta=0.7)),
+    # phase_margin and crossover were checked before (ints here: not varied); gain was not
+    "lead_for_phase_margin": (lead_for_phase_margin, dict(plant=G * G, phase_margin=50,
+                                                          crossover=300, gain=1.0)),
     "tfest": (tfest, dict(data=DATA, poles=1, delay=0.0, max_nfev=5)),
     "harmony_search": (harmony_search, dict(objective=lambda X: np.sum(X ** 2, axis=1),
                                             bounds=[(-1, 1)], memory_size=3, improvisations=3,
@@ -135,6 +146,8 @@ COUNTS = {
                                    ["delay_samples"]),
     "Tachometer": (Tachometer, dict(bits=10), ["bits"]),
     "Encoder": (Encoder, dict(counts_per_rev=400), ["counts_per_rev"]),
+    "sampled_loop": (sampled_loop, dict(plant=G, controller=PID(1.0, 1.0), Ts=0.001,
+                                        delay_samples=1), ["delay_samples"]),
     "reaction_curve": (reaction_curve, dict(t=STEP_T, y=STEP_Y, u_step=1.0, window=7),
                        ["window"]),
 }
@@ -180,6 +193,9 @@ def test_a_numpy_integer_count_is_still_a_count():
     (lambda: integral_errors(STEP_T, STEP_Y.astype(str)), "e must be an array of numbers"),
     (lambda: integral_errors(STEP_T, STEP_Y[:-1]), "with 201 values (one per time)"),
     (lambda: integral_errors(STEP_T[::-1], STEP_Y), "t must be strictly increasing"),
+    (lambda: gain_for_damping(G * G * 3.0, 0.7, gain_range=(None, 1e6)),
+     "gain_for_damping: gain_range must be a number, got None"),
+    (lambda: gain_for_damping(G * G * 3.0, 0.7, gain_range=1.5), "gain_range must be a pair"),
 ])
 def test_the_cases_of_the_issue(call, words):
     with pytest.raises(ValueError, match=words.replace("(", r"\(").replace(")", r"\)")):
