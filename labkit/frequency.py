@@ -47,7 +47,15 @@ def frequency_grid(loop, points: int = 600, *, decades_beyond: float = 1.5) -> n
     -------
     numpy.ndarray
         Increasing frequencies (rad/s).
+
+    Raises
+    ------
+    ValueError
+        If ``points`` is not a whole number >= 1 or ``decades_beyond`` is not a finite
+        number >= 0, each named.
     """
+    points = check.count("points", points, 1, where="frequency_grid")
+    check.nonnegative("decades_beyond", decades_beyond, where="frequency_grid")
     roots = np.concatenate([np.atleast_1d(loop.poles()), np.atleast_1d(loop.zeros())])
     if loop.isdtime(strict=True):
         roots = np.log(roots[np.abs(roots) > 0].astype(complex)) / loop.dt
@@ -74,7 +82,13 @@ def evaluate(loop, omega) -> np.ndarray:
     Returns
     -------
     numpy.ndarray of complex
+
+    Raises
+    ------
+    ValueError
+        If ``omega`` is not a finite number or an array of them.
     """
+    check.frequencies("omega", omega, where="evaluate", signed=True)
     return np.asarray(loop(np.exp(1j * np.asarray(omega) * loop.dt)
                            if loop.isdtime(strict=True) else 1j * np.asarray(omega)),
                       dtype=complex).reshape(-1)
@@ -325,10 +339,12 @@ def lead_for_phase_margin(plant, phase_margin: float, crossover: float, *,
     ------
     ValueError
         If one lead cannot give the phase asked (needed lead ≤ 0° or ≥ 90°): a lag (or
-        nothing) or two leads in series is the answer then, and the message says which.
+        nothing) or two leads in series is the answer then, and the message says which;
+        or if ``phase_margin``, ``crossover`` or ``gain`` is not a finite number (each named).
     """
     phase_margin = check.finite("phase_margin", phase_margin, where="lead_for_phase_margin")
     crossover = check.positive("crossover", crossover, where="lead_for_phase_margin")
+    check.finite("gain", gain, where="lead_for_phase_margin")
     if not 0 < phase_margin < 180:
         raise ValueError(f"lead_for_phase_margin: phase_margin must be between 0 and 180°, "
                          f"got {phase_margin}")

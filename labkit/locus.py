@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import _validate as check
 from ._linalg import siso_polynomials
 
 __all__ = ["LocusGeometry", "locus_geometry", "closed_loop_poles", "gain_for_damping",
@@ -51,7 +52,13 @@ def closed_loop_poles(loop, gain) -> np.ndarray:
     -------
     numpy.ndarray of complex
         Shape (n,) for one gain, (len(gain), n) for many; each row sorted by real part.
+
+    Raises
+    ------
+    ValueError
+        If ``gain`` is not a finite number or an array of them.
     """
+    check.frequencies("gain", gain, where="closed_loop_poles", signed=True, what="a number")
     num, den = _polynomials(loop)
     gains = np.atleast_1d(np.asarray(gain, float))
     rows = []
@@ -127,8 +134,10 @@ def locus_geometry(loop, *, tolerance: float = 1e-6) -> LocusGeometry:
     Raises
     ------
     ValueError
-        If ``loop`` is discrete or its numerator is zero.
+        If ``loop`` is discrete or its numerator is zero, or ``tolerance`` is not a finite
+        number > 0.
     """
+    check.positive("tolerance", tolerance, where="locus_geometry")
     num, den = _polynomials(loop)
     poles, zeros = np.roots(den), np.roots(num)
     excess = poles.size - zeros.size
@@ -237,8 +246,16 @@ def gain_for_damping(loop, zeta: float, gain_range=(1e-6, 1e6)) -> float:
     Raises
     ------
     ValueError
-        If ``zeta`` is not between 0 and 1.
+        If ``zeta`` is not a number between 0 and 1, or ``gain_range`` is not a pair of
+        finite numbers > 0, each named.
     """
+    zeta = check.finite("zeta", zeta, where="gain_for_damping")
+    if (isinstance(gain_range, str | bytes) or np.ndim(gain_range) != 1
+            or len(gain_range) != 2):
+        raise ValueError("gain_for_damping: gain_range must be a pair (low, high), "
+                         f"got {gain_range!r}")
+    for k in gain_range:
+        check.positive("gain_range", k, where="gain_for_damping")
     if not 0 < zeta < 1:
         raise ValueError(f"gain_for_damping: zeta must be between 0 and 1, got {zeta!r}")
 

@@ -71,6 +71,12 @@ class PracticePID:
         without a derivative (the usual choice, Åström & Hägglund).
     bumpless : bool
         Whether manual mode makes the integral track the manual output.
+
+    Raises
+    ------
+    ValueError
+        If a gain, weight, rate or limit is not a finite number (N and tracking_time
+        > 0), or ``u_min >= u_max``, each named.
     """
 
     kp: float
@@ -94,6 +100,10 @@ class PracticePID:
             if getattr(self, name) is not None:
                 object.__setattr__(self, name, check.positive(name, getattr(self, name),
                                                               where=where))
+        for name in ("u_min", "u_max"):
+            if getattr(self, name) is not None:
+                object.__setattr__(self, name, check.finite(name, getattr(self, name),
+                                                            where=where))
         if self.anti_windup not in ANTI_WINDUP:
             raise ValueError(f"{where}: anti_windup must be one of {ANTI_WINDUP}, got "
                              f"{self.anti_windup!r}")
