@@ -17,6 +17,8 @@ import tempfile
 import time
 from pathlib import Path
 
+import pytest
+
 from labkit._computed_once import FOLDER_VARIABLE as _SHARED
 
 _BUSY_LOOP = ("import os\nparent = os.getppid()\n"
@@ -46,6 +48,24 @@ def busy_processes(per_core: int):
         for proc in procs:
             proc.kill()
             proc.wait()
+
+
+def _grading_sandbox_usable() -> bool:
+    try:
+        from labkit import sandbox
+
+        sandbox.require_sandbox()
+        return True
+    except Exception:  # noqa: BLE001 — no bubblewrap, an unusable one, not Linux: all the same
+        return False
+
+
+# `labkit grade` refuses without a usable bubblewrap (labkit.sandbox.require_sandbox): the
+# tests that grade are skipped there, saying what to install (.ci/run installs it).
+needs_grader = pytest.mark.skipif(
+    not _grading_sandbox_usable(),
+    reason="grading refuses without a usable bubblewrap: apt-get install bubblewrap (Debian, "
+           "Ubuntu), dnf install bubblewrap (Fedora)")
 
 
 def pytest_addoption(parser):

@@ -26,6 +26,7 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize
 
+from conftest import needs_grader
 from labkit import PID, DCMotor, grading
 from labkit.cli import main
 from labkit.tuning import (
@@ -36,6 +37,8 @@ from labkit.tuning import (
     ultimate_gain,
     ziegler_nichols,
 )
+
+pytestmark = needs_grader  # grading refuses without bubblewrap: skipped, saying so
 
 ROOT = Path(__file__).resolve().parent.parent
 SOLUTIONS = ROOT / "solutions"

@@ -8,8 +8,11 @@ from pathlib import Path
 
 import pytest
 
+from conftest import needs_grader
 from labkit import DCMotor, grading
 from labkit.cli import main
+
+pytestmark = needs_grader  # grading refuses without bubblewrap: skipped, saying so
 
 ROOT = Path(__file__).resolve().parent.parent
 SOLUTION = ROOT / "solutions" / "01_modelling.ipynb"

@@ -20,9 +20,14 @@ from pathlib import Path
 
 import pytest
 
-from conftest import busy_processes
+from conftest import (
+    busy_processes,
+    needs_grader,
+)
 from labkit import grading
 from labkit.cli import main
+
+pytestmark = needs_grader  # grading refuses without bubblewrap: skipped, saying so
 
 ROOT = Path(__file__).resolve().parent.parent
 SOLUTIONS = ROOT / "solutions"
