@@ -19,7 +19,7 @@ export LABKIT_EMPS ?= $(wildcard $(CURDIR)/../shared/datasets/emps)
 
 NBVAL := --nbval-lax --nbval-current-env --nbval-sanitize-with tests/nbval_sanitize.cfg
 
-.PHONY: lab hub test test-all test-long test-load test-sources unit notebooks bench lint clean report demo
+.PHONY: lab hub test test-all test-long test-load test-sources test-arm64 unit notebooks bench lint clean report demo
 
 $(STAMP): environment.txt pyproject.toml
 	@test -n "$(PYTHON)" || { echo "make: Python 3.11 is needed (python3.11 or python3 on PATH)"; exit 1; }
@@ -60,10 +60,11 @@ PARALLEL := -n $(JOBS) --dist loadfile --no-loadscope-reorder
 test: $(SETUP)  ## the unit tests and nbval over every notebook, in parallel (make test-all: the rest)
 	LABKIT_SOURCE= $(BIN)/python -m pytest tests notebooks exercises solutions $(NBVAL) --fork-kernels $(PARALLEL) -m "not load and not sources and not long"
 
-# Everything make test leaves out: the 60 s rig soak and the real-browser tests (test-long),
-# the loaded-machine pass and the notebooks on other sources. CI runs it after make test.
-test-all: test-long test-load test-sources  ## what make test leaves out (CI runs both)
-test-long: $(SETUP)  ## the 60 s rig soak, and the notebooks and demos in headless Chromium
+# Everything make test leaves out: the 60 s rig soak, the real-browser tests and the wheels for
+# the students' platforms (test-long), the loaded-machine pass, the notebooks on other sources
+# and on ARM64. CI runs it after make test.
+test-all: test-long test-load test-sources test-arm64  ## what make test leaves out (CI runs both)
+test-long: $(SETUP)  ## the 60 s rig soak, the notebooks and demos in headless Chromium, the wheels
 	LABKIT_SOURCE= $(BIN)/python -m pytest tests -m long $(PARALLEL)
 
 # The rig, notebook 09 and grading on a loaded machine: 2 busy processes per core the whole
@@ -79,6 +80,13 @@ test-load: $(SETUP)  ## the rig, notebook 09 and grading tests with every core b
 # every conclusion the notebooks assert holds (outputs differ from the stored ones).
 test-sources: $(SETUP)  ## the notebooks on the virtual rig and on a folder of recordings
 	$(BIN)/python -m pytest tests/test_notebooks_sources.py -m sources
+
+# The notebooks' checked outputs and every reference solution graded, under Debian's arm64
+# Python run by qemu-user (tools/arm64.sh: a root file system built once in
+# /var/cache/labkit-arm64, then reused; .venv's pip downloads the aarch64 wheels). Needs root;
+# LABKIT_SKIP_ARM64=1 skips it, saying so.
+test-arm64: $(STAMP)  ## the checked notebooks and the reference solutions on ARM64 (qemu-user, as root)
+	LABKIT_HOST_PYTHON=$(CURDIR)/$(BIN)/python bash tools/arm64.sh
 
 unit: $(SETUP)
 	$(BIN)/python -m pytest tests -m "not load and not sources"
