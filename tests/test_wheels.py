@@ -7,9 +7,10 @@ as it would on that machine, from binary wheels only and without installing anyt
         --python-version 3.12 --implementation cp --platform TAG [--platform TAG …] \\
         -r environment.txt
 
-The fifteen resolutions (metadata only: no wheel is downloaded whole) run side by side, one
-pip process each. A pin with no wheel for a platform fails that platform's test, naming the
-package and what pip said; an index that cannot be reached fails every test saying so.
+The fifteen resolutions (metadata only: no wheel is downloaded whole) run five at a time, one
+pip process each (about 14 s of CPU each; fifteen at once would crowd the rig soak beside
+them). A pin with no wheel for a platform fails that platform's test, naming the package and
+what pip said; an index that cannot be reached fails every test saying so.
 
 The tags: pip widens a macOS tag to the older macOS versions (``macosx_14_0_arm64`` also takes
 wheels built for 11 to 13) but not a Linux one, so Linux gets the manylinux tags a machine with
@@ -87,7 +88,7 @@ def _resolve(platform: str, python: str) -> str | None:
 
 @pytest.fixture(scope="module")
 def resolutions():
-    with ThreadPoolExecutor(max_workers=len(CASES)) as pool:
+    with ThreadPoolExecutor(max_workers=5) as pool:
         outcomes = pool.map(lambda case: _resolve(*case), CASES)
         return dict(zip(CASES, outcomes, strict=True))
 

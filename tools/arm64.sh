@@ -75,7 +75,7 @@ outside() {  # then this file again (inside) as PID 1 of new PID and mount names
     && interpreter="" || interpreter=$(awk '$1 == "interpreter" {print $2}' "$binfmt/qemu-aarch64")
   set +e
   LABKIT_ARM64_CACHE=$cache LABKIT_ARM64_INTERPRETER=$interpreter LABKIT_HOST_PYTHON=$host_python \
-    unshare --pid --fork --mount --propagation private bash "$project/tools/arm64.sh" --inside
+    unshare --pid --fork --kill-child --mount --propagation private bash "$project/tools/arm64.sh" --inside
   status=$?
   set -e
   say "took $(since "$start") in all"
@@ -153,7 +153,7 @@ inside() {
     # pip resolves and downloads natively (pip in the chroot took 18 min under qemu for what
     # takes 30 s here), with the tags the chroot's glibc accepts, through this machine's pip
     # configuration; pip in the chroot then installs from that folder alone, without the
-    # network and without compiling every module (the ones used are compiled when imported).
+    # network (and without compiling: compileall does that below, on both cores).
     glibc=$(in_root python3 -c 'import os; print(os.confstr("CS_GNU_LIBC_VERSION").split()[1])')
     python=$(in_root python3 -c 'import sys; print("%d.%d" % sys.version_info[:2])')
     tags=()
@@ -170,8 +170,12 @@ inside() {
         --no-compile -r "$wheels/environment.txt" \
       || fail "pip in the chroot could not install environment.txt from the wheels (output above)"
     rm -rf "$root$wheels"
-    # labkit itself from the bind-mounted project, as an editable install would be.
+    # Compiled once here, two at a time: the grader's runs do not write bytecode, and without
+    # it each graded notebook compiles numpy, scipy, pandas … again (grading 237 → 478 s).
     site=$(in_root python -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')
+    in_root python -m compileall -q -j 2 -x '/tests?/' "$site" > /dev/null \
+      || fail "compileall failed in the chroot's venv"
+    # labkit itself from the bind-mounted project, as an editable install would be.
     echo /labkit > "$root$site/labkit-project.pth"
     echo "$env_stamp" > "$root/opt/labkit/.labkit-env"
     say "venv installed in $(since "$start")"
@@ -179,7 +183,8 @@ inside() {
 
   # ---------------------------------------------------------------- the run
   step="pytest in the arm64 chroot"
-  tests=("${NOTEBOOKS[@]}" tests/reference_solutions.py)
+  # the grading first among the files conftest.py does not rank (its long tail ends sooner)
+  tests=(tests/reference_solutions.py "${NOTEBOOKS[@]}")
   [ -z "${LABKIT_ARM64_TESTS:-}" ] || read -ra tests <<< "$LABKIT_ARM64_TESTS"
   # qemu-user refuses new user namespaces (unshare: EINVAL), so bubblewrap cannot run here:
   # the grader uses its fallback sandbox (nobody + rlimits; qemu passes RLIMIT_CPU on, not
