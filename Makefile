@@ -9,7 +9,7 @@ MAKEPY  = @test -n "$(PYTHON)" || { echo "make: Python 3.11 is needed (python3.1
 JOBS_FLAG = $(if $(JOBS),--jobs $(JOBS))
 BIN := .venv/bin
 
-.PHONY: lab hub test test-all test-long test-load test-sources test-cpus test-windows unit \
+.PHONY: lab hub test test-all test-long test-load test-sources test-cpus test-windows test-arm64 unit \
         notebooks bench lint clean report demo setup
 
 lab:  ## open JupyterLab on the notebooks (recorded data by default)
@@ -20,7 +20,7 @@ test:  ## the unit tests and nbval over every notebook, in parallel (make test-a
 # Everything make test leaves out: the 60 s rig soak and the real-browser tests (test-long),
 # the loaded-machine pass, the notebooks on other sources, as on other CPUs and on a
 # Windows-like Python. CI runs it after make test.
-test-all: test-long test-load test-sources test-cpus test-windows  ## what make test leaves out (CI runs both)
+test-all: test-long test-load test-sources test-cpus test-windows test-arm64  ## what make test leaves out (CI runs both)
 test-long:  ## the 60 s rig soak, and the notebooks and demos in headless Chromium
 	$(MAKEPY) test-long $(JOBS_FLAG)
 # The rig, notebook 09 and grading on a loaded machine: 2 busy processes per core the whole
@@ -37,6 +37,11 @@ test-cpus:  ## the notebooks and the reference solutions as on other x86-64 CPUs
 	$(MAKEPY) test-cpus $(JOBS_FLAG)
 test-windows:  ## the measuring notebooks on a Windows-like Python (tests/windows_like)
 	$(MAKEPY) test-windows $(JOBS_FLAG)
+# The notebooks' checked outputs and every reference solution graded, under Debian's arm64
+# Python run by qemu-user (tools/arm64.sh: a root file system built once in
+# /var/cache/labkit-arm64, then reused). Linux, as root; LABKIT_SKIP_ARM64=1 skips it, saying so.
+test-arm64: setup  ## the checked notebooks and the reference solutions on ARM64 (qemu-user, as root)
+	bash tools/arm64.sh
 unit:
 	$(MAKEPY) unit
 notebooks:
