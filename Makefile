@@ -41,7 +41,7 @@ test-windows:  ## the measuring notebooks on a Windows-like Python (tests/window
 # Python run by qemu-user (tools/arm64.sh: a root file system built once in
 # /var/cache/labkit-arm64, then reused). Linux, as root; LABKIT_SKIP_ARM64=1 skips it, saying so.
 test-arm64: setup  ## the checked notebooks and the reference solutions on ARM64 (qemu-user, as root)
-	bash tools/arm64.sh
+	$(MAKEPY) test-arm64
 unit:
 	$(MAKEPY) unit
 notebooks:

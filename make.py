@@ -159,9 +159,11 @@ def plan(command: str, *, jobs: int | None = None, platform: str = sys.platform,
         return [Step([*pytest, *notebooks, *NBVAL, *parallel, "-p", "no:cacheprovider"],
                      {**quiet_source, "PYTHONPATH": shim},
                      title="the measuring notebooks on a Windows-like Python")]
+    if command == "test-arm64":  # Linux, as root: qemu-user and a Debian arm64 chroot
+        return [Step(["bash", "tools/arm64.sh"])]
     if command == "test-all":
         return [s for part in ("test-long", "test-load", "test-sources", "test-cpus",
-                               "test-windows")
+                               "test-windows", "test-arm64")
                 for s in plan(part, jobs=jobs, platform=platform, is_root=is_root,
                               machine=machine)]
     if command == "unit":
@@ -194,6 +196,7 @@ COMMANDS = {
     "test-sources": "the notebooks on the virtual rig and on a folder of recordings",
     "test-cpus": "the notebooks and reference solutions as on other x86-64 CPUs",
     "test-windows": "the measuring notebooks on a Windows-like Python (tests/windows_like)",
+    "test-arm64": "the checked notebooks and reference solutions on ARM64 (Linux, root)",
     "unit": "the unit tests only",
     "notebooks": "nbval only",
     "report": "regenerate every figure and table of the lab report into reports/",

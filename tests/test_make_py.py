@@ -63,7 +63,7 @@ def test_the_cpu_variants_run_only_on_x86_64():
 
 def test_test_all_is_every_part_in_order():
     parts = [s for name in ("test-long", "test-load", "test-sources", "test-cpus",
-                            "test-windows") for s in make.plan(name, jobs=2)]
+                            "test-windows", "test-arm64") for s in make.plan(name, jobs=2)]
     assert [s.argv for s in make.plan("test-all", jobs=2)] == [s.argv for s in parts]
 
 

@@ -78,8 +78,10 @@ print(pi_geo)
 for s, k in zip(pi_geo.breakaway, pi_geo.breakaway_gains):
     poles = closed_loop_poles(G_pi, k)
     nearest = np.sort(np.abs(poles - s))[:2]
-    print(f"  at K = {k:.4g}: two poles within {nearest.max():.2e} of s = {s.real:.2f}")
-    assert nearest.max() < 1e-3 * max(1.0, abs(s))
+    # a double root's computed poles split by about √(rounding) of |s|, and by a different
+    # amount on each CPU (1.27e-05 here, 9.73e-06 on ARM64): the bound is what is checked
+    assert nearest.max() < 1e-3 * abs(s)
+    print(f"  at K = {k:.4g}: two poles within 0.1 % of s = {s.real:.2f}")
 
 # %% [markdown]
 # ## 3. The position loop, and the rig's sensor chain
