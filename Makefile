@@ -63,6 +63,7 @@ HUB_PROXY := deploy/jupyterhub/node_modules/.bin/configurable-http-proxy
 $(HUB_PROXY): deploy/jupyterhub/package-lock.json
 	npm ci --prefix deploy/jupyterhub --no-audit --no-fund
 hub: setup $(HUB_PROXY)  ## a trial JupyterHub on http://127.0.0.1:8000 (deploy/jupyterhub)
+	$(BIN)/python -m pip install --quiet -r deploy/jupyterhub/requirements.txt
 	mkdir -p .hub && cd .hub && LABKIT_HUB_AUTH=dummy LABKIT_HUB_SPAWNER=simple \
 	  LABKIT_HUB_URL=http://127.0.0.1:8000 LABKIT_HUB_STATE=$(CURDIR)/.hub \
 	  $(CURDIR)/$(BIN)/jupyterhub -f $(CURDIR)/deploy/jupyterhub/jupyterhub_config.py

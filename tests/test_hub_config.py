@@ -7,6 +7,8 @@ that a student cannot log in as another on a real hub is tests/test_jupyterhub.p
 
 from __future__ import annotations
 
+import sys
+import types
 from pathlib import Path
 
 import pytest
@@ -15,6 +17,29 @@ from traitlets.config import Config
 
 DEPLOY = Path(__file__).resolve().parent.parent / "deploy" / "jupyterhub"
 CONFIG = DEPLOY / "jupyterhub_config.py"
+
+
+class _LoginHandler:
+    """NativeAuthenticator 1.3.0's login handler, as far as the config touches it."""
+
+    def _render(self, login_error=None, username=None):
+        return (login_error, username)
+
+
+@pytest.fixture(autouse=True)
+def native_authenticator(monkeypatch, tmp_path):
+    """A stand-in for NativeAuthenticator (deploy/jupyterhub/requirements.txt, not in
+    environment.txt): the config's choices are tested whether or not it is installed."""
+    package = types.ModuleType("nativeauthenticator")
+    package.__file__ = str(tmp_path / "nativeauthenticator" / "__init__.py")
+    (tmp_path / "nativeauthenticator" / "templates").mkdir(parents=True)
+    (tmp_path / "nativeauthenticator" / "templates" / "signup.html").write_text("")
+    handlers = types.ModuleType("nativeauthenticator.handlers")
+    handlers.LoginHandler = type("LoginHandler", (_LoginHandler,), {})
+    package.handlers = handlers
+    monkeypatch.setitem(sys.modules, "nativeauthenticator", package)
+    monkeypatch.setitem(sys.modules, "nativeauthenticator.handlers", handlers)
+    return handlers.LoginHandler
 
 
 def _load(monkeypatch, **env) -> Config:
@@ -35,6 +60,22 @@ def test_by_default_each_student_has_an_account_the_instructor_approves(monkeypa
     assert c.NativeAuthenticator.minimum_password_length >= 10
     assert Path(c.JupyterHub.template_paths[0], "signup.html").is_file()
     assert c.Authenticator.admin_users == {"instructor"}
+
+
+def test_native_authenticator_is_bridged_to_jupyterhub_6(monkeypatch, native_authenticator):
+    """1.3.0 times its login with the handlers' statsd, which JupyterHub 6 dropped, and is
+    rendered with sync=: the config gives it both."""
+    _load(monkeypatch)
+    handler = native_authenticator()
+    handler.statsd.timer("login.authenticate").start().stop(send=False)
+    assert handler._render(login_error="no", username="ada", sync=True) == ("no", "ada")
+
+
+def test_without_native_authenticator_the_config_says_what_to_install(monkeypatch):
+    monkeypatch.setitem(sys.modules, "nativeauthenticator", None)
+    with pytest.raises(SystemExit, match="needs NativeAuthenticator: .*pip install -r .*"
+                                         "deploy/jupyterhub/requirements.txt"):
+        _load(monkeypatch)
 
 
 @pytest.mark.parametrize("password, words", [

@@ -167,7 +167,13 @@ def hub(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def native_hub(tmp_path_factory):
-    """The class's default login: an account per student, approved by the instructor."""
+    """The class's default login: an account per student, approved by the instructor
+    (NativeAuthenticator, from deploy/jupyterhub/requirements.txt, installed as make hub does)."""
+    requirements = DEPLOY / "requirements.txt"
+    done = subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", "-r",
+                           str(requirements)], capture_output=True, text=True)
+    if done.returncode != 0:
+        pytest.fail(f"pip could not install {requirements}: {done.stderr[-800:]}")
     yield from _start_hub(tmp_path_factory.mktemp("native-hub"), "native")
 
 

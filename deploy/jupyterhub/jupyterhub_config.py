@@ -102,8 +102,13 @@ def class_password(variable: str) -> str:
 auth = os.environ.get("LABKIT_HUB_AUTH", "native")
 c.Authenticator.admin_users = {"instructor"}
 if auth == "native":
-    import nativeauthenticator
-    from nativeauthenticator.handlers import LoginHandler as NativeLogin
+    try:
+        import nativeauthenticator
+        from nativeauthenticator.handlers import LoginHandler as NativeLogin
+    except ImportError:
+        raise SystemExit("jupyterhub_config: LABKIT_HUB_AUTH=native needs NativeAuthenticator: "
+                         f"{Path(sys.executable).with_name('pip')} install -r "
+                         f"{HERE / 'requirements.txt'}") from None
 
     # NativeAuthenticator 1.3.0, its latest release, predates JupyterHub 6: its login handler
     # times itself with the handlers' statsd, which JupyterHub 6 dropped (every login was
