@@ -45,10 +45,14 @@ def gradebook(tmp_path_factory, request):
     tmp = tmp_path_factory.mktemp("references")
     subs = [_submission(tmp, stem, "reference") for stem in STEMS]
     out = tmp / "gradebook.csv"
+    # Under qemu-user bubblewrap cannot make its namespaces, and labkit grade refuses to go on
+    # without it unless told by name: these are the project's own reference solutions, and
+    # what is checked here is the arithmetic of the checks on this CPU, not the sandbox.
+    unsandboxed = [] if sandbox.protection_available() == "bubblewrap" else ["--no-sandbox"]
     start = time.monotonic()
     assert main(["grade", *map(str, subs), "--solutions", str(SOLUTIONS), "--out", str(out),
                  "--cpu", f"{120 * scale:g}", "--cell-cpu", f"{60 * scale:g}",
-                 "--wall", f"{600 * scale:g}", "--jobs", "2"]) == 0
+                 "--wall", f"{600 * scale:g}", "--jobs", "2", *unsandboxed]) == 0
     elapsed = time.monotonic() - start
     plugins = request.config.pluginmanager
     reporter, capture = plugins.get_plugin("terminalreporter"), plugins.get_plugin("capturemanager")
