@@ -357,9 +357,19 @@ def _bwrap_argv(argv: list[str], workdir: Path, readable: list[Path]) -> list[st
             cmd += ["--symlink", os.readlink(path), str(path)]
         else:
             cmd += ["--ro-bind", str(path), str(path)]
-    for path in sorted({*_python_paths(), *(Path(os.path.abspath(p)) for p in readable)}):
+    paths = sorted({*_python_paths(), *(Path(os.path.abspath(p)) for p in readable)})
+    # A venv under /tmp (a clone in a temporary folder) would have its mount points' parents
+    # in the job's writable /tmp, where a job could rename them and put a folder of its own
+    # in their place: each such top folder is a tmpfs of its own, made read-only below.
+    tops = sorted({Path("/tmp", p.relative_to("/tmp").parts[0]) for p in paths
+                   if p.is_relative_to("/tmp") and p != Path("/tmp")})
+    for top in tops:
+        cmd += ["--tmpfs", str(top)]
+    for path in paths:
         # a path as Python names it (a venv may be a symlink): its target, at that name
         cmd += ["--ro-bind", str(path.resolve()), str(path)]
+    for top in tops:
+        cmd += ["--remount-ro", str(top)]
     # The root (a tmpfs bwrap makes, holding the mount points) and /dev read-only: a job
     # could otherwise add a module to a folder on sys.path (/work/…, made for the binds) or
     # plant files in /dev for the next job of a fork server.
