@@ -79,14 +79,23 @@ def safe_path(path: str) -> bool:
         True if no job can change what is there.
     """
     here = Path(os.path.abspath(path or "."))
-    for folder in dict.fromkeys([here, *here.parents, Path(os.path.realpath(here)),
-                                 *Path(os.path.realpath(here)).parents]):
+    return _chain_safe(here) and _chain_safe(Path(os.path.realpath(here)))
+
+
+def _chain_safe(here: Path) -> bool:
+    """:func:`safe_path` for ``here`` and the folders above it, up to the first read-only
+    mount point: a mount point cannot be renamed or removed (EBUSY), so what lies above it
+    cannot put another folder in its place (a venv bound under the job's writable /tmp)."""
+    for folder in (here, *here.parents):
         try:
             info = os.lstat(folder)
-            if os.statvfs(folder).f_flag & os.ST_RDONLY:
-                continue
+            read_only = os.statvfs(folder).f_flag & os.ST_RDONLY
         except OSError:
             continue   # not there: whether it can be made is the question of its parent
+        if read_only:
+            if os.path.ismount(folder):
+                return True
+            continue
         if info.st_uid == os.geteuid() or os.access(folder, os.W_OK, follow_symlinks=False):
             return False
     return True
