@@ -84,8 +84,10 @@ def safe_path(path: str) -> bool:
 
 def _chain_safe(here: Path) -> bool:
     """:func:`safe_path` for ``here`` and the folders above it, up to the first read-only
-    mount point: a mount point cannot be renamed or removed (EBUSY), so what lies above it
-    cannot put another folder in its place (a venv bound under the job's writable /tmp)."""
+    mount point: a mount point cannot be renamed or removed (EBUSY), and in the sandbox every
+    folder that holds one is read-only too (bwrap's root is remounted read-only, and so is a
+    folder under /tmp that holds the venv: :func:`labkit.sandbox._bwrap_argv`), so nothing
+    above it can put another folder in its place."""
     for folder in (here, *here.parents):
         try:
             info = os.lstat(folder)
