@@ -156,17 +156,6 @@ def check_bounds(bounds) -> tuple[np.ndarray, np.ndarray]:
     return b[:, 0].copy(), b[:, 1].copy()
 
 
-def check_int(name: str, value, minimum: int, maximum: int | None = None) -> int:
-    """Return ``value`` as an int in [minimum, maximum], or raise ``ValueError``."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        raise ValueError(f"{name} must be a whole number, got {value!r}")
-    value = int(value)
-    if value < minimum or (maximum is not None and value > maximum):
-        upper = f" and <= {maximum}" if maximum is not None else ""
-        raise ValueError(f"{name} must be >= {minimum}{upper}, got {value}")
-    return value
-
-
 def check_fraction(name: str, value) -> float:
     """Return ``value`` as a float in [0, 1] (a probability), or raise ``ValueError``."""
     if isinstance(value, bool) or not isinstance(value, numbers.Real):

@@ -59,7 +59,6 @@ from ._result import (
     Search,
     check_bounds,
     check_fraction,
-    check_int,
 )
 
 __all__ = ["ga"]
@@ -137,11 +136,11 @@ def ga(objective: Objective, bounds, *, population: int = 50, generations: int =
     True
     """
     low, high = check_bounds(bounds)
-    population = check_int("population", population, 2)
-    generations = check_int("generations", generations, 1)
-    seed = check_int("seed", seed, 0)
-    elitism = check_int("elitism", elitism, 0, population - 1)
-    tournament = check_int("tournament", tournament, 1, population)
+    population = check.count("population", population, 2)
+    generations = check.count("generations", generations, 1)
+    seed = check.count("seed", seed, 0)
+    elitism = check.count("elitism", elitism, 0, population - 1)
+    tournament = check.count("tournament", tournament, 1, population)
     crossover = check_fraction("crossover", crossover)
     mutation = 1.0 / low.size if mutation is None else check_fraction("mutation", mutation)
     sigma = check.nonnegative("sigma", sigma, where="ga")

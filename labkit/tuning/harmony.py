@@ -58,13 +58,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from .. import _validate as check
 from ._result import (
     Objective,
     OptimResult,
     Search,
     check_bounds,
     check_fraction,
-    check_int,
 )
 
 __all__ = ["harmony_search"]
@@ -134,13 +134,13 @@ def harmony_search(objective: Objective, bounds, *, memory_size: int = 10, hmcr:
     """
     low, high = check_bounds(bounds)
     d = low.size
-    memory_size = check_int("memory_size", memory_size, 1)
+    memory_size = check.count("memory_size", memory_size, 1)
     hmcr = check_fraction("hmcr", hmcr)
     par = check_fraction("par", par)
     bandwidth = _check_bandwidth(bandwidth, d)
-    improvisations = check_int("improvisations", improvisations, 1)
-    batch = memory_size if batch is None else check_int("batch", batch, 1)
-    seed = check_int("seed", seed, 0)
+    improvisations = check.count("improvisations", improvisations, 1)
+    batch = memory_size if batch is None else check.count("batch", batch, 1)
+    seed = check.count("seed", seed, 0)
     settings = dict(memory_size=memory_size, hmcr=hmcr, par=par, bandwidth=bandwidth,
                     improvisations=improvisations, batch=batch, seed=seed)
     search = Search(objective, low, high, seed=seed, method="harmony_search",
