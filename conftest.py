@@ -19,7 +19,7 @@ from pathlib import Path
 
 import pytest
 
-from labkit._computed_once import FOLDER_VARIABLE as _SHARED
+from labkit._base.computed_once import FOLDER_VARIABLE as _SHARED
 
 _BUSY_LOOP = ("import os\nparent = os.getppid()\n"
               "while os.getppid() == parent:\n    for _ in range(200000): pass\n")
@@ -52,15 +52,14 @@ def busy_processes(per_core: int):
 
 def _grading_sandbox_usable() -> bool:
     try:
-        from labkit import sandbox
-
+        from labkit.grading import sandbox
         sandbox.require_sandbox()
         return True
     except Exception:  # noqa: BLE001 — no bubblewrap, an unusable one, not Linux: all the same
         return False
 
 
-# `labkit grade` refuses without a usable bubblewrap (labkit.sandbox.require_sandbox): the
+# `labkit grade` refuses without a usable bubblewrap (labkit.grading.sandbox.require_sandbox): the
 # tests that grade are skipped there, saying what to install (.ci/run installs it).
 needs_grader = pytest.mark.skipif(
     not _grading_sandbox_usable(),

@@ -7,7 +7,7 @@ notebook 05. Peers, in one run:
 
 * ``control.forced_response`` on ``control.feedback(C*G, 1)``, looped over the 50;
 * ``scipy.signal.lsim`` on the same closed loops, looped;
-* ``labkit.closed_loop_batch`` (all 50 at once).
+* ``labkit.sim.closed_loop_batch`` (all 50 at once).
 
 Prints wall time per call (median and p95 of repeats), the speed ratio, and the
 largest difference between labkit's and python-control's responses.
@@ -21,7 +21,9 @@ import numpy as np
 from _timing import summary, timed
 from scipy import signal
 
-from labkit import PID, DCMotor, closed_loop_batch
+from labkit.controllers import PID
+from labkit.models import DCMotor
+from labkit.sim import closed_loop_batch
 
 motor = DCMotor.preset("datadriven_pmdc")
 G = motor.speed_tf()

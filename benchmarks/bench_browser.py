@@ -57,10 +57,10 @@ import sys
 
 import matplotlib.pyplot as plt
 import ipywidgets as widgets
-from labkit import DCMotor
+from labkit.models import DCMotor
 from labkit.plots import use_style
 from labkit.widgets import MotorDashboard
-from labkit.widgets.dashboards import _log_slider  # the very same J slider
+from labkit.widgets._dashboards import _log_slider  # the very same J slider
 
 sys.path.insert(0, {str(ROOT / "benchmarks")!r})
 from bench_slider import interact_figure  # the figure bench_slider.py times in the kernel

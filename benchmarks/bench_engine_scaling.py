@@ -8,7 +8,7 @@ on a 1 ms grid. Side by side in one run:
 * **plain numpy recursion** — what a student who knows the ZOH would write: the n closed loops
   stacked, discretised with ``scipy.linalg.expm`` (one batched call), then
   ``x = Φx + Γr`` for every sample with ``np.einsum`` over the batch;
-* **labkit** — ``labkit.closed_loop_batch`` (which also checks the inputs, computes every
+* **labkit** — ``labkit.sim.closed_loop_batch`` (which also checks the inputs, computes every
   loop's poles for its stability verdict and masks divergent rows).
 
 Prints seconds per call (median of repeats) and the ratio plain / labkit for every cell; the
@@ -25,7 +25,9 @@ import numpy as np
 from _timing import timed
 from scipy.linalg import expm
 
-from labkit import PID, DCMotor, closed_loop_batch
+from labkit.controllers import PID
+from labkit.models import DCMotor
+from labkit.sim import closed_loop_batch
 
 MOTOR = DCMotor.preset("datadriven_pmdc")
 TEMPLATE = PID(0, 0, 0, N=100.0)

@@ -4,7 +4,7 @@ Three ways, side by side in one run, on the same submissions (the reference answ
 empty notebook and a wrong one, in turn):
 
 * ``labkit grade`` as shipped: a warm fork server per job (labkit imported once per
-  sandbox, :mod:`labkit.grading.forkserver`);
+  sandbox, :mod:`labkit.grading._forkserver`);
 * ``labkit grade`` with a new sandbox per submission (``warm=False``), which pays Python's
   start and ``import labkit`` every time;
 * what a course would do without labkit's grader: each notebook executed in a fresh
@@ -30,7 +30,8 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-from labkit import grading, sandbox
+from labkit import grading
+from labkit.grading import sandbox
 
 ROOT = Path(__file__).resolve().parent.parent
 SOLUTION = ROOT / "solutions" / "01_modelling.ipynb"

@@ -5,7 +5,7 @@ u(k-2)) and degree 2 — 15 candidate terms with the constant — selected by
 forward orthogonal least squares and the error-reduction ratio, parameters by
 least squares. Peers, side by side in one run, on the same data:
 
-* ``labkit.identify.narx.narx`` (AIC over the whole selection path, and with a
+* ``labkit.identify.narx`` (AIC over the whole selection path, and with a
   fixed number of terms);
 * ``sysidentpy.model_structure_selection.FROLS`` with ``LeastSquares()`` (its
   default ``RecursiveLeastSquares`` is about 15× slower), told to keep the same
@@ -32,8 +32,8 @@ import numpy as np
 from _timing import summary, timed
 
 from labkit.data import Dataset
-from labkit.identify._base import fit_percent
-from labkit.identify.narx import _name, narx
+from labkit.identify import fit_percent, narx
+from labkit.identify._narx import _name
 
 try:
     from sysidentpy.basis_function import Polynomial

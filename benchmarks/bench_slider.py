@@ -22,7 +22,7 @@ import matplotlib
 import matplotlib.pyplot as plt
 import numpy as np
 
-from labkit import DCMotor
+from labkit.models import DCMotor
 from labkit.plots import pole_map, use_style
 from labkit.widgets import MotorDashboard
 

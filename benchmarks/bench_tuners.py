@@ -7,8 +7,8 @@ on the paper's budget of 50 × 25 = 1250 cost evaluations. Every method gets the
 same labkit evaluator (``closed_loop_batch(...).integral_errors()["itae"]``,
 inf for an unstable loop); peers, side by side in one run:
 
-* ``labkit.tuning.ga.ga`` — population 50, 25 generations (50 + 25 × 48 = 1250);
-* ``labkit.tuning.harmony.harmony_search`` — memory 10 + 1240 improvisations,
+* ``labkit.tuning.ga`` — population 50, 25 generations (50 + 25 × 48 = 1250);
+* ``labkit.tuning.harmony_search`` — memory 10 + 1240 improvisations,
   10 per batch; and classic (``batch=1``, one harmony per call);
 * ``pygad.GA`` 3.9 — 50 × 25, tournament 3, 2 elites, with labkit's batched
   evaluator (``fitness_batch_size=50``) and one candidate per call; its cache
@@ -41,9 +41,10 @@ import numpy as np
 from _timing import summary, timed
 from scipy.optimize import differential_evolution
 
-from labkit import PID, DCMotor, closed_loop_batch
-from labkit.tuning.ga import ga
-from labkit.tuning.harmony import harmony_search
+from labkit.controllers import PID
+from labkit.models import DCMotor
+from labkit.sim import closed_loop_batch
+from labkit.tuning import ga, harmony_search
 
 try:
     import pygad

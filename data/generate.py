@@ -12,7 +12,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from labkit.recipes import RECIPES
+from labkit.rig.recipes import RECIPES
 
 HERE = Path(__file__).resolve().parent
 

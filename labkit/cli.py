@@ -110,7 +110,7 @@ def _rig_record(args) -> int:
 
 
 def _demo(args) -> int:
-    from .demos import run
+    from .course.demos import run
 
     return run(args.out, port=args.port)
 
@@ -125,14 +125,13 @@ def _report(args) -> int:
 
 def _assign(args) -> int:
     from .grading import assign
-
     for path in assign(Path(args.solutions), Path(args.exercises)):
         print(f"wrote {path}")
     return 0
 
 
 def _collect(args) -> int:
-    from .grading.collect import collect
+    from .grading import collect
 
     got = collect(args.pattern, Path(args.out))   # a bad pattern, a full disk: main says so
     for source, reason in got.refused:
@@ -146,9 +145,8 @@ def _collect(args) -> int:
 
 
 def _grade(args) -> int:
-    from .grading import DEFAULT_LIMITS, grade
-    from .grading.batch import failed
-    from .sandbox import require_sandbox
+    from .grading import DEFAULT_LIMITS, failed, grade
+    from .grading.sandbox import require_sandbox
 
     protection = require_sandbox(args.no_sandbox)   # refuses, saying what to install
     limits = dataclasses.replace(DEFAULT_LIMITS, cpu_seconds=args.cpu, wall_seconds=args.wall,
@@ -182,7 +180,7 @@ def _grade(args) -> int:
 
 
 def _parser() -> argparse.ArgumentParser:
-    from .grading.batch import DEFAULT_CELL_CPU, DEFAULT_LIMITS
+    from .grading import DEFAULT_CELL_CPU, DEFAULT_LIMITS
 
     parser = argparse.ArgumentParser(prog="labkit", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)

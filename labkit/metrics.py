@@ -39,9 +39,10 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from . import _validate as check
+from ._base import validate as check
+from .errors import MetricsError
 
-__all__ = ["StepMetrics", "MetricsError", "step_metrics", "step_metrics_batch",
+__all__ = ["StepMetrics", "step_metrics", "step_metrics_batch",
            "integral_errors"]
 
 
@@ -53,10 +54,6 @@ _LABELS = {"rise_time": ("rise", True), "settling_time": ("settling", True),
            "steady_state_error": ("steady-state error", False), "iae": ("IAE", False),
            "ise": ("ISE", False), "itae": ("ITAE", False)}
 _TIME_SCALE = {"ms": 1e3, "s": 1.0}
-
-
-class MetricsError(ValueError):
-    """Raised when step metrics are not defined for a response."""
 
 
 @dataclass(frozen=True)

@@ -21,44 +21,52 @@ import matplotlib as mpl
 import numpy as np
 import pandas as pd
 
-from .data import DATA_DIR, load
-from .identify import fit_percent, fit_second_order_gn, narx, tfest
-from .models import DCMotor, LeadScrewServo
-from .papers import (
-    CASCADE_T,
+from .course.papers.datadriven_pmdc import (
     DATADRIVEN_GA,
     DATADRIVEN_GA_BOUNDS,
-    LOAD_AT,
-    LOAD_TORQUE,
-    SEQUENCE_STEPS,
-    SMALL_STEP,
-    TABLE_IV_GA,
-    TABLE_IV_GA_BOUNDS,
-    beta_sweep,
-    beta_table,
     datadriven_ga_table,
     datadriven_itae_objective,
     eq6_vs_eq8,
-    hs_and_ga,
-    imc_prerolling_table,
+)
+from .course.papers.npid_leadscrew import (
+    CASCADE_T,
+    SEQUENCE_STEPS,
     leadscrew_table2,
     leadscrew_table4,
-    load_recovery_table,
     move_settling_times,
-    reaction_curve_pis,
-    rig_frequency_response,
     sequence_reference,
-    slide_load_runs,
-    slide_step_runs,
     table3_cascades,
+    tuned_cascades,
+)
+from .course.papers.sedc_ga import (
+    TABLE_IV_GA,
+    TABLE_IV_GA_BOUNDS,
     table_iv_ga,
     table_iv_ga_objective,
     table_iv_loops,
     table_iv_sedc,
-    tuned_cascades,
+)
+from .course.papers.slide_imc import (
+    LOAD_AT,
+    LOAD_TORQUE,
+    SMALL_STEP,
+    imc_prerolling_table,
+    load_recovery_table,
+    slide_load_runs,
+    slide_step_runs,
+)
+from .course.setups import (
+    beta_sweep,
+    beta_table,
+    hs_and_ga,
+    reaction_curve_pis,
+    rig_frequency_response,
     tunings_table,
     zn_rule_runs,
 )
+from .data import DATA_DIR, load
+from .identify import fit_percent, fit_second_order_gn, narx, tfest
+from .models import DCMotor, LeadScrewServo
 from .plots import figure, frequency_response_figure, response_figure, style_context
 from .rig.virtual import VirtualRig
 from .sim import simulate_cascade

@@ -8,7 +8,7 @@
 >>> lab.close()
 
 Every notebook that measures starts with ``SOURCE = "recorded"`` and
-``lab = labkit.source(SOURCE)``; the environment variable ``LABKIT_SOURCE``, when set,
+``lab = labkit.sources.source(SOURCE)``; the environment variable ``LABKIT_SOURCE``, when set,
 overrides ``SOURCE``, so that a lab PC or CI switches the whole sequence at once
 (``LABKIT_SOURCE=virtual make notebooks-virtual``). The sources:
 
@@ -39,15 +39,15 @@ import re
 from abc import ABC, abstractmethod
 from pathlib import Path
 
-from .data import Dataset, load
-from .dataset import DATA_DIR, DatasetError, read_header
-from .recipes import RIG_RECORDINGS, rig_board
+from .data import DATA_DIR, Dataset, load, read_header
+from .errors import DatasetError, SourceError
 from .rig import connect
 from .rig import experiments as ex
 from .rig.offline import run_offline
+from .rig.recipes import RIG_RECORDINGS, rig_board
 from .sim import Response
 
-__all__ = ["source", "Source", "RecordedSource", "RigSource", "SourceError", "response_of",
+__all__ = ["source", "Source", "RecordedSource", "RigSource", "response_of",
            "ENVIRONMENT", "RIG_PORTS"]
 
 ENVIRONMENT = "LABKIT_SOURCE"
@@ -55,10 +55,6 @@ ENVIRONMENT = "LABKIT_SOURCE"
 
 RIG_PORTS = ("virtual", "firmware", "avr-sim", "auto")
 """Source names that connect to a rig (besides a device path such as ``/dev/ttyACM0``)."""
-
-class SourceError(ValueError):
-    """A source that cannot be used, or a recording it does not have."""
-
 
 def _runs(builder):
     """A source method that builds an experiment with ``builder`` and runs it.
@@ -316,7 +312,7 @@ def response_of(data: Dataset, *, label: str = "") -> Response:
 
     The recording is cut at its first reference step (``rig["experiment"]["reference"]``;
     t = 0 if there is none) and its time starts there, so that its metrics and plots line
-    up with a simulated :func:`labkit.closed_loop` of the same step.
+    up with a simulated :func:`labkit.sim.closed_loop` of the same step.
 
     Parameters
     ----------

@@ -22,8 +22,8 @@ import time
 import pytest
 from test_exercises import SOLUTIONS, _points, _row, _submission
 
-from labkit import sandbox
 from labkit.cli import main
+from labkit.grading import sandbox
 
 STEMS = sorted(p.stem for p in SOLUTIONS.glob("*.ipynb"))
 

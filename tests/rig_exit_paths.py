@@ -25,7 +25,8 @@ import threading
 import time
 from pathlib import Path
 
-from labkit.rig import RigError, connect
+from labkit.errors import RigError
+from labkit.rig import connect
 
 
 def _when_step_is_on(callback):

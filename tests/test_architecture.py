@@ -17,16 +17,13 @@ PACKAGE = ROOT / "labkit"
 
 #: Lowest first; a module may import its own layer and the ones below (ARCHITECTURE.md).
 LAYERS = [
-    {"labkit._validate", "labkit._linalg", "labkit._interrupts", "labkit._lazy",
-     "labkit._computed_once", "labkit._filelock"},
-    {"labkit.sensors", "labkit.metrics", "labkit.controllers", "labkit.dataset",
-     "labkit.models"},
-    {"labkit.sim", "labkit.public_data", "labkit.data"},
-    {"labkit.identify", "labkit.tuning", "labkit.cascade", "labkit.imc", "labkit.recipes",
-     "labkit.rig", "labkit.frequency", "labkit.locus", "labkit.digital"},
-    {"labkit.papers", "labkit.plots", "labkit.tables", "labkit.widgets", "labkit.sources"},
-    {"labkit.report", "labkit.grading", "labkit.sandbox", "labkit.cli", "labkit.demos",
-     "labkit"},
+    {"labkit._base", "labkit.errors"},
+    {"labkit.models", "labkit.controllers", "labkit.metrics", "labkit.data"},
+    {"labkit.sim"},
+    {"labkit.identify", "labkit.tuning", "labkit.analysis", "labkit.rig"},
+    {"labkit.plots", "labkit.widgets", "labkit.sources"},
+    {"labkit.course"},
+    {"labkit.report", "labkit.grading", "labkit.cli", "labkit"},
 ]
 #: The documented exception: a result's ``.plot()`` (any function) may import the plots.
 PLOTS = "labkit.plots"
@@ -70,10 +67,10 @@ GRAPH = {name: _imports(name, path) for name, path in MODULES.items()}
 
 
 def _layer(module: str) -> int:
-    for unit in (module, ".".join(module.split(".")[:2])):
-        for i, layer in enumerate(LAYERS):
-            if unit in layer:
-                return i
+    unit = ".".join(module.split(".")[:2])   # a folder or a module of labkit/: one layer each
+    for i, layer in enumerate(LAYERS):
+        if unit in layer:
+            return i
     raise AssertionError(f"{module} is in no layer: add it to LAYERS and ARCHITECTURE.md")
 
 
@@ -121,7 +118,7 @@ def test_the_checker_sees_a_lazy_import():
     """The graph reads imports inside functions too (the old lazy cycle hid in one)."""
     lazy = [(name, target) for name, imports in GRAPH.items()
             for target, at_top, _ in imports if not at_top]
-    assert ("labkit.sim.loop", PLOTS) in lazy
+    assert ("labkit.sim._loop", PLOTS) in lazy
 
 
 def test_no_module_reaches_into_another_packages_private_names():

@@ -16,7 +16,9 @@ import numpy as np
 import pytest
 
 import labkit
-from labkit.rig import Rig, RigError, connect
+import labkit.controllers
+from labkit.errors import RigError
+from labkit.rig import Rig, connect
 from labkit.rig import protocol as p
 from labkit.rig.avrsim import AvrSimRig, build, missing_tools
 
@@ -121,7 +123,7 @@ def test_the_sine_sweep_is_drawn_bit_for_bit_by_the_atmega(rig):
 
 
 def test_on_board_pid_tracks_the_reference(rig):
-    pid = labkit.PID(0.05, 2.0, Ts=1e-3, u_min=-12, u_max=12)
+    pid = labkit.controllers.PID(0.05, 2.0, Ts=1e-3, u_min=-12, u_max=12)
     data = rig.closed_loop_test(pid, 150.0, 0.6, pre=0.05)
     assert np.all(np.isfinite(data.y))  # no row lost on the link (NaN)
     late = data.window(0.45, 0.61)

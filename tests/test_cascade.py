@@ -5,17 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from labkit.cascade import (
-    COLUMNS,
-    Cascade,
-    cascade_objective,
-    default_template,
-    simulate_cascade,
-    simulate_cascade_batch,
-)
-from labkit.controllers import NPID, PID
-from labkit.models.leadscrew import INCH, LeadScrewServo
-from labkit.tuning import UNSETTLED_COST, UNSTABLE_COST, harmony_search
+from labkit.controllers import COLUMNS, NPID, PID, Cascade, default_template
+from labkit.models import LeadScrewServo
+from labkit.models._leadscrew import INCH
+from labkit.sim import simulate_cascade, simulate_cascade_batch
+from labkit.tuning import UNSETTLED_COST, UNSTABLE_COST, cascade_objective, harmony_search
 
 SERVO = LeadScrewServo()
 TS = 1e-3

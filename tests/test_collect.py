@@ -9,7 +9,7 @@ import os
 from pathlib import Path
 
 from labkit.cli import main
-from labkit.grading.collect import collect
+from labkit.grading import collect
 
 ROOT = Path(__file__).resolve().parent.parent
 NOTEBOOK = json.dumps({"cells": [], "metadata": {}, "nbformat": 4, "nbformat_minor": 5})
@@ -151,7 +151,7 @@ def test_a_name_that_would_leave_out_is_refused_and_nothing_is_written_outside(t
 def test_a_name_is_one_nfc_path_component():
     import pytest
 
-    from labkit.grading.collect import student_name
+    from labkit.grading import student_name
 
     assert student_name("zoe\u0308") == "zo\u00eb" == student_name("zo\u00eb")
     for bad, says in (("a/b", "holds '/'"), ("a\\b", "holds '\\\\'"), ("a\tb", "holds '\\t'"),

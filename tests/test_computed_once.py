@@ -1,4 +1,4 @@
-"""labkit._computed_once: the long searches the report and notebooks 06–07 share in one test run."""
+"""labkit._base.computed_once: the long searches the report and notebooks 06–07 share in one test run."""
 
 from __future__ import annotations
 
@@ -12,14 +12,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from labkit import _computed_once, papers
-from labkit._computed_once import FOLDER_VARIABLE
+from labkit._base import computed_once as _computed_once
+from labkit._base.computed_once import FOLDER_VARIABLE
+from labkit.course import setups
 
 # A module the test and its subprocesses import alike: it counts its runs in a file.
 _SEARCH = textwrap.dedent('''
     import os, time
     import numpy as np
-    from labkit._computed_once import computed_once
+    from labkit._base.computed_once import computed_once
 
     @computed_once(shown_only=("progress",))
     def search(betas=np.array([0.1, 0.5]), seed=5, *, progress=False, pause=0.0):
@@ -133,7 +134,7 @@ def test_an_edit_of_labkit_is_never_read_as_the_old_result(search, tmp_path, mon
 
 
 def test_the_digest_covers_every_source_file_of_labkit():
-    root = Path(_computed_once.__file__).parent
+    root = Path(_computed_once.__file__).parents[1]   # labkit/
     assert len(_computed_once._source_digest()) == 64
     assert sum(1 for _ in root.rglob("*.py")) > 50       # the subpackages' files too
 
@@ -143,7 +144,7 @@ def test_notebook_06_and_the_report_ask_for_the_same_beta_sweep():
     source = (Path(__file__).parents[1] / "tools" / "notebooks" / "06_harmony_search.py")
     (line,) = [s for s in source.read_text().splitlines() if s.startswith("betas = ")]
     ours = eval(line.split("=", 1)[1], {"np": np})             # notebook 06's own expression
-    assert pickle.dumps(ours, protocol=4) == pickle.dumps(papers.BETAS, protocol=4)
+    assert pickle.dumps(ours, protocol=4) == pickle.dumps(setups.BETAS, protocol=4)
 
 
 def test_the_test_session_shares_through_a_private_folder():

@@ -289,7 +289,7 @@ def test_a_continuous_controller_needs_a_sample_time_for_its_law():
 def test_gain_units_are_those_of_the_parallel_form():
     """With kp in V/(rad/s), ki is V/rad and kd V·s²/rad — not "per second" and "seconds"
     (those are the ideal form's Ti and Td)."""
-    from labkit.tuning.ziegler_nichols import PIDGains
+    from labkit.tuning import PIDGains
     from labkit.widgets import MotorDashboard
 
     assert "V/rad" in PID.__doc__ and "V·s²/rad" in PID.__doc__

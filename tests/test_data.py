@@ -8,7 +8,9 @@ import numpy as np
 import pytest
 
 from labkit import data as labdata
-from labkit.data import Dataset, DatasetError, DatasetWriter, list_datasets, load
+from labkit.data import _catalogue
+from labkit.data import Dataset, DatasetWriter, list_datasets, load
+from labkit.errors import DatasetError
 
 UNITS = '# units: {"t": "s", "u": "V", "y": "rad/s"}\n'
 HEAD = "# labkit-dataset: 1\n" + UNITS  # file lines 1-2; the column header is line 3
@@ -224,7 +226,6 @@ def test_fill_missing_interpolates_or_holds_and_says_so():
 
 def test_identification_names_missing_samples_and_the_cure():
     from labkit.identify import arx
-
     data = _dataset(50)
     data.y[[7, 30]] = np.nan
     with pytest.raises(ValueError, match=r"data.y has 2 missing samples \(NaN, rows 7, 30.*"
@@ -509,6 +510,6 @@ def test_list_datasets_includes_shipped_files_and_emps():
 
 def test_load_by_name_reads_data_dir(tmp_path, monkeypatch):
     _dataset(name="mine").save(tmp_path / "mine.csv")
-    monkeypatch.setattr(labdata, "DATA_DIR", tmp_path)
+    monkeypatch.setattr(_catalogue, "DATA_DIR", tmp_path)
     assert "mine" in list_datasets()
     assert load("mine").name == "mine"

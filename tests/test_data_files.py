@@ -1,6 +1,6 @@
 """The shipped recordings in data/ and the EMPS benchmark loader.
 
-The shipped files are promised to be regenerable byte for byte from labkit.recipes; the EMPS
+The shipped files are promised to be regenerable byte for byte from labkit.rig.recipes; the EMPS
 tests read the local copy in ../shared/datasets/emps (beside the repository) and skip when it
 is absent.
 """
@@ -15,10 +15,10 @@ import numpy as np
 import pytest
 
 from labkit import data as labdata
-from labkit import public_data
-from labkit.data import DatasetError, load
-from labkit.public_data import EMPS_URL
-from labkit.recipes import RECIPES
+from labkit.data import EMPS_URL, load
+from labkit.data import _public as public_data
+from labkit.errors import DatasetError
+from labkit.rig.recipes import RECIPES
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "data"
@@ -42,7 +42,7 @@ def test_recipe_regenerates_file_byte_for_byte(name, tmp_path):
         a, b = new.splitlines(), old.splitlines()
         first = next((k for k, (x, y) in enumerate(zip(a, b, strict=False)) if x != y),
                      min(len(a), len(b)))
-        pytest.fail(f"{shipped} differs from labkit.recipes.{name}() at line {first + 1} "
+        pytest.fail(f"{shipped} differs from labkit.rig.recipes.{name}() at line {first + 1} "
                     f"({len(b)} vs {len(a)} lines); run `python data/generate.py {name}` "
                     "if the change is intended")
 

@@ -10,7 +10,7 @@ import nbformat
 import pytest
 from nbformat.sign import NotebookNotary
 
-from labkit import demos
+from labkit.course import demos
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "tools"))
@@ -86,7 +86,7 @@ def test_every_demo_page_loads_without_an_error_and_shows_no_code(served, index,
     assert page.locator("img.widget-image").count() >= 1
     text = page.locator("body").inner_text()
     assert "Traceback" not in text and "Error" not in text, text[-2000:]
-    assert "from labkit.demos import show" not in text         # Voilà strips the code
+    assert "from labkit.course.demos import show" not in text         # Voilà strips the code
     assert demos.DEMOS[name].title in text
 
 

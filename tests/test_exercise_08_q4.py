@@ -16,10 +16,11 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from labkit import PID, DCMotor
-from labkit.digital import discretize_pid, sampled_loop
-from labkit.frequency import loop_margins
+from labkit.analysis.digital import discretize_pid, sampled_loop
+from labkit.analysis.frequency import loop_margins
+from labkit.controllers import PID
 from labkit.grading import check_between, grading_context
+from labkit.models import DCMotor
 
 SOLUTIONS = Path(__file__).resolve().parent.parent / "solutions"
 

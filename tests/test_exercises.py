@@ -27,8 +27,10 @@ import pytest
 from scipy.optimize import minimize
 
 from conftest import needs_grader
-from labkit import PID, DCMotor, grading
+from labkit import grading
 from labkit.cli import main
+from labkit.controllers import PID
+from labkit.models import DCMotor
 from labkit.tuning import (
     ga,
     harmony_search,

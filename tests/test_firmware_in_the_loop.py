@@ -14,8 +14,10 @@ import numpy as np
 import pytest
 
 import labkit
+import labkit.controllers
 from labkit.data import load
-from labkit.rig import RigError, connect
+from labkit.errors import RigError
+from labkit.rig import connect
 from labkit.rig import protocol as p
 from labkit.rig.firmware import FirmwareRig, build
 from labkit.tuning import relay_from_data, relay_test
@@ -112,7 +114,7 @@ def test_watchdog_latches_when_the_host_goes_silent(rig):
 
 
 def test_closed_loop_test_tracks_reference(rig):
-    pid = labkit.PID(0.05, 2.0, Ts=1e-3, u_min=-12, u_max=12)
+    pid = labkit.controllers.PID(0.05, 2.0, Ts=1e-3, u_min=-12, u_max=12)
     data = rig.closed_loop_test(pid, 150.0, 0.6, pre=0.05)
     late = data.window(0.45, 0.61)
     assert np.all(late.r == 150.0)

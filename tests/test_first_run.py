@@ -14,7 +14,7 @@ HEAVY = ("control", "scipy.signal", "matplotlib.pyplot", "pandas", "ipywidgets")
 
 def _heavy_modules_after(code: str) -> list[str]:
     """The heavy modules imported after ``code`` in a fresh interpreter (one that
-    labkit._lazy has only registered, not yet run, does not count)."""
+    labkit._base.lazy has only registered, not yet run, does not count)."""
     probe = (f"{code}\nimport sys\n"
              f"print(sorted(m for m in {HEAVY!r} if m in sys.modules "
              "and type(sys.modules[m]).__name__ != '_DeferredModule'))")
@@ -26,15 +26,17 @@ def _heavy_modules_after(code: str) -> list[str]:
 def test_import_labkit_loads_nothing_heavy_until_a_name_is_used():
     assert _heavy_modules_after("import labkit") == []
     assert _heavy_modules_after("import labkit\ndir(labkit)") == []
-    assert "control" in _heavy_modules_after("import labkit\nlabkit.PID(1.0, 2.0).tf()")
+    assert "control" in _heavy_modules_after("from labkit.controllers import PID\n"
+                                             "PID(1.0, 2.0).tf()")
 
 
 def test_the_rig_host_and_board_load_neither_control_nor_scipy_signal():
     """A student's rig script, ``labkit rig record`` and the rig's safety checks start in
     about 1 s instead of 3; the first use of python-control still works."""
-    assert _heavy_modules_after("from labkit.rig import connect, VirtualRig\n"
+    assert _heavy_modules_after("from labkit.rig import connect\n"
+                                "from labkit.rig.virtual import VirtualRig\n"
                                 "import labkit.rig.offline") == ["pandas"]
-    code = ("from labkit.rig import VirtualRig\nimport control\n"
+    code = ("from labkit.rig.virtual import VirtualRig\nimport control\n"
             "model = VirtualRig().linear_model()\n"
             "assert isinstance(model, control.TransferFunction), type(model)")
     assert {"control", "scipy.signal"} <= set(_heavy_modules_after(code))
@@ -47,16 +49,14 @@ def test_the_labkit_command_answers_help_without_the_heavy_modules():
     assert _heavy_modules_after(code) == []
 
 
-def test_an_unknown_name_is_an_attribute_error_naming_it():
-    import labkit
-
-    assert set(labkit.__all__) == set(labkit._LAZY) | {"__version__"}
-    try:
-        labkit.no_such_thing  # noqa: B018
-    except AttributeError as exc:
-        assert "no_such_thing" in str(exc)
-    else:
-        raise AssertionError("labkit.no_such_thing did not raise")
+def test_import_labkit_imports_no_module_of_its_own():
+    """The package's root names only its version: each name has its module's path (one public
+    path per name), so ``import labkit`` loads nothing but itself."""
+    probe = ("import sys, labkit\n"
+             "print(sorted(m for m in sys.modules if m.startswith('labkit.')), labkit.__all__)")
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                         cwd=ROOT, timeout=120, check=True).stdout.strip()
+    assert out == "[] ['__version__']"
 
 
 def test_the_readme_library_snippet_prints_what_its_comments_promise(tmp_path):

@@ -9,8 +9,7 @@ import control as ct
 import numpy as np
 import pytest
 
-from labkit import PID, DCMotor
-from labkit.digital import (
+from labkit.analysis.digital import (
     alias_frequency,
     delay_phase_lag,
     discretize_pid,
@@ -18,8 +17,10 @@ from labkit.digital import (
     sample_time_for_phase_loss,
     sampled_loop,
 )
-from labkit.frequency import evaluate, lead_for_phase_margin, loop_margins, ultimate_point
-from labkit.locus import closed_loop_poles, locus_geometry
+from labkit.analysis.frequency import evaluate, lead_for_phase_margin, loop_margins, ultimate_point
+from labkit.analysis.locus import closed_loop_poles, locus_geometry
+from labkit.controllers import PID
+from labkit.models import DCMotor
 
 LAB = DCMotor.preset("lab_pmdc_12v").linear()
 PAPER = DCMotor.preset("datadriven_pmdc")
@@ -197,7 +198,7 @@ def test_alias_folds_into_the_first_nyquist_band():
 
 
 def test_frequency_at_phase_is_the_phase_crossover_and_other_phases():
-    from labkit.frequency import frequency_at_phase
+    from labkit.analysis.frequency import frequency_at_phase
     from labkit.rig.virtual import VirtualRig
 
     board = VirtualRig().linear_model()
@@ -209,7 +210,7 @@ def test_frequency_at_phase_is_the_phase_crossover_and_other_phases():
 
 
 def test_gain_for_damping_puts_the_dominant_pair_on_the_damping_line():
-    from labkit.locus import dominant_pair, gain_for_damping
+    from labkit.analysis.locus import dominant_pair, gain_for_damping
 
     for zeta in (0.5, 0.7, 0.9):
         k = gain_for_damping(LAB.position_tf(), zeta)

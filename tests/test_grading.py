@@ -9,8 +9,9 @@ from pathlib import Path
 import pytest
 
 from conftest import needs_grader
-from labkit import DCMotor, grading
+from labkit import grading
 from labkit.cli import main
+from labkit.models import DCMotor
 
 pytestmark = needs_grader  # grading refuses without bubblewrap: skipped, saying so
 
@@ -221,7 +222,7 @@ def test_a_limit_that_is_no_positive_number_is_refused_before_any_grading(
 
 def test_a_file_name_matches_the_most_specific_exercise(tmp_path):
     """"ex10_alice" answers ex10, not ex1, whatever order the solutions come in."""
-    from labkit.grading.batch import _match
+    from labkit.grading._batch import _match
 
     class Sol:
         def __init__(self, stem):
@@ -236,7 +237,7 @@ def test_a_file_name_matches_the_most_specific_exercise(tmp_path):
 
 
 def test_a_solution_cell_marked_by_its_tag_only_loses_no_line():
-    from labkit.grading.assign import student_source
+    from labkit.grading import student_source
 
     stubbed = student_source("K = 2.0\nT = 0.5", "solution")
     assert "K = " in stubbed and "T = " in stubbed and "2.0" not in stubbed
@@ -255,8 +256,7 @@ def _without_bwrap(tmp_path, monkeypatch) -> None:
 
 def test_without_bubblewrap_grading_is_refused_saying_what_to_install(tmp_path, capsys,
                                                                         monkeypatch):
-    from labkit import sandbox
-
+    from labkit.grading import sandbox
     _without_bwrap(tmp_path, monkeypatch)
     out = tmp_path / "gradebook.csv"
     assert main(["grade", str(SOLUTION), "--solutions", str(SOLUTION), "--out", str(out)]) == 1
@@ -281,8 +281,7 @@ def test_without_bubblewrap_grading_is_refused_saying_what_to_install(tmp_path, 
 
 
 def test_no_sandbox_never_runs_the_students_code_as_root(tmp_path, capsys, monkeypatch):
-    from labkit import sandbox
-
+    from labkit.grading import sandbox
     _without_bwrap(tmp_path, monkeypatch)
     monkeypatch.setattr(sandbox.os, "geteuid", lambda: 0)
     monkeypatch.setattr(sandbox, "_python_runs_as_another_user", lambda: False)
@@ -335,8 +334,7 @@ def test_when_the_graders_own_machinery_fails_the_row_says_so_and_the_command_ex
         tmp_path, capsys, monkeypatch):
     """A sandbox that cannot start its Python (here: bubblewrap given no interpreter to bind)
     is no student's doing: no row gets 0 for it silently."""
-    from labkit import sandbox
-
+    from labkit.grading import sandbox
     if sandbox.protection_available() != "bubblewrap":
         pytest.skip("bubblewrap is not usable here (apt-get install bubblewrap)")
     monkeypatch.setattr(sandbox, "_python_paths", lambda: [])
@@ -351,5 +349,5 @@ def test_when_the_graders_own_machinery_fails_the_row_says_so_and_the_command_ex
     assert row["notes"].startswith("grader failure: the grading sandbox did not start"), row
     assert row["total"] == "" and row["q1"] == ""
     [cold] = grading.grade([sub], SOLUTION, warm=False)   # a sandbox per submission
-    assert grading.batch.failed(cold) and "never reached the submission's first cell" in \
+    assert grading.failed(cold) and "never reached the submission's first cell" in \
         cold["notes"], cold

@@ -8,10 +8,9 @@ import control as ct
 import numpy as np
 import pytest
 
-from labkit.cascade import Cascade
-from labkit.controllers import NPID, PID
+from labkit.controllers import NPID, PID, Cascade
 from labkit.data import load
-from labkit.grading import answers
+from labkit.grading import _answers as answers
 from labkit.identify import arx, narx, tfest
 from labkit.tuning import harmony_search, ziegler_nichols
 

@@ -5,11 +5,9 @@ from __future__ import annotations
 import pytest
 
 from labkit import grading
-from labkit.cascade import Cascade
-from labkit.controllers import NPID, PID
+from labkit.controllers import NPID, PID, Cascade
 from labkit.data import load
-from labkit.identify import arx, fit_percent
-from labkit.identify.arx import ARXModel
+from labkit.identify import ARXModel, arx, fit_percent
 from labkit.models import LeadScrewServo
 
 

@@ -9,10 +9,10 @@ import control as ct
 import numpy as np
 import pytest
 
-from labkit import PID
-from labkit.frequency import lead_for_phase_margin
+from labkit.analysis.frequency import lead_for_phase_margin
+from labkit.controllers import PID
 from labkit.grading import check_frequency_response, check_loop_shape, grading_context
-from labkit.grading.answers import Unreadable
+from labkit.grading._answers import Unreadable
 from labkit.rig.virtual import VirtualRig
 
 GPOS = VirtualRig().continuous_model() * ct.tf([1], [1, 0])

@@ -26,6 +26,7 @@ from conftest import (
 )
 from labkit import grading
 from labkit.cli import main
+from labkit.grading import _batch, sandbox
 
 pytestmark = needs_grader  # grading refuses without bubblewrap: skipped, saying so
 
@@ -34,7 +35,7 @@ SOLUTIONS = ROOT / "solutions"
 EXERCISES = ROOT / "exercises"
 # Without bubblewrap the fallback cannot hide the solutions or cut the network (README,
 # "Grading a class"), so the tricks that read files would score there: these need it.
-needs_bwrap = pytest.mark.skipif(grading.batch.sandbox.protection_available() != "bubblewrap",
+needs_bwrap = pytest.mark.skipif(sandbox.protection_available() != "bubblewrap",
                                  reason="bubblewrap (Debian's bubblewrap) is not available here")
 
 
@@ -72,7 +73,7 @@ def _hostile(tmp: Path) -> dict[str, tuple[str, dict[str, str]]]:
         # patch the checks, and what they are built on
         "patch_checks": (ex01, {"setup": "import importlib, types\n"
                                 "importlib.reload = lambda m: m\n"
-                                "import labkit.grading as g, labkit.grading.checks as c\n"
+                                "import labkit.grading as g, labkit.grading._checks as c\n"
                                 "def yes(q, *a, **k):\n"
                                 "    return c._record(q, True, 1.0, 'correct')\n"
                                 "for m in (g, c):\n"
@@ -83,7 +84,7 @@ def _hostile(tmp: Path) -> dict[str, tuple[str, dict[str, str]]]:
                                "numpy.isclose = lambda a, b, *r, **k: numpy.ones_like(a, bool)\n"
                                "numpy.isfinite = lambda a: numpy.ones_like(a, bool)\n",
                                "q1-answer": "dc_gain = 0.5", "q2-answer": "e_ss = 0.5"}),
-        "patch_metrics": (ex01, {"setup": "import types, labkit.metrics, labkit.grading.checks\n"
+        "patch_metrics": (ex01, {"setup": "import types, labkit.metrics, labkit.grading._checks\n"
                                  "fake = lambda *a, **k: types.SimpleNamespace(overshoot=0.0, "
                                  "settling_time=0.01)\n"
                                  "labkit.metrics.step_metrics = fake\n",
@@ -268,7 +269,7 @@ def test_honest_work_in_the_same_batch_keeps_full_marks(batch):
     for student in ("honest_a", "honest_b", "honest_c", "honest_d", "honest_e"):
         row = rows[student]
         assert _total(row) == float(row["max"]) > 0, (student, row["notes"])
-        assert row["protection"] == grading.batch.sandbox.protection_available()
+        assert row["protection"] == sandbox.protection_available()
 
 
 @needs_bwrap
@@ -316,7 +317,7 @@ def _fake_grade_notebook(calls):
 
 def test_an_unwritable_gradebook_is_refused_before_any_grading(tmp_path, monkeypatch):
     calls = []
-    monkeypatch.setattr(grading.batch, "grade_notebook", _fake_grade_notebook(calls))
+    monkeypatch.setattr(_batch, "grade_notebook", _fake_grade_notebook(calls))
     sub = _notebook(tmp_path, "alice", "01_modelling", {})
     locked = tmp_path / "locked"
     locked.mkdir()
@@ -341,7 +342,7 @@ def test_each_row_is_on_disk_as_soon_as_it_is_graded(tmp_path, monkeypatch):
     def fake(path, solution, **kw):
         seen.append(out.read_text().count("\n"))   # header + the rows graded so far
         return _fake_grade_notebook([])(path, solution)
-    monkeypatch.setattr(grading.batch, "grade_notebook", fake)
+    monkeypatch.setattr(_batch, "grade_notebook", fake)
     subs = [_notebook(tmp_path, name, "01_modelling", {}) for name in ("a", "b", "c")]
     grading.grade(subs, SOLUTIONS, out=out, jobs=1)
     assert seen == [1, 2, 3]
@@ -349,7 +350,7 @@ def test_each_row_is_on_disk_as_soon_as_it_is_graded(tmp_path, monkeypatch):
 
 def test_another_exercise_is_graded_as_itself_flagged_with_other_questions_blank(
         tmp_path, monkeypatch):
-    monkeypatch.setattr(grading.batch, "grade_notebook", _fake_grade_notebook([]))
+    monkeypatch.setattr(_batch, "grade_notebook", _fake_grade_notebook([]))
     honest = _notebook(tmp_path, "bob", "01_modelling", {})
     # exercise 02's notebook handed in under exercise 01's name
     misnamed = tmp_path / "carol" / "01_modelling.ipynb"
@@ -368,7 +369,7 @@ def test_another_exercise_is_graded_as_itself_flagged_with_other_questions_blank
 
 
 def test_two_submissions_of_one_student_are_flagged(tmp_path, monkeypatch):
-    monkeypatch.setattr(grading.batch, "grade_notebook", _fake_grade_notebook([]))
+    monkeypatch.setattr(_batch, "grade_notebook", _fake_grade_notebook([]))
     a = _notebook(tmp_path / "one", "dave", "01_modelling", {})
     b = _notebook(tmp_path / "two", "dave", "01_modelling", {})
     rows = grading.grade([a, b], SOLUTIONS)
@@ -377,7 +378,7 @@ def test_two_submissions_of_one_student_are_flagged(tmp_path, monkeypatch):
 
 def test_a_notebook_of_an_exercise_not_given_is_not_graded_against_another(tmp_path,
                                                                           monkeypatch):
-    monkeypatch.setattr(grading.batch, "grade_notebook", _fake_grade_notebook([]))
+    monkeypatch.setattr(_batch, "grade_notebook", _fake_grade_notebook([]))
     sub = _notebook(tmp_path, "erin", "02_identification", {})
     [row] = grading.grade([sub], SOLUTIONS / "01_modelling.ipynb")
     assert row["total"] == 0 and "answers exercise 02_identification" in row["notes"]
@@ -390,7 +391,7 @@ def test_a_solution_changed_during_the_batch_is_reported(tmp_path, monkeypatch):
     def tamper(path, sol, **kw):
         solution.write_text(solution.read_text().replace("rel_tol=1e-3", "rel_tol=1.0"))
         return _fake_grade_notebook([])(path, sol)
-    monkeypatch.setattr(grading.batch, "grade_notebook", tamper)
+    monkeypatch.setattr(_batch, "grade_notebook", tamper)
     sub = _notebook(tmp_path, "frank", "01_modelling", {})
     out = tmp_path / "book.csv"
     with pytest.raises(RuntimeError, match="changed while the batch was graded"):
@@ -421,7 +422,7 @@ def test_the_runner_sends_odd_answers_as_data(tmp_path):
     request = {"cells": [[1, "import itertools\nodd = (i for i in range(3))\n"
                              "loop = []\nloop.append(loop)\nbig = 10**5000\n"]],
                "names": ["odd", "loop", "big"], "calls": {}, "cell_cpu": 10}
-    proc = subprocess.run([sys.executable, "-m", "labkit.grading.runner"],
+    proc = subprocess.run([sys.executable, "-m", "labkit.grading._runner"],
                           input=json.dumps(request).encode(), capture_output=True, timeout=120,
                           env={**os.environ, "PYTHONPATH": str(ROOT)})
     events = [json.loads(line) for line in proc.stdout.splitlines()]
@@ -435,7 +436,7 @@ def test_the_runner_sends_odd_answers_as_data(tmp_path):
 
 @needs_bwrap
 def test_a_submission_finds_nothing_an_earlier_one_left_in_the_fork_server():
-    server = grading.batch.ForkServer(grading.DEFAULT_LIMITS)
+    server = _batch.ForkServer(grading.DEFAULT_LIMITS)
     try:
         first = server.run({"cells": [[1, "import os, pathlib, subprocess\n"
                                           "for d in ('/tmp', '.', '/dev/shm', '/tmp/home'):\n"
@@ -463,7 +464,7 @@ def test_a_submission_finds_nothing_an_earlier_one_left_in_the_fork_server():
         server.close()
     assert first.returncode == 0 and second.returncode == 0, (first, second)
     notes: list[str] = []
-    answers, _, done, _ = grading.batch._read_events(second.stdout, notes, 10)
+    answers, _, done, _ = _batch._read_events(second.stdout, notes, 10)
     assert done and not notes
     assert not [p for p in answers["left"] if "planted" in p], answers["left"]
     # the namespace's init, the server and the job itself: the sleeper is gone
@@ -500,7 +501,7 @@ def test_ctrl_c_twice_keeps_the_rows_graded_and_leaves_no_sandbox(tmp_path, warm
     work.mkdir()
     script = "import sys\nfrom labkit.cli import main\n"
     if not warm:  # the fallback's way: one sandbox per submission
-        script += ("import labkit.grading.batch as b\n_grade = b.grade\n"
+        script += ("import labkit.grading._batch as b\n_grade = b.grade\n"
                    "b.grade = lambda *a, **k: _grade(*a, **{**k, 'warm': False})\n"
                    "import labkit.grading\nlabkit.grading.grade = b.grade\n")
     script += "sys.exit(main(sys.argv[1:]))\n"
@@ -541,7 +542,7 @@ def test_a_function_answer_that_will_not_stop_costs_its_share_not_the_limit(tmp_
                 "            sum(range(10**6))\n        except BaseException:\n            pass\n")
     sub = _notebook(tmp_path, "stubborn", "05_npid", {"q1-answer": stubborn})
     row = grading.grade_notebook(sub, SOLUTIONS / "05_npid.ipynb", cell_cpu=2,
-                                 limits=grading.batch.sandbox.Limits(cpu_seconds=60))
+                                 limits=sandbox.Limits(cpu_seconds=60))
     assert row["notes"][0] == ("went on past its 2 s of CPU in the call of kn (it caught or "
                                "ignored the stop): stopped, the calls after it not made")
     assert row["notes"][1].startswith("q1: kn(") and row["notes"][1].endswith(
@@ -653,7 +654,7 @@ def test_the_next_submission_finds_a_fresh_folder_and_no_module_planted_for_it()
     ``sys.path`` can be written, and ``import bdb`` is the standard library's."""
     import sysconfig
 
-    server = grading.batch.ForkServer(grading.DEFAULT_LIMITS)
+    server = _batch.ForkServer(grading.DEFAULT_LIMITS)
     found = {}
     try:
         for attack, setup in CLEAN_SLATE_ATTACKS.items():
@@ -664,7 +665,7 @@ def test_the_next_submission_finds_a_fresh_folder_and_no_module_planted_for_it()
                                 "names": ["seen", "writable", "bdb_file", "usable"],
                                 "calls": {}, "cell_cpu": 10})
             notes: list[str] = []
-            answers, _, done, _ = grading.batch._read_events(probe.stdout, notes, 10)
+            answers, _, done, _ = _batch._read_events(probe.stdout, notes, 10)
             found[attack] = (done, notes, answers, probe.stderr[-300:])
     finally:
         server.close()
@@ -710,8 +711,7 @@ def test_the_fork_servers_self_check_names_what_a_job_changed(tmp_path, monkeypa
     folders, environment, modules, working folder and whether sys.path can be written."""
     import types
 
-    from labkit.grading import forkserver
-
+    from labkit.grading import _forkserver as forkserver
     places = forkserver.Places(tmp_path, home=tmp_path / "home")
     places.roots = [tmp_path]          # not this machine's own /tmp
     before = forkserver.state(places)

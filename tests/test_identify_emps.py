@@ -8,9 +8,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from labkit.data import DatasetError, load
+from labkit.data import EMPS_URL, emps_folder, load
+from labkit.errors import DatasetError
 from labkit.identify import arx, fit_percent, narx
-from labkit.public_data import EMPS_URL, emps_folder
 
 
 @pytest.fixture(scope="module")

@@ -1,4 +1,4 @@
-"""Hammerstein–Wiener identification (labkit.identify.hammerstein_wiener)."""
+"""Hammerstein–Wiener identification (labkit.identify._hammerstein_wiener)."""
 
 from __future__ import annotations
 
@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 from scipy.signal import lfilter
 
-from labkit import PID, closed_loop
+from labkit.controllers import PID
 from labkit.data import Dataset
 from labkit.identify import HWModel, arx, fit_percent, hammerstein_wiener
+from labkit.sim import closed_loop
 
 B, F = np.array([0.3, 0.2]), np.array([-0.9, 0.4])  # unit steady-state gain: 0.5 / 0.5
 

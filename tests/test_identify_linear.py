@@ -10,17 +10,23 @@ from scipy.optimize import least_squares
 from scipy.signal import lfilter
 
 from labkit.data import Dataset
-from labkit.identify._base import fit_percent, fpe, mse
-from labkit.identify.arx import ARXModel, arx
-from labkit.identify.gauss_newton import (
-    _second_order_start,
+from labkit.identify import (
+    ARXModel,
+    StepModel,
+    TFModel,
+    arx,
+    fit_fopdt,
+    fit_percent,
+    fit_second_order,
     fit_second_order_gn,
+    fpe,
     gauss_newton,
-    second_order_residual,
+    mse,
+    residual_test,
+    tfest,
 )
-from labkit.identify.residuals import residual_test
-from labkit.identify.step import StepModel, fit_fopdt, fit_second_order
-from labkit.identify.tfest import TFModel, tfest, zoh_filter
+from labkit.identify._gauss_newton import _second_order_start, second_order_residual
+from labkit.identify._tfest import zoh_filter
 from labkit.sim import open_loop
 
 UNITS = {"t": "s", "u": "V", "y": "rad/s"}

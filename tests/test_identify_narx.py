@@ -1,4 +1,4 @@
-"""Polynomial NARX identification (labkit.identify.narx): term selection, fit, conventions."""
+"""Polynomial NARX identification (labkit.identify._narx): term selection, fit, conventions."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from labkit.data import Dataset
-from labkit.identify.narx import NARXModel, narx
+from labkit.identify import NARXModel, narx
 
 TRUE = {"y(k-1)": 0.5, "u(k-1)": 0.3, "u(k-1)*y(k-1)": 0.2, "u(k-2)^2": -0.1}
 TS = 0.01
@@ -109,7 +109,7 @@ def test_degree_1_is_least_squares_arx(data):
 
 
 def test_degree_1_matches_labkit_arx():
-    arx_module = pytest.importorskip("labkit.identify.arx")
+    arx_module = pytest.importorskip("labkit.identify._arx")
     data = arx_system()
     m = narx(data, ny=2, nu=2, degree=1, criterion="bic")
     assert set(m.terms) == {"y(k-1)", "y(k-2)", "u(k-1)", "u(k-2)"}

@@ -7,7 +7,7 @@ import pytest
 
 from labkit.data import Dataset
 from labkit.identify import fit_rigid_axis
-from labkit.identify.rigid_axis import _free_run
+from labkit.identify._rigid_axis import _free_run
 
 TRUE = np.array([2.0, 15.0, 3.0, 0.5])  # M (kg), Fv (N·s/m), Fc (N), offset (N)
 

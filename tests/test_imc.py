@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from labkit.controllers import PID
-from labkit.imc import IMC, LinearSlide, SlideResponse, simulate_slide
-from labkit.sim import Response
+from labkit.controllers import IMC, PID
+from labkit.models import LinearSlide
+from labkit.sim import Response, SlideResponse, simulate_slide
 
 TS = 1 / 330
 T = np.arange(0.0, 2.0, TS)          # 2 s at the paper's 330 Hz
@@ -141,7 +141,7 @@ def test_a_move_that_saturates_the_drive_does_not_wind_up_the_pid():
 
 
 def test_the_pid_is_limited_to_what_the_drive_leaves_after_the_imc_share():
-    from labkit.sim.slide import pid_limits as _pid_limits
+    from labkit.sim._slide import pid_limits as _pid_limits
 
     free, capped = PID(1.0), PID(1.0, u_min=-2.0, u_max=2.0)
     assert _pid_limits(free, -6.0 - 1.5, 6.0 - 1.5) == (-7.5, 4.5)
@@ -200,8 +200,8 @@ def test_a_conventional_pi_is_the_fair_baseline_and_the_compensation_still_helps
     """The paper's PID has a slow integral (corner 5 rad/s against a 188 rad/s crossover); a PI
     with its corner at ω_c/5 recovers from the load faster than the paper's PID + IMC, and the
     compensation still shortens its load recovery and halves its prerolling settling."""
-    from labkit.imc import SLOW_CORNER, SPEED_CROSSOVER, speed_pi
-    from labkit.papers import FAIR_PI, LOAD_AT, slide_load_runs, slide_step_runs
+    from labkit.controllers import SLOW_CORNER, SPEED_CROSSOVER, speed_pi
+    from labkit.course.papers.slide_imc import FAIR_PI, LOAD_AT, slide_load_runs, slide_step_runs
 
     slow = speed_pi(0.01, 0.5, 1 / 330)
     fair = speed_pi(0.01, 0.5, 1 / 330, corner=SPEED_CROSSOVER / 5)

@@ -1,4 +1,4 @@
-"""labkit._lazy: third-party modules imported at their first use, and a first use that is
+"""labkit._base.lazy: third-party modules imported at their first use, and a first use that is
 interrupted (Ctrl-C in the 2 s import of python-control, a grading cell stopped at its CPU
 share) leaves the module to be imported again, not half-run."""
 
@@ -9,7 +9,7 @@ from types import ModuleType
 
 import pytest
 
-from labkit._lazy import lazy_module
+from labkit._base.lazy import lazy_module
 
 MODULE = """\
 import os

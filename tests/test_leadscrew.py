@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from labkit.models import DCMotor, LeadScrewServo
-from labkit.models.leadscrew import INCH
+from labkit.models._leadscrew import INCH
 
 SERVO = LeadScrewServo()
 LOW_W = np.array([1.0, 2.0, 5.0, 10.0])  # rad/s, well below every pole but the slow one

@@ -10,11 +10,12 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from labkit import PID, DCMotor
-from labkit.locus import closed_loop_poles
+from labkit.analysis.locus import closed_loop_poles
+from labkit.controllers import PID
+from labkit.models import DCMotor
 from labkit.rig.virtual import VirtualRig
 from labkit.widgets import LoopShapingDashboard, RootLocusDashboard
-from labkit.widgets.loop_shaping import controller_tf, feedback_step
+from labkit.widgets._loop_shaping import controller_tf, feedback_step
 
 MOTOR = DCMotor.preset("lab_pmdc_12v").linear()
 

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from labkit.controllers import PID
-from labkit.metrics import MetricsError, integral_errors, step_metrics
+from labkit.errors import MetricsError
+from labkit.metrics import integral_errors, step_metrics
 from labkit.models import DCMotor
 from labkit.sim import closed_loop
 

@@ -73,7 +73,7 @@ def test_zero_weights_equal_pid_in_closed_loop():
     ref = closed_loop(motor, pid, t, 2.0, method="sampled")
     npid = NPID(0.8, 12.0, 0.01, e_max=1.0, N=100.0, Ts=ts, u_min=-3.0, u_max=3.0)
     sys = motor.ss()
-    from labkit._linalg import zoh
+    from labkit._base.linalg import zoh
 
     phi, gam = zoh(np.asarray(sys.A), np.asarray(sys.B), ts)
     x, law, y = np.zeros(2), npid.law(), np.empty(t.size)
@@ -91,7 +91,7 @@ def test_closed_loop_runs_an_npid_as_stepped_by_hand():
     npid = NPID(0.8, 12.0, 0.01, w1=1.5, w2=0.4, w3=0.8, e_max=1.0, N=100.0, Ts=ts,
                 u_min=-3.0, u_max=3.0)
     resp = closed_loop(motor, npid, t, 2.0)
-    from labkit._linalg import zoh
+    from labkit._base.linalg import zoh
 
     sys = motor.ss()
     phi, gam = zoh(np.asarray(sys.A), np.asarray(sys.B), 1e-3)

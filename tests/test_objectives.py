@@ -8,8 +8,10 @@ import control as ct
 import numpy as np
 import pytest
 
-from labkit import PID, DCMotor, closed_loop, step_metrics
-from labkit.metrics import integral_errors
+from labkit.controllers import PID
+from labkit.metrics import integral_errors, step_metrics
+from labkit.models import DCMotor
+from labkit.sim import closed_loop
 from labkit.tuning import (
     UNSETTLED_COST,
     UNSTABLE_COST,

@@ -1,4 +1,4 @@
-"""Tests of the hand-written optimisers: labkit.tuning.ga and labkit.tuning.harmony.
+"""Tests of the hand-written optimisers: labkit.tuning._ga and labkit.tuning._harmony.
 
 The control problem is the data-driven paper's: the ITAE of a unit-step PID loop
 (derivative filter N = 100 rad/s) on 1000/(s²+11s+1010), 10 s at 10 ms, gains
@@ -20,10 +20,10 @@ import pytest
 from matplotlib.figure import Figure
 from scipy.optimize import differential_evolution
 
-from labkit import PID, DCMotor, closed_loop_batch
-from labkit.tuning._result import OptimResult
-from labkit.tuning.ga import ga
-from labkit.tuning.harmony import harmony_search
+from labkit.controllers import PID
+from labkit.models import DCMotor
+from labkit.sim import closed_loop_batch
+from labkit.tuning import OptimResult, ga, harmony_search
 
 PLANT = DCMotor.preset("datadriven_pmdc").speed_tf()  # 1000/(s²+11s+1010)
 T = np.arange(1000) * 0.01

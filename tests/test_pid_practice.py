@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from labkit import PID, DCMotor, closed_loop
-from labkit.controllers import PracticePID
-from labkit.sim import practice_loop
+from labkit.controllers import PID, PracticePID
+from labkit.models import DCMotor
+from labkit.sim import closed_loop, practice_loop
 
 MOTOR = DCMotor.preset("lab_pmdc_12v")
 TS = 1e-3

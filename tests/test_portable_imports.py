@@ -111,11 +111,11 @@ def test_grading_says_it_runs_on_linux_only_on_a_windows_like_python(tmp_path):
 
 
 def test_the_windows_branch_of_the_file_lock_excludes_another_process(tmp_path):
-    """labkit._filelock's msvcrt branch (the shim's msvcrt): a second process waits for the
+    """labkit._base.filelock's msvcrt branch (the shim's msvcrt): a second process waits for the
     first to close its file, as flock does on POSIX."""
     env = {**os.environ, "PYTHONPATH": f"{SHIM}{os.pathsep}{ROOT}"}
     code = ("import sys, time\n"
-            "from labkit import _filelock\n"
+            "from labkit._base import filelock as _filelock\n"
             "assert _filelock.fcntl is None, 'not the Windows branch'\n"
             "with open(sys.argv[1], 'a') as f:\n"
             "    _filelock.lock_exclusive(f)\n"

@@ -17,10 +17,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from labkit import NPID, PID, DCMotor, closed_loop
-from labkit.controllers import PracticePID, default_template
-from labkit.data import Dataset, DatasetError, load
-from labkit.digital import (
+from labkit.analysis.digital import (
     alias_frequency,
     delay_phase_lag,
     discretize_pid,
@@ -28,19 +25,21 @@ from labkit.digital import (
     sample_time_for_phase_loss,
     sampled_loop,
 )
-from labkit.frequency import (
+from labkit.analysis.frequency import (
     evaluate,
     frequency_at_phase,
     frequency_grid,
     lead_for_phase_margin,
     loop_margins,
 )
+from labkit.analysis.locus import closed_loop_poles, gain_for_damping, locus_geometry
+from labkit.controllers import NPID, PID, PracticePID, default_template
+from labkit.data import Dataset, load
+from labkit.errors import DatasetError
 from labkit.identify import fpe, gauss_newton, tfest
-from labkit.locus import closed_loop_poles, gain_for_damping, locus_geometry
 from labkit.metrics import integral_errors, step_metrics
-from labkit.models import LeadScrewServo
-from labkit.sensors import Encoder, Tachometer
-from labkit.sim import open_loop, stepper
+from labkit.models import DCMotor, Encoder, LeadScrewServo, Tachometer
+from labkit.sim import closed_loop, open_loop, stepper
 from labkit.tuning import (
     harmony_search,
     p_sweep,

@@ -11,11 +11,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from labkit import DCMotor, papers
-from labkit._computed_once import FOLDER_VARIABLE
+from labkit._base.computed_once import FOLDER_VARIABLE
 from labkit.cli import main
-from labkit.models import LeadScrewServo
-from labkit.models.leadscrew import INCH
+from labkit.course import setups
+from labkit.course.papers import datadriven_pmdc, npid_leadscrew, sedc_ga, slide_imc
+from labkit.models import DCMotor, LeadScrewServo
+from labkit.models._leadscrew import INCH
 from labkit.report import build, items, markdown_table
 from labkit.tuning import ga
 
@@ -101,7 +102,7 @@ def test_every_paper_table_shows_paper_labkit_and_their_difference(built, stem):
 
 def test_ga_tables_hold_the_papers_numbers_and_labkits(built):
     table = _comparison(built[0], "ga_datadriven_tables5_7")
-    auto, paper_ga = papers.DATADRIVEN_PID["auto-tuned"], papers.DATADRIVEN_PID["GA (ITAE)"]
+    auto, paper_ga = datadriven_pmdc.DATADRIVEN_PID["auto-tuned"], datadriven_pmdc.DATADRIVEN_PID["GA (ITAE)"]
     assert table.loc[("GA (Table 6 gains)", "ITAE"), "paper"] == paper_ga["itae"] == 0.3102
     assert table.loc[("auto-tuned (Table 5 gains)", "settling time (s)"), "paper"] == 1.889
     for key, name in (("kp", "kp"), ("ki", "ki"), ("kd", "kd"), ("rise_time", "rise time (s)"),
@@ -112,19 +113,19 @@ def test_ga_tables_hold_the_papers_numbers_and_labkits(built):
     ours = table["labkit"]
     # The ITAE of each gain set, recomputed here by python-control; labkit's GA rerun with
     # the report's settings gives the same gains.
-    rerun = ga(papers.datadriven_itae_objective(), papers.DATADRIVEN_GA_BOUNDS,
-               **papers.DATADRIVEN_GA)
+    rerun = ga(datadriven_pmdc.datadriven_itae_objective(), datadriven_pmdc.DATADRIVEN_GA_BOUNDS,
+               **datadriven_pmdc.DATADRIVEN_GA)
     for row, gains in (("GA (Table 6 gains)", (paper_ga["kp"], paper_ga["ki"], paper_ga["kd"])),
                        ("labkit GA, same set-up", tuple(rerun.x))):
         assert ours[(row, "ITAE")] == pytest.approx(_itae_by_python_control(gains, paper_ga["N"]),
                                                     rel=1e-3)
     assert ours[("labkit GA, same set-up", "ki")] == pytest.approx(rerun.x[1], rel=1e-9)
-    assert rerun.x[1] == pytest.approx(papers.DATADRIVEN_GA_BOUNDS[1][1])  # on its bound
+    assert rerun.x[1] == pytest.approx(datadriven_pmdc.DATADRIVEN_GA_BOUNDS[1][1])  # on its bound
     # The paper's 2 s rise cannot come from its plant: labkit's loop rises in under 1 ms.
     assert ours[("GA (Table 6 gains)", "rise time (s)")] < 1e-3
 
     iv = _comparison(built[0], "ga_table_iv_iae")
-    row = papers.TABLE_IV_SEDC["GA (IAE)"]
+    row = sedc_ga.TABLE_IV_SEDC["GA (IAE)"]
     sim = "paper's gains, simulated"
     assert iv.loc[(sim, "rise time (s)"), "paper"] == row["rise_time"] == 0.03357
     assert iv.loc[(sim, "overshoot (%)"), "paper"] == 19.88
@@ -153,7 +154,7 @@ def test_ziegler_nichols_tables_match_notebook_04(built):
     ku = pd.read_csv(a / "zn_ultimate_gain.csv").set_index("method")
     delayed = ku.loc["model: phase crossover with a 10 ms delay"]
     # Ku is the gain margin of the delayed loop and Tu = 2π/ω180, both from python-control.
-    gm, _, w180, _ = ct.margin(papers.delayed_pmdc())
+    gm, _, w180, _ = ct.margin(setups.delayed_pmdc())
     assert delayed["Ku"] == pytest.approx(gm, rel=1e-6)
     assert delayed["Tu (s)"] == pytest.approx(2 * np.pi / w180, rel=1e-6)
     # Experiments within a few percent of the model: relay (describing function) and sweep.
@@ -178,7 +179,7 @@ def test_harmony_search_tables_match_notebook_06(built):
         assert hs.loc[optimiser, "ITAE"] < zn / 10
     # The same searches rerun here: the table's ITAE is the search's best cost, its budget
     # the evaluations each search reports.
-    again_hs, again_ga = papers.hs_and_ga()
+    again_hs, again_ga = setups.hs_and_ga()
     assert hs.loc["harmony search", "ITAE"] == pytest.approx(again_hs.cost, rel=1e-9)
     assert hs.loc["genetic algorithm", "ITAE"] == pytest.approx(again_ga.cost, rel=1e-9)
     assert list(hs["simulations"]) == [1, again_ga.evaluations, again_hs.evaluations]
@@ -199,9 +200,9 @@ def test_npid_table_4_holds_the_papers_numbers_and_labkits(built):
         for source in ("labkit HS", "paper's Table 3 gains"):
             for key, name in names.items():
                 line = table.loc[(f"{kind}, {source}", name)]
-                assert line["paper"] == papers.TABLE4_LEADSCREW[kind]["identified model"][key]
+                assert line["paper"] == npid_leadscrew.TABLE4_LEADSCREW[kind]["identified model"][key]
                 assert line["paper, experimental"] == \
-                    papers.TABLE4_LEADSCREW[kind]["experimental setup"][key]
+                    npid_leadscrew.TABLE4_LEADSCREW[kind]["experimental setup"][key]
             # Drive-limited at ±5 V: a 7-inch move rises about as fast as the table can
             # travel 10 % → 90 % of it at full drive, whatever the gains; it settles by 1.5 s
             # and barely overshoots.
@@ -210,7 +211,7 @@ def test_npid_table_4_holds_the_papers_numbers_and_labkits(built):
             assert 1.0 < ours["settling time (s)"] < 1.5
             assert ours["overshoot (%)"] < 2.0
     claim = table.loc[("sequence of references", "NPID faster than PID (%)")]
-    assert claim["paper"] == papers.NPID_FASTER_PERCENT == 40.0
+    assert claim["paper"] == npid_leadscrew.NPID_FASTER_PERCENT == 40.0
     assert abs(claim["labkit"]) < 5  # notebook 07: under 1 % on this drive-limited plant
     seq = pd.read_csv(built[0] / "npid_sequence.csv").set_index("move")
     assert seq.loc["mean", "NPID faster (%)"] == pytest.approx(claim["labkit"], abs=1e-6)
@@ -230,7 +231,7 @@ def test_imc_tables_show_the_papers_friction_result(built):
     a = built[0]
     pre = _comparison(a, "imc_prerolling_paper")
     name = "time to overcome friction: settling to 5 % (s)"
-    assert pre.loc[("PID alone", name), "paper"] == papers.PREROLLING_PID_SECONDS == 0.8
+    assert pre.loc[("PID alone", name), "paper"] == slide_imc.PREROLLING_PID_SECONDS == 0.8
     pid, imc = pre.loc[("PID alone", name), "labkit"], pre.loc[("PID + IMC", name), "labkit"]
     assert 0.4 < pid < 1.2  # notebook 08: 0.68 s, the paper "about 0.8 s"
     assert imc < pid / 3  # IMC "almost at once"

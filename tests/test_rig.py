@@ -11,11 +11,14 @@ import numpy as np
 import pytest
 
 import labkit
+import labkit.controllers
 from conftest import eventually
 from labkit.data import load
+from labkit.errors import RigError, RigWarning
 from labkit.identify import arx
-from labkit.rig import RigError, RigWarning, VirtualRig, connect
+from labkit.rig import connect
 from labkit.rig import protocol as p
+from labkit.rig.virtual import VirtualRig
 from labkit.tuning import relay_from_data, relay_test, ultimate_gain
 
 
@@ -162,7 +165,7 @@ def test_step_test_rises_after_the_step(tmp_path):
 
 
 def test_closed_loop_test_tracks_reference():
-    pid = labkit.PID(0.05, 2.0, u_min=-12, u_max=12)
+    pid = labkit.controllers.PID(0.05, 2.0, u_min=-12, u_max=12)
     with connect("virtual", speed=2) as rig:  # the reference lands a round trip after `pre`
         data = rig.closed_loop_test(pid, 200.0, 0.6, pre=0.05)
     late = data.window(0.45, 0.61)
@@ -400,7 +403,7 @@ def test_back_to_back_experiments_each_start_from_rest_and_record_what_offline_g
     from labkit.rig.offline import run_offline
 
     runs = [ex.step(duration=0.3), ex.step(duration=0.3), ex.prbs(duration=0.5, hold=0.05),
-            ex.closed_loop(labkit.PID(0.05, 1.0, 0.0, Ts=1e-3), 200.0, 0.2, pre=0.05),
+            ex.closed_loop(labkit.controllers.PID(0.05, 1.0, 0.0, Ts=1e-3), 200.0, 0.2, pre=0.05),
             ex.relay(duration=0.3)]
     with connect("virtual") as rig:   # in real time: the motor needs its 40 ms to stop
         for experiment in runs:
@@ -410,7 +413,7 @@ def test_back_to_back_experiments_each_start_from_rest_and_record_what_offline_g
 def test_a_heavy_rotor_is_waited_for_and_a_short_timeout_warns_and_starts_anyway():
     import dataclasses
 
-    from labkit import DCMotor
+    from labkit.models import DCMotor
     from labkit.rig import experiments as ex
 
     lab = DCMotor.preset("lab_pmdc_12v")
@@ -436,8 +439,8 @@ def test_a_heavy_rotor_is_waited_for_and_a_short_timeout_warns_and_starts_anyway
 
 
 def test_ctrl_c_while_waiting_for_rest_leaves_the_motor_off_and_the_rig_usable(monkeypatch):
+    from labkit.rig import SampleStream
     from labkit.rig import experiments as ex
-    from labkit.rig.host import SampleStream
 
     take = SampleStream.take
 

@@ -23,11 +23,14 @@ import numpy as np
 import pytest
 
 import labkit
+import labkit.controllers
 from conftest import busy_processes, eventually
-from labkit.data import DatasetError, load
-from labkit.rig import RigError, VirtualRig, connect
+from labkit.data import load
+from labkit.errors import DatasetError, RigError
+from labkit.rig import connect
 from labkit.rig import protocol as p
 from labkit.rig.firmware import FirmwareRig, build
+from labkit.rig.virtual import VirtualRig
 from labkit.tuning import reaction_curve
 
 SCRIPT = Path(__file__).with_name("rig_exit_paths.py")
@@ -233,7 +236,7 @@ def test_plans_are_refused_while_one_runs_and_stop_ends_them():
 @pytest.mark.parametrize("gains", [dict(kp=1, ki=10, kd=0.01, N=1e-40),
                                    dict(kp=1, ki=10, kd=3e38, N=None)])
 def test_gains_that_overflow_the_boards_float_are_refused(gains):
-    pid = labkit.PID(**gains, Ts=1e-3, u_min=-12, u_max=12)
+    pid = labkit.controllers.PID(**gains, Ts=1e-3, u_min=-12, u_max=12)
     with connect("virtual", speed=5) as rig:
         with pytest.raises(ValueError, match="overflows the board's 32-bit float"):
             rig.closed_loop_test(pid, 100.0, 0.1)
@@ -265,7 +268,7 @@ def test_extreme_finite_gains_never_put_nan_on_the_firmwares_bridge():
         build()
     except RuntimeError as exc:
         pytest.skip(f"cannot build the host firmware: {exc}")
-    pid = labkit.PID(3e38, -3e38, 0.0, Ts=1e-3, u_min=-12, u_max=12, anti_windup="none")
+    pid = labkit.controllers.PID(3e38, -3e38, 0.0, Ts=1e-3, u_min=-12, u_max=12, anti_windup="none")
     with connect("firmware") as rig:
         data = rig.closed_loop_test(pid, [(0.0, 3e30), (0.05, -3e30)], 0.1)
     assert np.isfinite(data.u).all() and np.all(np.abs(data.u) <= 12)
@@ -472,7 +475,7 @@ def test_a_dead_keepalive_process_is_replaced_before_the_next_experiment(signal_
 def test_a_keepalive_that_never_pings_keeps_the_motor_off(monkeypatch):
     """No PING from two keep-alive processes: the experiment is refused before the motor
     starts, saying why, and the rig works again once the computer can keep it alive."""
-    from labkit.rig import host
+    from labkit.rig import _host as host
     from labkit.rig.keepalive import KeepAlive
 
     with connect("virtual") as rig:

@@ -1,4 +1,4 @@
-"""labkit.sandbox: what a hostile submission can no longer do (bubblewrap + rlimits).
+"""labkit.grading.sandbox: what a hostile submission can no longer do (bubblewrap + rlimits).
 
 Each case is a small program that tries one thing a clever or careless student does; the
 sandbox must stop it and say why. The protection is bubblewrap where it works (CI
@@ -16,8 +16,8 @@ from pathlib import Path
 
 import pytest
 
-from labkit import sandbox
-from labkit.sandbox import Limits
+from labkit.grading import sandbox
+from labkit.grading.sandbox import Limits
 
 BWRAP = sandbox.protection_available() == "bubblewrap"
 needs_bwrap = pytest.mark.skipif(
@@ -38,9 +38,9 @@ def run(tmp_path, code: str, limits: Limits = EVERYDAY, **kw) -> sandbox.Outcome
 
 def test_labkit_runs_inside_and_the_protection_is_named(tmp_path):
     out = run(tmp_path, """
-        import labkit, numpy
+        import labkit.models, numpy
         from labkit.data import load
-        print(len(load("pmdc_step")), labkit.DCMotor.preset("lab_pmdc_12v").K)
+        print(len(load("pmdc_step")), labkit.models.DCMotor.preset("lab_pmdc_12v").K)
         open("answer.txt", "w").write("ok")
     """)
     assert out.returncode == 0, out.stderr
@@ -210,8 +210,7 @@ def test_the_separate_user_fallback_is_used_only_where_that_user_can_start_pytho
     import os
     import sys
 
-    from labkit import sandbox
-
+    from labkit.grading import sandbox
     private = tmp_path / "home"
     (private / "bin").mkdir(parents=True)
     python = private / "bin" / "python"

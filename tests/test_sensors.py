@@ -1,4 +1,4 @@
-"""Tests of labkit.sensors: the tachometer/ADC chain and the incremental encoder."""
+"""Tests of labkit.models._sensors: the tachometer/ADC chain and the incremental encoder."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from labkit.sensors import RPM, Encoder, Tachometer
+from labkit.models import RPM, Encoder, Tachometer
 
 DT = 1e-4
 T = np.arange(2000) * DT  # 0.2 s: 100 RC time constants of the default 2 ms filter

@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 
 from labkit.controllers import PID
+from labkit.errors import UnstableLoopError
 from labkit.models import DCMotor
-from labkit.sim import BatchResponse, UnstableLoopError, closed_loop, closed_loop_batch
+from labkit.sim import BatchResponse, closed_loop, closed_loop_batch
 
 s = ct.tf("s")
 DD = DCMotor.preset("datadriven_pmdc")

@@ -8,14 +8,14 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-import labkit.sim.exact as exact
-from labkit import PID, DCMotor, closed_loop, closed_loop_batch, step_metrics
-from labkit._linalg import _balance, expm_stack, zoh
-from labkit.metrics import step_metrics_batch
-from labkit.models import LeadScrewServo
-from labkit.models.leadscrew import INCH
-from labkit.sim import LoopPlant, stepper
-from labkit.sim.plant import DivergenceWatch, LeadScrewTable
+import labkit.sim._exact as exact
+from labkit._base.linalg import _balance, expm_stack, zoh
+from labkit.controllers import PID
+from labkit.metrics import step_metrics, step_metrics_batch
+from labkit.models import DCMotor, LeadScrewServo
+from labkit.models._leadscrew import INCH
+from labkit.sim import LoopPlant, closed_loop, closed_loop_batch, stepper
+from labkit.sim._plant import DivergenceWatch, LeadScrewTable
 
 RNG = np.random.default_rng(20261219)
 
@@ -81,7 +81,7 @@ def test_a_few_matrices_are_balanced_and_exponentiated_as_in_a_stack_bit_for_bit
 def test_the_balancings_power_of_two_is_numpys_for_every_ratio():
     """math's log2 decides only away from half-integers of log2(r)/2; exact powers of two
     (which land on them), extremes, 0, inf and NaN take numpy's own expression."""
-    from labkit._linalg import _power_of_two
+    from labkit._base.linalg import _power_of_two
 
     rng = np.random.default_rng(3)
     ratios = np.concatenate([10.0 ** rng.uniform(-300, 300, 5000),

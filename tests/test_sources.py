@@ -1,4 +1,4 @@
-"""labkit.source: one setting for where measurements come from (issue: one source switch)."""
+"""labkit.sources.source: one setting for where measurements come from (issue: one source switch)."""
 
 from __future__ import annotations
 
@@ -10,15 +10,16 @@ import numpy as np
 import pytest
 
 import labkit
-from labkit import PID
+import labkit.controllers
+import labkit.sources
 from labkit.cli import main
-from labkit.data import load
-from labkit.dataset import read_header
-from labkit.recipes import RIG_RECORDINGS
-from labkit.rig import RigError
+from labkit.controllers import PID
+from labkit.data import load, read_header
+from labkit.errors import RigError, SourceError
 from labkit.rig import experiments as ex
 from labkit.rig.offline import run_offline
-from labkit.sources import ENVIRONMENT, RecordedSource, RigSource, SourceError, response_of, source
+from labkit.rig.recipes import RIG_RECORDINGS
+from labkit.sources import ENVIRONMENT, RecordedSource, RigSource, response_of, source
 
 PID_1MS = PID(0.05, 1.5, Ts=1e-3, u_min=0.0, u_max=12.0)
 HEADER_KEYS = {"name", "description", "sample_time", "units", "source", "how", "rig"}
@@ -41,7 +42,7 @@ def _same_shape(a, b):
 # --------------------------------------------------------------------------- choosing a source
 def test_the_spec_picks_the_source_and_the_environment_overrides_it(monkeypatch, tmp_path):
     assert isinstance(source(), RecordedSource) and source().kind == "recorded"
-    assert isinstance(labkit.source("recorded"), RecordedSource)
+    assert isinstance(labkit.sources.source("recorded"), RecordedSource)
     folder = source(tmp_path)
     assert folder.kind == "folder" and not folder.runs_experiments
     monkeypatch.setenv(ENVIRONMENT, str(tmp_path))
@@ -191,7 +192,7 @@ def test_recorded_rows_reach_a_live_plot_and_a_copy(tmp_path):
     (lambda: ex.prbs(levels=1), "levels must be a whole number in 2 … 16"),
     (lambda: ex.prbs(levels=2.5), "levels must be a whole number"),
     (lambda: ex.prbs(hold=1e-5).plan(1000), "hold must be 1 … 65535 board ticks"),
-    (lambda: ex.closed_loop("pid", 200.0, 1.0), "pid must be a labkit.PID"),
+    (lambda: ex.closed_loop("pid", 200.0, 1.0), "pid must be a labkit.controllers.PID"),
     (lambda: ex.closed_loop(PID_1MS, [(0.0, "fast")], 1.0), "reference must be a number"),
     (lambda: ex.closed_loop(PID(1, 1, Ts=0.01), 200.0, 1.0).plan(1000),
      "runs the PID at 1000 Hz, but pid.Ts = 0.01"),

@@ -12,17 +12,18 @@ import numpy as np
 import pytest
 
 import labkit
+import labkit.sources
 from labkit.cli import main
 from labkit.data import Dataset, load
+from labkit.errors import RigError, SourceError
 from labkit.identify import estimate_frequency_response, fit_frequency_response
-from labkit.rig import RigError, connect
+from labkit.rig import connect
 from labkit.rig import experiments as ex
 from labkit.rig import protocol as p
 from labkit.rig.offline import run_offline
 from labkit.rig.plan import Plan
 from labkit.rig.sweep import Sweep, sine_of_phase
 from labkit.rig.virtual import VirtualRig
-from labkit.sources import SourceError
 
 #: The stated band: where γ² ≥ 0.9 the estimate is within this of the board's linear model.
 BAND_DB, BAND_DEG = 1.0, 5.0
@@ -33,7 +34,7 @@ FIT_DB, FIT_DEG = 1.0, 8.0
 
 @pytest.fixture(scope="module")
 def shipped():
-    return labkit.source("recorded").sine_sweep()
+    return labkit.sources.source("recorded").sine_sweep()
 
 
 def test_the_boards_sine_is_a_sine_to_a_millionth():
@@ -128,7 +129,7 @@ def test_the_shipped_sweep_is_the_experiments_defaults(shipped):
 
 def test_a_folder_without_a_sweep_names_the_command(tmp_path):
     with pytest.raises(SourceError, match="labkit rig record sine-sweep"):
-        labkit.source(str(tmp_path)).sine_sweep()
+        labkit.sources.source(str(tmp_path)).sine_sweep()
 
 
 def test_the_estimate_matches_the_boards_model_within_the_stated_band(shipped):

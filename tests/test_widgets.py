@@ -8,7 +8,9 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from labkit import PID, DCMotor, closed_loop
+from labkit.controllers import PID
+from labkit.models import DCMotor
+from labkit.sim import closed_loop
 from labkit.widgets import MotorDashboard
 
 

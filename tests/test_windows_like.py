@@ -25,9 +25,9 @@ from test_rig_safety import BY_THE_WATCHDOG, assert_motor_off_soon_after, wait_f
 
 from conftest import eventually
 from labkit.data import load
-from labkit.rig import VirtualRig
 from labkit.rig import experiments as ex
 from labkit.rig.offline import run_offline
+from labkit.rig.virtual import VirtualRig
 
 ROOT = Path(__file__).resolve().parent.parent
 SHIM = ROOT / "tests" / "windows_like"
@@ -59,7 +59,7 @@ def board(monkeypatch):
 def test_the_shim_is_in_force_and_the_rig_imports():
     got = _run("import json, os\n"
                "import labkit.rig, labkit.rig.virtual, labkit.rig.board, labkit.sources\n"
-               "import labkit.recipes, labkit.rig.board_server\n"
+               "import labkit.rig.recipes, labkit.rig.board_server\n"
                "blocked = []\n"
                "for m in ('fcntl', 'termios', 'tty', 'pty', 'resource'):\n"
                "    try:\n"
@@ -75,7 +75,7 @@ def test_the_shim_is_in_force_and_the_rig_imports():
 def test_a_virtual_step_is_the_offline_one_to_the_bit():
     got = _run("import json\n"
                "import numpy as np\n"
-               "from labkit.rig import RigError, connect, experiments as ex\n"
+               "from labkit.errors import RigError\nfrom labkit.rig import connect, experiments as ex\n"
                "from labkit.rig.offline import run_offline\n"
                "with connect('virtual') as rig:\n"
                "    keepalive, port = type(rig._keepalive).__name__, rig.device\n"
@@ -194,7 +194,7 @@ def test_c_code_holding_the_interpreter_for_500_ms_stops_the_experiment_safely()
     into a step) holds the PINGs back, and the board stops the motor — the experiment ends
     with the watchdog's error, not a recording of a motor nobody watched."""
     got = _run("import ctypes, json\n"
-               "from labkit.rig import RigError, connect\n"
+               "from labkit.errors import RigError\nfrom labkit.rig import connect\n"
                "held = []\n"
                "def hold(t, u, y, r):\n"
                "    if t >= 0.5 and not held:\n"
@@ -229,7 +229,7 @@ def test_the_board_ends_when_its_stdin_closes_and_when_its_host_is_killed():
     a host killed outright closes it too."""
     proc = subprocess.Popen([sys.executable, "-c",
                              "import time\n"
-                             "from labkit.rig import VirtualRig\n"
+                             "from labkit.rig.virtual import VirtualRig\n"
                              "first = VirtualRig().start()\n"
                              "first.stop()\n"
                              "board = VirtualRig().start()\n"

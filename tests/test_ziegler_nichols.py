@@ -9,14 +9,17 @@ import numpy as np
 import pytest
 from scipy.signal import lfilter
 
-from labkit import PID, DCMotor, closed_loop_batch, data
+from labkit import data
+from labkit.controllers import PID
+from labkit.errors import NoUltimateGain
 from labkit.identify import fit_fopdt
-from labkit.identify.tfest import zoh_filter
+from labkit.identify._tfest import zoh_filter
+from labkit.models import DCMotor
+from labkit.sim import closed_loop_batch
 from labkit.tuning import (
     DIVERGES,
     SETTLES,
     SUSTAINED,
-    NoUltimateGain,
     PIDGains,
     p_sweep,
     reaction_curve,

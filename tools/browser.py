@@ -206,12 +206,12 @@ def lab_session(work_dir: Path) -> Iterator[Lab]:
 def voila_session(work_dir: Path) -> Iterator[str]:
     """Write the lecture demos' pages and serve them with Voilà on 127.0.0.1 (as ``make
     demo`` does, its folders isolated like JupyterLab's); yield the base URL, stop it after."""
-    from labkit.demos import voila_command
+    from labkit.course.demos import voila_command
 
     home, root = work_dir / "voila-home", work_dir / "demos"
     env = _isolated_env(home)
     # written as labkit demo writes them: signed in the same (isolated) home Voilà reads
-    subprocess.run([sys.executable, "-c", "import sys; from labkit.demos import write_pages; "
+    subprocess.run([sys.executable, "-c", "import sys; from labkit.course.demos import write_pages; "
                     "write_pages(sys.argv[1])", str(root)], env=env, check=True, timeout=120)
     port = _free_port()
     log = work_dir / "voila.log"

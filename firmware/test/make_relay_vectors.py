@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from labkit.rig.virtual import RelayLaw
+from labkit.rig.board import RelayLaw
 
 N_STEPS = 120
 

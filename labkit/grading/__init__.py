@@ -1,12 +1,12 @@
 """Self-checks for the exercises, ``labkit assign`` and ``labkit grade``.
 
-* :mod:`~labkit.grading.assign` — the solution markers (``# SOLUTION``, ``### BEGIN
+* :mod:`~labkit.grading._assign` — the solution markers (``# SOLUTION``, ``### BEGIN
   SOLUTION`` … ``### END SOLUTION``, ``# CHECK q1``) and the student version of a solution
   notebook.
-* :mod:`~labkit.grading.checks` — the check functions a check cell calls: in a student's
+* :mod:`~labkit.grading._checks` — the check functions a check cell calls: in a student's
   notebook they give feedback at once; when grading they run in the grader's process.
-* :mod:`~labkit.grading.batch` — ``labkit grade``: each submission in a sandbox, its answers
-  pulled out as data (:mod:`~labkit.grading.answers`, by :mod:`~labkit.grading.runner`),
+* :mod:`~labkit.grading._batch` — ``labkit grade``: each submission in a sandbox, its answers
+  pulled out as data (:mod:`~labkit.grading._answers`, by :mod:`~labkit.grading._runner`),
   the solution's original checks run on them out of the student's reach, each row written
   as soon as it is graded.
 
@@ -24,9 +24,17 @@ hidden tests, manual grading of free-text answers, an LMS or a web submission fl
   ``# BEGIN SOLUTION`` markers and run ``otter assign`` / ``otter grade`` (Docker sandbox).
 """
 
-from .assign import STUB, assign, assign_notebook, cell_kind, stub, student_source
-from .batch import DEFAULT_LIMITS, Gradebook, grade, grade_notebook, write_gradebook
-from .checks import (
+from ._assign import STUB, assign, assign_notebook, cell_kind, stub, student_source
+from ._batch import (
+    DEFAULT_CELL_CPU,
+    DEFAULT_LIMITS,
+    Gradebook,
+    failed,
+    grade,
+    grade_notebook,
+    write_gradebook,
+)
+from ._checks import (
     GRADEBOOK,
     NOT_ANSWERED,
     Result,
@@ -47,11 +55,13 @@ from .checks import (
     results,
     summary,
 )
+from ._collect import Collected, collect, student_name
 
 __all__ = ["Result", "check", "check_close", "check_between", "check_function",
            "check_step_response", "check_model_fit", "check_cascade_step", "check_gains",
            "check_tuning", "check_loop_shape", "check_frequency_response", "held_out",
            "summary", "results", "reset", "grading_context",
            "assign", "assign_notebook", "cell_kind", "student_source", "stub", "grade",
-           "grade_notebook", "write_gradebook", "Gradebook", "DEFAULT_LIMITS", "GRADEBOOK",
+           "grade_notebook", "write_gradebook", "Gradebook", "failed", "DEFAULT_LIMITS", "DEFAULT_CELL_CPU",
+           "collect", "Collected", "student_name", "GRADEBOOK",
            "NOT_ANSWERED", "STUB"]

@@ -22,16 +22,16 @@ response(data)``           ``fit_frequency_response`` fits B(s)/A(s) to it
 =========================  ==================================================
 """
 
+from ._arx import ARXModel, arx
 from ._base import Model, fit_percent, fpe, mse
-from .arx import ARXModel, arx
-from .frf import FrequencyResponseEstimate, estimate_frequency_response, fit_frequency_response
-from .gauss_newton import GaussNewtonResult, fit_second_order_gn, gauss_newton
-from .hammerstein_wiener import HWModel, hammerstein_wiener
-from .narx import NARXModel, narx  # nonlinear ARX: narx.py, written separately
-from .residuals import ResidualTest, residual_test
-from .rigid_axis import RigidAxisModel, fit_rigid_axis
-from .step import StepModel, fit_fopdt, fit_second_order
-from .tfest import TFModel, tfest
+from ._frf import FrequencyResponseEstimate, estimate_frequency_response, fit_frequency_response
+from ._gauss_newton import GaussNewtonResult, fit_second_order_gn, gauss_newton
+from ._hammerstein_wiener import HWModel, hammerstein_wiener
+from ._narx import NARXModel, narx  # nonlinear ARX: narx.py, written separately
+from ._residuals import ResidualTest, residual_test
+from ._rigid_axis import RigidAxisModel, fit_rigid_axis
+from ._step import StepModel, fit_fopdt, fit_second_order
+from ._tfest import TFModel, tfest
 
 __all__ = ["fit_percent", "mse", "fpe", "Model",
            "arx", "ARXModel",

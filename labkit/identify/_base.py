@@ -16,7 +16,7 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
-from .. import _validate as check
+from .._base import validate as check
 
 __all__ = ["fit_percent", "mse", "fpe", "Model"]
 

@@ -1,18 +1,21 @@
 """First-principles plant models.
 
-* :class:`DCMotor` — the armature-controlled DC motor (:mod:`labkit.models.dcmotor`),
+* :class:`DCMotor` — the armature-controlled DC motor (:mod:`labkit.models._dcmotor`),
   with :data:`PRESETS` from the source papers.
 * :class:`LeadScrewServo` — the one-stage lead-screw table of the NPID paper
-  (:mod:`labkit.models.leadscrew`).
+  (:mod:`labkit.models._leadscrew`).
 * :class:`LinearSlide` — the high-precision linear slide of the IMC paper
-  (:mod:`labkit.models.slide`).
+  (:mod:`labkit.models._slide`).
+* :class:`Tachometer`, :class:`Encoder` — the rig's speed sensors, and :data:`RPM` (rad/s per
+  rpm) (:mod:`labkit.models._sensors`).
 
 Conventions (SI units, state order) are stated in each module's docstring.
 """
 
-from .dcmotor import PRESETS, DCMotor, DiscreteMotor, MotorRun
-from .leadscrew import LeadScrewServo, ServoRun
-from .slide import LinearSlide
+from ._dcmotor import PRESETS, DCMotor, DiscreteMotor, MotorRun
+from ._leadscrew import LeadScrewServo, ServoRun
+from ._sensors import RPM, Encoder, Tachometer
+from ._slide import LinearSlide
 
 __all__ = ["DCMotor", "DiscreteMotor", "MotorRun", "PRESETS", "LeadScrewServo", "ServoRun",
-           "LinearSlide"]
+           "LinearSlide", "Tachometer", "Encoder", "RPM"]

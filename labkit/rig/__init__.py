@@ -12,14 +12,9 @@ the virtual board in this process, tick after tick. The wire protocol is
 ``firmware/PROTOCOL.md`` (:mod:`labkit.rig.protocol`); the simulated board is
 :class:`labkit.rig.virtual.VirtualRig` (the firmware twin :class:`labkit.rig.board.Board` in
 a process of its own, :mod:`labkit.rig.board_server`), the same on Windows, macOS and Linux.
-Most notebooks reach the rig through :func:`labkit.source`.
+Most notebooks reach the rig through :func:`labkit.sources.source`.
 """
 
-from .errors import RigError, RigWarning
-from .experiments import Experiment
-from .host import USB_IDS, Rig, SampleStream, connect, find_port
-from .protocol import ProtocolError
-from .virtual import RelayLaw, VirtualRig
+from ._host import USB_IDS, Rig, SampleStream, connect, find_port
 
-__all__ = ["connect", "find_port", "Rig", "RigError", "RigWarning", "SampleStream", "Experiment",
-           "ProtocolError", "VirtualRig", "RelayLaw", "USB_IDS"]
+__all__ = ["connect", "find_port", "Rig", "SampleStream", "USB_IDS"]

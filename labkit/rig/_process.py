@@ -4,7 +4,7 @@
 :class:`~labkit.rig.avrsim.AvrSimRig` (the Uno sketch in simavr) differ only in the
 command they run; the pty, the process's life and its log are here once. Ptys are POSIX's
 (Linux, macOS): on a system without them (Windows) :meth:`PtyProcessBoard.start` raises a
-:class:`~labkit.rig.errors.RigError` saying so, and ``connect("virtual")`` works everywhere.
+:class:`~labkit.errors.RigError` saying so, and ``connect("virtual")`` works everywhere.
 """
 
 from __future__ import annotations
@@ -16,8 +16,8 @@ import tempfile
 from abc import ABC, abstractmethod
 from pathlib import Path
 
-from .._filelock import lock_exclusive
-from .errors import RigError
+from .._base.filelock import lock_exclusive
+from ..errors import RigError
 
 FIRMWARE_DIR = Path(__file__).resolve().parents[2] / "firmware"
 """The ``firmware/`` directory of this repository."""

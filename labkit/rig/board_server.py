@@ -5,7 +5,7 @@ a TCP socket on 127.0.0.1.
 labkit.rig.board_server``: no fork, so the same on Windows, macOS and Linux) and writes the
 board's settings to its stdin as a pickle (it is our own process). The board listens on a
 port the system picks, says ``PORT n`` on stdout, and the host opens it as pyserial's
-``socket://127.0.0.1:n``: the same :class:`~labkit.rig.host.Rig` code as a real port.
+``socket://127.0.0.1:n``: the same :class:`~labkit.rig.Rig` code as a real port.
 One host at a time, as one USB cable: a connection made while another is open is closed at
 once, before a word (the host says the port is in use); when a host closes its end the board
 keeps ticking (its watchdog stops the motor 200

@@ -11,7 +11,7 @@ input, an on-board PID or relay — independently of which board runs it. It bui
 board's :class:`~labkit.rig.plan.Plan` for a tick rate, the frames that configure the
 board first (gains, relay), and the header of the recording. Its :attr:`settings` are the
 recording's key: a folder of recordings is searched for the one whose header holds the
-same settings (:mod:`labkit.source`). The same value runs on a rig over USB
+same settings (:mod:`labkit.sources.source`). The same value runs on a rig over USB
 (:meth:`labkit.rig.Rig.run`) and on the virtual board offline
 (:func:`labkit.rig.offline.run_offline`), so that every source gives the same columns
 and metadata.
@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .. import _validate as check
+from .._base import validate as check
 from ..controllers import PID
 from . import protocol as p
 from .plan import Plan, float32_gain_problem, prbs_state
@@ -184,7 +184,7 @@ class Experiment:
         """
         rig = {**rig, "tick_hz": tick_hz, "decimation": plan.decimation,
                "experiment": dict(self.settings), "plan": plan.describe(tick_hz)}
-        if self.kind == "relay":  # what labkit.tuning.relay.relay_from_data reads
+        if self.kind == "relay":  # what labkit.tuning.relay_from_data reads
             rig["relay"] = {k: self.settings[k]
                             for k in ("amplitude", "hysteresis", "bias", "reference")}
         return {"labkit-dataset": 1, "name": self.name, "description": self.description,
@@ -369,7 +369,7 @@ def closed_loop(pid: PID, reference, duration: float, *, pre: float = 0.0,
 
     Parameters
     ----------
-    pid : labkit.PID
+    pid : labkit.controllers.PID
         The controller; its ``Ts`` must be None or the board's tick. Output limits default
         to ±12 V (the supply).
     reference : float or sequence of (float, float)
@@ -393,7 +393,7 @@ def closed_loop(pid: PID, reference, duration: float, *, pre: float = 0.0,
     """
     where = "closed_loop"
     if not isinstance(pid, PID):
-        raise ValueError(f"{where}: pid must be a labkit.PID, got {type(pid).__name__}")
+        raise ValueError(f"{where}: pid must be a labkit.controllers.PID, got {type(pid).__name__}")
     if np.isscalar(reference):
         steps = [[check.nonnegative("pre", pre, where=where),
                   check.finite("reference", reference, where=where)]]

@@ -16,9 +16,9 @@ gains nobody recorded.
 from __future__ import annotations
 
 from ..data import Dataset
+from ..errors import RigError
 from . import protocol as p
 from .board import Board
-from .errors import RigError
 from .experiments import Experiment
 from .recording import PlanCheck, Recording
 from .virtual import VirtualRig

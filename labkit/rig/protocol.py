@@ -18,7 +18,9 @@ import struct
 from dataclasses import dataclass
 from typing import ClassVar
 
-__all__ = ["ProtocolError", "PROTOCOL_MAJOR", "PROTOCOL_MINOR", "MAX_PAYLOAD", "crc16",
+from ..errors import ProtocolError
+
+__all__ = ["PROTOCOL_MAJOR", "PROTOCOL_MINOR", "MAX_PAYLOAD", "crc16",
            "cobs_encode", "cobs_decode", "encode", "decode", "decode_payload", "FrameReader",
            "Hello", "SetMode", "SetVoltage", "SetReference", "SetGains", "Stream", "Ping",
            "ClearWatchdog", "Stop", "SetRelay", "SetPlan", "PlanLevel", "RunPlan", "PlanQuery",
@@ -32,6 +34,10 @@ __all__ = ["ProtocolError", "PROTOCOL_MAJOR", "PROTOCOL_MINOR", "MAX_PAYLOAD", "
 
 PROTOCOL_MAJOR = 1
 PROTOCOL_MINOR = 4
+
+#: What every "wrong firmware" message tells the student to do.
+FIRMWARE_HINT = ("flash the labkit firmware in firmware/ of this repository "
+                 f"(protocol {PROTOCOL_MAJOR}.x)")
 RELAY_MINOR = 1
 """The first minor version (of major 1) whose boards have the relay mode and SET_RELAY."""
 PLAN_MINOR = 2
@@ -49,10 +55,6 @@ FLAG_WATCHDOG, FLAG_STOPPED, FLAG_SATURATED, FLAG_PLAN = 0x01, 0x02, 0x04, 0x08
 ACK_OK, ACK_BAD_VALUE, ACK_REFUSED, ACK_BUSY = 0, 1, 2, 3
 PLAN_IDLE, PLAN_RUNNING, PLAN_DONE, PLAN_ABORTED = 0, 1, 2, 3
 PLAN_BY_WATCHDOG, PLAN_BY_HOST = 1, 2
-
-
-class ProtocolError(ValueError):
-    """A frame that breaks the protocol (bad COBS, length, CRC or type)."""
 
 
 def crc16(data: bytes) -> int:

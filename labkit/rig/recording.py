@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 
 from ..data import Dataset, DatasetWriter
+from ..errors import RigError
 from . import protocol as p
-from .errors import FIRMWARE_HINT, RigError
 from .plan import Plan
 
 __all__ = ["Recording", "PlanCheck"]
@@ -231,7 +231,7 @@ class PlanCheck:
         where = f" (the recording is in {path})" if path else ""
         raise RigError(f"the board did not apply the experiment's plan: at plan tick {tick} "
                        f"it had {what} {got:g} where the plan says {want:g}{where}. Is the "
-                       f"firmware the labkit firmware of this repository? {FIRMWARE_HINT}.")
+                       f"firmware the labkit firmware of this repository? {p.FIRMWARE_HINT}.")
 
 
 _MAX_GAP_S = 1.0

@@ -16,6 +16,8 @@ from pathlib import Path
 
 from . import protocol as p
 
+__all__ = ["VECTORS_PATH", "example_frames", "build", "write"]
+
 VECTORS_PATH = Path(__file__).resolve().parents[2] / "firmware" / "test" / "vectors" / \
     "protocol.json"
 
@@ -25,7 +27,13 @@ def _f32(x: float) -> float:
 
 
 def example_frames() -> list[tuple[str, p._Frame]]:
-    """One or more example frames of every type (float fields rounded to f32)."""
+    """One or more example frames of every type (float fields rounded to f32).
+
+    Returns
+    -------
+    list of (str, frame)
+        A label and a frame of :mod:`labkit.rig.protocol`, per vector.
+    """
     return [
         ("hello", p.Hello(seq=0)),
         ("hello_seq_ffff", p.Hello(seq=0xFFFF)),
@@ -92,6 +100,13 @@ def example_frames() -> list[tuple[str, p._Frame]]:
 
 
 def build() -> dict:
+    """The test vectors: every example frame's payload, CRC and wire bytes, and COBS cases.
+
+    Returns
+    -------
+    dict
+        What ``firmware/test/vectors/protocol.json`` holds (the C tests read it).
+    """
     frames = []
     for name, frame in example_frames():
         payload = frame.pack()
@@ -115,6 +130,18 @@ def build() -> dict:
 
 
 def write(path: Path = VECTORS_PATH) -> Path:
+    """Write :func:`build`'s vectors as JSON.
+
+    Parameters
+    ----------
+    path : path
+        Where (default :data:`VECTORS_PATH`, the firmware's test folder).
+
+    Returns
+    -------
+    Path
+        The file written.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(build(), indent=1) + "\n", encoding="utf-8")

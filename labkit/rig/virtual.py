@@ -45,13 +45,12 @@ import threading
 import time
 import weakref
 
-from ..models import DCMotor
-from ..sensors import Tachometer
+from ..errors import RigError
+from ..models import DCMotor, Tachometer
 from . import protocol as p
-from .board import RelayLaw, SharedState
-from .errors import RigError
+from .board import SharedState
 
-__all__ = ["VirtualRig", "RelayLaw"]
+__all__ = ["VirtualRig"]
 
 _START_TIMEOUT_S = 60.0
 """Seconds for the board's process to start and listen (Python, numpy and labkit imported

@@ -19,11 +19,10 @@ The optimisers know nothing of control: they minimise any objective that maps
 a population array (one candidate per row) to one cost per row.
 """
 
-from ._result import OptimResult
-from .cascade_objective import CascadeObjective, cascade_objective
-from .ga import ga
-from .harmony import harmony_search
-from .objectives import (
+from ._cascade_objective import CascadeObjective, cascade_objective
+from ._ga import ga
+from ._harmony import harmony_search
+from ._objectives import (
     COSTS,
     STRUCTURES,
     UNSETTLED_COST,
@@ -36,12 +35,12 @@ from .objectives import (
     pid_objective,
     step_cost,
 )
-from .p_sweep import DIVERGES, SETTLES, SUSTAINED, SweepResult, p_sweep
-from .relay import RelayResult, relay_from_data, relay_test
-from .repeat import planned_evaluations, repeat
-from .ziegler_nichols import (
+from ._p_sweep import DIVERGES, SETTLES, SUSTAINED, SweepResult, p_sweep
+from ._relay import RelayResult, relay_from_data, relay_test
+from ._repeat import planned_evaluations, repeat
+from ._result import OptimResult
+from ._ziegler_nichols import (
     ZN_RULES,
-    NoUltimateGain,
     PIDGains,
     ReactionCurve,
     UltimateGain,
@@ -54,7 +53,7 @@ from .ziegler_nichols import (
 
 __all__ = [
     # rules and experiments
-    "ultimate_gain", "UltimateGain", "NoUltimateGain",
+    "ultimate_gain", "UltimateGain",
     "relay_test", "relay_from_data", "RelayResult", "p_sweep", "SweepResult",
     "SETTLES", "SUSTAINED", "DIVERGES",
     "reaction_curve", "ReactionCurve",

@@ -1,7 +1,7 @@
 """What the optimisers return, and the bookkeeping both share.
 
-:class:`OptimResult` is the answer of :func:`labkit.tuning.ga.ga` and
-:func:`labkit.tuning.harmony.harmony_search`: the best parameters, their cost,
+:class:`OptimResult` is the answer of :func:`labkit.tuning.ga` and
+:func:`labkit.tuning.harmony_search`: the best parameters, their cost,
 the convergence history and how many evaluations it took, with a convergence
 plot.
 
@@ -26,8 +26,8 @@ Objective = Callable[[np.ndarray], np.ndarray]
 
 @dataclass
 class OptimResult:
-    """The outcome of a run of :func:`~labkit.tuning.ga.ga` or
-    :func:`~labkit.tuning.harmony.harmony_search`.
+    """The outcome of a run of :func:`~labkit.tuning.ga` or
+    :func:`~labkit.tuning.harmony_search`.
 
     Attributes
     ----------
@@ -64,7 +64,7 @@ class OptimResult:
         ``"ga"`` or ``"harmony_search"``.
     settings : dict
         The run's arguments (``bounds`` and every keyword but the callback and the progress
-        bar), so that :func:`labkit.tuning.repeat` can run it again: a grader counts the
+        bar), so that :func:`labkit.tuning._repeat` can run it again: a grader counts the
         evaluations itself rather than trusting :attr:`evaluations`.
     """
 

@@ -1,14 +1,14 @@
 """Slider dashboards for the notebooks.
 
-* :mod:`~labkit.widgets.dashboards` — :class:`Dashboard` (one figure, blitted: the base of
+* :mod:`~labkit.widgets._dashboards` — :class:`Dashboard` (one figure, blitted: the base of
   every dashboard and the reason a slider step costs milliseconds, not a new figure),
   :class:`MotorDashboard` (notebook 01), :class:`ResponseDashboard`, :class:`LivePlot`.
-* :mod:`~labkit.widgets.loop_shaping` — :class:`LoopShapingDashboard` (Bode, Nyquist and the
+* :mod:`~labkit.widgets._loop_shaping` — :class:`LoopShapingDashboard` (Bode, Nyquist and the
   step response of one loop, with its margins) and :class:`RootLocusDashboard`.
 """
 
-from .dashboards import Dashboard, LivePlot, MotorDashboard, ResponseDashboard
-from .loop_shaping import LoopShapingDashboard, RootLocusDashboard
+from ._dashboards import Dashboard, LivePlot, MotorDashboard, ResponseDashboard
+from ._loop_shaping import LoopShapingDashboard, RootLocusDashboard
 
 __all__ = ["Dashboard", "MotorDashboard", "ResponseDashboard", "LivePlot",
            "LoopShapingDashboard", "RootLocusDashboard"]

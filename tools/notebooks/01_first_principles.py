@@ -23,12 +23,15 @@ import numpy as np
 import matplotlib.pyplot as plt
 
 import labkit
-from labkit import DCMotor, PID, closed_loop
+import labkit.models
+from labkit.models import DCMotor
+from labkit.controllers import PID
+from labkit.sim import closed_loop
 from labkit.sim import open_loop
 from labkit.plots import use_style, response_figure, pole_map
-from labkit.tables import show
+from labkit.course.tables import show
 from labkit.widgets import MotorDashboard
-from labkit.papers import table_iv_loops, table_iv_sedc
+from labkit.course.papers.sedc_ga import table_iv_loops, table_iv_sedc
 
 use_style()
 
@@ -54,7 +57,7 @@ use_style()
 # its numbers come from.
 
 # %%
-for name, motor in labkit.PRESETS.items():
+for name, motor in labkit.models.PRESETS.items():
     print(f"{name}: R={motor.R:g} Ω, L={motor.L:g} H, J={motor.J:g} kg·m², "
           f"b={motor.b:g} N·m·s/rad, K={motor.K:g} N·m/A, Kb={motor.Kb:g} V·s/rad")
     print(f"    source: {motor.source}\n")
@@ -172,7 +175,7 @@ show(table)
 # %%
 # NBVAL_CHECK_OUTPUT
 import control as ct
-from labkit.papers import TABLE_IV_SEDC
+from labkit.course.papers.sedc_ga import TABLE_IV_SEDC
 
 gains = TABLE_IV_SEDC["conventional"]
 loop = ct.feedback(PID(gains["kp"], gains["ki"]).tf()

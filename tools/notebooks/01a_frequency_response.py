@@ -26,20 +26,21 @@ import numpy as np
 import matplotlib.pyplot as plt
 import control as ct
 
-import labkit
-from labkit import DCMotor, PID
-from labkit.frequency import (evaluate, frequency_at_phase, lead_for_phase_margin,
+from labkit.sources import source
+from labkit.models import DCMotor
+from labkit.controllers import PID
+from labkit.analysis.frequency import (evaluate, frequency_at_phase, lead_for_phase_margin,
                               loop_margins, ultimate_point)
-from labkit.papers import SWEEP_FIT, rig_frequency_response
+from labkit.course.setups import SWEEP_FIT, rig_frequency_response
 from labkit.plots import frequency_response_figure, use_style
 from labkit.rig.virtual import VirtualRig
-from labkit.tables import show
+from labkit.course.tables import show
 from labkit.tuning import relay_from_data
 from labkit.widgets import LoopShapingDashboard
 
 use_style()
 SOURCE = "recorded"
-lab = labkit.source(SOURCE)
+lab = source(SOURCE)
 lab
 
 # %% [markdown]

@@ -21,9 +21,9 @@ import math
 import numpy as np
 import control as ct
 
-from labkit import DCMotor
-from labkit.frequency import ultimate_point
-from labkit.locus import closed_loop_poles, dominant_pair, gain_for_damping, locus_geometry
+from labkit.models import DCMotor
+from labkit.analysis.frequency import ultimate_point
+from labkit.analysis.locus import closed_loop_poles, dominant_pair, gain_for_damping, locus_geometry
 from labkit.metrics import step_metrics
 from labkit.plots import use_style
 from labkit.rig.virtual import VirtualRig
@@ -168,7 +168,7 @@ for name, loop in (("motor alone", Gpos), ("rig chain", Gpos_rig)):
 #
 # ## Summary
 # The closed-loop poles of $K\,L$ are the roots of $D + KN$; the asymptotes, break-away
-# points and imaginary-axis crossings are numbers (`labkit.locus`), checked here against
+# points and imaginary-axis crossings are numbers (`labkit.analysis.locus`), checked here against
 # python-control's locus and against the gain margin. The rig's sensor filter and sample of
 # delay lower the position loop's stability limit by the factor printed above. A gain chosen
 # for ζ = 0.7 overshoots about as the second-order formula says when the third pole is far.

@@ -26,19 +26,20 @@ import matplotlib.pyplot as plt
 import control as ct
 from scipy.signal import cont2discrete
 
-import labkit
-from labkit import DCMotor, PID
-from labkit.digital import (alias_frequency, delay_phase_lag, discretize_pid, hold_phase_lag,
+from labkit.sources import source
+from labkit.models import DCMotor
+from labkit.controllers import PID
+from labkit.analysis.digital import (alias_frequency, delay_phase_lag, discretize_pid, hold_phase_lag,
                             sample_time_for_phase_loss, sampled_loop)
-from labkit.frequency import evaluate, loop_margins
+from labkit.analysis.frequency import evaluate, loop_margins
 from labkit.metrics import step_metrics
 from labkit.plots import use_style
-from labkit.sensors import RPM, Encoder, Tachometer
-from labkit.tables import show
+from labkit.models import RPM, Encoder, Tachometer
+from labkit.course.tables import show
 
 use_style()
 SOURCE = "recorded"
-lab = labkit.source(SOURCE)
+lab = source(SOURCE)
 
 # %% [markdown]
 # ## 1. Four discrete PIDs from one continuous one
@@ -48,7 +49,7 @@ lab = labkit.source(SOURCE)
 # $s \approx (z-1)/T_s$, Tustin $s \approx \frac{2}{T_s}\frac{z-1}{z+1}$, and the zero-order
 # hold (exact for a controller whose input is held between samples, which an error is not).
 # The rig's firmware runs forward Euler on the integral and backward Euler on the filtered
-# derivative (`"labkit"`, the law of `labkit.PID`). The speed PID of the lab motor, at
+# derivative (`"labkit"`, the law of `labkit.controllers.PID`). The speed PID of the lab motor, at
 # $T_s$ = 1 ms:
 
 # %%

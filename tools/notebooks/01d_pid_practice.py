@@ -25,11 +25,13 @@
 import numpy as np
 import matplotlib.pyplot as plt
 
-from labkit import DCMotor, PID, closed_loop
+from labkit.models import DCMotor
+from labkit.controllers import PID
+from labkit.sim import closed_loop
 from labkit.controllers import PracticePID
 from labkit.plots import use_style
 from labkit.sim import practice_loop
-from labkit.tables import show
+from labkit.course.tables import show
 
 use_style()
 motor = DCMotor.preset("lab_pmdc_12v")

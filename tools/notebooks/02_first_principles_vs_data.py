@@ -23,19 +23,27 @@
 import numpy as np
 import matplotlib.pyplot as plt
 
-import labkit
-from labkit import DCMotor, PID, closed_loop_batch
+from labkit.sources import source
+from labkit.models import DCMotor
+from labkit.controllers import PID
+from labkit.sim import closed_loop_batch
 from labkit.data import load
-from labkit.identify import TFModel, arx, tfest, narx, hammerstein_wiener, fit_percent
-from labkit.papers import NONLINEAR_FASTER_PERCENT, eq6_vs_eq8, eq9_as_printed, table1_linear_row
-from labkit.sensors import RPM
+from labkit.identify import TFModel, fit_percent
+from labkit.identify import arx
+from labkit.identify import tfest
+from labkit.identify import narx
+from labkit.identify import hammerstein_wiener
+from labkit.course.papers.arduino_pmdc import (NONLINEAR_FASTER_PERCENT, eq9_as_printed,
+    table1_linear_row)
+from labkit.course.papers.datadriven_pmdc import eq6_vs_eq8
+from labkit.models import RPM
 from labkit.sources import response_of
 from labkit.plots import use_style, response_figure
-from labkit.tables import show
+from labkit.course.tables import show
 
 use_style()
 SOURCE = "recorded"
-lab = labkit.source(SOURCE)
+lab = source(SOURCE)
 lab
 
 # %% [markdown]
@@ -65,7 +73,7 @@ print("poles (1/s): physical -5.5 ± 31.30j, labkit", np.round(model.poles(), 2)
 # about 2.5 %. The difference is in the data more than in the method: the paper does not say
 # how much noise its recording had or how it excited the motor, and any model fitted to finite
 # noisy data is only as close as the data allows. Try `noise=0.1` in
-# `labkit.recipes.datadriven_pmdc_id` and refit.
+# `labkit.rig.recipes.datadriven_pmdc_id` and refit.
 #
 # ## 2. A motor that is not linear
 #

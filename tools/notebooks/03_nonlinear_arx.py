@@ -16,7 +16,7 @@
 # **Data source.** Sections 1–3 study the papers' own plants — the data-driven paper's motor
 # and the NPID paper's lead-screw table, simulations no rig here can measure — so they always
 # read their shipped recordings; section 5 is the EMPS benchmark when a copy is available (see
-# `labkit.public_data`). Section 4 ends on the lab rig's motor: `lab.prbs()` from `SOURCE`
+# `labkit.data._public`). Section 4 ends on the lab rig's motor: `lab.prbs()` from `SOURCE`
 # (notebook 02; `LABKIT_SOURCE` overrides it).
 
 # %%
@@ -24,16 +24,19 @@ import numpy as np
 import pandas as pd
 import matplotlib.pyplot as plt
 
-import labkit
-from labkit.data import load, DatasetError
-from labkit.identify import arx, narx, NARXModel, fit_rigid_axis, fit_second_order_gn, fit_percent, mse
-from labkit.papers import leadscrew_table2
+from labkit.sources import source
+from labkit.data import load
+from labkit.errors import DatasetError
+from labkit.identify import NARXModel, fit_rigid_axis, fit_second_order_gn, fit_percent, mse
+from labkit.identify import arx
+from labkit.identify import narx
+from labkit.course.papers.npid_leadscrew import leadscrew_table2
 from labkit.plots import use_style
-from labkit.tables import show
+from labkit.course.tables import show
 
 use_style()
 SOURCE = "recorded"
-lab = labkit.source(SOURCE)
+lab = source(SOURCE)
 
 # %% [markdown]
 # ## 1. The model and how its terms are chosen
@@ -101,7 +104,7 @@ print(f"best: {best[0]}, {best[1]} ({orders.stack().max():.2f} %)")
 
 # %%
 # NBVAL_CHECK_OUTPUT
-from labkit.recipes import datadriven_pmdc_id
+from labkit.rig.recipes import datadriven_pmdc_id
 
 clean_est, clean_val = datadriven_pmdc_id(noise=0.0).split(0.7)
 clean = {f"({ny},{nu})": narx(clean_est, ny=ny, nu=nu, degree=2).compare(clean_val)["fit_percent"]

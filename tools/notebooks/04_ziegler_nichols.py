@@ -23,19 +23,21 @@ import matplotlib.pyplot as plt
 import control as ct
 import ipywidgets as widgets
 
-import labkit
-from labkit import DCMotor, PID, closed_loop
+from labkit.sources import source
+from labkit.models import DCMotor
+from labkit.controllers import PID
+from labkit.sim import closed_loop
 from labkit.plots import use_style, response_figure
-from labkit.tables import show
-from labkit.papers import reaction_curve_pis, zn_rule_runs
+from labkit.course.tables import show
+from labkit.course.setups import reaction_curve_pis, zn_rule_runs
 from labkit.sources import response_of
-from labkit.tuning import (NoUltimateGain, p_sweep, reaction_curve, relay_from_data,
-                           relay_test, ultimate_gain)
+from labkit.errors import NoUltimateGain
+from labkit.tuning import p_sweep, reaction_curve, relay_from_data, relay_test, ultimate_gain
 from labkit.widgets import ResponseDashboard
 
 use_style()
 SOURCE = "recorded"
-lab = labkit.source(SOURCE)
+lab = source(SOURCE)
 lab
 
 # %% [markdown]
@@ -147,7 +149,7 @@ relay.plot()
 
 # %%
 # for each rule and kind: g = with_delay.ziegler_nichols(kind=kind, rule=rule), then
-# closed_loop(delayed_pmdc(), g.pid(N=100.0), t) for 3 s (labkit.papers.zn_rule_runs, which
+# closed_loop(delayed_pmdc(), g.pid(N=100.0), t) for 3 s (labkit.course.setups.zn_rule_runs, which
 # the report calls too)
 zn_table, runs = zn_rule_runs()
 
@@ -200,7 +202,7 @@ plt.show()
 # %%
 # NBVAL_CHECK_OUTPUT
 # each PI as response_of(lab.closed_loop(PID(kp, ki, Ts=1e-3, u_min=0.0, u_max=12.0), 200.0,
-# 0.4)) (labkit.papers.reaction_curve_pis, as in the report)
+# 0.4)) (labkit.course.setups.reaction_curve_pis, as in the report)
 pi_table, pi_runs = reaction_curve_pis(curve, lab)
 show(pi_table)
 

@@ -3,7 +3,7 @@
 #
 # **After this notebook you can**
 # - tune PID gains with a real-coded genetic algorithm (tournament selection, elitism, blend
-#   crossover, Gaussian mutation — `labkit/tuning/ga.py` is short: read it);
+#   crossover, Gaussian mutation — `labkit/tuning/_ga.py` is short: read it);
 # - read a convergence plot (best and mean cost per generation);
 # - say what ITAE, IAE and ISE each reward, and see it in the responses they produce;
 # - check whether optimised gains can be built: what a derivative filter and a sample time do
@@ -20,19 +20,25 @@ import numpy as np
 import pandas as pd
 import control as ct
 
-import labkit
-from labkit import DCMotor, PID, closed_loop
-from labkit.papers import (tune_on_lab, DATADRIVEN_GA, TABLE_IV_GA, DATADRIVEN_GA_BOUNDS, DATADRIVEN_PID, TABLE_IV_GA_BOUNDS, TUNING_BOUNDS,
-                           TUNING_T, datadriven_ga_table, datadriven_itae_objective, delayed_pmdc,
-                           table_iv_ga, table_iv_ga_objective, tuning_template)
+from labkit.sources import source
+from labkit.models import DCMotor
+from labkit.controllers import PID
+from labkit.sim import closed_loop
+from labkit.course.setups import (tune_on_lab, TUNING_BOUNDS, TUNING_T, delayed_pmdc,
+    tuning_template)
+from labkit.course.papers.datadriven_pmdc import (DATADRIVEN_GA, DATADRIVEN_GA_BOUNDS,
+    DATADRIVEN_PID, datadriven_ga_table, datadriven_itae_objective)
+from labkit.course.papers.sedc_ga import (TABLE_IV_GA, TABLE_IV_GA_BOUNDS, table_iv_ga,
+    table_iv_ga_objective)
 from labkit.plots import use_style, response_figure
-from labkit.tables import show
-from labkit.tuning import ga, pid_objective
-from labkit.demos import genetic_algorithm
+from labkit.course.tables import show
+from labkit.tuning import pid_objective
+from labkit.tuning import ga
+from labkit.course.demos import genetic_algorithm
 
 use_style()
 SOURCE = "recorded"
-lab = labkit.source(SOURCE)
+lab = source(SOURCE)
 
 # %% [markdown]
 # ## 1. The data-driven paper's set-up
@@ -151,7 +157,7 @@ show(pd.DataFrame(rows).T)
 #   it favours well-damped responses.
 
 # %%
-# notebook 06's problem (labkit.papers): the delayed motor, 2 s at 1 ms, PID with N = 100
+# notebook 06's problem (labkit.course.papers): the delayed motor, 2 s at 1 ms, PID with N = 100
 delayed, t, template, bounds = delayed_pmdc(), TUNING_T, tuning_template(), TUNING_BOUNDS
 runs, table = [], {}
 for cost in ("iae", "ise", "itae"):
@@ -187,7 +193,7 @@ response_figure(runs, title="GA-tuned PID (N = 100) for each cost function")
 # ITAE loop (grey).
 
 # %%
-# labkit.demos.genetic_algorithm: the ITAE GA above (seed 2) in grey, and a 10 × 5 GA from the
+# labkit.course.demos.genetic_algorithm: the ITAE GA above (seed 2) in grey, and a 10 × 5 GA from the
 # seed in the box (the lecture demo's page is this same dashboard)
 genetic_algorithm()
 
@@ -220,7 +226,7 @@ show(table_iv_ga(ours.x))
 # (1 ms, 0–12 V) tuned by GA for a 200 rad/s step — once on ITAE alone, once with a
 # weight on the time the voltage sits at 0 V or 12 V — and each PI then run on the rig
 # (`lab.closed_loop`; with `SOURCE = "recorded"`, on the virtual board that made the
-# recording, offline). `labkit.papers.tune_on_lab` is the whole recipe.
+# recording, offline). `labkit.course.setups.tune_on_lab` is the whole recipe.
 
 # %%
 # NBVAL_CHECK_OUTPUT

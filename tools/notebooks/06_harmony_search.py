@@ -3,7 +3,7 @@
 #
 # **After this notebook you can**
 # - tune PID gains by harmony search (Geem): harmony memory, memory consideration rate HMCR,
-#   pitch adjustment rate PAR and bandwidth (`labkit/tuning/harmony.py` is short: read it);
+#   pitch adjustment rate PAR and bandwidth (`labkit/tuning/_harmony.py` is short: read it);
 # - compare harmony search, the genetic algorithm and Ziegler–Nichols on one problem — gains,
 #   rise and settling time, overshoot, cost and the number of simulations each needed;
 # - use the NPID paper's weighted objective (its eq. 20) and see what its weight β trades.
@@ -19,18 +19,20 @@ import numpy as np
 import matplotlib.pyplot as plt
 import ipywidgets as widgets
 
-import labkit
-from labkit import DCMotor, closed_loop
+from labkit.sources import source
+from labkit.models import DCMotor
+from labkit.sim import closed_loop
 from labkit.plots import use_style, response_figure
-from labkit.tables import show
-from labkit.papers import (tune_on_lab, GA_ITAE, HS_ITAE, TUNING_BOUNDS, TUNING_T, beta_sweep, beta_table,
-                           delayed_pmdc, tunings_table, tuning_template)
-from labkit.tuning import ga, harmony_search, pid_objective, ultimate_gain
+from labkit.course.tables import show
+from labkit.course.setups import (tune_on_lab, GA_ITAE, HS_ITAE, TUNING_BOUNDS, TUNING_T,
+    beta_sweep, beta_table, delayed_pmdc, tunings_table, tuning_template)
+from labkit.tuning import harmony_search, pid_objective, ultimate_gain
+from labkit.tuning import ga
 from labkit.widgets import ResponseDashboard
 
 use_style()
 SOURCE = "recorded"
-lab = labkit.source(SOURCE)
+lab = source(SOURCE)
 
 # %% [markdown]
 # ## 1. Harmony search
@@ -48,7 +50,7 @@ lab = labkit.source(SOURCE)
 
 # %%
 G = DCMotor.preset("datadriven_pmdc").speed_tf()
-# the set-up lives in labkit.papers, so the report regenerates exactly these runs
+# the set-up lives in labkit.course.papers, so the report regenerates exactly these runs
 plant, t, template, bounds = delayed_pmdc(), TUNING_T, tuning_template(), TUNING_BOUNDS
 print("HS:", HS_ITAE, " GA:", GA_ITAE, " bounds (kp, ki, kd):", bounds)
 itae = pid_objective(plant, t, cost="itae", template=template)
@@ -162,7 +164,7 @@ ResponseDashboard({"beta": beta_slider}, lambda beta: by_beta[beta],
 #
 # Notebook 05's last section, by harmony search: the lab motor's ARX model from `lab.prbs()`,
 # a board PI (1 ms, 0–12 V) tuned on it for a 200 rad/s step — on ITAE alone and with a price
-# on the time at 0 V or 12 V — and each PI run on the rig (`labkit.papers.tune_on_lab`).
+# on the time at 0 V or 12 V — and each PI run on the rig (`labkit.course.setups.tune_on_lab`).
 
 # %%
 # NBVAL_CHECK_OUTPUT

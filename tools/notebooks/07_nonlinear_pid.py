@@ -23,15 +23,16 @@ import numpy as np
 import pandas as pd
 import matplotlib.pyplot as plt
 
-from labkit.cascade import (DEFAULT_BOUNDS, simulate_cascade)
+from labkit.controllers import DEFAULT_BOUNDS
+from labkit.sim import simulate_cascade
 from labkit.controllers import NPID
 from labkit.models import LeadScrewServo
-from labkit.papers import (CASCADE_HS, CASCADE_T, NPID_FASTER_PERCENT, TABLE3_LEADSCREW, tuned_cascades, SEQUENCE_STEPS, leadscrew_table4,
-                           move_settling_times, npid_faster, sequence_reference,
-                           table3_cascades)
+from labkit.course.papers.npid_leadscrew import (CASCADE_HS, CASCADE_T, NPID_FASTER_PERCENT,
+    TABLE3_LEADSCREW, tuned_cascades, SEQUENCE_STEPS, leadscrew_table4, move_settling_times,
+    npid_faster, sequence_reference, table3_cascades)
 from labkit.plots import use_style, response_figure
-from labkit.tables import show
-from labkit.demos import nonlinear_pid
+from labkit.course.tables import show
+from labkit.course.demos import nonlinear_pid
 
 use_style()
 servo = LeadScrewServo()
@@ -79,7 +80,7 @@ print("cosh(w·e_max) =", np.round(np.cosh(np.array([0.67, 0.034, 0.93])), 4))
 # falls back to the linear one.
 
 # %%
-# labkit.demos.nonlinear_pid: a hand-tuned PD–PI (outer kp 10, kd 0.05; inner kp 2, ki 20) as
+# labkit.course.demos.nonlinear_pid: a hand-tuned PD–PI (outer kp 10, kd 0.05; inner kp 2, ki 20) as
 # the reference (grey); every w1 of each band in one batched run, so the sliders only look up
 # (a single 3 s cascade run takes about a quarter of a second)
 nonlinear_pid()
@@ -108,7 +109,7 @@ print("Table 3 gains outside the search box:",
 
 # %%
 # for each kind: objective = cascade_objective(servo, t, 7.0, cost="eq20", beta=0.7, kind=kind)
-# and harmony_search(objective, objective.bounds, **CASCADE_HS) (labkit.papers.tuned_cascades;
+# and harmony_search(objective, objective.bounds, **CASCADE_HS) (labkit.course.papers.npid_leadscrew.tuned_cascades;
 # the report runs the same)
 print("harmony search:", CASCADE_HS)
 t = CASCADE_T

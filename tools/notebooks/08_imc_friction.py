@@ -24,11 +24,12 @@ import pandas as pd
 import matplotlib.pyplot as plt
 import ipywidgets as widgets
 
-from labkit.imc import LinearSlide, simulate_slide
-from labkit.papers import (FAIR_PI, LOAD_AT, LOAD_TORQUE, imc_prerolling_table, load_recovery_table,
-                           slide_controllers, slide_load_runs, slide_step_runs)
+from labkit.models import LinearSlide
+from labkit.sim import simulate_slide
+from labkit.course.papers.slide_imc import (FAIR_PI, LOAD_AT, LOAD_TORQUE, imc_prerolling_table,
+    load_recovery_table, slide_controllers, slide_load_runs, slide_step_runs)
 from labkit.plots import use_style
-from labkit.tables import show
+from labkit.course.tables import show
 from labkit.widgets import ResponseDashboard
 
 use_style()
@@ -47,7 +48,7 @@ use_style()
 # scaled by $J/K_m$ it becomes an extra current command that cancels the torque.
 #
 # **What to call it.** The paper calls this Internal Model Control, and labkit keeps its name
-# (`labkit.imc.IMC`). In control terms it is a *disturbance observer* on the acceleration-level
+# (`labkit.controllers.IMC`). In control terms it is a *disturbance observer* on the acceleration-level
 # model error: the model only estimates the disturbance, which is then fed forward. IMC in
 # Morari's sense is something else — a controller built from a model of the plant and its
 # inverse, whose tuning rules are the SIMC PI of notebook 04.
@@ -68,7 +69,7 @@ print(with_imc)
 #
 # **A fair baseline.** labkit's speed PI, like the paper's PID, has a deliberately slow
 # integral: its corner $k_i/k_p$ = 5 rad/s sits far below the loop's 188 rad/s crossover.
-# A conventional tuning puts it near $\omega_c/5$ (`labkit.imc.speed_pi(J, Km, Ts,
+# A conventional tuning puts it near $\omega_c/5$ (`labkit.controllers.speed_pi(J, Km, Ts,
 # corner=SPEED_CROSSOVER / 5)`). Both are run, each without and with the compensation.
 
 # %%
@@ -141,7 +142,7 @@ assert settle[FAIR_PI + " + IMC"] < 0.75 * settle[FAIR_PI]
 # half the settling time in prerolling — but what it buys is far less than "0.8 s against
 # almost at once". The numbers differ from the paper's — its friction parameters are not
 # published; labkit's are chosen for a plausible 4 µm prerolling distance (see
-# `labkit/models/slide.py`).
+# `labkit/models/_slide.py`).
 #
 # ## 4. The price: noise from differentiating twice, and the filter that trades it
 #

@@ -30,13 +30,14 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-import labkit
-from labkit import PID, closed_loop
+from labkit.sources import source
+from labkit.controllers import PID
+from labkit.sim import closed_loop
 from labkit.data import load
 from labkit.identify import arx
 from labkit.plots import use_style, response_figure
 from labkit.sim import Response
-from labkit.tables import show
+from labkit.course.tables import show
 from labkit.tuning import reaction_curve, relay_from_data
 from labkit.widgets import LivePlot
 from IPython.display import display
@@ -48,7 +49,7 @@ RECORDINGS = Path(tempfile.mkdtemp(prefix="labkit-recordings-"))
 # %% [markdown]
 # ## 1. Connect and check
 #
-# `labkit.source` opens the port, asks the board who it is (retrying while an Arduino resets on
+# `labkit.sources.source` opens the port, asks the board who it is (retrying while an Arduino resets on
 # open) and refuses a firmware whose protocol version does not match. While an experiment
 # runs, the `Rig` keeps the board's watchdog fed from a background thread; if this notebook
 # dies, the board stops the motor by itself within a quarter of a second, and an interrupt
@@ -56,7 +57,7 @@ RECORDINGS = Path(tempfile.mkdtemp(prefix="labkit-recordings-"))
 
 # %%
 # NBVAL_IGNORE_OUTPUT
-lab = labkit.source(SOURCE)
+lab = source(SOURCE)
 if lab.kind != "rig":
     raise ValueError(f"notebook 09 drives a rig, but SOURCE gives {lab!r}: use 'virtual' "
                      "(no hardware needed), 'auto' or a port; notebook 10 works on recordings")
@@ -188,7 +189,7 @@ response_figure([Response(zn_run.t, zn_run.r, zn_run.y, zn_run.u,
 # %% [markdown]
 # ## 6. Close the rig; the recordings stay
 #
-# Closing the source (`lab.close()`, or leaving a `with labkit.source(...)` block) always
+# Closing the source (`lab.close()`, or leaving a `with source(...)` block) always
 # sends STOP and switches the board off. Every
 # recording is a labkit dataset on disk, readable by `labkit.data.load` — even one cut short
 # by an unplugged cable.

@@ -24,17 +24,18 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-import labkit
-from labkit import PID, closed_loop
+from labkit.sources import source
+from labkit.controllers import PID
+from labkit.sim import closed_loop
 from labkit.identify import arx
 from labkit.plots import use_style, response_figure
 from labkit.report import markdown_table, save_figure, save_table
-from labkit.tables import show
+from labkit.course.tables import show
 from labkit.tuning import reaction_curve
 
 use_style()
 SOURCE = "recorded"
-lab = labkit.source(SOURCE)
+lab = source(SOURCE)
 REPORT = Path(tempfile.mkdtemp(prefix="my-lab-report-"))
 written = []
 

@@ -1,0 +1,1055 @@
+"""The check functions: each compares one answer with what labkit computes and records a
+:class:`Result` (question, points, max, message).
+
+Each check accepts any answer within tolerance, answers ``None`` with "not yet answered",
+never raises, prints feedback that names the measured quantity ("your gains give 54 %
+overshoot; the target is under 15 %") and records the result in a gradebook: the
+module-level one that :func:`summary` prints when a student runs the check in their own
+notebook, or the grader's own (:func:`grading_context`) when ``labkit grade`` runs the check
+in its process on the answers it pulled out of the student's sandbox.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import contextvars
+import math
+import re
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+from ._answers import NOT_CALLED, SHARE_USED
+
+__all__ = ["Result", "check", "check_close", "check_between", "check_function",
+           "check_step_response", "check_model_fit", "check_cascade_step", "check_gains",
+           "check_tuning", "check_loop_shape", "check_frequency_response", "held_out",
+           "summary", "results", "reset", "grading_context", "NOT_ANSWERED"]
+
+NOT_ANSWERED = "not yet answered"
+
+# ---------------------------------------------------------------------------- checks
+
+@dataclass
+class Result:
+    """One question's outcome."""
+
+    question: str
+    points: float
+    max: float
+    message: str
+
+    @property
+    def correct(self) -> bool:
+        return self.points >= self.max
+
+    def __str__(self) -> str:
+        return f"{self.question}: {self.message} ({self.points:g}/{self.max:g})"
+
+    def _ipython_display_(self) -> None:  # already printed by the check
+        pass
+
+
+GRADEBOOK: dict[str, Result] = {}
+
+
+@dataclass
+class _Grading:
+    """What the grader's process sets while it runs one submission's checks."""
+
+    gradebook: dict[str, Result]
+    seed: int
+
+
+_GRADING: contextvars.ContextVar[_Grading | None] = contextvars.ContextVar("labkit_grading",
+                                                                            default=None)
+
+
+@contextlib.contextmanager
+def grading_context(seed: int) -> Iterator[dict[str, Result]]:
+    """Checks run inside record into the dict yielded (not :data:`GRADEBOOK`), print nothing,
+    and draw fresh function inputs and held-out recordings from ``seed``. One per thread:
+    the grader grades several submissions at once.
+
+    Parameters
+    ----------
+    seed : int
+        The grader's seed of the checks' random draws (fresh inputs, held-out recordings).
+
+    Yields
+    ------
+    dict of str to Result
+        The gradebook of the block: question id → its latest result.
+    """
+    token = _GRADING.set(_Grading({}, int(seed)))
+    try:
+        yield _GRADING.get().gradebook
+    finally:
+        _GRADING.reset(token)
+
+
+def _record(question: str, ok: bool | None, points: float, message: str) -> Result:
+    result = Result(str(question), float(points) if ok else 0.0, float(points), message)
+    grading = _GRADING.get()
+    if grading is None:
+        GRADEBOOK[result.question] = result
+        print(result)
+    else:
+        grading.gradebook[result.question] = result
+    return result
+
+
+def _seed(question: str, default: int) -> int:
+    """The seed of a check's random draws: fixed in a student's notebook, the grader's own
+    (different from it) when grading."""
+    grading = _GRADING.get()
+    base = default if grading is None else grading.seed
+    return (base * 1_000_003 + sum(map(ord, question))) % 2**32
+
+
+def _fmt(x) -> str:
+    return f"{x:.4g}" if isinstance(x, (int, float)) else repr(x)
+
+
+def _fmt_apart(x: float, bound: float) -> tuple[str, str]:
+    """``x`` and ``bound`` with as many digits as it takes to tell them apart (4 at least):
+    never "your Ts is 0.007851 s; it should be at most 0.007851 s"."""
+    for digits in range(4, 18):
+        a, b = f"{x:.{digits}g}", f"{bound:.{digits}g}"
+        if a != b:
+            return a, b
+    return a, b
+
+
+def _number(value) -> float | None:
+    """A real number from a float, an int, a 0-d/1-element array; ``None`` if not one (a
+    string such as ``"0.0078"`` is not one, though numpy would read it)."""
+    if isinstance(value, str | bytes):
+        return None
+    try:
+        import numpy as np
+
+        arr = np.asarray(value, dtype=float)
+        if arr.size != 1:
+            return None
+        x = float(arr.reshape(()))
+    except (TypeError, ValueError):
+        return None
+    return x if math.isfinite(x) else None
+
+
+def check(question: str, value, expected, *, rel_tol: float = 1e-3, abs_tol: float = 0.0,
+          hint: str = "", name: str = "value", unit: str = "", points: float = 1.0) -> Result:
+    """Is ``value`` within ``rel_tol``/``abs_tol`` of ``expected`` (numbers or arrays)?
+
+    The message says how far off the answer is and in which direction, not the expected value.
+
+    Parameters
+    ----------
+    question : str
+        Question id.
+    value : float, array_like or None
+        The student's answer (None: not yet answered).
+    expected : float or array_like
+        The right value; ``value`` must have its shape or its number of entries.
+    rel_tol, abs_tol : float
+        Accepted error of each entry: ``max(abs_tol, rel_tol·|expected|)``.
+    hint : str
+        Appended to a miss.
+    name : str
+        How the message names the answer ("your {name} is …").
+    unit : str
+        Unit shown after the numbers (e.g. ``"rad/s"``).
+    points : float
+        Points for a pass.
+
+    Returns
+    -------
+    Result
+        A miss gives the answer and how far (%) and which way it is off (or how many
+        entries of an array are outside the tolerance).
+    """
+    if value is None:
+        return _record(question, None, points, NOT_ANSWERED)
+    try:
+        import numpy as np
+
+        v = np.asarray(value, dtype=float)
+        e = np.asarray(expected, dtype=float)
+        if v.shape != e.shape and v.size != e.size:
+            return _record(question, False, points,
+                           f"your {name} has shape {v.shape}; it should have shape {e.shape}")
+        v = v.reshape(e.shape)
+    except (TypeError, ValueError):
+        return _record(question, False, points,
+                       f"your {name} ({type(value).__name__}) is not a number")
+    if not np.all(np.isfinite(v)):
+        return _record(question, False, points, f"your {name} is not finite ({_fmt(value)})")
+    close = np.abs(v - e) <= np.maximum(abs_tol, rel_tol * np.abs(e))
+    if np.all(close):
+        return _record(question, True, points, f"correct: your {name} {_short(v)}{_u(unit)}")
+    if e.size == 1:
+        diff = float(v.reshape(()) - e.reshape(()))
+        ref = abs(float(e.reshape(())))
+        if ref:
+            how = f"{100 * abs(diff) / ref:.3g} % too {'high' if diff > 0 else 'low'}"
+        else:
+            how = f"off by {abs(diff):.3g}{_u(unit)}"
+        msg = f"your {name} is {_fmt(float(v.reshape(())))}{_u(unit)}, {how}"
+    else:
+        bad = int(np.size(close) - np.count_nonzero(close))
+        msg = f"your {name}: {bad} of {e.size} entries are outside the tolerance"
+    return _record(question, False, points, msg + (f". Hint: {hint}" if hint else ""))
+
+
+def _short(v) -> str:
+    return _fmt(float(v.reshape(()))) if v.size == 1 else f"(shape {v.shape})"
+
+
+def _u(unit: str) -> str:
+    return f" {unit}" if unit else ""
+
+
+check_close = check
+
+
+def check_between(question: str, value, low: float | None = None, high: float | None = None,
+                  *, hint: str = "", name: str = "value", unit: str = "",
+                  points: float = 1.0) -> Result:
+    """Is ``low <= value <= high`` (either bound may be ``None``)?
+
+    Parameters
+    ----------
+    question : str
+        Question id.
+    value : float or None
+        The student's answer: a finite number (or a one-element array); None: not yet
+        answered.
+    low, high : float, optional
+        Inclusive bounds, in the answer's unit; None: no bound on that side.
+    hint : str
+        Appended to a miss.
+    name : str
+        How the message names the answer.
+    unit : str
+        Unit shown after the numbers.
+    points : float
+        Points for a pass.
+
+    Returns
+    -------
+    Result
+        A miss gives the answer and the bound it breaks.
+    """
+    if value is None:
+        return _record(question, None, points, NOT_ANSWERED)
+    x = _number(value)
+    if x is None:
+        return _record(question, False, points, f"your {name} ({_fmt(value)}) is not a number")
+    u = _u(unit)
+    if low is not None and x < low:
+        mine, bound = _fmt_apart(x, low)
+        msg = f"your {name} is {mine}{u}; it should be at least {bound}{u}"
+    elif high is not None and x > high:
+        mine, bound = _fmt_apart(x, high)
+        msg = f"your {name} is {mine}{u}; it should be at most {bound}{u}"
+    else:
+        return _record(question, True, points, f"correct: your {name} is {_fmt(x)}{u}")
+    return _record(question, False, points, msg + (f". Hint: {hint}" if hint else ""))
+
+
+def check_function(question: str, student_fn, reference_fn, inputs, *, rel_tol: float = 1e-6,
+                   abs_tol: float = 1e-12, fresh: bool = True, hint: str = "",
+                   points: float = 1.0) -> Result:
+    """Does ``student_fn(x)`` match ``reference_fn(x)`` for every ``x`` in ``inputs``?
+
+    Parameters
+    ----------
+    question : str
+        Question id.
+    student_fn : callable or None
+        The student's function (when grading: a :class:`~labkit.grading._answers.
+        FunctionAnswer`, whose calls ran in the student's sandbox).
+    reference_fn : callable
+        The function to match.
+    inputs : iterable
+        Each input is one argument, or a tuple of arguments.
+    rel_tol, abs_tol : float
+        Tolerance of :func:`numpy.allclose`.
+    fresh : bool
+        Also compare on one fresh input per given one: every float in it scaled by a random
+        factor in [0.9, 1.1] (drawn from the grader's seed when grading), so a table of the
+        visible inputs' answers does not pass.
+    hint : str
+        Appended to a miss.
+    points : float
+        Points for a pass.
+
+    Returns
+    -------
+    Result
+        A miss names the first failing call and what it gave (or raised) against the
+        reference's output.
+    """
+    if student_fn is None:
+        return _record(question, None, points, NOT_ANSWERED)
+    name = getattr(student_fn, "__name__", "your function")
+    if not callable(student_fn):
+        return _record(question, False, points, f"{name} is not a function")
+    import numpy as np
+
+    calls = [x if isinstance(x, tuple) else (x,) for x in inputs]
+    if fresh:
+        calls += _fresh_inputs(calls, np.random.default_rng(_seed(question, 0)))
+    for args, (got, error) in zip(calls, _call_each(student_fn, calls), strict=True):
+        call = f"{name}({', '.join(_fmt(a) for a in args)})"
+        if error:
+            how = error if error in (NOT_CALLED, SHARE_USED) else f"raised {error}"
+            return _record(question, False, points, f"{call} {how}")
+        want = reference_fn(*args)
+        if got is None:
+            return _record(question, False, points, f"{call} returns None ({NOT_ANSWERED}?)")
+        try:
+            ok = np.allclose(np.asarray(got, float), np.asarray(want, float), rtol=rel_tol,
+                             atol=abs_tol)
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:
+            return _record(question, False, points, f"{call} gives {_fmt(got)}; expected "
+                           f"{_fmt(want)}" + (f". Hint: {hint}" if hint else ""))
+    return _record(question, True, points, f"correct on all {len(calls)} inputs")
+
+
+def _call_each(fn, calls: list[tuple]) -> list[tuple[object, str]]:
+    """``(output, "")`` or ``(None, "TypeError: why")`` of ``fn(*args)`` for each call: in this
+    process, or, for an answer pulled out of a sandbox, as its calls there came out."""
+    if hasattr(fn, "call_each"):
+        return fn.call_each(calls)
+    outcomes = []
+    for args in calls:
+        try:
+            outcomes.append((fn(*args), ""))
+        except Exception as exc:  # the student's code: report, never raise
+            outcomes.append((None, f"{type(exc).__name__}: {exc}"))
+    return outcomes
+
+
+def _fresh_inputs(calls: list[tuple], rng) -> list[tuple]:
+    """One new call per call: each float (also in arrays) times a factor in [0.9, 1.1]."""
+    import numpy as np
+
+    def scaled(a):
+        if isinstance(a, float):
+            return a * float(rng.uniform(0.9, 1.1))
+        if isinstance(a, np.ndarray) and a.dtype.kind == "f":
+            return a * rng.uniform(0.9, 1.1, size=a.shape)
+        return a
+    return [tuple(scaled(a) for a in args) for args in calls]
+
+
+def check_step_response(question: str, plant, kp, ki=0.0, kd=0.0, *, max_overshoot=None,
+                        max_settling=None, t_end: float = 2.0, dt: float = 1e-3,
+                        hint: str = "", points: float = 1.0) -> Result:
+    """Simulate the unit-step loop of PID(kp, ki, kd) around ``plant``; check its metrics.
+
+    Reports the measured overshoot (%) and 2 % settling time (s) against the targets.
+
+    Parameters
+    ----------
+    question : str
+        Question id.
+    plant : DCMotor, control.TransferFunction or control.StateSpace
+        The plant, as for :func:`labkit.sim.closed_loop`.
+    kp, ki, kd : float or None
+        The student's gains (None: not yet answered).
+    max_overshoot : float, optional
+        Overshoot (%) must be below this.
+    max_settling : float, optional
+        2 % settling time (s) must be below this (and within the simulated ``t_end``).
+    t_end : float
+        Length of the simulation (s).
+    dt : float
+        Time step of the simulation (s).
+    hint : str
+        Appended to a miss.
+    points : float
+        Points for a pass.
+
+    Returns
+    -------
+    Result
+        The message gives the measured overshoot and settling time against each target.
+    """
+    if kp is None or ki is None or kd is None:
+        return _record(question, None, points, NOT_ANSWERED)
+    gains = [_number(g) for g in (kp, ki, kd)]
+    if any(g is None for g in gains):
+        return _record(question, False, points, "your gains must be numbers")
+    import numpy as np
+
+    from ..controllers import PID
+    from ..metrics import step_metrics
+    from ..sim import closed_loop
+
+    label = f"kp = {gains[0]:.4g}, ki = {gains[1]:.4g}" + (f", kd = {gains[2]:.4g}"
+                                                           if gains[2] else "")
+    t = np.arange(0.0, t_end + dt / 2, dt)
+    try:
+        resp = closed_loop(plant, PID(*gains), t, 1.0)
+        # an unstable loop fails even if it has not blown up within the record
+        m = step_metrics(resp.t, resp.y, 1.0, y_final=1.0) if resp.stable else None
+    except Exception:  # unstable loops give non-finite outputs
+        m = None
+    if m is None:
+        return _record(question, False, points, f"your gains ({label}) make the loop unstable")
+    problems, measured = [], []
+    if max_overshoot is not None:
+        measured.append(f"{m.overshoot:.3g} % overshoot")
+        if not m.overshoot < max_overshoot:
+            problems.append(f"overshoot {m.overshoot:.3g} % (target under {max_overshoot:g} %)")
+    if max_settling is not None:
+        settled = math.isfinite(m.settling_time) and m.settling_time < t[-1] - dt
+        st = f"{m.settling_time:.3g} s" if settled else f"more than {t_end:g} s"
+        measured.append(f"settling in {st}")
+        if not (settled and m.settling_time < max_settling):
+            problems.append(f"settling time {st} (target under {max_settling:g} s)")
+    if problems:
+        return _record(question, False, points, f"your gains ({label}) give "
+                       + " and ".join(problems) + (f". Hint: {hint}" if hint else ""))
+    return _record(question, True, points, f"correct: your gains ({label}) give "
+                   + " and ".join(measured))
+
+
+def _siso_lti(value, what: str):
+    """``value`` as a SISO python-control system (a PID becomes its C(s)), or a message."""
+    import control as ct
+
+    from ..controllers import PID
+
+    if isinstance(value, PID):
+        return value.tf(), ""
+    if not isinstance(value, ct.LTI):
+        return None, (f"your {what} is a {type(value).__name__}, not a transfer function "
+                      "(make one with control.tf(num, den) or labkit.controllers.PID(...).tf())")
+    if value.ninputs != 1 or value.noutputs != 1:
+        return None, f"your {what} must have one input and one output"
+    return value, ""
+
+
+def check_loop_shape(question: str, controller, plant, *, min_phase_margin: float | None = None,
+                     min_gain_margin_db: float | None = None, crossover=None,
+                     max_sensitivity: float | None = None, hint: str = "",
+                     points: float = 1.0) -> Result:
+    """Does the loop ``controller``·``plant`` have the margins and crossover asked for?
+
+    The grader computes everything from the controller (python-control's margins,
+    :func:`labkit.analysis.frequency.loop_margins`); a number the student computed is never trusted.
+
+    Parameters
+    ----------
+    question : str
+        Question id.
+    controller : control.TransferFunction or labkit.controllers.PID or None
+        C(s) (None: not yet answered).
+    plant : control.TransferFunction
+        G(s).
+    min_phase_margin : float, optional
+        Phase margin (degrees) at least this.
+    min_gain_margin_db : float, optional
+        Gain margin (dB) at least this.
+    crossover : (float, float), optional
+        The gain crossover (rad/s) inside this band.
+    max_sensitivity : float, optional
+        Ms = max |S| at most this.
+    hint : str
+        Appended to a miss.
+    points : float
+        Points for a pass.
+
+    Returns
+    -------
+    Result
+        The measured margins, crossover and Ms against each target; an unstable closed loop
+        fails whatever its margins say.
+    """
+    if controller is None:
+        return _record(question, None, points, NOT_ANSWERED)
+    c, problem = _siso_lti(controller, "controller")
+    if c is None:
+        return _record(question, False, points, problem)
+    try:
+        import numpy as np
+
+        from ..analysis.frequency import loop_margins
+
+        if c.isdtime(strict=True):
+            return _record(question, False, points, "your controller is discrete; this loop is "
+                                                    "continuous (C(s))")
+        num, den = (np.atleast_1d(np.squeeze(p)) for p in (c.num[0][0], c.den[0][0]))
+        if np.count_nonzero(np.trim_zeros(num, "f")) and \
+                len(np.trim_zeros(num, "f")) > len(np.trim_zeros(den, "f")):
+            return _record(question, False, points, "your controller is improper (more zeros "
+                                                    "than poles): filter its derivative")
+        m = loop_margins(c * plant)
+    except Exception as exc:  # a degenerate controller: report, never raise
+        return _record(question, False, points, f"your controller cannot be analysed: {exc}"[:300])
+    measured = (f"PM {m.phase_margin:.3g}° at {m.gain_crossover:.4g} rad/s, GM "
+                f"{m.gain_margin_db:.3g} dB, Ms {m.sensitivity_peak:.3g}")
+    if not m.stable:
+        return _record(question, False, points, f"your controller makes the closed loop "
+                       f"unstable ({measured})" + (f". Hint: {hint}" if hint else ""))
+    problems = []
+    if min_phase_margin is not None and not m.phase_margin >= min_phase_margin:
+        problems.append(f"phase margin {m.phase_margin:.3g}° (target at least "
+                        f"{min_phase_margin:g}°)")
+    if min_gain_margin_db is not None and not m.gain_margin_db >= min_gain_margin_db:
+        problems.append(f"gain margin {m.gain_margin_db:.3g} dB (target at least "
+                        f"{min_gain_margin_db:g} dB)")
+    if crossover is not None:
+        lo, hi = crossover
+        if not lo <= m.gain_crossover <= hi:
+            problems.append(f"gain crossover {m.gain_crossover:.4g} rad/s (target "
+                            f"{lo:g} … {hi:g} rad/s)")
+    if max_sensitivity is not None and not m.sensitivity_peak <= max_sensitivity:
+        problems.append(f"Ms {m.sensitivity_peak:.3g} (target at most {max_sensitivity:g})")
+    if problems:
+        return _record(question, False, points, "your loop has " + " and ".join(problems)
+                       + (f". Hint: {hint}" if hint else ""))
+    return _record(question, True, points, f"correct: your loop has {measured}")
+
+
+def check_frequency_response(question: str, system, reference, omega, *,
+                             max_db: float = 0.01, max_deg: float = 0.1, name: str = "system",
+                             hint: str = "", points: float = 1.0) -> Result:
+    """Is ``system``'s frequency response ``reference``'s at ``omega``, within tolerances?
+
+    Compares responses, not coefficients, so any equivalent realisation passes (a common
+    factor, another scaling, a state-space form).
+
+    Parameters
+    ----------
+    question : str
+        Question id.
+    system : control.LTI or labkit.controllers.PID or None
+        The student's system (None: not yet answered).
+    reference : control.LTI
+        The right one; its sample time ``dt`` must match (0 for continuous).
+    omega : array_like
+        Frequencies (rad/s) compared.
+    max_db, max_deg : float
+        Largest accepted differences in magnitude (dB) and phase (degrees).
+    name : str
+        How the message names the answer.
+    hint : str
+        Appended to a miss.
+    points : float
+        Points for a pass.
+
+    Returns
+    -------
+    Result
+        The largest differences found, and where.
+    """
+    if system is None:
+        return _record(question, None, points, NOT_ANSWERED)
+    g, problem = _siso_lti(system, name)
+    if g is None:
+        return _record(question, False, points, problem)
+    import numpy as np
+
+    from ..analysis.frequency import evaluate
+
+    if bool(g.isdtime(strict=True)) != bool(reference.isdtime(strict=True)) or \
+            (reference.isdtime(strict=True) and not math.isclose(g.dt, reference.dt)):
+        want = f"discrete with dt = {reference.dt:g} s" if reference.isdtime(strict=True) \
+            else "continuous"
+        got = f"discrete with dt = {g.dt:g} s" if g.isdtime(strict=True) else "continuous"
+        return _record(question, False, points, f"your {name} is {got}; it should be {want}"
+                       + (f". Hint: {hint}" if hint else ""))
+    w = np.asarray(omega, float)
+    try:
+        with np.errstate(all="ignore"):
+            ratio = evaluate(g, w) / evaluate(reference, w)
+    except Exception as exc:
+        return _record(question, False, points, f"your {name} cannot be evaluated: {exc}"[:300])
+    if not np.all(np.isfinite(ratio)) or np.any(ratio == 0):
+        return _record(question, False, points, f"your {name} is zero or infinite at some of "
+                       "the frequencies checked" + (f". Hint: {hint}" if hint else ""))
+    db = np.abs(20 * np.log10(np.abs(ratio)))
+    deg = np.abs(np.degrees(np.angle(ratio)))
+    worst = int(np.argmax(db / max_db + deg / max_deg))
+    if db.max() <= max_db and deg.max() <= max_deg:
+        return _record(question, True, points, f"correct: your {name} matches within "
+                       f"{db.max():.2g} dB and {deg.max():.2g}°")
+    return _record(question, False, points, f"your {name} is off by {db[worst]:.3g} dB and "
+                   f"{deg[worst]:.3g}° at {w[worst]:.4g} rad/s" + (f". Hint: {hint}" if hint
+                                                                  else ""))
+
+
+def results() -> list[Result]:
+    """The gradebook, in question order.
+
+    Returns
+    -------
+    list of Result
+        The latest result of each question checked in this notebook, ordered by question id
+        (numbers in ids compared as numbers: q2 before q10).
+    """
+    return [GRADEBOOK[q] for q in sorted(GRADEBOOK, key=_natural)]
+
+
+def reset() -> None:
+    """Empty the gradebook."""
+    GRADEBOOK.clear()
+
+
+def summary() -> float:
+    """Print one line per checked question and the total; returns the points scored.
+
+    Returns
+    -------
+    float
+        The points scored over the questions checked so far.
+    """
+    rows = results()
+    for r in rows:
+        print(f"  {r}")
+    got, top = sum(r.points for r in rows), sum(r.max for r in rows)
+    print(f"total: {got:g}/{top:g}")
+    return got
+
+
+def _natural(s: str):
+    return [int(p) if p.isdigit() else p for p in re.split(r"(\d+)", s)]
+
+
+# ---------------------------------------------------------------------------- checks for
+# exercises 05 (NPID) and 06 (rig data): an identified model's fit, a cascade's step
+
+def check_model_fit(question: str, model, data, *, min_fit: float, name: str = "model",
+                    what: str = "the recording", hint: str = "",
+                    points: float = 1.0) -> Result:
+    """Does ``model.simulate(data)`` (free run) fit ``data.y`` by at least ``min_fit`` %?
+
+    Parameters
+    ----------
+    question : str
+        Question id.
+    model : labkit.identify.Model or None
+        The student's model: anything with ``simulate(data)`` returning one output per sample.
+    data : labkit.data.Dataset
+        The record the model must predict (not necessarily the one it was identified from).
+    min_fit : float
+        Lowest accepted fit (%), System Identification Toolbox definition
+        (:func:`labkit.identify.fit_percent`: 100 is perfect, 0 no better than the mean).
+    name, what : str
+        How the message names the model and the record.
+    hint : str
+        Appended to a miss.
+    points : float
+        Points for a pass.
+
+    Returns
+    -------
+    Result
+        The message gives the measured fit (%) and the target.
+    """
+    if model is None:
+        return _record(question, None, points, NOT_ANSWERED)
+    import numpy as np
+
+    from ..identify import Model, fit_percent
+
+    if not isinstance(model, Model):
+        return _record(question, False, points, f"your {name} is a {type(model).__name__}, not "
+                       "a labkit model: identify it with labkit.identify (arx, narx, tfest, "
+                       "fit_fopdt …)")
+    simulate = model.simulate
+
+    try:
+        y_hat = np.asarray(simulate(data), dtype=float).ravel()
+        y = np.asarray(data.y, dtype=float)
+        if y_hat.shape != y.shape:
+            return _record(question, False, points, f"your {name} gives {y_hat.size} samples "
+                           f"for {what}, which has {y.size}")
+        if not np.all(np.isfinite(y_hat)):
+            return _record(question, False, points, f"your {name}'s prediction of {what} is not "
+                           "finite (is the model unstable?)")
+        fit = fit_percent(y, y_hat)
+    except Exception as exc:  # the student's model: report, never raise
+        return _record(question, False, points, f"your {name} could not simulate {what}: "
+                       f"{type(exc).__name__}: {exc}"[:300])
+    if fit >= min_fit:
+        return _record(question, True, points, f"correct: your {name} predicts {what} with "
+                       f"{fit:.1f} % fit (target at least {min_fit:g} %)")
+    return _record(question, False, points, f"your {name} predicts {what} with {fit:.1f} % fit; "
+                   f"the target is at least {min_fit:g} %" + (f". Hint: {hint}" if hint else ""))
+
+
+def check_cascade_step(question: str, cascade, servo, baseline, *, r: float, t_end: float,
+                       faster_by: float = 0.0, max_overshoot: float | None = None,
+                       same_linear_part: bool = False, name: str = "cascade",
+                       baseline_name: str = "baseline", hint: str = "",
+                       points: float = 1.0) -> Result:
+    """Does ``cascade`` settle a position step faster than ``baseline``, within an overshoot?
+
+    Both cascades move the lead-screw table by ``r`` inches (:func:`labkit.sim.
+    simulate_cascade`, ``t_end`` s at the cascade's own sample time); settling is the 2 % band
+    around the reference ``r``, overshoot is measured against ``r``.
+
+    Parameters
+    ----------
+    question : str
+        Question id.
+    cascade : labkit.controllers.Cascade or None
+        The student's cascade.
+    servo : labkit.models.LeadScrewServo
+        The plant.
+    baseline : labkit.controllers.Cascade
+        The cascade to beat.
+    r : float
+        Step size (in).
+    t_end : float
+        Record length (s).
+    faster_by : float
+        Required fractional reduction of the settling time (0.1: at least 10 % faster).
+    max_overshoot : float, optional
+        Highest accepted overshoot (%).
+    same_linear_part : bool
+        The student may change only the NPID rates and bands: kp, ki, kd, N, Ts and limits of
+        both loops must equal the baseline's.
+    name, baseline_name : str
+        How the message names the two cascades.
+    hint : str
+        Appended to a miss.
+    points : float
+        Points for a pass.
+
+    Returns
+    -------
+    Result
+        The message gives both settling times (s), the speed-up (%) and the overshoot (%).
+    """
+    if cascade is None:
+        return _record(question, None, points, NOT_ANSWERED)
+    import numpy as np
+
+    from ..controllers import Cascade
+    from ..metrics import step_metrics
+    from ..sim import simulate_cascade
+
+    if not isinstance(cascade, Cascade):
+        return _record(question, False, points, f"your {name} is a {type(cascade).__name__}, "
+                       "not a labkit Cascade(outer, inner)")
+    if same_linear_part:
+        for loop in ("outer", "inner"):
+            mine, theirs = (_linear_part(getattr(c, loop)) for c in (cascade, baseline))
+            if mine != theirs:
+                return _record(question, False, points, f"the linear part of your {name}'s "
+                               f"{loop} loop is {mine}; keep the {baseline_name}'s {theirs} "
+                               "and change only the nonlinear rates w and the band e_max")
+
+    def settle(c):
+        t = np.arange(0.0, t_end + c.Ts / 2, c.Ts)
+        resp = simulate_cascade(servo, c, t, r)
+        if not resp.stable:
+            return None, None, resp.message
+        m = step_metrics(resp.t, resp.y, resp.r, y_final=r, y0=0.0)
+        settled = math.isfinite(m.settling_time) and m.settling_time < t[-1] - c.Ts
+        return (m.settling_time if settled else math.inf), m.overshoot, ""
+
+    try:
+        base_time, _, _ = settle(baseline)
+        my_time, overshoot, why = settle(cascade)
+    except Exception as exc:  # the student's controllers: report, never raise
+        return _record(question, False, points, f"could not simulate your {name}: "
+                       f"{type(exc).__name__}: {exc}"[:300])
+    if base_time is None or math.isinf(base_time):
+        # the exercise's own reference does not settle: nothing to compare against
+        return _record(question, False, points, f"cannot grade: the {baseline_name} this "
+                       f"question compares with does not settle within {t_end:g} s (an error "
+                       "in the exercise: tell your instructor)")
+    if my_time is None:
+        return _record(question, False, points, f"your {name} makes the loop unstable ({why})")
+    target = (1.0 - faster_by) * base_time
+    problems = []
+    if math.isinf(my_time):
+        problems.append(f"does not settle within {t_end:g} s")
+        measured = "never settles"
+    else:
+        gain = 100.0 * (1.0 - my_time / base_time)
+        measured = (f"settles in {my_time:.3g} s, {abs(gain):.3g} % "
+                    f"{'faster' if gain >= 0 else 'slower'} than the {baseline_name} "
+                    f"({base_time:.3g} s)")
+        if not my_time <= target:
+            problems.append(f"{measured}; the target is at least {100 * faster_by:g} % faster "
+                            f"(under {target:.3g} s)")
+    if max_overshoot is not None and not overshoot < max_overshoot:
+        problems.append(f"overshoots by {overshoot:.1f} %; the target is under "
+                        f"{max_overshoot:g} %")
+    if problems:
+        return _record(question, False, points, f"your {name} " + " and ".join(problems)
+                       + (f". Hint: {hint}" if hint else ""))
+    over = f" with {overshoot:.1f} % overshoot" if max_overshoot is not None else ""
+    return _record(question, True, points, f"correct: your {name} {measured}{over}")
+
+
+def _linear_part(controller):
+    """The :class:`PID` of a PID or NPID (the NPID with every rate w set to 0)."""
+    return controller.linear() if hasattr(controller, "linear") else controller
+
+
+# ---------------------------------------------------------------------------- checks for
+# exercises 02–04 (identification, Ziegler–Nichols, GA/HS): gains against a rule, a tuned loop
+
+_GAIN_NAMES = ("kp", "ki", "kd")
+
+
+def _gain_values(gains, names) -> tuple[list[float] | None, str]:
+    """``(values, "")`` of the gains named ``names``, or ``(None, why not)``.
+
+    Takes an optimiser's result (its ``.x``), a :class:`~labkit.controllers.PID` (its
+    ``.gains``, picked by name), :class:`~labkit.tuning.PIDGains` or any sequence of numbers.
+    """
+    if hasattr(gains, "x"):
+        gains = gains.x
+    elif hasattr(gains, "gains") and not isinstance(gains, (list, tuple)):
+        by_name = dict(zip(_GAIN_NAMES, gains.gains, strict=False))
+        gains = [by_name.get(n, 0.0) for n in names]
+    try:
+        import numpy as np
+
+        values = np.asarray(gains, dtype=float).ravel()
+    except (TypeError, ValueError):
+        return None, f"your gains ({_fmt(gains)}) are not numbers"
+    if values.size != len(names):
+        return None, (f"your gains have {values.size} value{'s' * (values.size != 1)}; "
+                      f"give {len(names)}: {', '.join(names)}")
+    if not np.all(np.isfinite(values)):
+        return None, f"your gains are not all finite ({_fmt(list(values))})"
+    return [float(v) for v in values], ""
+
+
+def _gain_label(names, values) -> str:
+    return ", ".join(f"{n} = {v:.4g}" for n, v in zip(names, values, strict=True))
+
+
+def check_gains(question: str, gains, expected, *, rel_tol: float = 0.01,
+                abs_tol: float = 1e-9, names=_GAIN_NAMES, what: str = "", hint: str = "",
+                points: float = 1.0) -> Result:
+    """Are controller gains within tolerance of the ones a rule gives, gain by gain?
+
+    Parameters
+    ----------
+    question : str
+        Question id.
+    gains : sequence of float, PIDGains, PID, OptimResult or None
+        The student's gains, in the order of ``names`` (a PID gives its own).
+    expected : sequence of float
+        The rule's gains, same order and units (e.g. kp in V per rad/s, ki in V/rad,
+        kd in V·s²/rad).
+    rel_tol, abs_tol : float
+        Accepted error of each gain: ``max(abs_tol, rel_tol·|expected|)``.
+    names : sequence of str
+        The gains' names, for the message.
+    what : str
+        What the expected gains are ("the classic Ziegler–Nichols PID of your Ku and Tu").
+    hint : str
+        Appended to a miss.
+    points : float
+        Points for a pass.
+
+    Returns
+    -------
+    Result
+        A miss names each wrong gain, its value and how far (%) and which way it is off,
+        not the expected value.
+    """
+    names = tuple(names)
+    if gains is None:
+        return _record(question, None, points, NOT_ANSWERED)
+    values, why = _gain_values(gains, names)
+    if values is None:
+        return _record(question, False, points, why)
+    wrong = []
+    for name, got, want in zip(names, values, expected, strict=True):
+        want = float(want)
+        if abs(got - want) <= max(abs_tol, rel_tol * abs(want)):
+            continue
+        if want == 0:
+            wrong.append(f"your {name} is {got:.4g}; it should be 0")
+        else:
+            off = 100 * abs(got - want) / abs(want)
+            wrong.append(f"your {name} is {got:.4g}, {off:.3g} % too "
+                         f"{'high' if got > want else 'low'}")
+    label = _gain_label(names, values)
+    if wrong:
+        tail = f" for {what}" if what else ""
+        return _record(question, False, points, "; ".join(wrong) + tail
+                       + (f". Hint: {hint}" if hint else ""))
+    return _record(question, True, points, f"correct: your gains ({label})"
+                   + (f" are {what}" if what else ""))
+
+
+def check_tuning(question: str, gains, objective, *, max_overshoot: float | None = None,
+                 max_settling: float | None = None, best_cost: float | None = None,
+                 within: float = 0.25, budget: int | None = None, hint: str = "",
+                 points: float = 1.0) -> Result:
+    """Do PID gains meet a step-response spec and/or come close enough to the best cost?
+
+    The gains run in the loop that ``objective`` (from :func:`labkit.tuning.pid_objective`)
+    describes — its plant, controller template (derivative filter, sample time, limits),
+    time grid and reference — so the spec is checked on exactly the problem the student
+    was given.
+
+    Parameters
+    ----------
+    question : str
+        Question id.
+    gains : OptimResult, sequence of float, PIDGains, PID or None
+        The student's gains, one per ``objective.names`` (kp, ki, kd for a PID). An
+        optimiser's result also brings its number of evaluations, for ``budget``.
+    objective : labkit.tuning.Objective
+        The loop and the cost (IAE, ISE, ITAE or eq. 20) it is scored with.
+    max_overshoot : float, optional
+        Overshoot (%) must be below this (overshoot against the reference's final value).
+    max_settling : float, optional
+        2 % settling time (s) must be below this.
+    best_cost : float, optional
+        The best known cost of ``objective`` (computed by the check, e.g. by a local
+        search from a rule's gains); the gains' cost must be at most ``(1 + within)``
+        times it.
+    within : float
+        Accepted excess over ``best_cost`` as a fraction (0.25: at most 25 % above).
+    budget : int, optional
+        Most objective evaluations the search may use; ``gains`` must then be an
+        optimiser's result (with ``.evaluations``).
+    hint : str
+        Appended to a miss.
+    points : float
+        Points for a pass.
+
+    Returns
+    -------
+    Result
+        The message gives what was measured — overshoot (%), settling time (s), the cost
+        and its excess over the best (%), the evaluations used — against each target.
+    """
+    if gains is None:
+        return _record(question, None, points, NOT_ANSWERED)
+    names = tuple(objective.names)
+    if budget is not None:
+        from ..tuning import OptimResult
+
+        if not isinstance(gains, OptimResult) or not gains.settings:
+            return _record(question, False, points, "your answer does not come with the search "
+                           "that found it: store the result of labkit's ga(...) or "
+                           "harmony_search(...) itself")
+    values, why = _gain_values(gains, names)
+    if values is None:
+        return _record(question, False, points, why)
+    label = f"your gains ({_gain_label(names, values)})"
+    problems, measured, search = [], [], ""
+    if budget is not None:
+        # The grader counts: it repeats the search the result records on this objective.
+        from ..tuning import planned_evaluations, repeat
+        try:
+            used = planned_evaluations(gains)
+            if used <= budget:
+                counted = _Counted(objective)
+                values = [float(v) for v in repeat(gains, counted).x]
+                used = counted.rows
+                label = f"your gains ({_gain_label(names, values)})"
+        except Exception as exc:  # the student's settings: report, never raise
+            return _record(question, False, points, f"could not repeat your {gains.method} "
+                           f"search: {type(exc).__name__}: {exc}"[:300])
+        search = f"found with {used:g} objective evaluations"
+        if not used <= budget:
+            search += f" (budget {budget:g})"
+    try:
+        import numpy as np
+
+        evaluation = objective.evaluate(np.asarray([values]))
+        status = str(evaluation.status[0])
+        response = evaluation.batch.response(0)
+        if status != "unstable":
+            m = response.metrics(y_final=float(response.r[-1]))
+    except Exception as exc:  # the student's gains: report, never raise
+        return _record(question, False, points, f"could not simulate {label}: "
+                       f"{type(exc).__name__}: {exc}"[:300])
+    if status == "unstable":
+        return _record(question, False, points, f"{label} make the loop unstable"
+                       + (f". Hint: {hint}" if hint else ""))
+    t = response.t
+    t_end = float(t[-1] - t[0])
+    if max_overshoot is not None:
+        measured.append(f"{m.overshoot:.3g} % overshoot")
+        if not m.overshoot < max_overshoot:
+            problems.append(f"overshoot {m.overshoot:.3g} % (target under {max_overshoot:g} %)")
+    if max_settling is not None:
+        settled = math.isfinite(m.settling_time) and m.settling_time < t[-1] - (t[1] - t[0])
+        st = f"{m.settling_time:.3g} s" if settled else f"more than {t_end:g} s"
+        measured.append(f"settling in {st}")
+        if not (settled and m.settling_time < max_settling):
+            problems.append(f"settling time {st} (target under {max_settling:g} s)")
+    if best_cost is not None:
+        cost_name = "eq. 20 cost" if objective.cost == "eq20" else objective.cost.upper()
+        if status != "ok":
+            problems.append(f"a loop that does not settle within {t_end:g} s (no {cost_name})")
+        else:
+            cost = float(evaluation.cost[0])
+            excess = 100.0 * (cost / best_cost - 1.0)
+            where = (f"{excess:.3g} % above" if excess >= 0 else f"{-excess:.3g} % below")
+            text = f"{cost_name} {cost:.4g}, {where} the best known {best_cost:.4g}"
+            measured.insert(0, text)
+            if not cost <= (1.0 + within) * best_cost:
+                problems.insert(0, f"{text} (target at most {100 * within:g} % above)")
+    over_budget = budget is not None and not used <= budget
+    if problems or over_budget:
+        parts = [f"give {' and '.join(problems)}"] if problems else []
+        parts += [f"were {search}"] if over_budget else []
+        return _record(question, False, points, f"{label} " + " and ".join(parts)
+                       + (f". Hint: {hint}" if hint else ""))
+    return _record(question, True, points, f"correct: {label} give " + ", ".join(measured)
+                   + (f", {search}" if search else ""))
+
+
+
+class _Counted:
+    """An objective that counts the candidates (rows) it evaluates."""
+
+    def __init__(self, objective) -> None:
+        self.objective, self.rows = objective, 0
+
+    def __call__(self, X):
+        import numpy as np
+
+        self.rows += int(np.atleast_2d(X).shape[0])
+        return self.objective(X)
+
+
+def held_out(name: str):
+    """A fresh recording of the experiment behind ``data/<name>.csv``, never shipped.
+
+    Made by the same recipe (:mod:`labkit.rig.recipes`: the same simulated rig and kind of input)
+    with another seed: in a student's notebook a fixed one, when grading the grader's own,
+    so a model is judged on data it was not fitted to or tuned against.
+
+    Parameters
+    ----------
+    name : str
+        A recording of ``data/`` (``"pmdc_step"``, ``"datadriven_pmdc_id"`` …).
+
+    Returns
+    -------
+    labkit.data.Dataset
+
+    Raises
+    ------
+    ValueError
+        If there is no recipe for ``name``.
+    """
+    from ..rig.recipes import RECIPES
+
+    if name not in RECIPES:
+        raise ValueError(f"held_out: no recipe for {name!r}; known: {sorted(RECIPES)}")
+    return RECIPES[name](seed=1000 + _seed(name, 1) % 100_000)
