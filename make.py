@@ -136,20 +136,20 @@ def plan(command: str, *, jobs: int | None = None, platform: str = sys.platform,
     if command == "test-long":
         return [Step([*pytest, "tests", "-m", "long", *parallel], quiet_source)]
     if command == "test-load":
-        loaded = ["tests/test_rig.py", "tests/test_rig_safety.py",
-                  "tests/test_firmware_in_the_loop.py", "tests/test_grading.py",
-                  "tests/test_grading_hostile.py", "notebooks/09_lab_session.ipynb"]
+        loaded = ["tests/rig/test_host.py", "tests/system/test_rig_safety.py",
+                  "tests/system/test_firmware_in_the_loop.py", "tests/grading/test_batch.py",
+                  "tests/system/test_grading_hostile.py", "notebooks/09_lab_session.ipynb"]
         return [Step([*pytest, "--busy", "2", *loaded, *NBVAL], quiet_source)]
     if command == "test-sources":
-        return [Step([*pytest, "tests/test_notebooks_sources.py", "-m", "sources"])]
+        return [Step([*pytest, "tests/system/test_notebooks_sources.py", "-m", "sources"])]
     if command == "test-cpus":
         if machine not in ("x86_64", "amd64"):
             return [Step([py, "-c", f"print('test-cpus: the CPU variants are x86-64 ones; "
                                     f"this is {machine}, which make test has just checked')"])]
         steps = []
         for name, env in CPUS.items():
-            steps.append(Step([*pytest, "notebooks", "solutions", "tests/test_exercises.py",
-                               "tests/test_exercise_08_q4.py", *NBVAL, *forked, *parallel,
+            steps.append(Step([*pytest, "notebooks", "solutions", "tests/system/test_exercises.py",
+                               "tests/system/test_exercise_08_q4.py", *NBVAL, *forked, *parallel,
                                "-p", "no:cacheprovider"],
                               {**quiet_source, **env}, title=f"as on {name}"))
         return steps

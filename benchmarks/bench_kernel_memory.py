@@ -2,7 +2,7 @@
 each notebook on the shipped recordings (nbclient, as JupyterLab's "Run All" does), sampled
 every 50 ms over the kernel and its children. The JupyterHub limits in
 ``deploy/jupyterhub/jupyterhub_config.py`` come from these and from the five-student run of
-``tests/test_jupyterhub.py`` (a server and a kernel together).
+``tests/system/test_jupyterhub.py`` (a server and a kernel together).
 
 Resident memory counts shared libraries in full in every process, so it is an upper bound on
 what a cgroup (systemd, Kubernetes) charges a student.

@@ -11,7 +11,7 @@ host's alone), speaking the real protocol over a local TCP socket (pyserial's
   rate is the number to read.
 
 ``--seconds 60`` makes the first run the issue's 60 s soak (default 10 s here); the test
-suite runs that soak too (tests/test_rig_soak.py, virtual and firmware boards at once).
+suite runs that soak too (tests/system/test_rig_soak.py, virtual and firmware boards at once).
 Peers: a text-line protocol cannot even carry 1 kHz at 115200 or 250000 baud (see
 shared/notes/rig-link.md); this measures what labkit's binary frames need of the host.
 """

@@ -20,10 +20,10 @@ import os
 import time
 
 import pytest
-from test_exercises import SOLUTIONS, _points, _row, _submission
 
 from labkit.cli import main
 from labkit.grading import sandbox
+from tests.system.test_exercises import SOLUTIONS, _points, _row, _submission
 
 STEMS = sorted(p.stem for p in SOLUTIONS.glob("*.ipynb"))
 

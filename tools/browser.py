@@ -1,6 +1,6 @@
 """Drive labkit's notebooks in a real JupyterLab and headless Chromium (Playwright).
 
-Shared by ``tests/test_browser.py`` and ``benchmarks/bench_browser.py``. The
+Shared by ``tests/system/test_browser.py`` and ``benchmarks/bench_browser.py``. The
 browser is Debian's ``chromium`` package (``.ci/run`` installs it); Playwright
 comes from ``environment.txt`` and is only pointed at that binary, never asked
 to download one. JupyterLab runs from the project's own environment, with every

@@ -1,7 +1,7 @@
 """A class on a JupyterHub, driven through its REST API: students log in, take the notebooks
 with the nbgitpuller link, and run a notebook in their own kernels, all at once.
 
-Used by ``tests/test_jupyterhub.py`` against a hub it starts from
+Used by ``tests/system/test_jupyterhub.py`` against a hub it starts from
 ``deploy/jupyterhub/jupyterhub_config.py``; it speaks only HTTP and the kernel websocket, so it
 can also try a real class's hub before the first lecture (a service token with the
 ``admin:users``, ``admin:servers``, ``tokens`` and ``access:servers`` scopes).

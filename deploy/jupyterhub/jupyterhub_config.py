@@ -22,7 +22,7 @@
 #   LABKIT_HUB_URL       where the hub listens (default http://:8000)
 #   LABKIT_HUB_STATE     folder for the hub's database and secrets (default: the current one)
 #
-# tests/test_jupyterhub.py starts this file with "dummy" and "simple", logs five students in,
+# tests/system/test_jupyterhub.py starts this file with "dummy" and "simple", logs five students in,
 # pulls the notebooks with the nbgitpuller link and runs notebook 01 for all five at once.
 
 import os
@@ -36,7 +36,7 @@ LABKIT = HERE.parents[1]
 STATE = Path(os.environ.get("LABKIT_HUB_STATE", "."))
 
 # --- what each student needs (measured: deploy/jupyterhub/README.md, "Limits") ---------------
-# A student's server running notebook 01 peaks at 370 MiB (tests/test_jupyterhub.py); a kernel
+# A student's server running notebook 01 peaks at 370 MiB (tests/system/test_jupyterhub.py); a kernel
 # alone at 190-270 MiB, 500 MiB for notebook 09 with its rig (benchmarks/bench_kernel_memory.py).
 # 1 GiB holds the server with notebook 09 and another open. One core each: a GA or harmony
 # search finishes while the student watches.
@@ -113,7 +113,7 @@ if auth == "native":
     # NativeAuthenticator 1.3.0, its latest release, predates JupyterHub 6: its login handler
     # times itself with the handlers' statsd, which JupyterHub 6 dropped (every login was
     # HTTP 500), and JupyterHub 6 renders an error page through _render(sync=…). Bridged here
-    # only while that is so (tests/test_jupyterhub.py logs students in through it).
+    # only while that is so (tests/system/test_jupyterhub.py logs students in through it).
     class _NoTimer:
         def timer(self, name):
             return self

@@ -9,7 +9,7 @@
 #
 # The image is deploy/jupyterhub/Dockerfile (labkit's pinned environment, labkit installed
 # from /opt/labkit); build and push it, then put its name below. The limits are the ones
-# deploy/jupyterhub/jupyterhub_config.py sets, measured by tests/test_jupyterhub.py
+# deploy/jupyterhub/jupyterhub_config.py sets, measured by tests/system/test_jupyterhub.py
 # (README.md, "Limits"). Not tested here: there is no Kubernetes on the machines labkit's CI
 # runs on; the single-server config is what the test starts.
 

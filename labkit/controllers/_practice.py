@@ -18,7 +18,7 @@ each shows in a step response (Åström & Hägglund, *Advanced PID Control*, ch.
   jump the output: in manual the integral tracks u − P − D, so at the switch v = u.
 
 Written by hand because these choices *are* the lesson; with b = c = 1, clamping and no
-manual mode it is ``SampledLaw`` sample for sample (``tests/test_pid_practice.py``).
+manual mode it is ``SampledLaw`` sample for sample (``tests/controllers/test_practice.py``).
 
 Per tick, at sample time Ts, with Tf = 1/N (0 without a filter)::
 

@@ -38,7 +38,6 @@ from ._checks import (
     GRADEBOOK,
     NOT_ANSWERED,
     Result,
-    check,
     check_between,
     check_cascade_step,
     check_close,
@@ -57,7 +56,7 @@ from ._checks import (
 )
 from ._collect import Collected, collect, student_name
 
-__all__ = ["Result", "check", "check_close", "check_between", "check_function",
+__all__ = ["Result", "check_close", "check_between", "check_function",
            "check_step_response", "check_model_fit", "check_cascade_step", "check_gains",
            "check_tuning", "check_loop_shape", "check_frequency_response", "held_out",
            "summary", "results", "reset", "grading_context",

@@ -27,8 +27,7 @@ import numpy as np
 
 from ..errors import AnswerError
 
-__all__ = ["encode", "decode", "free_names", "FunctionAnswer", "Unreadable", "CallsNeeded",
-           "AnswerError"]
+__all__: list[str] = []
 
 MAX_ITEMS = 10_000          # entries of one list, tuple or dict
 MAX_ELEMENTS = 2_000_000    # elements of one array
@@ -420,7 +419,7 @@ def free_names(source: str) -> list[str]:
 
     Examples
     --------
-    >>> free_names("from labkit.grading import check\\ncheck('q1', dc_gain, 2.0)")
+    >>> free_names("from labkit.grading import check_close\\ncheck_close('q1', dc_gain, 2.0)")
     ['dc_gain']
     """
     tree = ast.parse(source)

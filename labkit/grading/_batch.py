@@ -58,8 +58,8 @@ from ._assign import cell_kind
 from ._checks import NOT_ANSWERED, _natural, _record, grading_context
 from ._forkserver import outcome_of
 
-__all__ = ["Check", "ForkServer", "Gradebook", "grade", "grade_notebook",
-           "write_gradebook", "failed", "DEFAULT_LIMITS", "GRADER_FAILURE"]
+__all__ = ["Gradebook", "grade", "grade_notebook", "write_gradebook", "failed", "DEFAULT_LIMITS",
+           "GRADER_FAILURE"]
 
 GRADER_FAILURE = "grader failure"
 """How a row's notes begin when the grader's own machinery failed on it (not the student's

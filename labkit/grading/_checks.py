@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 from ._answers import NOT_CALLED, SHARE_USED
 
-__all__ = ["Result", "check", "check_close", "check_between", "check_function",
+__all__ = ["Result", "check_close", "check_between", "check_function",
            "check_step_response", "check_model_fit", "check_cascade_step", "check_gains",
            "check_tuning", "check_loop_shape", "check_frequency_response", "held_out",
            "summary", "results", "reset", "grading_context", "NOT_ANSWERED"]
@@ -137,7 +137,7 @@ def _number(value) -> float | None:
     return x if math.isfinite(x) else None
 
 
-def check(question: str, value, expected, *, rel_tol: float = 1e-3, abs_tol: float = 0.0,
+def check_close(question: str, value, expected, *, rel_tol: float = 1e-3, abs_tol: float = 0.0,
           hint: str = "", name: str = "value", unit: str = "", points: float = 1.0) -> Result:
     """Is ``value`` within ``rel_tol``/``abs_tol`` of ``expected`` (numbers or arrays)?
 
@@ -209,7 +209,6 @@ def _u(unit: str) -> str:
     return f" {unit}" if unit else ""
 
 
-check_close = check
 
 
 def check_between(question: str, value, low: float | None = None, high: float | None = None,

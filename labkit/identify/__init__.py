@@ -30,13 +30,13 @@ from ._hammerstein_wiener import HWModel, hammerstein_wiener
 from ._narx import NARXModel, narx  # nonlinear ARX: narx.py, written separately
 from ._residuals import ResidualTest, residual_test
 from ._rigid_axis import RigidAxisModel, fit_rigid_axis
-from ._step import StepModel, fit_fopdt, fit_second_order
+from ._step import StepModel, fit_fopdt, fit_second_order, step_levels, step_record
 from ._tfest import TFModel, tfest
 
 __all__ = ["fit_percent", "mse", "fpe", "Model",
            "arx", "ARXModel",
            "tfest", "TFModel",
-           "fit_fopdt", "fit_second_order", "StepModel",
+           "fit_fopdt", "fit_second_order", "StepModel", "step_record", "step_levels",
            "gauss_newton", "GaussNewtonResult", "fit_second_order_gn",
            "residual_test", "ResidualTest",
            "narx", "NARXModel",

@@ -38,8 +38,7 @@ from ._arx import arx
 from ._base import check_io
 from ._tfest import TFModel, _stable_s_poles, zoh_filter
 
-__all__ = ["gauss_newton", "GaussNewtonResult", "fit_second_order_gn",
-           "second_order_residual"]
+__all__ = ["gauss_newton", "GaussNewtonResult", "fit_second_order_gn"]
 
 
 @dataclass

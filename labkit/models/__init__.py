@@ -13,9 +13,9 @@ Conventions (SI units, state order) are stated in each module's docstring.
 """
 
 from ._dcmotor import PRESETS, DCMotor, DiscreteMotor, MotorRun
-from ._leadscrew import LeadScrewServo, ServoRun
+from ._leadscrew import INCH, LeadScrewServo, ServoRun
 from ._sensors import RPM, Encoder, Tachometer
 from ._slide import LinearSlide
 
-__all__ = ["DCMotor", "DiscreteMotor", "MotorRun", "PRESETS", "LeadScrewServo", "ServoRun",
+__all__ = ["DCMotor", "DiscreteMotor", "MotorRun", "PRESETS", "LeadScrewServo", "ServoRun", "INCH",
            "LinearSlide", "Tachometer", "Encoder", "RPM"]

@@ -666,7 +666,7 @@ class Board:
 
     def _resting(self, u: float) -> bool:
         """Whether the rotor is at rest, held by stiction, with no current (+0.0) and 0 V:
-        then a step would change no bit of the state (tests/test_models.py), and an idle
+        then a step would change no bit of the state (tests/models/test_dcmotor.py), and an idle
         board that skips it uses 11 % of a core instead of 27 %."""
         current = float(self._x[0, 0])
         return u == 0.0 and bool(self._stuck[0]) and current == 0.0 \

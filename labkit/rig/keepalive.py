@@ -30,7 +30,7 @@ of a 1 s step, 30–72 ms (15 runs); a 1000 px figure of 100 000 points drawn an
 0.6–0.9 s, 90–110 ms, but 550 ms for a session's first figure (matplotlib's set-up, 2.2 s);
 1.2 million points at 2000 px (3–9 s), 0.66–2.1 s. Past 200 ms the board's watchdog stops
 the experiment, which is safe: the motor goes off and the host raises the watchdog's
-RigError (``tests/test_windows_like.py`` holds the GIL for 0.5 s to show it).
+RigError (``tests/system/test_windows_like.py`` holds the GIL for 0.5 s to show it).
 (2) A STOP when the host is killed outright, since the thread dies with it: the board's
 watchdog then sets the motor to 0 V within 225 ms of the last PING.
 

@@ -2,7 +2,7 @@
 
 Every function returns a :class:`~labkit.data.Dataset` whose ``how`` and
 ``source`` say exactly this, and ``python data/generate.py`` writes them all;
-the same pinned environment gives the same bytes (``tests/test_data_files.py``
+the same pinned environment gives the same bytes (``tests/rig/test_recipes.py``
 checks it). These are simulations — labkit's own plant models with the
 imperfections of a real bench (dead zone, friction, saturation, sensor noise,
 quantisation, backlash) — not measurements of a physical machine; the real
@@ -16,8 +16,7 @@ import dataclasses
 import numpy as np
 
 from ..data import Dataset
-from ..models import DCMotor, LeadScrewServo
-from ..models._leadscrew import INCH
+from ..models import INCH, DCMotor, LeadScrewServo
 from . import experiments
 from .offline import run_offline
 from .virtual import VirtualRig

@@ -150,7 +150,7 @@ class VirtualRig:
         e^{−Ts·s} as a Padé approximation of ``pade_order``: half a sample for the hold on
         the voltage and half for the filter run on samples of the speed. Within 0.05 dB and
         1.5° of :meth:`linear_model` up to a tenth of the tick rate at 1 kHz
-        (``tests/test_sweep.py``).
+        (``tests/rig/test_sweep.py``).
 
         Parameters
         ----------

@@ -16,7 +16,7 @@ from ..controllers import PID
 from ._plant import LoopPlant, mask_diverged
 from ._stability import stability_from_poles
 
-__all__ = ["exact_closed_loops", "exact_ideal_derivative", "lti_response"]
+__all__: list[str] = []
 
 def exact_closed_loops(loop: LoopPlant, pid: PID, gains: np.ndarray, dt: float, r: np.ndarray,
                        dist: np.ndarray):

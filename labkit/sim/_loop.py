@@ -50,8 +50,7 @@ from ._exact import exact_closed_loops, exact_ideal_derivative, lti_response
 from ._plant import DIVERGED, DivergenceWatch, LoopPlant, mask_diverged, stepper
 from ._stability import stability_from_poles
 
-__all__ = ["Response", "BatchResponse", "UnstableLoopError", "closed_loop", "closed_loop_batch",
-           "open_loop", "whole_steps"]
+__all__ = ["Response", "BatchResponse", "closed_loop", "closed_loop_batch", "open_loop"]
 
 
 @dataclass

@@ -24,11 +24,9 @@ from scipy.linalg import matrix_balance
 
 from .._base import validate as check
 from .._base.linalg import clip, zoh
-from ..models import DCMotor, LeadScrewServo, LinearSlide
-from ..models._leadscrew import INCH
+from ..models import INCH, DCMotor, LeadScrewServo, LinearSlide
 
-__all__ = ["LoopPlant", "Stepper", "stepper", "DivergenceWatch", "mask_diverged",
-           "DIVERGED"]
+__all__ = ["LoopPlant", "stepper", "DIVERGED"]
 
 DIVERGED = 1e6
 """An output this many times larger than the reference scale counts as diverged."""

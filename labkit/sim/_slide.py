@@ -58,7 +58,7 @@ from ..models import LinearSlide
 from ._loop import Response, whole_steps
 from ._plant import DIVERGED, SlideTable
 
-__all__ = ["SlideResponse", "simulate_slide", "pid_limits"]
+__all__ = ["SlideResponse", "simulate_slide"]
 
 # The plant is integrated at this many steps per controller tick (at least).
 _SUBSTEPS_PER_TICK = 20

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["stability_from_poles"]
+__all__: list[str] = []
 
 
 def stability_from_poles(poles: np.ndarray, continuous: bool) -> tuple[np.ndarray, list[str]]:

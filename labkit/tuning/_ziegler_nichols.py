@@ -37,12 +37,11 @@ from .._base import validate as check
 from .._base.linalg import zoh_filter
 from ..controllers import PID
 from ..errors import NoUltimateGain
-from ..identify._step import step_levels, step_record
+from ..identify import step_levels, step_record
 from ..sim import LoopPlant
 
-__all__ = ["NoUltimateGain", "UltimateGain", "ultimate_gain", "PIDGains", "ziegler_nichols",
-           "ziegler_nichols_open_loop", "simc", "ReactionCurve", "reaction_curve",
-           "ZN_RULES", "KuTuEstimate"]
+__all__ = ["UltimateGain", "ultimate_gain", "PIDGains", "ziegler_nichols",
+           "ziegler_nichols_open_loop", "simc", "ReactionCurve", "reaction_curve", "ZN_RULES"]
 
 
 # ---------------------------------------------------------------------- gains

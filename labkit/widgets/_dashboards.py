@@ -68,7 +68,7 @@ class Dashboard(ABC):
         self.widget = w.VBox([w.HBox(list(controls.values()),
                                      layout=w.Layout(flex_flow="row wrap")),
                               self.image, self.status, w.HTML(footer)])
-        # Stable hooks for the browser test and benchmark (tests/test_browser.py).
+        # Stable hooks for the browser test and benchmark (tests/system/test_browser.py).
         self.widget.add_class("labkit-dashboard")
         self.status.add_class("labkit-status")
 

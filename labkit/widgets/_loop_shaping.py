@@ -28,7 +28,7 @@ from ..metrics import step_metrics
 from ..plots import UNSTABLE_COLOR, figure
 from ._dashboards import Dashboard, _log_slider
 
-__all__ = ["LoopShapingDashboard", "RootLocusDashboard", "controller_tf", "feedback_step"]
+__all__ = ["LoopShapingDashboard", "RootLocusDashboard"]
 
 KINDS = ("P", "PI", "PID", "lead-lag")
 

@@ -113,7 +113,7 @@ static void write_motor(float u) {
 // the UART's interrupts masked that long: the 2-byte receive buffer overran (at 500 kbaud
 // a byte comes every 20 us: about half the host's bytes would be lost) and the transmitter
 // idled, so 40 % of the 1 kHz SAMPLEs were dropped. Measured by running this sketch in
-// simavr (firmware/sim/avr_board.c, tests/test_avr_sim.py).
+// simavr (firmware/sim/avr_board.c, tests/rig/test_avrsim.py).
 static const uint32_t TICK_US = 1000000UL / TICK_HZ;
 static volatile uint8_t ticks_due = 0;       // ticks marked and not yet run
 static volatile uint32_t first_due_us = 0;   // micros() as the oldest of them was marked

@@ -1,0 +1,178 @@
+"""The notebooks' widgets in a real JupyterLab, driven in headless Chromium.
+
+One JupyterLab server (from this environment, all its folders in a temporary
+directory) and one browser serve every test here; each notebook is a copy, run
+with Run → Run All Cells as a student would. Needs Playwright (environment.txt)
+and Debian's ``chromium`` (.ci/run installs both); where either is missing the
+tests are skipped with what to install as the reason (``make test`` prints it in its
+summary), or fail so if ``LABKIT_REQUIRE_BROWSER=1``; ``LABKIT_SKIP_BROWSER=1`` skips them
+even where everything is installed.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import nbformat
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "tools"))
+import browser  # noqa: E402
+
+if TYPE_CHECKING:
+    from playwright.sync_api import Locator, Page
+
+# A long run: make test-all (and CI), not make test.
+pytestmark = pytest.mark.long
+
+SKIP_VARIABLE = "LABKIT_SKIP_BROWSER"
+REQUIRE_VARIABLE = "LABKIT_REQUIRE_BROWSER"
+# The widgets answer in well under a second; a loaded 2-core machine may take longer.
+WIDGET_ANSWER_MS = 60_000
+
+
+def _require_browser() -> None:
+    """Skip, saying what to install, where a part is missing (fail if it is required)."""
+    if os.environ.get(SKIP_VARIABLE) == "1":
+        pytest.skip(f"{SKIP_VARIABLE}=1: browser tests skipped on request")
+    missing = browser.missing_browser_parts()
+    if missing and os.environ.get(REQUIRE_VARIABLE) == "1":
+        pytest.fail(f"the browser test needs {missing} ({REQUIRE_VARIABLE}=1)", pytrace=False)
+    if missing:
+        pytest.skip(f"the browser tests need {missing}")
+
+
+@pytest.fixture(scope="module")
+def lab_work(tmp_path_factory):
+    return tmp_path_factory.mktemp("lab")
+
+
+@pytest.fixture(scope="module")
+def lab(lab_work):
+    _require_browser()
+    with browser.lab_session(lab_work) as session:
+        yield session
+
+
+@pytest.fixture(scope="module")
+def page(lab, tmp_path_factory):
+    with browser.chromium_page(tmp_path_factory.mktemp("chromium")) as p:
+        yield p
+
+
+def _run_notebook(page: Page, lab: browser.Lab, source: Path) -> None:
+    """Open a copy of ``source``, run all its cells, and check none raised."""
+    browser.open_notebook(page, lab, lab.add_notebook(source))
+    browser.run_all_cells(page)
+    errors = browser.error_outputs(page)
+    assert not errors, f"{source.name}: cells raised:\n" + "\n---\n".join(errors)
+
+
+def _within_answer_time(wait, what_failed: str) -> str:
+    """Run a Playwright wait; a timeout fails the test saying what did not happen."""
+    from playwright.sync_api import TimeoutError as PlaywrightTimeout
+
+    try:
+        return wait()
+    except PlaywrightTimeout:
+        pytest.fail(f"{what_failed} within {WIDGET_ANSWER_MS / 1e3:.0f} s", pytrace=False)
+
+
+def _wait_for_new_image(image: Locator, old_src: str, after: str) -> None:
+    _within_answer_time(lambda: browser.wait_for_new_src(image, old_src, WIDGET_ANSWER_MS),
+                        f"no new plot image after {after}")
+
+
+def _wait_for_text_change(locator: Locator, old: str, after: str) -> str:
+    """Wait until ``locator``'s text differs from ``old``; return the new text."""
+    def changed() -> str:
+        locator.page.wait_for_function("([el, old]) => el.textContent !== old",
+                                       arg=[locator.element_handle(), old],
+                                       timeout=WIDGET_ANSWER_MS)
+        return locator.text_content()
+
+    return _within_answer_time(changed, f"the text under the plot did not change after {after}")
+
+
+def test_the_harness_sees_a_cell_that_raises(page, lab, tmp_path):
+    # Guards the "no cell raised" checks below: they must be able to fail.
+    nb = nbformat.v4.new_notebook()
+    nb.cells = [nbformat.v4.new_code_cell("print('fine')"),
+                nbformat.v4.new_code_cell("raise ValueError('on purpose')")]
+    nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3",
+                                 "language": "python"}
+    source = tmp_path / "raises.ipynb"
+    nbformat.write(nb, source)
+    browser.open_notebook(page, lab, lab.add_notebook(source))
+    browser.run_all_cells(page)
+    errors = browser.error_outputs(page)
+    assert len(errors) == 1 and "on purpose" in errors[0]
+
+
+def _one_slider_step_redraws(page, lab, notebook: str, label: str, words: tuple) -> None:
+    """Run ``notebook``, press ArrowRight once on its dashboard's ``label`` slider, and check
+    that the plot, the status line (which holds every one of ``words``) and the readout move."""
+    _run_notebook(page, lab, browser.NOTEBOOKS / notebook)
+    dashboard = page.locator(".labkit-dashboard")
+    assert dashboard.count() == 1
+    dashboard.scroll_into_view_if_needed()
+    image = dashboard.locator("img.widget-image")
+    status = dashboard.locator(".labkit-status")
+    slider = dashboard.locator(".widget-slider").filter(
+        has=page.locator("label.widget-label", has_text=label))
+    readout = slider.locator(".widget-readout")
+    old_src, old_png = image.get_attribute("src"), browser.image_digest(image)
+    old_status, old_readout = status.text_content(), readout.text_content()
+    assert all(word in old_status for word in words), old_status
+
+    slider.locator(".noUi-handle").press("ArrowRight")  # one step: × 10^0.02
+
+    _wait_for_new_image(image, old_src, after=f"the {label} slider step")
+    assert browser.image_digest(image) != old_png, "the slider moved but the plot did not"
+    new_status = _wait_for_text_change(status, old_status, after=f"the {label} slider step")
+    assert all(word in new_status for word in words) and new_status != old_status
+    assert float(readout.text_content()) > float(old_readout)
+
+
+def test_notebook_01_slider_redraws_the_motor_dashboard(page, lab):
+    _one_slider_step_redraws(page, lab, "01_first_principles.ipynb", "J (kg·m²)",
+                             ("rise", "overshoot"))
+
+
+def test_notebook_01a_kp_slider_reshapes_bode_nyquist_and_margins(page, lab):
+    _one_slider_step_redraws(page, lab, "01a_frequency_response.ipynb", "kp (V·s/rad)",
+                             ("PM", "GM", "Ms"))
+
+
+def test_notebook_05_button_reruns_the_ga_and_redraws(page, lab):
+    _run_notebook(page, lab, browser.NOTEBOOKS / "05_genetic_algorithm.ipynb")
+    button = page.locator("button", has_text="run again, next seed")
+    output = page.locator(".jp-OutputArea-output").filter(has=button)
+    dashboard = output.locator(".labkit-dashboard")
+    button.scroll_into_view_if_needed()
+    image = dashboard.locator("img.widget-image")
+    status = dashboard.locator(".labkit-status")
+    old_src, old_png = image.get_attribute("src"), browser.image_digest(image)
+    old_status = status.text_content()
+    assert "seed 1:" in old_status
+
+    button.click()
+
+    new_status = _wait_for_text_change(status, old_status, after="the button click")
+    assert "seed 2:" in new_status and "ITAE" in new_status
+    _wait_for_new_image(image, old_src, after="the button click")
+    assert browser.image_digest(image) != old_png, "the GA re-ran but the plot did not change"
+    assert dashboard.locator("input").input_value() == "2"
+
+
+def test_the_students_terminal_shows_no_eavesdropping_warning(lab, lab_work):
+    """After the notebooks above ran: the kernels' channels are encrypted (make's
+    deploy/jupyter/jupyter_server_config.json), so ipykernel does not print "running over
+    TCP without encryption … susceptible to eavesdropping" at each kernel start."""
+    log = (lab_work / "jupyterlab.log").read_text()
+    assert "Kernel started" in log
+    assert "without encryption" not in log, log[-3000:]
