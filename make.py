@@ -41,7 +41,8 @@ CPUS = {
         "NPY_DISABLE_CPU_FEATURES": "X86_V4 AVX512_ICL AVX512_SPR",
         "OPENBLAS_CORETYPE": "Haswell"},
 }
-# The notebooks that take measurements (labkit.sources.source): on a Windows-like Python (test-windows).
+# The notebooks that take measurements (labkit.sources.source): on a Windows-like Python
+# (test-windows).
 MEASURING = ("01a_frequency_response", "01c_digital_control", "02_first_principles_vs_data",
              "03_nonlinear_arx", "04_ziegler_nichols", "05_genetic_algorithm",
              "06_harmony_search", "09_lab_session", "10_lab_report")

@@ -2,7 +2,8 @@
 
 The data flow, one call per arrow::
 
-    source ─▶ Dataset ─▶ model ─▶ tuning ─▶ controller ─▶ run (simulate | rig) ─▶ Response ─▶ metrics
+    source ─▶ Dataset ─▶ model ─▶ tuning ─▶ controller ─▶ run (simulate | rig) ─▶ Response
+           ─▶ metrics
 
 The package's folders are its layers (``ARCHITECTURE.md``); each name has one public path::
 

@@ -1,4 +1,5 @@
-"""A student's session that leaves an experiment the hard way (run by tests/system/test_rig_safety.py).
+"""A student's session that leaves an experiment the hard way (run by
+tests/system/test_rig_safety.py).
 
     python tests/rig_exit_paths.py SCENARIO PORT [FOLDER]
 

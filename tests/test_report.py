@@ -102,7 +102,8 @@ def test_every_paper_table_shows_paper_labkit_and_their_difference(built, stem):
 
 def test_ga_tables_hold_the_papers_numbers_and_labkits(built):
     table = _comparison(built[0], "ga_datadriven_tables5_7")
-    auto, paper_ga = datadriven_pmdc.DATADRIVEN_PID["auto-tuned"], datadriven_pmdc.DATADRIVEN_PID["GA (ITAE)"]
+    gains = datadriven_pmdc.DATADRIVEN_PID
+    auto, paper_ga = gains["auto-tuned"], gains["GA (ITAE)"]
     assert table.loc[("GA (Table 6 gains)", "ITAE"), "paper"] == paper_ga["itae"] == 0.3102
     assert table.loc[("auto-tuned (Table 5 gains)", "settling time (s)"), "paper"] == 1.889
     for key, name in (("kp", "kp"), ("ki", "ki"), ("kd", "kd"), ("rise_time", "rise time (s)"),
@@ -200,7 +201,8 @@ def test_npid_table_4_holds_the_papers_numbers_and_labkits(built):
         for source in ("labkit HS", "paper's Table 3 gains"):
             for key, name in names.items():
                 line = table.loc[(f"{kind}, {source}", name)]
-                assert line["paper"] == npid_leadscrew.TABLE4_LEADSCREW[kind]["identified model"][key]
+                paper = npid_leadscrew.TABLE4_LEADSCREW[kind]
+                assert line["paper"] == paper["identified model"][key]
                 assert line["paper, experimental"] == \
                     npid_leadscrew.TABLE4_LEADSCREW[kind]["experimental setup"][key]
             # Drive-limited at ±5 V: a 7-inch move rises about as fast as the table can

@@ -1,4 +1,5 @@
-"""labkit.sources.source: one setting for where measurements come from (issue: one source switch)."""
+"""labkit.sources.source: one setting for where measurements come from (issue: one source
+switch)."""
 
 from __future__ import annotations
 

@@ -211,7 +211,8 @@ def voila_session(work_dir: Path) -> Iterator[str]:
     home, root = work_dir / "voila-home", work_dir / "demos"
     env = _isolated_env(home)
     # written as labkit demo writes them: signed in the same (isolated) home Voilà reads
-    subprocess.run([sys.executable, "-c", "import sys; from labkit.course.demos import write_pages; "
+    subprocess.run([sys.executable, "-c", "import sys; "
+                    "from labkit.course.demos import write_pages; "
                     "write_pages(sys.argv[1])", str(root)], env=env, check=True, timeout=120)
     port = _free_port()
     log = work_dir / "voila.log"

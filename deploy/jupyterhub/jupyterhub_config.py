@@ -36,7 +36,8 @@ LABKIT = HERE.parents[1]
 STATE = Path(os.environ.get("LABKIT_HUB_STATE", "."))
 
 # --- what each student needs (measured: deploy/jupyterhub/README.md, "Limits") ---------------
-# A student's server running notebook 01 peaks at 370 MiB (tests/system/test_jupyterhub.py); a kernel
+# A student's server running notebook 01 peaks at 370 MiB (tests/system/test_jupyterhub.py); a
+# kernel
 # alone at 190-270 MiB, 500 MiB for notebook 09 with its rig (benchmarks/bench_kernel_memory.py).
 # 1 GiB holds the server with notebook 09 and another open. One core each: a GA or harmony
 # search finishes while the student watches.

@@ -2,8 +2,9 @@
 
 ``make test`` builds the report while nbval runs notebooks 06 and 07 beside it, and both call
 the same harmony searches with the same arguments (:func:`labkit.course.setups.beta_sweep`,
-:func:`~labkit.course.papers.npid_leadscrew.tuned_cascades`, :func:`~labkit.course.setups.hs_and_ga`): about 14 s of CPU
-done twice. With the environment variable ``LABKIT_SHARED_RESULTS`` naming a folder, the first
+:func:`~labkit.course.papers.npid_leadscrew.tuned_cascades`,
+:func:`~labkit.course.setups.hs_and_ga`): about 14 s of CPU done twice. With the environment
+variable ``LABKIT_SHARED_RESULTS`` naming a folder, the first
 process to call one of them with given arguments computes it and stores the result there
 (a pickle, written whole); the others read it, and one that asks while another computes waits
 for it (a file lock). Without the variable — lectures, students, ``make report`` — nothing is

@@ -18,6 +18,6 @@ from ._imc import IMC, SLOW_CORNER, SPEED_CROSSOVER, speed_pi
 from ._pid import NPID, PID, PIDState, SampledLaw
 from ._practice import PracticeLaw, PracticePID
 
-__all__ = ["PID", "NPID", "PIDState", "SampledLaw", "PracticePID", "PracticeLaw", "Cascade", "IMC", "speed_pi",
-           "SPEED_CROSSOVER", "SLOW_CORNER",
-           "COLUMNS", "DEFAULT_BOUNDS", "default_template"]
+__all__ = ["PID", "NPID", "PIDState", "SampledLaw", "PracticePID", "PracticeLaw", "Cascade", "IMC",
+           "speed_pi", "SPEED_CROSSOVER", "SLOW_CORNER", "COLUMNS", "DEFAULT_BOUNDS",
+           "default_template"]

@@ -1,6 +1,7 @@
 """The PID as it is implemented in practice: what a textbook PID leaves to the programmer.
 
-The rig's law (:class:`labkit.controllers.PID`, ``SampledLaw``) is the parallel PID on the error with
+The rig's law (:class:`labkit.controllers.PID`, ``SampledLaw``) is the parallel PID on the error
+with
 conditional-integration anti-windup. A working controller makes four more choices, and
 each shows in a step response (Åström & Hägglund, *Advanced PID Control*, ch. 3):
 

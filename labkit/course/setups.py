@@ -34,7 +34,10 @@ from ..tuning import (
     ultimate_gain,
 )
 
-__all__ = ["delayed_pmdc", "TUNING_T", "TUNING_BOUNDS", "HS_ITAE", "GA_ITAE", "tuning_template", "zn_rule_runs", "reaction_curve_pis", "LAB_TUNING_T", "LAB_TUNING_BOUNDS", "LAB_SPEED", "tune_on_lab", "hs_and_ga", "tunings_table", "SWEEP_FIT", "rig_frequency_response", "BETAS", "beta_sweep", "beta_table"]
+__all__ = ["delayed_pmdc", "TUNING_T", "TUNING_BOUNDS", "HS_ITAE", "GA_ITAE", "tuning_template",
+           "zn_rule_runs", "reaction_curve_pis", "LAB_TUNING_T", "LAB_TUNING_BOUNDS", "LAB_SPEED",
+           "tune_on_lab", "hs_and_ga", "tunings_table", "SWEEP_FIT", "rig_frequency_response",
+           "BETAS", "beta_sweep", "beta_table"]
 
 
 def delayed_pmdc(delay: float = 0.01, pade_order: int = 5) -> ct.TransferFunction:

@@ -56,11 +56,10 @@ from ._checks import (
 )
 from ._collect import Collected, collect, student_name
 
-__all__ = ["Result", "check_close", "check_between", "check_function",
-           "check_step_response", "check_model_fit", "check_cascade_step", "check_gains",
-           "check_tuning", "check_loop_shape", "check_frequency_response", "held_out",
-           "summary", "results", "reset", "grading_context",
-           "assign", "assign_notebook", "cell_kind", "student_source", "stub", "grade",
-           "grade_notebook", "write_gradebook", "Gradebook", "failed", "DEFAULT_LIMITS", "DEFAULT_CELL_CPU",
-           "collect", "Collected", "student_name", "GRADEBOOK",
-           "NOT_ANSWERED", "STUB"]
+__all__ = ["Result", "check_close", "check_between", "check_function", "check_step_response",
+           "check_model_fit", "check_cascade_step", "check_gains", "check_tuning",
+           "check_loop_shape", "check_frequency_response", "held_out", "summary", "results",
+           "reset", "grading_context", "assign", "assign_notebook", "cell_kind", "student_source",
+           "stub", "grade", "grade_notebook", "write_gradebook", "Gradebook", "failed",
+           "DEFAULT_LIMITS", "DEFAULT_CELL_CPU", "collect", "Collected", "student_name",
+           "GRADEBOOK", "NOT_ANSWERED", "STUB"]

@@ -193,7 +193,8 @@ def estimate_frequency_response(data: Dataset, *, segment: float = 2.0, start: f
     Parameters
     ----------
     data : Dataset
-        A recording with a broadband input: a sine sweep (``labkit.sources.source(…).sine_sweep()``),
+        A recording with a broadband input: a sine sweep
+        (``labkit.sources.source(…).sine_sweep()``),
         a PRBS.
     segment : float
         Welch segment length (s); longer resolves lower frequencies, shorter averages more.

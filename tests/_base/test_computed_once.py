@@ -1,4 +1,5 @@
-"""labkit._base.computed_once: the long searches the report and notebooks 06–07 share in one test run."""
+"""labkit._base.computed_once: the long searches the report and notebooks 06–07 share in one
+test run."""
 
 from __future__ import annotations
 

@@ -130,7 +130,8 @@ def gradebook(tmp_path_factory):
         # wrong q1 and q3, and a check cell edited to pass anything: the grade ignores it
         _submission(tmp, "wrong", {
             "q1-answer": sol["q1-answer"].replace("float(G.dcgain())", "1.2"),
-            "q1-check": "from labkit.grading import check_close\ncheck_close('q1', dc_gain, dc_gain)",
+            "q1-check": "from labkit.grading import check_close\n"
+                        "check_close('q1', dc_gain, dc_gain)",
             "q3-answer": "kp = 5.0\nki = 200.0"}),
         _submission(tmp, "raises", {"q2-answer": "raise RuntimeError('boom')"}),
         _submission(tmp, "loops", {"q3-answer": "while True:\n    pass"}),

@@ -75,7 +75,8 @@ def test_the_shim_is_in_force_and_the_rig_imports():
 def test_a_virtual_step_is_the_offline_one_to_the_bit():
     got = _run("import json\n"
                "import numpy as np\n"
-               "from labkit.errors import RigError\nfrom labkit.rig import connect, experiments as ex\n"
+               "from labkit.errors import RigError\n"
+               "from labkit.rig import connect, experiments as ex\n"
                "from labkit.rig.offline import run_offline\n"
                "with connect('virtual') as rig:\n"
                "    keepalive, port = type(rig._keepalive).__name__, rig.device\n"

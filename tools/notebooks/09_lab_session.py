@@ -13,7 +13,7 @@
 #
 # **Data source.** This is the one notebook whose subject is the rig itself, so `SOURCE`
 # must name a rig, and its default is `"virtual"`, not `"recorded"`: a simulated board behind
-# a pseudo-terminal (`labkit.rig.VirtualRig`), the same serial protocol, the lab's small motor
+# a pseudo-terminal (`labkit.rig.virtual.VirtualRig`), the same serial protocol, the lab's small motor
 # with its dead zone and friction, a tachometer through a 10-bit ADC, in real time — no
 # hardware needed. Set `SOURCE = "auto"` to find an Arduino by its USB id, or give the port
 # (`"/dev/ttyACM0"`, `"COM3"`); flash `firmware/` first (see `firmware/README.md`).

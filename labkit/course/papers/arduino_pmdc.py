@@ -15,7 +15,8 @@ from ...controllers import PID
 from ...metrics import step_metrics
 from .comparison import _step_values, comparison
 
-__all__ = ["TABLE1_002", "EQ8_002", "EQ9_002", "NONLINEAR_FASTER_PERCENT", "table1_linear_row", "eq9_as_printed"]
+__all__ = ["TABLE1_002", "EQ8_002", "EQ9_002", "NONLINEAR_FASTER_PERCENT", "table1_linear_row",
+           "eq9_as_printed"]
 
 
 TABLE1_002 = {

@@ -18,7 +18,8 @@ from ...sim import closed_loop
 from ...tuning import Objective, pid_objective
 from .comparison import _GAINS, _QUANTITIES, _step_values, comparison
 
-__all__ = ["EQ8", "EQ6", "eq6_vs_eq8", "DATADRIVEN_PID", "DATADRIVEN_GA_BOUNDS", "datadriven_itae_objective", "datadriven_ga_table", "DATADRIVEN_GA"]
+__all__ = ["EQ8", "EQ6", "eq6_vs_eq8", "DATADRIVEN_PID", "DATADRIVEN_GA_BOUNDS",
+           "datadriven_itae_objective", "datadriven_ga_table", "DATADRIVEN_GA"]
 
 
 EQ8 = {"gain b0": 1000.0, "a1": 11.0, "a0": 1010.0}

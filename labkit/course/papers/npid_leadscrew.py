@@ -21,7 +21,10 @@ from ...sim import Response
 from ...tuning import cascade_objective, harmony_search
 from .comparison import _QUANTITIES, _step_values, comparison
 
-__all__ = ["TABLE2_LEADSCREW", "leadscrew_table2", "TABLE3_LEADSCREW", "TABLE4_LEADSCREW", "NPID_FASTER_PERCENT", "SEQUENCE_STEPS", "CASCADE_HS", "CASCADE_T", "tuned_cascades", "table3_cascades", "sequence_reference", "move_settling_times", "npid_faster", "leadscrew_table4"]
+__all__ = ["TABLE2_LEADSCREW", "leadscrew_table2", "TABLE3_LEADSCREW", "TABLE4_LEADSCREW",
+           "NPID_FASTER_PERCENT", "SEQUENCE_STEPS", "CASCADE_HS", "CASCADE_T", "tuned_cascades",
+           "table3_cascades", "sequence_reference", "move_settling_times", "npid_faster",
+           "leadscrew_table4"]
 
 
 TABLE2_LEADSCREW = {"second-order model": 0.1973, "nonlinear ARX model": 0.05912}

@@ -18,7 +18,8 @@ from ...sim import Response, closed_loop
 from ...tuning import Objective, pid_objective
 from .comparison import _QUANTITIES, _step_values, comparison
 
-__all__ = ["TABLE_IV_SEDC", "table_iv_sedc", "table_iv_loops", "TABLE_IV_GA_BOUNDS", "table_iv_ga_objective", "table_iv_ga", "TABLE_IV_GA"]
+__all__ = ["TABLE_IV_SEDC", "table_iv_sedc", "table_iv_loops", "TABLE_IV_GA_BOUNDS",
+           "table_iv_ga_objective", "table_iv_ga", "TABLE_IV_GA"]
 
 
 TABLE_IV_SEDC = {

@@ -17,7 +17,9 @@ from ...models import LinearSlide
 from ...sim import Response, SlideResponse, simulate_slide
 from .comparison import _step_values, comparison
 
-__all__ = ["PREROLLING_PID_SECONDS", "imc_prerolling_table", "SLIDE_RATE", "LOAD_AT", "LOAD_TORQUE", "SMALL_STEP", "FAIR_PI", "slide_controllers", "slide_load_runs", "slide_step_runs", "load_recovery_table"]
+__all__ = ["PREROLLING_PID_SECONDS", "imc_prerolling_table", "SLIDE_RATE", "LOAD_AT", "LOAD_TORQUE",
+           "SMALL_STEP", "FAIR_PI", "slide_controllers", "slide_load_runs", "slide_step_runs",
+           "load_recovery_table"]
 
 
 PREROLLING_PID_SECONDS = 0.8
