@@ -27,7 +27,19 @@ __all__ = ["DatasetError", "SourceError", "MetricsError", "NoUltimateGain", "Pro
 
 
 class DatasetError(ValueError):
-    """A dataset file or array breaks the format; the message says where and what."""
+    """A dataset file or array breaks the format; the message says where and what.
+
+    Parameters
+    ----------
+    message : str
+        What is wrong (kept as ``reason``).
+    path : str or path, optional
+        The file, if the dataset came from one.
+    line : int, optional
+        The line of the file (1 = the first).
+    column : str, optional
+        The column concerned.
+    """
 
     def __init__(self, message: str, *, path=None, line: int | None = None,
                  column: str | None = None) -> None:

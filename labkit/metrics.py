@@ -58,7 +58,29 @@ _TIME_SCALE = {"ms": 1e3, "s": 1.0}
 
 @dataclass(frozen=True)
 class StepMetrics:
-    """Step-response metrics; times in s, percentages in %, values in y's unit."""
+    """Step-response metrics; times in s, percentages in %, values in y's unit.
+
+    The module docstring gives each one's exact convention.
+
+    Attributes
+    ----------
+    rise_time : float
+        From 10 % to 90 % of the step (s); ``inf`` if it never gets there.
+    settling_time : float
+        From the step to the last exit from the ±2 % band (s).
+    overshoot, undershoot : float
+        Beyond the final value, and the wrong way first, in % of the step size.
+    peak : float
+        The response's extreme in the step's direction (y's unit).
+    peak_time : float
+        When it is reached (s).
+    y_final : float
+        The step's final value (y's unit).
+    steady_state_error : float
+        ``r_final − y_final`` (y's unit); NaN without a reference.
+    iae, ise, itae : float
+        ∫|e| dt (y's unit·s), ∫e² dt (y's unit²·s) and ∫t·|e| dt (y's unit·s²).
+    """
 
     rise_time: float
     settling_time: float

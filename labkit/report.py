@@ -87,7 +87,19 @@ _PNG_METADATA = {"Software": None}
 
 @dataclass(frozen=True)
 class Item:
-    """One report item: ``make(out_dir)`` writes its files and returns their paths."""
+    """One report item: ``make(out_dir)`` writes its files and returns their paths.
+
+    Attributes
+    ----------
+    name : str
+        The item's name (``labkit report --only NAME``).
+    notebook : str
+        The notebook whose result it regenerates.
+    description : str
+        One line on what it is, for the report's index.
+    make : callable
+        ``make(out_dir) -> list of Path``: writes the item's files into ``out_dir``.
+    """
 
     name: str
     notebook: str

@@ -54,9 +54,8 @@ class Cascade:
         Position → speed reference, in (in/s)/in; ``ki`` must be 0. Its
         ``u_min/u_max`` limit the speed reference (in/s).
     inner : PID or NPID
-        Speed error (in/s) → drive command (V).
-
-    Both must have the same, given, sample time ``Ts``.
+        Speed error (in/s) → drive command (V). Both controllers must have the same,
+        given, sample time ``Ts``.
 
     Examples
     --------

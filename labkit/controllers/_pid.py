@@ -234,7 +234,17 @@ class PID:
 
 @dataclass
 class PIDState:
-    """State of a sampled PID between ticks: integral I, derivative D, last error."""
+    """State of a sampled PID between ticks: integral I, derivative D, last error.
+
+    Attributes
+    ----------
+    integral : numpy.ndarray
+        The integral term I (controller-output unit, e.g. V), of the error's shape.
+    derivative : numpy.ndarray
+        The filtered derivative term D (controller-output unit).
+    last_error : numpy.ndarray
+        The previous tick's error (error unit, e.g. rad/s).
+    """
 
     integral: np.ndarray
     derivative: np.ndarray
@@ -253,6 +263,20 @@ class SampledLaw:
     may be arrays, one set per candidate of a batched simulation. This is the
     one implementation of the law in labkit: the simulators, the virtual rig and
     the tests all run it.
+
+    Parameters
+    ----------
+    controller : PID or NPID
+        The law's structure: its filter N, limits, anti-windup and (unless given) gains.
+    Ts : float, optional
+        Sample time (s); default ``controller.Ts``.
+    kp, ki, kd : float or array_like, optional
+        Gains replacing the controller's own (units as for :class:`PID`); arrays broadcast
+        together, one set per candidate.
+    w1, w2, w3 : float or array_like, optional
+        An NPID's rates (per error unit) replacing its own; 0 (linear) for a PID.
+    shape : tuple of int, optional
+        Shape of the error the law will receive; default the parameters' broadcast shape.
 
     Attributes
     ----------

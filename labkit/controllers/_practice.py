@@ -138,7 +138,15 @@ class PracticePID:
 
 
 class PracticeLaw:
-    """One :class:`PracticePID` running at ``Ts``: call :meth:`update` once per tick."""
+    """One :class:`PracticePID` running at ``Ts``: call :meth:`update` once per tick.
+
+    Parameters
+    ----------
+    pid : PracticePID
+        The controller and its implementation choices.
+    Ts : float
+        Sample time (s), > 0.
+    """
 
     def __init__(self, pid: PracticePID, Ts: float) -> None:
         self.pid = pid

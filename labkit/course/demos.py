@@ -47,7 +47,19 @@ h1 { font-size: 2.2em; } p { font-size: 1.3em; }
 
 @dataclass(frozen=True)
 class Demo:
-    """One lecture demo: a page title, what to show with it, and the builder."""
+    """One lecture demo: a page title, what to show with it, and the builder.
+
+    Attributes
+    ----------
+    title : str
+        The page's title.
+    caption : str
+        What to show with it, one paragraph under the title.
+    notebook : str
+        The notebook the demo comes from (file name in ``notebooks/``).
+    build : callable
+        ``build()`` makes the dashboard (or any displayable object) the page shows.
+    """
 
     title: str
     caption: str

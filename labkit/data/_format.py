@@ -366,6 +366,16 @@ class DatasetWriter:
     back to the last whole row before the ``OSError`` is raised. So whatever happens,
     the file loads with :func:`load` and holds the rows written before the failure
     (``rows`` counts them).
+
+    Parameters
+    ----------
+    path : str or path
+        The file to write (replaced if it exists; its folder is made).
+    columns : list of str
+        Column names, in the order of :meth:`write`'s values; they must include ``t``, ``u``
+        and ``y``.
+    header : dict
+        The recording's metadata, one ``# key: value`` line each (values as JSON).
     """
 
     def __init__(self, path, columns: list[str], header: dict) -> None:

@@ -449,6 +449,13 @@ class Gradebook:
 
     Opening it checks that ``path`` can be written (before any grading), and writes the
     header. Questions of another exercise than a row's stay blank.
+
+    Parameters
+    ----------
+    path : str or path
+        The CSV file (replaced if it exists).
+    columns : list of str
+        The header: the columns of every row, in order.
     """
 
     def __init__(self, path, columns: list[str]) -> None:

@@ -31,7 +31,19 @@ NOT_ANSWERED = "not yet answered"
 
 @dataclass
 class Result:
-    """One question's outcome."""
+    """One question's outcome.
+
+    Attributes
+    ----------
+    question : str
+        The question's name.
+    points : float
+        Points scored: ``max`` when correct, else 0.
+    max : float
+        Points the question is worth.
+    message : str
+        What the student is told (why it is wrong, or that it is right).
+    """
 
     question: str
     points: float

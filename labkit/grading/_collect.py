@@ -43,8 +43,15 @@ MAX_BYTES = 20 * 2**20
 
 @dataclass
 class Collected:
-    """What :func:`collect` copied (``files``: destination paths) and what it refused
-    (``refused``: (source, reason) pairs)."""
+    """What :func:`collect` copied and what it refused.
+
+    Attributes
+    ----------
+    files : list of Path
+        The destination paths of the notebooks copied.
+    refused : list of (str, str)
+        ``(source, reason)`` of each file not copied.
+    """
 
     files: list[Path] = field(default_factory=list)
     refused: list[tuple[str, str]] = field(default_factory=list)

@@ -560,6 +560,19 @@ class Server:
     (e.g. :mod:`labkit.grading._forkserver`) limits the work it does for each request. What the
     grader keeps is the wall clock: a request not answered within its ``timeout`` kills the
     whole sandbox (:meth:`request` then returns None and the server is dead).
+
+    Parameters
+    ----------
+    argv : list of str
+        The server's command, e.g. ``[sys.executable, "-m", "labkit.grading._forkserver"]``.
+    workdir : path
+        A private folder it may write (it runs there), as for :func:`run`.
+    readable : paths
+        More folders (or files) it may read, besides Python, labkit and ``data/``.
+    limits : Limits
+        Hard limits of the sandbox as for :func:`run`, but no CPU limit on the server itself.
+    env : dict, optional
+        Its environment (default: a minimal one, as for :func:`run`).
     """
 
     def __init__(self, argv: list[str], *, workdir, readable=(), limits: Limits = Limits(),

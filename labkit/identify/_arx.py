@@ -34,6 +34,21 @@ __all__ = ["arx", "ARXModel"]
 class ARXModel(Model):
     """An identified ARX model ``A(q) y = B(q) u + e`` (see the module docstring).
 
+    Parameters
+    ----------
+    a : array_like
+        ``[1, a₁, …, a_na]``, monic.
+    b : array_like
+        ``[b₁, …, b_nb]`` (output unit per input unit).
+    nk : int
+        Input delay (samples), >= 0.
+    Ts : float
+        Sample time (s).
+    residuals : array_like, optional
+        One-step prediction errors on the estimation data (output unit).
+    units : dict, optional
+        Units of ``u`` and ``y``.
+
     Attributes
     ----------
     a : ndarray, shape (na + 1,)

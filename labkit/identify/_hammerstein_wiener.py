@@ -35,6 +35,25 @@ _DIVERGED = 1e6
 class HWModel(Model):
     """A fitted Hammerstein–Wiener model (build it with :func:`hammerstein_wiener`).
 
+    Parameters
+    ----------
+    input_knots, input_values : array_like
+        The input nonlinearity f as knots (input unit) and its values there.
+    b, f : array_like
+        The linear part's coefficients (``f`` without its leading 1).
+    nk : int
+        Input delay (samples), >= 1.
+    output_knots, output_values : array_like
+        The output nonlinearity g as knots and its values there (output unit).
+    Ts : float
+        Sample time (s).
+    fit : float
+        Free-run fit (%) on the estimation data, :attr:`fit_percent`; NaN if not known.
+    error : float
+        MSE on the estimation data (output unit²), :attr:`mse`; NaN if not known.
+    units : dict, optional
+        Units of ``u`` and ``y``.
+
     Attributes
     ----------
     input_knots, input_values : ndarray

@@ -73,6 +73,8 @@ class ResidualTest:
         Input-independence statistic and its p-value.
     Ts : float
         Sample time (s), for the plot's time axis.
+    level : float
+        Significance level of :attr:`white` and :attr:`independent` (0.01: 1 %).
     """
 
     residuals: np.ndarray = field(repr=False)

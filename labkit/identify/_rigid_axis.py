@@ -35,6 +35,25 @@ class RigidAxisModel(Model):
     """``g_τ·u = M q̈ + F_v q̇ + F_c sign(q̇) + offset``, simulated from rest at the first
     measured position (semi-implicit Euler at the data's sample time).
 
+    Parameters
+    ----------
+    M : float
+        Moving mass (kg).
+    Fv : float
+        Viscous friction (N·s/m).
+    Fc : float
+        Coulomb friction (N).
+    offset : float
+        Force offset (N).
+    gtau : float
+        Drive gain (N per input unit).
+    idim : dict, optional
+        The IDIM-LS estimates before the output-error refinement.
+    fit : float
+        Free-run fit (%) on the estimation data, :attr:`fit_percent`; NaN if not known.
+    error : float
+        MSE on the estimation data (m²), :attr:`mse`; NaN if not known.
+
     Attributes
     ----------
     M : float

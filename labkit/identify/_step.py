@@ -34,6 +34,30 @@ __all__ = ["fit_fopdt", "fit_second_order", "StepModel", "step_record", "step_le
 class StepModel(TFModel):
     """A step-response model: FOPDT or second order, about an operating point.
 
+    Parameters
+    ----------
+    kind : {"fopdt", "second_order"}
+        The model's structure.
+    params : dict
+        The fitted parameters: ``K``, ``tau`` and ``L`` (FOPDT) or ``K``, ``wn``, ``zeta``
+        and optionally ``L`` (second order); units as in the attributes below.
+    u0, y0 : float
+        Input and output before the step (input and output units).
+    du : float
+        Step size (input unit).
+    t_step : float
+        Time of the step (s).
+    Ts : float
+        Sample time of the step record (s).
+    residuals : numpy.ndarray
+        Errors y − ŷ of the fitted response on the step record (output unit).
+    y_est : numpy.ndarray
+        The measured output of the step record.
+    units : dict, optional
+        Units of ``u`` and ``y``.
+    result : scipy.optimize.OptimizeResult, optional
+        The least-squares fit that produced ``params``.
+
     Attributes
     ----------
     kind : str

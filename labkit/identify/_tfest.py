@@ -110,6 +110,29 @@ def _stable_s_poles(z: np.ndarray, Ts: float, n_samples: int) -> np.ndarray:
 class TFModel(Model):
     """An identified continuous transfer function ``num(s)/den(s)·e^{−delay·s}``.
 
+    Parameters
+    ----------
+    num, den : array_like
+        Numerator and denominator coefficients in s, highest power first (``den`` is made
+        monic, ``num`` divided by the same leading coefficient); not improper.
+    delay : float
+        Input delay (s).
+    Ts : float, optional
+        Sample time of the estimation data (s).
+    residuals : array_like, optional
+        Simulation errors y − ŷ on the estimation data (output unit).
+    y_est : array_like, optional
+        The measured output of the estimation data, for :attr:`fit_percent`.
+    initial : {"zero", "estimate"}
+        The initial condition used in the fit.
+    units : dict, optional
+        Units of ``u`` and ``y``.
+    result : scipy.optimize.OptimizeResult, optional
+        The nonlinear search that produced the denominator.
+    n_params : int, optional
+        Number of estimated parameters, for the FPE; default the coefficients of ``num``
+        and ``den`` but the leading 1.
+
     Attributes
     ----------
     num : ndarray

@@ -356,6 +356,13 @@ class DiscreteMotor:
     the static friction. This is the usual "stick–slip" switching model; it is
     written here because neither python-control nor scipy offers a fixed-step
     friction model, and an adaptive ODE solver stalls at the discontinuity.
+
+    Parameters
+    ----------
+    motor : DCMotor
+        The motor.
+    h : float
+        Step length (s).
     """
 
     def __init__(self, motor: DCMotor, h: float) -> None:
@@ -418,7 +425,23 @@ class DiscreteMotor:
 
 @dataclass(frozen=True)
 class MotorRun:
-    """Result of :meth:`DCMotor.simulate`: arrays in V, A, rad/s and rad."""
+    """Result of :meth:`DCMotor.simulate`: arrays in V, A, rad/s and rad.
+
+    Attributes
+    ----------
+    t : numpy.ndarray
+        Sample times (s).
+    v : numpy.ndarray
+        Commanded voltage (V).
+    v_applied : numpy.ndarray
+        Voltage reaching the armature (V): the command through :meth:`DCMotor.drive`.
+    i : numpy.ndarray
+        Armature current (A).
+    omega : numpy.ndarray
+        Shaft speed (rad/s).
+    theta : numpy.ndarray
+        Shaft angle (rad).
+    """
 
     t: np.ndarray
     v: np.ndarray

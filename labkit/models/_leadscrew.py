@@ -291,7 +291,29 @@ class LeadScrewServo:
 
 @dataclass(frozen=True)
 class ServoRun:
-    """Result of :meth:`LeadScrewServo.simulate` (SI units; counts as integers)."""
+    """Result of :meth:`LeadScrewServo.simulate` (SI units; counts as integers).
+
+    Attributes
+    ----------
+    t : numpy.ndarray
+        Sample times (s).
+    u : numpy.ndarray
+        Drive command (V).
+    u_applied : numpy.ndarray
+        Command reaching the motor (V), after the drive's limit and dead zone.
+    i : numpy.ndarray
+        Motor current (A).
+    omega : numpy.ndarray
+        Screw speed (rad/s).
+    theta : numpy.ndarray
+        Screw angle (rad).
+    nut : numpy.ndarray
+        Nut position (m).
+    table : numpy.ndarray
+        Table position (m), the nut's through the backlash (:attr:`table_inches` in inches).
+    counts : numpy.ndarray
+        Encoder counts (integers), what a rig measures.
+    """
 
     t: np.ndarray
     u: np.ndarray

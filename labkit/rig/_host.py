@@ -155,7 +155,18 @@ def connect(port: str = "virtual", *, baud: int = 500000, timeout: float = 5.0,
 
 
 def find_port() -> str:
-    """The device of the first USB serial port with a known vendor ID (see ``USB_IDS``)."""
+    """The device of the first USB serial port with a known vendor ID (see ``USB_IDS``).
+
+    Returns
+    -------
+    str
+        The port's device, e.g. ``"/dev/ttyACM0"`` or ``"COM3"``.
+
+    Raises
+    ------
+    RigError
+        If no port has a known vendor ID (the message lists the ports seen).
+    """
     from serial.tools import list_ports
 
     ports = list(list_ports.comports())
@@ -178,7 +189,23 @@ def _in_use(device: str) -> RigError:
 
 class Rig:
     """An open connection to a board (use :func:`connect`). A context manager: leaving it
-    always sends STOP and mode off, whatever happened."""
+    always sends STOP and mode off, whatever happened.
+
+    Parameters
+    ----------
+    device : str
+        A serial device (``"/dev/ttyACM0"``, ``"COM3"``) or a pyserial URL
+        (``"socket://127.0.0.1:5000"``).
+    baud : int
+        Link speed (bit/s).
+    timeout : float
+        Seconds to keep sending HELLO while the board resets after the port opens.
+    keepalive : float
+        Seconds between keep-alive PINGs while the motor is wanted on.
+    board : object, optional
+        The simulated board behind ``device`` (a :class:`~labkit.rig.virtual.VirtualRig`
+        or the like), stopped when the rig is closed.
+    """
 
     def __init__(self, device: str, *, baud: int = 500000, timeout: float = 5.0,
                  keepalive: float = 0.025, board=None) -> None:
@@ -999,6 +1026,15 @@ class Rig:
 
 class SampleStream:
     """The board's raw SAMPLE frames inside a :meth:`Rig.streaming` block.
+
+    Parameters
+    ----------
+    rig : Rig
+        The streaming rig (its lost and rejected frames are counted from now on).
+    frames : queue.Queue
+        Where the rig's reader puts the SAMPLE frames as they arrive.
+    decimation : int
+        Ticks per frame.
 
     Attributes
     ----------

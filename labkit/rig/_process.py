@@ -77,7 +77,18 @@ class PtyProcessBoard(ABC):
         """The board's argv, given the pty master's file descriptor it inherits."""
 
     def start(self):
-        """Build if needed, open the pty and start the board (it sends INFO at boot)."""
+        """Build if needed, open the pty and start the board (it sends INFO at boot).
+
+        Returns
+        -------
+        PtyProcessBoard
+            The board itself, running (as it was, if it already ran); ``.port`` is set.
+
+        Raises
+        ------
+        RigError
+            On a system without pseudo-terminals (Windows).
+        """
         if self.process is not None:
             return self
         if not hasattr(os, "openpty"):
@@ -109,7 +120,13 @@ class PtyProcessBoard(ABC):
         return self
 
     def stderr_text(self) -> str:
-        """What the board has written to stderr so far (while it runs, too)."""
+        """What the board has written to stderr so far (while it runs, too).
+
+        Returns
+        -------
+        str
+            The text so far (undecodable bytes replaced); ``log`` once stopped.
+        """
         if self._stderr is None:
             return self.log
         fd = self._stderr.fileno()

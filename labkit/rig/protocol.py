@@ -152,24 +152,75 @@ def cobs_decode(data: bytes) -> bytes:
 # ------------------------------------------------------------------------ frames
 @dataclass(frozen=True)
 class _Frame:
+    """What every frame shares: its type byte, its body's struct and its sequence number.
+
+    Attributes
+    ----------
+    seq : int
+        Sequence number (u16; the sender counts its frames, wrapping at 2¹⁶).
+    """
+
     TYPE: ClassVar[int] = 0
     FMT: ClassVar[struct.Struct] = struct.Struct("<")
     seq: int = 0
 
     def body(self) -> tuple:
+        """The body values in wire order, as ``FMT`` packs them.
+
+        Returns
+        -------
+        tuple
+            ``()``: this frame has no body.
+        """
         return ()
 
     def pack(self) -> bytes:
-        """The payload: type | seq | body (no CRC, no COBS)."""
+        """The payload: type | seq | body (no CRC, no COBS).
+
+        Returns
+        -------
+        bytes
+            ``3 + FMT.size`` bytes: the type byte, ``seq`` (u16 LE) and the packed body.
+        """
         return _HEAD.pack(self.TYPE, self.seq & 0xFFFF) + self.FMT.pack(*self.body())
 
     @classmethod
     def from_body(cls, seq: int, values: tuple):
+        """The frame from its sequence number and its unpacked body.
+
+        Parameters
+        ----------
+        seq : int
+            Sequence number, u16.
+        values : tuple
+            The body as ``FMT`` unpacks it, in the order of :meth:`body`.
+
+        Returns
+        -------
+        frame
+            An instance of this class (``cls``).
+        """
         return cls(seq, *values)
 
     @classmethod
     def unpack(cls, payload: bytes):
-        """Parse a payload of this type (ProtocolError on a bad type or length)."""
+        """Parse a payload of this type (ProtocolError on a bad type or length).
+
+        Parameters
+        ----------
+        payload : bytes
+            One payload (after COBS decoding, the CRC checked and removed).
+
+        Returns
+        -------
+        frame
+            An instance of this class (``cls``).
+
+        Raises
+        ------
+        ProtocolError
+            If the payload's length or type byte is not this class's.
+        """
         if len(payload) != 3 + cls.FMT.size:
             raise ProtocolError(f"{cls.__name__}: payload of {len(payload)} bytes, "
                                 f"expected {3 + cls.FMT.size}")
@@ -181,11 +232,30 @@ class _Frame:
 
 @dataclass(frozen=True)
 class Hello(_Frame):
+    """HELLO (0x01, host → board): the board answers INFO. No body.
+
+    Attributes
+    ----------
+    seq : int
+        Sequence number (u16).
+    """
+
     TYPE: ClassVar[int] = 0x01
 
 
 @dataclass(frozen=True)
 class SetMode(_Frame):
+    """SET_MODE (0x02, host → board): what drives the motor.
+
+    Attributes
+    ----------
+    seq : int
+        Sequence number (u16).
+    mode : int
+        ``MODE_OFF`` (motor at 0 V), ``MODE_OPEN_LOOP`` (the SET_VOLTAGE voltage),
+        ``MODE_PID`` (the on-board PID) or ``MODE_RELAY`` (since 1.1); u8.
+    """
+
     TYPE: ClassVar[int] = 0x02
     FMT: ClassVar[struct.Struct] = struct.Struct("<B")
     mode: int = MODE_OFF
@@ -203,6 +273,16 @@ class SetMode(_Frame):
 
 @dataclass(frozen=True)
 class SetVoltage(_Frame):
+    """SET_VOLTAGE (0x03, host → board): the open-loop voltage.
+
+    Attributes
+    ----------
+    seq : int
+        Sequence number (u16).
+    volts : float
+        Motor voltage in open-loop mode (V), f32.
+    """
+
     TYPE: ClassVar[int] = 0x03
     FMT: ClassVar[struct.Struct] = struct.Struct("<f")
     volts: float = 0.0
@@ -220,6 +300,16 @@ class SetVoltage(_Frame):
 
 @dataclass(frozen=True)
 class SetReference(_Frame):
+    """SET_REFERENCE (0x04, host → board): the PID's (and the relay's) reference.
+
+    Attributes
+    ----------
+    seq : int
+        Sequence number (u16).
+    reference : float
+        In the measurement's unit (e.g. rad/s), f32.
+    """
+
     TYPE: ClassVar[int] = 0x04
     FMT: ClassVar[struct.Struct] = struct.Struct("<f")
     reference: float = 0.0
@@ -237,6 +327,22 @@ class SetReference(_Frame):
 
 @dataclass(frozen=True)
 class SetGains(_Frame):
+    """SET_GAINS (0x05, host → board): the on-board PID's gains and limits.
+
+    Attributes
+    ----------
+    seq : int
+        Sequence number (u16).
+    kp, ki, kd : float
+        Parallel-form gains (V per measurement unit, times 1/s for ki and s for kd), f32.
+    N : float
+        Derivative filter bandwidth (rad/s); 0 for no filter. f32.
+    u_min, u_max : float
+        Output limits (V), f32.
+    anti_windup : int
+        0 none, 1 clamp; u8.
+    """
+
     TYPE: ClassVar[int] = 0x05
     FMT: ClassVar[struct.Struct] = struct.Struct("<ffffffB")
     kp: float = 0.0
@@ -261,6 +367,18 @@ class SetGains(_Frame):
 
 @dataclass(frozen=True)
 class Stream(_Frame):
+    """STREAM (0x06, host → board): SAMPLE frames on or off.
+
+    Attributes
+    ----------
+    seq : int
+        Sequence number (u16).
+    on : int
+        1 to stream, 0 to stop; u8.
+    decimation : int
+        A SAMPLE every ``decimation`` ticks (1 = every tick); u16.
+    """
+
     TYPE: ClassVar[int] = 0x06
     FMT: ClassVar[struct.Struct] = struct.Struct("<BH")
     on: int = 1
@@ -279,6 +397,16 @@ class Stream(_Frame):
 
 @dataclass(frozen=True)
 class Ping(_Frame):
+    """PING (0x07, host → board): the keep-alive; the board answers PONG with the token.
+
+    Attributes
+    ----------
+    seq : int
+        Sequence number (u16).
+    token : int
+        Echoed in the PONG; u32.
+    """
+
     TYPE: ClassVar[int] = 0x07
     FMT: ClassVar[struct.Struct] = struct.Struct("<I")
     token: int = 0
@@ -296,18 +424,46 @@ class Ping(_Frame):
 
 @dataclass(frozen=True)
 class ClearWatchdog(_Frame):
+    """CLEAR_WATCHDOG (0x08, host → board): clears the latched watchdog flag. No body.
+
+    Attributes
+    ----------
+    seq : int
+        Sequence number (u16).
+    """
+
     TYPE: ClassVar[int] = 0x08
 
 
 @dataclass(frozen=True)
 class Stop(_Frame):
+    """STOP (0x09, host → board): emergency stop, mode off and the motor at 0 V. No body.
+
+    Attributes
+    ----------
+    seq : int
+        Sequence number (u16).
+    """
+
     TYPE: ClassVar[int] = 0x09
 
 
 @dataclass(frozen=True)
 class SetRelay(_Frame):
-    """Relay-mode settings (protocol 1.1): amplitude d (V, > 0), hysteresis ε (measurement
-    unit, >= 0) and bias (V); the relay switches about the SET_REFERENCE reference."""
+    """SET_RELAY (0x0A, host → board): relay-mode settings (protocol 1.1); the relay
+    switches about the SET_REFERENCE reference.
+
+    Attributes
+    ----------
+    seq : int
+        Sequence number (u16).
+    amplitude : float
+        Relay amplitude d (V), > 0; f32.
+    hysteresis : float
+        Hysteresis ε (measurement unit), >= 0; f32.
+    bias : float
+        Bias added to the relay's output (V); f32.
+    """
 
     TYPE: ClassVar[int] = 0x0A
     FMT: ClassVar[struct.Struct] = struct.Struct("<fff")
@@ -328,15 +484,37 @@ class SetRelay(_Frame):
 
 @dataclass(frozen=True)
 class SetPlan(_Frame):
-    """An experiment plan (protocol 1.2): the board applies it at its own ticks.
+    """SET_PLAN (0x0B, host → board): an experiment plan (protocol 1.2), which the board
+    applies at its own ticks.
 
-    ``mode`` (1 open loop: the target is the voltage; 2 PID, 3 relay: the target is the
-    reference), ``ticks`` (length), ``decimation`` (a SAMPLE every so many ticks, from
-    tick 0), and the target: ``levels`` PLAN_LEVEL frames (1 … 16, the first at tick 0),
-    or pseudo-random levels held for ``prbs_hold`` ticks, drawn by xorshift32 from
+    The target is either ``levels`` PLAN_LEVEL frames (1 … 16, the first at tick 0), or
+    pseudo-random levels held for ``prbs_hold`` ticks, drawn by xorshift32 from
     ``prbs_seed`` (≠ 0): ``prbs_offset ± prbs_level`` with ``levels = 0``, or (since 1.3)
     one of ``levels`` = 3 … 16 evenly spaced from ``prbs_offset − prbs_level`` to
-    ``prbs_offset + prbs_level``."""
+    ``prbs_offset + prbs_level``.
+
+    Attributes
+    ----------
+    seq : int
+        Sequence number (u16).
+    mode : int
+        1 open loop (the target is the voltage); 2 PID, 3 relay (the target is the
+        reference); u8.
+    ticks : int
+        The plan's length (ticks), >= 1; u32.
+    decimation : int
+        A SAMPLE every so many ticks, from tick 0; u16.
+    levels : int
+        The number of levels (see above); u8.
+    prbs_hold : int
+        Ticks each pseudo-random level is held; 0: the PLAN_LEVEL levels give the target.
+        u16.
+    prbs_seed : int
+        The xorshift32 seed, ≠ 0 for a pseudo-random plan; u32.
+    prbs_level, prbs_offset : float
+        Half the span and the centre of the pseudo-random levels (V, or the reference's
+        unit); f32.
+    """
 
     TYPE: ClassVar[int] = 0x0B
     FMT: ClassVar[struct.Struct] = struct.Struct("<BIHBHIff")
@@ -364,7 +542,20 @@ class SetPlan(_Frame):
 
 @dataclass(frozen=True)
 class PlanLevel(_Frame):
-    """Level ``index`` of the plan: from plan tick ``at`` the target is ``value``."""
+    """PLAN_LEVEL (0x0C, host → board): level ``index`` of the plan, from plan tick ``at``
+    the target is ``value`` (protocol 1.2).
+
+    Attributes
+    ----------
+    seq : int
+        Sequence number (u16).
+    index : int
+        The level's place in the plan, 0 … 15; u8.
+    at : int
+        The plan tick it starts at; u32.
+    value : float
+        The target from then on (V in open loop, else the reference's unit); f32.
+    """
 
     TYPE: ClassVar[int] = 0x0C
     FMT: ClassVar[struct.Struct] = struct.Struct("<BIf")
@@ -385,25 +576,54 @@ class PlanLevel(_Frame):
 
 @dataclass(frozen=True)
 class RunPlan(_Frame):
-    """Start the configured plan at the board's next tick (answered by ACK, then
-    PLAN_EVENT running)."""
+    """RUN_PLAN (0x0D, host → board): start the configured plan at the board's next tick
+    (answered by ACK, then PLAN_EVENT running). No body.
+
+    Attributes
+    ----------
+    seq : int
+        Sequence number (u16).
+    """
 
     TYPE: ClassVar[int] = 0x0D
 
 
 @dataclass(frozen=True)
 class PlanQuery(_Frame):
-    """Ask for a PLAN_EVENT with the plan's present state."""
+    """PLAN_QUERY (0x0E, host → board): ask for a PLAN_EVENT with the plan's present
+    state. No body.
+
+    Attributes
+    ----------
+    seq : int
+        Sequence number (u16).
+    """
 
     TYPE: ClassVar[int] = 0x0E
 
 
 @dataclass(frozen=True)
 class SetSweep(_Frame):
-    """The sine sweep of a plan (protocol 1.4), after a SET_PLAN with ``levels`` 0 and
-    ``prbs_hold`` 0: from plan tick ``start`` the target is ``offset + amplitude ·
-    sin(phase)``, the phase advancing ``increment`` (2⁻³² turns per tick) times ``ratio``
-    per tick (:mod:`labkit.rig.sweep`); the offset before ``start``."""
+    """SET_SWEEP (0x0F, host → board): the sine sweep of a plan (protocol 1.4), after a
+    SET_PLAN with ``levels`` 0 and ``prbs_hold`` 0: from plan tick ``start`` the target is
+    ``offset + amplitude · sin(phase)``, the phase advancing ``increment`` (2⁻³² turns per
+    tick) times ``ratio`` per tick (:mod:`labkit.rig.sweep`); the offset before ``start``.
+
+    Attributes
+    ----------
+    seq : int
+        Sequence number (u16).
+    start : int
+        The plan tick the sweep starts at; u32.
+    increment : float
+        The phase increment at the start (2⁻³² turns per tick), 1 ≤ x < 2³¹; f32.
+    ratio : float
+        The factor the increment is multiplied by at every tick, >= 1; f32.
+    amplitude : float
+        The sine's amplitude (V, or the reference's unit), >= 0; f32.
+    offset : float
+        The sine's centre, and the target before ``start``; f32.
+    """
 
     TYPE: ClassVar[int] = 0x0F
     FMT: ClassVar[struct.Struct] = struct.Struct("<Iffff")
@@ -426,6 +646,23 @@ class SetSweep(_Frame):
 
 @dataclass(frozen=True)
 class Info(_Frame):
+    """INFO (0x81, board → host): the board's protocol version and set-up, sent at boot
+    and on HELLO.
+
+    Attributes
+    ----------
+    seq : int
+        Sequence number (u16).
+    major, minor : int
+        Protocol version; u8 each.
+    tick_hz : int
+        Control-loop tick rate (Hz); u16.
+    sensor : int
+        0 tachometer (speed), 1 encoder (position); u8.
+    name : str
+        The board's name, ASCII, at most 16 bytes.
+    """
+
     TYPE: ClassVar[int] = 0x81
     FMT: ClassVar[struct.Struct] = struct.Struct("<BBHB16s")
     major: int = PROTOCOL_MAJOR
@@ -485,6 +722,24 @@ class Info(_Frame):
 
 @dataclass(frozen=True)
 class Sample(_Frame):
+    """SAMPLE (0x82, board → host): one tick's values while streaming.
+
+    Attributes
+    ----------
+    seq : int
+        Sequence number (u16).
+    time_us : int
+        Board time (µs), wrapped to 32 bits; u32.
+    u : float
+        Applied input (V), f32.
+    y : float
+        Measurement (rad/s for a tachometer, rad for an encoder), f32.
+    r : float
+        Reference in PID and relay modes, else 0 (y's unit), f32.
+    flags : int
+        ``FLAG_*`` bits; u8.
+    """
+
     TYPE: ClassVar[int] = 0x82
     FMT: ClassVar[struct.Struct] = struct.Struct("<IfffB")
     time_us: int = 0
@@ -507,6 +762,19 @@ class Sample(_Frame):
 
 @dataclass(frozen=True)
 class Ack(_Frame):
+    """ACK (0x83, board → host): the answer to a SET_*, STREAM, CLEAR_WATCHDOG or STOP.
+
+    Attributes
+    ----------
+    seq : int
+        Sequence number (u16).
+    acked : int
+        The type byte of the acknowledged frame; u8.
+    status : int
+        ``ACK_OK``, ``ACK_BAD_VALUE``, ``ACK_REFUSED`` (watchdog latched) or ``ACK_BUSY``;
+        u8.
+    """
+
     TYPE: ClassVar[int] = 0x83
     FMT: ClassVar[struct.Struct] = struct.Struct("<BB")
     acked: int = 0
@@ -525,6 +793,16 @@ class Ack(_Frame):
 
 @dataclass(frozen=True)
 class Pong(_Frame):
+    """PONG (0x84, board → host): the answer to a PING.
+
+    Attributes
+    ----------
+    seq : int
+        Sequence number (u16).
+    token : int
+        The PING's token; u32.
+    """
+
     TYPE: ClassVar[int] = 0x84
     FMT: ClassVar[struct.Struct] = struct.Struct("<I")
     token: int = 0
@@ -542,6 +820,20 @@ class Pong(_Frame):
 
 @dataclass(frozen=True)
 class Status(_Frame):
+    """STATUS (0x85, board → host): the board's flags and link counters.
+
+    Attributes
+    ----------
+    seq : int
+        Sequence number (u16).
+    flags : int
+        ``FLAG_*`` bits; u8.
+    rx_bad : int
+        Frames the board rejected; u16.
+    tx_dropped : int
+        Frames the board could not send; u16.
+    """
+
     TYPE: ClassVar[int] = 0x85
     FMT: ClassVar[struct.Struct] = struct.Struct("<BHH")
     flags: int = 0
@@ -562,9 +854,23 @@ class Status(_Frame):
 
 @dataclass(frozen=True)
 class PlanEvent(_Frame):
-    """The plan's state (protocol 1.2), sent when it starts and ends and on PLAN_QUERY:
-    ``state`` (PLAN_IDLE/RUNNING/DONE/ABORTED), ``reason`` (PLAN_BY_WATCHDOG, PLAN_BY_HOST
-    when aborted), ``start_us`` (board time of plan tick 0), ``ticks`` (run so far)."""
+    """PLAN_EVENT (0x86, board → host): the plan's state (protocol 1.2), sent when it
+    starts and ends and on PLAN_QUERY.
+
+    Attributes
+    ----------
+    seq : int
+        Sequence number (u16).
+    state : int
+        ``PLAN_IDLE``, ``PLAN_RUNNING``, ``PLAN_DONE`` or ``PLAN_ABORTED``; u8.
+    reason : int
+        When aborted: ``PLAN_BY_WATCHDOG`` or ``PLAN_BY_HOST`` (STOP or SET_MODE); else 0.
+        u8.
+    start_us : int
+        Board time of plan tick 0 (µs), wrapped to 32 bits; u32.
+    ticks : int
+        Plan ticks run so far; u32.
+    """
 
     TYPE: ClassVar[int] = 0x86
     FMT: ClassVar[struct.Struct] = struct.Struct("<BBII")

@@ -26,6 +26,20 @@ class Recording:
     comes (whole rows only: :class:`~labkit.data.DatasetWriter`) and given to
     ``live(t, u, y, r)``. Row 0 is the board time ``origin_us`` (the plan's tick 0, from
     its PLAN_EVENT; the first sample's time if not set).
+
+    Parameters
+    ----------
+    n : int
+        Rows to record.
+    dt : float
+        Time between rows (s): the board's tick period times the decimation.
+    header : dict
+        The recording's metadata (written to ``path``; ``lost_rows`` is added).
+    path : str or path, optional
+        The file each row is written to as it comes; none by default.
+    live : callable, optional
+        ``live(t, u, y, r)``, called with each row (e.g. a
+        :class:`~labkit.widgets.LivePlot`).
     """
 
     def __init__(self, n: int, dt: float, header: dict, *, path=None, live=None) -> None:
@@ -186,7 +200,13 @@ class Recording:
 class PlanCheck:
     """Checks, sample by sample, that the board applied the plan: the open-loop voltage
     (or, with the PID and the relay, the reference) of each recorded sample is the
-    plan's target at its tick — within the supply where the board flags saturation."""
+    plan's target at its tick — within the supply where the board flags saturation.
+
+    Parameters
+    ----------
+    plan : Plan
+        The plan the board was sent.
+    """
 
     def __init__(self, plan: Plan) -> None:
         self.plan, self.targets = plan, plan.targets()

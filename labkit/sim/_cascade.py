@@ -64,8 +64,10 @@ __all__ = ["CascadeResponse", "CascadeBatch", "simulate_cascade", "simulate_casc
 class CascadeResponse(Response):
     """A :class:`labkit.sim.Response` (y = table position in inches, u = drive command in V).
 
-    Extra attributes
-    ----------------
+    The attributes of :class:`~labkit.sim.Response`, and:
+
+    Attributes
+    ----------
     speed : numpy.ndarray
         The measured speed (in/s) fed to the inner loop.
     speed_ref : numpy.ndarray
@@ -80,8 +82,24 @@ class CascadeResponse(Response):
 class CascadeBatch:
     """Cascade runs for many parameter rows (see :func:`simulate_cascade_batch`).
 
-    ``y``, ``u``, ``speed``, ``speed_ref`` have shape (n, n_t); ``params`` is
-    (n, k) with columns ``columns``; ``stable`` and ``messages`` are per row.
+    Attributes
+    ----------
+    t, r : numpy.ndarray, shape (n_t,)
+        Time (s) and position reference (in), shared by all rows.
+    params : numpy.ndarray, shape (n, k)
+        The parameter row of each run, columns ``columns``.
+    columns : tuple of str
+        The parameters' names (:data:`~labkit.controllers.COLUMNS` ``[kind]``).
+    y, u : numpy.ndarray, shape (n, n_t)
+        Table position (in) and drive command (V); NaN from a divergence on.
+    speed, speed_ref : numpy.ndarray, shape (n, n_t)
+        Measured speed and the outer loop's speed reference (in/s).
+    stable : numpy.ndarray of bool, shape (n,)
+        Per row: False when the loop diverged.
+    messages : list of str
+        Per row: why it is unstable, or "".
+    template : Cascade or None
+        The structure the rows' parameters were put into.
     """
 
     t: np.ndarray

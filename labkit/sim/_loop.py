@@ -113,6 +113,9 @@ class Response:
         ----------
         axes : pair of matplotlib Axes, optional
             Where to draw; a new two-panel figure by default.
+        **line_kw
+            Passed to :func:`labkit.plots.response_figure`: its ``title`` and
+            ``show_reference``, or properties of the lines (e.g. ``lw``).
 
         Returns
         -------
@@ -137,8 +140,11 @@ class BatchResponse:
         Outputs and controller outputs; in rows of unstable loops the samples
         from the divergence on are NaN.
     stable : numpy.ndarray of bool, shape (n,)
+        Per row: False when the loop diverged.
     messages : list of str
         Per row: why it is unstable, or "".
+    y_label, u_label : str
+        Axis labels with units.
     """
 
     t: np.ndarray

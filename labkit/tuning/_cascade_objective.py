@@ -24,6 +24,11 @@ class CascadeObjective(BatchObjective):
     :func:`labkit.tuning.pid_objective` (ok < ``UNSETTLED_COST`` < ``UNSTABLE_COST``, each
     ranked within its tier).
 
+    Parameters
+    ----------
+    servo, t, r, cost, beta, kind, template, backlash, settle_fraction, bounds
+        As for :func:`cascade_objective`.
+
     Attributes
     ----------
     names : tuple of str

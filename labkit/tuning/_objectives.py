@@ -253,6 +253,22 @@ class BatchObjective(ABC):
     common settings and turns simulated responses into the tiered costs of the module notes
     (:meth:`tiers`).
 
+    Parameters
+    ----------
+    t : array_like
+        Uniform time grid (s) of the step test, at least 3 samples.
+    r : float or array_like
+        Reference, a constant or one value per sample of ``t``.
+    cost : {"iae", "ise", "itae", "eq20"}
+        The step cost (module notes).
+    beta : float
+        β of eq. 20.
+    settle_fraction : float
+        In (0, 1]: with a constant reference, a stable candidate not settled by this
+        fraction of the record is "unsettled".
+    where : str
+        The name of the function that builds the objective, for the error messages.
+
     Attributes
     ----------
     names : tuple of str
@@ -288,7 +304,19 @@ class BatchObjective(ABC):
         return len(self.names)
 
     def __call__(self, X) -> np.ndarray | float:
-        """Costs: shape (n,) for X of shape (n, k); a float for one candidate of shape (k,)."""
+        """Costs: shape (n,) for X of shape (n, k); a float for one candidate of shape (k,).
+
+        Parameters
+        ----------
+        X : array_like, shape (n, k) or (k,)
+            Candidates, one per row, columns :attr:`names`.
+
+        Returns
+        -------
+        numpy.ndarray, shape (n,), or float
+            The cost of each candidate, finite (tiered as in the module notes); a float for
+            one candidate given as a 1-D row.
+        """
         single = np.ndim(X) == 1
         cost = self.evaluate(X).cost
         return float(cost[0]) if single else cost
@@ -376,6 +404,13 @@ class BatchObjective(ABC):
 
 class Objective(BatchObjective):
     """A batched PID cost: ``objective(X) -> costs``; build it with :func:`pid_objective`.
+
+    Parameters
+    ----------
+    plant, t, r, cost, structure, template, beta, effort_weight, saturation_weight
+        As for :func:`pid_objective`.
+    method, output, settle_fraction, bounds
+        As for :func:`pid_objective`.
 
     Attributes
     ----------
@@ -596,7 +631,7 @@ def pid_objective(plant, t, r=1.0, *, cost: str = "itae", structure: str = "PID"
 
     Examples
     --------
-    >>> from labkit import DCMotor
+    >>> from labkit.models import DCMotor
     >>> import numpy as np
     >>> f = pid_objective(DCMotor.preset("datadriven_pmdc"), np.linspace(0, 2, 2001),
     ...                   structure="PI")

@@ -123,6 +123,8 @@ def p_sweep(plant, kps, *, t, r: float = 1.0, controller_ts: float | None = None
     delay : float
         Input delay (s), modelled as a Padé approximation of order
         ``pade_order`` (the batched simulator takes rational plants).
+    pade_order : int
+        Order of that Padé approximation, >= 1.
     tol : float
         Band around ρ = 1 that counts as a sustained oscillation.
     output, method

@@ -44,6 +44,17 @@ class Dashboard(ABC):
     that axes' ticks and labels, not the whole figure. :meth:`update` returns
     the seconds one step took, so benchmarks measure exactly what a slider
     step costs.
+
+    Parameters
+    ----------
+    controls : dict of name → ipywidgets.ValueWidget
+        The controls, by the keyword :meth:`redraw` receives each one's value as.
+    fig : matplotlib.figure.Figure
+        The figure, built by the subclass.
+    animated : iterable of matplotlib artists
+        The artists :meth:`redraw` moves (drawn on each step; the rest once).
+    footer : str
+        HTML shown under the figure (e.g. what to look for).
     """
 
     dpi = 72
@@ -550,7 +561,19 @@ class LivePlot(Dashboard):
         return self._buffer[:self.count]
 
     def __call__(self, t: float, u: float, y: float, r: float) -> None:
-        """Add one sample (s, input, output, reference); redraw if it is time to."""
+        """Add one sample (s, input, output, reference); redraw if it is time to.
+
+        Parameters
+        ----------
+        t : float
+            The sample's time (s), from the recording's start.
+        u : float
+            Input (V).
+        y : float
+            Measured output (e.g. rad/s).
+        r : float
+            Reference (y's unit).
+        """
         if self.count == len(self._buffer):
             self._buffer = np.concatenate([self._buffer, np.empty_like(self._buffer)])
         self._buffer[self.count] = (t, u, y, r)

@@ -120,6 +120,8 @@ class LoopShapingDashboard(Dashboard):
     omega : array_like, optional
         Frequencies (rad/s) of the Bode and Nyquist curves; around the plant's poles by
         default.
+    n : int
+        Samples of the step response.
     units : str
         The plant-input unit per output unit, for the kp slider's label (e.g. "V·s/rad").
 
@@ -278,6 +280,8 @@ class RootLocusDashboard(Dashboard):
         Smallest and largest K of the slider and of the drawn branches.
     t_end : float
         Step-response length (s).
+    n : int
+        Samples of the step response.
     views : dict of name → (float, float, float), optional
         For a loop whose interesting part is small beside a fast pole: the real-axis span
         (left, right) and the imaginary reach to show (rad/s); the whole locus otherwise.

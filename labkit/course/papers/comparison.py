@@ -40,14 +40,13 @@ def comparison(paper: Mapping[str, Mapping], ours: Mapping[str, Mapping],
         Which quantities, in order, and their row labels with units; default
         rise time, settling time, overshoot and peak.
 
-    ``relative`` is the difference as a percentage of the paper's value, or, for
-    quantities already in percent (overshoot), in percentage points (pp).
-
     Returns
     -------
     pandas.DataFrame
         Index (row, quantity label); columns ``paper``, ``labkit``, ``difference``
-        (labkit − paper) and ``relative`` (text).
+        (labkit − paper) and ``relative`` (text): the difference as a percentage of the
+        paper's value, or, for quantities already in percent (overshoot), in percentage
+        points (pp).
 
     Raises
     ------
