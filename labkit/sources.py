@@ -33,7 +33,6 @@ settings in ``rig["experiment"]``.
 
 from __future__ import annotations
 
-import inspect
 import os
 import re
 from abc import ABC, abstractmethod
@@ -56,35 +55,20 @@ ENVIRONMENT = "LABKIT_SOURCE"
 RIG_PORTS = ("virtual", "firmware", "avr-sim", "auto")
 """Source names that connect to a rig (besides a device path such as ``/dev/ttyACM0``)."""
 
+_SOURCE_DOC = dict(
+    intro="Run on this source ({builder} builds it, with these settings and defaults).",
+    path="A labkit dataset file the rows are written to (as they arrive from a rig).",
+    returns="Dataset\n    t (s), u (V), y (rad/s), r (rad/s); the settings in "
+            "``rig[\"experiment\"]``.",
+    raises="SourceError\n    If a recorded source has no recording of it.\nRigError\n    "
+           "If a rig fails (see :meth:`labkit.rig.Rig.run`).")
+"""The docstring's parts of a source's experiments (:func:`experiments.experiment_method`)."""
+
+
 def _runs(builder):
-    """A source method that builds an experiment with ``builder`` and runs it.
-
-    The method has the builder's parameters (and defaults: one place for them) plus
-    ``path`` and ``live``, and returns the recording."""
-    params = list(inspect.signature(builder).parameters.values())
-    extra = [inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=None)
-             for name in ("path", "live")]
-    self = inspect.Parameter("self", inspect.Parameter.POSITIONAL_OR_KEYWORD)
-
-    def method(self, *args, path=None, live=None, **settings) -> Dataset:
-        return self.run(builder(*args, **settings), path=path, live=live)
-
-    method.__name__ = method.__qualname__ = builder.__name__
-    method.__signature__ = inspect.Signature([self, *params, *extra],
-                                             return_annotation=Dataset)
-    doc = inspect.getdoc(builder)
-    summary, _, rest = doc.partition("\n")
-    rest = rest.split("Returns\n-------")[0].rstrip()
-    method.__doc__ = (
-        f"{summary}\n\nRun on this source (:func:`labkit.rig.experiments.{builder.__name__}` "
-        f"builds it).\n{rest}\npath : path, optional\n    A labkit dataset file the rows are "
-        "written to (as they arrive from a rig).\nlive : callable, optional\n    Called as "
-        "``live(t, u, y, r)`` with each row (then ``live.finish()`` if it has one).\n\n"
-        "Returns\n-------\nDataset\n    t (s), u (V), y (rad/s), r (rad/s); the settings in "
-        "``rig[\"experiment\"]``.\n\nRaises\n------\nSourceError\n    If a recorded source "
-        "has no recording of it.\nRigError\n    If a rig fails (see "
-        ":meth:`labkit.rig.Rig.run`).\nValueError\n    For a bad setting.\n")
-    return method
+    """A source method that builds an experiment with ``builder`` and runs it: the builder's
+    parameters and defaults (one place for them) plus ``path`` and ``live``."""
+    return ex.experiment_method(builder, builder.__name__, **_SOURCE_DOC)
 
 
 class Source(ABC):

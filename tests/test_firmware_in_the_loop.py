@@ -55,7 +55,7 @@ def test_the_boards_pseudo_random_levels_are_the_hosts_bit_for_bit(rig):
     levels (labkit.rig.plan) and checks every recorded sample against them."""
     from labkit.rig.plan import Plan, prbs_state
 
-    data = rig.prbs_test(2.0, 0.5, offset=0.25, hold=0.01, seed=7, decimation=2)
+    data = rig.prbs_test(2.0, 0.5, offset=0.25, hold=0.01, seed=7, levels=2, decimation=2)
     plan = Plan(p.MODE_OPEN_LOOP, Plan.ticks_for(0.5, 1000, 2), 2, prbs_hold=10,
                 prbs_seed=prbs_state(7), prbs_level=2.0, prbs_offset=0.25)
     np.testing.assert_array_equal(data.u, plan.targets()[::2].astype(float))

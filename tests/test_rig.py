@@ -323,7 +323,7 @@ def test_cli_records_a_relay_test_and_reports_ku_tu(tmp_path, capsys):
 
 def test_prbs_and_auto_without_board(monkeypatch):
     with connect("virtual", speed=5) as rig:
-        data = rig.prbs_test(6.0, 0.3, hold=0.02, seed=1)
+        data = rig.prbs_test(6.0, 0.3, hold=0.02, offset=0.0, seed=1, levels=2)
     assert set(np.unique(data.u)) <= {-6.0, 6.0} and len(np.unique(data.u)) == 2
     with connect("virtual", speed=5) as rig:
         data = rig.prbs_test(1.5, 0.5, hold=0.01, offset=1.5, levels=4, seed=1)
@@ -334,7 +334,8 @@ def test_prbs_and_auto_without_board(monkeypatch):
             rig.prbs_test(1.5, 0.5, levels=4)
         with pytest.raises(ValueError, match="levels must be a whole number in 2 … 16"):
             rig.prbs_test(1.5, 0.5, levels=17)
-        assert len(np.unique(rig.prbs_test(1.5, 0.2, hold=0.01).u)) == 2
+        assert len(np.unique(rig.prbs_test(1.5, 0.2, hold=0.01, offset=0.0, seed=0,
+                                           levels=2).u)) == 2
     from serial.tools import list_ports
     monkeypatch.setattr(list_ports, "comports", lambda: [])
     with pytest.raises(RigError, match=r"Arduino \(VID 2341\).*CH340.*FTDI"):

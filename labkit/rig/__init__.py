@@ -7,8 +7,9 @@
 ...         first = list(frames.take(100))
 
 Every experiment is an :class:`~labkit.rig.experiments.Experiment` (``rig.run(experiment)``;
-the ``*_test`` methods build one); :func:`labkit.rig.offline.run_offline` runs the same one on
-the virtual board in this process, tick after tick. The wire protocol is
+the ``*_test`` methods build one, with the builders' settings and defaults);
+:func:`labkit.rig.offline.run_offline` runs the same one on the virtual board in this
+process, tick after tick. The wire protocol is
 ``firmware/PROTOCOL.md`` (:mod:`labkit.rig.protocol`); the simulated board is
 :class:`labkit.rig.virtual.VirtualRig` (the firmware twin :class:`labkit.rig.board.Board` in
 a process of its own, :mod:`labkit.rig.board_server`), the same on Windows, macOS and Linux.

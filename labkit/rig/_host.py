@@ -176,6 +176,25 @@ def _in_use(device: str) -> RigError:
                     "(rig.close(), or restart its kernel)")
 
 
+_TEST_DOC = dict(
+    intro="Run on the board (:meth:`labkit.rig.Rig.run`; {builder} builds the experiment, "
+          "with these settings and defaults). The board runs it on its own clock, whatever "
+          "the host is doing; the rows are written to ``path`` (a labkit dataset) as they "
+          "arrive and given to ``live``, e.g. a :class:`labkit.widgets.LivePlot`; every way "
+          "out stops the motor.",
+    path="A labkit dataset file the rows are written to as they arrive.",
+    returns="Dataset\n    t (s), u (V), y (rad/s), r (rad/s); the settings in "
+            "``rig[\"experiment\"]``. Samples lost on the link are NaN rows (a "
+            ":class:`~labkit.errors.RigWarning` says so).",
+    raises="RigError\n    If the board's protocol is too old for the experiment (1.2; 1.3 "
+           "for more than two random levels, 1.4 for a sine sweep), the link fails, the "
+           "board refuses a setting (the gains) or does not apply the plan, or the file "
+           "cannot be written.\nValueError\n    Or for a setting the board's tick cannot "
+           "express (a hold, a PID's ``Ts`` or gains, a sweep's ``f1``).")
+"""The parts of the rig's ``*_test`` methods' docstrings
+(:func:`labkit.rig.experiments.experiment_method`)."""
+
+
 class Rig:
     """An open connection to a board (use :func:`connect`). A context manager: leaving it
     always sends STOP and mode off, whatever happened."""
@@ -649,8 +668,8 @@ class Rig:
         board (gains, relay), loads the plan, starts it, records (rows at plan ticks 0, d,
         2d, …) and checks that the recording shows the plan. Lost samples become NaN rows.
         Every way out stops the motor first (module docstring). :meth:`step_test`,
-        :meth:`prbs_test`, :meth:`closed_loop_test` and :meth:`relay_test` build the
-        experiment and call this.
+        :meth:`prbs_test`, :meth:`closed_loop_test`, :meth:`relay_test` and
+        :meth:`sine_sweep_test` build the experiment and call this.
 
         Parameters
         ----------
@@ -780,173 +799,15 @@ class Rig:
         return first_interrupt_raises(self._release_motor)
 
     # ----------------------------------------------------------- experiments
-    def step_test(self, amplitude: float, duration: float, *, path=None, pre: float = 0.1,
-                  decimation: int = 1, live=None) -> Dataset:
-        """Open-loop voltage step of ``amplitude`` V at t = ``pre`` s; ``duration`` s in all.
-
-        The board applies the step at its own tick ``pre``·tick_hz, whatever the host is
-        doing. Every experiment streams its rows to ``path`` (a labkit dataset) as they
-        arrive and calls ``live(t, u, y, r)`` with each, e.g. a
-        :class:`labkit.widgets.LivePlot`; it stops the motor at the end.
-
-        Parameters
-        ----------
-        amplitude : float
-            Step voltage (V), from 0 V before it.
-        duration : float
-            Length of the recording (s of board time), > 0.
-        path : path, optional
-            A labkit dataset file the rows are written to as they arrive.
-        pre : float
-            Time of the step (s), >= 0.
-        decimation : int
-            One row every ``decimation`` board ticks, 1 … 65535.
-        live : callable, optional
-            Called as ``live(t, u, y, r)`` with each row (then ``live.finish()`` if it has one).
-
-        Returns
-        -------
-        Dataset
-            t (s), u (V), y (rad/s), r; samples lost on the link are NaN rows (a
-            :class:`RigWarning` says so).
-
-        Raises
-        ------
-        RigError
-            If the board is older than protocol 1.2, the link fails, the board does not apply
-            the plan, or the file cannot be written.
-        ValueError
-            For a non-finite or out-of-range setting.
-        """
-        return self.run(experiments.step(amplitude, duration, pre=pre, decimation=decimation),
-                        path=path, live=live)
-
-    def prbs_test(self, level: float, duration: float, *, hold: float = 0.05,
-                  offset: float = 0.0, seed: int = 0, levels: int = 2, path=None,
-                  decimation: int = 1, live=None) -> Dataset:
-        """Random levels in ``offset ± level`` V, a new one every ``hold`` s, drawn on the
-        board (xorshift32 from ``seed``: :func:`labkit.rig.plan.prbs_state`).
-
-        Parameters
-        ----------
-        level : float
-            Amplitude of the random levels around ``offset`` (V).
-        duration : float
-            Length of the recording (s of board time), > 0.
-        hold : float
-            Time each level is held (s): 1 … 65535 board ticks.
-        offset : float
-            Mean voltage the levels switch around (V).
-        seed : int
-            Seed of the board's random sequence.
-        levels : int
-            2: binary, ``offset ± level`` (a PRBS); 3 … 16: that many evenly spaced levels
-            from ``offset − level`` to ``offset + level`` (needs a protocol 1.3 board), which
-            shows a static nonlinearity (a dead zone) that two levels cannot.
-        path, decimation, live
-            As for :meth:`step_test`.
-
-        Returns
-        -------
-        Dataset
-            t (s), u (V), y (rad/s), r; lost samples as NaN rows, as for :meth:`step_test`.
-
-        Raises
-        ------
-        RigError
-            As for :meth:`step_test`, or for ``levels`` > 2 on a board older than 1.3.
-        ValueError
-            For a non-finite or out-of-range setting (``hold`` included).
-        """
-        return self.run(experiments.prbs(level, duration, hold=hold, offset=offset, seed=seed,
-                                         levels=levels, decimation=decimation),
-                        path=path, live=live)
-
-    def closed_loop_test(self, pid: PID, reference, duration: float, *, path=None,
-                         pre: float = 0.0, decimation: int = 1, live=None) -> Dataset:
-        """On-board PID: download ``pid`` (SET_GAINS), then follow ``reference`` (rad/s): a
-        number (a step at ``pre`` s) or a list of (t, value) steps (at most 16).
-
-        Parameters
-        ----------
-        pid : labkit.controllers.PID
-            The controller; its ``Ts`` must be None or the board's tick (1 / tick_hz s).
-        reference : float or sequence of (float, float)
-            A step to this value (rad/s) at ``pre`` s, or (t in s, value in rad/s) steps.
-        duration : float
-            Length of the recording (s of board time), > 0.
-        pre : float
-            Time of the step (s) when ``reference`` is a number.
-        path, decimation, live
-            As for :meth:`step_test`.
-
-        Returns
-        -------
-        Dataset
-            t (s), u (V, the PID's output), y (rad/s), r (rad/s).
-
-        Raises
-        ------
-        RigError
-            As for :meth:`step_test`, or if the board refuses the gains.
-        ValueError
-            For a ``pid.Ts`` other than the board's tick, gains the board cannot run, or a
-            bad setting.
-        """
-        return self.run(experiments.closed_loop(pid, reference, duration, pre=pre,
-                                                decimation=decimation), path=path, live=live)
-
-    def relay_test(self, amplitude: float, reference: float, duration: float, *,
-                   hysteresis: float = 0.0, bias: float = 0.0, path=None, decimation: int = 1,
-                   live=None) -> Dataset:
-        """Relay feedback (Åström–Hägglund) run by the board at its tick rate.
-
-        The board replaces the controller by a hysteresis relay on e = r − y, deciding on
-        every tick (1 ms), which a host over USB could not::
-
-            u = bias + amplitude   when e > hysteresis
-            u = bias − amplitude   when e < −hysteresis      (between: the last output)
-
-        and the first tick starts high if e >= 0. The loop settles into a limit cycle near
-        its phase crossover; :func:`labkit.tuning.relay_from_data` turns the returned
-        recording into Ku and Tu. Needs a protocol 1.2 board (relay mode and plans).
-
-        Parameters
-        ----------
-        amplitude : float
-            Relay amplitude d (V), > 0. Keep ``bias ± amplitude`` inside the supply (±12 V):
-            a clipped relay is no longer the one the describing function assumes.
-        reference : float
-            The reference r the relay switches about (rad/s, the measurement's unit).
-        duration : float
-            Length of the recording (s of board time): enough for the transient and at
-            least three full periods.
-        hysteresis : float
-            Hysteresis ε (rad/s), >= 0: a few times the sensor's noise, so that noise
-            cannot switch the relay; small against the oscillation's amplitude.
-        bias : float
-            Constant added to the relay output (V): the input that holds the output near
-            ``reference``, so that the cycle is symmetric.
-        path, decimation, live
-            As for :meth:`step_test`.
-
-        Returns
-        -------
-        Dataset
-            t (s), u (V, the relay output after the supply clip), y (rad/s), r (rad/s); its
-            ``rig["relay"]`` holds the settings.
-
-        Raises
-        ------
-        RigError
-            If the board speaks a protocol older than 1.2 (no plans: flash the firmware),
-            or the link fails.
-        ValueError
-            For a non-finite or out-of-range setting.
-        """
-        return self.run(experiments.relay(amplitude, reference, duration, hysteresis=hysteresis,
-                                          bias=bias, decimation=decimation),
-                        path=path, live=live)
+    # Made from the builders (labkit.rig.experiments): their settings and defaults, plus
+    # path and live; labkit.sources.Source's experiments are made the same way.
+    step_test = experiments.experiment_method(experiments.step, "step_test", **_TEST_DOC)
+    prbs_test = experiments.experiment_method(experiments.prbs, "prbs_test", **_TEST_DOC)
+    closed_loop_test = experiments.experiment_method(experiments.closed_loop,
+                                                     "closed_loop_test", **_TEST_DOC)
+    relay_test = experiments.experiment_method(experiments.relay, "relay_test", **_TEST_DOC)
+    sine_sweep_test = experiments.experiment_method(experiments.sine_sweep, "sine_sweep_test",
+                                                    **_TEST_DOC)
 
     def _require_protocol(self, minor: int, what: str) -> None:
         """RigError unless the board's protocol is at least 1.``minor``."""

@@ -4,7 +4,9 @@ The defaults are the course's standard experiments on the lab's 12 V motor — t
 shipped in ``data/`` (``pmdc_step``, ``pmdc_prbs``, ``pmdc_relay``) and recorded by
 ``labkit rig record`` without options: a 6 V step, 20 s of seven random levels from 0 to
 12 V held 0.1 s, a ±3 V relay about 200 rad/s, and a ±3 V sine sweeping 1 … 100 Hz about
-6 V (protocol 1.4).
+6 V (protocol 1.4). They are the only defaults: the rig's ``*_test`` methods
+(:class:`labkit.rig.Rig`) and a source's experiments (:class:`labkit.sources.Source`) are
+made from the builders by :func:`experiment_method`, with their parameters and defaults.
 
 An :class:`Experiment` says what the board is to do — an open-loop step, a pseudo-random
 input, an on-board PID or relay — independently of which board runs it. It builds the
@@ -22,19 +24,24 @@ and metadata.
 
 from __future__ import annotations
 
+import difflib
+import inspect
 import math
 import shlex
+import textwrap
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from .._base import validate as check
 from ..controllers import PID
+from ..data import Dataset
 from . import protocol as p
 from .plan import Plan, float32_gain_problem, prbs_state
 from .sweep import Sweep
 
-__all__ = ["Experiment", "step", "prbs", "closed_loop", "relay", "sine_sweep", "KINDS"]
+__all__ = ["Experiment", "step", "prbs", "closed_loop", "relay", "sine_sweep", "KINDS",
+           "experiment_method"]
 
 KINDS = ("step", "prbs", "relay", "closed_loop", "sine_sweep")
 """The experiments a source offers (``Experiment.kind``)."""
@@ -282,6 +289,8 @@ def step(amplitude: float = 6.0, duration: float = 1.0, *, pre: float = 0.1,
          decimation: int = 1) -> Experiment:
     """An open-loop voltage step of ``amplitude`` V at t = ``pre`` s; ``duration`` s in all.
 
+    The board applies the step at its own tick, ``pre``·tick_hz.
+
     Parameters
     ----------
     amplitude : float
@@ -319,18 +328,19 @@ def prbs(level: float = 6.0, duration: float = 20.0, *, hold: float = 0.1, offse
     Parameters
     ----------
     level : float
-        Half the span of the levels (V).
+        Half the span of the levels (V): they lie in ``offset ± level``.
     duration : float
         Length of the recording (s of board time), > 0.
     hold : float
-        Time each level is held (s), > 0 (1 … 65535 board ticks).
+        Time each level is held (s), > 0: 1 … 65535 board ticks.
     offset : float
         Mean voltage the levels switch around (V).
     seed : int
         Seed of the board's random sequence (xorshift32: :func:`labkit.rig.plan.prbs_state`).
     levels : int
         2: binary, ``offset ± level`` (a PRBS); 3 … 16: that many evenly spaced levels
-        (protocol 1.3), which show a static nonlinearity (a dead zone) that two cannot.
+        from ``offset − level`` to ``offset + level`` (needs a protocol 1.3 board), which
+        show a static nonlinearity (a dead zone) that two cannot.
     decimation : int
         One row every ``decimation`` board ticks.
 
@@ -341,7 +351,7 @@ def prbs(level: float = 6.0, duration: float = 20.0, *, hold: float = 0.1, offse
     Raises
     ------
     ValueError
-        For a non-finite or out-of-range setting.
+        For a non-finite or out-of-range setting (``hold`` included).
     """
     where = "prbs"
     if isinstance(levels, bool) or not isinstance(levels, int | np.integer) or \
@@ -367,13 +377,16 @@ def closed_loop(pid: PID, reference, duration: float, *, pre: float = 0.0,
                 decimation: int = 1) -> Experiment:
     """The board's PID with ``pid``'s gains following ``reference`` (rad/s).
 
+    The host downloads the gains first (SET_GAINS); the board runs the PID at its tick. The
+    recording's ``u`` is the PID's output (V).
+
     Parameters
     ----------
     pid : labkit.controllers.PID
-        The controller; its ``Ts`` must be None or the board's tick. Output limits default
-        to ±12 V (the supply).
+        The controller; its ``Ts`` must be None or the board's tick (1 / tick_hz s). Output
+        limits default to ±12 V (the supply).
     reference : float or sequence of (float, float)
-        A step to this value (rad/s) at ``pre`` s, or (t in s, value in rad/s) steps (at
+        A number (rad/s): a step to it at ``pre`` s; or (t in s, value in rad/s) steps (at
         most 16).
     duration : float
         Length of the recording (s of board time), > 0.
@@ -423,18 +436,34 @@ def relay(amplitude: float = 3.0, reference: float = 200.0, duration: float = 1.
           hysteresis: float = 3.0, bias: float = 6.0, decimation: int = 1) -> Experiment:
     """Relay feedback (Åström–Hägglund) run by the board at its tick rate.
 
+    The board replaces the controller by a hysteresis relay on e = r − y, deciding on
+    every tick (1 ms), which a host over USB could not::
+
+        u = bias + amplitude   when e > hysteresis
+        u = bias − amplitude   when e < −hysteresis      (between: the last output)
+
+    and the first tick starts high if e >= 0. The loop settles into a limit cycle near
+    its phase crossover; :func:`labkit.tuning.relay_from_data` turns the recording into Ku
+    and Tu. The recording's ``u`` is the relay's output after the supply clip, and its
+    ``rig["relay"]`` holds the relay's settings. Needs a protocol 1.2 board (relay mode and
+    plans).
+
     Parameters
     ----------
     amplitude : float
-        Relay amplitude d (V), > 0.
+        Relay amplitude d (V), > 0. Keep ``bias ± amplitude`` inside the supply (±12 V):
+        a clipped relay is no longer the one the describing function assumes.
     reference : float
-        The reference the relay switches about (rad/s).
+        The reference r the relay switches about (rad/s, the measurement's unit).
     duration : float
-        Length of the recording (s of board time), > 0.
+        Length of the recording (s of board time), > 0: enough for the transient and at
+        least three full periods.
     hysteresis : float
-        Hysteresis ε (rad/s), >= 0.
+        Hysteresis ε (rad/s), >= 0: a few times the sensor's noise, so that noise cannot
+        switch the relay; small against the oscillation's amplitude.
     bias : float
-        Constant added to the relay output (V).
+        Constant added to the relay output (V): the input that holds the output near
+        ``reference``, so that the cycle is symmetric.
     decimation : int
         One row every ``decimation`` board ticks.
 
@@ -511,3 +540,137 @@ def sine_sweep(f0: float = 1.0, f1: float = 100.0, duration: float = 21.0, *,
     return Experiment("sine_sweep", settings,
                       f"open-loop sine ±{amplitude:g} V about {offset:g} V sweeping {f0:g} → "
                       f"{f1:g} Hz from {pre:g} s, {duration:g} s", minor=p.SWEEP_MINOR)
+
+
+# ------------------------------------------------------- methods that run them
+def experiment_method(builder, name: str, *, intro: str, path: str, returns: str,
+                      raises: str):
+    """A method ``name`` that builds an experiment with ``builder`` and runs it with the
+    object's ``run(experiment, *, path=None, live=None)``: the one way the rig's
+    ``*_test`` methods (:class:`labkit.rig.Rig`) and a source's experiments
+    (:class:`labkit.sources.Source`) are made, so that their settings and defaults are the
+    builder's, in one place.
+
+    The method's signature is ``self``, the builder's parameters (names, kinds, defaults),
+    then the keyword-only ``path`` and ``live``; a setting the builder does not have is a
+    TypeError that names it (and the closest one it has). Its docstring is the builder's:
+    the summary, ``intro``, the builder's description and Parameters, then ``path`` and
+    ``live``, ``returns``, ``raises`` and the builder's Raises.
+
+    Parameters
+    ----------
+    builder : callable
+        One of this module's builders (:func:`step`, :func:`prbs`, …), returning an
+        :class:`Experiment`.
+    name : str
+        The method's name (``"step"``, ``"step_test"``, …).
+    intro : str
+        A paragraph after the summary: where the experiment runs; ``{builder}`` stands for
+        a reference to the builder.
+    path : str
+        What ``path`` is, for the Parameters section.
+    returns : str
+        The Returns section's text (below its heading).
+    raises : str
+        The Raises section's own entries, before the builder's.
+
+    Returns
+    -------
+    function
+        The method, to assign in a class body.
+    """
+    signature = inspect.signature(builder)
+    settings_names = list(signature.parameters)
+    extra = [inspect.Parameter(key, inspect.Parameter.KEYWORD_ONLY, default=None)
+             for key in ("path", "live")]
+    whole = inspect.Signature(
+        [inspect.Parameter("self", inspect.Parameter.POSITIONAL_OR_KEYWORD),
+         *signature.parameters.values(), *extra], return_annotation=Dataset)
+
+    def method(self, *args, path=None, live=None, **settings) -> Dataset:
+        where = f"{type(self).__name__}.{name}()"
+        for key in settings:
+            if key not in settings_names:
+                close = difflib.get_close_matches(key, settings_names + ["path", "live"], 1)
+                hint = f" (did you mean {close[0]!r}?)" if close else ""
+                raise TypeError(f"{where} got an unexpected keyword argument {key!r}{hint}; "
+                                f"its settings are {', '.join(settings_names)}, and path "
+                                f"and live")
+        try:
+            signature.bind(*args, **settings)
+        except TypeError as exc:
+            raise TypeError(f"{where}: {exc}") from None
+        return self.run(builder(*args, **settings), path=path, live=live)
+
+    method.__name__ = method.__qualname__ = name
+    method.__signature__ = whole
+    method.__doc__ = _method_doc(builder, intro, path, returns, raises)
+    return method
+
+
+def _method_doc(builder, intro: str, path: str, returns: str, raises: str) -> str | None:
+    """The docstring of :func:`experiment_method`'s method: the builder's, reworded (None
+    when Python runs without docstrings, ``-OO``)."""
+    if not builder.__doc__:
+        return None
+    head, sections = _numpydoc_sections(inspect.getdoc(builder))
+    summary, _, description = head.partition("\n\n")
+    intro = intro.replace("{builder}", f":func:`labkit.rig.experiments.{builder.__name__}`")
+    parts = [summary, textwrap.fill(intro.strip(), _WIDTH, break_on_hyphens=False)]
+    parts += [description.strip()] if description.strip() else []
+    params = [*_entries(sections["Parameters"]),
+              ("path : path, optional", path),
+              ("live : callable, optional", "Called as ``live(t, u, y, r)`` with each row "
+                                            "(then ``live.finish()`` if it has one).")]
+    merged: dict[str, list[str]] = {}
+    for kind, text in [*_entries(raises), ("TypeError", "For a setting the experiment does "
+                                           "not have, or one given twice (the message names "
+                                           "it).")]:
+        merged.setdefault(kind, []).append(text)
+    for kind, text in _entries(sections.get("Raises", "")):  # one entry per exception,
+        merged.setdefault(kind, []).insert(0, text)           # the builder's reason first
+    parts += ["Parameters\n----------\n" + _section(params),
+              "Returns\n-------\n" + _section(_entries(returns)),
+              "Raises\n------\n" + _section((k, " ".join(v)) for k, v in merged.items())]
+    return "\n\n".join(parts) + "\n"
+
+
+_WIDTH = 88
+
+
+def _entries(body: str) -> list[tuple[str, str]]:
+    """The ``(name : type, description)`` entries of a numpydoc section's body."""
+    out: list[tuple[str, list[str]]] = []
+    for line in body.splitlines():
+        if line.strip() and not line.startswith(" "):
+            out.append((line.strip(), []))
+        elif out and line.strip():
+            out[-1][1].append(line.strip())
+    return [(name, " ".join(text)) for name, text in out]
+
+
+def _section(entries) -> str:
+    """Numpydoc entries, each description wrapped and indented under its name."""
+    return "\n".join(name + "".join(f"\n{line}" for line in textwrap.wrap(
+        text, _WIDTH, initial_indent="    ", subsequent_indent="    ", break_on_hyphens=False,
+        break_long_words=False)) for name, text in entries)
+
+
+def _numpydoc_sections(doc: str) -> tuple[str, dict[str, str]]:
+    """``(text before the first section, {heading: body})`` of a numpydoc docstring."""
+    lines = doc.splitlines()
+    head: list[str] = []
+    sections: dict[str, list[str]] = {}
+    current = head
+    i = 0
+    while i < len(lines):
+        title = lines[i].strip()
+        rule = lines[i + 1].strip() if i + 1 < len(lines) else ""
+        if title and rule and set(rule) == {"-"} and len(rule) == len(title):
+            current = sections[title] = []
+            i += 2
+            continue
+        current.append(lines[i])
+        i += 1
+    return "\n".join(head).strip(), {k: "\n".join(v).strip("\n").rstrip()
+                                     for k, v in sections.items()}
