@@ -204,6 +204,25 @@ def step_metrics(t, y, r=None, *, y_final: float | None = None, y0: float | None
     return StepMetrics(**{name: float(v[0]) for name, v in rows.items()})
 
 
+def _levels(name: str, value, n: int) -> np.ndarray:
+    """A level given per row (a number, or one per row), checked: finite numbers only."""
+    if isinstance(value, str | bytes | bool) or (np.ndim(value) == 1 and any(
+            isinstance(v, str | bytes | bool) for v in value)):
+        raise ValueError(f"step_metrics: {name} must be a number or one number per response, "
+                         f"got {value!r}")
+    try:
+        levels = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"step_metrics: {name} must be a number or one number per response, "
+                         f"got {value!r}") from None
+    if levels.ndim > 1 or (levels.ndim == 1 and levels.size != n):
+        raise ValueError(f"step_metrics: {name} must be a number or {n} numbers (one per "
+                         f"response), got shape {levels.shape}")
+    if not np.all(np.isfinite(levels)):
+        raise ValueError(f"step_metrics: {name} must be finite, got {value!r}")
+    return np.broadcast_to(levels, (n,))
+
+
 def step_metrics_batch(t, Y, r=None, *, y_final=None, y0=None, settling_band: float = 0.02,
                        rise_limits: tuple[float, float] = (0.1, 0.9)) -> dict[str, np.ndarray]:
     """The fields of :class:`StepMetrics` for many responses at once, one value per row.
@@ -248,8 +267,8 @@ def step_metrics_batch(t, Y, r=None, *, y_final=None, y0=None, settling_band: fl
     if not 0 <= lo < hi <= 1:
         raise ValueError(f"rise_limits must satisfy 0 <= low < high <= 1, got {rise_limits}")
     rows = np.arange(Y.shape[0])
-    yf = Y[:, -1] if y_final is None else np.broadcast_to(np.asarray(y_final, float), rows.shape)
-    yi = Y[:, 0] if y0 is None else np.broadcast_to(np.asarray(y0, float), rows.shape)
+    yf = Y[:, -1] if y_final is None else _levels("y_final", y_final, rows.size)
+    yi = Y[:, 0] if y0 is None else _levels("y0", y0, rows.size)
     with np.errstate(invalid="ignore"):   # inf − inf in a diverged row: NaN, handled below
         nostep = _no_step(yf, yi)
     tau = t - t[0]

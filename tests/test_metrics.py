@@ -10,7 +10,7 @@ import pytest
 
 from labkit.controllers import PID
 from labkit.errors import MetricsError
-from labkit.metrics import integral_errors, step_metrics
+from labkit.metrics import integral_errors, step_metrics, step_metrics_batch
 from labkit.models import DCMotor
 from labkit.sim import closed_loop
 
@@ -287,3 +287,28 @@ def test_reproduces_paper_table_iv(row):
     assert m.settling_time == pytest.approx(row["settling_time"], rel=0.03)
     assert m.overshoot == pytest.approx(row["overshoot"], abs=1.0)
     assert m.peak == pytest.approx(row["peak"], rel=0.01)
+
+
+@pytest.mark.parametrize("name", ["y_final", "y0"])
+@pytest.mark.parametrize("bad, said", [("1.0", "must be a number"), (True, "must be a number"),
+                                       ([1.0, 2.0, 3.0], "shape (3,)"),
+                                       ([[1.0], [1.0]], "shape (2, 1)"),
+                                       (float("nan"), "must be finite"),
+                                       ([1.0, float("inf")], "must be finite"),
+                                       (object(), "must be a number")])
+def test_batch_levels_that_are_not_numbers_per_row_are_refused_by_name(name, bad, said):
+    t = np.linspace(0, 1, 101)
+    Y = np.vstack([1 - np.exp(-5 * t), 1 - np.exp(-8 * t)])
+    with pytest.raises(ValueError, match="step_metrics") as info:
+        step_metrics_batch(t, Y, **{name: bad})
+    assert name in str(info.value) and said in str(info.value)
+
+
+def test_batch_levels_per_row_are_each_rows_own():
+    t = np.linspace(0, 2, 2001)
+    Y = np.vstack([2 * (1 - np.exp(-5 * t)), 3 * (1 - np.exp(-5 * t))])
+    rows = step_metrics_batch(t, Y, y_final=[2.0, 3.0], y0=0.0)
+    one = step_metrics_batch(t, Y)
+    np.testing.assert_allclose(rows["rise_time"], one["rise_time"], rtol=1e-3)  # final ≈ level
+    shifted = step_metrics_batch(t, Y, y_final=[2.0, 1.5], y0=0.0)
+    assert shifted["overshoot"][1] == pytest.approx(100.0, rel=1e-3)   # 3 against 1.5: +100 %
