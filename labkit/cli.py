@@ -12,6 +12,12 @@
 ``--port`` is ``virtual`` (the simulated board, default), ``auto`` (find an Arduino by
 its USB id) or a device such as ``/dev/ttyACM0``. Errors are printed as one line that
 says what went wrong, with exit status 1; no tracebacks.
+
+Each subcommand imports the modules it runs when it runs, so that ``labkit --help`` loads
+none of python-control, scipy.signal, pandas and matplotlib, and ``labkit rig`` no
+python-control (``tests/test_first_run.py``): this module's exception to "imports at the top"
+(ARCHITECTURE.md). :mod:`labkit.grading` is imported at the top: the parser shows its limits,
+so every command loads it anyway (0.2 s, nothing heavy).
 """
 
 from __future__ import annotations
@@ -22,6 +28,9 @@ import dataclasses
 import signal
 import sys
 from pathlib import Path
+
+from .grading import DEFAULT_CELL_CPU, DEFAULT_LIMITS, assign, collect, failed, grade
+from .grading.sandbox import require_sandbox
 
 __all__ = ["main"]
 
@@ -124,15 +133,12 @@ def _report(args) -> int:
 
 
 def _assign(args) -> int:
-    from .grading import assign
     for path in assign(Path(args.solutions), Path(args.exercises)):
         print(f"wrote {path}")
     return 0
 
 
 def _collect(args) -> int:
-    from .grading import collect
-
     got = collect(args.pattern, Path(args.out))   # a bad pattern, a full disk: main says so
     for source, reason in got.refused:
         print(f"refused {source}: {reason}", file=sys.stderr)
@@ -145,9 +151,6 @@ def _collect(args) -> int:
 
 
 def _grade(args) -> int:
-    from .grading import DEFAULT_LIMITS, failed, grade
-    from .grading.sandbox import require_sandbox
-
     protection = require_sandbox(args.no_sandbox)   # refuses, saying what to install
     limits = dataclasses.replace(DEFAULT_LIMITS, cpu_seconds=args.cpu, wall_seconds=args.wall,
                                  memory_bytes=int(args.memory * 2**30))
@@ -180,8 +183,6 @@ def _grade(args) -> int:
 
 
 def _parser() -> argparse.ArgumentParser:
-    from .grading import DEFAULT_CELL_CPU, DEFAULT_LIMITS
-
     parser = argparse.ArgumentParser(prog="labkit", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
     data = sub.add_parser("data", help="datasets").add_subparsers(dest="what", required=True)
@@ -292,7 +293,8 @@ def main(argv: list[str] | None = None) -> int:
     where = " ".join(filter(None, [args.command, args.what]))
     try:
         return args.run(args)
-    except (OSError, ValueError, RuntimeError) as exc:  # RigError, DatasetError, bad port
+    except (OSError, ValueError, RuntimeError, ImportError) as exc:
+        # RigError, DatasetError, a bad port; an optional package missing (it says which)
         print(f"labkit {where}: {exc}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:

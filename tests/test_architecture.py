@@ -1,8 +1,9 @@
-"""The import graph of ``labkit/`` follows ARCHITECTURE.md: no cycle, no upward import.
+"""The import graph of ``labkit/`` follows ARCHITECTURE.md: no cycle, no upward import, and
+one way to defer an import.
 
 Every ``import`` and ``from … import`` of a labkit module is read from the source (AST), at
-module level and inside functions alike: a lazy import hides a dependency from the reader,
-not from this test.
+module level and inside functions alike: an import inside a function hides a dependency from
+the reader, not from this test.
 """
 
 from __future__ import annotations
@@ -39,12 +40,13 @@ def _modules() -> dict[str, Path]:
 
 
 MODULES = _modules()
+TREES = {name: ast.parse(path.read_text(encoding="utf-8")) for name, path in MODULES.items()}
 
 
 def _imports(name: str, path: Path) -> list[tuple[str, bool, int]]:
     """``(imported module, at module level, line)`` of each labkit import in ``path``."""
     package = name if path.name == "__init__.py" else name.rsplit(".", 1)[0]
-    tree = ast.parse(path.read_text(encoding="utf-8"))
+    tree = TREES[name]
     top = {id(node) for node in tree.body}
     found = []
     for node in ast.walk(tree):
@@ -130,8 +132,7 @@ def test_no_module_reaches_into_another_packages_private_names():
 
     private = []
     for name, path in MODULES.items():
-        tree = ast.parse(path.read_text(encoding="utf-8"))
-        for node in ast.walk(tree):
+        for node in ast.walk(TREES[name]):
             if not isinstance(node, ast.ImportFrom) or node.module == "__future__":
                 continue
             for target, _, line in GRAPH[name]:
@@ -153,3 +154,151 @@ def test_every_labkit_import_names_a_module_that_exists():
                for name, imports in GRAPH.items() for target, _, line in imports
                if target not in MODULES]
     assert not missing, "imports of modules that do not exist:\n" + "\n".join(missing)
+
+
+# ---------------------------------------------------------------- one way to defer an import
+
+#: The only places a labkit module imports a labkit module inside a function (ARCHITECTURE.md,
+#: "Imports at the top"): (importer, function or None for any, imported modules, reason).
+DEFERRED = [
+    (None, None, {PLOTS}, "a result object's .plot(): the plots are a higher layer"),
+    ("labkit.cli", None, {"labkit"},
+     "the labkit command loads a subcommand's modules when it runs: --help stays light"),
+    ("labkit.grading._checks", None,
+     {"labkit.controllers", "labkit.sim", "labkit.analysis", "labkit.identify",
+      "labkit.tuning", "labkit.rig"},
+     "a check imports the layers it computes with when it runs: labkit.grading is what "
+     "labkit --help, assign and collect load (0.25 s of CPU, 3.3 s with these at the top)"),
+    ("labkit.grading._answers", None, {"labkit.identify", "labkit.tuning", "labkit.data"},
+     "the decoders import the layers of what they rebuild, as the checks do"),
+    ("labkit.grading._runner", "warm", {"labkit"},
+     "warm() is the sandbox importing what every submission imports, before its first cell"),
+]
+
+
+def _within(module: str, prefixes: set[str]) -> bool:
+    return any(module == p or module.startswith(p + ".") for p in prefixes)
+
+
+def _deferrals(name: str, tree: ast.Module, is_package: bool = False) -> tuple[list[str],
+                                                                             set[int]]:
+    """What in module ``name`` breaks the one mechanism — a labkit import inside a function
+    that :data:`DEFERRED` does not list, anything lazy, a module ``__getattr__``,
+    python-control imported otherwise than ``import control as ct`` — and which entries of
+    DEFERRED its imports inside functions use."""
+    package = name if is_package else name.rsplit(".", 1)[0]
+    problems: list[str] = []
+    used: set[int] = set()
+
+    def resolve(node: ast.ImportFrom) -> list[str]:
+        if node.level:
+            base = package.split(".")[:len(package.split(".")) - node.level + 1]
+            target = ".".join(base + ([node.module] if node.module else []))
+        else:
+            target = node.module or ""
+        return [f"{target}.{a.name}" if f"{target}.{a.name}" in MODULES else target
+                for a in node.names]
+
+    def visit(node: ast.AST, function: str | None) -> None:
+        for child in ast.iter_child_nodes(node):
+            where = f"{name}:{getattr(child, 'lineno', '?')}"
+            if isinstance(child, ast.FunctionDef | ast.AsyncFunctionDef):
+                if child.name == "__getattr__" and function is None and \
+                        child in tree.body:
+                    problems.append(f"{where} a module __getattr__ (names loaded on first use)")
+                visit(child, child.name)
+                continue
+            if isinstance(child, ast.Import | ast.ImportFrom):
+                if isinstance(child, ast.Import):
+                    targets = [a.name for a in child.names]
+                    for a in child.names:
+                        if a.name.split(".")[0] == "control" and \
+                                (a.name != "control" or a.asname != "ct"):
+                            problems.append(f"{where} import {a.name}"
+                                            f"{' as ' + a.asname if a.asname else ''}: "
+                                            "python-control is imported as `import control as ct`")
+                else:
+                    targets = resolve(child)
+                    if (child.module or "").split(".")[0] == "control" and not child.level:
+                        problems.append(f"{where} from {child.module} import …: python-control "
+                                        "is imported as `import control as ct`")
+                names = [a.name for a in child.names] + targets
+                if any("lazy" in n.lower() for n in names):
+                    problems.append(f"{where} imports {', '.join(names)}: a lazy import "
+                                    "(import where it is used instead)")
+                for target in targets:
+                    if function is None or target.split(".")[0] != "labkit":
+                        continue
+                    allowed = {i for i, (importer, fn, modules, _) in enumerate(DEFERRED)
+                               if importer in (None, name) and fn in (None, function)
+                               and _within(target, modules)}
+                    used.update(allowed)
+                    if not allowed:
+                        problems.append(f"{where} imports {target} inside {function}(): "
+                                        "import it at the top (or list why not in DEFERRED)")
+                continue
+            visit(child, function)
+
+    visit(tree, None)
+    return problems, used
+
+
+def _deferral_problems(name: str, source: str) -> list[str]:
+    return _deferrals(name, ast.parse(source))[0]
+
+
+DEFERRALS = {name: _deferrals(name, TREES[name], path.name == "__init__.py")
+             for name, path in MODULES.items()}
+
+
+def test_imports_are_deferred_one_way_only():
+    """labkit modules are imported at the top (but for DEFERRED); no lazy loader, no module
+    __getattr__; python-control is always ``import control as ct``, in a function where a
+    light entry point must not pay for it (tests/test_first_run.py)."""
+    assert not [n for n in MODULES if "lazy" in n], "a lazy-import module is back"
+    problems = [p for found, _ in DEFERRALS.values() for p in found]
+    assert not problems, "more than one way to defer an import:\n" + "\n".join(problems)
+
+
+def test_every_deferred_exception_is_still_needed():
+    """An exception nobody uses any more is removed from DEFERRED (and ARCHITECTURE.md)."""
+    used = set().union(*(u for _, u in DEFERRALS.values()))
+    assert used == set(range(len(DEFERRED))), \
+        [DEFERRED[i][3] for i in set(range(len(DEFERRED))) - used]
+
+
+def test_the_checker_sees_each_other_way_of_deferring():
+    planted = (
+        "import control\n"
+        "from control import tf\n"
+        "import control.matlab as ml\n"
+        "from .._base.lazy import lazy_module\n"
+        "ct = lazy_module('control')\n"
+        "def __getattr__(name):\n"
+        "    from . import _dcmotor\n"
+        "    return getattr(_dcmotor, name)\n"
+        "class Motor:\n"
+        "    def tf(self):\n"
+        "        from ..sim import closed_loop\n"
+        "        import control as ct\n"
+        "        return ct.tf([1], [1, 1])\n"
+        "    def plot(self):\n"
+        "        from ..plots import figure\n"
+        "        return figure()\n")
+    problems = _deferral_problems("labkit.models._planted", planted)
+    found = "\n".join(problems)
+    assert "_planted:1 import control:" in found
+    assert "_planted:2 from control import" in found
+    assert "_planted:3 import control.matlab as ml" in found
+    assert "_planted:4 imports lazy_module" in found
+    assert "_planted:6 a module __getattr__" in found
+    assert "_planted:7 imports labkit.models._dcmotor inside __getattr__()" in found
+    assert "_planted:11 imports labkit.sim inside tf()" in found
+    assert len(problems) == 7, found   # the function's `import control as ct` and .plot() pass
+    # the listed exceptions hold only where they are listed
+    assert _deferral_problems("labkit.grading._checks", "def f():\n    from ..sim import x\n") \
+        == []
+    assert _deferral_problems("labkit.grading._checks", "def f():\n    from ..report import x"
+                              "\n") != []
+    assert _deferral_problems("labkit.grading._runner", "def run():\n    import labkit.sim\n") \
+        != []

@@ -13,11 +13,11 @@ HEAVY = ("control", "scipy.signal", "matplotlib.pyplot", "pandas", "ipywidgets")
 
 
 def _heavy_modules_after(code: str) -> list[str]:
-    """The heavy modules imported after ``code`` in a fresh interpreter (one that
-    labkit._base.lazy has only registered, not yet run, does not count)."""
+    """The heavy modules imported after ``code`` in a fresh interpreter. labkit imports them in
+    the functions that use them (ARCHITECTURE.md, "Imports at the top"): in ``sys.modules``
+    means imported and run."""
     probe = (f"{code}\nimport sys\n"
-             f"print(sorted(m for m in {HEAVY!r} if m in sys.modules "
-             "and type(sys.modules[m]).__name__ != '_DeferredModule'))")
+             f"print(sorted(m for m in {HEAVY!r} if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
                          cwd=ROOT, timeout=120, check=True).stdout.strip().splitlines()
     return eval(out[-1])  # a list of names printed by the probe above
@@ -32,13 +32,14 @@ def test_import_labkit_loads_nothing_heavy_until_a_name_is_used():
 
 def test_the_rig_host_and_board_load_neither_control_nor_scipy_signal():
     """A student's rig script, ``labkit rig record`` and the rig's safety checks start in
-    about 1 s instead of 3; the first use of python-control still works."""
+    about 1 s instead of 3: the models and the PID they use import python-control and
+    scipy.signal in the methods that need them (``speed_tf``, ``PID.tf`` …), which still work."""
     assert _heavy_modules_after("from labkit.rig import connect\n"
                                 "from labkit.rig.virtual import VirtualRig\n"
                                 "import labkit.rig.offline") == ["pandas"]
-    code = ("from labkit.rig.virtual import VirtualRig\nimport control\n"
+    code = ("from labkit.rig.virtual import VirtualRig\nimport control as ct\n"
             "model = VirtualRig().linear_model()\n"
-            "assert isinstance(model, control.TransferFunction), type(model)")
+            "assert isinstance(model, ct.TransferFunction), type(model)")
     assert {"control", "scipy.signal"} <= set(_heavy_modules_after(code))
 
 

@@ -1,6 +1,9 @@
 """Small numerical helpers shared by the simulators, the identification and the tuning code:
 the exact zero-order hold of a state-space system (batched) and of a transfer function with a
-delay, and the per-tick clip."""
+delay, and the per-tick clip.
+
+scipy.signal is imported in the functions that use it: the rig's host and board import this
+module and never need it (1.5 s; ``tests/test_first_run.py``)."""
 
 from __future__ import annotations
 
@@ -8,10 +11,6 @@ import math
 
 import numpy as np
 from scipy.linalg import expm
-
-from .lazy import lazy_module
-
-signal = lazy_module("scipy.signal")
 
 __all__ = ["zoh", "zoh_filter", "expm_stack", "siso_polynomials", "clip"]
 
@@ -225,16 +224,18 @@ def zoh_ss_filters(A, B, C, D, Ts: float, delay: float = 0.0):
         nums[:, shift] = D
         den = np.array([1.0, 0.0])
     else:
+        from scipy.signal import ss2tf
+
         phi, _ = zoh(A, B, Ts)
         phi_rest, gam0 = zoh(A, B, Ts - f)
         zeros_d = np.zeros((C.shape[0], 1))
-        num0, den = signal.ss2tf(phi, gam0, C, zeros_d)  # may carry a leading zero
+        num0, den = ss2tf(phi, gam0, C, zeros_d)  # may carry a leading zero
         num0 = np.atleast_2d(num0)
         nums = np.zeros((C.shape[0], n + 2))
         nums[:, :n + 1] += num0
         if f > 0:
             _, gam_f = zoh(A, B, f)
-            num1, _ = signal.ss2tf(phi, phi_rest @ gam_f, C, zeros_d)   # Γ₁ = e^{A(Ts−f)} Γ(f)
+            num1, _ = ss2tf(phi, phi_rest @ gam_f, C, zeros_d)   # Γ₁ = e^{A(Ts−f)} Γ(f)
             nums[:, 1:] += np.atleast_2d(num1)
         nums[:, shift:shift + n + 1] += D[:, None] * den[None, :]
         den = np.concatenate([den, [0.0]])
@@ -275,7 +276,9 @@ def zoh_filter(num, den, Ts: float, delay: float = 0.0) -> tuple[np.ndarray, np.
     if den.size == 1:
         A, B, C, D = np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), [num[-1] / den[0]]
     else:
-        A, B, C, D = signal.tf2ss(num, den)
+        from scipy.signal import tf2ss
+
+        A, B, C, D = tf2ss(num, den)
         D = np.atleast_1d(D).ravel()
     nums, a = zoh_ss_filters(A, B, C, D, Ts, delay)
     return nums[0], a

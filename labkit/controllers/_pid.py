@@ -49,14 +49,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .._base import validate as check
-from .._base.lazy import lazy_module
 from .._base.linalg import clip
 
-ct = lazy_module("control")
+if TYPE_CHECKING:  # imported in PID.tf, its one use: the rig's host and board never need it
+    import control as ct
 
 __all__ = ["PID", "NPID", "PIDState", "SampledLaw"]
 
@@ -140,6 +141,8 @@ class PID:
             C(s) from the error ``e`` to the controller output ``u``, continuous
             whatever ``Ts`` is (``N`` filters the derivative when given).
         """
+        import control as ct
+
         kp, ki, kd = self.gains
         if kd == 0 or self.N is None:
             if ki == 0:  # no integrator: kd s + kp, without a cancelling s/s

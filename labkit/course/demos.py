@@ -20,7 +20,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import ipywidgets as w
-import nbformat
 import numpy as np
 from IPython.display import HTML, display
 
@@ -188,8 +187,18 @@ def write_pages(folder) -> list[Path]:
     list of pathlib.Path
         The pages, in :data:`DEMOS` order, named ``01_motor.ipynb`` and so on, signed as
         trusted in this user's Jupyter signature store.
+
+    Raises
+    ------
+    ImportError
+        Without nbformat (Jupyter's; the dashboards themselves do not need it).
     """
-    from nbformat.sign import NotebookNotary
+    try:   # the pages only: the dashboards (show, the builders) work without it
+        import nbformat
+        from nbformat.sign import NotebookNotary
+    except ImportError:
+        raise ImportError("the demo pages are written with nbformat: pip install voila (which "
+                          "brings it and serves them), or pip install nbformat") from None
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
@@ -241,8 +250,8 @@ def voila_command(folder, *, port: int = 8866, root: bool | None = None) -> list
     if not voila.is_file():
         found = shutil.which("voila")
         if found is None:
-            raise FileNotFoundError(f"Voilà is not installed (no {voila}): run make, or "
-                                    "pip install -r environment.txt")
+            raise FileNotFoundError(f"Voilà is not installed (no {voila}): pip install voila, "
+                                    "or run make (environment.txt)")
         voila = Path(found)
     root = (os.geteuid() == 0) if root is None else root
     # CurveZMQ on the kernels' channels, as make lab's (deploy/jupyter/jupyter_server_config.json):

@@ -55,6 +55,7 @@ import io
 import json
 import math
 import os
+import re
 import stat
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -813,8 +814,6 @@ def _check_columns(columns: dict, units, *, path, first_line) -> dict[str, np.nd
 
 def _parser_message(message: str, header_line: int) -> str:
     # pandas: "Error tokenizing data. C error: Expected 4 fields in line 7, saw 5"
-    import re
-
     m = re.search(r"Expected (\d+) fields in line (\d+), saw (\d+)", message)
     if not m:
         return f"the table could not be read: {message}"

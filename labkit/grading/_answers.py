@@ -21,11 +21,15 @@ import base64
 import builtins
 import dataclasses
 import importlib
+import json
 import math
 
 import numpy as np
 
 from ..errors import AnswerError
+
+# The decoders import python-control and the layers of the objects they rebuild (identify,
+# tuning, data) where they run, as the checks do (._checks says why).
 
 __all__ = ["encode", "decode", "free_names", "FunctionAnswer", "Unreadable", "CallsNeeded",
            "AnswerError"]
@@ -111,8 +115,6 @@ SHARE_USED = "used its CPU share: stopped"
 
 def call_key(args: tuple) -> str:
     """A stable key of one call's arguments (their encoding)."""
-    import json
-
     return json.dumps(encode(tuple(args)), sort_keys=True)
 
 

@@ -177,8 +177,17 @@ def assign_notebook(solution: Path, exercise: Path) -> None:
     exercise : Path
         The student notebook to write (its folder is made); outputs are cleared and its
         metadata names the assignment (the solution's stem).
+
+    Raises
+    ------
+    ImportError
+        Without nbformat (Jupyter's; not needed by the rest of labkit), saying what to install.
     """
-    import nbformat
+    try:
+        import nbformat
+    except ImportError:
+        raise ImportError("writing the student notebooks needs nbformat (Jupyter's notebook "
+                          "files): pip install nbformat") from None
 
     nb = nbformat.read(str(solution), as_version=4)
     for i, cell in enumerate(nb.cells):

@@ -18,7 +18,18 @@ import re
 from collections.abc import Iterator
 from dataclasses import dataclass
 
+import numpy as np
+
+from ..metrics import step_metrics
 from ._answers import NOT_CALLED, SHARE_USED
+
+# A check imports the layers it computes with (controllers, sim, analysis, identify, tuning,
+# rig) and python-control where it runs: labkit.grading is also what `labkit --help`,
+# `labkit assign` and `labkit collect` load, and a check cell on plain numbers. Importing it
+# takes 0.25 s of CPU; those layers at the top (python-control, scipy, pandas, matplotlib)
+# would make it 3.3 s. The sandbox gains nothing either way: its runner imports them all
+# before the first cell (._runner.warm). numpy and labkit.metrics cost nothing more.
+# (ARCHITECTURE.md, "Imports at the top"; tests/test_first_run.py.)
 
 __all__ = ["Result", "check", "check_close", "check_between", "check_function",
            "check_step_response", "check_model_fit", "check_cascade_step", "check_gains",
@@ -126,8 +137,6 @@ def _number(value) -> float | None:
     if isinstance(value, str | bytes):
         return None
     try:
-        import numpy as np
-
         arr = np.asarray(value, dtype=float)
         if arr.size != 1:
             return None
@@ -171,8 +180,6 @@ def check(question: str, value, expected, *, rel_tol: float = 1e-3, abs_tol: flo
     if value is None:
         return _record(question, None, points, NOT_ANSWERED)
     try:
-        import numpy as np
-
         v = np.asarray(value, dtype=float)
         e = np.asarray(expected, dtype=float)
         if v.shape != e.shape and v.size != e.size:
@@ -295,8 +302,6 @@ def check_function(question: str, student_fn, reference_fn, inputs, *, rel_tol: 
     name = getattr(student_fn, "__name__", "your function")
     if not callable(student_fn):
         return _record(question, False, points, f"{name} is not a function")
-    import numpy as np
-
     calls = [x if isinstance(x, tuple) else (x,) for x in inputs]
     if fresh:
         calls += _fresh_inputs(calls, np.random.default_rng(_seed(question, 0)))
@@ -335,8 +340,6 @@ def _call_each(fn, calls: list[tuple]) -> list[tuple[object, str]]:
 
 def _fresh_inputs(calls: list[tuple], rng) -> list[tuple]:
     """One new call per call: each float (also in arrays) times a factor in [0.9, 1.1]."""
-    import numpy as np
-
     def scaled(a):
         if isinstance(a, float):
             return a * float(rng.uniform(0.9, 1.1))
@@ -384,10 +387,7 @@ def check_step_response(question: str, plant, kp, ki=0.0, kd=0.0, *, max_oversho
     gains = [_number(g) for g in (kp, ki, kd)]
     if any(g is None for g in gains):
         return _record(question, False, points, "your gains must be numbers")
-    import numpy as np
-
     from ..controllers import PID
-    from ..metrics import step_metrics
     from ..sim import closed_loop
 
     label = f"kp = {gains[0]:.4g}, ki = {gains[1]:.4g}" + (f", kd = {gains[2]:.4g}"
@@ -477,8 +477,6 @@ def check_loop_shape(question: str, controller, plant, *, min_phase_margin: floa
     if c is None:
         return _record(question, False, points, problem)
     try:
-        import numpy as np
-
         from ..analysis.frequency import loop_margins
 
         if c.isdtime(strict=True):
@@ -554,8 +552,6 @@ def check_frequency_response(question: str, system, reference, omega, *,
     g, problem = _siso_lti(system, name)
     if g is None:
         return _record(question, False, points, problem)
-    import numpy as np
-
     from ..analysis.frequency import evaluate
 
     if bool(g.isdtime(strict=True)) != bool(reference.isdtime(strict=True)) or \
@@ -655,8 +651,6 @@ def check_model_fit(question: str, model, data, *, min_fit: float, name: str = "
     """
     if model is None:
         return _record(question, None, points, NOT_ANSWERED)
-    import numpy as np
-
     from ..identify import Model, fit_percent
 
     if not isinstance(model, Model):
@@ -731,10 +725,7 @@ def check_cascade_step(question: str, cascade, servo, baseline, *, r: float, t_e
     """
     if cascade is None:
         return _record(question, None, points, NOT_ANSWERED)
-    import numpy as np
-
     from ..controllers import Cascade
-    from ..metrics import step_metrics
     from ..sim import simulate_cascade
 
     if not isinstance(cascade, Cascade):
@@ -816,8 +807,6 @@ def _gain_values(gains, names) -> tuple[list[float] | None, str]:
         by_name = dict(zip(_GAIN_NAMES, gains.gains, strict=False))
         gains = [by_name.get(n, 0.0) for n in names]
     try:
-        import numpy as np
-
         values = np.asarray(gains, dtype=float).ravel()
     except (TypeError, ValueError):
         return None, f"your gains ({_fmt(gains)}) are not numbers"
@@ -966,8 +955,6 @@ def check_tuning(question: str, gains, objective, *, max_overshoot: float | None
         if not used <= budget:
             search += f" (budget {budget:g})"
     try:
-        import numpy as np
-
         evaluation = objective.evaluate(np.asarray([values]))
         status = str(evaluation.status[0])
         response = evaluation.batch.response(0)
@@ -1021,8 +1008,6 @@ class _Counted:
         self.objective, self.rows = objective, 0
 
     def __call__(self, X):
-        import numpy as np
-
         self.rows += int(np.atleast_2d(X).shape[0])
         return self.objective(X)
 

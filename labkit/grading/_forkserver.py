@@ -51,7 +51,12 @@ import time
 from pathlib import Path
 
 from . import sandbox
-from ._runner import warm
+from ._runner import run, warm
+
+try:
+    import resource
+except ModuleNotFoundError:  # Windows: this runs only in the Linux sandbox (sandbox.require_linux)
+    resource = None
 
 _PR_SET_DUMPABLE = 4
 
@@ -253,12 +258,8 @@ def _child(request: dict, cpu_seconds: float, w_out: int, w_err: int, workdir: P
         channel = os.dup2(w_out, 3, inheritable=False)
         os.closerange(4, 65536)   # none of the server's pipes: the job reaches only its own
         cpu = max(1, int(cpu_seconds + 0.999))
-        import resource
-
         resource.setrlimit(resource.RLIMIT_CPU, (cpu, cpu + 1))
         signal.signal(signal.SIGPIPE, signal.SIG_DFL)
-        from ._runner import run
-
         code = run(request, channel)
     except BaseException:  # the job's own failure: its status says it
         pass

@@ -81,14 +81,16 @@ def _give_cpu_share(seconds: float) -> None:
 def warm() -> None:
     """Import what every submission imports, before its first cell: a cell's CPU share is
     for the student's code, not for labkit's 2 s of imports (a cold sandbox's import cell
-    stopped at a 2 s share on a busy machine). The fork server runs it once for all."""
-    import control  # noqa: F401
+    stopped at a 2 s share on a busy machine). The fork server runs it once for all.
+
+    These imports are its work, so they stay in it: the grader imports this module too (through
+    :mod:`labkit.grading`) and needs none of them."""
+    import control as ct  # noqa: F401
     import IPython.core.interactiveshell  # noqa: F401
     import matplotlib.pyplot  # noqa: F401
     import scipy.optimize  # noqa: F401
     import scipy.signal  # noqa: F401
 
-    import labkit  # noqa: F401
     import labkit.controllers  # noqa: F401
     import labkit.data  # noqa: F401
     import labkit.identify  # noqa: F401

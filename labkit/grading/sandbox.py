@@ -41,7 +41,9 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import json
 import os
+import queue
 import select
 import shutil
 import signal
@@ -60,6 +62,8 @@ try:
     import resource
 except ModuleNotFoundError:  # Windows: no rlimits, and no grading (require_linux says so)
     resource = None
+
+_PACKAGE = Path(__file__).resolve().parents[1]   # labkit/ (an editable install's source)
 
 __all__ = ["Limits", "Outcome", "Server", "run", "outcome", "watch", "process_table",
            "descendants", "kill_all", "protection_available", "require_linux",
@@ -331,9 +335,7 @@ class _PidsCgroup:
 def _python_paths() -> list[Path]:
     """What a Python process needs to run labkit: the interpreter's installation, the
     virtual environment and labkit's source folder (an editable install points there)."""
-    import labkit
-
-    package = Path(labkit.__file__).resolve().parent
+    package = _PACKAGE
     paths = {Path(sys.base_prefix), Path(sys.prefix), package,
              Path(os.path.abspath(sys.executable)).parent.parent}
     data = package.parent / "data"
@@ -488,7 +490,7 @@ def _spawn(argv: list[str], workdir, readable, limits: Limits, env: dict | None,
             os.chmod(path, 0o777 if path.is_dir() else 0o666)
     full = _bwrap_argv(argv, workdir, list(readable)) if protection == "bubblewrap" else argv
     base_env = {"PATH": "/usr/local/bin:/usr/bin:/bin", "LANG": "C.UTF-8",
-                "PYTHONPATH": str(Path(__import__("labkit").__file__).resolve().parents[1]),
+                "PYTHONPATH": str(_PACKAGE.parent),
                 "PYTHONHASHSEED": "0", "PYTHONDONTWRITEBYTECODE": "1",
                 "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MPLBACKEND": "Agg",
                 "HOME": "/tmp/home" if protection == "bubblewrap" else str(workdir),
@@ -564,8 +566,6 @@ class Server:
 
     def __init__(self, argv: list[str], *, workdir, readable=(), limits: Limits = Limits(),
                  env: dict | None = None) -> None:
-        import queue
-
         self.limits = limits
         self.proc, self._cgroup, self.protection = _spawn(argv, workdir, readable, limits, env,
                                                           cpu_limit=False)
@@ -616,8 +616,6 @@ class Server:
         dict or None
             The first JSON object line it answers (other lines are skipped), or None.
         """
-        import json
-
         try:
             self.proc.stdin.write(json.dumps(message).encode() + b"\n")
             self.proc.stdin.flush()
@@ -641,9 +639,6 @@ class Server:
         dict or None
             The first JSON object line (other lines are skipped), or None.
         """
-        import json
-        import queue
-
         deadline = time.monotonic() + timeout
         while True:
             try:

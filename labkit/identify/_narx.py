@@ -60,6 +60,7 @@ import re
 from collections.abc import Sequence
 from itertools import combinations_with_replacement
 
+import control as ct
 import numpy as np
 from scipy.linalg import blas
 
@@ -574,8 +575,6 @@ class NARXModel(Model):
         ValueError
             If a term is nonlinear, or the constant term (an offset) was selected.
         """
-        import control as ct
-
         if "1" in self.terms:
             raise ValueError("the model has a constant term '1' (an offset), so it is affine, "
                              "not linear: .tf() exists only without it (remove the offset from "

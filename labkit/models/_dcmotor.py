@@ -17,20 +17,25 @@ Conventions
   and θ(s)/V(s) = ω(s)/(s V(s)).
 * State order is always ``(i, ω)`` for speed models and ``(i, ω, θ)`` when the
   position is wanted, both in the linear ``ss()`` and in :meth:`DCMotor.simulate`.
+
+python-control is imported in the methods that build its systems (:meth:`DCMotor.speed_tf`,
+:meth:`DCMotor.ss` …): the rig's host and board simulate this motor and never need it (2 s;
+``tests/test_first_run.py``).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 from types import MappingProxyType
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .._base import validate as check
-from .._base.lazy import lazy_module
 from .._base.linalg import clip, zoh
 
-ct = lazy_module("control")
+if TYPE_CHECKING:  # imported where it is used (the module docstring says why)
+    import control as ct
 
 __all__ = ["DCMotor", "MotorRun", "PRESETS", "DiscreteMotor"]
 
@@ -182,6 +187,8 @@ class DCMotor:
             ``K / ((J s + b)(L s + R) + K Kb)`` with a monic denominator; input ``"v"``,
             output ``"omega"``. Nonlinearities are ignored.
         """
+        import control as ct
+
         den = np.polymul([self.J, self.b], [self.L, self.R])
         den[-1] += self.K * self.Kb
         # Normalise to a monic denominator, as the papers write it (eq. 8 of 001).
@@ -196,6 +203,8 @@ class DCMotor:
         control.TransferFunction
             :meth:`speed_tf` times 1/s; input ``"v"``, output ``"theta"``.
         """
+        import control as ct
+
         g = self.speed_tf()
         return ct.tf(g.num[0][0], np.polymul(g.den[0][0], [1.0, 0.0]),
                      inputs="v", outputs="theta", name=self.name or None)
@@ -219,6 +228,8 @@ class DCMotor:
         ValueError
             If ``output`` is neither ``"speed"`` nor ``"position"``.
         """
+        import control as ct
+
         a, b, c = self._abc(with_position=output == "position", output=output)
         states = ["i", "omega", "theta"][: a.shape[0]]
         return ct.ss(a, b[:, :1], c, 0.0, inputs="v", outputs=_output_name(output),

@@ -35,15 +35,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .._base import validate as check
-from .._base.lazy import lazy_module
 from ._dcmotor import DCMotor
 from ._sensors import Encoder
 
-ct = lazy_module("control")
+if TYPE_CHECKING:  # imported where it is used, as in ._dcmotor
+    import control as ct
 
 __all__ = ["LeadScrewServo", "ServoRun", "INCH"]
 
@@ -184,6 +185,8 @@ class LeadScrewServo:
             input ``"u"``, output ``"table speed"``. Friction, limit, dead zone and backlash
             are left out.
         """
+        import control as ct
+
         g = self.as_motor().linear().speed_tf()
         return ct.tf(g.num[0][0] * self.screw_ratio, g.den[0][0], inputs="u",
                      outputs="table speed")
@@ -196,6 +199,8 @@ class LeadScrewServo:
         control.TransferFunction
             :meth:`speed_tf` times 1/s; input ``"u"``, output ``"table position"``.
         """
+        import control as ct
+
         g = self.speed_tf()
         return ct.tf(g.num[0][0], np.polymul(g.den[0][0], [1.0, 0.0]), inputs="u",
                      outputs="table position")
@@ -213,6 +218,8 @@ class LeadScrewServo:
             The nine states above, input ``u`` (V), outputs ``theta_m``, ``theta_b`` (rad),
             ``X_b`` and ``X_t`` (m).
         """
+        import control as ct
+
         r = self.screw_ratio
         A = np.zeros((9, 9))
         B = np.zeros((9, 1))

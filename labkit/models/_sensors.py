@@ -5,6 +5,9 @@ would report, with the imperfections that make data-driven modelling worth
 teaching: quantisation, noise, filtering lag, a measuring range. The virtual
 rig and the scripts that make ``data/`` use them; seeded generators make every
 draw repeatable.
+
+scipy.signal is imported where it is used: the virtual rig imports this module and never
+needs it (1.5 s; ``tests/test_first_run.py``).
 """
 
 from __future__ import annotations
@@ -15,9 +18,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._base import validate as check
-from .._base.lazy import lazy_module
-
-signal = lazy_module("scipy.signal")
 
 __all__ = ["Tachometer", "Encoder", "RPM"]
 
@@ -115,8 +115,10 @@ class Tachometer:
         if self.rc_time_constant > 0:
             # Exact for an input held over each sample: v[n] = a·v[n−1] + (1 − a)·x[n−1],
             # starting settled at x[0].
+            from scipy.signal import lfilter
+
             a = math.exp(-dt / self.rc_time_constant)
-            x = signal.lfilter([0.0, 1 - a], [1, -a], x, zi=[x[0]])[0]
+            x = lfilter([0.0, 1 - a], [1, -a], x, zi=[x[0]])[0]
         x = x + rng.normal(0.0, self.noise_rms / self.v_ref, size=x.shape)
         top = 2 ** self.bits - 1
         code = np.clip(np.round(x * top), 0, top)

@@ -50,6 +50,12 @@ from collections.abc import Iterator
 
 import numpy as np
 
+try:
+    import serial
+except ImportError:  # pip's "serial" is another package: say which one
+    raise ImportError("labkit.rig needs pyserial: pip install pyserial (not 'serial', another "
+                      "package)") from None
+
 from .._base import validate as _validate
 from .._base.interrupts import first_interrupt_raises
 from ..controllers import PID
@@ -58,9 +64,12 @@ from ..errors import RigError, RigWarning
 from . import experiments
 from . import keepalive as _keepalive
 from . import protocol as p
+from .avrsim import AvrSimRig
 from .experiments import Experiment
+from .firmware import FirmwareRig
 from .plan import Plan, float32_gain_problem
 from .recording import PlanCheck, Recording
+from .virtual import VirtualRig
 
 __all__ = ["connect", "find_port", "Rig", "SampleStream", "USB_IDS"]
 
@@ -128,18 +137,12 @@ def connect(port: str = "virtual", *, baud: int = 500000, timeout: float = 5.0,
         raise TypeError(f"options {sorted(board_options)} only apply to port='virtual', "
                         f"'firmware' or 'avr-sim', not {port!r}")
     if port == "virtual":
-        from .virtual import VirtualRig
-
         board = VirtualRig(**board_options).start()
         device = board.port
     elif port == "firmware":  # the C++ core compiled for the host (labkit.rig.firmware)
-        from .firmware import FirmwareRig
-
         board = FirmwareRig(**board_options).start()
         device = board.port
     elif port == "avr-sim":  # the Uno sketch's ELF in simavr (labkit.rig.avrsim)
-        from .avrsim import AvrSimRig
-
         board = AvrSimRig(**board_options).start()
         device = board.port
     elif port == "auto":
@@ -155,8 +158,25 @@ def connect(port: str = "virtual", *, baud: int = 500000, timeout: float = 5.0,
 
 
 def find_port() -> str:
-    """The device of the first USB serial port with a known vendor ID (see ``USB_IDS``)."""
-    from serial.tools import list_ports
+    """The device of the first USB serial port with a known vendor ID (see ``USB_IDS``).
+
+    Returns
+    -------
+    str
+        The port's device, e.g. ``"/dev/ttyACM0"`` or ``"COM3"``.
+
+    Raises
+    ------
+    RigError
+        If no port has a known vendor ID, or pyserial's port list is missing (it has none for
+        some platforms): pass the port to :func:`connect` instead.
+    """
+    try:
+        from serial.tools import list_ports  # not on every platform pyserial runs on
+    except ImportError:
+        raise RigError("finding the rig by its USB id needs pyserial's port list, missing here: "
+                       "pip install pyserial, or pass the port, e.g. connect('/dev/ttyACM0') "
+                       "or connect('COM3')") from None
 
     ports = list(list_ports.comports())
     for info in ports:
@@ -182,8 +202,6 @@ class Rig:
 
     def __init__(self, device: str, *, baud: int = 500000, timeout: float = 5.0,
                  keepalive: float = 0.025, board=None) -> None:
-        import serial
-
         self.device, self.baud, self.board = device, baud, board
         self.info: p.Info | None = None
         self.lost = 0          # board frames missing by seq
@@ -362,8 +380,6 @@ class Rig:
     def _write_raw(self, data: bytes) -> None:
         """Bytes to the port under the write lock (the keep-alive thread's way): a full
         port for ``write_timeout`` raises TimeoutError, a gone one SerialException."""
-        import serial
-
         with self._write_lock:
             try:
                 self._serial.write(data)

@@ -22,6 +22,7 @@ keep-alive, a notebook's worker) holds a copy of the pipe and may outlive it for
 
 from __future__ import annotations
 
+import ctypes
 import gc
 import os
 import pickle
@@ -33,6 +34,7 @@ import threading
 import time
 
 from .board import Board, SharedState
+from .virtual import VirtualRig
 
 __all__ = ["serve", "main"]
 
@@ -49,8 +51,6 @@ def _raise_priority() -> None:
         except OSError:
             pass
     elif sys.platform == "win32":  # pragma: no cover — not on these machines
-        import ctypes
-
         try:
             kernel32 = ctypes.windll.kernel32
             kernel32.SetPriorityClass(kernel32.GetCurrentProcess(), 0x80)  # HIGH_PRIORITY
@@ -163,8 +163,6 @@ def serve(settings: dict, state_path: str, *, announce=print, stdin: int = 0) ->
     stdin : int
         The file descriptor whose EOF means the host is gone (the standard input).
     """
-    from .virtual import VirtualRig
-
     rig = VirtualRig(**settings)
     shared = SharedState.open_file(state_path)
     board = Board(rig, shared)

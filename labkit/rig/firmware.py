@@ -57,7 +57,8 @@ def build(executable: Path | None = None) -> Path:
     if not stale(executable, _sources()):
         return executable
     if shutil.which("make") is None or shutil.which(os.environ.get("CXX", "g++")) is None:
-        raise RuntimeError("building the host firmware needs make and g++")
+        raise RuntimeError("building the host firmware needs make and g++ ($CXX): apt-get "
+                           "install make g++ (macOS: xcode-select --install)")
     return make("host-board", executable, _sources(), executable.parent)
 
 

@@ -18,6 +18,7 @@ from dataclasses import replace
 import ipywidgets as w
 import numpy as np
 import PIL.Image
+from IPython.display import display
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.patches import Rectangle
 from matplotlib.transforms import Bbox
@@ -222,8 +223,6 @@ class Dashboard(ABC):
             self.update()
 
     def _ipython_display_(self) -> None:
-        from IPython.display import display
-
         if not self.image.value:
             self.update()
         display(self.widget)
