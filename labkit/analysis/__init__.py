@@ -6,6 +6,11 @@
   damping ratio (notebook 01b).
 * :mod:`labkit.analysis.digital` — the sampled loop: discretised PIDs, the hold's and the
   computation delay's phase lag, aliasing (notebook 01c).
+* :mod:`labkit.analysis.routh` — the Routh–Hurwitz array row by row, and the gains for which a
+  loop is stable.
+* :mod:`labkit.analysis.steady_state` — system type, error constants, steady-state errors.
+* :mod:`labkit.analysis.state_space` — rank tests, pole placement with integral action and
+  N̄, observers, LQR (Bryson's rule), the discrete design, the loop at the plant input.
 """
 
 __all__: list[str] = []
