@@ -49,6 +49,13 @@ def practice_loop(plant, pid: PracticePID, t, r=1.0, *, Ts: float | None = None,
     -------
     Response
         ``stable`` False (and NaN from there on) if the output diverged.
+
+    Raises
+    ------
+    ValueError
+        If ``pid`` is not a PracticePID, ``t`` is not a uniform grid, ``Ts`` is not a whole
+        number of its steps, or a signal is not numbers of the right length (``manual``: an
+        infinite output), each named.
     """
     if not isinstance(pid, PracticePID):
         raise ValueError(f"practice_loop: a PracticePID is needed, got {type(pid).__name__}")
@@ -56,10 +63,14 @@ def practice_loop(plant, pid: PracticePID, t, r=1.0, *, Ts: float | None = None,
     dt = check.uniform_step(t)
     r = check.signal("r", r, t.size)
     dist = check.signal("disturbance", disturbance, t.size)
-    manual = np.full(t.size, np.nan) if manual is None else np.asarray(manual, float)
+    manual = np.full(t.size, np.nan) if manual is None else _manual(manual)
     if manual.shape != t.shape:
         raise ValueError(f"practice_loop: manual must have one value per time ({t.size}), "
                          f"got shape {manual.shape}")
+    bad = np.flatnonzero(np.isinf(manual))
+    if bad.size:
+        raise ValueError(f"practice_loop: manual[{bad[0]}] is {manual[bad[0]]}: an output is "
+                         "a finite number (NaN: automatic)")
     ts = dt if Ts is None else check.positive("Ts", Ts, where="practice_loop")
     hold = whole_steps(ts, dt, "the controller's Ts")
     loop = LoopPlant.of(plant, output)
@@ -80,3 +91,14 @@ def practice_loop(plant, pid: PracticePID, t, r=1.0, *, Ts: float | None = None,
         plant_steps.advance(np.array([u + dist[k]]))
     return Response(t, r, y, u_out, stable, message, label or "PracticePID", loop.y_label,
                     loop.u_label)
+
+
+def _manual(manual) -> np.ndarray:
+    """The operator's outputs as floats, or a ValueError naming ``manual``."""
+    try:
+        if isinstance(manual, str | bytes) or np.asarray(manual).dtype.kind in "SUV":
+            raise TypeError
+        return np.asarray(manual, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError("practice_loop: manual must be an array of outputs (NaN: automatic), "
+                         f"got {manual!r}") from None

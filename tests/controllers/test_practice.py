@@ -82,9 +82,3 @@ def test_bad_settings_and_inputs_are_refused_by_name():
         practice_loop(MOTOR, PID(1.0), T)
     with pytest.raises(ValueError, match="one value per time"):
         practice_loop(MOTOR, PracticePID(1.0), T, manual=np.zeros(3))
-
-
-def test_a_diverging_loop_is_reported_not_overflowed():
-    resp = practice_loop(MOTOR.linear(), PracticePID(-1.0, -50.0), T, STEP)
-    assert not resp.stable and "diverged" in resp.message
-    assert np.isnan(resp.y[-1])

@@ -46,19 +46,6 @@ def test_an_unknown_demo_names_the_known_ones():
         demos.show("bode")
 
 
-def test_the_projector_style_is_larger_and_the_report_style_comes_back():
-    from labkit.plots import figure, use_style
-
-    try:
-        use_style("projector")
-        big = figure()[0].axes[0].xaxis.label.get_fontsize()
-    finally:
-        use_style("report")
-    assert big > figure()[0].axes[0].xaxis.label.get_fontsize()
-    with pytest.raises(ValueError, match="styles"):
-        use_style("neon")
-
-
 @pytest.fixture(scope="module")
 def voila_work(tmp_path_factory):
     return tmp_path_factory.mktemp("voila")

@@ -7,8 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from labkit import data as labdata
-from labkit.data import Dataset, DatasetWriter, _catalogue, list_datasets, load
+from labkit.data import Dataset, DatasetWriter, load
 from labkit.errors import DatasetError
 
 UNITS = '# units: {"t": "s", "u": "V", "y": "rad/s"}\n'
@@ -483,32 +482,3 @@ def test_writer_wrong_number_of_values(tmp_path):
 def test_writer_needs_required_columns(tmp_path):
     with pytest.raises(DatasetError, match="missing y"):
         DatasetWriter(tmp_path / "w.csv", ["t", "u"], _writer_header())
-
-
-# ------------------------------------------------------------ names and listing
-def test_load_unknown_name_lists_known_names():
-    with pytest.raises(FileNotFoundError) as info:
-        load("no_such_recording")
-    message = str(info.value)
-    assert "no_such_recording" in message
-    assert "pmdc_step" in message and "emps" in message
-
-
-def test_load_missing_path(tmp_path):
-    with pytest.raises(FileNotFoundError):
-        load(tmp_path / "absent.csv")
-
-
-def test_list_datasets_includes_shipped_files_and_emps():
-    names = list_datasets()
-    shipped = sorted(p.stem for p in labdata.DATA_DIR.glob("*.csv"))
-    assert {"pmdc_step", "pmdc_prbs", "datadriven_pmdc_id", "leadscrew_random"} <= set(shipped)
-    assert set(shipped) <= set(names)
-    assert "emps" in names and "emps_pulses" in names
-
-
-def test_load_by_name_reads_data_dir(tmp_path, monkeypatch):
-    _dataset(name="mine").save(tmp_path / "mine.csv")
-    monkeypatch.setattr(_catalogue, "DATA_DIR", tmp_path)
-    assert "mine" in list_datasets()
-    assert load("mine").name == "mine"

@@ -1,4 +1,5 @@
-"""Tests of labkit.cascade: PD/NPD position loop around a PID/NPID speed loop on the lead screw."""
+"""Tests of labkit.sim._cascade: the PD/NPD position loop around a PID/NPID speed loop on the lead
+screw, simulated (the controller is tested in tests/controllers/test_cascade.py)."""
 
 from __future__ import annotations
 
@@ -105,38 +106,6 @@ def test_nonlinear_gains_change_the_response():
     # A larger gain away from the target: faster to half the step.
     k0, k1 = (np.argmax(row >= 0.25) for row in b.y)
     assert k1 < k0
-
-
-# ------------------------------------------------------------------ structure
-def test_outer_with_integral_raises():
-    with pytest.raises(ValueError, match="no integral part"):
-        Cascade(PID(1.0, 0.5, 0.0, Ts=TS), PID(1.0, 1.0, Ts=TS))
-    with pytest.raises(ValueError, match="no integral part"):
-        Cascade(NPID(1.0, 0.5, w1=0.2, Ts=TS), PID(1.0, 1.0, Ts=TS))
-    with pytest.raises(ValueError, match="ki = 1e-09"):
-        Cascade(PID(1.0, 1e-9, Ts=TS), PID(1.0, Ts=TS))
-
-
-def test_sample_times_must_be_given_and_equal():
-    with pytest.raises(ValueError, match="share one sample time"):
-        Cascade(PID(1.0, Ts=1e-3), PID(1.0, 1.0, Ts=2e-3))
-    with pytest.raises(ValueError, match="needs a sample time"):
-        Cascade(PID(1.0), PID(1.0, 1.0, Ts=1e-3))
-    with pytest.raises(TypeError, match="PID or NPID"):
-        Cascade("PD", PID(1.0, Ts=1e-3))
-    with pytest.raises(ValueError, match="whole number of time steps"):
-        simulate_cascade(SERVO, _template().with_params(GAINS), np.arange(0, 1, 0.7e-3))
-
-
-def test_params_round_trip_and_shape_errors():
-    c = _template("NPID").with_params(np.arange(1.0, 11.0) / 10)
-    np.testing.assert_array_equal(c.params(), np.arange(1.0, 11.0) / 10)
-    assert c.outer.ki == 0 and c.inner.w2 == pytest.approx(0.9)
-    assert c.as_kind("PID").params().tolist() == [0.1, 0.2, 0.5, 0.6, 0.7]
-    with pytest.raises(ValueError, match=r"shape \(n, 5\)"):
-        simulate_cascade_batch(SERVO, _template(), np.zeros((2, 10)), T[:10])
-    with pytest.raises(ValueError, match="non-finite outer_kd"):
-        simulate_cascade_batch(SERVO, _template(), [[1.0, np.nan, 1, 1, 0]], T[:10])
 
 
 # ------------------------------------------------------------ divergence, cost

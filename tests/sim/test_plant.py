@@ -1,15 +1,14 @@
-"""The one simulation engine: batched matrix exponential, block recursion, plant steppers, and the
-one batched metrics implementation, each against an independent computation."""
+"""The plant adapter and its steppers (labkit.sim._plant), the batched closed loops they serve,
+and the one batched metrics implementation, each against an independent computation. (The
+batched matrix exponential is tested in tests/_base/test_linalg.py, the block recursion in
+tests/sim/test_exact.py.)"""
 
 from __future__ import annotations
 
 import control as ct
 import numpy as np
 import pytest
-from scipy.linalg import expm
 
-import labkit.sim._exact as exact
-from labkit._base.linalg import _balance, expm_stack, zoh
 from labkit.controllers import PID
 from labkit.metrics import step_metrics, step_metrics_batch
 from labkit.models import DCMotor, LeadScrewServo
@@ -18,100 +17,6 @@ from labkit.sim import LoopPlant, closed_loop, closed_loop_batch, stepper
 from labkit.sim._plant import DivergenceWatch, LeadScrewTable
 
 RNG = np.random.default_rng(20261219)
-
-
-def _stable_stack(n, nx, m, p):
-    A = RNG.normal(size=(n, nx, nx))
-    A -= 3 * np.eye(nx) * np.abs(A).sum(axis=-1, keepdims=True)
-    return A, RNG.normal(size=(n, nx, m)), RNG.normal(size=(n, p, nx)), RNG.normal(size=(n, p, m))
-
-
-def _recursion(phi, gam, C, D, u):
-    """x⁺ = Φx + Γu, y = Cx + Du, one sample at a time: the definition."""
-    n, nx, _ = gam.shape
-    x, out = np.zeros((n, nx)), np.empty((n, C.shape[1], u.shape[1]))
-    for k in range(u.shape[1]):
-        out[:, :, k] = np.einsum("npx,nx->np", C, x) + np.einsum("npm,m->np", D, u[:, k])
-        x = np.einsum("nij,nj->ni", phi, x) + np.einsum("nim,m->ni", gam, u[:, k])
-    return out
-
-
-@pytest.mark.parametrize("scale", [1e-6, 1e-2, 1.0, 8.0, 300.0])
-def test_the_batched_exponential_equals_scipys_matrix_by_matrix(scale):
-    A = RNG.normal(size=(40, 5, 5)) * scale
-    A -= scale * 4 * np.eye(5)                       # decaying, so e^A is well scaled
-    ours, ref = expm_stack(A), expm(A)
-    assert np.max(np.abs(ours - ref)) <= 1e-13 * max(1.0, np.max(np.abs(ref)))
-
-
-def test_the_batched_exponential_scales_each_matrix_by_its_own_norm():
-    small, large = np.diag([-1e-3, -2e-3]), np.array([[-400.0, 50.0], [0.0, -300.0]])
-    both = expm_stack(np.stack([small, large]))
-    np.testing.assert_allclose(both[0], expm(small), rtol=1e-15, atol=0)
-    np.testing.assert_allclose(both[1], expm(large), rtol=1e-12, atol=1e-300)
-
-
-def test_a_few_matrices_are_balanced_and_exponentiated_as_in_a_stack_bit_for_bit():
-    """A few loops take a pure-Python balancing (numpy's overhead is most of their cost); a
-    harmony search must still give the same numbers as before, so the two agree exactly —
-    on companion forms spanning many decades, zeros, 1×1, and sums past numpy's 8-way split."""
-    rng = np.random.default_rng(7)
-    for trial in range(60):
-        m = int(rng.integers(1, 20))
-        a = rng.standard_normal((m, m)) * 10.0 ** rng.uniform(-8, 8, (m, m))
-        a[rng.random((m, m)) < 0.3] = 0.0
-        if trial % 5 == 0:
-            a = np.round(a)
-        # a stack of 40 takes numpy's path, each matrix alone the Python one
-        others = rng.standard_normal((39, m, m)) * 10.0 ** rng.uniform(-4, 4, (39, m, m))
-        stack = np.concatenate([a[None], others])
-        many, one = _balance(stack), _balance(a[None])
-        assert np.array_equal(many[0][0], one[0][0]) and np.array_equal(many[1][0], one[1][0])
-        small = -1e-3 * stack @ stack.transpose(0, 2, 1) - np.eye(m)
-        assert np.array_equal(expm_stack(small)[:5], expm_stack(small[:5]))
-    # a wild candidate's loop: entries from 1e-300 to 1e300, infinities, NaN
-    wild = np.array([[1e300, 1e-300, 0.0], [1e-300, -1e300, 1e300], [3.0, 1e-300, 1.0]])
-    for a in (wild, wild.T, np.where(wild > 1e299, np.inf, wild), np.full((3, 3), np.nan)):
-        with np.errstate(all="ignore"):
-            many, one = _balance(np.concatenate([a[None]] * 40)), _balance(a[None])
-        assert np.array_equal(many[0][0], one[0][0], equal_nan=True)
-        assert np.array_equal(many[1][0], one[1][0], equal_nan=True)
-
-
-def test_the_balancings_power_of_two_is_numpys_for_every_ratio():
-    """math's log2 decides only away from half-integers of log2(r)/2; exact powers of two
-    (which land on them), extremes, 0, inf and NaN take numpy's own expression."""
-    from labkit._base.linalg import _power_of_two
-
-    rng = np.random.default_rng(3)
-    ratios = np.concatenate([10.0 ** rng.uniform(-300, 300, 5000),
-                             2.0 ** np.arange(-1074, 1024, dtype=float),
-                             np.nextafter(2.0 ** np.arange(-60, 61, dtype=float), np.inf),
-                             np.nextafter(2.0 ** np.arange(-60, 61, dtype=float), 0.0),
-                             [0.0, np.inf, np.nan, 5e-324, 1.7e308]])
-    with np.errstate(all="ignore"):
-        expected = 2.0 ** np.round(0.5 * np.log2(ratios))
-    got = np.array([_power_of_two(float(r)) for r in ratios])
-    assert np.array_equal(got, expected, equal_nan=True)
-
-
-@pytest.mark.parametrize("L", [1, 3, 7, 16, 50])
-def test_block_recursion_equals_the_sample_by_sample_recursion(monkeypatch, L):
-    A, B, C, D = _stable_stack(6, 4, 2, 3)
-    phi, gam = zoh(A, B, 1e-2)
-    K = 123                                         # not a multiple of any block length
-    u = np.stack([np.sin(np.arange(K) / 7.0), np.where(np.arange(K) > 40, 0.3, 0.0)])
-    monkeypatch.setattr(exact, "_block_length", lambda n, k: L)
-    got = exact.lti_response(phi, gam, C, D, u)
-    np.testing.assert_allclose(got, _recursion(phi, gam, C, D, u), rtol=1e-11, atol=1e-12)
-
-
-def test_block_recursion_skips_zero_inputs_and_keeps_the_shape():
-    A, B, C, D = _stable_stack(3, 2, 2, 2)
-    phi, gam = zoh(A, B, 1e-2)
-    u = np.zeros((2, 9))
-    assert exact.lti_response(phi, gam, C, D, u).shape == (3, 2, 9)
-    assert not exact.lti_response(phi, gam, C, D, u).any()
 
 
 @pytest.mark.parametrize("n", [1, 7, 300])
@@ -233,29 +138,6 @@ def test_a_metrics_row_has_the_tables_labels_and_units():
         m.row("rise")
     with pytest.raises(ValueError, match="time_unit"):
         m.row(time_unit="min")
-
-
-def test_an_ill_scaled_companion_form_is_discretised_as_scipy_does():
-    """A 5th-order Padé at 10 ms: companion-form entries spanning 17 decades. The batched
-    exponential balances each matrix first; the discretised system's step response (what a
-    simulation sees) equals scipy's."""
-    g = DCMotor.preset("datadriven_pmdc").speed_tf() * ct.tf(*ct.pade(0.01, 5))
-    sys = ct.ss(g)
-    a, b, c = (np.asarray(x, float) for x in (sys.A, sys.B, sys.C))
-    assert np.ptp(np.log10(np.abs(a[a != 0]))) > 15          # the trap is there
-    h = np.array([1e-4, 1e-3, 1e-2])
-    big = np.zeros((3, 8, 8))
-    big[:, :7, :7], big[:, :7, 7] = a * h[:, None, None], b[:, 0] * h[:, None]
-    ours, ref = expm_stack(big), expm(big)
-    for e_ours, e_ref in zip(ours, ref, strict=True):
-        steps = []
-        for e in (e_ours, e_ref):
-            x, y = np.zeros(7), []
-            for _ in range(300):
-                y.append(float(c[0] @ x))
-                x = e[:7, :7] @ x + e[:7, 7]
-            steps.append(np.array(y))
-        np.testing.assert_allclose(steps[0], steps[1], rtol=1e-7, atol=1e-8)  # scale ~1
 
 
 def test_a_delayed_loop_batch_agrees_with_python_control():

@@ -1,4 +1,6 @@
-"""Tests of labkit.imc: the linear slide (Mekid & Olejniczak 2000) under PID alone and PID + IMC."""
+"""Tests of labkit.sim._slide: the linear slide (Mekid & Olejniczak 2000) under PID alone and PID +
+IMC (the plant is tested in tests/models/test_slide.py, the controller in
+tests/controllers/test_imc.py)."""
 
 from __future__ import annotations
 
@@ -150,27 +152,7 @@ def test_the_pid_is_limited_to_what_the_drive_leaves_after_the_imc_share():
     assert _pid_limits(capped, 4.0, 16.0) == (2.0, 2.0)
 
 
-# ---------------------------------------------------------------- errors name the parameter
-@pytest.mark.parametrize("kw, name", [
-    ({"J": 0.0}, "J"), ({"Km": -1.0}, "Km"), ({"i_max": float("nan")}, "i_max"),
-    ({"tau_c": -0.1}, "tau_c"), ({"sigma": 0.0}, "sigma"), ({"load": float("inf")}, "load"),
-    ({"resolution": -1e-6}, "resolution"), ({"noise_std": -1.0}, "noise_std"),
-])
-def test_bad_slide_parameters_name_the_parameter(kw, name):
-    with pytest.raises(ValueError, match=rf"\b{name}\b"):
-        LinearSlide(**kw)
-
-
-@pytest.mark.parametrize("kw, name", [
-    ({"J": -1.0}, "J"), ({"Km": 0.0}, "Km"), ({"kp_pos": 0.0}, "kp_pos"),
-    ({"f_c": 0.0}, "f_c"), ({"f_c": 200.0}, "f_c"), ({"Ts": 0.0}, "Ts"),
-    ({"pid": PID(1.0, 1.0, Ts=1e-3)}, "Ts"), ({"enabled": "yes"}, "enabled"),
-])
-def test_bad_controller_parameters_name_the_parameter(kw, name):
-    with pytest.raises(ValueError, match=rf"\b{name}\b"):
-        IMC(**kw)
-
-
+# ---------------------------------------------------------------- errors name the argument
 def test_bad_simulation_arguments_name_the_argument():
     with pytest.raises(ValueError, match=r"\br\b"):
         simulate_slide(LinearSlide(), IMC(), T, np.zeros(3))
@@ -184,16 +166,6 @@ def test_bad_simulation_arguments_name_the_argument():
         simulate_slide(LinearSlide(), PID(1.0), T, 0.0)
     with pytest.raises(TypeError, match="PID"):
         IMC(pid=1.0)
-
-
-def test_the_default_speed_pid_follows_the_model_and_the_sample_time():
-    fast = IMC(Ts=1e-3)                          # was: "pid.Ts (0.0030303 s) must equal Ts"
-    assert fast.pid.Ts == 1e-3
-    heavy = IMC(J=0.04)
-    assert heavy.pid.kp == pytest.approx(4 * IMC().pid.kp)
-    assert IMC().replace(Ts=1e-3).pid.Ts == 1e-3
-    own = IMC(pid=PID(1.0, 2.0, Ts=1 / 330))
-    assert own.replace(J=0.02).pid == own.pid   # a PID the user chose is kept
 
 
 def test_a_conventional_pi_is_the_fair_baseline_and_the_compensation_still_helps_it():

@@ -1,0 +1,125 @@
+"""Tests of labkit.sim._exact: the exact path (stacked closed loops under a continuous PID,
+zero-order hold on the grid) and its block recursion, against the sample-by-sample
+recursion and python-control."""
+
+from __future__ import annotations
+
+import control as ct
+import numpy as np
+import pytest
+
+import labkit.sim._exact as exact
+from labkit._base.linalg import zoh
+from labkit.controllers import PID
+from labkit.models import DCMotor
+from labkit.sim import LoopPlant
+
+RNG = np.random.default_rng(20261219)
+G = DCMotor.preset("datadriven_pmdc").speed_tf()          # 1000/(s² + 11 s + 1010)
+
+
+def _stable_stack(n, nx, m, p):
+    A = RNG.normal(size=(n, nx, nx))
+    A -= 3 * np.eye(nx) * np.abs(A).sum(axis=-1, keepdims=True)
+    return A, RNG.normal(size=(n, nx, m)), RNG.normal(size=(n, p, nx)), RNG.normal(size=(n, p, m))
+
+
+def _recursion(phi, gam, C, D, u):
+    """x⁺ = Φx + Γu, y = Cx + Du, one sample at a time: the definition."""
+    n, nx, _ = gam.shape
+    x, out = np.zeros((n, nx)), np.empty((n, C.shape[1], u.shape[1]))
+    for k in range(u.shape[1]):
+        out[:, :, k] = np.einsum("npx,nx->np", C, x) + np.einsum("npm,m->np", D, u[:, k])
+        x = np.einsum("nij,nj->ni", phi, x) + np.einsum("nim,m->ni", gam, u[:, k])
+    return out
+
+
+@pytest.mark.parametrize("L", [1, 3, 7, 16, 50])
+def test_block_recursion_equals_the_sample_by_sample_recursion(monkeypatch, L):
+    A, B, C, D = _stable_stack(6, 4, 2, 3)
+    phi, gam = zoh(A, B, 1e-2)
+    K = 123                                         # not a multiple of any block length
+    u = np.stack([np.sin(np.arange(K) / 7.0), np.where(np.arange(K) > 40, 0.3, 0.0)])
+    monkeypatch.setattr(exact, "_block_length", lambda n, k: L)
+    got = exact.lti_response(phi, gam, C, D, u)
+    np.testing.assert_allclose(got, _recursion(phi, gam, C, D, u), rtol=1e-11, atol=1e-12)
+
+
+def test_block_recursion_skips_zero_inputs_and_keeps_the_shape():
+    A, B, C, D = _stable_stack(3, 2, 2, 2)
+    phi, gam = zoh(A, B, 1e-2)
+    u = np.zeros((2, 9))
+    assert exact.lti_response(phi, gam, C, D, u).shape == (3, 2, 9)
+    assert not exact.lti_response(phi, gam, C, D, u).any()
+
+
+def _zoh_step(sys, t, r):
+    return ct.forced_response(ct.c2d(ct.ss(sys), t[1] - t[0], "zoh"), t, r).outputs
+
+
+def test_the_exact_loops_are_python_controls_row_by_row():
+    t = np.arange(500) * 1e-3
+    r, dist = np.where(t < 0.25, 1.0, -0.5), np.where(t > 0.1, 0.2, 0.0)
+    gains = np.array([[1.0, 0.5, 0.05], [2.0, 0.0, 0.0], [-3.0, 1.0, 0.0]])
+    y, u, stable, msgs = exact.exact_closed_loops(LoopPlant.of(G), PID(0.0, N=50.0), gains,
+                                                  1e-3, r, dist)
+    assert stable.tolist() == [True, True, False]              # P only: no pole at s = 0
+    assert msgs[:2] == ["", ""] and "unstable: pole at" in msgs[2]
+    for i in (0, 1):
+        c = PID(*gains[i], N=50.0).tf()
+        np.testing.assert_allclose(y[i], _zoh_step(ct.feedback(c * G, 1), t, r)
+                                   + _zoh_step(ct.feedback(G, c), t, dist), atol=1e-9)
+        np.testing.assert_allclose(u[i], _zoh_step(ct.feedback(c, G), t, r)
+                                   - _zoh_step(ct.feedback(c * G, 1), t, dist), atol=1e-8)
+    worst = max(ct.feedback(PID(*gains[2], N=50.0).tf() * G, 1).poles(), key=lambda p: p.real)
+    assert f"{worst.real:.4g}" in msgs[2]
+
+
+def test_the_ideal_derivative_path_leaves_out_the_impulse_and_needs_a_strictly_proper_plant():
+    t = np.arange(400) * 1e-3
+    y, u, stable, msgs = exact.exact_ideal_derivative(
+        LoopPlant.of(G), np.array([[1.5, 2.0, 0.05]]), t, np.ones_like(t), np.zeros_like(t))
+    c = PID(1.5, 2.0, 0.05).tf()                               # kd·s: improper on its own
+    step = ct.forced_response(ct.feedback(c * G, 1), t, np.ones_like(t)).outputs
+    np.testing.assert_allclose(y[0], step, atol=1e-9)
+    assert stable[0] and "omits the impulse kd·δ(t)" in msgs[0]
+    with pytest.raises(ValueError, match="needs a strictly proper plant"):
+        exact.exact_ideal_derivative(LoopPlant.of(ct.tf([1.0, 1.0], [1.0, 2.0])),
+                                     np.array([[1.0, 1.0, 0.1]]), t, np.ones_like(t),
+                                     np.zeros_like(t))
+
+
+def test_a_plant_with_feedthrough_is_sent_to_the_sampled_method():
+    with pytest.raises(ValueError, match=r"strictly proper plant \(no direct feedthrough D\); "
+                                         r"use method='sampled'"):
+        exact.exact_closed_loops(LoopPlant.of(ct.tf([1.0, 1.0], [1.0, 2.0])), PID(0.0),
+                                 np.array([[1.0, 1.0, 0.0]]), 1e-3, np.ones(10), np.zeros(10))
+
+
+@pytest.mark.parametrize("k", [0, 1, 2, 5, 16, 33])
+def test_the_stacked_matrix_power_is_numpys(k):
+    a = RNG.normal(size=(4, 3, 3)) / 3
+    np.testing.assert_allclose(exact._power(a, k), np.linalg.matrix_power(a, k), rtol=1e-12,
+                               atol=1e-15)
+
+
+def test_the_block_length_follows_the_batch_size_and_never_exceeds_the_record():
+    assert exact._block_length(1, 10_000) == 32 and exact._block_length(4, 50_000) == 128
+    assert exact._block_length(5, 100_000) == 16 and exact._block_length(5000, 1000) == 16
+    assert exact._block_length(1, 7) == 7 and exact._block_length(100, 1) == 1
+
+
+def test_lsim_of_a_transfer_function_keeps_a_derivative_only_when_asked():
+    t = np.arange(50) * 1e-2
+    step = np.ones_like(t)
+    assert not exact._lsim_tf(np.array([1.0]), np.array([1.0, 1.0]), t, np.zeros_like(t)).any()
+    np.testing.assert_allclose(exact._lsim_tf(np.array([3.0]), np.array([1.5]), t, step), 2.0)
+    # (s + 2)/(s + 1) = 1 + 1/(s + 1)
+    np.testing.assert_allclose(exact._lsim_tf(np.array([1.0, 2.0]), np.array([1.0, 1.0]), t,
+                                              step), 2 - np.exp(-t), atol=1e-12)
+    with pytest.raises(ValueError, match="improper beyond a derivative"):
+        exact._lsim_tf(np.array([1.0, 0.0, 0.0]), np.array([1.0, 1.0]), t, step)
+    # s²/(s + 1) = s − 1 + 1/(s + 1): its impulse dropped when asked, kept out of the rest
+    dropped = exact._lsim_tf(np.array([1.0, 0.0, 0.0]), np.array([1.0, 1.0]), t, step,
+                             drop_impulse=True)
+    np.testing.assert_allclose(dropped, -1 + (1 - np.exp(-t)), atol=1e-12)
