@@ -11,8 +11,8 @@ Conventions
   the origin (a pair on the imaginary axis: marginal stability).
 * Roots at the origin (trailing zero coefficients) are factored out first and counted
   (:attr:`RouthTable.roots_at_origin`). The number of sign changes in the first column is the
-  number of roots in the right half-plane (:attr:`RouthTable.unstable_roots`, equal to ``sum(np.roots(p).real > 0)``
-  when no root lies on the imaginary axis).
+  number of roots in the right half-plane (:attr:`RouthTable.unstable_roots`, equal to
+  ``sum(np.roots(p).real > 0)`` when no root lies on the imaginary axis).
 * :func:`stable_gains` carries K through the table as a polynomial ratio, so each first-column
   entry is a rational function of K: the loop is stable where all are positive, and the
   interval ends are roots of their numerators — the gains at which the root locus
