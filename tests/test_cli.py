@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from labkit.cli import main
 from labkit.data import load
+from labkit.tuning import relay_from_data
 
 
 def test_data_list_names_the_shipped_recordings(capsys):
@@ -58,3 +59,18 @@ def test_ctrl_c_during_a_recording_is_one_line_and_keeps_the_samples(tmp_path):
     assert proc.returncode == 130, err
     assert "Traceback" not in err and "interrupted" in err and str(out) in err
     assert len(load(out)) > 100
+
+
+def test_cli_records_a_relay_test_and_reports_ku_tu(tmp_path, capsys):
+    from labkit.cli import main
+
+    out = tmp_path / "relay.csv"
+    status = main(["rig", "record", "relay", "--out", str(out), "--amplitude", "3",
+                   "--reference", "200", "--hysteresis", "3", "--bias", "6",
+                   "--duration", "0.4"])
+    printed = capsys.readouterr().out
+    assert status == 0, printed
+    assert "Ku ≈" in printed and "Tu ≈" in printed
+    data = load(out)
+    assert len(data) == 401 and data.rig["relay"]["amplitude"] == 3.0
+    assert relay_from_data(data).oscillating

@@ -1,4 +1,5 @@
-"""labkit.sources.source: one setting for where measurements come from (issue: one source switch)."""
+"""labkit.sources.source: one setting for where measurements come from (issue: one source
+switch)."""
 
 from __future__ import annotations
 
@@ -187,63 +188,6 @@ def test_recorded_rows_reach_a_live_plot_and_a_copy(tmp_path):
 
 
 # ---------------------------------------------------------------------------- the experiments
-@pytest.mark.parametrize("bad, message", [
-    (lambda: ex.step(float("nan")), "amplitude"),
-    (lambda: ex.prbs(levels=1), "levels must be a whole number in 2 … 16"),
-    (lambda: ex.prbs(levels=2.5), "levels must be a whole number"),
-    (lambda: ex.prbs(hold=1e-5).plan(1000), "hold must be 1 … 65535 board ticks"),
-    (lambda: ex.closed_loop("pid", 200.0, 1.0), "pid must be a labkit.controllers.PID"),
-    (lambda: ex.closed_loop(PID_1MS, [(0.0, "fast")], 1.0), "reference must be a number"),
-    (lambda: ex.closed_loop(PID(1, 1, Ts=0.01), 200.0, 1.0).plan(1000),
-     "runs the PID at 1000 Hz, but pid.Ts = 0.01"),
-    (lambda: ex.relay(amplitude=0.0), "amplitude"),
-    (lambda: ex.step(decimation=0), "decimation must be a whole number"),
-])
-def test_bad_settings_are_named(bad, message):
-    with pytest.raises(ValueError, match=message):
-        bad()
-
-
-def test_an_experiment_knows_its_differences_and_its_command():
-    six, five = ex.step(6.0), ex.step(5.0)
-    assert six.differences(six.settings) == []
-    assert six.differences(five.settings) == ["amplitude: recorded 5, asked 6"]
-    assert six.differences({**six.settings, "pre": 0.1 + 1e-12}) == []  # JSON round-off
-    cmd = ex.closed_loop(PID_1MS, [(0.0, 0.0), (0.1, 200.0)], 0.5).command("x.csv")
-    assert "--steps 0:0,0.1:200" in cmd and cmd.endswith("--out x.csv")
-
-
-def test_the_multi_level_plan_is_the_firmware_tests_sequence():
-    """The host's levels for the seed firmware/test/test_core.cpp uses (5 levels, -6.5 … 5.5 V:
-    indices 4, 2, 1, 0, 4), and a plan refuses a level count the board cannot draw."""
-    from labkit.rig import protocol as p
-    from labkit.rig.plan import Plan
-
-    plan = Plan(p.MODE_OPEN_LOOP, 50, prbs_hold=10, prbs_seed=0x2545F491, prbs_level=6.0,
-                prbs_offset=-0.5, prbs_steps=5)
-    np.testing.assert_array_equal(plan.targets()[::10], [5.5, -0.5, -3.5, -6.5, 5.5])
-    assert plan.frames()[0].levels == 5 and "5 levels" in plan.describe(1000)
-    binary = Plan(p.MODE_OPEN_LOOP, 50, prbs_hold=10, prbs_seed=0x2545F491, prbs_level=6.0,
-                  prbs_offset=-0.5)
-    assert binary.frames()[0].levels == 0  # a 1.2 board's binary plan, unchanged
-    np.testing.assert_array_equal(binary.targets()[::10], [5.5, 5.5, -6.5, -6.5, 5.5])
-    with pytest.raises(ValueError, match="2 … 16 levels, got prbs_steps = 17"):
-        Plan(p.MODE_OPEN_LOOP, 50, prbs_hold=10, prbs_seed=1, prbs_steps=17)
-
-
-def test_reference_steps_land_on_ticks_and_two_at_one_time_are_refused():
-    """Steps in any order; of two that land on one tick the later counts; two at the same
-    time to different targets are a mistake, named (the larger one used to win)."""
-    from labkit.rig import protocol as p
-    from labkit.rig.plan import Plan
-
-    plan = Plan.from_steps(p.MODE_PID, 0.01, 1000, [(0.0052, 3.0), (0.002, 1.0), (0.0049, 2.0)],
-                           initial=0.0)
-    assert plan.levels == ((0, 0.0), (2, 1.0), (5, 3.0))
-    with pytest.raises(ValueError, match="two steps at t = 0.5 s, to 100 and to 0"):
-        ex.closed_loop(PID(1.0, 1.0, Ts=1e-3), [(0.5, 100.0), (0.5, 0.0)], 1.0).plan(1000)
-
-
 def test_a_recording_cut_short_is_refused_with_how_to_redo_it(tmp_path):
     """A student's rig was unplugged mid-run: the file has the right settings, half the rows."""
     whole = run_offline(ex.step(duration=0.4))
@@ -261,13 +205,6 @@ def test_labkit_rig_record_closed_loop_says_what_is_missing(tmp_path, capsys):
     assert main(["rig", "record", "closed-loop", "--kp", "0.05", "--steps", "0:0,fast", *out]) == 1
     assert "--steps must be t:value pairs" in capsys.readouterr().err
     assert not (tmp_path / "c.csv").exists()
-
-
-def test_an_experiment_of_an_unknown_kind_is_refused_not_run_as_another():
-    with pytest.raises(ValueError, match=r"kind must be one of .*'sine'"):
-        ex.Experiment("sine", {"experiment": "sine", "duration": 1.0, "decimation": 1})
-    with pytest.raises(ValueError, match="match settings"):
-        ex.Experiment("relay", ex.step().settings)
 
 
 @pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="no FIFOs on this OS (Windows)")

@@ -1,4 +1,5 @@
-"""Exercise checks, ``labkit assign`` and ``labkit grade`` (one batch of fresh kernels)."""
+"""``labkit grade``: one batch of submissions, each in a sandbox (the markers and ``labkit
+assign`` are test_assign.py's, the check functions test_checks.py's)."""
 
 from __future__ import annotations
 
@@ -11,98 +12,11 @@ import pytest
 from conftest import needs_grader
 from labkit import grading
 from labkit.cli import main
-from labkit.models import DCMotor
 
 pytestmark = needs_grader  # grading refuses without bubblewrap: skipped, saying so
 
 ROOT = Path(__file__).resolve().parents[2]
 SOLUTION = ROOT / "solutions" / "01_modelling.ipynb"
-
-
-def _cells(path: Path) -> list[tuple[str, str]]:
-    return [(c["cell_type"], "".join(c["source"])) for c in json.loads(path.read_text())["cells"]]
-
-
-# ---------------------------------------------------------------------------- assign
-
-def test_exercises_are_in_sync_with_solutions(tmp_path, capsys):
-    assert main(["assign", str(ROOT / "solutions"), str(tmp_path)]) == 0
-    generated = sorted(p.name for p in tmp_path.glob("*.ipynb"))
-    assert generated == sorted(p.name for p in (ROOT / "exercises").glob("*.ipynb"))
-    for name in generated:
-        assert _cells(tmp_path / name) == _cells(ROOT / "exercises" / name), \
-            f"exercises/{name} is stale: run `labkit assign solutions/ exercises/`"
-    first = (tmp_path / "01_modelling.ipynb").read_bytes()
-    grading.assign(ROOT / "solutions", tmp_path)
-    assert (tmp_path / "01_modelling.ipynb").read_bytes() == first  # deterministic
-
-
-def test_the_student_version_keeps_checks_and_drops_answers():
-    student = "\n".join(src for _, src in _cells(ROOT / "exercises" / "01_modelling.ipynb"))
-    assert "dc_gain = None  # your answer here" in student
-    assert "kp = None  # your answer here" in student and "ki = None" in student
-    assert "ki = 20.0" not in student and "G.dcgain())\n" not in student.split("# CHECK")[0]
-    assert student.count("# CHECK q") == 3
-
-
-def test_stubs_keep_names_and_indentation():
-    src = "x = 1\n    ### BEGIN SOLUTION\n    a, b = 2, 3\n    ### END SOLUTION\ny = a"
-    assert grading.student_source(src, "region") == (
-        "x = 1\n    a = None  # your answer here\n    b = None  # your answer here\ny = a")
-    whole = "# SOLUTION\ndef f(x, k=2):\n    return k * x\nz: float = 1.0"
-    assert grading.student_source(whole, "solution") == (
-        "def f(x, k=2):\n    return None  # your code here\nz = None  # your answer here")
-
-
-def test_a_stub_never_erases_an_object_its_cell_only_changes():
-    """``gains[i] = …`` and ``rig.kp = …`` change objects made in earlier cells: stubbing
-    ``gains``, ``i`` or ``rig`` to None would break the student's notebook from there on."""
-    src = "# SOLUTION\ngains[i] = 2.0\nrig.kp = 1.0\na, (b, *c) = 1, (2, 3)\nn += 1"
-    assert grading.student_source(src, "solution") == "\n".join(
-        f"{name} = None  # your answer here" for name in "abcn")
-    assert grading.student_source("# SOLUTION\ngains[0] = 1.0", "solution") == \
-        "# your code here"
-
-
-# ---------------------------------------------------------------------------- checks
-
-def test_checks_accept_tolerance_and_explain_misses(capsys):
-    grading.reset()
-    assert grading.check_close("a", None, 1.0).message == grading.NOT_ANSWERED
-    assert grading.check_close("a", 1.0005, 1.0, rel_tol=1e-3).correct
-    miss = grading.check_close("b", 1.2, 1.0, name="DC gain")
-    assert not miss.correct and "20 % too high" in miss.message and "1.2" in miss.message
-    assert "not a number" in grading.check_close("c", "abc", 1.0).message
-    assert not grading.check_between("d", 23.0, high=5.0, name="overshoot", unit="%").correct
-    f = grading.check_function("e", lambda x: 2 * x, lambda x: x + x, [0.0, 1.5, (3.0,)])
-    assert f.correct
-    bad = grading.check_function("e", lambda x: x, lambda x: x + 1, [1.0])
-    assert "gives 1" in bad.message and "expected 2" in bad.message
-    assert "raised ZeroDivisionError" in grading.check_function(
-        "f", lambda x: 1 / x, lambda x: x, [0.0]).message
-    assert grading.summary() == 1.0  # a re-run of "e" replaced its earlier result
-    out = capsys.readouterr().out
-    assert "a: correct" in out and "total: 1/6" in out
-
-
-def test_step_response_check_reports_what_it_measured():
-    motor = DCMotor.preset("separately_excited")
-    assert grading.check_step_response("q", motor, 2.0, 20.0, max_overshoot=15,
-                                       max_settling=0.4).correct
-    over = grading.check_step_response("q", motor, 5.0, 200.0, max_overshoot=15,
-                                       max_settling=0.4).message
-    assert "overshoot 53.5 % (target under 15 %)" in over
-    slow = grading.check_step_response("q", motor, 0.1, 0.5, max_settling=0.4).message
-    assert "settling time more than 2 s" in slow
-    assert "unstable" in grading.check_step_response("q", motor, -5.0, 1.0,
-                                                     max_overshoot=15).message
-    assert grading.check_step_response("q", motor, None, None).message == grading.NOT_ANSWERED
-    # a slowly growing oscillation is still finite after 2 s: unstable all the same, with or
-    # without a target
-    slow_blowup = DCMotor.preset("datadriven_pmdc")
-    for targets in ({}, {"max_overshoot": 1e9}):
-        res = grading.check_step_response("q", slow_blowup, -2.0, 0.0, t_end=0.05, **targets)
-        assert not res.correct and "unstable" in res.message
 
 
 # ---------------------------------------------------------------------------- grade
@@ -130,7 +44,8 @@ def gradebook(tmp_path_factory):
         # wrong q1 and q3, and a check cell edited to pass anything: the grade ignores it
         _submission(tmp, "wrong", {
             "q1-answer": sol["q1-answer"].replace("float(G.dcgain())", "1.2"),
-            "q1-check": "from labkit.grading import check_close\ncheck_close('q1', dc_gain, dc_gain)",
+            "q1-check": ("from labkit.grading import check_close\n"
+                         "check_close('q1', dc_gain, dc_gain)"),
             "q3-answer": "kp = 5.0\nki = 200.0"}),
         _submission(tmp, "raises", {"q2-answer": "raise RuntimeError('boom')"}),
         _submission(tmp, "loops", {"q3-answer": "while True:\n    pass"}),
@@ -234,15 +149,6 @@ def test_a_file_name_matches_the_most_specific_exercise(tmp_path):
         sub.write_text("{}")
         own, flag = _match(sub, order)
         assert own.stem == "ex10" and flag == ""
-
-
-def test_a_solution_cell_marked_by_its_tag_only_loses_no_line():
-    from labkit.grading import student_source
-
-    stubbed = student_source("K = 2.0\nT = 0.5", "solution")
-    assert "K = " in stubbed and "T = " in stubbed and "2.0" not in stubbed
-    marked = student_source("# SOLUTION\nK = 2.0", "solution")
-    assert "K = " in marked and "SOLUTION" not in marked and "2.0" not in marked
 
 
 # ---------------------------------------------------------------------------- no unsafe mode

@@ -1,4 +1,5 @@
-"""The checks added for exercises 05 (NPID) and 06 (rig data)."""
+"""labkit.grading's check functions: tolerances and what a miss says, the step response, and
+the checks of exercises 05 (NPID) and 06 (rig data)."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ from labkit import grading
 from labkit.controllers import NPID, PID, Cascade
 from labkit.data import load
 from labkit.identify import ARXModel, arx, fit_percent
-from labkit.models import LeadScrewServo
+from labkit.models import DCMotor, LeadScrewServo
 
 
 @pytest.fixture(autouse=True)
@@ -141,3 +142,44 @@ def test_cascade_step_with_a_baseline_that_never_settles_says_so(pd_pi):
     broken = Cascade(PID(4.0, kd=0.05, N=50.0, Ts=1e-3), PID(-50.0, N=200.0, Ts=1e-3))
     result = _check(pd_pi, broken, same_linear_part=False)
     assert not result.correct and "cannot grade" in result.message
+
+
+# ------------------------------------------------ the everyday checks, the step response
+
+def test_checks_accept_tolerance_and_explain_misses(capsys):
+    grading.reset()
+    assert grading.check_close("a", None, 1.0).message == grading.NOT_ANSWERED
+    assert grading.check_close("a", 1.0005, 1.0, rel_tol=1e-3).correct
+    miss = grading.check_close("b", 1.2, 1.0, name="DC gain")
+    assert not miss.correct and "20 % too high" in miss.message and "1.2" in miss.message
+    assert "not a number" in grading.check_close("c", "abc", 1.0).message
+    assert not grading.check_between("d", 23.0, high=5.0, name="overshoot", unit="%").correct
+    f = grading.check_function("e", lambda x: 2 * x, lambda x: x + x, [0.0, 1.5, (3.0,)])
+    assert f.correct
+    bad = grading.check_function("e", lambda x: x, lambda x: x + 1, [1.0])
+    assert "gives 1" in bad.message and "expected 2" in bad.message
+    assert "raised ZeroDivisionError" in grading.check_function(
+        "f", lambda x: 1 / x, lambda x: x, [0.0]).message
+    assert grading.summary() == 1.0  # a re-run of "e" replaced its earlier result
+    out = capsys.readouterr().out
+    assert "a: correct" in out and "total: 1/6" in out
+
+
+def test_step_response_check_reports_what_it_measured():
+    motor = DCMotor.preset("separately_excited")
+    assert grading.check_step_response("q", motor, 2.0, 20.0, max_overshoot=15,
+                                       max_settling=0.4).correct
+    over = grading.check_step_response("q", motor, 5.0, 200.0, max_overshoot=15,
+                                       max_settling=0.4).message
+    assert "overshoot 53.5 % (target under 15 %)" in over
+    slow = grading.check_step_response("q", motor, 0.1, 0.5, max_settling=0.4).message
+    assert "settling time more than 2 s" in slow
+    assert "unstable" in grading.check_step_response("q", motor, -5.0, 1.0,
+                                                     max_overshoot=15).message
+    assert grading.check_step_response("q", motor, None, None).message == grading.NOT_ANSWERED
+    # a slowly growing oscillation is still finite after 2 s: unstable all the same, with or
+    # without a target
+    slow_blowup = DCMotor.preset("datadriven_pmdc")
+    for targets in ({}, {"max_overshoot": 1e9}):
+        res = grading.check_step_response("q", slow_blowup, -2.0, 0.0, t_end=0.05, **targets)
+        assert not res.correct and "unstable" in res.message

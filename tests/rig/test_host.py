@@ -103,37 +103,6 @@ def test_version_mismatch_names_the_firmware():
         connect("virtual", major=2, minor=0, timeout=1.0)
 
 
-def test_a_host_gone_without_clean_up_leaves_its_board_to_end_cleanly():
-    """os._exit with the motor on: the board's process notices its host is gone (its
-    parent's pid, while the keep-alive child still holds the stdin pipe; then EOF) and ends
-    without an error — a reader thread blocked on stdin once made it abort at shutdown."""
-    import subprocess
-    import sys
-    from pathlib import Path
-
-    script = ("import os, time\n"
-              "from labkit.rig import connect, protocol as p\n"
-              "rig = connect('virtual')\n"
-              "rig.set_mode(p.MODE_OPEN_LOOP)\n"
-              "rig.set_voltage(3.0)\n"
-              "print(rig.board._process.pid, flush=True)\n"
-              "time.sleep(0.3)\n"
-              "os._exit(0)\n")
-    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
-                          timeout=120)
-    pid = int(done.stdout.split()[0])
-
-    def gone() -> bool:
-        try:
-            stat = Path(f"/proc/{pid}/stat").read_text()
-        except OSError:
-            return True
-        return stat.rsplit(")", 1)[1].split()[0] == "Z"
-    assert eventually(gone, timeout=20), "the board outlived its host"
-    assert "Fatal Python error" not in done.stderr and "Traceback" not in done.stderr, \
-        done.stderr
-
-
 def test_exit_always_stops_the_motor():
     with pytest.raises(RuntimeError, match="boom"):
         with connect("virtual", speed=2) as rig:
@@ -280,47 +249,6 @@ def test_experiments_need_a_protocol_1_2_board_and_good_settings():
             rig.command(p.SetRelay(amplitude=-1.0, hysteresis=0.0, bias=0.0))
 
 
-def test_relay_from_data_matches_relay_test_and_explains_what_it_cannot_use():
-    plant = ct.tf([1.0], [1.0, 3.0, 3.0, 1.0])  # 1/(s+1)^3
-    sim = relay_test(plant, amplitude=1.0, hysteresis=0.05)
-    got = relay_from_data((sim.t, sim.y, sim.u), hysteresis=0.05)
-    assert got.Tu == pytest.approx(sim.Tu, rel=1e-12)
-    assert got.amplitude == pytest.approx(sim.amplitude, rel=1e-12)
-    a, eps = sim.amplitude, 0.05
-    assert got.Ku == pytest.approx(4 / (np.pi * np.sqrt(a * a - eps * eps)), rel=1e-12)
-    assert got.Ku == pytest.approx(sim.Ku, rel=1e-12)  # one estimate for model and record
-    assert got.Ku > 4 / (np.pi * a)  # the hysteresis correction raises Ku a little
-    assert got.relay_amplitude == pytest.approx(1.0) and got.bias == pytest.approx(0.0)
-    # Under two full periods: a clear error.
-    k = np.flatnonzero(np.diff((sim.u > 0).astype(int)) == 1)[1] + 2
-    with pytest.raises(ValueError, match=r"1 full period\(s\).*fewer than the 2"):
-        relay_from_data((sim.t[:k], sim.y[:k], sim.u[:k]), hysteresis=0.05)
-    with pytest.raises(ValueError, match="hysteresis"):
-        relay_from_data((sim.t, sim.y, sim.u))
-    with pytest.raises(ValueError, match="Dataset or a tuple"):
-        relay_from_data(sim)
-    # A relay chattering every other sample is the sampling's cycle, not the loop's.
-    t = np.arange(40) * 1e-3
-    u = np.where(np.arange(40) % 2 == 0, 1.0, -1.0)
-    chatter = relay_from_data((t, 0.1 * u[::-1], u), hysteresis=0.0)
-    assert not chatter.oscillating and "samples long" in chatter.message
-
-
-def test_cli_records_a_relay_test_and_reports_ku_tu(tmp_path, capsys):
-    from labkit.cli import main
-
-    out = tmp_path / "relay.csv"
-    status = main(["rig", "record", "relay", "--out", str(out), "--amplitude", "3",
-                   "--reference", "200", "--hysteresis", "3", "--bias", "6",
-                   "--duration", "0.4"])
-    printed = capsys.readouterr().out
-    assert status == 0, printed
-    assert "Ku ≈" in printed and "Tu ≈" in printed
-    data = load(out)
-    assert len(data) == 401 and data.rig["relay"]["amplitude"] == 3.0
-    assert relay_from_data(data).oscillating
-
-
 def test_prbs_and_auto_without_board(monkeypatch):
     with connect("virtual", speed=5) as rig:
         data = rig.prbs_test(6.0, 0.3, hold=0.02, seed=1)
@@ -361,32 +289,6 @@ def test_a_live_callback_sees_every_sample_and_is_finished(tmp_path):
     assert rec.finished
     assert len(rec.rows) == len(data)
     np.testing.assert_allclose(np.array(rec.rows)[:, 2], data.y)
-
-
-def test_recording_rows_follow_board_time_across_gaps_wraps_and_resets():
-    """The row placement behind every recording, fed frames directly."""
-    from labkit.rig.recording import Recording
-
-    def sample(us, y):
-        return p.Sample(time_us=us & 0xFFFFFFFF, u=1.0, y=float(y), r=0.0)
-
-    rec = Recording(6, 1e-3, {})
-    start = (1 << 32) - 2000  # the board clock wraps at 2**32 µs in the middle
-    for k in (0, 1, 3, 4):    # the sample at k = 2 is lost
-        rec.add(sample(start + 1000 * k, y=k))
-    rec.add(sample(start + 1000 * 4, y=99))  # a repeat of the last one changes nothing
-    rec.add(sample(start + 1000 * 5, y=5))
-    assert rec.full and rec.lost_rows == [2]
-    np.testing.assert_array_equal(rec.rows[:, 2], [0, 1, np.nan, 3, 4, 5])
-    np.testing.assert_allclose(rec.rows[:, 0], np.arange(6) * 1e-3)
-    reset = Recording(10, 1e-3, {})
-    reset.add(sample(5_000_000, y=0))
-    with pytest.raises(RigError, match="clock went back from 5000000 to 10000 µs.*reset"):
-        reset.add(sample(10_000, y=1))  # a rebooted board starts its clock again
-    stalled = Recording(10, 1e-3, {})
-    stalled.add(sample(0, y=0))
-    with pytest.raises(RigError, match="clock jumped by 2 s.*reset"):
-        stalled.add(sample(2_000_000, y=1))
 
 
 # -------------------------------------------------------------- every experiment from rest

@@ -1,6 +1,6 @@
-"""The wire protocol codec (labkit.rig.protocol) and the shared vectors."""
+"""The wire protocol codec (labkit.rig.protocol), on the shared vectors' frames (test_vectors.py
+checks the vectors file)."""
 
-import json
 import random
 
 import pytest
@@ -21,17 +21,6 @@ def test_round_trip_every_frame_type(name, frame):
     assert wire.endswith(b"\0") and 0 not in wire[:-1]
     assert p.decode(wire) == frame
     assert type(frame).unpack(frame.pack()) == frame
-
-
-def test_every_type_has_a_vector():
-    assert {type(f).TYPE for _, f in vectors.example_frames()} == set(p.FRAME_TYPES)
-
-
-def test_vectors_file_is_current():
-    on_disk = json.loads(vectors.VECTORS_PATH.read_text(encoding="utf-8"))
-    assert on_disk == json.loads(json.dumps(vectors.build()))
-    for entry in on_disk["frames"]:
-        assert p.decode(bytes.fromhex(entry["wire_hex"])).pack().hex() == entry["payload_hex"]
 
 
 @pytest.mark.parametrize("raw,encoded", [

@@ -1,4 +1,5 @@
-"""Ultimate gain, Ziegler–Nichols/SIMC rules, reaction curve, relay test and P sweep."""
+"""Ultimate gain, Ziegler–Nichols/SIMC rules and the reaction curve (the relay test is in
+test_relay.py, the P sweep in test_p_sweep.py)."""
 
 from __future__ import annotations
 
@@ -17,13 +18,8 @@ from labkit.identify._tfest import zoh_filter
 from labkit.models import DCMotor
 from labkit.sim import closed_loop_batch
 from labkit.tuning import (
-    DIVERGES,
-    SETTLES,
-    SUSTAINED,
     PIDGains,
-    p_sweep,
     reaction_curve,
-    relay_test,
     simc,
     ultimate_gain,
     ziegler_nichols,
@@ -231,96 +227,6 @@ def test_reaction_curve_errors():
         reaction_curve(t, 1 - np.exp(-5 * t), window=6)
 
 
-# ------------------------------------------------------------------ relay test
-@pytest.mark.parametrize("plant, delay", [(MOTOR, 0.01), (CUBIC, 0.0)])
-def test_relay_test_is_within_5_percent_of_the_model(plant, delay):
-    model = ultimate_gain(plant, delay=delay)
-    res = relay_test(plant, amplitude=2.0, delay=delay)
-    assert res.oscillating and res.converged
-    assert res.Ku == pytest.approx(model.Ku, rel=0.05)
-    assert res.Ku < model.Ku                                 # the describing function's bias
-    assert res.Tu == pytest.approx(model.Tu, rel=0.03)
-    assert res.Ku == pytest.approx(4 * 2.0 / (math.pi * res.amplitude))
-    assert res.ziegler_nichols("PID").kp == pytest.approx(0.6 * res.Ku)
-
-
-def test_relay_test_without_an_ultimate_gain_says_so():
-    res = relay_test(MOTOR)
-    assert not res.oscillating
-    assert math.isnan(res.Ku) and math.isnan(res.Tu)
-    assert "no sustained oscillation" in res.message
-    with pytest.raises(ValueError, match="no sustained oscillation"):
-        res.ziegler_nichols()
-
-
-def test_relay_test_with_a_sampled_relay_oscillates():
-    res = relay_test(MOTOR, Ts=0.002, delay=0.01)
-    assert res.oscillating
-    assert res.dt <= 0.002
-    assert np.all(np.diff(np.flatnonzero(np.diff(res.u) != 0)) % round(0.002 / res.dt) == 0)
-
-
-def test_relay_test_that_never_switches():
-    res = relay_test(ct.tf([-1.0], [1.0, 3.0, 3.0, 1.0]))    # negative gain: runs away
-    assert not res.oscillating
-    assert "switched up only 0" in res.message
-
-
-# --------------------------------------------------------------------- P sweep
-def test_p_sweep_classifies_known_gains():
-    t = np.linspace(0, 60, 6001)
-    sweep = p_sweep(CUBIC, [4.0, 8.0, 12.0], t=t)
-    assert sweep.status.tolist() == [SETTLES, SUSTAINED, DIVERGES]
-    assert sweep.growth[0] < 1 < sweep.growth[2]
-    assert sweep.growth[1] == pytest.approx(1.0, abs=0.01)
-    assert sweep.period[1] == pytest.approx(2 * math.pi / math.sqrt(3), rel=0.02)
-
-
-def test_p_sweep_estimates_ku_between_gains():
-    t = np.linspace(0, 60, 6001)
-    sweep = p_sweep(CUBIC, np.arange(1.0, 13.0, 1.5), t=t)     # 8 itself is not in the grid
-    assert 8.0 not in sweep.kps
-    assert sweep.Ku == pytest.approx(8.0, rel=0.03)
-    assert sweep.Tu == pytest.approx(2 * math.pi / math.sqrt(3), rel=0.03)
-    assert "interpolated" in sweep.message
-    assert len(sweep.table()) == sweep.kps.size
-
-
-def test_p_sweep_with_a_sampled_controller_matches_the_sampled_model():
-    model = ultimate_gain(MOTOR, Ts=0.01)
-    sweep = p_sweep(MOTOR, np.linspace(0.5, 4.0, 15), t=np.arange(0, 3, 1e-3),
-                    controller_ts=0.01)
-    assert sweep.Ku == pytest.approx(model.Ku, rel=0.03)
-    assert sweep.Tu == pytest.approx(model.Tu, rel=0.05)
-
-
-def test_p_sweep_with_a_delay_matches_the_delayed_model():
-    sweep = p_sweep(MOTOR, np.linspace(0.2, 2.0, 10), t=np.arange(0, 2, 1e-4), delay=0.01)
-    assert sweep.Ku == pytest.approx(1.138, rel=0.03)
-
-
-def test_p_sweep_of_a_loop_that_runs_away_without_oscillating_has_no_tu():
-    """A motor wired backwards (negative gain): above kp = 0.5 the loop's real pole is in
-    the right half-plane; there is no cycle, and the sweep says so instead of "Tu ≈ nan"."""
-    sweep = p_sweep(ct.tf([-2.0], [0.5, 1.0]), [0.1, 0.3, 1.0, 2.0], t=np.linspace(0, 10, 2001))
-    assert sweep.status.tolist() == [SETTLES, SETTLES, DIVERGES, DIVERGES]
-    assert sweep.Ku == 1.0 and math.isnan(sweep.Tu)
-    assert "diverges without oscillating from kp ≈ 1" in sweep.message
-    assert "nan" not in sweep.message
-    with pytest.raises(ValueError, match="no Ziegler–Nichols gains: the loop diverges"):
-        sweep.ziegler_nichols("PI")
-
-
-def test_p_sweep_that_does_not_bracket_ku():
-    t = np.linspace(0, 60, 3001)
-    low = p_sweep(CUBIC, [1.0, 2.0, 3.0], t=t)
-    assert math.isnan(low.Ku) and "raise the largest kp" in low.message
-    high = p_sweep(CUBIC, [10.0, 12.0], t=t)
-    assert math.isnan(high.Ku) and "start the sweep lower" in high.message
-    with pytest.raises(ValueError, match="kps"):
-        p_sweep(CUBIC, [0.0, 1.0], t=t)
-
-
 def test_reaction_curve_without_dead_time():
     t, y = _response([1.0], [0.5, 1.0], t_end=5.0)          # first order: steepest at t = 0
     rc = reaction_curve(t, y, u_step=2.0)
@@ -330,28 +236,3 @@ def test_reaction_curve_without_dead_time():
     with pytest.raises(ValueError, match="no apparent dead time"):
         rc.ziegler_nichols()
     assert rc.simc(tau_c=0.1).kp == pytest.approx(0.5 / (0.5 * 0.1), rel=0.01)
-
-
-def test_relay_hysteresis_and_a_nonlinear_motor_run():
-    plain = relay_test(MOTOR, delay=0.01)
-    hyst = relay_test(MOTOR, delay=0.01, hysteresis=0.05)
-    assert hyst.oscillating and hyst.Tu > plain.Tu         # later switching: slower cycle
-    rig = relay_test(DCMotor.preset("lab_pmdc_12v"), amplitude=3.0, bias=6.0, setpoint=150.0,
-                     delay=0.002)
-    assert rig.t.size == rig.y.size == rig.u.size
-    assert set(np.unique(rig.u)) <= {3.0, 9.0}
-
-
-def test_a_relay_record_of_a_short_noisy_cycle_says_so_not_record_longer():
-    """On the rig's 14-tick cycle the periods differ by a tick and the amplitude by ADC steps
-    long after the transient: the message says that, and does not ask for a longer record."""
-    from labkit.sources import RecordedSource
-    from labkit.tuning import relay_from_data
-
-    data = RecordedSource().relay()
-    message = relay_from_data(data).message
-    assert "record longer" not in message
-    if "differ" in message:
-        assert "noise, on a cycle only 14 samples long" in message
-    short = relay_from_data(data.window(0.0, 0.15), periods=2)
-    assert short.oscillating

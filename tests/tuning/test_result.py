@@ -1,0 +1,166 @@
+"""labkit.tuning._result: what both optimisers share — the result and its plot, the bounds and
+the objective's checks, non-finite costs, the history, the callback and the progress bar —
+checked through both (the problems are tests/tuning/problems.py's)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from matplotlib.figure import Figure
+
+from labkit.tuning import OptimResult, ga, harmony_search
+from tests.tuning.problems import SHIFT, rosenbrock, shifted_sphere
+
+OPTIMISERS = {
+    "ga": lambda f, b, **kw: ga(f, b, **kw),
+    "hs": lambda f, b, **kw: harmony_search(f, b, **kw),
+}
+
+
+# ------------------------------------------------------------------------ history
+@pytest.mark.parametrize("name", OPTIMISERS)
+def test_history_best_never_increases_and_ends_at_the_result(name):
+    res = OPTIMISERS[name](rosenbrock, [(-2, 2)] * 3, seed=2)
+    best = res.history["best"]
+    assert np.all(np.diff(best) <= 0)
+    assert best[-1] == res.cost
+    assert best[0] > 10 * best[-1]                  # it did improve on the random start
+    np.testing.assert_array_equal(res.history["x"][-1], res.x)
+    assert res.cost == float(rosenbrock(res.x[None])[0])
+    # The population/memory mean is never better than the best so far.
+    assert np.all(res.history["mean"] >= best - 1e-12)
+    assert np.all(res.history["median"] >= best - 1e-12)
+    assert np.all(np.diff(res.history["evaluations"]) > 0)
+
+
+# ---------------------------------------------------------------- non-finite costs
+@pytest.mark.parametrize("name", OPTIMISERS)
+def test_nan_and_inf_costs_rank_as_worst(name):
+    def holes(X):
+        c = shifted_sphere(X)
+        c[X[:, 0] > 1.5] = np.nan          # undefined for part of the box…
+        c[X[:, 1] > 2.0] = np.inf          # …and "unstable" for another
+        c[X[:, 1] < -4.0] = -np.inf        # -inf is no free win either
+        return c
+
+    res = OPTIMISERS[name](holes, [(-5, 5)] * 2, seed=0)
+    assert np.isfinite(res.cost)
+    np.testing.assert_allclose(res.x, SHIFT[:2], atol=0.05)
+    assert res.x[0] <= 1.5 and -4.0 <= res.x[1] <= 2.0
+    assert np.all(np.isfinite(res.history["best"]))
+
+
+@pytest.mark.parametrize("name", OPTIMISERS)
+def test_all_nan_objective_raises(name):
+    with pytest.raises(ValueError, match="no finite cost"):
+        OPTIMISERS[name](lambda X: np.full(X.shape[0], np.nan), [(-1, 1)] * 2)
+    with pytest.raises(ValueError, match="no finite cost"):
+        OPTIMISERS[name](lambda X: np.full(X.shape[0], np.inf), [(-1, 1)] * 2)
+
+
+def test_a_bad_first_batch_is_survivable_once_something_is_finite():
+    calls = []
+
+    def late(X):   # all NaN except the very first row of the first call
+        calls.append(X.shape[0])
+        c = np.full(X.shape[0], np.nan)
+        if len(calls) == 1:
+            c[0] = 1.0
+        return c
+
+    res = ga(late, [(-1, 1)] * 2, population=10, generations=3, seed=0)
+    assert res.cost == 1.0 and len(calls) == 4
+
+
+# ------------------------------------------------------------- callback, progress
+@pytest.mark.parametrize("name", OPTIMISERS)
+def test_callback_sees_progress_and_can_stop(name):
+    seen = []
+
+    def cb(generation, res):
+        assert isinstance(res, OptimResult) and res.message == "running"
+        seen.append((generation, res.evaluations, res.cost))
+        return generation == 3
+
+    res = OPTIMISERS[name](shifted_sphere, [(-5, 5)] * 2, seed=0, callback=cb)
+    assert [g for g, _, _ in seen] == [0, 1, 2, 3]
+    assert res.evaluations == seen[-1][1] and res.cost == seen[-1][2]
+    assert "stopped by the callback" in res.message
+    assert len(res.history["best"]) == 4
+
+
+def test_progress_outside_ipython_is_silent(capsys):
+    res = ga(shifted_sphere, [(-5, 5)] * 2, population=10, generations=2, progress=True)
+    assert res.evaluations == 10 + 2 * 8
+    assert capsys.readouterr().out == ""
+
+
+def test_progress_in_ipython_shows_an_intprogress(monkeypatch):
+    IPython = pytest.importorskip("IPython")
+    ipywidgets = pytest.importorskip("ipywidgets")
+    shown = []
+    monkeypatch.setattr(IPython, "get_ipython", lambda: object())
+    monkeypatch.setattr(IPython.display, "display", shown.append)
+    values = []
+    res = harmony_search(shifted_sphere, [(-5, 5)] * 2, improvisations=500, batch=1,
+                         progress=True, callback=lambda i, r: values.append(shown[0].value))
+    (bar,) = shown
+    assert isinstance(bar, ipywidgets.IntProgress)
+    assert bar.max == res.evaluations == 510 and bar.value == bar.max
+    assert bar.bar_style == "success"
+    # Cheap: redrawn at most about 100 times, not once per improvisation.
+    assert 50 <= len(set(values)) <= 102
+
+
+# ------------------------------------------------------------------------- plot
+def test_plot_returns_a_figure_with_best_and_mean():
+    res = ga(shifted_sphere, [(-5, 5)] * 2, seed=0)
+    fig = res.plot()
+    assert isinstance(fig, Figure)
+    ax = fig.axes[0]
+    best, mean = ax.get_lines()[:2]
+    np.testing.assert_array_equal(best.get_ydata(), res.history["best"])
+    np.testing.assert_array_equal(best.get_xdata(), np.arange(26))
+    assert ax.get_xlabel() == "generation" and ax.get_yscale() == "log"
+    # A second run on the same axes, against evaluations.
+    hs = harmony_search(shifted_sphere, [(-5, 5)] * 2, seed=0)
+    assert hs.plot(ax=ax, against="evaluations") is fig
+    np.testing.assert_array_equal(ax.get_lines()[2].get_xdata(), hs.history["evaluations"])
+    with pytest.raises(ValueError, match="against"):
+        res.plot(against="time")
+
+
+# -------------------------------------------------------------------- validation
+@pytest.mark.parametrize("name", OPTIMISERS)
+@pytest.mark.parametrize("bounds, match", [
+    ([1.0, 2.0], r"shape \(d, 2\)"),
+    ([[0, 1, 2]], r"shape \(d, 2\)"),
+    (np.zeros((0, 2)), r"shape \(d, 2\)"),
+    ([[0, 1], [2, 2]], r"bounds\[1\] must have low < high"),
+    ([[0, 1], [3, 2]], r"bounds\[1\] must have low < high"),
+    ([[0, np.inf]], r"bounds\[0\] has a non-finite high"),
+    ([[np.nan, 1]], r"bounds\[0\] has a non-finite low"),
+    ("abc", "bounds must"),
+])
+def test_bad_bounds_raise(name, bounds, match):
+    with pytest.raises(ValueError, match=match):
+        OPTIMISERS[name](shifted_sphere, bounds)
+
+
+@pytest.mark.parametrize("name", OPTIMISERS)
+def test_objective_must_return_one_cost_per_row(name):
+    with pytest.raises(ValueError, match=r"one cost per row.*expected, got \(1,\)"):
+        OPTIMISERS[name](lambda X: np.array([1.0]), [(-1, 1)] * 2)
+    with pytest.raises(ValueError, match="objective must be callable"):
+        OPTIMISERS[name]("sphere", [(-1, 1)] * 2)
+
+
+@pytest.mark.parametrize("name", OPTIMISERS)
+def test_objective_editing_x_in_place_does_not_corrupt_the_search(name):
+    def vandal(X):
+        c = shifted_sphere(X)
+        X[:] = 1e9
+        return c
+
+    res = OPTIMISERS[name](vandal, [(-5, 5)] * 2, seed=0)
+    np.testing.assert_allclose(res.x, SHIFT[:2], atol=0.05)
