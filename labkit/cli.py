@@ -79,7 +79,8 @@ def _record_experiment(args):
         raise ValueError("closed-loop needs the gains: --kp (and --ki, --kd)")
     pid = PID(args.kp, args.ki or 0.0, args.kd or 0.0, N=args.N,
               u_min=-12.0 if args.u_min is None else args.u_min,
-              u_max=12.0 if args.u_max is None else args.u_max)
+              u_max=12.0 if args.u_max is None else args.u_max,
+              anti_windup=args.anti_windup or "clamp")
     if args.steps:
         try:
             reference = [tuple(float(x) for x in pair.split(":")) for pair in
@@ -223,6 +224,8 @@ def _parser() -> argparse.ArgumentParser:
     rec.add_argument("--N", type=float, help="closed loop: derivative filter (none by default)")
     rec.add_argument("--u-min", type=float, dest="u_min", help="closed loop: lowest output (V)")
     rec.add_argument("--u-max", type=float, dest="u_max", help="closed loop: highest output (V)")
+    rec.add_argument("--anti-windup", choices=["clamp", "none"], dest="anti_windup",
+                     help="closed loop: the integral's anti-windup (default clamp)")
     rec.add_argument("--steps", help="closed loop: reference steps t:value,… instead of "
                                      "--reference and --pre")
     rec.set_defaults(run=_rig_record)

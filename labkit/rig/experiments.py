@@ -234,6 +234,8 @@ class Experiment:
                     "--u-min", g["u_min"], "--u-max", g["u_max"]]
             if g["N"] is not None:
                 args += ["--N", g["N"]]
+            if g["anti_windup"] != "clamp":
+                args += ["--anti-windup", g["anti_windup"]]
             ref = s["reference"]
             args += ["--reference", ref[-1][1], "--pre", ref[-1][0]] if len(ref) == 1 else \
                 ["--steps", ",".join(f"{t:g}:{r:g}" for t, r in ref)]

@@ -88,6 +88,7 @@ class Recording:
             self._last_us = self.origin_us
             if time_us < self.origin_us and self.origin_us - time_us >= 1 << 31:
                 self._wrap += 1 << 32  # wrapped between the origin and the first sample
+                self._last_us = time_us  # counted: not again as a wrap since the last one
         if time_us < self._last_us:
             if self._last_us - time_us < 1 << 31:  # not a wrap of the 2³² µs clock
                 raise RigError(f"the board's clock went back from {self._last_us} to "

@@ -480,8 +480,9 @@ def relay_from_data(data, *, amplitude: float | None = None, hysteresis: float |
     Raises
     ------
     ValueError
-        If the record holds fewer than 2 full periods of the relay, if a setting is missing
-        or out of range, or if the amplitude does not exceed the hysteresis.
+        If the record holds fewer than 2 full periods of the relay or has missing samples
+        (NaN: frames lost on the link), if a setting is missing or out of range, or if the
+        amplitude does not exceed the hysteresis.
     """
     t, dt, y, u, r, settings = _relay_record(data)
     where = "relay_from_data"
@@ -546,6 +547,13 @@ def _relay_record(data):
     for name, x in (("y", y), ("u", u)):
         if x.shape != t.shape:
             raise ValueError(f"relay_from_data: {name} has shape {x.shape}, t has {t.shape}")
+        missing = np.flatnonzero(np.isnan(x))
+        if missing.size:  # a lost sample would be read as a switch of the relay
+            raise ValueError(f"relay_from_data: {name} has {missing.size} missing sample(s) "
+                             f"(NaN, the first at t = {t[missing[0]]:.6g} s: frames lost on "
+                             "the rig link?); the relay's switches and peaks need every "
+                             "sample: fill them with data.fill_missing() or cut them out with "
+                             "data.window(a, b)")
     return t, dt, y, u, r, settings
 
 

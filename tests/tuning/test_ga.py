@@ -79,6 +79,30 @@ def test_evaluation_counts_match_the_documented_budgets():
     assert h1.evaluations == 10 + 200 and len(h1.history["best"]) == 201
 
 
+def test_without_crossover_and_mutation_the_ga_only_selects():
+    """crossover = 0 and mutation = 0: every child is a copy of a tournament winner, so every
+    candidate evaluated is one of the initial population's, and selection alone lowers the
+    population's mean cost."""
+    rec = Recorder(shifted_sphere)
+    res = ga(rec, [(-5, 5)] * 2, population=12, generations=5, crossover=0.0, mutation=0.0,
+             seed=2)
+    initial = {tuple(row) for row in rec.calls[0]}
+    assert all(tuple(row) in initial for call in rec.calls[1:] for row in call)
+    assert tuple(res.x) in initial
+    assert res.history["mean"][-1] < res.history["mean"][0]
+
+
+def test_blend_crossover_without_widening_keeps_children_between_their_parents():
+    """BLX-α with α = 0 and no mutation: each gene of a child lies between its parents', so
+    no generation leaves the initial population's range, gene by gene."""
+    rec = Recorder(shifted_sphere)
+    ga(rec, [(-5, 5)] * 3, population=16, generations=6, crossover=1.0, mutation=0.0,
+       alpha=0.0, seed=5)
+    first, later = rec.calls[0], np.concatenate(rec.calls[1:])
+    assert np.all(later >= first.min(axis=0)) and np.all(later <= first.max(axis=0))
+    assert not {tuple(r) for r in later} <= {tuple(r) for r in first}   # new candidates
+
+
 # --------------------------------------------------------------- search quality
 @pytest.mark.parametrize("name", OPTIMISERS)
 @pytest.mark.parametrize("d", [2, 4])

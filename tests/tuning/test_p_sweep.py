@@ -67,3 +67,44 @@ def test_p_sweep_that_does_not_bracket_ku():
     assert math.isnan(high.Ku) and "start the sweep lower" in high.message
     with pytest.raises(ValueError, match="kps"):
         p_sweep(CUBIC, [0.0, 1.0], t=t)
+
+
+def test_a_first_order_loop_settles_at_the_closed_forms_final_value_for_every_gain():
+    """P control of 1/(s + 1): no oscillation at any gain, y(∞) = kp/(1 + kp); the gains come
+    back sorted, and each response is the loop at its gain."""
+    t = np.linspace(0, 10, 2001)
+    sweep = p_sweep(ct.tf([1.0], [1.0, 1.0]), [4.0, 0.5, 2.0], t=t)
+    assert sweep.kps.tolist() == [0.5, 2.0, 4.0]
+    assert sweep.status.tolist() == [SETTLES] * 3 and sweep.growth.tolist() == [0.0] * 3
+    assert np.isnan(sweep.period).all() and math.isnan(sweep.Ku)
+    assert "raise the largest kp" in sweep.message
+    for i, kp in enumerate(sweep.kps):
+        assert sweep.response(i).y[-1] == pytest.approx(kp / (1 + kp), rel=1e-6)
+    table = sweep.table()
+    assert list(table.columns) == ["kp", "status", "growth per period", "period (s)"]
+    assert table["kp"].tolist() == [0.5, 2.0, 4.0]
+    with pytest.raises(ValueError, match="no Ziegler–Nichols gains: no gain in the sweep made "
+                                         "the loop oscillate"):
+        sweep.ziegler_nichols("PI")
+
+
+@pytest.mark.parametrize("kps, kwargs, says", [
+    ([1.0, np.nan], {}, "kps must be finite and > 0"),
+    ([-1.0, 2.0], {}, "kps must be finite and > 0"),
+    ([], {}, "kps must be a 1-D array of proportional gains"),
+    ([1.0], {"tol": 0.0}, "p_sweep: tol must be > 0"),
+    ([1.0], {"delay": -0.1}, "p_sweep: delay must be >= 0"),
+    ([1.0], {"delay": 0.01, "pade_order": 0}, "p_sweep: pade_order must be"),
+])
+def test_a_bad_gain_or_setting_is_refused_naming_it(kps, kwargs, says):
+    with pytest.raises(ValueError, match=says):
+        p_sweep(CUBIC, kps, t=np.linspace(0, 10, 101), **kwargs)
+
+
+def test_a_delay_needs_a_linear_continuous_plant():
+    t = np.linspace(0, 1, 1001)
+    with pytest.raises(ValueError, match=r"Padé approximation, which needs a linear plant; use "
+                                         r"plant\.linear\(\)"):
+        p_sweep(DCMotor.preset("lab_pmdc_12v"), [0.1], t=t, delay=0.01)
+    with pytest.raises(ValueError, match="give a discrete plant its delay as z\\^-d"):
+        p_sweep(ct.sample_system(CUBIC, 0.01), [1.0], t=t, delay=0.01)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import control as ct
@@ -98,3 +99,55 @@ def test_a_relay_record_of_a_short_noisy_cycle_says_so_not_record_longer():
         assert "noise, on a cycle only 14 samples long" in message
     short = relay_from_data(data.window(0.0, 0.15), periods=2)
     assert short.oscillating
+
+
+# ------------------------------------------------------------------ what is refused
+def test_a_record_with_lost_samples_is_refused_not_misread():
+    """Frames lost on the rig link leave NaN rows. Read as they were, a NaN in a high stretch
+    of u looked like a switch of the relay: Tu came out halved (6.5 ms for the record's
+    13.75 ms cycle) and the message blamed the bias. Refused, saying how to fill them; filled,
+    the estimate is the clean record's."""
+    from labkit.sources import RecordedSource
+
+    data = RecordedSource().relay()
+    clean = relay_from_data(data)
+    high = np.flatnonzero(data.u > 6.0)
+    lost = high[-40:-1:6]                      # seven samples of the last periods' highs
+    u, y = data.u.copy(), data.y.copy()
+    u[lost] = y[lost] = np.nan
+    lossy = dataclasses.replace(data, u=u, y=y)
+    with pytest.raises(ValueError, match=rf"relay_from_data: y has 7 missing sample\(s\) \(NaN, "
+                                         rf"the first at t = {data.t[lost[0]]:.6g} s.*"
+                                         r"data\.fill_missing\(\)"):
+        relay_from_data(lossy)
+    with pytest.raises(ValueError, match=r"u has 7 missing"):
+        relay_from_data((data.t, data.y, u), hysteresis=3.0)
+    filled = relay_from_data(lossy.fill_missing())
+    assert filled.oscillating
+    assert filled.Tu == pytest.approx(clean.Tu, abs=data.sample_time)
+    assert filled.Ku == pytest.approx(clean.Ku, rel=0.05)
+
+
+@pytest.mark.parametrize("kwargs, says", [
+    ({"amplitude": 0.0}, "amplitude must be > 0"),
+    ({"amplitude": math.nan}, "amplitude must be finite"),
+    ({"hysteresis": -0.1}, "hysteresis must be >= 0"),
+    ({"bias": math.inf}, "bias must be finite"),
+    ({"setpoint": math.nan}, "setpoint must be finite"),
+    ({"periods": 1}, "periods must be"),
+    ({"periods": 2.5}, "periods must be a whole number"),
+    ({"Ts": 0.0}, "Ts must be > 0"),
+    ({"delay": -0.01}, "delay must be >= 0"),
+])
+def test_a_relay_setting_out_of_range_is_refused_naming_it(kwargs, says):
+    with pytest.raises(ValueError, match=f"relay_test: {says}"):
+        relay_test(CUBIC, **kwargs)
+
+
+def test_a_record_whose_swing_is_within_the_hysteresis_is_no_limit_cycle():
+    sim = relay_test(CUBIC, amplitude=1.0, hysteresis=0.05)
+    with pytest.raises(ValueError, match=r"relay_from_data: the output amplitude a = .* does not "
+                                         r"exceed the hysteresis ε = 5"):
+        relay_from_data((sim.t, sim.y, sim.u), hysteresis=5.0)
+    with pytest.raises(ValueError, match=r"relay_from_data: y has shape \(3,\), t has"):
+        relay_from_data((sim.t, sim.y[:3], sim.u), hysteresis=0.05)

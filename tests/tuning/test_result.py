@@ -164,3 +164,48 @@ def test_objective_editing_x_in_place_does_not_corrupt_the_search(name):
 
     res = OPTIMISERS[name](vandal, [(-5, 5)] * 2, seed=0)
     np.testing.assert_allclose(res.x, SHIFT[:2], atol=0.05)
+
+
+@pytest.mark.parametrize("name", OPTIMISERS)
+def test_costs_that_are_not_numbers_are_refused(name):
+    with pytest.raises(ValueError, match="the objective must return an array of costs "
+                                         r"\(numbers\), got list"):
+        OPTIMISERS[name](lambda X: ["cheap"] * len(X), [(-1, 1)] * 2)
+
+
+@pytest.mark.parametrize("name, kwargs, says", [
+    ("ga", {"crossover": True}, r"crossover must be a number in \[0, 1\], got True"),
+    ("ga", {"mutation": "0.5"}, r"mutation must be a number in \[0, 1\], got '0.5'"),
+    ("hs", {"hmcr": np.nan}, r"hmcr must be in \[0, 1\], got nan"),
+])
+def test_a_probability_must_be_a_number_in_0_1(name, kwargs, says):
+    with pytest.raises(ValueError, match=says):
+        OPTIMISERS[name](shifted_sphere, [(-1, 1)] * 2, **kwargs)
+
+
+# ------------------------------------------------------------------ the result
+def test_the_result_keeps_its_settings_and_says_which_parameters_sit_on_a_bound():
+    res = ga(lambda X: X[:, 0] - X[:, 1], [(-2.0, 2.0), (0.0, 10.0)], population=20,
+             generations=15, seed=3)
+    assert res.generations == 15 and res.method == "ga"
+    np.testing.assert_array_equal(res.settings["bounds"], [[-2.0, 2.0], [0.0, 10.0]])
+    assert {k: res.settings[k] for k in ("population", "generations", "seed")} == \
+        {"population": 20, "generations": 15, "seed": 3}
+    assert "callback" not in res.settings and "progress" not in res.settings
+    # The cost falls towards x0 → −2, x1 → 10: both pressed onto their bounds.
+    assert res.message.startswith("finished 15 generations of 20; ")
+    assert "x[0] = -2 is at its lower bound, x[1] = 10 is at its upper bound" in res.message
+    assert res.message.endswith("(the optimum may lie beyond: widen the bounds if allowed)")
+
+
+def test_a_plot_of_costs_that_are_not_all_positive_keeps_a_linear_axis():
+    res = harmony_search(lambda X: shifted_sphere(X) - 1.0, [(-5, 5)] * 2, memory_size=4,
+                         improvisations=20, seed=0)
+    assert res.cost < 0
+    ax = res.plot().axes[0]
+    assert ax.get_yscale() == "linear" and ax.get_xlabel() == "iteration"
+    assert ax.get_title() == (f"harmony_search: best cost {res.cost:.4g} after 24 "
+                              "evaluations")
+    assert [line.get_label() for line in ax.get_lines()] == [
+        "harmony_search: best so far", "harmony_search: memory median"]
+    np.testing.assert_array_equal(ax.get_lines()[1].get_ydata(), res.history["median"])

@@ -41,7 +41,8 @@ def comparison(paper: Mapping[str, Mapping], ours: Mapping[str, Mapping],
         rise time, settling time, overshoot and peak.
 
     ``relative`` is the difference as a percentage of the paper's value, or, for
-    quantities already in percent (overshoot), in percentage points (pp).
+    quantities already in percent (overshoot), in percentage points (pp); where the
+    paper's value is 0 a percentage of it is undefined, and it says so.
 
     Returns
     -------
@@ -66,6 +67,8 @@ def comparison(paper: Mapping[str, Mapping], ours: Mapping[str, Mapping],
                 rel = "paper gives none"
             elif key in _PERCENT_KEYS:
                 rel = f"{diff:+.2f} pp"
+            elif p == 0:
+                rel = "paper gives 0"
             else:
                 rel = f"{100.0 * diff / p:+.2f} %"
             lines.append({"row": row, "quantity": name, "paper": p, "labkit": o,
