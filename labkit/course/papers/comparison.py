@@ -46,7 +46,7 @@ def comparison(paper: Mapping[str, Mapping], ours: Mapping[str, Mapping],
         Index (row, quantity label); columns ``paper``, ``labkit``, ``difference``
         (labkit − paper) and ``relative`` (text): the difference as a percentage of the
         paper's value, or, for quantities already in percent (overshoot), in percentage
-        points (pp).
+        points (pp); "paper gives 0" where a percentage of the paper's value is undefined.
 
     Raises
     ------
@@ -65,6 +65,8 @@ def comparison(paper: Mapping[str, Mapping], ours: Mapping[str, Mapping],
                 rel = "paper gives none"
             elif key in _PERCENT_KEYS:
                 rel = f"{diff:+.2f} pp"
+            elif p == 0:
+                rel = "paper gives 0"
             else:
                 rel = f"{100.0 * diff / p:+.2f} %"
             lines.append({"row": row, "quantity": name, "paper": p, "labkit": o,
