@@ -21,6 +21,10 @@ import pytest
 
 from labkit._base.computed_once import FOLDER_VARIABLE as _SHARED
 
+# A lesson's .py (notebooks/NN_name.py, its notebook's pair) is its notebook's cells, not a
+# test: `pytest notebooks` collects the .ipynb only (nbval), whatever python_files says.
+collect_ignore_glob = ["notebooks/*.py"]
+
 _BUSY_LOOP = ("import os\nparent = os.getppid()\n"
               "while os.getppid() == parent:\n    for _ in range(200000): pass\n")
 _busy: list[subprocess.Popen] = []

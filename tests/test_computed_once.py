@@ -141,7 +141,7 @@ def test_the_digest_covers_every_source_file_of_labkit():
 
 def test_notebook_06_and_the_report_ask_for_the_same_beta_sweep():
     """Notebook 06 passes its own β array, the report the default: one key (the same bytes)."""
-    source = (Path(__file__).parents[1] / "tools" / "notebooks" / "06_harmony_search.py")
+    source = (Path(__file__).parents[1] / "notebooks" / "06_harmony_search.py")
     (line,) = [s for s in source.read_text().splitlines() if s.startswith("betas = ")]
     ours = eval(line.split("=", 1)[1], {"np": np})             # notebook 06's own expression
     assert pickle.dumps(ours, protocol=4) == pickle.dumps(setups.BETAS, protocol=4)

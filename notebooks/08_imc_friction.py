@@ -123,7 +123,6 @@ show(pd.DataFrame(rows).T)
 # the paper: PID about 0.8 s to overcome the resistant torque, IMC "almost at once" (no number)
 show(imc_prerolling_table(steps["PID alone"], steps["PID + IMC"]))
 
-# %% [markdown]
 # %%
 # NBVAL_CHECK_OUTPUT
 settle = {name: resp.metrics(settling_band=0.05).settling_time for name, resp in steps.items()}
