@@ -315,8 +315,17 @@ def _read_port(proc: subprocess.Popen) -> int:
     text = line[0].decode("ascii", "replace").strip() if line else ""
     if not text.startswith("PORT "):
         status = proc.poll()
-        why = f"ended with status {status}" if status is not None else \
-            f"said nothing for {_START_TIMEOUT_S:g} s"
+        if status is None and not reader.is_alive():
+            # It closed its output, or said something else: a process that is ending
+            # may not be reaped yet, so give it a moment to tell its status.
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                status = proc.wait(timeout=_STOP_TIMEOUT_S)
+        if status is not None:
+            why = f"ended with status {status}"
+        elif reader.is_alive():
+            why = f"said nothing for {_START_TIMEOUT_S:g} s"
+        else:
+            why = "is still running"
         raise RigError(f"the virtual board's process ({sys.executable} -m "
                        f"labkit.rig.board_server) {why} instead of listening"
                        f"{': ' + repr(text) if text else ''}; its error is above")

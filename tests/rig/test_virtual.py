@@ -78,7 +78,11 @@ def _fake_python(tmp_path: Path, script: str) -> str:
     ("exit 3\n", r"ended with status 3 instead of listening; its error is above"),
     ("echo 'Traceback (most recent call last)'\n",
      r"ended with status 0 instead of listening: 'Traceback \(most recent call last\)'"),
-], ids=["ends at once", "says something else"])
+    # Closes its output, then ends: the status is waited for, not taken for silence.
+    ("exec 1>&-\nsleep 0.5\nexit 3\n", r"ended with status 3 instead of listening"),
+    ("echo hello\nsleep 30\n", r"is still running instead of listening: 'hello'"),
+], ids=["ends at once", "says something else", "closes its output, then ends",
+        "says something else and runs on"])
 def test_a_board_process_that_does_not_listen_is_named_and_cleaned_up(tmp_path, monkeypatch,
                                                                       script, says):
     monkeypatch.setattr(sys, "executable", _fake_python(tmp_path, script))
