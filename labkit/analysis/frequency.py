@@ -230,6 +230,8 @@ def loop_margins(loop, omega=None) -> LoopMargins:
     if loop.ninputs != 1 or loop.noutputs != 1:
         raise ValueError(f"loop_margins: a single-input single-output loop is needed, got "
                          f"{loop.ninputs} inputs and {loop.noutputs} outputs")
+    if isinstance(loop, ct.StateSpace):
+        loop = ct.tf(loop)        # the grid and the peaks are evaluated on its polynomials
     with warnings.catch_warnings():
         # python-control says when it falls back from polynomial roots to its frequency
         # grid for accuracy: the margins are then still its own, and the best it has

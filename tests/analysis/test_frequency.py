@@ -33,6 +33,19 @@ def test_margins_are_python_controls_and_ms_is_the_distance_to_minus_one():
     assert m.stable and 1 < m.sensitivity_peak < 3
 
 
+def test_a_state_space_loop_has_the_margins_of_its_transfer_function():
+    loop = PID(0.05, 2.0).tf() * LAB.speed_tf()
+    as_ss, as_tf = loop_margins(ct.ss(loop)), loop_margins(loop)
+    assert as_ss.phase_margin == pytest.approx(as_tf.phase_margin, rel=1e-6)
+    assert as_ss.sensitivity_peak == pytest.approx(as_tf.sensitivity_peak, rel=1e-6)
+    assert as_ss.stable
+
+
+def test_what_is_not_a_loop_is_named():
+    with pytest.raises(ValueError, match="loop_margins: loop must be a python-control system"):
+        loop_margins("x")
+
+
 def test_an_unstable_loop_says_so():
     # kp above the ultimate gain of the position loop of the paper's motor
     u = ultimate_point(PAPER.position_tf())
