@@ -189,7 +189,7 @@ inside() {
   # qemu-user refuses new user namespaces (unshare: EINVAL), so bubblewrap cannot run here:
   # the grader uses its fallback sandbox (nobody + rlimits; qemu passes RLIMIT_CPU on, not
   # RLIMIT_AS). The checks and their grading are the same.
-  say "$(in_root python -c 'import platform, sys, numpy; from labkit import sandbox
+  say "$(in_root python -c 'import platform, sys, numpy; from labkit.grading import sandbox
 print(platform.machine(), "Python", sys.version.split()[0], "numpy", numpy.__version__,
       "- the grader'"'"'s sandbox:", sandbox.protection_available())')"
   start=$(date +%s)
