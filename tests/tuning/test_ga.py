@@ -1,5 +1,6 @@
-"""labkit.tuning.ga, the hand-written genetic algorithm: its draws, counts and search quality
-(the problems are tests/tuning/problems.py's; what both optimisers share is test_result.py's)."""
+"""labkit.tuning.ga, the hand-written genetic algorithm: its batches, counts and the PID
+problem against DE (the problems are tests/tuning/problems.py's; what both optimisers share is
+test_result.py's)."""
 
 from __future__ import annotations
 
@@ -9,55 +10,11 @@ import pytest
 from labkit.tuning import ga, harmony_search
 from tests.tuning.problems import (
     PID_BOUNDS,
-    SHIFT,
     Recorder,
     itae,
-    rosenbrock,
     run_de,
     shifted_sphere,
 )
-
-OPTIMISERS = {"ga": lambda f, b, **kw: ga(f, b, **kw)}
-
-
-# ------------------------------------------------------------------- determinism
-@pytest.mark.parametrize("name", OPTIMISERS)
-def test_same_seed_same_result_and_other_seed_other_path(name):
-    run = OPTIMISERS[name]
-    bounds = [(-5, 5)] * 3
-    a, b = run(shifted_sphere, bounds, seed=7), run(shifted_sphere, bounds, seed=7)
-    np.testing.assert_array_equal(a.x, b.x)
-    assert a.cost == b.cost
-    for key in a.history:
-        np.testing.assert_array_equal(a.history[key], b.history[key])
-    c = run(shifted_sphere, bounds, seed=8)
-    assert not np.array_equal(a.history["x"], c.history["x"])
-    assert a.seed == 7 and c.seed == 8
-
-
-@pytest.mark.parametrize("name", OPTIMISERS)
-def test_objective_sees_the_same_candidates_for_the_same_seed(name):
-    first, second = Recorder(shifted_sphere), Recorder(shifted_sphere)
-    OPTIMISERS[name](first, [(-5, 5)] * 2, seed=3)
-    OPTIMISERS[name](second, [(-5, 5)] * 2, seed=3)
-    np.testing.assert_array_equal(first.rows, second.rows)
-
-
-# ------------------------------------------------------------------------ bounds
-@pytest.mark.parametrize("name", OPTIMISERS)
-def test_every_evaluated_candidate_is_inside_the_bounds(name):
-    # Optimum outside the box in x0 and x1: the search presses against the bounds.
-    bounds = np.array([[-1.0, 0.5], [2.0, 3.0], [-10.0, 10.0]])
-    rec = Recorder(lambda X: np.sum((X - np.array([3.0, -4.0, 0.3])) ** 2, axis=1))
-    res = OPTIMISERS[name](rec, bounds, seed=0)
-    rows = rec.rows
-    assert rows.shape == (res.evaluations, 3)
-    assert np.all(rows >= bounds[:, 0]) and np.all(rows <= bounds[:, 1])
-    # Clipping lets the best sit on the two active bounds, and the message says so.
-    np.testing.assert_allclose(res.x[:2], [0.5, 2.0], rtol=0, atol=1e-6)
-    assert "x[0] = 0.5 is at its upper bound" in res.message
-    assert "x[1] = 2 is at its lower bound" in res.message
-    assert "x[2]" not in res.message
 
 
 def test_objective_gets_one_batched_call_per_generation():
@@ -101,37 +58,6 @@ def test_blend_crossover_without_widening_keeps_children_between_their_parents()
     first, later = rec.calls[0], np.concatenate(rec.calls[1:])
     assert np.all(later >= first.min(axis=0)) and np.all(later <= first.max(axis=0))
     assert not {tuple(r) for r in later} <= {tuple(r) for r in first}   # new candidates
-
-
-# --------------------------------------------------------------- search quality
-@pytest.mark.parametrize("name", OPTIMISERS)
-@pytest.mark.parametrize("d", [2, 4])
-def test_shifted_sphere_reaches_the_optimum_like_de(name, d):
-    bounds = [(-5, 5)] * d
-    res = OPTIMISERS[name](shifted_sphere, bounds, seed=0)
-    de = run_de(shifted_sphere, bounds, res.evaluations, seed=0)
-    # The minimum is 0, so "within 5 % of DE" means little there: accept that, or a cost
-    # of 1e-3 (every coordinate within about 0.03 of the optimum in a box 10 wide).
-    assert res.cost <= max(1.05 * de.fun, 1e-3), (res.cost, de.fun)
-    np.testing.assert_allclose(res.x, SHIFT[:d], atol=0.05)
-
-
-@pytest.mark.parametrize("name", OPTIMISERS)
-@pytest.mark.parametrize("d", [2, 4])
-def test_rosenbrock_beats_random_search_on_the_same_budget(name, d):
-    """Rosenbrock's curved valley is hard for a GA or HS with 1250 evaluations, and its minimum
-    is 0, so "within 5 % of DE" is not a useful yardstick here. Measured at seed 0: in 2-D GA
-    5.3e-3, HS 1.7e-5, DE (seeds 0–4) 4e-7…1.3e-5; in 4-D GA 1.68, HS 0.81, DE 0.33…1.20;
-    the median best of 1250 uniform random points is 0.039 (2-D) and 8.4 (4-D). What a
-    working GA/HS must do is beat random search on the same budget clearly."""
-    bounds = np.array([(-2.0, 2.0)] * d)
-    res = OPTIMISERS[name](rosenbrock, bounds, seed=0)
-    random_best = np.median([
-        rosenbrock(-2.0 + np.random.default_rng(s).random((res.evaluations, d)) * 4.0).min()
-        for s in range(9)])
-    assert res.cost < random_best / 3, (res.cost, random_best)
-    assert res.history["best"][0] > 10 * res.cost          # from the random start
-    assert res.cost < 2.5
 
 
 # The PID ITAE problem (tests/tuning/problems.py): the GA against DE, with harmony search
