@@ -228,8 +228,6 @@ def _u(unit: str) -> str:
     return f" {unit}" if unit else ""
 
 
-
-
 def check_between(question: str, value, low: float | None = None, high: float | None = None,
                   *, hint: str = "", name: str = "value", unit: str = "",
                   points: float = 1.0) -> Result:
