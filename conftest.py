@@ -19,7 +19,11 @@ from pathlib import Path
 
 import pytest
 
-from labkit._computed_once import FOLDER_VARIABLE as _SHARED
+from labkit._base.computed_once import FOLDER_VARIABLE as _SHARED
+
+# A lesson's .py (notebooks/NN_name.py, its notebook's pair) is its notebook's cells, not a
+# test: `pytest notebooks` collects the .ipynb only (nbval), whatever python_files says.
+collect_ignore_glob = ["notebooks/*.py"]
 
 _BUSY_LOOP = ("import os\nparent = os.getppid()\n"
               "while os.getppid() == parent:\n    for _ in range(200000): pass\n")
@@ -52,15 +56,14 @@ def busy_processes(per_core: int):
 
 def _grading_sandbox_usable() -> bool:
     try:
-        from labkit import sandbox
-
+        from labkit.grading import sandbox
         sandbox.require_sandbox()
         return True
     except Exception:  # noqa: BLE001 — no bubblewrap, an unusable one, not Linux: all the same
         return False
 
 
-# `labkit grade` refuses without a usable bubblewrap (labkit.sandbox.require_sandbox): the
+# `labkit grade` refuses without a usable bubblewrap (labkit.grading.sandbox.require_sandbox): the
 # tests that grade are skipped there, saying what to install (.ci/run installs it).
 needs_grader = pytest.mark.skipif(
     not _grading_sandbox_usable(),
@@ -158,12 +161,14 @@ def pytest_sessionfinish(session, exitstatus):
 # starting the long ones first lets the workers end together instead of one waiting on the
 # last long file (longest-processing-time-first scheduling). Within a file nothing moves.
 _LONGEST_FIRST = (
-    "tests/test_grading_hostile.py", "tests/test_report.py", "tests/test_rig_safety.py",
-    "tests/test_exercises.py", "notebooks/06_harmony_search.ipynb",
-    "notebooks/07_nonlinear_pid.ipynb", "tests/test_grading.py", "tests/test_sandbox.py",
+    "tests/system/test_grading_hostile.py", "tests/test_report.py",
+    "tests/system/test_rig_safety.py",
+    "tests/system/test_exercises.py", "notebooks/06_harmony_search.ipynb",
+    "notebooks/07_nonlinear_pid.ipynb", "tests/grading/test_batch.py",
+    "tests/grading/test_sandbox.py",
     "notebooks/05_genetic_algorithm.ipynb", "solutions/04_ga_hs.ipynb",
-    "exercises/04_ga_hs.ipynb", "notebooks/09_lab_session.ipynb", "tests/test_firmware.py",
-    "tests/test_firmware_in_the_loop.py", "tests/test_data_files.py",
+    "exercises/04_ga_hs.ipynb", "notebooks/09_lab_session.ipynb", "tests/rig/test_firmware.py",
+    "tests/system/test_firmware_in_the_loop.py", "tests/rig/test_recipes.py",
 )
 
 

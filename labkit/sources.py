@@ -8,7 +8,7 @@
 >>> lab.close()
 
 Every notebook that measures starts with ``SOURCE = "recorded"`` and
-``lab = labkit.source(SOURCE)``; the environment variable ``LABKIT_SOURCE``, when set,
+``lab = labkit.sources.source(SOURCE)``; the environment variable ``LABKIT_SOURCE``, when set,
 overrides ``SOURCE``, so that a lab PC or CI switches the whole sequence at once
 (``LABKIT_SOURCE=virtual make notebooks-virtual``). The sources:
 
@@ -33,21 +33,20 @@ settings in ``rig["experiment"]``.
 
 from __future__ import annotations
 
-import inspect
 import os
 import re
 from abc import ABC, abstractmethod
 from pathlib import Path
 
-from .data import Dataset, load
-from .dataset import DATA_DIR, DatasetError, read_header
-from .recipes import RIG_RECORDINGS, rig_board
+from .data import DATA_DIR, Dataset, load, read_header
+from .errors import DatasetError, SourceError
 from .rig import connect
 from .rig import experiments as ex
 from .rig.offline import run_offline
+from .rig.recipes import RIG_RECORDINGS, rig_board
 from .sim import Response
 
-__all__ = ["source", "Source", "RecordedSource", "RigSource", "SourceError", "response_of",
+__all__ = ["source", "Source", "RecordedSource", "RigSource", "response_of",
            "ENVIRONMENT", "RIG_PORTS"]
 
 ENVIRONMENT = "LABKIT_SOURCE"
@@ -56,39 +55,20 @@ ENVIRONMENT = "LABKIT_SOURCE"
 RIG_PORTS = ("virtual", "firmware", "avr-sim", "auto")
 """Source names that connect to a rig (besides a device path such as ``/dev/ttyACM0``)."""
 
-class SourceError(ValueError):
-    """A source that cannot be used, or a recording it does not have."""
+_SOURCE_DOC = dict(
+    intro="Run on this source ({builder} builds it, with these settings and defaults).",
+    path="A labkit dataset file the rows are written to (as they arrive from a rig).",
+    returns="Dataset\n    t (s), u (V), y (rad/s), r (rad/s); the settings in "
+            "``rig[\"experiment\"]``.",
+    raises="SourceError\n    If a recorded source has no recording of it.\nRigError\n    "
+           "If a rig fails (see :meth:`labkit.rig.Rig.run`).")
+"""The docstring's parts of a source's experiments (:func:`experiments.experiment_method`)."""
 
 
 def _runs(builder):
-    """A source method that builds an experiment with ``builder`` and runs it.
-
-    The method has the builder's parameters (and defaults: one place for them) plus
-    ``path`` and ``live``, and returns the recording."""
-    params = list(inspect.signature(builder).parameters.values())
-    extra = [inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=None)
-             for name in ("path", "live")]
-    self = inspect.Parameter("self", inspect.Parameter.POSITIONAL_OR_KEYWORD)
-
-    def method(self, *args, path=None, live=None, **settings) -> Dataset:
-        return self.run(builder(*args, **settings), path=path, live=live)
-
-    method.__name__ = method.__qualname__ = builder.__name__
-    method.__signature__ = inspect.Signature([self, *params, *extra],
-                                             return_annotation=Dataset)
-    doc = inspect.getdoc(builder)
-    summary, _, rest = doc.partition("\n")
-    rest = rest.split("Returns\n-------")[0].rstrip()
-    method.__doc__ = (
-        f"{summary}\n\nRun on this source (:func:`labkit.rig.experiments.{builder.__name__}` "
-        f"builds it).\n{rest}\npath : path, optional\n    A labkit dataset file the rows are "
-        "written to (as they arrive from a rig).\nlive : callable, optional\n    Called as "
-        "``live(t, u, y, r)`` with each row (then ``live.finish()`` if it has one).\n\n"
-        "Returns\n-------\nDataset\n    t (s), u (V), y (rad/s), r (rad/s); the settings in "
-        "``rig[\"experiment\"]``.\n\nRaises\n------\nSourceError\n    If a recorded source "
-        "has no recording of it.\nRigError\n    If a rig fails (see "
-        ":meth:`labkit.rig.Rig.run`).\nValueError\n    For a bad setting.\n")
-    return method
+    """A source method that builds an experiment with ``builder`` and runs it: the builder's
+    parameters and defaults (one place for them) plus ``path`` and ``live``."""
+    return ex.experiment_method(builder, builder.__name__, **_SOURCE_DOC)
 
 
 class Source(ABC):
@@ -316,7 +296,7 @@ def response_of(data: Dataset, *, label: str = "") -> Response:
 
     The recording is cut at its first reference step (``rig["experiment"]["reference"]``;
     t = 0 if there is none) and its time starts there, so that its metrics and plots line
-    up with a simulated :func:`labkit.closed_loop` of the same step.
+    up with a simulated :func:`labkit.sim.closed_loop` of the same step.
 
     Parameters
     ----------

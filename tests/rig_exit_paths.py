@@ -1,4 +1,5 @@
-"""A student's session that leaves an experiment the hard way (run by tests/test_rig_safety.py).
+"""A student's session that leaves an experiment the hard way (run by
+tests/system/test_rig_safety.py).
 
     python tests/rig_exit_paths.py SCENARIO PORT [FOLDER]
 
@@ -25,7 +26,8 @@ import threading
 import time
 from pathlib import Path
 
-from labkit.rig import RigError, connect
+from labkit.errors import RigError
+from labkit.rig import connect
 
 
 def _when_step_is_on(callback):

@@ -4,7 +4,7 @@
 :class:`~labkit.rig.avrsim.AvrSimRig` (the Uno sketch in simavr) differ only in the
 command they run; the pty, the process's life and its log are here once. Ptys are POSIX's
 (Linux, macOS): on a system without them (Windows) :meth:`PtyProcessBoard.start` raises a
-:class:`~labkit.rig.errors.RigError` saying so, and ``connect("virtual")`` works everywhere.
+:class:`~labkit.errors.RigError` saying so, and ``connect("virtual")`` works everywhere.
 """
 
 from __future__ import annotations
@@ -16,8 +16,8 @@ import tempfile
 from abc import ABC, abstractmethod
 from pathlib import Path
 
-from .._filelock import lock_exclusive
-from .errors import RigError
+from .._base.filelock import lock_exclusive
+from ..errors import RigError
 
 FIRMWARE_DIR = Path(__file__).resolve().parents[2] / "firmware"
 """The ``firmware/`` directory of this repository."""
@@ -77,7 +77,18 @@ class PtyProcessBoard(ABC):
         """The board's argv, given the pty master's file descriptor it inherits."""
 
     def start(self):
-        """Build if needed, open the pty and start the board (it sends INFO at boot)."""
+        """Build if needed, open the pty and start the board (it sends INFO at boot).
+
+        Returns
+        -------
+        PtyProcessBoard
+            The board itself, running (as it was, if it already ran); ``.port`` is set.
+
+        Raises
+        ------
+        RigError
+            On a system without pseudo-terminals (Windows).
+        """
         if self.process is not None:
             return self
         if not hasattr(os, "openpty"):
@@ -109,7 +120,13 @@ class PtyProcessBoard(ABC):
         return self
 
     def stderr_text(self) -> str:
-        """What the board has written to stderr so far (while it runs, too)."""
+        """What the board has written to stderr so far (while it runs, too).
+
+        Returns
+        -------
+        str
+            The text so far (undecodable bytes replaced); ``log`` once stopped.
+        """
         if self._stderr is None:
             return self.log
         fd = self._stderr.fileno()

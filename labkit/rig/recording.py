@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 
 from ..data import Dataset, DatasetWriter
+from ..errors import RigError
 from . import protocol as p
-from .errors import FIRMWARE_HINT, RigError
 from .plan import Plan
 
 __all__ = ["Recording", "PlanCheck"]
@@ -26,6 +26,20 @@ class Recording:
     comes (whole rows only: :class:`~labkit.data.DatasetWriter`) and given to
     ``live(t, u, y, r)``. Row 0 is the board time ``origin_us`` (the plan's tick 0, from
     its PLAN_EVENT; the first sample's time if not set).
+
+    Parameters
+    ----------
+    n : int
+        Rows to record.
+    dt : float
+        Time between rows (s): the board's tick period times the decimation.
+    header : dict
+        The recording's metadata (written to ``path``; ``lost_rows`` is added).
+    path : str or path, optional
+        The file each row is written to as it comes; none by default.
+    live : callable, optional
+        ``live(t, u, y, r)``, called with each row (e.g. a
+        :class:`~labkit.widgets.LivePlot`).
     """
 
     def __init__(self, n: int, dt: float, header: dict, *, path=None, live=None) -> None:
@@ -88,6 +102,7 @@ class Recording:
             self._last_us = self.origin_us
             if time_us < self.origin_us and self.origin_us - time_us >= 1 << 31:
                 self._wrap += 1 << 32  # wrapped between the origin and the first sample
+                self._last_us = time_us  # counted: not again as a wrap since the last one
         if time_us < self._last_us:
             if self._last_us - time_us < 1 << 31:  # not a wrap of the 2³² µs clock
                 raise RigError(f"the board's clock went back from {self._last_us} to "
@@ -186,7 +201,13 @@ class Recording:
 class PlanCheck:
     """Checks, sample by sample, that the board applied the plan: the open-loop voltage
     (or, with the PID and the relay, the reference) of each recorded sample is the
-    plan's target at its tick — within the supply where the board flags saturation."""
+    plan's target at its tick — within the supply where the board flags saturation.
+
+    Parameters
+    ----------
+    plan : Plan
+        The plan the board was sent.
+    """
 
     def __init__(self, plan: Plan) -> None:
         self.plan, self.targets = plan, plan.targets()
@@ -231,7 +252,7 @@ class PlanCheck:
         where = f" (the recording is in {path})" if path else ""
         raise RigError(f"the board did not apply the experiment's plan: at plan tick {tick} "
                        f"it had {what} {got:g} where the plan says {want:g}{where}. Is the "
-                       f"firmware the labkit firmware of this repository? {FIRMWARE_HINT}.")
+                       f"firmware the labkit firmware of this repository? {p.FIRMWARE_HINT}.")
 
 
 _MAX_GAP_S = 1.0

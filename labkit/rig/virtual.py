@@ -45,13 +45,12 @@ import threading
 import time
 import weakref
 
-from ..models import DCMotor
-from ..sensors import Tachometer
+from ..errors import RigError
+from ..models import DCMotor, Tachometer
 from . import protocol as p
-from .board import RelayLaw, SharedState
-from .errors import RigError
+from .board import SharedState
 
-__all__ = ["VirtualRig", "RelayLaw"]
+__all__ = ["VirtualRig"]
 
 _START_TIMEOUT_S = 60.0
 """Seconds for the board's process to start and listen (Python, numpy and labkit imported
@@ -151,7 +150,7 @@ class VirtualRig:
         e^{−Ts·s} as a Padé approximation of ``pade_order``: half a sample for the hold on
         the voltage and half for the filter run on samples of the speed. Within 0.05 dB and
         1.5° of :meth:`linear_model` up to a tenth of the tick rate at 1 kHz
-        (``tests/test_sweep.py``).
+        (``tests/rig/test_sweep.py``).
 
         Parameters
         ----------
@@ -316,8 +315,17 @@ def _read_port(proc: subprocess.Popen) -> int:
     text = line[0].decode("ascii", "replace").strip() if line else ""
     if not text.startswith("PORT "):
         status = proc.poll()
-        why = f"ended with status {status}" if status is not None else \
-            f"said nothing for {_START_TIMEOUT_S:g} s"
+        if status is None and not reader.is_alive():
+            # It closed its output, or said something else: a process that is ending
+            # may not be reaped yet, so give it a moment to tell its status.
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                status = proc.wait(timeout=_STOP_TIMEOUT_S)
+        if status is not None:
+            why = f"ended with status {status}"
+        elif reader.is_alive():
+            why = f"said nothing for {_START_TIMEOUT_S:g} s"
+        else:
+            why = "is still running"
         raise RigError(f"the virtual board's process ({sys.executable} -m "
                        f"labkit.rig.board_server) {why} instead of listening"
                        f"{': ' + repr(text) if text else ''}; its error is above")

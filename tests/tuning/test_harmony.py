@@ -1,0 +1,80 @@
+"""labkit.tuning.harmony_search, the hand-written harmony search: its batches, counts, the
+classic one-at-a-time method (the problems are tests/tuning/problems.py's;
+what both optimisers share is test_result.py's)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from labkit.tuning import harmony_search
+from tests.tuning.problems import SHIFT, Recorder, shifted_sphere
+
+
+def test_harmony_search_batches_and_counts():
+    rec = Recorder(shifted_sphere)
+    res = harmony_search(rec, [(-5, 5)] * 2, memory_size=8, improvisations=45, seed=1)
+    assert [c.shape[0] for c in rec.calls] == [8] + [8] * 5 + [5]   # last batch shortened
+    assert res.evaluations == 8 + 45
+    assert len(res.history["best"]) == 1 + 6
+
+
+# ------------------------------------------------------------------ classic HS
+def test_classic_harmony_search_batch_1():
+    rec = Recorder(shifted_sphere)
+    res = harmony_search(rec, [(-5, 5)] * 3, batch=1, improvisations=1000, seed=4)
+    assert [c.shape[0] for c in rec.calls] == [10] + [1] * 1000
+    assert res.evaluations == 1010 and len(res.history["best"]) == 1001
+    np.testing.assert_allclose(res.x, SHIFT[:3], atol=0.05)
+    assert "1000 iterations of up to 1" in res.message
+
+
+def test_classic_harmony_search_replaces_only_the_worst():
+    # hmcr = 1, par = 0: every new harmony is a mix of remembered notes. The memory's
+    # cost set after one improvisation is the old one with (at most) its worst replaced.
+    snapshots = []
+
+    def cb(it, res):
+        snapshots.append(res.history["mean"][-1])
+
+    rec = Recorder(shifted_sphere)
+    harmony_search(rec, [(-5, 5)] * 2, memory_size=5, hmcr=1.0, par=0.0, batch=1,
+                   improvisations=30, seed=0, callback=cb)
+    first = shifted_sphere(rec.calls[0])
+    new = float(shifted_sphere(rec.calls[1])[0])
+    expected = np.sort(first)
+    if new < expected[-1]:
+        expected[-1] = new
+    assert snapshots[1] == pytest.approx(expected.mean())
+    # Every note of every improvised harmony came from the memory: no new values appear.
+    notes = set(rec.calls[0][:, 0])
+    assert set(np.concatenate(rec.calls[1:])[:, 0]) <= notes
+
+
+def test_pitch_adjustment_stays_within_the_bandwidth():
+    # hmcr = 1, par = 1: each note is a remembered one moved by at most ± bandwidth × range;
+    # the bandwidth is a fraction of each range (here 0.1 in both units).
+    rec = Recorder(shifted_sphere)
+    bounds = np.array([[-5.0, 5.0], [0.0, 100.0]])
+    harmony_search(rec, bounds, memory_size=4, hmcr=1.0, par=1.0, bandwidth=[0.01, 0.001],
+                   improvisations=200, batch=200, seed=0)
+    memory, new = rec.calls[0], rec.calls[1]        # all 200 improvised from the first memory
+    gap = np.abs(new[:, None, :] - memory[None, :, :]).min(axis=1)   # to the nearest note
+    assert np.all(gap <= 0.1 + 1e-12)
+    assert np.all(gap.max(axis=0) > 0.08)           # and the adjustment does use the band
+
+
+# -------------------------------------------------------------------- validation
+@pytest.mark.parametrize("kwargs, match", [
+    ({"memory_size": 0}, "memory_size must be >= 1"),
+    ({"hmcr": 2}, r"hmcr must be in \[0, 1\]"),
+    ({"par": -0.5}, r"par must be in \[0, 1\]"),
+    ({"bandwidth": -0.1}, "bandwidth must be finite and >= 0"),
+    ({"bandwidth": [0.1, 0.1, 0.1]}, "bandwidth must be one number or 2"),
+    ({"bandwidth": "wide"}, "bandwidth must be"),
+    ({"improvisations": 0}, "improvisations must be >= 1"),
+    ({"batch": 0}, "batch must be >= 1"),
+])
+def test_bad_harmony_arguments_raise(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        harmony_search(shifted_sphere, [(-1, 1)] * 2, **kwargs)
