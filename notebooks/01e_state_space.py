@@ -154,7 +154,7 @@ R_STEP = 200.0                                  # rad/s: the lab's working speed
 runs, table = [], {}
 for name, design in [("N̄ only", law), ("integral action", with_integral)]:
     out = ct.step_response(state_feedback_loop(loaded, design) * R_STEP, t)
-    y, u = out.outputs[0], out.outputs[1]
+    y, u = np.asarray(out.outputs[:, 0])        # the loop's outputs: ω and v
     runs.append(Response(t, np.full_like(t, R_STEP), y, u, label=name, y_label="ω (rad/s)",
                          u_label="v (V)"))
     m = step_metrics(t, y, r=R_STEP)
@@ -211,18 +211,19 @@ ba = np.vstack([speed.B, [[0.0]]])
 k_ct = ct.lqr(aa, ba, Q, R)[0].ravel()
 assert np.allclose(np.r_[lqr_law.K, -lqr_law.ki], k_ct, rtol=1e-8)
 out = ct.step_response(state_feedback_loop(speed, lqr_law) * R_STEP, t)
-m = step_metrics(t, out.outputs[0], r=R_STEP)
+y, u = np.asarray(out.outputs[:, 0])
+m = step_metrics(t, y, r=R_STEP)
 print(f"Bryson's LQR: K = [{lqr_law.K[0]:.3f}, {lqr_law.K[1]:.4f}], ki = {lqr_law.ki:.3f} "
       f"(control.lqr on the augmented plant gives the same)")
 print(f"a {R_STEP:.0f} rad/s step: settling {1e3 * m.settling_time:.0f} ms, overshoot "
-      f"{m.overshoot:.1f} %, peak voltage {out.outputs[1].max():.1f} V")
+      f"{m.overshoot:.1f} %, peak voltage {u.max():.1f} V")
 
 
 # %%
 def lqr_run(log_rho):
     design = lqr_design(speed, Q, R * 10.0**log_rho, integral=True)
     res = ct.step_response(state_feedback_loop(speed, design) * R_STEP, t)
-    y, u = res.outputs[0], res.outputs[1]
+    y, u = np.asarray(res.outputs[:, 0])
     note = (f"ρ = {10.0**log_rho:.3g}: peak voltage {u.max():.1f} V"
             + (" — above the 12 V supply" if u.max() > 12.0 else ""))
     return Response(t, np.full_like(t, R_STEP), y, u, y_label="ω (rad/s)",
@@ -248,8 +249,9 @@ closed_d = state_feedback_loop(plant_d, law_d)
 assert np.allclose(np.sort_complex(closed_d.poles()), np.sort_complex(z_poles), rtol=1e-9)
 lqr_d = lqr_design(plant_d, Q, R, integral=True)
 k = np.arange(300)
-y_d = ct.step_response(closed_d * R_STEP, k * TS).outputs[0]
-y_c = ct.step_response(state_feedback_loop(speed, with_integral) * R_STEP, k * TS).outputs[0]
+y_d = ct.step_response(closed_d * R_STEP, k * TS).outputs[0, 0]
+y_c = ct.step_response(state_feedback_loop(speed, with_integral) * R_STEP,
+                       k * TS).outputs[0, 0]
 print(f"discrete pole placement: K = [{law_d.K[0]:.3f}, {law_d.K[1]:.4f}], "
       f"ki = {law_d.ki:.4f} (per s of summed error)")
 print(f"discrete LQR: K = [{lqr_d.K[0]:.3f}, {lqr_d.K[1]:.4f}], ki = {lqr_d.ki:.3f}")
