@@ -43,9 +43,9 @@ CPUS = {
 }
 # The notebooks that take measurements (labkit.sources.source): on a Windows-like Python
 # (test-windows).
-MEASURING = ("01a_frequency_response", "01c_digital_control", "02_first_principles_vs_data",
-             "03_nonlinear_arx", "04_ziegler_nichols", "05_genetic_algorithm",
-             "06_harmony_search", "09_lab_session", "10_lab_report")
+MEASURING = ("01a_frequency_response", "01c_digital_control", "01e_state_space",
+             "02_first_principles_vs_data", "03_nonlinear_arx", "04_ziegler_nichols",
+             "05_genetic_algorithm", "06_harmony_search", "09_lab_session", "10_lab_report")
 
 
 @dataclass

@@ -30,9 +30,10 @@ from labkit.sources import source
 from labkit.models import DCMotor
 from labkit.metrics import step_metrics
 from labkit.sim import Response
-from labkit.analysis.state_space import (bryson, lqr_design, observer_closed_loop,
-                                         observer_gain, place_poles, plant_input_loop,
-                                         rank_test, state_feedback_loop)
+from labkit.analysis.frequency import loop_margins
+from labkit.analysis.state_space import (StateFeedback, bryson, lqr_design,
+                                         observer_closed_loop, observer_gain, place_poles,
+                                         plant_input_loop, rank_test, state_feedback_loop)
 from labkit.plots import use_style, response_figure
 from labkit.course.tables import show
 from labkit.widgets import ResponseDashboard
@@ -87,14 +88,21 @@ response_figure([measured, linear], title="The lab motor's step: the rig against
 # %%
 # NBVAL_CHECK_OUTPUT
 final = slice(int(0.8 * step.t.size), None)
-gap = (np.mean(model_y[final]) - np.mean(step.y[final])) / np.mean(step.y[final]) * 100
-print(f"steady speed: measured {np.mean(step.y[final]):.0f} rad/s, linear model "
-      f"{np.mean(model_y[final]):.0f} rad/s ({gap:+.0f} %)")
+nonlinear_y = motor.simulate(step.t - step.t[0], step.u, substeps=4).omega
+steady = {name: float(np.mean(y[final])) for name, y in
+          [("measured", step.y), ("linear", model_y), ("nonlinear", nonlinear_y)]}
+gap = {name: 100 * (steady[name] - steady["measured"]) / steady["measured"]
+       for name in ("linear", "nonlinear")}
+print(f"steady speed: measured {steady['measured']:.0f} rad/s, linear model "
+      f"{steady['linear']:.0f} rad/s ({gap['linear']:+.0f} %), the motor with its dead zone "
+      f"and friction {steady['nonlinear']:.0f} rad/s ({gap['nonlinear']:+.0f} %)")
+assert gap["linear"] > 10 and abs(gap["nonlinear"]) < abs(gap["linear"]) / 5
 
 # %% [markdown]
-# The linear model runs faster than the rig because it has neither the bridge's 1 V dead zone
-# nor the brushes' Coulomb friction (notebook 02 fits them). State feedback is designed on the
-# linear model; the integral action of section 3 is what makes the loop track anyway.
+# The linear model runs faster than the rig: it has neither the bridge's 1 V dead zone nor the
+# brushes' Coulomb friction (notebook 02 fits them), and the same motor with them lands on the
+# measurement. State feedback is designed on the linear model; the integral action of section
+# 3 is what makes the loop track anyway.
 #
 # ## 2. Controllability and observability
 #
@@ -105,180 +113,246 @@ print(f"steady speed: measured {np.mean(step.y[final]):.0f} rad/s, linear model 
 
 # %%
 # NBVAL_CHECK_OUTPUT
-rows = {}
+rows = []
 for name, plant in [("speed model, y = ω", speed), ("position model, y = θ", position),
                     ("position model, y = ω", ct.ss(position.A, position.B, [[0, 1, 0]], 0))]:
     test = rank_test(plant)
     assert test.controllable_rank == np.linalg.matrix_rank(ct.ctrb(plant.A, plant.B))
-    rows[name] = {"states": test.n, "rank ctrb": test.controllable_rank,
-                  "rank obsv": test.observable_rank, "controllable": test.controllable,
-                  "observable": test.observable}
+    assert test.observable_rank == np.linalg.matrix_rank(ct.obsv(plant.A, plant.C))
+    rows.append({"model": name, "states": test.n, "rank ctrb": test.controllable_rank,
+                 "rank obsv": test.observable_rank, "controllable": test.controllable,
+                 "observable": test.observable})
 show(rows)
+assert [r["observable"] for r in rows] == [True, True, False]
 
 # %% [markdown]
 # ## 3. Pole placement, with integral action
 #
-# A specification: the speed settles (2 %) within about 0.1 s without overshoot to speak of.
-# Poles at $-40 \pm 30j$ rad/s give $\zeta = 0.8$ and $4/\zeta\omega_n = 0.1$ s. The law
-# $u = \bar N r - K x$ puts the closed loop's poles there; $\bar N$ (CTMS's `Nbar`) scales the
-# reference so the model tracks it. A third pole at $-60$ rad/s goes to an integrator of the
-# error, $u = -K x + k_i \int (r - y)\,dt$, which tracks without relying on the model.
+# A specification for a 200 rad/s step: the speed settles (2 %) within 50 ms, overshoots
+# less than 5 %, and asks for less than the 12 V supply. Two poles, two choices:
+#
+# - $u = \bar N r - K x$ with poles at −100 rad/s (the speed: $4/100$ = 40 ms) and −2500 rad/s
+#   (the current, left about where it is: moving it would cost volts for nothing). $\bar N$
+#   (CTMS's `Nbar`) scales the reference so the *model* tracks it.
+# - $u = -K x + k_i \int (r - y)\,dt$: the integrator is a third state, and the poles go to
+#   $-100 \pm 75j$ ($\zeta = 0.8$) and −2500. It tracks without relying on the model.
 
 # %%
 # NBVAL_CHECK_OUTPUT
-poles = [-40 + 30j, -40 - 30j]
-law = place_poles(speed, poles)
-assert np.allclose(law.K, ct.place(speed.A, speed.B, poles).ravel(), rtol=1e-6)
-assert np.allclose(law.K, ct.acker(speed.A, speed.B, poles).ravel(), rtol=1e-6)
-with_integral = place_poles(speed, poles + [-60], integral=True)
-print(f"K = [{law.K[0]:.3f} V/A, {law.K[1]:.4f} V/(rad/s)], N̄ = {law.nbar:.5f} "
-      "(the same K from control.place and control.acker)")
-print(f"with integral action: K = [{with_integral.K[0]:.3f}, {with_integral.K[1]:.4f}], "
-      f"ki = {with_integral.ki:.4f} V/rad")
-for name, design in [("N̄", law), ("integral", with_integral)]:
-    closed = state_feedback_loop(speed, design)
-    assert np.allclose(np.sort_complex(closed.poles()),
-                       np.sort_complex(poles + ([-60] if design.integral else [])), rtol=1e-6)
-    print(f"{name}: closed-loop poles {np.round(np.sort_complex(closed.poles()), 1)}, "
-          f"DC gain {np.ravel(ct.dcgain(closed))[0]:.4f}")
+R_STEP = 200.0                                  # rad/s: the lab's working speed
+t = np.arange(0, 0.3, 1e-4)
+poles_nbar = [-100, -2500]
+poles_integral = [-100 + 75j, -100 - 75j, -2500]
+law = place_poles(speed, poles_nbar)
+assert np.allclose(law.K, ct.place(speed.A, speed.B, poles_nbar).ravel(), rtol=1e-6)
+assert np.allclose(law.K, ct.acker(speed.A, speed.B, poles_nbar).ravel(), rtol=1e-6)
+with_integral = place_poles(speed, poles_integral, integral=True)
+print(f"N̄ law: K = [{law.K[0]:.4f} V/A, {law.K[1]:.5f} V/(rad/s)], N̄ = {law.nbar:.5f} "
+      "V/(rad/s) (control.place and control.acker give the same K)")
+print(f"integral law: K = [{with_integral.K[0]:.4f}, {with_integral.K[1]:.5f}], "
+      f"ki = {with_integral.ki:.3f} V/rad")
+
+
+def poles_text(poles) -> str:
+    """Poles as a student writes them: real ones without "+0j"."""
+    return ", ".join(f"{p.real:.0f}" if abs(p.imag) < 1e-9 * abs(p) else f"{p:.0f}"
+                     for p in np.sort_complex(poles))
+
+
+def step_run(plant, design, name, observer=None):
+    """The loop's response to R_STEP, and its metrics row."""
+    loop = (state_feedback_loop(plant, design) if observer is None
+            else observer_closed_loop(plant, design, observer))
+    y, u = np.asarray(ct.step_response(loop * R_STEP, t).outputs[:, 0])
+    m = step_metrics(t, y, r=R_STEP)
+    row = {"law": name, "final (rad/s)": round(float(y[-1]), 1),
+           "error (%)": round(100 * (R_STEP - y[-1]) / R_STEP, 1) + 0.0,   # no "-0"
+           "settling (ms)": round(1e3 * m.settling_time), "overshoot (%)": round(m.overshoot, 1),
+           "peak v (V)": round(float(u.max()), 1)}
+    return Response(t, np.full_like(t, R_STEP), y, u, label=name, y_label="ω (rad/s)",
+                    u_label="v (V)"), row
+
+
+rows = []
+for name, design, placed in [("N̄", law, poles_nbar), ("integral", with_integral, poles_integral)]:
+    found = np.sort_complex(state_feedback_loop(speed, design).poles())
+    assert np.allclose(found, np.sort_complex(placed), rtol=1e-6)
+    run, row = step_run(speed, design, name)
+    assert abs(row["error (%)"]) < 0.1 and row["settling (ms)"] < 50
+    assert row["overshoot (%)"] < 5 and row["peak v (V)"] < 12
+    rows.append(row)
+show(rows)
 
 # %% [markdown]
-# Both track the model. Now the motor carries a viscous load the design did not know about
-# (20 times the bearing friction):
+# Both meet the specification on the model. Now the motor carries a viscous load the design
+# did not know about (20 times the bearing friction):
 
 # %%
 # NBVAL_CHECK_OUTPUT
 loaded = DCMotor.preset("lab_pmdc_12v", b=20 * motor.b).ss()
-t = np.arange(0, 0.3, 1e-4)
-R_STEP = 200.0                                  # rad/s: the lab's working speed
-runs, table = [], {}
+runs, rows = [], []
 for name, design in [("N̄ only", law), ("integral action", with_integral)]:
-    out = ct.step_response(state_feedback_loop(loaded, design) * R_STEP, t)
-    y, u = np.asarray(out.outputs[:, 0])        # the loop's outputs: ω and v
-    runs.append(Response(t, np.full_like(t, R_STEP), y, u, label=name, y_label="ω (rad/s)",
-                         u_label="v (V)"))
-    m = step_metrics(t, y, r=R_STEP)
-    table[name] = {"final (rad/s)": round(float(y[-1]), 1),
-                   "error (%)": round(100 * (R_STEP - y[-1]) / R_STEP, 1),
-                   "settling (ms)": round(1e3 * m.settling_time), "peak v (V)": round(u.max(), 1)}
-show(table)
+    run, row = step_run(loaded, design, name)
+    runs.append(run)
+    rows.append(row)
+show(rows)
+assert rows[0]["error (%)"] > 1 and abs(rows[1]["error (%)"]) < 0.1
 
 # %%
 response_figure(runs, title="State feedback on a loaded motor: N̄ alone and with integral action")
 
 # %% [markdown]
 # $\bar N$ is only as good as the model: with the load the speed falls short by the error in
-# the table. The integrator removes it, at the cost of one more pole.
+# the table. The integrator removes it, at the cost of one more state.
 #
 # ## 4. An observer, and the separation principle
 #
 # The rig measures the speed, not the current. A Luenberger observer
 # $\dot{\hat x} = A\hat x + B u + L(y - C\hat x)$ estimates both, with the eigenvalues of
-# $A - LC$ where we put them: faster than the loop's (a rule of thumb is 2 to 6 times), and
-# here just faster than the electrical pole, at −3000 and −3500 rad/s; faster still would only
-# amplify the tachometer's noise. By the separation principle the loop on $\hat x$ has the
-# state-feedback poles *and* the observer's.
+# $A - LC$ where we put them: faster than everything in the loop, here −3000 and −3500 rad/s.
+# By the separation principle the
+# loop on $\hat x$ has the state-feedback poles *and* the observer's, and from rest its step is
+# the measured-state loop's: the estimate starts right, so the observer's modes are not
+# excited by the reference.
 
 # %%
 # NBVAL_CHECK_OUTPUT
-L = observer_gain(speed, [-3000, -3500])
+observer_poles = [-3000, -3500]
+L = observer_gain(speed, observer_poles)
+assert np.allclose(L, ct.place(speed.A.T, speed.C.T, observer_poles).ravel(), rtol=1e-6)
 assert np.allclose(np.sort(np.linalg.eigvals(speed.A - L[:, None] @ speed.C).real),
-                   [-3500, -3000], rtol=1e-8)
-assert np.allclose(L, ct.place(speed.A.T, speed.C.T, [-3000, -3500]).ravel(), rtol=1e-6)
-closed = observer_closed_loop(speed, with_integral, L)
-found = np.sort_complex(closed.poles())
-expected = np.sort_complex([-40 + 30j, -40 - 30j, -60, -3000, -3500])
-assert np.allclose(found, expected, rtol=1e-6)
+                   np.sort(observer_poles), rtol=1e-8)
+found = np.sort_complex(observer_closed_loop(speed, with_integral, L).poles())
+assert np.allclose(found, np.sort_complex(poles_integral + observer_poles), rtol=1e-6)
+on_estimate, row = step_run(speed, with_integral, "on the estimate", observer=L)
+gap = np.max(np.abs(on_estimate.y - step_run(speed, with_integral, "measured")[0].y))
+assert gap < 1e-6 * R_STEP
 print(f"L = [{L[0]:.1f} A/(rad/s), {L[1]:.1f} 1/s]")
-print("closed-loop poles on the estimate:", np.round(found, 1))
+print("closed-loop poles on the estimate:", poles_text(found), "rad/s")
+print(f"the steps on the estimate and on the states agree within {1e-6 * R_STEP:g} rad/s")
 
 # %% [markdown]
 # ## 5. LQR, from Bryson's rule
 #
 # Instead of choosing poles, the linear-quadratic regulator minimises
 # $\int (x^\top Q x + u^\top R u)\,dt$. Bryson's rule starts from the largest acceptable value
-# of each state and of the input: $Q_{ii} = 1/x_{i,\max}^2$, $R = 1/u_{\max}^2$. Here 2 A,
-# 200 rad/s of speed error, 20 rad of integrated error, and the 12 V supply. The slider
-# multiplies $R$ by $\rho$: cheaper voltage (small $\rho$) buys speed, until the supply
-# limits it.
+# of each state and of the input: $Q_{ii} = 1/x_{i,\max}^2$, $R = 1/u_{\max}^2$. Here 2 A of
+# current, 50 rad/s of speed, 0.5 rad of integrated speed error (the angle the shaft may fall
+# behind), and the 12 V supply. The slider multiplies $R$ by $\rho$: cheaper voltage (small
+# $\rho$) buys speed, until the supply limits it.
 
 # %%
 # NBVAL_CHECK_OUTPUT
-Q, R = bryson([2.0, 200.0, 20.0], 12.0)
+Q, R = bryson([2.0, 50.0, 0.5], 12.0)
 lqr_law = lqr_design(speed, Q, R, integral=True)
 aa = np.block([[speed.A, np.zeros((2, 1))], [-speed.C, np.zeros((1, 1))]])
 ba = np.vstack([speed.B, [[0.0]]])
-k_ct = ct.lqr(aa, ba, Q, R)[0].ravel()
-assert np.allclose(np.r_[lqr_law.K, -lqr_law.ki], k_ct, rtol=1e-8)
-out = ct.step_response(state_feedback_loop(speed, lqr_law) * R_STEP, t)
-y, u = np.asarray(out.outputs[:, 0])
-m = step_metrics(t, y, r=R_STEP)
-print(f"Bryson's LQR: K = [{lqr_law.K[0]:.3f}, {lqr_law.K[1]:.4f}], ki = {lqr_law.ki:.3f} "
+k_ct, _, lqr_poles = ct.lqr(aa, ba, Q, R)
+assert np.allclose(np.r_[lqr_law.K, -lqr_law.ki], np.ravel(k_ct), rtol=1e-8)
+lqr_run, row = step_run(speed, lqr_law, "LQR")
+print(f"Bryson's LQR: K = [{lqr_law.K[0]:.3f}, {lqr_law.K[1]:.4f}], ki = {lqr_law.ki:.2f} "
       f"(control.lqr on the augmented plant gives the same)")
-print(f"a {R_STEP:.0f} rad/s step: settling {1e3 * m.settling_time:.0f} ms, overshoot "
-      f"{m.overshoot:.1f} %, peak voltage {u.max():.1f} V")
+print("its poles:", poles_text(lqr_poles), "rad/s")
+show([row])
+assert row["settling (ms)"] < 50 and row["peak v (V)"] < 12
 
 
 # %%
-def lqr_run(log_rho):
+def lqr_step(log_rho):
     design = lqr_design(speed, Q, R * 10.0**log_rho, integral=True)
-    res = ct.step_response(state_feedback_loop(speed, design) * R_STEP, t)
-    y, u = np.asarray(res.outputs[:, 0])
-    note = (f"ρ = {10.0**log_rho:.3g}: peak voltage {u.max():.1f} V"
-            + (" — above the 12 V supply" if u.max() > 12.0 else ""))
-    return Response(t, np.full_like(t, R_STEP), y, u, y_label="ω (rad/s)",
-                    u_label="v (V)"), note
+    run, row = step_run(speed, design, "LQR")
+    note = (f"ρ = {10.0**log_rho:.3g}: settling {row['settling (ms)']} ms, peak voltage "
+            f"{row['peak v (V)']:.1f} V" + (" — above the 12 V supply"
+                                             if row["peak v (V)"] > 12.0 else ""))
+    return run, note
 
 
 rho = w.FloatSlider(value=0.0, min=-3.0, max=3.0, step=0.25, description="log₁₀ ρ")
-ResponseDashboard({"log_rho": rho}, lqr_run, title="LQR: Q from Bryson's rule, R × ρ",
+ResponseDashboard({"log_rho": rho}, lqr_step, title="LQR: Q from Bryson's rule, R × ρ",
                   footer="Small ρ: fast, but the voltage it asks for exceeds the supply.")
 
 # %% [markdown]
 # ## 6. The discrete design at the rig's sample time
 #
-# The board runs the law every 1 ms. The zero-order-hold model (`control.c2d`) and poles
-# $z = e^{sT_s}$ give the discrete gains; `control.dlqr` does the same for the LQR.
+# The board runs the law every millisecond. The LQR above moved the current's pole to about
+# −6500 rad/s, further than a 1 kHz loop can follow: its gains, run at 1 ms on the
+# zero-order-hold model (`control.c2d`), give an unstable loop. Designing at the sample time
+# instead — `control.dlqr` with the same $Q$ and $R$, or the poles mapped by $z = e^{sT_s}$ —
+# gives gains the board can use, and nearly the same step.
 
 # %%
 # NBVAL_CHECK_OUTPUT
 plant_d = ct.c2d(speed, TS, "zoh")
-z_poles = np.exp(np.array(poles + [-60]) * TS)
-law_d = place_poles(plant_d, z_poles, integral=True)
-closed_d = state_feedback_loop(plant_d, law_d)
-assert np.allclose(np.sort_complex(closed_d.poles()), np.sort_complex(z_poles), rtol=1e-9)
+emulated = StateFeedback(K=lqr_law.K, ki=lqr_law.ki, nbar=0.0, dt=TS)
+emulated_radius = np.max(np.abs(state_feedback_loop(plant_d, emulated).poles()))
 lqr_d = lqr_design(plant_d, Q, R, integral=True)
-k = np.arange(300)
-y_d = ct.step_response(closed_d * R_STEP, k * TS).outputs[0, 0]
-y_c = ct.step_response(state_feedback_loop(speed, with_integral) * R_STEP,
-                       k * TS).outputs[0, 0]
-print(f"discrete pole placement: K = [{law_d.K[0]:.3f}, {law_d.K[1]:.4f}], "
-      f"ki = {law_d.ki:.4f} (per s of summed error)")
-print(f"discrete LQR: K = [{lqr_d.K[0]:.3f}, {lqr_d.K[1]:.4f}], ki = {lqr_d.ki:.3f}")
-print(f"largest gap to the continuous design's step: {np.max(np.abs(y_d - y_c)):.1f} rad/s "
-      f"of {R_STEP:.0f}")
+ad = np.block([[plant_d.A, np.zeros((2, 1))], [-TS * plant_d.C, np.ones((1, 1))]])
+bd = np.vstack([plant_d.B, [[0.0]]])
+assert np.allclose(np.r_[lqr_d.K, -lqr_d.ki], np.ravel(ct.dlqr(ad, bd, Q, R)[0]), rtol=1e-8)
+z_poles = np.exp(np.array(poles_integral) * TS)
+placed_d = place_poles(plant_d, z_poles, integral=True)
+assert np.allclose(np.sort_complex(state_feedback_loop(plant_d, placed_d).poles()),
+                   np.sort_complex(z_poles), rtol=1e-9)
+print(f"the continuous LQR's gains at 1 ms: largest |z| = {emulated_radius:.2f} (unstable)")
+k = np.arange(300) * TS
+rows = []
+for name, continuous, discrete in [("LQR (dlqr)", lqr_law, lqr_d),
+                                   ("pole placement (z = e^{sTs})", with_integral, placed_d)]:
+    y_d, u_d = np.asarray(ct.step_response(state_feedback_loop(plant_d, discrete) * R_STEP,
+                                           k).outputs[:, 0])
+    y_c = ct.step_response(state_feedback_loop(speed, continuous) * R_STEP, k).outputs[0, 0]
+    m_d, m_c = step_metrics(k, y_d, r=R_STEP), step_metrics(k, y_c, r=R_STEP)
+    rows.append({"design": name, "K_i (V/A)": round(discrete.K[0], 3),
+                 "K_ω (V·s/rad)": round(discrete.K[1], 4), "ki (V/rad)": round(discrete.ki, 2),
+                 "settling (ms)": round(1e3 * m_d.settling_time),
+                 "continuous (ms)": round(1e3 * m_c.settling_time),
+                 "largest gap (rad/s)": round(float(np.max(np.abs(y_d - y_c))), 1)})
+    assert abs(m_d.settling_time - m_c.settling_time) < 5e-3
+    ratio = discrete.K / continuous.K
+    print(f"{name}: discrete/continuous gain on the current {ratio[0]:.2f}, on the speed "
+          f"{ratio[1]:.2f}")
+    assert abs(np.log(ratio[0])) > abs(np.log(ratio[1]))
+show(rows)
+assert emulated_radius > 1
 
 # %% [markdown]
+# The gain on the current differs most from the continuous one: in one millisecond the
+# current all but settles by itself ($e^{-2453 \cdot 0.001} \approx 0.09$), so the discrete law
+# needs less of it.
+#
 # ## 7. Robustness: margins at the plant input
 #
-# The LQR on *measured* states keeps Kalman's guarantee at the plant input: a phase margin of
-# at least 60° and an infinite gain margin. On an observer's estimate that guarantee is gone
-# (Doyle, 1978): the margins depend on the observer. Break the loop where the law drives the
-# plant and compare.
+# The LQR on *measured* states keeps Kalman's guarantee at the plant input:
+# $|1 + L(j\omega)| \ge 1$ at every frequency, hence $M_s \le 1$, a phase margin of at least
+# 60° and an infinite gain margin. On an observer's estimate that guarantee is gone (Doyle,
+# 1978): the margins depend on the observer. Break the loop where the law drives the plant and
+# compare an observer faster than the current with one only six times faster than the loop.
 
 # %%
 # NBVAL_CHECK_OUTPUT
-rows = {}
-for name, gain in [("measured states", None), ("observer at −3000, −3500", L),
-                   ("observer at −300, −350", observer_gain(speed, [-300, -350]))]:
-    gm, pm, _, wpc = ct.margin(plant_input_loop(speed, lqr_law, gain))[:4]
-    rows[name] = {"phase margin (°)": round(pm, 1),
-                  "gain margin (dB)": "∞" if not np.isfinite(gm) else round(20 * np.log10(gm), 1)}
+rows = []
+for name, gain in [("measured states", None),
+                   ("observer at −3000, −3500", L),
+                   ("observer at −600, −700", observer_gain(speed, [-600, -700]))]:
+    loop = plant_input_loop(speed, lqr_law, gain)
+    margins = loop_margins(loop)
+    gm, pm = ct.margin(loop)[:2]
+    assert margins.stable and np.isclose(margins.phase_margin, pm)
+    rows.append({"law on": name, "phase margin (°)": round(margins.phase_margin),
+                 "gain margin (×)": "∞" if not np.isfinite(gm) else f"{gm:.2f}",
+                 "Ms": round(margins.sensitivity_peak, 2)})
 show(rows)
-pm_measured = ct.margin(plant_input_loop(speed, lqr_law))[1]
-assert pm_measured >= 60.0
+measured_ms = loop_margins(plant_input_loop(speed, lqr_law)).sensitivity_peak
+assert measured_ms <= 1 + 1e-6 and rows[0]["phase margin (°)"] >= 60
+assert rows[0]["Ms"] < rows[1]["Ms"] < rows[2]["Ms"]
+assert rows[2]["phase margin (°)"] < rows[0]["phase margin (°)"] - 30
 
 # %% [markdown]
+# A gain margin below 1 is a *reduction* margin: the slow observer's loop goes unstable if the
+# loop gain falls by that factor. The fast observer keeps most of the measured-state loop's
+# robustness; the slow one, though it still meets the "2 to 6 times faster" rule of thumb,
+# leaves a phase margin of about 25° and $M_s$ above 2.
+#
 # ## Summary
 #
 # - The motor's equations are a state-space model whose eigenvalues are the transfer
@@ -288,5 +362,7 @@ assert pm_measured >= 60.0
 # - Placed poles and $\bar N$ track the model; an integrator tracks the loaded motor too.
 # - An observer adds its own poles and leaves the state-feedback poles where they were.
 # - Bryson's rule is a first $Q$ and $R$; $\rho$ trades speed against voltage.
-# - On measured states the LQR has at least 60° of phase margin; an observer reduces it, the
-#   more the slower it is.
+# - A continuous design whose poles are faster than the sampling is unstable at 1 ms; design
+#   at the sample time.
+# - On measured states the LQR has $M_s \le 1$ and at least 60° of phase margin; an observer
+#   reduces them, the more the slower it is.
