@@ -13,10 +13,12 @@ Conventions
   (:attr:`RouthTable.roots_at_origin`). The number of sign changes in the first column is the
   number of roots in the right half-plane (:attr:`RouthTable.unstable_roots`, equal to
   ``sum(np.roots(p).real > 0)`` when no root lies on the imaginary axis).
-* :func:`stable_gains` carries K through the table as a polynomial ratio, so each first-column
-  entry is a rational function of K: the loop is stable where all are positive, and the
-  interval ends are roots of their numerators — the gains at which the root locus
-  (:func:`labkit.analysis.locus.locus_geometry`) crosses the imaginary axis.
+* :func:`gain_routh_rows` carries K through the table, so each entry is a ratio of polynomials
+  in K (:class:`GainRatio`, common factors cancelled so that it reads as a textbook's).
+  :func:`stable_gains` uses its first column: the loop is stable where all entries are
+  positive, and the interval ends are roots of their numerators and denominators — the gains
+  at which the root locus (:func:`labkit.analysis.locus.locus_geometry`) crosses the
+  imaginary axis.
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ import numpy as np
 
 from .._base.linalg import siso_polynomials
 
-__all__ = ["RouthTable", "routh_table", "stable_gains"]
+__all__ = ["RouthTable", "routh_table", "GainRatio", "gain_routh_rows", "stable_gains"]
 
 #: The ε that stands for a zero first entry, and below which an entry counts as zero (both
 #: relative to the polynomial's largest coefficient: rounding leaves ~1e-15 where a textbook
@@ -93,6 +95,39 @@ class RouthTable:
         return (self.unstable_roots == 0 and not self.auxiliary_rows and not self.epsilon_rows
                 and self.roots_at_origin == 0)
 
+    def auxiliary_polynomial(self, row: int) -> np.ndarray:
+        """The auxiliary polynomial of a row: its entries as the coefficients of
+        s^(n − row), s^(n − row − 2), … (n the degree after the roots at the origin).
+
+        A row of zeros below ``row`` means this polynomial divides the tested one: its roots
+        (symmetric about the origin, e.g. a pair ±jω) are roots of the polynomial too.
+
+        Parameters
+        ----------
+        row : int
+            The row's index, 0 for sⁿ.
+
+        Returns
+        -------
+        numpy.ndarray
+            Its coefficients, highest power first (zeros in the odd gaps).
+
+        Raises
+        ------
+        ValueError
+            If ``row`` is not the index of a row.
+        """
+        n = len(self.rows) - 1
+        if isinstance(row, bool) or not isinstance(row, int | np.integer) or not 0 <= row <= n:
+            raise ValueError(f"RouthTable.auxiliary_polynomial: row must be an index 0…{n} "
+                             f"(0 for s^{n}), got {row!r}")
+        power = n - int(row)
+        coefficients = np.zeros(power + 1)
+        entries = self.rows[row]
+        for j in range(power // 2 + 1):
+            coefficients[2 * j] = entries[j] if j < len(entries) else 0.0
+        return coefficients
+
 
 def routh_table(polynomial) -> RouthTable:
     """The Routh array of a polynomial, with the ε and auxiliary-polynomial rules.
@@ -155,31 +190,170 @@ def routh_table(polynomial) -> RouthTable:
                       auxiliary_rows=tuple(aux_rows), roots_at_origin=origin)
 
 
-def _first_column_in_k(den: np.ndarray, num: np.ndarray) -> list[tuple[np.poly1d, np.poly1d]]:
-    """The first column of the Routh array of D(s) + K·N(s), each entry a ratio of
-    polynomials in K (numerator, denominator)."""
+#: Two roots closer than this (relative to their size) are one common factor of a ratio.
+COMMON_ROOT = 1e-7
+
+
+def _poly_text(coefficients: np.ndarray, digits: int) -> str:
+    """``c0 + c1·K + c2·K²…`` (lowest power first), each coefficient to ``digits`` digits."""
+    powers = ["", "·K", "·K²", "·K³", "·K⁴", "·K⁵", "·K⁶"]
+    terms = []
+    for power, c in enumerate(coefficients[::-1]):
+        if c == 0:
+            continue
+        name = powers[power] if power < len(powers) else f"·K^{power}"
+        magnitude = f"{abs(c):.{digits}g}"
+        if name and magnitude == "1":
+            magnitude, name = "", name[1:]
+        sign = "−" if c < 0 else "+"
+        terms.append((sign, magnitude + name))
+    if not terms:
+        return "0"
+    text = ("−" if terms[0][0] == "−" else "") + terms[0][1]
+    return text + "".join(f" {sign} {term}" for sign, term in terms[1:])
+
+
+@dataclass(frozen=True)
+class GainRatio:
+    """An entry of the Routh array of D(s) + K·N(s): a ratio of two polynomials in K.
+
+    Attributes
+    ----------
+    numerator, denominator : numpy.ndarray
+        Coefficients in K, highest power first; the denominator is monic (leading
+        coefficient 1), so a constant denominator is 1 and the entry is a polynomial.
+    """
+
+    numerator: np.ndarray
+    denominator: np.ndarray
+
+    def __call__(self, gain):
+        """The entry's value at a gain.
+
+        Parameters
+        ----------
+        gain : float or array_like
+            K.
+
+        Returns
+        -------
+        float or numpy.ndarray
+            N(K)/D(K) (``inf`` or ``nan`` where the denominator vanishes).
+        """
+        with np.errstate(divide="ignore", invalid="ignore"):
+            value = np.polyval(self.numerator, gain) / np.polyval(self.denominator, gain)
+        return float(value) if np.ndim(value) == 0 else value
+
+    def text(self, digits: int = 4) -> str:
+        """The entry as a formula in K, e.g. ``1.157e+05 − 1920·K``.
+
+        Parameters
+        ----------
+        digits : int
+            Significant digits of each coefficient.
+
+        Returns
+        -------
+        str
+            The polynomial, or ``(numerator)/(denominator)`` when the denominator depends
+            on K.
+        """
+        top = _poly_text(self.numerator, digits)
+        if self.denominator.size == 1:
+            return top
+        return f"({top})/({_poly_text(self.denominator, digits)})"
+
+    def __str__(self) -> str:
+        return self.text()
+
+
+def _ratio(num, den) -> GainRatio:
+    """num/den with the roots they share cancelled and the denominator made monic."""
+    num = np.trim_zeros(np.atleast_1d(np.asarray(num, float)), "f")
+    den = np.trim_zeros(np.atleast_1d(np.asarray(den, float)), "f")
+    if num.size == 0:
+        return GainRatio(np.zeros(1), np.ones(1))
+    top, bottom = list(np.roots(num)), list(np.roots(den))
+    for r in list(top):
+        for q in bottom:
+            if abs(r - q) <= COMMON_ROOT * max(1.0, abs(r)):
+                top.remove(r)
+                bottom.remove(q)
+                break
+    lead = num[0] / den[0]
+    return GainRatio(lead * np.real(np.poly(top)) if top else np.array([lead]),
+                     np.real(np.poly(bottom)) if bottom else np.ones(1))
+
+
+def _rational(a: GainRatio, b: GainRatio, c: GainRatio, d: GainRatio) -> GainRatio:
+    """(a·d − c·b)/a of four ratios: a Routh entry from the two rows above (a, b the lower
+    row's first and next entries, c, d the upper row's)."""
+    num = np.polysub(np.polymul(np.polymul(a.numerator, d.numerator),
+                                np.polymul(c.denominator, b.denominator)),
+                     np.polymul(np.polymul(c.numerator, b.numerator),
+                                np.polymul(a.denominator, d.denominator)))
+    den = np.polymul(np.polymul(a.denominator, d.denominator),
+                     np.polymul(c.denominator, b.denominator))
+    return _ratio(np.polymul(num, a.denominator), np.polymul(den, a.numerator))
+
+
+def _loop_polynomials(loop, where: str) -> tuple[np.ndarray, np.ndarray]:
+    if loop.isdtime(strict=True):
+        raise ValueError(f"{where}: a continuous loop L(s) is needed (Routh tests the "
+                         "left half-plane; for z use the Jury test)")
+    num, den = siso_polynomials(loop)
+    num, den = (np.trim_zeros(np.asarray(p, float), "f") for p in (num, den))
+    if num.size == 0 or not np.any(num):
+        raise ValueError(f"{where}: the loop's numerator is zero")
+    if num.size > den.size:
+        raise ValueError(f"{where}: the loop is improper (more zeros than poles)")
+    return num, den
+
+
+def gain_routh_rows(loop) -> tuple[tuple[GainRatio, ...], ...]:
+    """The Routh array of D(s) + K·N(s) with K kept as a symbol: every entry a ratio of
+    polynomials in K, row by row as a textbook builds it.
+
+    Parameters
+    ----------
+    loop : control.TransferFunction or control.StateSpace
+        L(s) = N(s)/D(s), continuous, single-input single-output, proper.
+
+    Returns
+    -------
+    tuple of tuple of GainRatio
+        One row per power, sⁿ first, each padded with zeros to one length; the first
+        column's entries are the ones whose signs decide stability.
+
+    Raises
+    ------
+    ValueError
+        If the loop is discrete, improper or its numerator is zero, or a first entry is zero
+        for every K (then the ε rule is needed at each gain: use :func:`routh_table`).
+
+    Examples
+    --------
+    >>> import control as ct
+    >>> rows = gain_routh_rows(ct.tf([1], [1, 3, 3, 1]))      # s³ + 3s² + 3s + 1 + K
+    >>> [str(row[0]) for row in rows]
+    ['1', '3', '2.667 − 0.3333·K', '1 + K']
+    """
+    num, den = _loop_polynomials(loop, "gain_routh_rows")
     n = den.size - 1
     num = np.r_[np.zeros(den.size - num.size), num]
-    coeff = [np.poly1d([num[i], den[i]]) for i in range(den.size)]   # a_i(K) = N_i K + D_i
+    coeff = [_ratio([num[i], den[i]], [1.0]) for i in range(den.size)]  # a_i(K) = N_i K + D_i
     width = n // 2 + 1
-    one, zero = np.poly1d([1.0]), np.poly1d([0.0])
-    rows = [[(coeff[i], one) if i < len(coeff) else (zero, one) for i in range(0, 2 * width, 2)],
-            [(coeff[i], one) if i < len(coeff) else (zero, one) for i in range(1, 2 * width, 2)]]
-    for _ in range(2, n + 1):
+    zero = GainRatio(np.zeros(1), np.ones(1))
+    rows = [[coeff[i] if i < len(coeff) else zero for i in range(start, 2 * width, 2)]
+            for start in (0, 1)]
+    for k in range(2, n + 1):
         top, above = rows[-2], rows[-1]
-        a_num, a_den = above[0]
-        new = []
-        for j in range(width - 1):
-            # (a·t_{j+1} − t₀·a_{j+1}) / a, each a ratio: combine numerators over denominators
-            t1n, t1d = top[j + 1]
-            t0n, t0d = top[0]
-            a1n, a1d = above[j + 1]
-            num_ = (a_num * t1n * t0d * a1d - t0n * a1n * a_den * t1d) * a_den
-            den_ = a_den * t1d * t0d * a1d * a_num
-            new.append((num_, den_))
-        new.append((zero, one))
-        rows.append(new)
-    return [row[0] for row in rows]
+        if not np.any(above[0].numerator):
+            raise ValueError(f"gain_routh_rows: the s^{n - k + 1} row's first entry is zero for "
+                             "every K (the ε rule is needed): use routh_table at each gain")
+        rows.append([_rational(above[0], above[j + 1], top[0], top[j + 1])
+                     for j in range(width - 1)] + [zero])
+    return tuple(tuple(row) for row in rows[:n + 1])
 
 
 def stable_gains(loop, *, k_max: float = 1e9) -> list[tuple[float, float]]:
@@ -202,24 +376,16 @@ def stable_gains(loop, *, k_max: float = 1e9) -> list[tuple[float, float]]:
     Raises
     ------
     ValueError
-        If the loop is discrete, improper or its numerator is zero.
+        If the loop is discrete, improper or its numerator is zero, or a first entry of its
+        Routh array is zero for every K (:func:`gain_routh_rows`).
     """
-    if loop.isdtime(strict=True):
-        raise ValueError("stable_gains: a continuous loop L(s) is needed (Routh tests the "
-                         "left half-plane; for z use the Jury test)")
-    num, den = siso_polynomials(loop)
-    num, den = np.trim_zeros(np.asarray(num, float), "f"), np.trim_zeros(np.asarray(den, float),
-                                                                         "f")
-    if num.size == 0 or not np.any(num):
-        raise ValueError("stable_gains: the loop's numerator is zero")
-    if num.size > den.size:
-        raise ValueError("stable_gains: the loop is improper (more zeros than poles)")
-    column = _first_column_in_k(den, num)
+    num, den = _loop_polynomials(loop, "stable_gains")
+    column = [row[0] for row in gain_routh_rows(loop)]
     ends = {0.0, float(k_max)}
-    for n_k, d_k in column:
-        for poly in (n_k, d_k):
-            if poly.order >= 1 and np.any(poly.coeffs):
-                for r in np.roots(poly.coeffs):
+    for entry in column:
+        for poly in (entry.numerator, entry.denominator):
+            if poly.size >= 2 and np.any(poly):
+                for r in np.roots(poly):
                     if abs(r.imag) < 1e-9 * max(1.0, abs(r.real)) and 0 < r.real < k_max:
                         ends.add(float(r.real))
     ends = sorted(ends)

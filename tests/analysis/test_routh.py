@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from labkit.analysis.locus import locus_geometry
-from labkit.analysis.routh import routh_table, stable_gains
+from labkit.analysis.routh import GainRatio, gain_routh_rows, routh_table, stable_gains
 from labkit.models import DCMotor
 
 
@@ -89,3 +89,57 @@ def test_stable_gains_refuses_a_discrete_improper_or_zero_loop():
         stable_gains(ct.tf([1, 0, 0], [1, 1]))
     with pytest.raises(ValueError, match="numerator is zero"):
         stable_gains(ct.tf([0], [1, 1]))
+
+
+def test_the_rows_in_k_are_the_textbooks_and_agree_with_the_numbers_at_each_gain():
+    """s(s + 1)(s + 2)(s + 3) + K: s¹ row 6 − 0.6·K (Nise's kind), every entry equal to
+    routh_table's at a given K."""
+    loop = ct.tf([1], [1, 6, 11, 6, 0])
+    rows = gain_routh_rows(loop)
+    assert [str(r[0]) for r in rows] == ["1", "6", "10", "6 − 0.6·K", "K"]
+    assert str(rows[0][2]) == "K" and rows[1][2](3.0) == 0.0
+    for k in (0.5, 4.0, 9.9, 12.0):
+        numbers = routh_table(np.polyadd([1, 6, 11, 6, 0], [k])).rows
+        np.testing.assert_allclose([[e(k) for e in row] for row in rows], numbers, atol=1e-9)
+
+
+def test_a_ratio_in_k_cancels_common_factors_and_prints_its_denominator():
+    """The PI position loop: the s¹ entry is a ratio, (a K² + b K)/(K − K₀); the s⁰ entry's
+    common factors cancel to a polynomial."""
+    motor = DCMotor.preset("lab_pmdc_12v")
+    loop = ct.tf([1, 10], [1, 0]) * motor.position_tf()
+    rows = gain_routh_rows(loop)
+    s1, s0 = rows[3][0], rows[4][0]
+    assert s1.denominator.size == 2 and s1.denominator[0] == 1.0
+    assert s0.denominator.size == 1 and s0.numerator.size == 2
+    assert "/(" in str(s1) and "/(" not in str(s0)
+    for k in (1.0, 30.0, 50.0):
+        poly = np.polyadd(loop.den[0][0], k * np.asarray(loop.num[0][0]))
+        np.testing.assert_allclose(s1(k), routh_table(poly).rows[3][0], rtol=1e-7)
+    assert GainRatio(np.array([-2.0, 0.0, 1.0]), np.ones(1)).text(3) == "1 − 2·K²"
+    assert GainRatio(np.zeros(1), np.ones(1)).text() == "0"
+
+
+def test_the_rows_in_k_refuse_what_stable_gains_refuses():
+    with pytest.raises(ValueError, match="gain_routh_rows: a continuous loop"):
+        gain_routh_rows(ct.tf([1], [1, 0.5], 0.01))
+    with pytest.raises(ValueError, match="gain_routh_rows: the loop is improper"):
+        gain_routh_rows(ct.tf([1, 0, 0], [1, 1]))
+    with pytest.raises(ValueError, match="s\\^2 row's first entry is zero for every K"):
+        gain_routh_rows(ct.tf([1], [1, 0, 1, 1]))
+
+
+def test_the_auxiliary_polynomial_of_the_row_above_a_row_of_zeros_gives_the_crossing():
+    """The lab motor's position loop at its ultimate gain: the s¹ row vanishes, and the s²
+    row's auxiliary polynomial has the roots ±jω180."""
+    motor = DCMotor.preset("lab_pmdc_12v")
+    loop = motor.position_tf()
+    ku, _, w180, _ = ct.margin(loop)
+    table = routh_table(np.polyadd(loop.den[0][0], ku * np.asarray(loop.num[0][0])))
+    assert table.auxiliary_rows == (2,)
+    roots = np.roots(table.auxiliary_polynomial(1))
+    np.testing.assert_allclose(np.sort(roots.imag), [-w180, w180], rtol=1e-6)
+    np.testing.assert_allclose(table.auxiliary_polynomial(0), [1, 0, table.rows[0][1], 0])
+    for bad in (-1, 4, 1.0, True):
+        with pytest.raises(ValueError, match="auxiliary_polynomial: row must be an index 0…3"):
+            table.auxiliary_polynomial(bad)
