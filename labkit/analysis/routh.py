@@ -190,7 +190,8 @@ def routh_table(polynomial) -> RouthTable:
                       auxiliary_rows=tuple(aux_rows), roots_at_origin=origin)
 
 
-#: Two roots closer than this (relative to their size) are one common factor of a ratio.
+#: Two roots closer than this (relative to their size) are one common factor of a ratio, and
+#: a root this small (relative to the largest) is K = 0 (rounding leaves 1e-15 K + …).
 COMMON_ROOT = 1e-7
 
 
@@ -220,8 +221,9 @@ class GainRatio:
     Attributes
     ----------
     numerator, denominator : numpy.ndarray
-        Coefficients in K, highest power first; the denominator is monic (leading
-        coefficient 1), so a constant denominator is 1 and the entry is a polynomial.
+        Coefficients in K, highest power first. The denominator's highest coefficient is
+        ±1 and its lowest non-zero one positive (so it is positive at small K, as a textbook
+        writes ``a − K``); a constant denominator is 1, and the entry a polynomial.
     """
 
     numerator: np.ndarray
@@ -268,12 +270,13 @@ class GainRatio:
 
 
 def _ratio(num, den) -> GainRatio:
-    """num/den with the roots they share cancelled and the denominator made monic."""
+    """num/den with the roots they share cancelled, the denominator scaled as GainRatio says."""
     num = np.trim_zeros(np.atleast_1d(np.asarray(num, float)), "f")
     den = np.trim_zeros(np.atleast_1d(np.asarray(den, float)), "f")
     if num.size == 0:
         return GainRatio(np.zeros(1), np.ones(1))
-    top, bottom = list(np.roots(num)), list(np.roots(den))
+    top, bottom = ([0.0 if abs(r) <= COMMON_ROOT * max(1.0, np.max(np.abs(roots))) else r
+                    for r in roots] for roots in (np.roots(num), np.roots(den)))
     for r in list(top):
         for q in bottom:
             if abs(r - q) <= COMMON_ROOT * max(1.0, abs(r)):
@@ -281,8 +284,11 @@ def _ratio(num, den) -> GainRatio:
                 bottom.remove(q)
                 break
     lead = num[0] / den[0]
-    return GainRatio(lead * np.real(np.poly(top)) if top else np.array([lead]),
-                     np.real(np.poly(bottom)) if bottom else np.ones(1))
+    num = lead * np.real(np.poly(top)) if top else np.array([lead])
+    den = np.real(np.poly(bottom)) if bottom else np.ones(1)
+    if np.trim_zeros(den, "b")[-1] < 0:               # positive at small K: a − K, not K − a
+        num, den = -num, -den
+    return GainRatio(num, den)
 
 
 def _rational(a: GainRatio, b: GainRatio, c: GainRatio, d: GainRatio) -> GainRatio:

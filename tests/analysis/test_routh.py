@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from labkit.analysis.locus import locus_geometry
-from labkit.analysis.routh import GainRatio, gain_routh_rows, routh_table, stable_gains
+from labkit.analysis.routh import GainRatio, _ratio, gain_routh_rows, routh_table, stable_gains
 from labkit.models import DCMotor
 
 
@@ -104,19 +104,22 @@ def test_the_rows_in_k_are_the_textbooks_and_agree_with_the_numbers_at_each_gain
 
 
 def test_a_ratio_in_k_cancels_common_factors_and_prints_its_denominator():
-    """The PI position loop: the s¹ entry is a ratio, (a K² + b K)/(K − K₀); the s⁰ entry's
+    """The PI position loop: the s¹ entry is a ratio, (b K − a K²)/(K₀ − K); the s⁰ entry's
     common factors cancel to a polynomial."""
     motor = DCMotor.preset("lab_pmdc_12v")
     loop = ct.tf([1, 10], [1, 0]) * motor.position_tf()
     rows = gain_routh_rows(loop)
     s1, s0 = rows[3][0], rows[4][0]
-    assert s1.denominator.size == 2 and s1.denominator[0] == 1.0
+    assert s1.denominator.size == 2 and s1.denominator[0] == -1.0 and s1.denominator[1] > 0
+    assert str(s1).endswith(" − K)") and str(s1).startswith("(")
     assert s0.denominator.size == 1 and s0.numerator.size == 2
     assert "/(" in str(s1) and "/(" not in str(s0)
     for k in (1.0, 30.0, 50.0):
         poly = np.polyadd(loop.den[0][0], k * np.asarray(loop.num[0][0]))
         np.testing.assert_allclose(s1(k), routh_table(poly).rows[3][0], rtol=1e-7)
     assert GainRatio(np.array([-2.0, 0.0, 1.0]), np.ones(1)).text(3) == "1 − 2·K²"
+    rounded = _ratio([3.0, 1e-13], [2.0, 1e-14 - 4.0])   # (3K + 1e-13)/(2K − 4): rounding's
+    assert str(rounded) == "(−1.5·K)/(2 − K)"             # residue is K = 0, not a term
     assert GainRatio(np.zeros(1), np.ones(1)).text() == "0"
 
 
