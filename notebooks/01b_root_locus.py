@@ -172,4 +172,6 @@ for name, loop in (("motor alone", Gpos), ("rig chain", Gpos_rig)):
 # python-control's locus and against the gain margin. The rig's sensor filter and sample of
 # delay lower the position loop's stability limit by the factor printed above. A gain chosen
 # for ζ = 0.7 overshoots about as the second-order formula says when the third pole is far.
-# **Next:** notebook 01c asks what changes when the controller is a computer sampling at Ts.
+# **Next:** notebook 01c asks what changes when the controller is a computer sampling at Ts;
+# notebook 01f finds the position loop's stable gain range again with the Routh–Hurwitz
+# test, and adds the steady-state errors.
