@@ -4,11 +4,11 @@ The grader never runs a check inside the student's process and never unpickles a
 it. The sandboxed runner (:mod:`labkit.grading._runner`) turns each answer the checks name into
 plain JSON with :func:`encode`; the grader rebuilds it with :func:`decode`, which makes only
 numbers, strings, numpy arrays, python-control transfer functions and state-space systems,
-labkit datasets, controllers, gains, models and optimiser results — each from its numbers,
-through its own constructor (which checks them). Code never crosses: a labkit model is its
-coefficients, re-simulated by labkit in the grader; a student's own class is only its type's
-name (:class:`Unreadable`); a function is a :class:`FunctionAnswer` whose calls were made in
-the sandbox, on inputs the grader chose.
+labkit datasets, controllers, gains, state-feedback laws, models and optimiser results — each
+from its numbers, through its own constructor (which checks them). Code never crosses: a
+labkit model is its coefficients, re-simulated by labkit in the grader; a student's own class
+is only its type's name (:class:`Unreadable`); a function is a :class:`FunctionAnswer` whose
+calls were made in the sandbox, on inputs the grader chose.
 
 Forging this data gains nothing: it only sets the student's own answers, which the checks
 then verify by computing.
@@ -345,6 +345,14 @@ def _make_optim(f):
                        int(f["seed"]), str(f["message"]), str(f["method"]), settings)
 
 
+def _make_feedback(f):
+    gains = np.asarray(f["K"], dtype=float)
+    if gains.ndim != 1 or gains.size > MAX_ORDER:
+        raise AnswerError(f"K must be at most {MAX_ORDER} numbers")
+    return _class("labkit.analysis.state_space.StateFeedback")(
+        K=gains, ki=float(f["ki"]), nbar=float(f["nbar"]), dt=float(f["dt"]))
+
+
 def _make_dataset(f):
     from ..data import Dataset
 
@@ -383,6 +391,8 @@ _KINDS = {
     "labkit.identify.NARXModel": (
         lambda m: {"terms": list(m.terms), "theta": m.theta, "max_lag": m.max_lag,
                    "Ts": m.Ts}, _make_narx),
+    "labkit.analysis.state_space.StateFeedback": (
+        lambda law: {k: getattr(law, k) for k in ("K", "ki", "nbar", "dt")}, _make_feedback),
     "labkit.data.Dataset": (
         lambda d: {k: getattr(d, k) for k in ("t", "u", "y", "r", "units", "name")},
         _make_dataset),

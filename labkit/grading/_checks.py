@@ -33,7 +33,8 @@ from ._answers import NOT_CALLED, SHARE_USED
 
 __all__ = ["Result", "check_close", "check_between", "check_function",
            "check_step_response", "check_model_fit", "check_cascade_step", "check_gains",
-           "check_tuning", "check_loop_shape", "check_frequency_response", "held_out",
+           "check_tuning", "check_loop_shape", "check_frequency_response",
+           "check_state_feedback", "check_lqr_weights", "check_observer", "held_out",
            "summary", "results", "reset", "grading_context", "NOT_ANSWERED"]
 
 NOT_ANSWERED = "not yet answered"
@@ -1049,3 +1050,395 @@ def held_out(name: str):
     if name not in RECIPES:
         raise ValueError(f"held_out: no recipe for {name!r}; known: {sorted(RECIPES)}")
     return RECIPES[name](seed=1000 + _seed(name, 1) % 100_000)
+
+
+# ---------------------------------------------------------------------------- checks for
+# exercise 09 (state space): a state-feedback law's step, an observer's poles, LQR weights
+
+def _is_numbers(value) -> bool:
+    if isinstance(value, str | bytes | dict):
+        return False
+    try:
+        np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        return False
+    return True
+
+
+def _sample_time(plant) -> float:
+    return float(plant.dt) if plant.dt and plant.dt is not True else 0.0
+
+
+def _feedback_law(law, plant, name: str):
+    """``(StateFeedback, "")`` of a student's law on ``plant``, or ``(None, why not)``.
+
+    Takes a :class:`~labkit.analysis.state_space.StateFeedback`, or gains: n + 1 numbers
+    (K, then kᵢ: integral action) or n (K alone: the law ``u = N̄ r − K x``, N̄ from
+    :func:`~labkit.analysis.state_space.reference_gain`)."""
+    from ..analysis.state_space import StateFeedback, reference_gain
+
+    n, dt = plant.nstates, _sample_time(plant)
+    give = (f"give {n + 1} gains (the {n} state gains K, then ki: "
+            "place_poles(..., integral=True)) or the law itself")
+    if isinstance(law, StateFeedback):
+        if not _is_numbers(law.K) or not all(_number(v) is not None
+                                             for v in (law.ki, law.nbar, law.dt)):
+            return None, f"your {name}'s gains are not all finite numbers"
+        k = np.asarray(law.K, dtype=float).ravel()
+        if k.size != n:
+            return None, f"your {name} has {k.size} state gains; the plant has {n} states"
+        if not np.all(np.isfinite(k)):
+            return None, f"your {name}'s gains are not all finite"
+        if not math.isclose(float(law.dt), dt, abs_tol=1e-12):
+            here = f"discrete with dt = {dt:g} s" if dt else "continuous"
+            return None, (f"your {name} was designed for dt = {float(law.dt):g} s; this plant "
+                          f"is {here}")
+        return StateFeedback(K=k, ki=float(law.ki), nbar=float(law.nbar), dt=dt), ""
+    if not _is_numbers(law):
+        return None, (f"your {name} ({type(law).__name__}) is neither a state-feedback law "
+                      f"nor gains: {give}")
+    values = np.asarray(law, dtype=float).ravel()
+    if values.size not in (n, n + 1):
+        return None, f"your {name} has {values.size} gain{'s' * (values.size != 1)}; {give}"
+    if not np.all(np.isfinite(values)):
+        return None, f"your {name}'s gains are not all finite ({_fmt(list(values))})"
+    if values.size == n + 1:
+        return StateFeedback(K=values[:n], ki=float(values[n]), nbar=0.0, dt=dt), ""
+    try:
+        nbar = reference_gain(plant, values)
+    except ValueError:
+        return None, (f"your {n} gains leave a closed-loop pole at s = 0, where no reference "
+                      f"gain N̄ exists: {give}")
+    return StateFeedback(K=values, ki=0.0, nbar=nbar, dt=dt), ""
+
+
+def _law_label(law) -> str:
+    k = ", ".join(f"{v:.4g}" for v in law.K)
+    return f"K = [{k}], " + (f"ki = {law.ki:.4g}" if law.integral else f"N̄ = {law.nbar:.4g}")
+
+
+def _pole_text(p: complex) -> str:
+    p = complex(p)
+    if abs(p.imag) <= 1e-9 * max(1.0, abs(p)):
+        return f"{p.real:.4g}"
+    return f"{p.real:.4g} {'+' if p.imag > 0 else '-'} {abs(p.imag):.4g}j"
+
+
+def _least_stable(loop, dt: float) -> complex | None:
+    """The closed loop's least stable pole if it is unstable (or on the edge), else None."""
+    poles = np.asarray(loop.poles(), dtype=complex)
+    if dt:
+        worst = poles[np.argmax(np.abs(poles))]
+        return worst if abs(worst) >= 1.0 - 1e-12 else None
+    worst = poles[np.argmax(poles.real)]
+    return worst if worst.real >= -1e-9 * max(1.0, abs(worst)) else None
+
+
+def _ms(seconds: float) -> str:
+    return f"{1e3 * seconds:.3g} ms"
+
+
+def _feedback_step(question: str, law, plant, *, r: float, max_settling, max_overshoot,
+                   max_voltage, loaded, max_error, loaded_name: str, unit: str, t_end: float,
+                   dt: float, label: str, hint: str, points: float) -> Result:
+    """Simulate the step of ``law`` on ``plant`` (and its steady state on ``loaded``) and
+    grade it against the spec."""
+    from ..analysis.state_space import state_feedback_loop
+
+    tail = f". Hint: {hint}" if hint else ""
+    step = law.dt or dt
+    t = np.arange(0.0, t_end + step / 2, step)
+    try:
+        loop = state_feedback_loop(plant, law)
+        worst = _least_stable(loop, law.dt)
+        if worst is not None:
+            where = f"z = {_pole_text(worst)} (|z| = {abs(worst):.4g})" if law.dt \
+                else f"s = {_pole_text(worst)} rad/s, in the right half-plane"
+            return _record(question, False, points, f"{label} makes the loop unstable: a "
+                           f"closed-loop pole at {where}" + tail)
+        out = np.asarray(_forced_outputs(loop, t, r))
+        y, u = out[0], out[1]
+        m = step_metrics(t, y, r, y_final=r, y0=0.0)
+        steady = None
+        if loaded is not None:
+            heavy = state_feedback_loop(loaded, law)
+            worst = _least_stable(heavy, law.dt)
+            steady = math.nan if worst is not None else \
+                r * float(np.ravel(heavy.dcgain())[0])
+    except Exception as exc:  # the student's law: report, never raise
+        return _record(question, False, points, f"could not simulate {label}: "
+                       f"{type(exc).__name__}: {exc}"[:300])
+    if not (np.all(np.isfinite(y)) and np.all(np.isfinite(u))):
+        return _record(question, False, points, f"{label} gives a step that is not finite"
+                       + tail)
+    u_ = f" {unit}" if unit else ""
+    problems = []
+    settled = math.isfinite(m.settling_time) and m.settling_time < t[-1] - step
+    settling = _ms(m.settling_time) if settled else f"more than {_ms(t_end)}"
+    if max_settling is not None and not (settled and m.settling_time < max_settling):
+        problems.append(f"settling time {settling} (target under {_ms(max_settling)})")
+    if max_overshoot is not None and not m.overshoot < max_overshoot:
+        problems.append(f"overshoot {m.overshoot:.3g} % (target under {max_overshoot:g} %)")
+    peak = float(np.max(np.abs(u)))
+    if max_voltage is not None and not peak <= max_voltage:
+        problems.append(f"a peak voltage of {peak:.3g} V (target at most {max_voltage:g} V, "
+                        "the supply)")
+    held = ""
+    if steady is not None:
+        if not math.isfinite(steady):
+            problems.append(f"an unstable loop on {loaded_name}")
+        else:
+            error = 100.0 * (r - steady) / r
+            if max_error is not None and not abs(error) <= max_error:
+                why = ("; without integral action (ki = 0) the law tracks through N̄, which is "
+                       "right only for the model it was computed on" if not law.integral
+                       else "")
+                problems.append(f"on {loaded_name} a steady state of {steady:.4g}{u_}, "
+                                f"{abs(error):.3g} % {'short of' if error > 0 else 'above'} "
+                                f"{r:g}{u_} (target within {max_error:g} %{why})")
+            held = (f"; on {loaded_name} it holds {r:g}{u_}" if abs(error) < 0.05 else
+                    f"; on {loaded_name} it settles at {steady:.4g}{u_}")
+    if problems:
+        return _record(question, False, points, f"{label} gives " + " and ".join(problems)
+                       + tail)
+    how = f"settles in {settling}" if settled else f"does not settle within {_ms(t_end)}"
+    return _record(question, True, points, f"correct: {label} {how} with {m.overshoot:.3g} % "
+                   f"overshoot and a peak of {peak:.3g} V{held}")
+
+
+def _forced_outputs(loop, t, r: float) -> np.ndarray:
+    """The outputs (rows) of ``loop`` for the constant input ``r`` from rest."""
+    import control as ct
+
+    return np.asarray(ct.forced_response(loop, t, np.full(t.size, float(r))).outputs)
+
+
+def check_state_feedback(question: str, law, plant, *, r: float,
+                         max_settling: float | None = None,
+                         max_overshoot: float | None = None,
+                         max_voltage: float | None = None, loaded=None,
+                         max_error: float | None = None, loaded_name: str = "the loaded plant",
+                         unit: str = "", t_end: float = 0.3, dt: float = 1e-4,
+                         name: str = "law",
+                         hint: str = "", points: float = 1.0) -> Result:
+    """Does a state-feedback law meet a step specification on ``plant`` (and track on
+    ``loaded``)?
+
+    The grader simulates the law itself (:func:`labkit.analysis.state_space.
+    state_feedback_loop`, from rest, a step of ``r``): the 2 % settling time and the overshoot
+    are measured against ``r``, the peak voltage is the largest ``|u|``, and on ``loaded`` (a
+    plant the law was not designed for) the steady state is the loop's DC gain times ``r``.
+
+    Parameters
+    ----------
+    question : str
+        Question id.
+    law : StateFeedback, sequence of float or None
+        The student's law (:func:`~labkit.analysis.state_space.place_poles`,
+        :func:`~labkit.analysis.state_space.lqr_design`), or its gains: n + 1 numbers (the
+        state gains K, then kᵢ: integral action) or n (K alone, with N̄ from
+        :func:`~labkit.analysis.state_space.reference_gain`). None: not yet answered.
+    plant : control.StateSpace
+        The SISO plant the law is designed for (D = 0), states in its own order.
+    r : float
+        The step's size, in the output's unit (e.g. 200 rad/s).
+    max_settling : float, optional
+        2 % settling time (s) must be below this (and within ``t_end``).
+    max_overshoot : float, optional
+        Overshoot (%) must be below this.
+    max_voltage : float, optional
+        The input's largest magnitude (V) must be at most this.
+    loaded : control.StateSpace, optional
+        Another plant with the same states (e.g. the motor with a load); the law's steady
+        state on it must be within ``max_error`` % of ``r``.
+    max_error : float, optional
+        Largest accepted steady-state error (%) on ``loaded``.
+    loaded_name : str
+        How the message names ``loaded`` ("the loaded motor").
+    unit : str
+        The output's unit, shown after its values (e.g. ``"rad/s"``).
+    t_end : float
+        Length of the simulation (s).
+    dt : float
+        Time step of the simulation of a continuous loop (s); a discrete one runs at its own.
+    name : str
+        How the message names the answer.
+    hint : str
+        Appended to a miss.
+    points : float
+        Points for a pass.
+
+    Returns
+    -------
+    Result
+        The message gives the law's gains and what was measured — settling time (ms),
+        overshoot (%), peak voltage (V), the steady state on ``loaded`` — against each
+        target, or the unstable pole, or why the answer is not a law of this plant (the
+        wrong number of gains, another sample time).
+    """
+    if law is None:
+        return _record(question, None, points, NOT_ANSWERED)
+    feedback, why = _feedback_law(law, plant, name)
+    if feedback is None:
+        return _record(question, False, points, why + (f". Hint: {hint}" if hint else ""))
+    return _feedback_step(question, feedback, plant, r=r, max_settling=max_settling,
+                          max_overshoot=max_overshoot, max_voltage=max_voltage,
+                          loaded=loaded, max_error=max_error, loaded_name=loaded_name,
+                          unit=unit, t_end=t_end, dt=dt,
+                          label=f"your {name} ({_law_label(feedback)})",
+                          hint=hint, points=points)
+
+
+def check_lqr_weights(question: str, Q, R, plant, *, r: float, integral: bool = True,
+                      max_settling: float | None = None, max_overshoot: float | None = None,
+                      max_voltage: float | None = None, t_end: float = 0.3, dt: float = 1e-4,
+                      hint: str = "", points: float = 1.0) -> Result:
+    """Does the LQR of the student's weights ``Q`` and ``R`` meet a step specification?
+
+    The grader designs the law itself (:func:`labkit.analysis.state_space.lqr_design`, that
+    is python-control's :func:`control.lqr` or :func:`control.dlqr`) and grades its step as
+    :func:`check_state_feedback` does.
+
+    Parameters
+    ----------
+    question : str
+        Question id.
+    Q : array_like or None
+        State weights, (n + 1) × (n + 1) with ``integral`` (the integrator's last), else
+        n × n. None: not yet answered.
+    R : array_like or float or None
+        The input's weight, 1 × 1 or a number, positive. None: not yet answered.
+    plant : control.StateSpace
+        The SISO plant (D = 0).
+    r : float
+        The step's size, in the output's unit.
+    integral : bool
+        Design with integral action (the question's setting, not the student's).
+    max_settling : float, optional
+        2 % settling time (s) must be below this.
+    max_overshoot : float, optional
+        Overshoot (%) must be below this.
+    max_voltage : float, optional
+        The input's largest magnitude (V) must be at most this.
+    t_end : float
+        Length of the simulation (s).
+    dt : float
+        Time step of the simulation of a continuous loop (s).
+    hint : str
+        Appended to a miss.
+    points : float
+        Points for a pass.
+
+    Returns
+    -------
+    Result
+        As :func:`check_state_feedback`, the law named "the LQR of your Q and R"; or why the
+        weights cannot be designed with (their shape, R not positive, python-control's
+        refusal).
+    """
+    if Q is None or R is None:
+        return _record(question, None, points, NOT_ANSWERED)
+    from ..analysis.state_space import lqr_design
+
+    tail = f". Hint: {hint}" if hint else ""
+    n = plant.nstates + (1 if integral else 0)
+    states = (f"the plant's {plant.nstates} states and the integrator" if integral
+              else f"the plant's {plant.nstates} states")
+    for what, value in (("Q", Q), ("R", R)):
+        if not _is_numbers(value):
+            return _record(question, False, points, f"your {what} ({type(value).__name__}) "
+                           "is not a matrix of numbers" + tail)
+    q = np.asarray(Q, dtype=float)
+    rr = np.asarray(R, dtype=float)
+    if q.shape != (n, n):
+        shape = " × ".join(map(str, q.shape)) if q.ndim else "a number"
+        return _record(question, False, points, f"your Q is {shape}; the LQR weighs {states}: "
+                       f"give a {n} × {n} Q (np.diag([...]) makes one)" + tail)
+    if rr.size != 1:
+        return _record(question, False, points, f"your R has {rr.size} entries; the plant has "
+                       "one input: give one number (or a 1 × 1 matrix)" + tail)
+    if not (np.all(np.isfinite(q)) and np.isfinite(rr).all()) or not float(rr.ravel()[0]) > 0:
+        return _record(question, False, points, "your Q and R must be finite, and R positive"
+                       + tail)
+    smallest = float(np.min(np.linalg.eigvalsh((q + q.T) / 2)))
+    if not np.allclose(q, q.T, rtol=1e-9, atol=1e-12 * np.max(np.abs(q))) or \
+            smallest < -1e-9 * np.max(np.abs(q)):
+        return _record(question, False, points, "your Q must be symmetric and positive "
+                       f"semi-definite (its smallest eigenvalue is {smallest:.3g}): weights "
+                       "on the diagonal, each at least 0" + tail)
+    try:
+        law = lqr_design(plant, q, rr.reshape(1, 1), integral=integral)
+    except ValueError as exc:
+        why = str(exc).split("refused the design: ", 1)[-1]
+        return _record(question, False, points, f"python-control cannot design an LQR with "
+                       f"your Q and R: {why}"[:300] + tail)
+    except Exception as exc:  # the student's numbers: report, never raise
+        return _record(question, False, points, f"could not design an LQR with your Q and R: "
+                       f"{type(exc).__name__}: {exc}"[:300])
+    return _feedback_step(question, law, plant, r=r, max_settling=max_settling,
+                          max_overshoot=max_overshoot, max_voltage=max_voltage, loaded=None,
+                          max_error=None, loaded_name="", unit="", t_end=t_end, dt=dt,
+                          label=f"the LQR of your Q and R ({_law_label(law)})", hint=hint,
+                          points=points)
+
+
+def check_observer(question: str, L, plant, *, min_speed: float,
+                   reason: str = "", hint: str = "", points: float = 1.0) -> Result:
+    """Is the Luenberger observer of gain ``L`` stable, and are all its poles fast enough?
+
+    The grader computes the eigenvalues of A − L C itself; a pole's speed is minus its real
+    part (rad/s), the rate at which its part of the estimation error dies out.
+
+    Parameters
+    ----------
+    question : str
+        Question id.
+    L : array_like or None
+        The observer gain, n numbers (a column or a row of them too); None: not yet answered.
+    plant : control.StateSpace
+        The continuous SISO plant (D = 0) the observer estimates the states of.
+    min_speed : float
+        Every pole's real part must be at most ``−min_speed`` (rad/s), within 1e-6 of it.
+    reason : str
+        Where ``min_speed`` comes from, for the message ("3 × the loop's fastest pole,
+        −2500 rad/s").
+    hint : str
+        Appended to a miss.
+    points : float
+        Points for a pass.
+
+    Returns
+    -------
+    Result
+        The observer's poles, its slowest one against the required speed, or the unstable
+        pole, or why ``L`` is not an observer gain of this plant.
+    """
+    if L is None:
+        return _record(question, None, points, NOT_ANSWERED)
+    tail = f". Hint: {hint}" if hint else ""
+    n = plant.nstates
+    if not _is_numbers(L):
+        return _record(question, False, points, f"your L ({type(L).__name__}) is not "
+                       f"{n} numbers" + tail)
+    gain = np.asarray(L, dtype=float).ravel()
+    if gain.size != n:
+        return _record(question, False, points, f"your L has {gain.size} gain"
+                       f"{'s' * (gain.size != 1)}; the observer estimates the plant's {n} "
+                       f"states: give {n}, one per state" + tail)
+    if not np.all(np.isfinite(gain)):
+        return _record(question, False, points, f"your L is not finite ({_fmt(list(gain))})")
+    a, c = np.asarray(plant.A, dtype=float), np.asarray(plant.C, dtype=float)
+    poles = np.linalg.eigvals(a - gain[:, None] @ c)
+    poles = poles[np.argsort(-poles.real)]              # the slowest first
+    listed = ", ".join(_pole_text(p) for p in poles)
+    slowest = poles[0]
+    if slowest.real >= -1e-9 * max(1.0, abs(slowest)):
+        return _record(question, False, points, f"your observer is unstable: A - L C has a "
+                       f"pole at s = {_pole_text(slowest)} rad/s (its poles: {listed})" + tail)
+    why = f" ({reason})" if reason else ""
+    if -slowest.real < min_speed * (1.0 - 1e-6):
+        return _record(question, False, points, f"your observer's slowest pole is at "
+                       f"s = {_pole_text(slowest)} rad/s; every pole's real part must be at "
+                       f"{-min_speed:.4g} rad/s or below{why} (its poles: {listed})" + tail)
+    return _record(question, True, points, f"correct: your observer's poles are at {listed} "
+                   f"rad/s, all at {-min_speed:.4g} rad/s or faster{why}")
