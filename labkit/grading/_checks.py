@@ -1055,6 +1055,11 @@ def held_out(name: str):
 # ---------------------------------------------------------------------------- checks for
 # exercise 09 (state space): a state-feedback law's step, an observer's poles, LQR weights
 
+def _type_name(value) -> str:
+    """The type a message names: a student's own class by its name, as the sandbox saw it."""
+    return str(getattr(value, "type_name", None) or type(value).__name__)
+
+
 def _is_numbers(value) -> bool:
     if isinstance(value, str | bytes | dict):
         return False
@@ -1095,7 +1100,7 @@ def _feedback_law(law, plant, name: str):
                           f"is {here}")
         return StateFeedback(K=k, ki=float(law.ki), nbar=float(law.nbar), dt=dt), ""
     if not _is_numbers(law):
-        return None, (f"your {name} ({type(law).__name__}) is neither a state-feedback law "
+        return None, (f"your {name} ({_type_name(law)}) is neither a state-feedback law "
                       f"nor gains: {give}")
     values = np.asarray(law, dtype=float).ravel()
     if values.size not in (n, n + 1):
@@ -1346,7 +1351,7 @@ def check_lqr_weights(question: str, Q, R, plant, *, r: float, integral: bool = 
               else f"the plant's {plant.nstates} states")
     for what, value in (("Q", Q), ("R", R)):
         if not _is_numbers(value):
-            return _record(question, False, points, f"your {what} ({type(value).__name__}) "
+            return _record(question, False, points, f"your {what} ({_type_name(value)}) "
                            "is not a matrix of numbers" + tail)
     q = np.asarray(Q, dtype=float)
     rr = np.asarray(R, dtype=float)
@@ -1418,7 +1423,7 @@ def check_observer(question: str, L, plant, *, min_speed: float,
     tail = f". Hint: {hint}" if hint else ""
     n = plant.nstates
     if not _is_numbers(L):
-        return _record(question, False, points, f"your L ({type(L).__name__}) is not "
+        return _record(question, False, points, f"your L ({_type_name(L)}) is not "
                        f"{n} numbers" + tail)
     gain = np.asarray(L, dtype=float).ravel()
     if gain.size != n:
