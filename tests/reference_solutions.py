@@ -6,7 +6,7 @@ Not collected by ``make test`` (its name does not start with ``test_``; the refe
 solutions are graded there already); run it by path: ``pytest tests/reference_solutions.py``.
 
 The submissions are made as ``test_exercises.py`` makes its reference ones (its
-``_submission``), all eight exercises, 01 too (which ``test_grading.py`` grades), in ONE
+``_submission``), all nine exercises, 01 too (which ``test_grading.py`` grades), in ONE
 ``labkit grade`` call with ``test_exercises.py``'s limits. Those limits are CPU seconds:
 ``LABKIT_CPU_SCALE`` (default 1) multiplies them, and the wall-clock backstop, for an
 emulated CPU (qemu-user runs this code about ten times slower). Each row must have no notes,
