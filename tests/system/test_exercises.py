@@ -1,5 +1,5 @@
 """Every exercise graded three ways — reference solution, empty student version, wrong answers —
-and the checks written for exercises 02–04.
+the checks written for exercises 02–04, and exercise 09's check cells on answers of every form.
 
 Each ``solutions/<stem>.ipynb`` (but ``01_modelling``, which ``test_grading.py`` covers) has a
 grading spec ``tests/exercises/<stem>.json``::
@@ -345,3 +345,43 @@ def test_exercise_04_q2_passes_every_seed_of_both_methods_and_not_ziegler_nichol
     miss = grading.check_tuning("q", zn, objective, best_cost=1.2456e-3, within=0.75).message
     zn_itae = float(re.search(r"ITAE ([-+.\de]+),", miss).group(1))
     assert zn_itae == pytest.approx(20 * 1.2456e-3, rel=0.05)
+
+
+def test_exercise_09_passes_every_honest_form_of_an_answer_and_names_typical_misses():
+    """The check cells as the grader runs them: a law or its gains, control.acker's gains,
+    LQR weights written out by hand with R scaled, an observer with complex poles — each
+    passes; the misses a student makes get notes that say what to change."""
+    from labkit.analysis.state_space import bryson, observer_gain, place_poles
+
+    speed = DCMotor.preset("lab_pmdc_12v").ss()
+    poles = [-180 + 100j, -180 - 100j, -2500]
+    law = place_poles(speed, poles, integral=True)
+    for answer in (law, [*law.K, law.ki], place_poles(speed, poles, integral=True,
+                                                       method="acker")):
+        check = _run_check("09_state_space", "q1", law=answer)
+        assert check.correct, check.message
+    for gain in (observer_gain(speed, [-8000 + 2000j, -8000 - 2000j]),
+                 observer_gain(speed, [-7500, -7500.001]).reshape(2, 1)):
+        check = _run_check("09_state_space", "q2", L=gain)
+        assert check.correct, check.message
+    Q = np.diag([1 / 2.0**2, 1 / 50.0**2, 1 / 0.25**2])
+    for R in (np.array([[1 / 144]]), 2.0 / 144):
+        check = _run_check("09_state_space", "q3", Q=Q, R=R)
+        assert check.correct, check.message
+    assert _run_check("09_state_space", "q4", obsv_rank=2).correct
+    # the misses
+    lesson = place_poles(speed, [-100 + 75j, -100 - 75j, -2500], integral=True)
+    assert "settling time 30.5 ms (target under 25 ms)" in _run_check(
+        "09_state_space", "q1", law=lesson).message
+    assert "has 4 gains; give 3 gains" in _run_check(
+        "09_state_space", "q1", law=[1.0, 2.0, 3.0, 4.0]).message
+    assert "your observer is unstable" in _run_check(
+        "09_state_space", "q2", L=-observer_gain(speed, [-8000, -9000])).message
+    assert "your Q is 2 × 2" in _run_check(
+        "09_state_space", "q3", Q=np.diag([0.25, 4e-4]), R=1 / 144).message
+    # what the question says: the lesson's Bryson weights take 42 ms, and an R a thousand
+    # times cheaper barely speeds them up (the integrator's weight sets the speed)
+    for rho, settling in ((1.0, "41.7 ms"), (1e-3, "41.3 ms")):
+        assert f"gives settling time {settling} (target under 25 ms)" in _run_check(
+            "09_state_space", "q3", Q=bryson([2.0, 50.0, 0.5], 12.0)[0], R=rho / 144).message
+    assert not _run_check("09_state_space", "q4", obsv_rank=3).correct
