@@ -14,7 +14,8 @@ BUILD := build
 test: $(BUILD)/test_core
 	$(BUILD)/test_core
 
-TEST_HDR := test/pid_vectors.h test/protocol_vectors.h test/relay_vectors.h test/sweep_vectors.h
+TEST_HDR := test/pid_vectors.h test/protocol_vectors.h test/relay_vectors.h test/sweep_vectors.h \
+            test/state_feedback_vectors.h
 
 $(BUILD)/test_core: test/test_core.cpp $(CORE_SRC) $(CORE_HDR) $(TEST_HDR)
 	@mkdir -p $(BUILD)
@@ -51,10 +52,11 @@ $(BUILD)/labkit_avr_board: sim/avr_board.c
 	@mkdir -p $(BUILD)
 	$(CC) -std=gnu11 -O2 -Wall -Wextra -Werror -I$(SIMAVR_INC) -o $@ sim/avr_board.c -lsimavr -lm
 
-# Regenerate the C++ headers from labkit (PID, relay) and from vectors/protocol.json.
+# Regenerate the C++ headers from labkit (PID, relay, state feedback) and from vectors/protocol.json.
 vectors:
 	cd .. && $(PYTHON) firmware/test/make_pid_vectors.py
 	cd .. && $(PYTHON) firmware/test/make_relay_vectors.py
+	cd .. && $(PYTHON) firmware/test/make_state_feedback_vectors.py
 	cd .. && $(PYTHON) firmware/test/make_sweep_vectors.py
 	$(PYTHON) test/make_protocol_header.py
 

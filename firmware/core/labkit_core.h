@@ -7,4 +7,5 @@
 #include "pid.h"
 #include "protocol.h"
 #include "relay.h"
+#include "state_feedback.h"
 #endif

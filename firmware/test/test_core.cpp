@@ -13,6 +13,7 @@
 #include "pid_vectors.h"
 #include "protocol_vectors.h"
 #include "relay_vectors.h"
+#include "state_feedback_vectors.h"
 #include "sweep_vectors.h"
 
 using namespace labkit;
@@ -347,6 +348,84 @@ static void test_pid_antiwindup() {
     // Leaving saturation: the clamped one responds at once, the wound-up one does not.
     CHECK(clamp.update(-0.5) < 0.0);
     CHECK(none.update(-0.5) == 1.0);
+}
+
+// ---------------------------------------------------------------- state feedback
+
+static double g_sf_max_rel = 0;
+static int g_sf_samples = 0;
+
+template <typename T>
+static void configure_sf(StateFeedback<T>& law, const StateFeedbackCase& c) {
+    T ad[9], bd[3], cc[3], k[3], l[3];
+    for (int i = 0; i < 9; ++i) ad[i] = static_cast<T>(c.ad[i]);
+    for (int i = 0; i < 3; ++i) {
+        bd[i] = static_cast<T>(c.bd[i]);
+        cc[i] = static_cast<T>(c.c[i]);
+        k[i] = static_cast<T>(c.k[i]);
+        l[i] = static_cast<T>(c.l[i]);
+    }
+    law.configure(c.n, ad, bd, cc, k, static_cast<T>(c.ki), l, static_cast<T>(c.Ts), c.has_min,
+                  static_cast<T>(c.u_min), c.has_max, static_cast<T>(c.u_max), c.clamp);
+}
+
+static void test_state_feedback_vectors() {
+    for (int k = 0; k < STATE_FEEDBACK_CASE_COUNT; ++k) {
+        const StateFeedbackCase& c = STATE_FEEDBACK_CASES[k];
+        StateFeedback<double> ld;
+        StateFeedback<float> lf;
+        configure_sf(ld, c);
+        configure_sf(lf, c);
+        CHECK(ld.n() == c.n && ld.coefficients_finite() && lf.coefficients_finite());
+        double scale = 1.0;
+        for (int i = 0; i < c.steps; ++i) scale = fmax(scale, fabs(c.u[i]));
+        double case_max = 0;
+        for (int i = 0; i < c.steps; ++i) {
+            const double u = ld.update(c.r[i], c.y[i]);
+            if (u != c.u[i]) {
+                fprintf(stderr, "state-feedback case %s tick %d: %.17g != %.17g\n", c.name, i,
+                        u, c.u[i]);
+            }
+            CHECK(u == c.u[i]);  // double: bit for bit with labkit's float64
+            ++g_sf_samples;
+            // r and y are float32-exact, so the float law gets the same inputs.
+            const double uf = lf.update(static_cast<float>(c.r[i]), static_cast<float>(c.y[i]));
+            case_max = fmax(case_max, fabs(uf - c.u[i]));
+        }
+        CHECK(ld.integral() == c.final_integral);
+        for (int i = 0; i < c.n; ++i) CHECK(ld.estimate(i) == c.final_estimate[i]);
+        CHECK(ld.state_finite() && lf.state_finite());
+        g_sf_max_rel = fmax(g_sf_max_rel, case_max / scale);
+        CHECK(case_max <= 1e-5 * scale);  // float32 (the board) vs float64 (labkit)
+    }
+    printf("  state feedback: %d cases, %d samples bit-for-bit in double; float32 max |du| "
+           "relative to case range %.3g\n", STATE_FEEDBACK_CASE_COUNT, g_sf_samples,
+           g_sf_max_rel);
+}
+
+static void test_state_feedback_clamp_and_reset() {
+    // One state, Ad = 1 (an integrator plant), no observer: the clamp holds I at a limit.
+    const double ad[1] = {1.0}, bd[1] = {0.0}, c[1] = {1.0}, k[1] = {0.0}, l[1] = {0.0};
+    StateFeedback<double> clamp, none;
+    clamp.configure(1, ad, bd, c, k, 100.0, l, 1e-3, true, -1.0, true, 1.0, true);
+    none.configure(1, ad, bd, c, k, 100.0, l, 1e-3, true, -1.0, true, 1.0, false);
+    bool sat = false;
+    for (int i = 0; i < 100; ++i) { clamp.update(5.0, 0.0, &sat); none.update(5.0, 0.0); }
+    CHECK(sat);
+    CHECK(clamp.integral() == 1.5);  // held one step past the limit
+    CHECK(none.integral() > 49.0);
+    for (int i = 0; i < 2; ++i) { clamp.update(-5.0, 0.0); none.update(-5.0, 0.0); }
+    CHECK(clamp.update(-5.0, 0.0) == 0.5);  // off the limit within three ticks
+    CHECK(none.update(-5.0, 0.0) == 1.0);   // still wound up
+    clamp.reset();
+    CHECK(clamp.integral() == 0.0 && clamp.estimate(0) == 0.0);
+    // Coefficients that overflow float are not finite there.
+    const float big[1] = {3e38f}, fa[1] = {1.0f}, fz[1] = {0.0f};
+    StateFeedback<float> f;
+    f.configure(1, fa, fz, fa, fz, 3e38f, fz, 10.0f, false, 0.0f, false, 0.0f, true);
+    CHECK(!f.coefficients_finite());  // ki*Ts = inf
+    f.configure(1, fa, fz, fa, big, 1.0f, fz, 1e-3f, false, 0.0f, false, 0.0f, true);
+    CHECK(f.coefficients_finite());
 }
 
 // ---------------------------------------------------------------- board
@@ -1056,6 +1135,8 @@ int main() {
     test_decoder_resync();
     test_pid_vectors();
     test_pid_antiwindup();
+    test_state_feedback_vectors();
+    test_state_feedback_clamp_and_reset();
     test_board_info_and_ping();
     test_board_open_loop_and_stop();
     test_board_watchdog();
@@ -1068,8 +1149,8 @@ int main() {
     test_board_plan_prbs_and_aborts();
     test_board_plan_sweep();
     test_board_gains_never_give_a_non_finite_output();
-    printf("ALL TESTS PASSED: 20 groups, %d checks (%d protocol vectors, %d PID cases, "
-           "%d relay cases, %d sweeps)\n", g_checks, PV_FRAME_COUNT, PID_CASE_COUNT,
-           RELAY_CASE_COUNT, SWEEP_CASE_COUNT);
+    printf("ALL TESTS PASSED: 22 groups, %d checks (%d protocol vectors, %d PID cases, "
+           "%d state-feedback cases, %d relay cases, %d sweeps)\n", g_checks, PV_FRAME_COUNT,
+           PID_CASE_COUNT, STATE_FEEDBACK_CASE_COUNT, RELAY_CASE_COUNT, SWEEP_CASE_COUNT);
     return 0;
 }

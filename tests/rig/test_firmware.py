@@ -34,6 +34,7 @@ def test_make_firmware_test_passes(tmp_path):
     assert proc.returncode == 0, out
     assert "ALL TESTS PASSED" in proc.stdout, out
     assert "bit-for-bit in double" in proc.stdout, out
+    assert "state feedback: 8 cases, 2400 samples bit-for-bit in double" in proc.stdout, out
 
 
 def test_pid_vectors_are_up_to_date(tmp_path):
@@ -70,6 +71,16 @@ def test_relay_vectors_are_up_to_date(tmp_path):
             "'.venv/bin/python firmware/test/make_relay_vectors.py' (or make -C firmware "
             "vectors)")
 
+
+
+def test_state_feedback_vectors_are_up_to_date(tmp_path):
+    gen = _load("make_state_feedback_vectors")
+    gen.main(["make_state_feedback_vectors.py", str(tmp_path)])
+    for rel in ("vectors/state_feedback.json", "state_feedback_vectors.h"):
+        assert (tmp_path / rel).read_text() == (TEST_DIR / rel).read_text(), (
+            f"firmware/test/{rel} is stale relative to labkit.controllers.StateFeedbackLaw: "
+            "run '.venv/bin/python firmware/test/make_state_feedback_vectors.py' (or make -C "
+            "firmware vectors)")
 
 
 def test_sweep_vectors_are_up_to_date(tmp_path):
