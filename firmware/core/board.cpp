@@ -61,6 +61,12 @@ Board::Board(TxSink& tx, const BoardConfig& config)
       plan_next_(0), prbs_state_(0), plan_sweep_(false), sweep_start_(0),
       sweep_increment_(0.0f), sweep_ratio_(1.0f), sweep_amplitude_(0.0f), sweep_offset_(0.0f),
       sweep_phase_(0), sweep_step_(0.0f) {
+    for (int i = 0; i < 10; ++i) sf_model_[i] = 0.0f;
+    for (int i = 0; i < 5; ++i) sf_gains_[i] = 0.0f;
+    sf_gains_[3] = -1.0f;
+    sf_gains_[4] = 1.0f;
+    sf_aw_ = 1;
+    sf_model_set_ = sf_gains_set_ = false;
 }
 
 void Board::boot(uint32_t now_us) {
@@ -110,7 +116,8 @@ void Board::handle(const Frame& f, uint32_t now_us) {
                         f.type == MSG_SET_GAINS || f.type == MSG_SET_RELAY ||
                         f.type == MSG_STREAM || f.type == MSG_SET_PLAN ||
                         f.type == MSG_PLAN_LEVEL || f.type == MSG_RUN_PLAN ||
-                        f.type == MSG_SET_SWEEP)) {
+                        f.type == MSG_SET_SWEEP || f.type == MSG_SET_STATE_MODEL ||
+                        f.type == MSG_SET_STATE_GAINS)) {
         send_ack(f.type, ACK_BUSY);
         return;
     }
@@ -164,6 +171,12 @@ void Board::handle(const Frame& f, uint32_t now_us) {
         case MSG_SET_RELAY:
             handle_set_relay(b);
             break;
+        case MSG_SET_STATE_MODEL:
+            handle_set_state_model(b);
+            break;
+        case MSG_SET_STATE_GAINS:
+            handle_set_state_gains(b);
+            break;
         case MSG_SET_PLAN:
             handle_set_plan(b);
             break;
@@ -210,8 +223,11 @@ void Board::handle(const Frame& f, uint32_t now_us) {
 }
 
 void Board::handle_set_mode(uint8_t m) {
-    // PID mode needs gains first, relay mode its settings.
-    if (m > MODE_RELAY || (m == MODE_PID && !gains_set_) || (m == MODE_RELAY && !relay_set_)) {
+    // PID mode needs gains first, relay mode its settings, state feedback its model and
+    // its gains.
+    if (m > MODE_STATE_FEEDBACK || (m == MODE_PID && !gains_set_) ||
+        (m == MODE_RELAY && !relay_set_) ||
+        (m == MODE_STATE_FEEDBACK && !state_feedback_set())) {
         send_ack(MSG_SET_MODE, ACK_BAD_VALUE);
         return;
     }
@@ -220,9 +236,63 @@ void Board::handle_set_mode(uint8_t m) {
     } else {
         if (m == MODE_PID && mode_ != MODE_PID) pid_.reset();  // start at rest
         if (m == MODE_RELAY && mode_ != MODE_RELAY) relay_.reset();  // side from the error
+        if (m == MODE_STATE_FEEDBACK && mode_ != MODE_STATE_FEEDBACK) sf_.reset();  // at rest
         mode_ = static_cast<Mode>(m);
     }
     send_ack(MSG_SET_MODE, ACK_OK);
+}
+
+// Configures sf_ from a model and gains if every coefficient is finite in float (ki*Ts
+// included); false leaves sf_ as it was. The law starts at rest.
+bool Board::configure_state_feedback(const float* m, const float* g, uint8_t aw) {
+    StateFeedback<float> candidate;
+    const float bd[SF_STATES] = {m[4], m[5]}, c[SF_STATES] = {m[6], m[7]};
+    const float l[SF_STATES] = {m[8], m[9]}, k[SF_STATES] = {g[0], g[1]};
+    candidate.configure(SF_STATES, m, bd, c, k, g[2], l,
+                        1.0f / static_cast<float>(config_.tick_hz), true, g[3], true, g[4],
+                        aw == 1);
+    if (!candidate.coefficients_finite()) return false;
+    sf_ = candidate;
+    return true;
+}
+
+void Board::handle_set_state_model(const uint8_t* b) {
+    // Ad, Bd, C, L: finite. Like SET_GAINS this only configures (a latched watchdog does
+    // not refuse it); a refused model leaves the previous one in place.
+    float m[10];
+    bool ok = true;
+    for (int i = 0; i < 10; ++i) {
+        m[i] = get_f32(b + 4 * i);
+        ok = ok && finite(m[i]);
+    }
+    if (!ok || !configure_state_feedback(m, sf_gains_, sf_aw_)) {
+        send_ack(MSG_SET_STATE_MODEL, ACK_BAD_VALUE);
+        return;
+    }
+    for (int i = 0; i < 10; ++i) sf_model_[i] = m[i];
+    sf_model_set_ = true;
+    send_ack(MSG_SET_STATE_MODEL, ACK_OK);
+}
+
+void Board::handle_set_state_gains(const uint8_t* b) {
+    // As labkit.controllers.StateFeedbackLaw accepts them: finite gains, u_min < u_max,
+    // anti_windup 0 or 1; and ki*Ts finite in float.
+    float g[5];
+    bool ok = true;
+    for (int i = 0; i < 5; ++i) {
+        g[i] = get_f32(b + 4 * i);
+        ok = ok && finite(g[i]);
+    }
+    const uint8_t aw = b[20];
+    ok = ok && g[3] < g[4] && aw <= 1;
+    if (!ok || !configure_state_feedback(sf_model_, g, aw)) {
+        send_ack(MSG_SET_STATE_GAINS, ACK_BAD_VALUE);
+        return;
+    }
+    for (int i = 0; i < 5; ++i) sf_gains_[i] = g[i];
+    sf_aw_ = aw;
+    sf_gains_set_ = true;
+    send_ack(MSG_SET_STATE_GAINS, ACK_OK);
 }
 
 void Board::handle_set_relay(const uint8_t* b) {
@@ -254,9 +324,10 @@ void Board::handle_set_plan(const uint8_t* b) {
     const bool target_ok = hold == 0 ? (levels <= MAX_PLAN_LEVELS)
         : (random_ok && seed != 0 && finite(level) && finite(offset) &&
            finite(offset + level) && finite(offset - level));
-    const bool ok = mode >= MODE_OPEN_LOOP && mode <= MODE_RELAY && ticks >= 1 && dec >= 1 &&
-                    target_ok && (mode != MODE_PID || gains_set_) &&
-                    (mode != MODE_RELAY || relay_set_);
+    const bool ok = mode >= MODE_OPEN_LOOP && mode <= MODE_STATE_FEEDBACK && ticks >= 1 &&
+                    dec >= 1 && target_ok && (mode != MODE_PID || gains_set_) &&
+                    (mode != MODE_RELAY || relay_set_) &&
+                    (mode != MODE_STATE_FEEDBACK || state_feedback_set());
     plan_ready_ = false;
     if (!ok) { send_ack(MSG_SET_PLAN, ACK_BAD_VALUE); return; }
     plan_mode_ = mode;
@@ -329,6 +400,7 @@ void Board::start_plan(uint32_t now_us) {
     sweep_step_ = sweep_increment_;
     if (plan_mode_ == MODE_PID && mode_ != MODE_PID) pid_.reset();
     if (plan_mode_ == MODE_RELAY && mode_ != MODE_RELAY) relay_.reset();
+    if (plan_mode_ == MODE_STATE_FEEDBACK && mode_ != MODE_STATE_FEEDBACK) sf_.reset();
     mode_ = static_cast<Mode>(plan_mode_);
     streaming_ = true;
     decimation_ = plan_decimation_;
@@ -414,10 +486,14 @@ float Board::tick(float y, uint32_t now_us) {
     } else if (mode_ == MODE_RELAY) {
         r = reference_;
         u = relay_.update(r - y);
+    } else if (mode_ == MODE_STATE_FEEDBACK) {
+        r = reference_;
+        u = sf_.update(r, y, &sat);
     }
     // A law that overflowed (inf - inf in extreme gains) restarts at rest; the tick
     // applies 0 V.
     if (mode_ == MODE_PID && !(finite(u) && pid_.state_finite())) pid_.reset();
+    if (mode_ == MODE_STATE_FEEDBACK && !(finite(u) && sf_.state_finite())) sf_.reset();
     // Whatever the mode, the bridge cannot give more than its supply.
     const float u_supply = clip(u, config_.u_min, config_.u_max);
     if (u_supply != u) sat = true;

@@ -10,6 +10,7 @@
 #include "pid.h"
 #include "protocol.h"
 #include "relay.h"
+#include "state_feedback.h"
 
 namespace labkit {
 
@@ -25,7 +26,10 @@ protected:
     ~TxSink() {}
 };
 
-enum Mode { MODE_OFF = 0, MODE_OPEN_LOOP = 1, MODE_PID = 2, MODE_RELAY = 3 };
+enum Mode { MODE_OFF = 0, MODE_OPEN_LOOP = 1, MODE_PID = 2, MODE_RELAY = 3,
+            MODE_STATE_FEEDBACK = 4 };  // 4: since 1.5
+
+const int SF_STATES = 2;  // the state-feedback law's states on the wire: current, speed
 
 struct BoardConfig {
     uint16_t tick_hz;            // control tick rate (1000 default)
@@ -67,6 +71,10 @@ private:
     void handle(const Frame& f, uint32_t now_us);
     void handle_set_mode(uint8_t mode);
     void handle_set_relay(const uint8_t* body);
+    void handle_set_state_model(const uint8_t* body);
+    void handle_set_state_gains(const uint8_t* body);
+    bool configure_state_feedback(const float* model, const float* gains, uint8_t aw);
+    bool state_feedback_set() const { return sf_model_set_ && sf_gains_set_; }
     void handle_set_plan(const uint8_t* body);
     void handle_plan_level(const uint8_t* body);
     void handle_set_sweep(const uint8_t* body);
@@ -89,6 +97,13 @@ private:
     FrameDecoder decoder_;
     Pid<float> pid_;
     Relay<float> relay_;
+    // State feedback (1.5): SET_STATE_MODEL (Ad, Bd, C, L) and SET_STATE_GAINS (K, ki,
+    // limits, anti-windup) as received; mode 4 needs both.
+    StateFeedback<float> sf_;
+    float sf_model_[10];         // ad00 ad01 ad10 ad11 bd0 bd1 c0 c1 l0 l1
+    float sf_gains_[5];          // k0 k1 ki u_min u_max
+    uint8_t sf_aw_;              // 0 none, 1 clamp
+    bool sf_model_set_, sf_gains_set_;
     Mode mode_;
     bool latched_;
     bool saturated_;

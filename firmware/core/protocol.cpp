@@ -24,6 +24,8 @@ int body_length(uint8_t type) {
         case MSG_RUN_PLAN: return 0;
         case MSG_PLAN_QUERY: return 0;
         case MSG_SET_SWEEP: return 4 + 4 + 4 + 4 + 4;
+        case MSG_SET_STATE_MODEL: return 10 * 4;
+        case MSG_SET_STATE_GAINS: return 5 * 4 + 1;
         case MSG_INFO: return 1 + 1 + 2 + 1 + static_cast<int>(INFO_NAME_LEN);
         case MSG_SAMPLE: return 4 + 4 + 4 + 4 + 1;
         case MSG_ACK: return 2;

@@ -1,4 +1,4 @@
-// labkit rig protocol 1.4 (firmware/PROTOCOL.md): payload = type u8 | seq u16 |
+// labkit rig protocol 1.5 (firmware/PROTOCOL.md): payload = type u8 | seq u16 |
 // body, frame = payload | crc16 (little-endian) -> COBS -> 0x00.
 #ifndef LABKIT_PROTOCOL_H
 #define LABKIT_PROTOCOL_H
@@ -9,8 +9,9 @@
 namespace labkit {
 
 const uint8_t PROTOCOL_MAJOR = 1;
-const uint8_t PROTOCOL_MINOR = 4;  // 1.1: relay mode; 1.2: board-side plans, ACK busy;
-                                   // 1.3: multi-level pseudo-random plans; 1.4: sweeps
+const uint8_t PROTOCOL_MINOR = 5;  // 1.1: relay mode; 1.2: board-side plans, ACK busy;
+                                   // 1.3: multi-level pseudo-random plans; 1.4: sweeps;
+                                   // 1.5: state feedback on an observer
 
 const size_t MAX_PAYLOAD = 64;
 const size_t HEADER_LEN = 3;                        // type + seq
@@ -36,6 +37,8 @@ enum MsgType {
     MSG_RUN_PLAN = 0x0D,   // since 1.2
     MSG_PLAN_QUERY = 0x0E, // since 1.2
     MSG_SET_SWEEP = 0x0F,  // since 1.4
+    MSG_SET_STATE_MODEL = 0x10,  // since 1.5
+    MSG_SET_STATE_GAINS = 0x11,  // since 1.5
     // board -> host
     MSG_INFO = 0x81,
     MSG_SAMPLE = 0x82,
@@ -67,7 +70,7 @@ const size_t INFO_NAME_LEN = 16;
 
 // Body length of a message type, or -1 for an unknown type.
 int body_length(uint8_t type);
-inline bool is_host_message(uint8_t type) { return type >= 0x01 && type <= 0x0F; }
+inline bool is_host_message(uint8_t type) { return type >= 0x01 && type <= 0x11; }
 
 struct Frame {
     uint8_t type;

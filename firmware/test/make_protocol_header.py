@@ -38,6 +38,10 @@ LAYOUT = {
     "PlanLevel": [("index", 0, "b"), ("at", 1, "w"), ("value", 5, "f")],
     "SetSweep": [("start", 0, "w"), ("increment", 4, "f"), ("ratio", 8, "f"),
                  ("amplitude", 12, "f"), ("offset", 16, "f")],
+    "SetStateModel": [(name, 4 * i, "f") for i, name in enumerate(
+        ("ad00", "ad01", "ad10", "ad11", "bd0", "bd1", "c0", "c1", "l0", "l1"))],
+    "SetStateGains": [("k0", 0, "f"), ("k1", 4, "f"), ("ki", 8, "f"), ("u_min", 12, "f"),
+                      ("u_max", 16, "f"), ("anti_windup", 20, "b")],
     "PlanEvent": [("state", 0, "b"), ("reason", 1, "b"), ("start_us", 2, "w"),
                   ("ticks", 6, "w")],
 }

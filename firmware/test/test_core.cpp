@@ -729,6 +729,164 @@ static void test_board_pid() {
     CHECK(get_f32(fs[0].body + 4) == 12.0f && fs[0].body[16] == FLAG_SATURATED);
 }
 
+// ---------------------------------------------------------------- state feedback on the board
+
+static void send_state_model(Board& b, const float* m, uint32_t now) {
+    uint8_t body[40];
+    for (int i = 0; i < 10; ++i) put_f32(body + 4 * i, m[i]);
+    send_to(b, MSG_SET_STATE_MODEL, body, 40, now);
+}
+static void send_state_gains(Board& b, float k0, float k1, float ki, float lo, float hi,
+                             uint8_t aw, uint32_t now) {
+    uint8_t body[21];
+    put_f32(body, k0); put_f32(body + 4, k1); put_f32(body + 8, ki);
+    put_f32(body + 12, lo); put_f32(body + 16, hi);
+    body[20] = aw;
+    send_to(b, MSG_SET_STATE_GAINS, body, 21, now);
+}
+static void send_vector(Board& b, const char* name, uint32_t now) {
+    const PvFrame* v = pv_frame(name);
+    assert(v);
+    for (size_t i = 0; i < v->wire_len; ++i) b.receive(v->wire[i], now);
+}
+
+static void test_board_state_feedback() {
+    FakeSink s;
+    Board b(s, default_config());
+    b.boot(0);
+    s.drain();
+    // Mode 4 before the model and the gains: status 1; so is a plan in mode 4.
+    send_u8(b, MSG_SET_MODE, MODE_STATE_FEEDBACK, 0);
+    expect_ack(s, MSG_SET_MODE, ACK_BAD_VALUE);
+    // Bad models and gains are refused with status 1.
+    float bad[10] = {0.07f, -0.0087f, 1.73f, 0.97f, 0.36f, 1.2f, 0.0f, 1.0f, 0.0f, NAN};
+    send_state_model(b, bad, 0);
+    expect_ack(s, MSG_SET_STATE_MODEL, ACK_BAD_VALUE);
+    bad[9] = 0.96f;
+    bad[2] = INFINITY;
+    send_state_model(b, bad, 0);
+    expect_ack(s, MSG_SET_STATE_MODEL, ACK_BAD_VALUE);
+    send_state_gains(b, 0.36f, 0.12f, NAN, -12, 12, 1, 0);
+    expect_ack(s, MSG_SET_STATE_GAINS, ACK_BAD_VALUE);
+    send_state_gains(b, 0.36f, 0.12f, 8.9f, 12, -12, 1, 0);
+    expect_ack(s, MSG_SET_STATE_GAINS, ACK_BAD_VALUE);
+    send_state_gains(b, 0.36f, 0.12f, 8.9f, -12, 12, 2, 0);
+    expect_ack(s, MSG_SET_STATE_GAINS, ACK_BAD_VALUE);
+    send_state_gains(b, 0.36f, 0.12f, 8.9f, -INFINITY, 12, 1, 0);
+    expect_ack(s, MSG_SET_STATE_GAINS, ACK_BAD_VALUE);
+    send_state_gains(b, 0.36f, 0.12f, 3e38f, -12, 12, 1, 0);  // huge, but ki*Ts is finite
+    expect_ack(s, MSG_SET_STATE_GAINS, ACK_OK);
+    // The shared vectors: the model, the gains, mode 4; the board runs StateFeedback<float>.
+    send_vector(b, "set_state_model", 0);
+    expect_ack(s, MSG_SET_STATE_MODEL, ACK_OK);
+    send_u8(b, MSG_SET_MODE, MODE_STATE_FEEDBACK, 0);   // both given now: accepted
+    expect_ack(s, MSG_SET_MODE, ACK_OK);
+    send_vector(b, "set_state_gains", 0);
+    expect_ack(s, MSG_SET_STATE_GAINS, ACK_OK);
+    CHECK(b.mode() == MODE_STATE_FEEDBACK);
+    send_f32(b, MSG_SET_REFERENCE, 100.0f, 0);
+    expect_ack(s, MSG_SET_REFERENCE, ACK_OK);
+    const PvFrame* mv = pv_frame("set_state_model");
+    const PvFrame* gv = pv_frame("set_state_gains");
+    float m[10], g[5];
+    for (int i = 0; i < 10; ++i) m[i] = get_f32(mv->payload + 3 + 4 * i);
+    for (int i = 0; i < 5; ++i) g[i] = get_f32(gv->payload + 3 + 4 * i);
+    StateFeedback<float> ref;
+    const float bd[2] = {m[4], m[5]}, c[2] = {m[6], m[7]}, l[2] = {m[8], m[9]};
+    const float k[2] = {g[0], g[1]};
+    ref.configure(2, m, bd, c, k, g[2], l, 1.0f / 1000.0f, true, g[3], true, g[4], true);
+    // The motor's own ZOH model closes the loop; the board's law tracks 100 rad/s.
+    float x0 = 0.0f, x1 = 0.0f;
+    float u = 0.0f;
+    for (int t = 1; t <= 400; ++t) {
+        const float y = x1;
+        u = b.tick(y, 1000u * t);
+        const float ur = ref.update(100.0f, y);
+        if (u != ur) fprintf(stderr, "tick %d: board %.9g, law %.9g\n", t, u, ur);
+        CHECK(u == ur);
+        const float n0 = m[0] * x0 + m[1] * x1 + m[4] * u, n1 = m[2] * x0 + m[3] * x1 + m[5] * u;
+        x0 = n0;
+        x1 = n1;
+        if (t % 100 == 0) send_to(b, MSG_CLEAR_WATCHDOG, 1000u * t);  // a command: watchdog fed
+        s.drain();
+    }
+    CHECK(fabsf(x1 - 100.0f) < 0.5f && fabsf(u) < 12.0f);
+    // SAMPLE carries the reference in mode 4.
+    send_stream(b, 1, 1, 401000);
+    s.drain();
+    b.tick(x1, 401000);
+    std::vector<Frame> fs = s.drain();
+    CHECK(fs.size() == 1 && get_f32(fs[0].body + 12) == 100.0f);
+    send_stream(b, 0, 1, 401000);
+    s.drain();
+    // Limits wider than the supply are cut to it and flagged; the law's own limit is flagged.
+    send_state_gains(b, 0.0f, 0.0f, 1e6f, -100, 100, 1, 402000);
+    expect_ack(s, MSG_SET_STATE_GAINS, ACK_OK);
+    b.tick(0.0f, 402000);
+    CHECK(b.tick(0.0f, 403000) == 12.0f && (b.flags() & FLAG_SATURATED));
+    send_state_gains(b, 0.0f, 0.0f, 1e6f, -2, 2, 1, 404000);
+    expect_ack(s, MSG_SET_STATE_GAINS, ACK_OK);
+    b.tick(0.0f, 404000);
+    CHECK(b.tick(0.0f, 405000) == 2.0f && (b.flags() & FLAG_SATURATED));
+    // Extreme coefficients that overflow in the law restart it at rest: never NaN.
+    float huge[10] = {3e38f, 3e38f, 3e38f, 3e38f, 3e38f, 3e38f, 3e38f, 3e38f, 3e38f, 3e38f};
+    send_state_model(b, huge, 406000);
+    expect_ack(s, MSG_SET_STATE_MODEL, ACK_OK);
+    for (int t = 0; t < 20; ++t) {
+        const float out = b.tick(50.0f, 407000 + 1000u * t);
+        CHECK(out == out && out >= -12.0f && out <= 12.0f);
+    }
+    // STOP: motor off; the watchdog ends mode 4 and refuses it while latched, though the
+    // settings are still taken.
+    send_vector(b, "set_state_model", 430000);
+    expect_ack(s, MSG_SET_STATE_MODEL, ACK_OK);
+    send_u8(b, MSG_SET_MODE, MODE_STATE_FEEDBACK, 430000);
+    expect_ack(s, MSG_SET_MODE, ACK_OK);
+    send_to(b, MSG_STOP, 430000);
+    expect_ack(s, MSG_STOP, ACK_OK);
+    CHECK(b.mode() == MODE_OFF && b.tick(0.0f, 431000) == 0.0f);
+    send_u8(b, MSG_SET_MODE, MODE_STATE_FEEDBACK, 432000);
+    expect_ack(s, MSG_SET_MODE, ACK_OK);
+    for (uint32_t t = 433000; t <= 433000 + 250000; t += 1000) b.tick(0.0f, t);
+    CHECK(b.watchdog_latched() && b.mode() == MODE_OFF);
+    s.drain();
+    send_vector(b, "set_state_gains", 700000);
+    expect_ack(s, MSG_SET_STATE_GAINS, ACK_OK);
+    send_u8(b, MSG_SET_MODE, MODE_STATE_FEEDBACK, 700000);
+    expect_ack(s, MSG_SET_MODE, ACK_REFUSED);
+    CHECK(b.tick(0.0f, 701000) == 0.0f);
+    send_to(b, MSG_CLEAR_WATCHDOG, 702000);
+    expect_ack(s, MSG_CLEAR_WATCHDOG, ACK_OK);
+    // A plan in mode 4 runs the law from rest with the plan's reference; the settings are
+    // busy while it runs.
+    uint8_t plan[22] = {MODE_STATE_FEEDBACK};
+    put_u32(plan + 1, 50);
+    put_u16(plan + 5, 1);
+    plan[7] = 1;
+    send_to(b, MSG_SET_PLAN, plan, sizeof plan, 702000);
+    expect_ack(s, MSG_SET_PLAN, ACK_OK);
+    uint8_t level[9] = {0};
+    put_u32(level + 1, 0);
+    put_f32(level + 5, 80.0f);
+    send_to(b, MSG_PLAN_LEVEL, level, sizeof level, 702000);
+    expect_ack(s, MSG_PLAN_LEVEL, ACK_OK);
+    send_to(b, MSG_RUN_PLAN, 702000);
+    expect_ack(s, MSG_RUN_PLAN, ACK_OK);
+    ref.reset();
+    CHECK(b.tick(10.0f, 703000) == ref.update(80.0f, 10.0f));
+    CHECK(b.mode() == MODE_STATE_FEEDBACK && b.reference() == 80.0f);
+    s.drain();
+    send_vector(b, "set_state_gains", 704000);
+    expect_ack(s, MSG_SET_STATE_GAINS, ACK_BUSY);
+    send_vector(b, "set_state_model", 704000);
+    expect_ack(s, MSG_SET_STATE_MODEL, ACK_BUSY);
+    for (int t = 1; t < 49; ++t) CHECK(b.tick(10.0f, 704000 + 1000u * t) == ref.update(80.0f, 10.0f));
+    b.tick(10.0f, 760000);
+    CHECK(b.plan_state() == PLAN_DONE && b.mode() == MODE_OFF);
+    printf("  state feedback on the board: refusals, the shared frames, a loop to 100 rad/s, "
+           "plan, watchdog\n");
+}
+
 // ---------------------------------------------------------------- relay
 
 static void test_relay_vectors() {
@@ -1143,13 +1301,14 @@ int main() {
     test_board_stream_decimation();
     test_board_tx_drop();
     test_board_pid();
+    test_board_state_feedback();
     test_relay_vectors();
     test_board_relay();
     test_board_plan_levels();
     test_board_plan_prbs_and_aborts();
     test_board_plan_sweep();
     test_board_gains_never_give_a_non_finite_output();
-    printf("ALL TESTS PASSED: 22 groups, %d checks (%d protocol vectors, %d PID cases, "
+    printf("ALL TESTS PASSED: 23 groups, %d checks (%d protocol vectors, %d PID cases, "
            "%d state-feedback cases, %d relay cases, %d sweeps)\n", g_checks, PV_FRAME_COUNT,
            PID_CASE_COUNT, STATE_FEEDBACK_CASE_COUNT, RELAY_CASE_COUNT, SWEEP_CASE_COUNT);
     return 0;

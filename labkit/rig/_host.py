@@ -58,14 +58,14 @@ except ImportError:  # pip's "serial" is another package: say which one
 
 from .._base import validate as _validate
 from .._base.interrupts import first_interrupt_raises
-from ..controllers import PID
+from ..controllers import PID, StateFeedbackLaw
 from ..data import Dataset
 from ..errors import RigError, RigWarning
 from . import experiments
 from . import keepalive as _keepalive
 from . import protocol as p
 from .avrsim import AvrSimRig
-from .experiments import Experiment
+from .experiments import Experiment, check_state_law
 from .firmware import FirmwareRig
 from .plan import Plan, float32_gain_problem
 from .recording import PlanCheck, Recording
@@ -518,8 +518,17 @@ class Rig:
         ----------
         mode : int
             ``protocol.MODE_OFF`` (0, motor at 0 V), ``MODE_OPEN_LOOP`` (1),
-            ``MODE_PID`` (2, after :meth:`set_gains`) or ``MODE_RELAY`` (3).
+            ``MODE_PID`` (2, after :meth:`set_gains`), ``MODE_RELAY`` (3) or
+            ``MODE_STATE_FEEDBACK`` (4, after :meth:`set_state_feedback`; protocol 1.5).
+
+        Raises
+        ------
+        RigError
+            For state feedback on a board older than protocol 1.5 (the message names both
+            versions), or if the board refuses the mode.
         """
+        if mode == p.MODE_STATE_FEEDBACK:
+            self._require_protocol(p.STATE_FEEDBACK_MINOR, "state feedback")
         if mode == p.MODE_OFF:
             self.keepalive(False)
         else:
@@ -570,6 +579,31 @@ class Rig:
                                 u_min=-12.0 if pid.u_min is None else pid.u_min,
                                 u_max=12.0 if pid.u_max is None else pid.u_max,
                                 anti_windup=1 if pid.anti_windup == "clamp" else 0))
+
+    def set_state_feedback(self, law: StateFeedbackLaw) -> None:
+        """Download a two-state :class:`labkit.controllers.StateFeedbackLaw` (protocol 1.5):
+        its model and observer gain (SET_STATE_MODEL), then its gains and limits
+        (SET_STATE_GAINS; ±12 V where it has none). The board runs it at its tick in
+        ``MODE_STATE_FEEDBACK``, from rest.
+
+        Parameters
+        ----------
+        law : labkit.controllers.StateFeedbackLaw
+            The law, with 2 states (current, speed) and ``Ts`` the board's tick.
+
+        Raises
+        ------
+        RigError
+            If the board's protocol is older than 1.5 (the message names the board's version
+            and 1.5), or the board refuses the settings.
+        ValueError
+            Before sending, for a law that is not two-state or whose ``Ts`` is not the
+            board's tick.
+        """
+        self._require_protocol(p.STATE_FEEDBACK_MINOR, "state feedback")
+        check_state_law(law, self.tick_hz)
+        self.command(p.SetStateModel.of(law))
+        self.command(p.SetStateGains.of(law))
 
     def stream(self, on: bool = True, decimation: int = 1) -> None:
         """Turn the board's SAMPLE stream on or off (the frames are read by :meth:`streaming`).
@@ -993,4 +1027,6 @@ _WHY_MINOR = {
                   "busy computer cannot change what the motor is given.)",
     p.MULTILEVEL_MINOR: "(Since 1.3 the board draws multi-level random inputs; levels=2, a "
                         "binary one, runs on a 1.2 board.)",
-    p.SWEEP_MINOR: "(Since 1.4 the board draws sine sweeps for frequency responses.)"}
+    p.SWEEP_MINOR: "(Since 1.4 the board draws sine sweeps for frequency responses.)",
+    p.STATE_FEEDBACK_MINOR: "(Since 1.5 the board runs state feedback on an observer with "
+                            "an integrator.)"}

@@ -5,7 +5,8 @@ process of its own (:mod:`labkit.rig.board_server`, on the wall clock, behind a 
 and that :func:`~labkit.rig.offline.run_offline` runs in the caller's process, tick after
 tick with no clock. It does no I/O: :meth:`Board.receive` takes the bytes a host sent,
 :meth:`Board.tick` runs one control tick — read the tachometer, run open-loop, the on-board
-PID (:class:`labkit.controllers.SampledLaw`), the relay (:class:`RelayLaw`, protocol 1.1) or
+PID (:class:`labkit.controllers.SampledLaw`), the relay (:class:`RelayLaw`, protocol 1.1),
+state feedback on an observer (:class:`labkit.controllers.StateFeedbackLaw`, protocol 1.5) or
 an experiment plan (:mod:`labkit.rig.plan`, protocol 1.2), drive the ``lab_pmdc_12v`` motor
 stepped exactly with :meth:`DCMotor.discretize`, friction and dead zone included — and
 appends the frames it sends to :attr:`Board.out`. What it does is the C++ core's, rule for
@@ -26,7 +27,7 @@ import time
 
 import numpy as np
 
-from ..controllers import PID, SampledLaw
+from ..controllers import PID, SampledLaw, StateFeedbackLaw
 from . import protocol as p
 from .plan import float32_gain_problem, prbs_target, xorshift32
 from .sweep import Sweep
@@ -292,6 +293,10 @@ class Board:
         self._pid: PID | None = None
         self._pid_law: SampledLaw | None = None
         self._relay: RelayLaw | None = None
+        # State feedback (1.5): the frames as received, and the law once both have come.
+        self._state_model: p.SetStateModel | None = None
+        self._state_gains: p.SetStateGains | None = None
+        self._state_law: StateFeedbackLaw | None = None
         self._x = np.zeros((1, 3))
         self._stuck = np.array([self.motor.static > 0])
         # A board announcing a 0 Hz tick (a broken firmware, for the host's tests) answers
@@ -364,6 +369,8 @@ class Board:
             return version >= (1, p.PLAN_MINOR)
         if isinstance(frame, p.SetSweep):
             return version >= (1, p.SWEEP_MINOR)
+        if isinstance(frame, p.SetStateModel | p.SetStateGains):
+            return version >= (1, p.STATE_FEEDBACK_MINOR)
         return True
 
     def _ack(self, frame, status: int = p.ACK_OK) -> None:
@@ -371,7 +378,7 @@ class Board:
 
     # -------------------------------------------------------------- commands
     _BUSY = (p.SetVoltage, p.SetReference, p.SetGains, p.SetRelay, p.Stream, p.SetPlan,
-             p.PlanLevel, p.RunPlan, p.SetSweep)
+             p.PlanLevel, p.RunPlan, p.SetSweep, p.SetStateModel, p.SetStateGains)
 
     @property
     def _plan_busy(self) -> bool:
@@ -415,6 +422,8 @@ class Board:
             self._ack(frame)
         elif isinstance(frame, p.SetGains):
             self._set_gains(frame)
+        elif isinstance(frame, p.SetStateModel | p.SetStateGains):
+            self._set_state_feedback(frame)
         elif isinstance(frame, p.SetPlan):
             self._set_plan(frame)
         elif isinstance(frame, p.PlanLevel):
@@ -461,11 +470,39 @@ class Board:
         self._pid, self._pid_law = pid, pid.law()
         self._ack(frame)
 
+    def _set_state_feedback(self, frame: p.SetStateModel | p.SetStateGains) -> None:
+        """SET_STATE_MODEL or SET_STATE_GAINS (1.5): refused (status 1, the previous settings
+        kept) unless the law accepts them, as ``firmware/core/board.cpp`` does."""
+        model = frame if isinstance(frame, p.SetStateModel) else self._state_model
+        gains = frame if isinstance(frame, p.SetStateGains) else self._state_gains
+        values = frame.body()
+        if not all(math.isfinite(x) for x in values[:10 if model is frame else 5]) or \
+                (gains is frame and not (frame.u_min < frame.u_max and frame.anti_windup <= 1)):
+            return self._ack(frame, p.ACK_BAD_VALUE)
+        if gains is frame and not math.isfinite(float(np.float32(frame.ki) *
+                                                      np.float32(1.0 / self.tick_hz))):
+            return self._ack(frame, p.ACK_BAD_VALUE)  # ki·Ts overflows the board's float
+        if model is frame:
+            self._state_model = frame
+        else:
+            self._state_gains = frame
+        if self._state_model is not None and self._state_gains is not None:
+            m, g = self._state_model, self._state_gains
+            # The law starts at rest, as the board's does on new settings.
+            self._state_law = StateFeedbackLaw(
+                [[m.ad00, m.ad01], [m.ad10, m.ad11]], [m.bd0, m.bd1], [m.c0, m.c1],
+                [g.k0, g.k1], g.ki, [m.l0, m.l1], 1.0 / self.tick_hz, u_min=g.u_min,
+                u_max=g.u_max, anti_windup="clamp" if g.anti_windup else "none")
+        self._ack(frame)
+
     def _set_mode(self, frame: p.SetMode) -> None:
+        version = (self.major, self.minor)
         modes = (p.MODE_OFF, p.MODE_OPEN_LOOP, p.MODE_PID) + \
-            ((p.MODE_RELAY,) if (self.major, self.minor) >= (1, p.RELAY_MINOR) else ())
+            ((p.MODE_RELAY,) if version >= (1, p.RELAY_MINOR) else ()) + \
+            ((p.MODE_STATE_FEEDBACK,) if version >= (1, p.STATE_FEEDBACK_MINOR) else ())
         if frame.mode not in modes or (frame.mode == p.MODE_PID and self._pid is None) or \
-                (frame.mode == p.MODE_RELAY and self._relay is None):
+                (frame.mode == p.MODE_RELAY and self._relay is None) or \
+                (frame.mode == p.MODE_STATE_FEEDBACK and self._state_law is None):
             return self._ack(frame, p.ACK_BAD_VALUE)
         if frame.mode == p.MODE_OFF:
             self._enter_off()
@@ -478,6 +515,8 @@ class Board:
             self._pid_law.reset()  # start at rest
         if mode == p.MODE_RELAY and self.mode != p.MODE_RELAY:
             self._relay.reset()  # the side from the next error
+        if mode == p.MODE_STATE_FEEDBACK and self.mode != p.MODE_STATE_FEEDBACK:
+            self._state_law.reset()  # start at rest
         self.mode = mode
 
     def _enter_off(self) -> None:
@@ -493,10 +532,13 @@ class Board:
         sweep_ok = (self.major, self.minor) >= (1, p.SWEEP_MINOR)  # levels 0, hold 0
         target_ok = ((1 if not sweep_ok else 0) <= frame.levels <= p.MAX_PLAN_LEVELS) \
             if frame.prbs_hold == 0 else (random_ok and frame.prbs_seed != 0 and floats_ok)
-        ok = p.MODE_OPEN_LOOP <= frame.mode <= p.MODE_RELAY and frame.ticks >= 1 and \
+        top_mode = p.MODE_STATE_FEEDBACK if (self.major, self.minor) >= \
+            (1, p.STATE_FEEDBACK_MINOR) else p.MODE_RELAY
+        ok = p.MODE_OPEN_LOOP <= frame.mode <= top_mode and frame.ticks >= 1 and \
             frame.decimation >= 1 and target_ok and \
             (frame.mode != p.MODE_PID or self._pid is not None) and \
-            (frame.mode != p.MODE_RELAY or self._relay is not None)
+            (frame.mode != p.MODE_RELAY or self._relay is not None) and \
+            (frame.mode != p.MODE_STATE_FEEDBACK or self._state_law is not None)
         self._plan_ready = False
         if not ok:
             return self._ack(frame, p.ACK_BAD_VALUE)
@@ -627,7 +669,8 @@ class Board:
         y = self._measure()
         saturated = False
         vmax = self.motor.v_max if self.motor.v_max is not None else math.inf
-        r = self.reference if self.mode in (p.MODE_PID, p.MODE_RELAY) else 0.0
+        r = self.reference if self.mode in (p.MODE_PID, p.MODE_RELAY,
+                                            p.MODE_STATE_FEEDBACK) else 0.0
         if self.mode == p.MODE_OPEN_LOOP:
             u = self.voltage
         elif self.mode == p.MODE_RELAY:
@@ -639,6 +682,13 @@ class Board:
             saturated = u in (pid.u_min, pid.u_max)
             if not (math.isfinite(u) and math.isfinite(law.state.integral)
                     and math.isfinite(law.state.derivative)):
+                law.reset()  # the law restarts at rest
+        elif self.mode == p.MODE_STATE_FEEDBACK:
+            law = self._state_law
+            u = law.update(r, y)  # float arithmetic overflows to inf, caught just below
+            saturated = u in (law.u_min, law.u_max)
+            if not (math.isfinite(u) and math.isfinite(law.integral)
+                    and all(math.isfinite(x) for x in law.estimate)):
                 law.reset()  # the law restarts at rest
         else:
             u = 0.0

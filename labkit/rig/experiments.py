@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._base import validate as check
-from ..controllers import PID
+from ..controllers import PID, StateFeedbackLaw
 from ..data import Dataset
 from . import protocol as p
 from .plan import Plan, float32_gain_problem, prbs_state
@@ -275,6 +275,34 @@ def _show(value) -> str:
     if isinstance(value, float):
         return f"{value:g}"
     return str(value)
+
+
+def check_state_law(law, tick_hz: int) -> None:
+    """Raise unless ``law`` is a state-feedback law the board can run at ``tick_hz``.
+
+    Parameters
+    ----------
+    law : labkit.controllers.StateFeedbackLaw
+        The law: two states (the board's ``protocol.STATE_FEEDBACK_STATES``), ``Ts`` one
+        board tick.
+    tick_hz : int
+        The board's tick rate (Hz).
+
+    Raises
+    ------
+    ValueError
+        If ``law`` is not a StateFeedbackLaw, has another number of states, or another
+        sample time than the board's tick (the message says which).
+    """
+    if not isinstance(law, StateFeedbackLaw):
+        raise ValueError(f"state feedback: law must be a labkit.controllers.StateFeedbackLaw, "
+                         f"got {type(law).__name__}")
+    if law.n != p.STATE_FEEDBACK_STATES:
+        raise ValueError(f"state feedback: the board's law holds {p.STATE_FEEDBACK_STATES} "
+                         f"states (current, speed), the law has {law.n}")
+    if abs(law.Ts * tick_hz - 1) > 1e-9:
+        raise ValueError(f"state feedback: the board runs the law at {tick_hz} Hz, but the "
+                         f"law's Ts = {law.Ts:g} s (its model Ad, Bd is for that step)")
 
 
 def check_decimation(decimation) -> int:

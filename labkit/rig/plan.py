@@ -29,7 +29,7 @@ from .sweep import Sweep
 __all__ = ["Plan", "xorshift32", "prbs_target", "prbs_state", "float32_gain_problem"]
 
 _MODES = {p.MODE_OPEN_LOOP: "open-loop voltage", p.MODE_PID: "on-board PID",
-          p.MODE_RELAY: "on-board relay"}
+          p.MODE_RELAY: "on-board relay", p.MODE_STATE_FEEDBACK: "on-board state feedback"}
 _F32_MAX = float(np.finfo(np.float32).max)
 
 
@@ -102,8 +102,9 @@ class Plan:
     Parameters
     ----------
     mode : int
-        ``protocol.MODE_OPEN_LOOP`` (the target is the voltage, V), ``MODE_PID`` or
-        ``MODE_RELAY`` (the target is the reference, in the measurement's unit).
+        ``protocol.MODE_OPEN_LOOP`` (the target is the voltage, V), ``MODE_PID``,
+        ``MODE_RELAY`` or ``MODE_STATE_FEEDBACK`` (since 1.5; the target is the reference,
+        in the measurement's unit).
     ticks : int
         Length in board ticks (>= 1); the board stops the motor after the last one.
     decimation : int
@@ -140,7 +141,8 @@ class Plan:
     def __post_init__(self) -> None:
         where = "Plan"
         if self.mode not in _MODES:
-            raise ValueError(f"{where}: mode must be open loop, PID or relay, got {self.mode!r}")
+            raise ValueError(f"{where}: mode must be open loop, PID, relay or state feedback, "
+                             f"got {self.mode!r}")
         if not 1 <= self.ticks <= 0xFFFFFFFF:
             raise ValueError(f"{where}: the experiment must last 1 … 2³²−1 board ticks, "
                              f"got {self.ticks}")
@@ -199,7 +201,8 @@ class Plan:
         Parameters
         ----------
         mode : int
-            ``protocol.MODE_OPEN_LOOP``, ``MODE_PID`` or ``MODE_RELAY`` (see :class:`Plan`).
+            ``protocol.MODE_OPEN_LOOP``, ``MODE_PID``, ``MODE_RELAY`` or
+            ``MODE_STATE_FEEDBACK`` (see :class:`Plan`).
         duration : float
             Length of the recording (s); see :meth:`ticks_for`.
         tick_hz : int

@@ -1,4 +1,4 @@
-"""The labkit rig wire protocol 1.3 (``firmware/PROTOCOL.md``): pure functions, no I/O.
+"""The labkit rig wire protocol 1.5 (``firmware/PROTOCOL.md``): pure functions, no I/O.
 
 A payload is ``type u8 | seq u16 | body`` (little-endian, f32 floats); a frame on the
 wire is COBS(payload | crc16 LE) followed by ``0x00``, with crc = CRC-16/CCITT-FALSE
@@ -20,20 +20,20 @@ from typing import ClassVar
 
 from ..errors import ProtocolError
 
-__all__ = ["PROTOCOL_MAJOR", "PROTOCOL_MINOR", "MAX_PAYLOAD", "crc16",
-           "cobs_encode", "cobs_decode", "encode", "decode", "decode_payload", "FrameReader",
-           "Hello", "SetMode", "SetVoltage", "SetReference", "SetGains", "Stream", "Ping",
-           "ClearWatchdog", "Stop", "SetRelay", "SetPlan", "PlanLevel", "RunPlan", "PlanQuery",
-           "SetSweep", "Info", "Sample", "Ack", "Pong", "Status", "PlanEvent",
-           "FRAME_TYPES", "MODE_OFF", "MODE_OPEN_LOOP", "MODE_PID", "MODE_RELAY",
-           "RELAY_MINOR", "PLAN_MINOR", "MULTILEVEL_MINOR", "SWEEP_MINOR", "MAX_PLAN_LEVELS",
-           "FLAG_WATCHDOG", "FLAG_STOPPED",
-           "FLAG_SATURATED", "FLAG_PLAN", "ACK_OK", "ACK_BAD_VALUE", "ACK_REFUSED", "ACK_BUSY",
-           "PLAN_IDLE", "PLAN_RUNNING", "PLAN_DONE", "PLAN_ABORTED", "PLAN_BY_WATCHDOG",
-           "PLAN_BY_HOST"]
+__all__ = ["PROTOCOL_MAJOR", "PROTOCOL_MINOR", "MAX_PAYLOAD", "crc16", "cobs_encode",
+           "cobs_decode", "encode", "decode", "decode_payload", "FrameReader", "Hello", "SetMode",
+           "SetVoltage", "SetReference", "SetGains", "Stream", "Ping", "ClearWatchdog", "Stop",
+           "SetRelay", "SetPlan", "PlanLevel", "RunPlan", "PlanQuery", "SetSweep",
+           "SetStateModel", "SetStateGains", "Info", "Sample", "Ack", "Pong", "Status",
+           "PlanEvent", "FRAME_TYPES", "MODE_OFF", "MODE_OPEN_LOOP", "MODE_PID", "MODE_RELAY",
+           "MODE_STATE_FEEDBACK", "STATE_FEEDBACK_MINOR", "STATE_FEEDBACK_STATES", "RELAY_MINOR",
+           "PLAN_MINOR", "MULTILEVEL_MINOR", "SWEEP_MINOR", "MAX_PLAN_LEVELS", "FLAG_WATCHDOG",
+           "FLAG_STOPPED", "FLAG_SATURATED", "FLAG_PLAN", "ACK_OK", "ACK_BAD_VALUE",
+           "ACK_REFUSED", "ACK_BUSY", "PLAN_IDLE", "PLAN_RUNNING", "PLAN_DONE", "PLAN_ABORTED",
+           "PLAN_BY_WATCHDOG", "PLAN_BY_HOST"]
 
 PROTOCOL_MAJOR = 1
-PROTOCOL_MINOR = 4
+PROTOCOL_MINOR = 5
 
 #: What every "wrong firmware" message tells the student to do.
 FIRMWARE_HINT = ("flash the labkit firmware in firmware/ of this repository "
@@ -46,11 +46,16 @@ MULTILEVEL_MINOR = 3
 """The first minor version whose boards draw multi-level pseudo-random plans (3 … 16 levels)."""
 SWEEP_MINOR = 4
 """The first minor version whose boards run sine-sweep plans (SET_SWEEP)."""
+STATE_FEEDBACK_MINOR = 5
+"""The first minor version whose boards run state feedback on an observer (mode 4,
+SET_STATE_MODEL, SET_STATE_GAINS)."""
+STATE_FEEDBACK_STATES = 2
+"""The number of states the board's state-feedback law holds (the motor's current and speed)."""
 MAX_PLAN_LEVELS = 16
 MAX_PAYLOAD = 64
 _HEAD = struct.Struct("<BH")
 
-MODE_OFF, MODE_OPEN_LOOP, MODE_PID, MODE_RELAY = 0, 1, 2, 3
+MODE_OFF, MODE_OPEN_LOOP, MODE_PID, MODE_RELAY, MODE_STATE_FEEDBACK = 0, 1, 2, 3, 4
 FLAG_WATCHDOG, FLAG_STOPPED, FLAG_SATURATED, FLAG_PLAN = 0x01, 0x02, 0x04, 0x08
 ACK_OK, ACK_BAD_VALUE, ACK_REFUSED, ACK_BUSY = 0, 1, 2, 3
 PLAN_IDLE, PLAN_RUNNING, PLAN_DONE, PLAN_ABORTED = 0, 1, 2, 3
@@ -253,7 +258,8 @@ class SetMode(_Frame):
         Sequence number (u16).
     mode : int
         ``MODE_OFF`` (motor at 0 V), ``MODE_OPEN_LOOP`` (the SET_VOLTAGE voltage),
-        ``MODE_PID`` (the on-board PID) or ``MODE_RELAY`` (since 1.1); u8.
+        ``MODE_PID`` (the on-board PID), ``MODE_RELAY`` (since 1.1) or
+        ``MODE_STATE_FEEDBACK`` (since 1.5); u8.
     """
 
     TYPE: ClassVar[int] = 0x02
@@ -266,7 +272,7 @@ class SetMode(_Frame):
         Returns
         -------
         tuple of int
-            ``(mode,)``: ``MODE_OFF`` … ``MODE_RELAY``, u8.
+            ``(mode,)``: ``MODE_OFF`` … ``MODE_STATE_FEEDBACK``, u8.
         """
         return (self.mode,)
 
@@ -498,8 +504,8 @@ class SetPlan(_Frame):
     seq : int
         Sequence number (u16).
     mode : int
-        1 open loop (the target is the voltage); 2 PID, 3 relay (the target is the
-        reference); u8.
+        1 open loop (the target is the voltage); 2 PID, 3 relay, 4 state feedback (since
+        1.5; the target is the reference); u8.
     ticks : int
         The plan's length (ticks), >= 1; u32.
     decimation : int
@@ -645,6 +651,148 @@ class SetSweep(_Frame):
 
 
 @dataclass(frozen=True)
+class SetStateModel(_Frame):
+    """SET_STATE_MODEL (0x10, host → board): the observer's discrete model and gain for the
+    board's state feedback (protocol 1.5, mode 4; :class:`labkit.controllers.StateFeedbackLaw`
+    with two states, the motor's current i and speed ω):
+    ``x̂[k+1] = Ad x̂[k] + Bd u[k] + L (y[k] − C x̂[k])``.
+
+    Attributes
+    ----------
+    seq : int
+        Sequence number (u16).
+    ad00, ad01, ad10, ad11 : float
+        The zero-order-hold state matrix Ad, row by row; f32.
+    bd0, bd1 : float
+        The input vector Bd (state units per V); f32.
+    c0, c1 : float
+        The output row C (y = C x); f32.
+    l0, l1 : float
+        The observer gain L (state units per output unit); f32.
+    """
+
+    TYPE: ClassVar[int] = 0x10
+    FMT: ClassVar[struct.Struct] = struct.Struct("<10f")
+    ad00: float = 0.0
+    ad01: float = 0.0
+    ad10: float = 0.0
+    ad11: float = 0.0
+    bd0: float = 0.0
+    bd1: float = 0.0
+    c0: float = 0.0
+    c1: float = 0.0
+    l0: float = 0.0
+    l1: float = 0.0
+
+    def body(self):
+        """The body values in wire order, as ``FMT`` packs them.
+
+        Returns
+        -------
+        tuple of float
+            ``(ad00, ad01, ad10, ad11, bd0, bd1, c0, c1, l0, l1)``, f32.
+        """
+        return (self.ad00, self.ad01, self.ad10, self.ad11, self.bd0, self.bd1, self.c0,
+                self.c1, self.l0, self.l1)
+
+    @classmethod
+    def of(cls, law, seq: int = 0) -> SetStateModel:
+        """The frame that carries a two-state law's model and observer gain.
+
+        Parameters
+        ----------
+        law : labkit.controllers.StateFeedbackLaw
+            A law with two states.
+        seq : int
+            Sequence number (u16).
+
+        Returns
+        -------
+        SetStateModel
+
+        Raises
+        ------
+        ValueError
+            If the law does not have :data:`STATE_FEEDBACK_STATES` states.
+        """
+        _two_states(law, "SetStateModel")
+        (a00, a01), (a10, a11) = law.Ad
+        return cls(seq, a00, a01, a10, a11, *law.Bd, *law.C, *law.L)
+
+
+@dataclass(frozen=True)
+class SetStateGains(_Frame):
+    """SET_STATE_GAINS (0x11, host → board): the gains and limits of the board's state
+    feedback (protocol 1.5, mode 4): ``u = clip(I − K x̂, u_min, u_max)`` with
+    ``I += kᵢ·Ts·(r − y)``, Ts the board's tick.
+
+    Attributes
+    ----------
+    seq : int
+        Sequence number (u16).
+    k0, k1 : float
+        State-feedback gains K (V per state unit); f32.
+    ki : float
+        Integral gain kᵢ (V per output unit·s); f32.
+    u_min, u_max : float
+        Output limits (V), u_min < u_max; f32.
+    anti_windup : int
+        0 none, 1 clamp; u8.
+    """
+
+    TYPE: ClassVar[int] = 0x11
+    FMT: ClassVar[struct.Struct] = struct.Struct("<fffffB")
+    k0: float = 0.0
+    k1: float = 0.0
+    ki: float = 0.0
+    u_min: float = 0.0
+    u_max: float = 0.0
+    anti_windup: int = 1
+
+    def body(self):
+        """The body values in wire order, as ``FMT`` packs them.
+
+        Returns
+        -------
+        tuple
+            ``(k0, k1, ki, u_min, u_max, anti_windup)``: f32, then u8 (0 none, 1 clamp).
+        """
+        return (self.k0, self.k1, self.ki, self.u_min, self.u_max, self.anti_windup)
+
+    @classmethod
+    def of(cls, law, seq: int = 0) -> SetStateGains:
+        """The frame that carries a two-state law's gains and limits (±12 V where it has none).
+
+        Parameters
+        ----------
+        law : labkit.controllers.StateFeedbackLaw
+            A law with two states.
+        seq : int
+            Sequence number (u16).
+
+        Returns
+        -------
+        SetStateGains
+
+        Raises
+        ------
+        ValueError
+            If the law does not have :data:`STATE_FEEDBACK_STATES` states.
+        """
+        _two_states(law, "SetStateGains")
+        return cls(seq, *law.K, law.ki, -12.0 if law.u_min is None else law.u_min,
+                   12.0 if law.u_max is None else law.u_max,
+                   1 if law.anti_windup == "clamp" else 0)
+
+
+def _two_states(law, where: str) -> None:
+    if law.n != STATE_FEEDBACK_STATES:
+        raise ValueError(f"{where}: the board's state feedback holds "
+                         f"{STATE_FEEDBACK_STATES} states (current, speed), the law has "
+                         f"{law.n}")
+
+
+@dataclass(frozen=True)
 class Info(_Frame):
     """INFO (0x81, board → host): the board's protocol version and set-up, sent at boot
     and on HELLO.
@@ -735,7 +883,7 @@ class Sample(_Frame):
     y : float
         Measurement (rad/s for a tachometer, rad for an encoder), f32.
     r : float
-        Reference in PID and relay modes, else 0 (y's unit), f32.
+        Reference in PID, relay and state-feedback modes, else 0 (y's unit), f32.
     flags : int
         ``FLAG_*`` bits; u8.
     """
@@ -893,8 +1041,8 @@ class PlanEvent(_Frame):
 
 FRAME_TYPES: dict[int, type[_Frame]] = {cls.TYPE: cls for cls in (
     Hello, SetMode, SetVoltage, SetReference, SetGains, Stream, Ping, ClearWatchdog, Stop,
-    SetRelay, SetPlan, PlanLevel, RunPlan, PlanQuery, SetSweep, Info, Sample, Ack, Pong, Status,
-    PlanEvent)}
+    SetRelay, SetPlan, PlanLevel, RunPlan, PlanQuery, SetSweep, SetStateModel, SetStateGains,
+    Info, Sample, Ack, Pong, Status, PlanEvent)}
 """Frame class by type byte."""
 
 

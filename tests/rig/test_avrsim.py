@@ -56,7 +56,7 @@ def rig(board_and_rig):
 
 
 def test_handshake_info_from_the_real_sketch(rig):
-    assert (rig.info.major, rig.info.minor) == (p.PROTOCOL_MAJOR, p.PROTOCOL_MINOR) == (1, 4)
+    assert (rig.info.major, rig.info.minor) == (p.PROTOCOL_MAJOR, p.PROTOCOL_MINOR) == (1, 5)
     assert rig.info.tick_hz == 1000
     assert rig.info.name == "labkit-uno" and rig.info.sensor == 0
 

@@ -273,3 +273,94 @@ def test_the_output_log_keeps_the_last_changes_oldest_first():
 def test_a_buffer_too_small_for_the_state_is_refused():
     with pytest.raises(ValueError, match=rf"holds 64 bytes, {SharedState.SIZE} are needed"):
         SharedState(bytearray(64))
+
+
+# ------------------------------------------------------------------ state feedback (1.5)
+def _state_frames(u_min: float = -12.0, u_max: float = 12.0):
+    """SET_STATE_MODEL and SET_STATE_GAINS of notebook 01e's discrete design (dlqr, 1 ms) with
+    an observer at z = e^{-3000 Ts}, e^{-3500 Ts}, on the lab motor's ZOH model."""
+    import control as ct
+
+    from labkit.analysis.state_space import bryson, lqr_design, observer_gain
+    from labkit.controllers import StateFeedbackLaw
+    from labkit.models import DCMotor
+
+    plant = ct.c2d(DCMotor.preset("lab_pmdc_12v").ss(), 1e-3, "zoh")
+    q, r = bryson([2.0, 50.0, 0.5], 12.0)
+    law = StateFeedbackLaw.from_design(
+        plant, lqr_design(plant, q, r, integral=True),
+        observer_gain(plant, np.exp(np.array([-3000.0, -3500.0]) * 1e-3)),
+        u_min=u_min, u_max=u_max)
+    return p.SetStateModel.of(law), p.SetStateGains.of(law)
+
+
+def test_state_feedback_needs_its_model_and_gains_and_refuses_bad_ones():
+    chip = Chip()
+    model, gains = _state_frames()
+    mode = p.SetMode(mode=p.MODE_STATE_FEEDBACK)
+    assert _acks(chip.send(mode)) == [(p.SetMode.TYPE, p.ACK_BAD_VALUE)]
+    for bad in (p.SetStateModel(**{**model.__dict__, "ad10": math.nan}),
+                p.SetStateModel(**{**model.__dict__, "l1": math.inf}),
+                p.SetStateGains(**{**gains.__dict__, "ki": math.nan}),
+                p.SetStateGains(**{**gains.__dict__, "u_min": 12.0, "u_max": -12.0}),
+                p.SetStateGains(**{**gains.__dict__, "anti_windup": 2})):
+        assert _acks(chip.send(bad)) == [(bad.TYPE, p.ACK_BAD_VALUE)]
+    assert _acks(chip.send(model, mode)) == [(p.SetStateModel.TYPE, p.ACK_OK),
+                                             (p.SetMode.TYPE, p.ACK_BAD_VALUE)]
+    plan = p.SetPlan(mode=p.MODE_STATE_FEEDBACK, ticks=10, decimation=1, levels=1)
+    assert _acks(chip.send(plan)) == [(p.SetPlan.TYPE, p.ACK_BAD_VALUE)]
+    assert _acks(chip.send(gains, mode)) == [(p.SetStateGains.TYPE, p.ACK_OK),
+                                             (p.SetMode.TYPE, p.ACK_OK)]
+
+
+def test_state_feedback_brings_the_motor_to_the_reference_within_the_limits():
+    """The real motor (dead zone, friction, tachometer noise) under the linear design: the
+    integrator takes out what the model lacks."""
+    chip = Chip()
+    model, gains = _state_frames(u_min=-8.0, u_max=8.0)
+    chip.send(model, gains, p.SetReference(reference=150.0),
+              p.SetMode(mode=p.MODE_STATE_FEEDBACK), p.Stream(on=1, decimation=1))
+    samples = []
+    for k in range(6):   # 0.6 s, the host's keep-alive every 0.1 s
+        samples += _samples(chip.ticks(100, due=0.1 * k))
+        chip.send(p.Ping(token=k), now=0.1 * k)
+    u = np.array([s.u for s in samples])
+    y = np.array([s.y for s in samples])
+    assert all(s.r == 150.0 for s in samples)
+    assert np.all(np.abs(u) <= 8.0) and np.any(u == 8.0)
+    assert any(s.flags & p.FLAG_SATURATED for s in samples if s.u == 8.0)
+    assert abs(np.mean(y[-100:]) - 150.0) < 3.0
+
+
+def test_state_feedback_stops_with_stop_and_the_watchdog_and_is_busy_in_a_plan():
+    chip = Chip()
+    model, gains = _state_frames()
+    chip.send(model, gains, p.SetReference(reference=100.0),
+              p.SetMode(mode=p.MODE_STATE_FEEDBACK))
+    chip.ticks(20)
+    assert chip.board.applied != 0.0
+    chip.send(p.Stop())
+    chip.ticks(1)
+    assert chip.board.mode == p.MODE_OFF and chip.board.applied == 0.0
+    chip.send(p.SetMode(mode=p.MODE_STATE_FEEDBACK), now=1.0)
+    chip.ticks(1, due=1.3)                             # 300 ms without a word
+    assert chip.board.watchdog_latched and chip.board.applied == 0.0
+    assert _acks(chip.send(gains, p.SetMode(mode=p.MODE_STATE_FEEDBACK), now=1.3)) == [
+        (p.SetStateGains.TYPE, p.ACK_OK), (p.SetMode.TYPE, p.ACK_REFUSED)]
+    plan = Plan.from_steps(p.MODE_STATE_FEEDBACK, 0.05, 1000, [(0.01, 100.0)], initial=0.0)
+    chip.send(p.ClearWatchdog(), *plan.frames(), p.RunPlan(), now=1.3)
+    chip.ticks(1, due=1.3)
+    assert chip.board.mode == p.MODE_STATE_FEEDBACK
+    for busy in (model, gains):
+        assert _acks(chip.send(busy, now=1.3)) == [(busy.TYPE, p.ACK_BUSY)]
+    samples = _samples(chip.ticks(plan.ticks - 1, due=1.3))
+    assert [s.r for s in samples] == plan.targets().tolist()[1:]
+    assert chip.board.plan_state == p.PLAN_DONE and chip.board.mode == p.MODE_OFF
+
+
+def test_a_1_4_board_knows_no_state_feedback():
+    chip = Chip(minor=4)
+    model, gains = _state_frames()
+    assert chip.send(model, gains) == [] and chip.board.rx_bad == 2
+    assert _acks(chip.send(p.SetMode(mode=p.MODE_STATE_FEEDBACK))) == [
+        (p.SetMode.TYPE, p.ACK_BAD_VALUE)]

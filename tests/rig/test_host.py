@@ -375,3 +375,32 @@ def test_an_experiment_asked_for_inside_a_stream_is_refused_and_leaves_the_motor
                 rig.run(ex.step(duration=0.2))
             assert next(frames.take(1)).u == 6.0 and rig.board.applied == 6.0
         rig.stop()
+
+
+def test_state_feedback_needs_a_protocol_1_5_board_and_runs_on_one():
+    """A 1.5 host asks a 1.4 board for no state feedback: the message names both versions
+    and the firmware, before anything is sent."""
+    from labkit.controllers import StateFeedbackLaw
+    law = StateFeedbackLaw([[0.06908955, -0.0086578], [1.73156, 0.97087158]],
+                           [0.3607919, 1.20544616], [0.0, 1.0], [0.35925828, 0.11748312],
+                           8.894679, [-0.00822425, 0.95997668], 1e-3, u_min=-12.0, u_max=12.0)
+    with connect("virtual", speed=5, minor=4) as rig:
+        for call in (lambda: rig.set_state_feedback(law),
+                     lambda: rig.set_mode(p.MODE_STATE_FEEDBACK)):
+            with pytest.raises(RigError, match=r"state feedback needs a board with protocol "
+                                               r"1\.5 or later.*speaks 1\.4.*firmware/"):
+                call()
+        assert rig.board.mode == p.MODE_OFF and rig.board.applied == 0.0
+    with connect("virtual", speed=5) as rig:
+        with pytest.raises(ValueError, match=r"runs the law at 1000 Hz, but the law's Ts"):
+            rig.set_state_feedback(StateFeedbackLaw(law.Ad, law.Bd, law.C, law.K, law.ki,
+                                                    law.L, 2e-3))
+        rig.set_state_feedback(law)
+        rig.set_reference(100.0)
+        rig.set_mode(p.MODE_STATE_FEEDBACK)
+        import time
+        deadline = time.monotonic() + 2.0   # the board publishes its state after a tick
+        while rig.board.applied == 0.0 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert rig.board.mode == p.MODE_STATE_FEEDBACK and rig.board.applied > 0.0
+        rig.stop()

@@ -95,7 +95,7 @@ def test_steps_before_the_start_replace_the_initial_target_and_steps_past_the_en
 
 
 @pytest.mark.parametrize("kwargs, says", [
-    ({"mode": p.MODE_OFF}, "mode must be open loop, PID or relay, got 0"),
+    ({"mode": p.MODE_OFF}, "mode must be open loop, PID, relay or state feedback, got 0"),
     ({"ticks": 0}, r"the experiment must last 1 … 2³²−1 board ticks, got 0"),
     ({"decimation": 0}, "decimation must be 1 … 65535 ticks, got 0"),
     ({"levels": ()}, "a plan holds 1 … 16 levels.*got 0"),

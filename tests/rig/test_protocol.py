@@ -118,3 +118,19 @@ def test_a_value_the_wire_cannot_carry_is_a_protocol_error(frame):
     """The protocol raises only its own error: an f32 overflow or a non-ASCII name too."""
     with pytest.raises(p.ProtocolError, match=type(frame).__name__):
         p.encode(frame)
+
+
+def test_the_state_feedback_frames_carry_a_two_state_law_and_fit_a_payload():
+    from labkit.controllers import StateFeedbackLaw
+    law = StateFeedbackLaw([[0.5, -0.25], [1.5, 0.75]], [0.125, 1.0], [0.0, 1.0],
+                           [0.375, 0.0625], 8.5, [-0.5, 0.875], 1e-3, u_max=6.0,
+                           anti_windup="none")
+    model, gains = p.SetStateModel.of(law, seq=3), p.SetStateGains.of(law, seq=4)
+    assert p.decode(p.encode(model)) == model and p.decode(p.encode(gains)) == gains
+    assert model.body() == (0.5, -0.25, 1.5, 0.75, 0.125, 1.0, 0.0, 1.0, -0.5, 0.875)
+    assert gains.body() == (0.375, 0.0625, 8.5, -12.0, 6.0, 0)   # no lower limit: the supply
+    assert max(len(model.pack()), len(gains.pack())) <= p.MAX_PAYLOAD
+    one = StateFeedbackLaw([[1.0]], [1.0], [1.0], [1.0], 1.0, [1.0], 1e-3)
+    for frame in (p.SetStateModel, p.SetStateGains):
+        with pytest.raises(ValueError, match="holds 2 states .* the law has 1"):
+            frame.of(one)

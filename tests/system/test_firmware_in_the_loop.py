@@ -45,7 +45,7 @@ def rig(executable):
 
 
 def test_handshake_info_from_the_cpp_core(rig):
-    assert (rig.info.major, rig.info.minor) == (p.PROTOCOL_MAJOR, p.PROTOCOL_MINOR) == (1, 4)
+    assert (rig.info.major, rig.info.minor) == (p.PROTOCOL_MAJOR, p.PROTOCOL_MINOR) == (1, 5)
     assert rig.info.tick_hz == 1000
     assert rig.info.name == "labkit-fw-host" and rig.info.sensor == 0
 
