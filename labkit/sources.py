@@ -75,7 +75,7 @@ class Source(ABC):
     """Where measurements come from (make one with :func:`source`).
 
     Its experiments — :meth:`step`, :meth:`prbs`, :meth:`relay`, :meth:`closed_loop`,
-    :meth:`sine_sweep` —
+    :meth:`sine_sweep`, :meth:`state_feedback` —
     return a :class:`~labkit.data.Dataset`; their defaults are the course's standard
     experiments (:mod:`labkit.rig.experiments`). A context manager: leaving it closes a rig.
     """
@@ -91,6 +91,7 @@ class Source(ABC):
     relay = _runs(ex.relay)
     closed_loop = _runs(ex.closed_loop)
     sine_sweep = _runs(ex.sine_sweep)
+    state_feedback = _runs(ex.state_feedback)
 
     @abstractmethod
     def run(self, experiment: ex.Experiment, *, path=None, live=None) -> Dataset:

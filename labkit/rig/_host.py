@@ -207,10 +207,11 @@ _TEST_DOC = dict(
             "``rig[\"experiment\"]``. Samples lost on the link are NaN rows (a "
             ":class:`~labkit.errors.RigWarning` says so).",
     raises="RigError\n    If the board's protocol is too old for the experiment (1.2; 1.3 "
-           "for more than two random levels, 1.4 for a sine sweep), the link fails, the "
-           "board refuses a setting (the gains) or does not apply the plan, or the file "
-           "cannot be written.\nValueError\n    Or for a setting the board's tick cannot "
-           "express (a hold, a PID's ``Ts`` or gains, a sweep's ``f1``).")
+           "for more than two random levels, 1.4 for a sine sweep, 1.5 for state feedback), "
+           "the link fails, the board refuses a setting (the gains) or does not apply the "
+           "plan, or the file cannot be written.\nValueError\n    Or for a setting the "
+           "board's tick cannot express (a hold, a PID's ``Ts`` or gains, a sweep's ``f1``, "
+           "a state-feedback law's ``Ts``).")
 """The parts of the rig's ``*_test`` methods' docstrings
 (:func:`labkit.rig.experiments.experiment_method`)."""
 
@@ -734,8 +735,9 @@ class Rig:
         board (gains, relay), loads the plan, starts it, records (rows at plan ticks 0, d,
         2d, …) and checks that the recording shows the plan. Lost samples become NaN rows.
         Every way out stops the motor first (module docstring). :meth:`step_test`,
-        :meth:`prbs_test`, :meth:`closed_loop_test`, :meth:`relay_test` and
-        :meth:`sine_sweep_test` build the experiment and call this.
+        :meth:`prbs_test`, :meth:`closed_loop_test`, :meth:`relay_test`,
+        :meth:`sine_sweep_test` and :meth:`state_feedback_test` build the experiment and call
+        this.
 
         Parameters
         ----------
@@ -874,6 +876,8 @@ class Rig:
     relay_test = experiments.experiment_method(experiments.relay, "relay_test", **_TEST_DOC)
     sine_sweep_test = experiments.experiment_method(experiments.sine_sweep, "sine_sweep_test",
                                                     **_TEST_DOC)
+    state_feedback_test = experiments.experiment_method(experiments.state_feedback,
+                                                        "state_feedback_test", **_TEST_DOC)
 
     def _require_protocol(self, minor: int, what: str) -> None:
         """RigError unless the board's protocol is at least 1.``minor``."""

@@ -9,14 +9,15 @@ shipped in ``data/`` (``pmdc_step``, ``pmdc_prbs``, ``pmdc_relay``) and recorded
 made from the builders by :func:`experiment_method`, with their parameters and defaults.
 
 An :class:`Experiment` says what the board is to do — an open-loop step, a pseudo-random
-input, an on-board PID or relay — independently of which board runs it. It builds the
-board's :class:`~labkit.rig.plan.Plan` for a tick rate, the frames that configure the
-board first (gains, relay), and the header of the recording. Its :attr:`settings` are the
-recording's key: a folder of recordings is searched for the one whose header holds the
-same settings (:mod:`labkit.sources.source`). The same value runs on a rig over USB
+input, an on-board PID, relay or state feedback (protocol 1.5) — independently of which
+board runs it. It builds the board's :class:`~labkit.rig.plan.Plan` for a tick rate, the
+frames that configure the board first (gains, relay, the state-feedback law), and the
+header of the recording. Its :attr:`settings` are the recording's key: a folder of
+recordings is searched for the one whose header holds the same settings
+(:mod:`labkit.sources.source`). The same value runs on a rig over USB
 (:meth:`labkit.rig.Rig.run`) and on the virtual board offline
-(:func:`labkit.rig.offline.run_offline`), so that every source gives the same columns
-and metadata.
+(:func:`labkit.rig.offline.run_offline`), so that every source gives the same columns and
+metadata.
 
 >>> step(6.0, 1.0).settings
 {'experiment': 'step', 'amplitude': 6.0, 'duration': 1.0, 'pre': 0.1, 'decimation': 1}
@@ -40,17 +41,17 @@ from . import protocol as p
 from .plan import Plan, float32_gain_problem, prbs_state
 from .sweep import Sweep
 
-__all__ = ["Experiment", "step", "prbs", "closed_loop", "relay", "sine_sweep", "KINDS",
-           "experiment_method"]
+__all__ = ["Experiment", "step", "prbs", "closed_loop", "relay", "sine_sweep",
+           "state_feedback", "KINDS", "experiment_method"]
 
-KINDS = ("step", "prbs", "relay", "closed_loop", "sine_sweep")
+KINDS = ("step", "prbs", "relay", "closed_loop", "sine_sweep", "state_feedback")
 """The experiments a source offers (``Experiment.kind``)."""
 
 
 @dataclass(frozen=True)
 class Experiment:
     """One experiment, independent of the board (build it with :func:`step`, :func:`prbs`,
-    :func:`closed_loop`, :func:`relay` or :func:`sine_sweep`).
+    :func:`closed_loop`, :func:`relay`, :func:`sine_sweep` or :func:`state_feedback`).
 
     Parameters
     ----------
@@ -84,7 +85,7 @@ class Experiment:
     @property
     def name(self) -> str:
         """The recording's name: ``step_test``, ``prbs_test``, ``relay_test``,
-        ``closed_loop_test`` or ``sine_sweep_test``."""
+        ``closed_loop_test``, ``sine_sweep_test`` or ``state_feedback_test``."""
         return f"{self.kind}_test"
 
     @property
@@ -148,6 +149,11 @@ class Experiment:
             return Plan.from_steps(p.MODE_PID, s["duration"], tick_hz,
                                    [tuple(step) for step in s["reference"]], initial=0.0,
                                    decimation=dec)
+        if self.kind == "state_feedback":
+            check_state_law(_law_of(s["law"]), tick_hz)
+            return Plan.from_steps(p.MODE_STATE_FEEDBACK, s["duration"], tick_hz,
+                                   [tuple(step) for step in s["reference"]], initial=0.0,
+                                   decimation=dec)
         return Plan.from_steps(p.MODE_RELAY, s["duration"], tick_hz, [],
                                initial=s["reference"], decimation=dec)
 
@@ -157,9 +163,13 @@ class Experiment:
         Returns
         -------
         list of protocol frames
-            ``[SetGains]`` for a closed loop, ``[SetRelay]`` for a relay test, else empty.
+            ``[SetGains]`` for a closed loop, ``[SetRelay]`` for a relay test,
+            ``[SetStateModel, SetStateGains]`` for state feedback, else empty.
         """
         s = self.settings
+        if self.kind == "state_feedback":
+            law = _law_of(s["law"])
+            return [p.SetStateModel.of(law), p.SetStateGains.of(law)]
         if self.kind == "closed_loop":
             g = s["pid"]
             return [p.SetGains(kp=g["kp"], ki=g["ki"], kd=g["kd"], N=g["N"] or 0.0,
@@ -235,6 +245,10 @@ class Experiment:
         str
         """
         s = self.settings
+        if self.kind == "state_feedback":  # no command line for a law: Python's call
+            return (f"rig.state_feedback_test(StateFeedbackLaw(**{s['law']!r}), "
+                    f"{s['reference']!r}, {s['duration']!r}, decimation={s['decimation']!r}, "
+                    f"path={out!r})")
         if self.kind == "closed_loop":
             g = s["pid"]
             args = ["closed-loop", "--kp", g["kp"], "--ki", g["ki"], "--kd", g["kd"],
@@ -437,16 +451,7 @@ def closed_loop(pid: PID, reference, duration: float, *, pre: float = 0.0,
     where = "closed_loop"
     if not isinstance(pid, PID):
         raise ValueError(f"{where}: pid must be a labkit.controllers.PID, got {type(pid).__name__}")
-    if np.isscalar(reference):
-        steps = [[check.nonnegative("pre", pre, where=where),
-                  check.finite("reference", reference, where=where)]]
-    else:
-        try:
-            steps = [[check.nonnegative("reference time", float(t), where=where),
-                      check.finite("reference", float(r), where=where)] for t, r in reference]
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"{where}: reference must be a number (rad/s) or (t, value) "
-                             f"pairs: {exc}") from None
+    steps = _reference_steps(reference, pre, where)
     gains = {"kp": float(pid.kp), "ki": float(pid.ki), "kd": float(pid.kd),
              "N": None if pid.N is None else float(pid.N),
              "u_min": -12.0 if pid.u_min is None else float(pid.u_min),
@@ -517,6 +522,83 @@ def relay(amplitude: float = 3.0, reference: float = 200.0, duration: float = 1.
     return Experiment("relay", settings,
                       f"on-board relay ±{amplitude:g} V around {bias:g} V, hysteresis "
                       f"{hysteresis:g} rad/s, about r = {reference:g} rad/s, {duration:g} s")
+
+
+def _law_of(settings: dict) -> StateFeedbackLaw:
+    """The law a state-feedback experiment's settings describe."""
+    return StateFeedbackLaw(**settings)
+
+
+def state_feedback(law: StateFeedbackLaw, reference, duration: float, *, pre: float = 0.0,
+                   decimation: int = 1) -> Experiment:
+    """The board's state feedback on an observer with an integrator following ``reference``
+    (rad/s; protocol 1.5).
+
+    The host downloads the law first (SET_STATE_MODEL, SET_STATE_GAINS); the board runs it
+    at its tick from rest (:class:`labkit.controllers.StateFeedbackLaw`, the C++ core's
+    ``StateFeedback<float>``). The recording's ``u`` is the law's output (V) after the supply
+    clip.
+
+    Parameters
+    ----------
+    law : labkit.controllers.StateFeedbackLaw
+        The law: two states (current, speed), ``Ts`` the board's tick (1 / tick_hz s), e.g.
+        :meth:`StateFeedbackLaw.from_design` of a discrete design on ``control.c2d`` of
+        :meth:`labkit.models.DCMotor.ss`. Output limits default to ±12 V (the supply).
+    reference : float or sequence of (float, float)
+        A number (rad/s): a step to it at ``pre`` s; or (t in s, value in rad/s) steps (at
+        most 16).
+    duration : float
+        Length of the recording (s of board time), > 0.
+    pre : float
+        Time of the step (s) when ``reference`` is a number.
+    decimation : int
+        One row every ``decimation`` board ticks.
+
+    Returns
+    -------
+    Experiment
+
+    Raises
+    ------
+    ValueError
+        For a law that is not a two-state StateFeedbackLaw, a non-finite setting or a
+        reference that is not a number or (t, value) pairs.
+    """
+    where = "state_feedback"
+    if not isinstance(law, StateFeedbackLaw):
+        raise ValueError(f"{where}: law must be a labkit.controllers.StateFeedbackLaw, got "
+                         f"{type(law).__name__}")
+    if law.n != p.STATE_FEEDBACK_STATES:
+        raise ValueError(f"{where}: the board's law holds {p.STATE_FEEDBACK_STATES} states "
+                         f"(current, speed), the law has {law.n}")
+    steps = _reference_steps(reference, pre, where)
+    described = {"Ad": [list(row) for row in law.Ad], "Bd": list(law.Bd), "C": list(law.C),
+                 "K": list(law.K), "ki": law.ki, "L": list(law.L), "Ts": law.Ts,
+                 "u_min": -12.0 if law.u_min is None else law.u_min,
+                 "u_max": 12.0 if law.u_max is None else law.u_max,
+                 "anti_windup": law.anti_windup}
+    settings = {"experiment": "state_feedback", "law": described, "reference": steps,
+                "duration": check.positive("duration", duration, where=where),
+                "decimation": check_decimation(decimation)}
+    shown = ", then ".join(f"{r:g} rad/s at {t:g} s" for t, r in steps)
+    return Experiment("state_feedback", settings,
+                      f"on-board state feedback K = [{law.K[0]:.4g}, {law.K[1]:.4g}], "
+                      f"ki = {law.ki:.4g} on an observer, reference {shown}, {duration:g} s",
+                      minor=p.STATE_FEEDBACK_MINOR)
+
+
+def _reference_steps(reference, pre, where: str) -> list[list[float]]:
+    """A closed loop's reference as [[t, value], …]: a number steps at ``pre``."""
+    if np.isscalar(reference):
+        return [[check.nonnegative("pre", pre, where=where),
+                 check.finite("reference", reference, where=where)]]
+    try:
+        return [[check.nonnegative("reference time", float(t), where=where),
+                 check.finite("reference", float(r), where=where)] for t, r in reference]
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{where}: reference must be a number (rad/s) or (t, value) "
+                         f"pairs: {exc}") from None
 
 
 def sine_sweep(f0: float = 1.0, f1: float = 100.0, duration: float = 21.0, *,

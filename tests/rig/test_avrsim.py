@@ -133,6 +133,29 @@ def test_on_board_pid_tracks_the_reference(rig):
     assert np.all(np.abs(data.u) <= 12)
 
 
+def test_on_board_state_feedback_tracks_the_reference(rig):
+    """Protocol 1.5 on the AVR: the sketch's StateFeedback<float> (soft float) runs the law
+    the host downloads, an observer on the first-order motor's ZOH model with an integrator,
+    within its 1 ms tick."""
+    import control as ct
+
+    from labkit.analysis.state_space import observer_gain, place_poles
+    from labkit.controllers import StateFeedbackLaw
+
+    plant = ct.c2d(ct.ss(-1.0 / TAU, K / TAU, 1.0, 0.0), 1e-3, "zoh")
+    design = place_poles(plant, np.exp(np.array([-60 + 45j, -60 - 45j]) * 1e-3), integral=True)
+    gain = observer_gain(plant, [math.exp(-0.3)])
+    law = StateFeedbackLaw([[0.0, 0.0], [0.0, float(plant.A[0, 0])]],
+                           [0.0, float(plant.B[0, 0])], [0.0, 1.0], [0.0, float(design.K[0])],
+                           design.ki, [0.0, float(gain[0])], 1e-3, u_min=-12.0, u_max=12.0)
+    data = rig.state_feedback_test(law, 150.0, 0.6, pre=0.05)
+    assert np.all(np.isfinite(data.y))  # no row lost on the link (NaN)
+    late = data.window(0.45, 0.61)
+    assert np.all(late.r == 150.0)
+    assert abs(late.y.mean() - 150.0) < 1.0
+    assert np.all(np.abs(data.u) <= 12)
+
+
 def test_watchdog_stops_the_motor_within_250_ms_of_board_time(rig):
     rig.set_mode(p.MODE_OPEN_LOOP)
     rig.set_voltage(6.0)

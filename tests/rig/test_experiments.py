@@ -3,14 +3,19 @@ headers and the command line that records each."""
 
 from __future__ import annotations
 
+import math
 import shlex
 
+import numpy as np
 import pytest
 
 from labkit import cli
 from labkit.controllers import PID
+from labkit.errors import RigError
 from labkit.rig import experiments as ex
 from labkit.rig import protocol as p
+from labkit.rig.offline import run_offline
+from labkit.rig.virtual import VirtualRig
 
 PID_1MS = PID(0.05, 1.5, Ts=1e-3, u_min=0.0, u_max=12.0)
 
@@ -159,3 +164,48 @@ def test_the_command_records_this_very_experiment(experiment):
 def test_a_setting_the_board_cannot_run_is_refused_naming_it(bad, message):
     with pytest.raises(ValueError, match=message):
         bad()
+
+
+# ------------------------------------------------------------------ state feedback (1.5)
+def _lab_law(**limits):
+    """Notebook 01e's discrete design (dlqr at 1 ms, observer at e^{-3000 Ts}, e^{-3500 Ts})."""
+    import control as ct
+
+    from labkit.analysis.state_space import bryson, lqr_design, observer_gain
+    from labkit.controllers import StateFeedbackLaw
+    from labkit.models import DCMotor
+
+    plant = ct.c2d(DCMotor.preset("lab_pmdc_12v").ss(), 1e-3, "zoh")
+    q, r = bryson([2.0, 50.0, 0.5], 12.0)
+    return StateFeedbackLaw.from_design(
+        plant, lqr_design(plant, q, r, integral=True),
+        observer_gain(plant, np.exp(np.array([-3000.0, -3500.0]) * 1e-3)), **limits)
+
+
+def test_a_state_feedback_experiment_is_a_plan_in_mode_4_after_the_laws_frames():
+    law = _lab_law(u_max=10.0)
+    e = ex.state_feedback(law, [(0.0, 100.0), (0.2, 150.0)], 0.4, decimation=2)
+    assert e.minor == p.STATE_FEEDBACK_MINOR and e.name == "state_feedback_test"
+    assert e.settings["law"]["u_min"] == -12.0 and e.settings["law"]["u_max"] == 10.0
+    plan = e.plan(1000)
+    assert plan.mode == p.MODE_STATE_FEEDBACK and plan.levels == ((0, 100.0), (200, 150.0))
+    assert e.setup() == [p.SetStateModel.of(law), p.SetStateGains.of(law)]
+    with pytest.raises(ValueError, match=r"runs the law at 500 Hz, but the law's Ts = 0\.001"):
+        e.plan(500)
+    assert "rig.state_feedback_test(StateFeedbackLaw(**" in e.command("sf.csv")
+    with pytest.raises(ValueError, match="law must be a labkit.controllers.StateFeedbackLaw"):
+        ex.state_feedback(PID(1.0), 100.0, 0.5)
+    with pytest.raises(ValueError, match="reference must be finite"):
+        ex.state_feedback(law, math.nan, 0.5)
+
+
+def test_state_feedback_offline_on_the_virtual_board_reaches_the_reference():
+    """The virtual board's motor has the dead zone and friction the linear design leaves
+    out: the integrator takes them out, within the limits."""
+    data = run_offline(ex.state_feedback(_lab_law(u_min=-12.0, u_max=12.0), 200.0, 0.5,
+                                         pre=0.05))
+    assert len(data) == 501 and data.rig["protocol"] == f"1.{p.PROTOCOL_MINOR}"
+    assert np.all(data.r[data.t >= 0.05] == 200.0) and np.all(np.abs(data.u) <= 12.0)
+    assert abs(data.window(0.4, 0.51).y.mean() - 200.0) < 2.0
+    with pytest.raises(RigError, match=r"state_feedback_test needs protocol 1\.5.*1\.4"):
+        run_offline(ex.state_feedback(_lab_law(), 200.0, 0.5), board=VirtualRig(minor=4))

@@ -404,3 +404,11 @@ def test_state_feedback_needs_a_protocol_1_5_board_and_runs_on_one():
             time.sleep(0.01)
         assert rig.board.mode == p.MODE_STATE_FEEDBACK and rig.board.applied > 0.0
         rig.stop()
+        # The experiment: a plan the board runs, recorded and checked by the host.
+        data = rig.state_feedback_test(law, 200.0, 0.5, pre=0.05)
+        assert len(data) == 501 and np.all(np.abs(data.u) <= 12.0)
+        assert abs(data.window(0.4, 0.51).y.mean() - 200.0) < 2.0
+        assert data.rig["experiment"]["experiment"] == "state_feedback"
+    with connect("virtual", speed=5, minor=4) as rig:
+        with pytest.raises(RigError, match=r"state_feedback_test needs .*1\.5.*speaks 1\.4"):
+            rig.state_feedback_test(law, 200.0, 0.5)

@@ -122,6 +122,32 @@ def test_closed_loop_test_tracks_reference(rig):
     assert np.all(np.abs(data.u) <= 12)
 
 
+def first_order_law(k: float, tau: float):
+    """A two-state StateFeedbackLaw for the host board's first-order motor (K rad/s/V, τ s):
+    state 1 is the speed (ZOH model, observer pole at −300 rad/s), state 0 is unused; the
+    speed feedback and the integrator put the loop's poles at −60 ± 45j rad/s."""
+    from labkit.analysis.state_space import observer_gain, place_poles
+    from labkit.controllers import StateFeedbackLaw
+
+    ts = 1e-3
+    plant = ct.c2d(ct.ss(-1.0 / tau, k / tau, 1.0, 0.0), ts, "zoh")
+    design = place_poles(plant, np.exp(np.array([-60 + 45j, -60 - 45j]) * ts), integral=True)
+    gain = observer_gain(plant, [math.exp(-300.0 * ts)])
+    return StateFeedbackLaw([[0.0, 0.0], [0.0, float(plant.A[0, 0])]], [0.0, float(plant.B[0, 0])],
+                            [0.0, 1.0], [0.0, float(design.K[0])], design.ki,
+                            [0.0, float(gain[0])], ts, u_min=-12.0, u_max=12.0)
+
+
+def test_state_feedback_test_on_the_cpp_core_tracks_the_reference(rig):
+    """The C++ core's StateFeedback<float> (protocol 1.5) runs the law the host downloads
+    and tracks the reference on the host board's first-order motor (K = 33, τ = 20 ms)."""
+    data = rig.state_feedback_test(first_order_law(33.0, 0.02), 150.0, 0.6, pre=0.05)
+    assert rig.info.minor == p.STATE_FEEDBACK_MINOR
+    late = data.window(0.45, 0.61)
+    assert np.all(late.r == 150.0) and np.all(np.abs(data.u) <= 12)
+    assert abs(late.y.mean() - 150.0) < 1.0
+
+
 def test_connect_firmware_and_clean_exit_when_the_pty_closes(executable):
     with connect("firmware") as rig:
         assert rig.info.name == "labkit-fw-host"

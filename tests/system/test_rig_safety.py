@@ -275,6 +275,43 @@ def test_extreme_finite_gains_never_put_nan_on_the_firmwares_bridge():
     assert set(np.unique(data.u)) == {-12.0, 12.0}  # not stuck at the first limit
 
 
+def test_a_non_finite_state_feedback_law_is_refused_by_both_boards():
+    """Protocol 1.5, as SET_GAINS: a model or gains the law cannot use are refused (status 1),
+    by the virtual board and the C++ core alike, and mode 4 stays refused without them."""
+    bad = (p.SetStateModel(ad00=float("nan"), ad11=0.9, bd1=1.0, c1=1.0),
+           p.SetStateGains(k0=0.0, k1=0.1, ki=float("inf"), u_min=-12.0, u_max=12.0),
+           p.SetStateGains(k0=0.0, k1=0.1, ki=1.0, u_min=12.0, u_max=-12.0))
+    ports = [("virtual", {"speed": 5})]
+    try:
+        build()
+        ports.append(("firmware", {}))
+    except RuntimeError:
+        pass  # the virtual board alone
+    for port, options in ports:
+        with connect(port, **options) as rig:
+            for frame in bad:
+                with pytest.raises(RigError, match="rejected"):
+                    rig.command(frame)
+            with pytest.raises(RigError, match="rejected"):
+                rig.set_mode(p.MODE_STATE_FEEDBACK)
+
+
+def test_extreme_finite_state_feedback_never_puts_nan_on_the_firmwares_bridge():
+    """A law the board accepts whose float arithmetic overflows (3e38 everywhere): the board
+    applies a limit or 0 V, never NaN, and restarts the law at rest when its state overflows."""
+    try:
+        build()
+    except RuntimeError as exc:
+        pytest.skip(f"cannot build the host firmware: {exc}")
+    big = 3e38
+    law = labkit.controllers.StateFeedbackLaw([[big, big], [big, big]], [big, big], [big, big],
+                                              [big, -big], big, [big, big], 1e-3,
+                                              u_min=-12.0, u_max=12.0, anti_windup="none")
+    with connect("firmware") as rig:
+        data = rig.state_feedback_test(law, [(0.0, 3e30), (0.05, -3e30)], 0.1)
+    assert np.isfinite(data.u).all() and np.all(np.abs(data.u) <= 12)
+
+
 # ------------------------------------------------------------ the link
 def test_a_second_connect_to_the_same_port_is_refused_clearly():
     with VirtualRig(speed=5) as board, connect(board.port) as rig:
