@@ -1283,6 +1283,44 @@ static void test_board_gains_never_give_a_non_finite_output() {
     CHECK(accepted > 1000);  // the fuzz reached the law, not only the refusal
 }
 
+static void test_board_state_feedback_never_gives_a_non_finite_output() {
+    // 2000 random finite laws (model, observer, gains, limits) with random references and
+    // measurements: every output finite and within the supply.
+    FakeSink s;
+    Board b(s, default_config());
+    b.boot(0);
+    s.drain();
+    uint32_t t = 0;
+    int accepted = 0;
+    for (int trial = 0; trial < 2000; ++trial) {
+        float m[10];
+        for (int i = 0; i < 10; ++i) m[i] = (trial % 4 == 0) ? random_finite_float() * 1e-30f
+                                                            : random_finite_float();
+        float lo = random_finite_float(), hi = random_finite_float();
+        if (lo > hi) { const float x = lo; lo = hi; hi = x; }
+        send_state_model(b, m, t);
+        send_state_gains(b, random_finite_float(), random_finite_float(), random_finite_float(),
+                         lo, hi, trial & 1, t);
+        std::vector<Frame> fs = s.drain();
+        CHECK(fs.size() == 2 && fs[0].type == MSG_ACK && fs[1].type == MSG_ACK);
+        if (fs[0].body[1] != ACK_OK || fs[1].body[1] != ACK_OK) continue;
+        ++accepted;
+        send_to(b, MSG_CLEAR_WATCHDOG, t);
+        send_u8(b, MSG_SET_MODE, MODE_STATE_FEEDBACK, t);
+        send_f32(b, MSG_SET_REFERENCE, random_finite_float(), t);
+        s.drain();
+        for (int k = 0; k < 20; ++k) {
+            t += 1000;
+            const float y = (k % 5 == 4) ? random_finite_float() : 0.0f;
+            const float u = b.tick(y, t);
+            CHECK(!isnan(u) && !isinf(u) && u >= -12.0f && u <= 12.0f);
+        }
+    }
+    CHECK(accepted > 1000);
+    printf("  state feedback: %d random laws on the board, every output finite and within "
+           "the supply\n", accepted);
+}
+
 int main() {
     printf("labkit firmware core tests\n");
     test_crc();
@@ -1308,7 +1346,8 @@ int main() {
     test_board_plan_prbs_and_aborts();
     test_board_plan_sweep();
     test_board_gains_never_give_a_non_finite_output();
-    printf("ALL TESTS PASSED: 23 groups, %d checks (%d protocol vectors, %d PID cases, "
+    test_board_state_feedback_never_gives_a_non_finite_output();
+    printf("ALL TESTS PASSED: 24 groups, %d checks (%d protocol vectors, %d PID cases, "
            "%d state-feedback cases, %d relay cases, %d sweeps)\n", g_checks, PV_FRAME_COUNT,
            PID_CASE_COUNT, STATE_FEEDBACK_CASE_COUNT, RELAY_CASE_COUNT, SWEEP_CASE_COUNT);
     return 0;

@@ -3,7 +3,7 @@
 //
 // Uno/Mega (ATmega328P/2560, 16 MHz). Timer1 in CTC mode marks the control tick at
 // 1 kHz and stamps its time; loop() runs it (reads the sensor, runs the core: open loop,
-// PID or relay, writes the PWM, queues a SAMPLE if streaming) and, between ticks, feeds
+// PID, relay or state feedback, writes the PWM, queues a SAMPLE if streaming) and, between ticks, feeds
 // received bytes to the core. The core never blocks: it writes only what
 // Serial.availableForWrite() says fits and counts what it drops.
 //
