@@ -13,6 +13,7 @@
 #include "pid_vectors.h"
 #include "protocol_vectors.h"
 #include "relay_vectors.h"
+#include "state_feedback_vectors.h"
 #include "sweep_vectors.h"
 
 using namespace labkit;
@@ -349,6 +350,84 @@ static void test_pid_antiwindup() {
     CHECK(none.update(-0.5) == 1.0);
 }
 
+// ---------------------------------------------------------------- state feedback
+
+static double g_sf_max_rel = 0;
+static int g_sf_samples = 0;
+
+template <typename T>
+static void configure_sf(StateFeedback<T>& law, const StateFeedbackCase& c) {
+    T ad[9], bd[3], cc[3], k[3], l[3];
+    for (int i = 0; i < 9; ++i) ad[i] = static_cast<T>(c.ad[i]);
+    for (int i = 0; i < 3; ++i) {
+        bd[i] = static_cast<T>(c.bd[i]);
+        cc[i] = static_cast<T>(c.c[i]);
+        k[i] = static_cast<T>(c.k[i]);
+        l[i] = static_cast<T>(c.l[i]);
+    }
+    law.configure(c.n, ad, bd, cc, k, static_cast<T>(c.ki), l, static_cast<T>(c.Ts), c.has_min,
+                  static_cast<T>(c.u_min), c.has_max, static_cast<T>(c.u_max), c.clamp);
+}
+
+static void test_state_feedback_vectors() {
+    for (int k = 0; k < STATE_FEEDBACK_CASE_COUNT; ++k) {
+        const StateFeedbackCase& c = STATE_FEEDBACK_CASES[k];
+        StateFeedback<double> ld;
+        StateFeedback<float> lf;
+        configure_sf(ld, c);
+        configure_sf(lf, c);
+        CHECK(ld.n() == c.n && ld.coefficients_finite() && lf.coefficients_finite());
+        double scale = 1.0;
+        for (int i = 0; i < c.steps; ++i) scale = fmax(scale, fabs(c.u[i]));
+        double case_max = 0;
+        for (int i = 0; i < c.steps; ++i) {
+            const double u = ld.update(c.r[i], c.y[i]);
+            if (u != c.u[i]) {
+                fprintf(stderr, "state-feedback case %s tick %d: %.17g != %.17g\n", c.name, i,
+                        u, c.u[i]);
+            }
+            CHECK(u == c.u[i]);  // double: bit for bit with labkit's float64
+            ++g_sf_samples;
+            // r and y are float32-exact, so the float law gets the same inputs.
+            const double uf = lf.update(static_cast<float>(c.r[i]), static_cast<float>(c.y[i]));
+            case_max = fmax(case_max, fabs(uf - c.u[i]));
+        }
+        CHECK(ld.integral() == c.final_integral);
+        for (int i = 0; i < c.n; ++i) CHECK(ld.estimate(i) == c.final_estimate[i]);
+        CHECK(ld.state_finite() && lf.state_finite());
+        g_sf_max_rel = fmax(g_sf_max_rel, case_max / scale);
+        CHECK(case_max <= 1e-5 * scale);  // float32 (the board) vs float64 (labkit)
+    }
+    printf("  state feedback: %d cases, %d samples bit-for-bit in double; float32 max |du| "
+           "relative to case range %.3g\n", STATE_FEEDBACK_CASE_COUNT, g_sf_samples,
+           g_sf_max_rel);
+}
+
+static void test_state_feedback_clamp_and_reset() {
+    // One state, Ad = 1 (an integrator plant), no observer: the clamp holds I at a limit.
+    const double ad[1] = {1.0}, bd[1] = {0.0}, c[1] = {1.0}, k[1] = {0.0}, l[1] = {0.0};
+    StateFeedback<double> clamp, none;
+    clamp.configure(1, ad, bd, c, k, 100.0, l, 1e-3, true, -1.0, true, 1.0, true);
+    none.configure(1, ad, bd, c, k, 100.0, l, 1e-3, true, -1.0, true, 1.0, false);
+    bool sat = false;
+    for (int i = 0; i < 100; ++i) { clamp.update(5.0, 0.0, &sat); none.update(5.0, 0.0); }
+    CHECK(sat);
+    CHECK(clamp.integral() == 1.5);  // held one step past the limit
+    CHECK(none.integral() > 49.0);
+    for (int i = 0; i < 2; ++i) { clamp.update(-5.0, 0.0); none.update(-5.0, 0.0); }
+    CHECK(clamp.update(-5.0, 0.0) == 0.5);  // off the limit within three ticks
+    CHECK(none.update(-5.0, 0.0) == 1.0);   // still wound up
+    clamp.reset();
+    CHECK(clamp.integral() == 0.0 && clamp.estimate(0) == 0.0);
+    // Coefficients that overflow float are not finite there.
+    const float big[1] = {3e38f}, fa[1] = {1.0f}, fz[1] = {0.0f};
+    StateFeedback<float> f;
+    f.configure(1, fa, fz, fa, fz, 3e38f, fz, 10.0f, false, 0.0f, false, 0.0f, true);
+    CHECK(!f.coefficients_finite());  // ki*Ts = inf
+    f.configure(1, fa, fz, fa, big, 1.0f, fz, 1e-3f, false, 0.0f, false, 0.0f, true);
+    CHECK(f.coefficients_finite());
+}
+
 // ---------------------------------------------------------------- board
 
 static BoardConfig cfg_named(const char* name) {
@@ -648,6 +727,164 @@ static void test_board_pid() {
     std::vector<Frame> fs = s.drain();
     CHECK(fs.size() == 1 && get_f32(fs[0].body + 12) == 150.25f);  // r in PID mode
     CHECK(get_f32(fs[0].body + 4) == 12.0f && fs[0].body[16] == FLAG_SATURATED);
+}
+
+// ---------------------------------------------------------------- state feedback on the board
+
+static void send_state_model(Board& b, const float* m, uint32_t now) {
+    uint8_t body[40];
+    for (int i = 0; i < 10; ++i) put_f32(body + 4 * i, m[i]);
+    send_to(b, MSG_SET_STATE_MODEL, body, 40, now);
+}
+static void send_state_gains(Board& b, float k0, float k1, float ki, float lo, float hi,
+                             uint8_t aw, uint32_t now) {
+    uint8_t body[21];
+    put_f32(body, k0); put_f32(body + 4, k1); put_f32(body + 8, ki);
+    put_f32(body + 12, lo); put_f32(body + 16, hi);
+    body[20] = aw;
+    send_to(b, MSG_SET_STATE_GAINS, body, 21, now);
+}
+static void send_vector(Board& b, const char* name, uint32_t now) {
+    const PvFrame* v = pv_frame(name);
+    assert(v);
+    for (size_t i = 0; i < v->wire_len; ++i) b.receive(v->wire[i], now);
+}
+
+static void test_board_state_feedback() {
+    FakeSink s;
+    Board b(s, default_config());
+    b.boot(0);
+    s.drain();
+    // Mode 4 before the model and the gains: status 1; so is a plan in mode 4.
+    send_u8(b, MSG_SET_MODE, MODE_STATE_FEEDBACK, 0);
+    expect_ack(s, MSG_SET_MODE, ACK_BAD_VALUE);
+    // Bad models and gains are refused with status 1.
+    float bad[10] = {0.07f, -0.0087f, 1.73f, 0.97f, 0.36f, 1.2f, 0.0f, 1.0f, 0.0f, NAN};
+    send_state_model(b, bad, 0);
+    expect_ack(s, MSG_SET_STATE_MODEL, ACK_BAD_VALUE);
+    bad[9] = 0.96f;
+    bad[2] = INFINITY;
+    send_state_model(b, bad, 0);
+    expect_ack(s, MSG_SET_STATE_MODEL, ACK_BAD_VALUE);
+    send_state_gains(b, 0.36f, 0.12f, NAN, -12, 12, 1, 0);
+    expect_ack(s, MSG_SET_STATE_GAINS, ACK_BAD_VALUE);
+    send_state_gains(b, 0.36f, 0.12f, 8.9f, 12, -12, 1, 0);
+    expect_ack(s, MSG_SET_STATE_GAINS, ACK_BAD_VALUE);
+    send_state_gains(b, 0.36f, 0.12f, 8.9f, -12, 12, 2, 0);
+    expect_ack(s, MSG_SET_STATE_GAINS, ACK_BAD_VALUE);
+    send_state_gains(b, 0.36f, 0.12f, 8.9f, -INFINITY, 12, 1, 0);
+    expect_ack(s, MSG_SET_STATE_GAINS, ACK_BAD_VALUE);
+    send_state_gains(b, 0.36f, 0.12f, 3e38f, -12, 12, 1, 0);  // huge, but ki*Ts is finite
+    expect_ack(s, MSG_SET_STATE_GAINS, ACK_OK);
+    // The shared vectors: the model, the gains, mode 4; the board runs StateFeedback<float>.
+    send_vector(b, "set_state_model", 0);
+    expect_ack(s, MSG_SET_STATE_MODEL, ACK_OK);
+    send_u8(b, MSG_SET_MODE, MODE_STATE_FEEDBACK, 0);   // both given now: accepted
+    expect_ack(s, MSG_SET_MODE, ACK_OK);
+    send_vector(b, "set_state_gains", 0);
+    expect_ack(s, MSG_SET_STATE_GAINS, ACK_OK);
+    CHECK(b.mode() == MODE_STATE_FEEDBACK);
+    send_f32(b, MSG_SET_REFERENCE, 100.0f, 0);
+    expect_ack(s, MSG_SET_REFERENCE, ACK_OK);
+    const PvFrame* mv = pv_frame("set_state_model");
+    const PvFrame* gv = pv_frame("set_state_gains");
+    float m[10], g[5];
+    for (int i = 0; i < 10; ++i) m[i] = get_f32(mv->payload + 3 + 4 * i);
+    for (int i = 0; i < 5; ++i) g[i] = get_f32(gv->payload + 3 + 4 * i);
+    StateFeedback<float> ref;
+    const float bd[2] = {m[4], m[5]}, c[2] = {m[6], m[7]}, l[2] = {m[8], m[9]};
+    const float k[2] = {g[0], g[1]};
+    ref.configure(2, m, bd, c, k, g[2], l, 1.0f / 1000.0f, true, g[3], true, g[4], true);
+    // The motor's own ZOH model closes the loop; the board's law tracks 100 rad/s.
+    float x0 = 0.0f, x1 = 0.0f;
+    float u = 0.0f;
+    for (int t = 1; t <= 400; ++t) {
+        const float y = x1;
+        u = b.tick(y, 1000u * t);
+        const float ur = ref.update(100.0f, y);
+        if (u != ur) fprintf(stderr, "tick %d: board %.9g, law %.9g\n", t, u, ur);
+        CHECK(u == ur);
+        const float n0 = m[0] * x0 + m[1] * x1 + m[4] * u, n1 = m[2] * x0 + m[3] * x1 + m[5] * u;
+        x0 = n0;
+        x1 = n1;
+        if (t % 100 == 0) send_to(b, MSG_CLEAR_WATCHDOG, 1000u * t);  // a command: watchdog fed
+        s.drain();
+    }
+    CHECK(fabsf(x1 - 100.0f) < 0.5f && fabsf(u) < 12.0f);
+    // SAMPLE carries the reference in mode 4.
+    send_stream(b, 1, 1, 401000);
+    s.drain();
+    b.tick(x1, 401000);
+    std::vector<Frame> fs = s.drain();
+    CHECK(fs.size() == 1 && get_f32(fs[0].body + 12) == 100.0f);
+    send_stream(b, 0, 1, 401000);
+    s.drain();
+    // Limits wider than the supply are cut to it and flagged; the law's own limit is flagged.
+    send_state_gains(b, 0.0f, 0.0f, 1e6f, -100, 100, 1, 402000);
+    expect_ack(s, MSG_SET_STATE_GAINS, ACK_OK);
+    b.tick(0.0f, 402000);
+    CHECK(b.tick(0.0f, 403000) == 12.0f && (b.flags() & FLAG_SATURATED));
+    send_state_gains(b, 0.0f, 0.0f, 1e6f, -2, 2, 1, 404000);
+    expect_ack(s, MSG_SET_STATE_GAINS, ACK_OK);
+    b.tick(0.0f, 404000);
+    CHECK(b.tick(0.0f, 405000) == 2.0f && (b.flags() & FLAG_SATURATED));
+    // Extreme coefficients that overflow in the law restart it at rest: never NaN.
+    float huge[10] = {3e38f, 3e38f, 3e38f, 3e38f, 3e38f, 3e38f, 3e38f, 3e38f, 3e38f, 3e38f};
+    send_state_model(b, huge, 406000);
+    expect_ack(s, MSG_SET_STATE_MODEL, ACK_OK);
+    for (int t = 0; t < 20; ++t) {
+        const float out = b.tick(50.0f, 407000 + 1000u * t);
+        CHECK(out == out && out >= -12.0f && out <= 12.0f);
+    }
+    // STOP: motor off; the watchdog ends mode 4 and refuses it while latched, though the
+    // settings are still taken.
+    send_vector(b, "set_state_model", 430000);
+    expect_ack(s, MSG_SET_STATE_MODEL, ACK_OK);
+    send_u8(b, MSG_SET_MODE, MODE_STATE_FEEDBACK, 430000);
+    expect_ack(s, MSG_SET_MODE, ACK_OK);
+    send_to(b, MSG_STOP, 430000);
+    expect_ack(s, MSG_STOP, ACK_OK);
+    CHECK(b.mode() == MODE_OFF && b.tick(0.0f, 431000) == 0.0f);
+    send_u8(b, MSG_SET_MODE, MODE_STATE_FEEDBACK, 432000);
+    expect_ack(s, MSG_SET_MODE, ACK_OK);
+    for (uint32_t t = 433000; t <= 433000 + 250000; t += 1000) b.tick(0.0f, t);
+    CHECK(b.watchdog_latched() && b.mode() == MODE_OFF);
+    s.drain();
+    send_vector(b, "set_state_gains", 700000);
+    expect_ack(s, MSG_SET_STATE_GAINS, ACK_OK);
+    send_u8(b, MSG_SET_MODE, MODE_STATE_FEEDBACK, 700000);
+    expect_ack(s, MSG_SET_MODE, ACK_REFUSED);
+    CHECK(b.tick(0.0f, 701000) == 0.0f);
+    send_to(b, MSG_CLEAR_WATCHDOG, 702000);
+    expect_ack(s, MSG_CLEAR_WATCHDOG, ACK_OK);
+    // A plan in mode 4 runs the law from rest with the plan's reference; the settings are
+    // busy while it runs.
+    uint8_t plan[22] = {MODE_STATE_FEEDBACK};
+    put_u32(plan + 1, 50);
+    put_u16(plan + 5, 1);
+    plan[7] = 1;
+    send_to(b, MSG_SET_PLAN, plan, sizeof plan, 702000);
+    expect_ack(s, MSG_SET_PLAN, ACK_OK);
+    uint8_t level[9] = {0};
+    put_u32(level + 1, 0);
+    put_f32(level + 5, 80.0f);
+    send_to(b, MSG_PLAN_LEVEL, level, sizeof level, 702000);
+    expect_ack(s, MSG_PLAN_LEVEL, ACK_OK);
+    send_to(b, MSG_RUN_PLAN, 702000);
+    expect_ack(s, MSG_RUN_PLAN, ACK_OK);
+    ref.reset();
+    CHECK(b.tick(10.0f, 703000) == ref.update(80.0f, 10.0f));
+    CHECK(b.mode() == MODE_STATE_FEEDBACK && b.reference() == 80.0f);
+    s.drain();
+    send_vector(b, "set_state_gains", 704000);
+    expect_ack(s, MSG_SET_STATE_GAINS, ACK_BUSY);
+    send_vector(b, "set_state_model", 704000);
+    expect_ack(s, MSG_SET_STATE_MODEL, ACK_BUSY);
+    for (int t = 1; t < 49; ++t) CHECK(b.tick(10.0f, 704000 + 1000u * t) == ref.update(80.0f, 10.0f));
+    b.tick(10.0f, 760000);
+    CHECK(b.plan_state() == PLAN_DONE && b.mode() == MODE_OFF);
+    printf("  state feedback on the board: refusals, the shared frames, a loop to 100 rad/s, "
+           "plan, watchdog\n");
 }
 
 // ---------------------------------------------------------------- relay
@@ -1046,6 +1283,44 @@ static void test_board_gains_never_give_a_non_finite_output() {
     CHECK(accepted > 1000);  // the fuzz reached the law, not only the refusal
 }
 
+static void test_board_state_feedback_never_gives_a_non_finite_output() {
+    // 2000 random finite laws (model, observer, gains, limits) with random references and
+    // measurements: every output finite and within the supply.
+    FakeSink s;
+    Board b(s, default_config());
+    b.boot(0);
+    s.drain();
+    uint32_t t = 0;
+    int accepted = 0;
+    for (int trial = 0; trial < 2000; ++trial) {
+        float m[10];
+        for (int i = 0; i < 10; ++i) m[i] = (trial % 4 == 0) ? random_finite_float() * 1e-30f
+                                                            : random_finite_float();
+        float lo = random_finite_float(), hi = random_finite_float();
+        if (lo > hi) { const float x = lo; lo = hi; hi = x; }
+        send_state_model(b, m, t);
+        send_state_gains(b, random_finite_float(), random_finite_float(), random_finite_float(),
+                         lo, hi, trial & 1, t);
+        std::vector<Frame> fs = s.drain();
+        CHECK(fs.size() == 2 && fs[0].type == MSG_ACK && fs[1].type == MSG_ACK);
+        if (fs[0].body[1] != ACK_OK || fs[1].body[1] != ACK_OK) continue;
+        ++accepted;
+        send_to(b, MSG_CLEAR_WATCHDOG, t);
+        send_u8(b, MSG_SET_MODE, MODE_STATE_FEEDBACK, t);
+        send_f32(b, MSG_SET_REFERENCE, random_finite_float(), t);
+        s.drain();
+        for (int k = 0; k < 20; ++k) {
+            t += 1000;
+            const float y = (k % 5 == 4) ? random_finite_float() : 0.0f;
+            const float u = b.tick(y, t);
+            CHECK(!isnan(u) && !isinf(u) && u >= -12.0f && u <= 12.0f);
+        }
+    }
+    CHECK(accepted > 1000);
+    printf("  state feedback: %d random laws on the board, every output finite and within "
+           "the supply\n", accepted);
+}
+
 int main() {
     printf("labkit firmware core tests\n");
     test_crc();
@@ -1056,20 +1331,24 @@ int main() {
     test_decoder_resync();
     test_pid_vectors();
     test_pid_antiwindup();
+    test_state_feedback_vectors();
+    test_state_feedback_clamp_and_reset();
     test_board_info_and_ping();
     test_board_open_loop_and_stop();
     test_board_watchdog();
     test_board_stream_decimation();
     test_board_tx_drop();
     test_board_pid();
+    test_board_state_feedback();
     test_relay_vectors();
     test_board_relay();
     test_board_plan_levels();
     test_board_plan_prbs_and_aborts();
     test_board_plan_sweep();
     test_board_gains_never_give_a_non_finite_output();
-    printf("ALL TESTS PASSED: 20 groups, %d checks (%d protocol vectors, %d PID cases, "
-           "%d relay cases, %d sweeps)\n", g_checks, PV_FRAME_COUNT, PID_CASE_COUNT,
-           RELAY_CASE_COUNT, SWEEP_CASE_COUNT);
+    test_board_state_feedback_never_gives_a_non_finite_output();
+    printf("ALL TESTS PASSED: 24 groups, %d checks (%d protocol vectors, %d PID cases, "
+           "%d state-feedback cases, %d relay cases, %d sweeps)\n", g_checks, PV_FRAME_COUNT,
+           PID_CASE_COUNT, STATE_FEEDBACK_CASE_COUNT, RELAY_CASE_COUNT, SWEEP_CASE_COUNT);
     return 0;
 }
