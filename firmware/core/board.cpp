@@ -248,8 +248,12 @@ bool Board::configure_state_feedback(const float* m, const float* g, uint8_t aw)
     StateFeedback<float> candidate;
     const float bd[SF_STATES] = {m[4], m[5]}, c[SF_STATES] = {m[6], m[7]};
     const float l[SF_STATES] = {m[8], m[9]}, k[SF_STATES] = {g[0], g[1]};
+    // The law's limits, inside the supply: then the u the observer is fed is the u the
+    // bridge gives (the supply clip in tick() never changes it).
+    const float lo = g[3] > config_.u_min ? g[3] : config_.u_min;
+    const float hi = g[4] < config_.u_max ? g[4] : config_.u_max;
     candidate.configure(SF_STATES, m, bd, c, k, g[2], l,
-                        1.0f / static_cast<float>(config_.tick_hz), true, g[3], true, g[4],
+                        1.0f / static_cast<float>(config_.tick_hz), true, lo, true, hi,
                         aw == 1);
     if (!candidate.coefficients_finite()) return false;
     sf_ = candidate;
@@ -275,8 +279,8 @@ void Board::handle_set_state_model(const uint8_t* b) {
 }
 
 void Board::handle_set_state_gains(const uint8_t* b) {
-    // As labkit.controllers.StateFeedbackLaw accepts them: finite gains, u_min < u_max,
-    // anti_windup 0 or 1; and ki*Ts finite in float.
+    // As labkit.controllers.StateFeedbackLaw accepts them: finite gains, u_min < u_max
+    // (also once narrowed to the supply), anti_windup 0 or 1; and ki*Ts finite in float.
     float g[5];
     bool ok = true;
     for (int i = 0; i < 5; ++i) {
@@ -284,7 +288,7 @@ void Board::handle_set_state_gains(const uint8_t* b) {
         ok = ok && finite(g[i]);
     }
     const uint8_t aw = b[20];
-    ok = ok && g[3] < g[4] && aw <= 1;
+    ok = ok && g[3] < g[4] && aw <= 1 && g[3] < config_.u_max && g[4] > config_.u_min;
     if (!ok || !configure_state_feedback(sf_model_, g, aw)) {
         send_ack(MSG_SET_STATE_GAINS, ACK_BAD_VALUE);
         return;

@@ -819,7 +819,8 @@ static void test_board_state_feedback() {
     CHECK(fs.size() == 1 && get_f32(fs[0].body + 12) == 100.0f);
     send_stream(b, 0, 1, 401000);
     s.drain();
-    // Limits wider than the supply are cut to it and flagged; the law's own limit is flagged.
+    // Limits wider than the supply are narrowed to it (the observer sees the u applied) and
+    // flagged; the law's own limit is flagged.
     send_state_gains(b, 0.0f, 0.0f, 1e6f, -100, 100, 1, 402000);
     expect_ack(s, MSG_SET_STATE_GAINS, ACK_OK);
     b.tick(0.0f, 402000);
@@ -828,6 +829,11 @@ static void test_board_state_feedback() {
     expect_ack(s, MSG_SET_STATE_GAINS, ACK_OK);
     b.tick(0.0f, 404000);
     CHECK(b.tick(0.0f, 405000) == 2.0f && (b.flags() & FLAG_SATURATED));
+    // Limits with nothing inside the supply are refused (the previous law stays).
+    send_state_gains(b, 0.0f, 0.0f, 1e6f, 12, 20, 1, 405500);
+    expect_ack(s, MSG_SET_STATE_GAINS, ACK_BAD_VALUE);
+    send_state_gains(b, 0.0f, 0.0f, 1e6f, -30, -12, 1, 405500);
+    expect_ack(s, MSG_SET_STATE_GAINS, ACK_BAD_VALUE);
     // Extreme coefficients that overflow in the law restart it at rest: never NaN.
     float huge[10] = {3e38f, 3e38f, 3e38f, 3e38f, 3e38f, 3e38f, 3e38f, 3e38f, 3e38f, 3e38f};
     send_state_model(b, huge, 406000);

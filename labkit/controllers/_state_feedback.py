@@ -24,8 +24,9 @@ the shared vectors ``firmware/test/vectors/state_feedback.json``)::
     x̂'[i] = Ad[i][0]·x̂[0] + … + Ad[i][n−1]·x̂[n−1] + Bd[i]·u + L[i]·ν     (each i)
     x̂    = x̂'
 
-The output u is returned; a board clips it to its supply afterwards (the observer sees the
-law's own u, so the law's limits should lie within the supply).
+The output u is returned, and is what the observer is fed. A board narrows the law's limits
+to its supply when it takes the gains (``firmware/PROTOCOL.md``), so that this u is also the
+u the bridge applies.
 """
 
 from __future__ import annotations

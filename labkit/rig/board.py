@@ -476,8 +476,10 @@ class Board:
         model = frame if isinstance(frame, p.SetStateModel) else self._state_model
         gains = frame if isinstance(frame, p.SetStateGains) else self._state_gains
         values = frame.body()
+        vmax = self.motor.v_max if self.motor.v_max is not None else math.inf
         if not all(math.isfinite(x) for x in values[:10 if model is frame else 5]) or \
-                (gains is frame and not (frame.u_min < frame.u_max and frame.anti_windup <= 1)):
+                (gains is frame and not (frame.u_min < frame.u_max and frame.anti_windup <= 1
+                                         and frame.u_min < vmax and frame.u_max > -vmax)):
             return self._ack(frame, p.ACK_BAD_VALUE)
         if gains is frame and not math.isfinite(float(np.float32(frame.ki) *
                                                       np.float32(1.0 / self.tick_hz))):
@@ -488,11 +490,13 @@ class Board:
             self._state_gains = frame
         if self._state_model is not None and self._state_gains is not None:
             m, g = self._state_model, self._state_gains
-            # The law starts at rest, as the board's does on new settings.
+            # The law starts at rest, as the board's does on new settings; its limits are
+            # narrowed to the supply, so that the u its observer is fed is the u applied.
             self._state_law = StateFeedbackLaw(
                 [[m.ad00, m.ad01], [m.ad10, m.ad11]], [m.bd0, m.bd1], [m.c0, m.c1],
-                [g.k0, g.k1], g.ki, [m.l0, m.l1], 1.0 / self.tick_hz, u_min=g.u_min,
-                u_max=g.u_max, anti_windup="clamp" if g.anti_windup else "none")
+                [g.k0, g.k1], g.ki, [m.l0, m.l1], 1.0 / self.tick_hz,
+                u_min=max(g.u_min, -vmax), u_max=min(g.u_max, vmax),
+                anti_windup="clamp" if g.anti_windup else "none")
         self._ack(frame)
 
     def _set_mode(self, frame: p.SetMode) -> None:

@@ -332,6 +332,23 @@ def test_state_feedback_brings_the_motor_to_the_reference_within_the_limits():
     assert abs(np.mean(y[-100:]) - 150.0) < 3.0
 
 
+def test_state_feedback_limits_are_narrowed_to_the_supply_and_limits_outside_it_refused():
+    """A law allowed ±50 V on a 12 V supply: its limits become the supply's, so the u its
+    observer is fed is the u applied (firmware/core/board.cpp does the same)."""
+    chip = Chip()
+    model, gains = _state_frames(u_min=-50.0, u_max=50.0)
+    for lo, hi in ((12.0, 20.0), (-30.0, -12.0)):       # nothing of the range is inside
+        bad = p.SetStateGains(**{**gains.__dict__, "u_min": lo, "u_max": hi})
+        assert _acks(chip.send(bad)) == [(bad.TYPE, p.ACK_BAD_VALUE)]
+    chip.send(model, gains, p.SetReference(reference=400.0),
+              p.SetMode(mode=p.MODE_STATE_FEEDBACK), p.Stream(on=1, decimation=1))
+    samples = _samples(chip.ticks(100, due=0.0))
+    law = chip.board._state_law
+    assert (law.u_min, law.u_max) == (-12.0, 12.0)
+    u = np.array([s.u for s in samples])
+    assert np.all(np.abs(u) <= 12.0) and np.any(u == 12.0)
+
+
 def test_state_feedback_stops_with_stop_and_the_watchdog_and_is_busy_in_a_plan():
     chip = Chip()
     model, gains = _state_frames()
