@@ -199,8 +199,9 @@ class RecordedSource(Source):
     def run(self, experiment: ex.Experiment, *, path=None, live=None) -> Dataset:
         """The recording of ``experiment``: the file whose header has its settings.
 
-        The shipped source runs a closed loop that was not recorded on the virtual board
-        that made the recordings, offline (:func:`labkit.rig.offline.run_offline`).
+        The shipped source runs a closed loop (PID or state feedback) that was not recorded
+        on the virtual board that made the recordings, offline
+        (:func:`labkit.rig.offline.run_offline`).
 
         Parameters
         ----------
@@ -244,8 +245,8 @@ class RecordedSource(Source):
                 looked.append(f"{candidate.name} ({'; '.join(differences)})")
             else:
                 looked.append(f"{candidate.name} (a {recorded.get('experiment')} experiment)")
-        if self.shipped and experiment.kind == "closed_loop":
-            return run_offline(experiment, board=rig_board("closed_loop"), path=path,
+        if self.shipped and experiment.kind in ("closed_loop", "state_feedback"):
+            return run_offline(experiment, board=rig_board(experiment.kind), path=path,
                                live=live)
         raise SourceError(self._missing(experiment, looked))
 

@@ -26,8 +26,9 @@ import numpy as np
 import control as ct
 import ipywidgets as w
 
-from labkit.sources import source
+from labkit.sources import response_of, source
 from labkit.models import DCMotor
+from labkit.controllers import StateFeedbackLaw
 from labkit.metrics import step_metrics
 from labkit.sim import Response
 from labkit.analysis.frequency import loop_margins
@@ -353,6 +354,41 @@ assert rows[2]["phase margin (°)"] < rows[0]["phase margin (°)"] - 30
 # robustness; the slow one, though it still meets the "2 to 6 times faster" rule of thumb,
 # leaves a phase margin of about 25° and $M_s$ above 2.
 #
+# ## 8. On the board
+#
+# The board runs the same law (`labkit.controllers.StateFeedbackLaw`, bit for bit the
+# firmware's `StateFeedback` on shared test vectors): the discrete LQR of section 6 on a
+# discrete observer at $z = e^{-3000 T_s}, e^{-3500 T_s}$, limited to the 12 V supply. Sent to
+# the board by `SOURCE` (on the shipped recordings, the virtual board that made them runs it
+# offline), it meets the motor with its dead zone and friction that the design never saw.
+
+# %%
+# NBVAL_CHECK_OUTPUT
+L_d = observer_gain(plant_d, np.exp(np.array(observer_poles) * TS))
+board_law = StateFeedbackLaw.from_design(plant_d, lqr_d, L_d, u_min=-12.0, u_max=12.0)
+run = lab.state_feedback(board_law, R_STEP, 0.3, pre=0.05)
+on_board = response_of(run, label="on the board")       # its t = 0 is the reference's step
+y_model, u_model = np.asarray(ct.step_response(state_feedback_loop(plant_d, lqr_d) * R_STEP,
+                                               on_board.t).outputs[:, 0])
+model = Response(on_board.t, on_board.r, y_model, u_model, label="the linear model",
+                 y_label="ω (rad/s)", u_label="v (V)")
+final = float(np.mean(on_board.y[-50:]))
+moves = on_board.t[np.argmax(on_board.y > 0.05 * R_STEP)]
+print(f"on the board: final speed {final:.0f} rad/s (reference {R_STEP:.0f}), peak voltage "
+      f"{np.max(run.u):.1f} V; 5 % of the step reached after {1e3 * moves:.0f} ms, the "
+      f"model after {1e3 * on_board.t[np.argmax(y_model > 0.05 * R_STEP)]:.0f} ms")
+assert abs(final - R_STEP) < 0.03 * R_STEP and np.max(np.abs(run.u)) <= 12.0
+assert moves > on_board.t[np.argmax(y_model > 0.05 * R_STEP)]
+
+# %%
+response_figure([on_board, model], title="The discrete LQR on an observer: the board and "
+                "the model")
+
+# %% [markdown]
+# The motor starts later than the model (the voltage must first cross the dead zone and
+# the static friction), then the integrator takes out what the linear model lacks and the
+# speed settles on the reference.
+#
 # ## Summary
 #
 # - The motor's equations are a state-space model whose eigenvalues are the transfer
@@ -366,3 +402,4 @@ assert rows[2]["phase margin (°)"] < rows[0]["phase margin (°)"] - 30
 #   at the sample time.
 # - On measured states the LQR has $M_s \le 1$ and at least 60° of phase margin; an observer
 #   reduces them, the more the slower it is.
+# - The board runs the discrete law on its observer and tracks the real motor.

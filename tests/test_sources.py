@@ -117,6 +117,25 @@ def test_a_closed_loop_on_recorded_runs_on_the_virtual_board_offline_and_says_so
     assert run.metrics().overshoot < 20 and abs(run.y[-50:].mean() - 200) < 5
 
 
+def test_a_state_feedback_run_on_recorded_runs_on_the_virtual_board_offline():
+    import control as ct
+
+    from labkit.analysis.state_space import bryson, lqr_design, observer_gain
+    from labkit.controllers import StateFeedbackLaw
+    from labkit.models import DCMotor
+
+    plant = ct.c2d(DCMotor.preset("lab_pmdc_12v").ss(), 1e-3, "zoh")
+    law = StateFeedbackLaw.from_design(
+        plant, lqr_design(plant, *bryson([2.0, 50.0, 0.5], 12.0), integral=True),
+        observer_gain(plant, np.exp(np.array([-3000.0, -3500.0]) * 1e-3)),
+        u_min=-12.0, u_max=12.0)
+    lab = source()
+    data, again = lab.state_feedback(law, 200.0, 0.3), lab.state_feedback(law, 200.0, 0.3)
+    np.testing.assert_array_equal(data.y, again.y)
+    assert data.rig["port"] == "offline" and data.rig["experiment"]["law"]["ki"] == law.ki
+    assert abs(data.y[-50:].mean() - 200.0) < 5 and np.all(np.abs(data.u) <= 12.0)
+
+
 def test_a_broken_shipped_recording_is_named(tmp_path, monkeypatch):
     (tmp_path / "pmdc_step.csv").write_text("t,u,y\n0,0,0\n")
     lab = RecordedSource()

@@ -62,7 +62,8 @@ RIG_RECORDINGS = {"step": "pmdc_step", "prbs": "pmdc_prbs", "relay": "pmdc_relay
                   "sine_sweep": "pmdc_sweep"}
 """The shipped recording of each rig experiment, made with the experiment's defaults."""
 
-RIG_BOARD_SEEDS = {"step": 1, "prbs": 2, "relay": 3, "closed_loop": 4, "sine_sweep": 5}
+RIG_BOARD_SEEDS = {"step": 1, "prbs": 2, "relay": 3, "closed_loop": 4, "sine_sweep": 5,
+                   "state_feedback": 6}
 """Seed of the virtual board's sensor noise for each kind of shipped rig experiment."""
 
 
@@ -72,7 +73,8 @@ def rig_board(kind: str, seed: int | None = None) -> VirtualRig:
     Parameters
     ----------
     kind : str
-        ``"step"``, ``"prbs"``, ``"relay"``, ``"closed_loop"`` or ``"sine_sweep"``.
+        ``"step"``, ``"prbs"``, ``"relay"``, ``"closed_loop"``, ``"sine_sweep"`` or
+        ``"state_feedback"``.
     seed : int, optional
         Seed of the sensor noise; the kind's (:data:`RIG_BOARD_SEEDS`) by default.
 
