@@ -75,7 +75,7 @@ class Source(ABC):
     """Where measurements come from (make one with :func:`source`).
 
     Its experiments — :meth:`step`, :meth:`prbs`, :meth:`relay`, :meth:`closed_loop`,
-    :meth:`sine_sweep` —
+    :meth:`sine_sweep`, :meth:`state_feedback` —
     return a :class:`~labkit.data.Dataset`; their defaults are the course's standard
     experiments (:mod:`labkit.rig.experiments`). A context manager: leaving it closes a rig.
     """
@@ -91,6 +91,7 @@ class Source(ABC):
     relay = _runs(ex.relay)
     closed_loop = _runs(ex.closed_loop)
     sine_sweep = _runs(ex.sine_sweep)
+    state_feedback = _runs(ex.state_feedback)
 
     @abstractmethod
     def run(self, experiment: ex.Experiment, *, path=None, live=None) -> Dataset:
@@ -198,8 +199,9 @@ class RecordedSource(Source):
     def run(self, experiment: ex.Experiment, *, path=None, live=None) -> Dataset:
         """The recording of ``experiment``: the file whose header has its settings.
 
-        The shipped source runs a closed loop that was not recorded on the virtual board
-        that made the recordings, offline (:func:`labkit.rig.offline.run_offline`).
+        The shipped source runs a closed loop (PID or state feedback) that was not recorded
+        on the virtual board that made the recordings, offline
+        (:func:`labkit.rig.offline.run_offline`).
 
         Parameters
         ----------
@@ -243,8 +245,8 @@ class RecordedSource(Source):
                 looked.append(f"{candidate.name} ({'; '.join(differences)})")
             else:
                 looked.append(f"{candidate.name} (a {recorded.get('experiment')} experiment)")
-        if self.shipped and experiment.kind == "closed_loop":
-            return run_offline(experiment, board=rig_board("closed_loop"), path=path,
+        if self.shipped and experiment.kind in ("closed_loop", "state_feedback"):
+            return run_offline(experiment, board=rig_board(experiment.kind), path=path,
                                live=live)
         raise SourceError(self._missing(experiment, looked))
 
