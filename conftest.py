@@ -161,14 +161,14 @@ def pytest_sessionfinish(session, exitstatus):
 # starting the long ones first lets the workers end together instead of one waiting on the
 # last long file (longest-processing-time-first scheduling). Within a file nothing moves.
 _LONGEST_FIRST = (
-    "tests/system/test_grading_hostile.py", "tests/test_report.py",
-    "tests/system/test_rig_safety.py",
-    "tests/system/test_exercises.py", "notebooks/06_harmony_search.ipynb",
-    "notebooks/07_nonlinear_pid.ipynb", "tests/grading/test_batch.py",
-    "tests/grading/test_sandbox.py",
-    "notebooks/05_genetic_algorithm.ipynb", "solutions/04_ga_hs.ipynb",
-    "exercises/04_ga_hs.ipynb", "notebooks/09_lab_session.ipynb", "tests/rig/test_firmware.py",
-    "tests/system/test_firmware_in_the_loop.py", "tests/rig/test_recipes.py",
+    "tests/system/test_rig_safety.py", "tests/system/test_grading_hostile.py",
+    "tests/test_report.py", "tests/rig/test_host.py", "tests/system/test_windows_like.py",
+    "tests/system/test_exercises.py", "tests/grading/test_sandbox.py",
+    "tests/grading/test_runner.py", "tests/grading/test_batch.py", "tests/rig/test_firmware.py",
+    "notebooks/05_genetic_algorithm.ipynb", "tests/system/test_firmware_in_the_loop.py",
+    "notebooks/09_lab_session.ipynb", "notebooks/06_harmony_search.ipynb",
+    "tests/system/test_first_run.py", "tests/system/test_exercise_08_q4.py",
+    "notebooks/07_nonlinear_pid.ipynb", "solutions/04_ga_hs.ipynb", "exercises/04_ga_hs.ipynb",
 )
 
 
