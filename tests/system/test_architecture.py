@@ -381,3 +381,12 @@ def test_the_checker_sees_each_other_way_of_deferring():
                               "\n") != []
     assert _deferral_problems("labkit.grading._runner", "def run():\n    import labkit.sim\n") \
         != []
+
+
+def test_every_file_conftest_runs_first_exists():
+    """A file moved or renamed would silently lose its place at the head of make test's
+    queue (conftest.py's longest-first order) and run last."""
+    import conftest
+
+    missing = [path for path in conftest._LONGEST_FIRST if not (ROOT / path).is_file()]
+    assert not missing, f"conftest._LONGEST_FIRST names files that are not there: {missing}"
