@@ -342,8 +342,9 @@ for name, gain in [("measured states", None),
     rows.append({"law on": name, "phase margin (°)": round(margins.phase_margin),
                  "gain margin (×)": "∞" if not np.isfinite(gm) else f"{gm:.2f}",
                  "Ms": round(margins.sensitivity_peak, 2)})
+    if gain is None:
+        measured_ms = margins.sensitivity_peak           # Kalman's inequality: ≤ 1
 show(rows)
-measured_ms = loop_margins(plant_input_loop(speed, lqr_law)).sensitivity_peak
 assert measured_ms <= 1 + 1e-6 and rows[0]["phase margin (°)"] >= 60
 assert rows[0]["Ms"] < rows[1]["Ms"] < rows[2]["Ms"]
 assert rows[2]["phase margin (°)"] < rows[0]["phase margin (°)"] - 30

@@ -374,13 +374,14 @@ def lqr_design(sys, Q, R, *, integral: bool = False) -> StateFeedback:
     return StateFeedback(K=k[:-1], ki=float(-k[-1]), nbar=0.0, dt=dt)
 
 
-def _feedback_model(sys, law: StateFeedback, L=None) -> ct.StateSpace:
-    """The closed loop r → (y, u), states (x, [z], [x̂])."""
-    a, b, c = _abc(sys, "state_feedback_loop")
+def _feedback_model(sys, law: StateFeedback, L=None, *, where: str) -> ct.StateSpace:
+    """The closed loop r → (y, u), states (x, [z], [x̂]); ``where`` names the caller."""
+    a, b, c = _abc(sys, where)
     n, k = a.shape[0], law.K[None, :]
     dt = float(sys.dt) if _discrete(sys) else 0.0
     if law.dt != dt:
-        raise ValueError(f"the law was designed for dt = {law.dt} s, the plant has dt = {dt} s")
+        raise ValueError(f"{where}: the law was designed for dt = {law.dt} s, the plant has "
+                         f"dt = {dt} s")
     # u = −K x (or −K x̂) + kᵢ z + N̄ r, as a row over the states (x, [z], [x̂])
     u_row = np.hstack([-k if L is None else np.zeros((1, n))]
                       + ([np.array([[law.ki]])] if law.integral else [])
@@ -430,7 +431,7 @@ def state_feedback_loop(sys, law: StateFeedback) -> ct.StateSpace:
     ValueError
         If the law's sample time is not the plant's.
     """
-    return _feedback_model(sys, law)
+    return _feedback_model(sys, law, where="state_feedback_loop")
 
 
 def observer_closed_loop(sys, law: StateFeedback, L) -> ct.StateSpace:
@@ -459,7 +460,7 @@ def observer_closed_loop(sys, law: StateFeedback, L) -> ct.StateSpace:
     n = _abc(sys, "observer_closed_loop")[0].shape[0]
     if np.size(L) != n:
         raise ValueError(f"observer_closed_loop: L must hold {n} gains, got {np.size(L)}")
-    return _feedback_model(sys, law, L)
+    return _feedback_model(sys, law, L, where="observer_closed_loop")
 
 
 def plant_input_loop(sys, law: StateFeedback, L=None) -> ct.StateSpace:

@@ -126,8 +126,11 @@ def test_the_discrete_design_at_the_rigs_sample_time():
     Q, R = bryson([2.0, 50.0, 5.0], 12.0)
     np.testing.assert_allclose(lqr_design(plant, Q[:2, :2], R).K,
                                ct.dlqr(plant.A, plant.B, Q[:2, :2], R)[0].ravel(), rtol=1e-9)
-    with pytest.raises(ValueError, match="dt = 0.001 s, the plant has dt = 0.0 s"):
+    with pytest.raises(ValueError, match="state_feedback_loop: the law was designed for "
+                                         "dt = 0.001 s, the plant has dt = 0.0 s"):
         state_feedback_loop(SPEED, law)
+    with pytest.raises(ValueError, match="observer_closed_loop: the law was designed for"):
+        observer_closed_loop(SPEED, law, [1.0, 1.0])
 
 
 @pytest.mark.parametrize("call, said", [
