@@ -16,6 +16,9 @@ labkit, …) so that a busy machine slows both alike:
 * **labkit** — ``labkit.sim.closed_loop_batch`` (which also checks the inputs, computes every
   loop's poles for its stability verdict and masks divergent rows).
 
+A second table runs a 3 Hz sine reference, whose inputs change every sample (there labkit's
+engine switches to its own sample-by-sample recursion for large batches).
+
 Prints, per cell, seconds per call (min and median of the interleaved repeats), the ratios
 peer / labkit (min and median; ≥ 1 means labkit is at least as fast) and the peak memory each
 allocates in the call (tracemalloc: numpy reports its arrays), with their ratio. Cells whose
@@ -37,7 +40,7 @@ from scipy.linalg import expm
 
 from labkit.controllers import PID
 from labkit.models import DCMotor
-from labkit.sim import closed_loop_batch
+from labkit.sim import _exact, closed_loop_batch
 
 MOTOR = DCMotor.preset("datadriven_pmdc")
 TEMPLATE = PID(0, 0, 0, N=100.0)
@@ -76,18 +79,26 @@ def discretised_loops(gains: np.ndarray, dt: float):
     return E[:, :m, :m], E[:, :m, m], C, ke
 
 
-def soa_recursion(gains: np.ndarray, K: int, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Step responses (y, u), shape (n, K), batch as the last axis, a sample at a time."""
+def soa_recursion(gains: np.ndarray, K: int, dt: float,
+                  r: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Responses (y, u), shape (n, K), batch as the last axis, a sample at a time; to a unit
+    step, or to the reference ``r`` (K,) held between samples."""
     phi, gam, C, ke = discretised_loops(gains, dt)
     P = np.ascontiguousarray(phi.transpose(1, 2, 0))    # (m, m, n)
     G = np.ascontiguousarray(gam.T)                       # (m, n)
     Cy, Cu = np.ascontiguousarray(C[:, 0].T), np.ascontiguousarray(C[:, 1].T)
     x = np.zeros_like(G)
     Y, U = np.empty((K, gains.shape[0])), np.empty((K, gains.shape[0]))
-    for k in range(K):
-        Y[k] = (Cy * x).sum(axis=0)
-        U[k] = (Cu * x).sum(axis=0) + ke
-        x = (P * x).sum(axis=1) + G
+    if r is None:
+        for k in range(K):
+            Y[k] = (Cy * x).sum(axis=0)
+            U[k] = (Cu * x).sum(axis=0) + ke
+            x = (P * x).sum(axis=1) + G
+    else:
+        for k in range(K):
+            Y[k] = (Cy * x).sum(axis=0)
+            U[k] = (Cu * x).sum(axis=0) + ke * r[k]
+            x = (P * x).sum(axis=1) + G * r[k]
     return Y.T, U.T
 
 
@@ -103,8 +114,9 @@ def einsum_recursion(gains: np.ndarray, K: int, dt: float) -> tuple[np.ndarray, 
     return out[:, 0], out[:, 1]
 
 
-def labkit_loops(gains: np.ndarray, K: int, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    batch = closed_loop_batch(MOTOR, TEMPLATE, gains, np.arange(K) * dt)
+def labkit_loops(gains: np.ndarray, K: int, dt: float,
+                 r: np.ndarray | float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    batch = closed_loop_batch(MOTOR, TEMPLATE, gains, np.arange(K) * dt, r=r)
     return batch.y, batch.u
 
 
@@ -131,16 +143,49 @@ def interleaved(fns: dict, repeats: int) -> dict[str, np.ndarray]:
     return seconds
 
 
+def measure(gains: np.ndarray, K: int, dt: float, r: np.ndarray | None = None) -> dict:
+    """One cell: interleaved seconds of labkit and the SoA recursion (and, for small cells
+    under the step, the einsum one), their peak memory and the largest difference."""
+    fns = {"labkit": lambda: labkit_loops(gains, K, dt, 1.0 if r is None else r),
+           "soa": lambda: soa_recursion(gains, K, dt, r)}
+    n = gains.shape[0]
+    if n * K <= 5e6 and r is None:
+        fns["einsum"] = lambda: einsum_recursion(gains, K, dt)
+    seconds = interleaved(fns, 3 if n * K >= 5e6 else 7)
+    lab, soa = seconds["labkit"], seconds["soa"]
+    memory = {name: peak_bytes(fns[name]) for name in ("labkit", "soa")}
+    y_lab, _ = fns["labkit"]()
+    y_soa, _ = fns["soa"]()
+    ok = np.isfinite(y_lab).all(axis=1)
+    return {"lab": lab, "soa": soa, "einsum": seconds.get("einsum"),
+            "min": soa.min() / lab.min(), "median": np.median(soa) / np.median(lab),
+            "mem_lab": memory["labkit"], "mem_soa": memory["soa"],
+            "diff": float(np.max(np.abs(y_lab[ok] - y_soa[ok]))) if ok.any() else np.nan}
+
+
+def row(dt: float, n: int, horizon: float, K: int, cell: dict) -> str:
+    einsum = (f"{np.median(cell['einsum']) / np.median(cell['lab']):12.1f}×"
+              if cell["einsum"] is not None else f"{'—':>13}")
+    return (f"{dt * 1e3:3.0f}ms {n:5d} {horizon:6.0f}s {K:7d}  {np.median(cell['lab']):8.4f} "
+            f"{np.median(cell['soa']):8.4f}  {cell['min']:5.2f}/{cell['median']:5.2f}×  "
+            f"{einsum}  {cell['mem_lab'] / 1e6:14.2f} {cell['mem_soa'] / 1e6:7.2f} "
+            f"{cell['mem_lab'] / cell['mem_soa']:5.2f}  {cell['diff']:.1e}")
+
+
+HEADER = (f"{'grid':>5} {'batch':>5} {'horizon':>7} {'samples':>7}  {'labkit s':>8} "
+          f"{'SoA s':>8}  {'SoA/labkit':>12}  {'einsum/labkit':>13}  "
+          f"{'peak MB labkit':>14} {'SoA':>7} {'ratio':>5}  max |Δy|")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="horizons 1 and 10 s only")
     quick = parser.parse_args().quick
     rng = np.random.default_rng(2025)
     print(__doc__.splitlines()[0])
-    print(f"{'grid':>5} {'batch':>5} {'horizon':>7} {'samples':>7}  {'labkit s':>8} "
-          f"{'SoA s':>8}  {'SoA/labkit':>12}  {'einsum/labkit':>13}  "
-          f"{'peak MB labkit':>14} {'SoA':>6} {'ratio':>5}  max |Δy|")
-    worst = {"min": np.inf, "median": np.inf, "memory": 0.0}
+    print("unit step (the task above):")
+    print(HEADER)
+    cells = []
     for dt in GRIDS:
         for horizon in HORIZONS[:2] if quick else HORIZONS:
             K = int(round(horizon / dt))
@@ -150,32 +195,33 @@ def main() -> None:
                           f"{n * K:.1e} samples per array is more than {MAX_SAMPLES:.0e}")
                     continue
                 gains = rng.uniform([1.0, 1.0, 0.0], [100.0, 120.0, 1.0], size=(n, 3))
-                fns = {"labkit": lambda g=gains, k=K, h=dt: labkit_loops(g, k, h),
-                       "soa": lambda g=gains, k=K, h=dt: soa_recursion(g, k, h)}
-                if n * K <= 5e6:
-                    fns["einsum"] = lambda g=gains, k=K, h=dt: einsum_recursion(g, k, h)
-                repeats = 3 if n * K >= 5e6 else 7
-                seconds = interleaved(fns, repeats)
-                lab, soa = seconds["labkit"], seconds["soa"]
-                ratio_min, ratio_median = soa.min() / lab.min(), np.median(soa) / np.median(lab)
-                einsum = (f"{np.median(seconds['einsum']) / np.median(lab):12.1f}×"
-                          if "einsum" in seconds else f"{'—':>13}")
-                memory = {name: peak_bytes(fns[name]) for name in ("labkit", "soa")}
-                y_lab, _ = fns["labkit"]()
-                y_soa, _ = fns["soa"]()
-                ok = np.isfinite(y_lab).all(axis=1)
-                diff = float(np.max(np.abs(y_lab[ok] - y_soa[ok]))) if ok.any() else np.nan
-                worst["min"] = min(worst["min"], ratio_min)
-                worst["median"] = min(worst["median"], ratio_median)
-                worst["memory"] = max(worst["memory"], memory["labkit"] / memory["soa"])
-                print(f"{dt * 1e3:3.0f}ms {n:5d} {horizon:6.0f}s {K:7d}  {np.median(lab):8.4f} "
-                      f"{np.median(soa):8.4f}  {ratio_min:5.2f}/{ratio_median:5.2f}×  {einsum}  "
-                      f"{memory['labkit'] / 1e6:14.1f} {memory['soa'] / 1e6:6.1f} "
-                      f"{memory['labkit'] / memory['soa']:5.2f}  {diff:.1e}")
-    verdict = "holds" if worst["median"] >= 1 and worst["memory"] <= 1 else "MISSED"
-    print(f"over the grid: smallest SoA/labkit ratio {worst['min']:.2f}× (min) and "
-          f"{worst['median']:.2f}× (median); largest labkit/SoA peak memory "
-          f"{worst['memory']:.2f}×. Goal (ratio ≥ 1 and memory ≤ 1 in every cell): {verdict}")
+                cells.append(measure(gains, K, dt))
+                print(row(dt, n, horizon, K, cells[-1]))
+    print("a 3 Hz sine reference (inputs that change every sample: the method switches to "
+          f"the recursion from {_exact._RECURSION_ROWS} loops):")
+    print(HEADER)
+    for n, horizon in ((10, 1.0), (50, 10.0), (500, 1.0), (500, 10.0), (5000, 1.0)):
+        K = int(round(horizon / 1e-3))
+        gains = rng.uniform([1.0, 1.0, 0.0], [100.0, 120.0, 1.0], size=(n, 3))
+        r = np.sin(2 * np.pi * 3.0 * np.arange(K) * 1e-3)
+        cells.append(measure(gains, K, 1e-3, r))
+        print(row(1e-3, n, horizon, K, cells[-1]))
+    slowest_min = min(c["min"] for c in cells)
+    slowest_median = min(c["median"] for c in cells)
+    above = [c for c in cells if c["mem_lab"] > c["mem_soa"]]
+    excess = max((c["mem_lab"] - c["mem_soa"] for c in above), default=0.0)
+    smallest_strict = min((c["mem_soa"] for c in cells if all(
+        d["mem_lab"] <= d["mem_soa"] for d in cells if d["mem_soa"] >= c["mem_soa"])),
+        default=np.inf)
+    speed = "holds" if slowest_median >= 1 else "MISSED"
+    print(f"over both tables: smallest SoA/labkit ratio {slowest_min:.2f}× (min) and "
+          f"{slowest_median:.2f}× (median) — goal (median ≥ 1 in every cell): {speed}")
+    print(f"peak memory: labkit's no larger than the SoA recursion's in "
+          f"{len(cells) - len(above)} of {len(cells)} cells (every cell whose recursion peaks "
+          f"at {smallest_strict / 1e6:.1f} MB or more); elsewhere at most {excess / 1e6:.2f} MB "
+          f"more (the engine's fixed working budget, {_exact._working_floats(1) * 8 / 1e6:.1f}"
+          f" MB) — goal (no larger in every cell): "
+          f"{'holds' if not above else 'MISSED below ' + format(smallest_strict / 1e6, '.1f') + ' MB'}")
 
 
 if __name__ == "__main__":

@@ -26,6 +26,13 @@ _PADE13 = (64764752532480000.0, 32382376266240000.0, 7771770303897600.0, 1187353
            129060195264000.0, 10559470521600.0, 670442572800.0, 33522128640.0, 1323241920.0,
            40840800.0, 960960.0, 16380.0, 182.0, 1.0)
 _THETA13 = 5.371920351148152
+# Lower degrees, as scipy (Higham 2005, table 2.3): degree, largest 1-norm, coefficients.
+_PADE_LOW = ((3, 1.495585217958292e-2, (120.0, 60.0, 12.0, 1.0)),
+             (5, 2.539398330063230e-1, (30240.0, 15120.0, 3360.0, 420.0, 30.0, 1.0)),
+             (7, 9.504178996162932e-1, (17297280.0, 8648640.0, 1995840.0, 277200.0, 25200.0,
+                                        1512.0, 56.0, 1.0)),
+             (9, 2.097847961257068, (17643225600.0, 8821612800.0, 2075673600.0, 302702400.0,
+                                     30270240.0, 2162160.0, 110880.0, 3960.0, 90.0, 1.0)))
 
 
 def siso_polynomials(sys) -> tuple[np.ndarray, np.ndarray]:
@@ -58,26 +65,46 @@ def zoh(a: np.ndarray, b: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]
 def expm_stack(a: np.ndarray) -> np.ndarray:
     """The matrix exponential of every matrix of a stack (..., n, n), in one set of products.
 
-    Higham's scaling and squaring with a degree-13 Padé approximant (the algorithm of
-    :func:`scipy.linalg.expm`), each matrix scaled by its own power of two. Written here
+    Higham's scaling and squaring with a degree-13 Padé approximant, or a lower degree when
+    every matrix of the stack is small enough (the algorithm of :func:`scipy.linalg.expm`),
+    each matrix scaled by its own power of two. Written here
     because scipy runs its algorithm once per matrix of a stack: for 5000 closed loops that
     loop costs more than simulating them; these batched products take a few milliseconds.
+
+    Only a matrix that would need more than :data:`_SQUARINGS_UNBALANCED` squarings is
+    balanced first (a companion form whose entries span many decades: dozens of squarings
+    amplify rounding); below that balancing costs more than the squarings it saves and, as
+    scipy's expm, the matrix is used as it is.
     """
     shape = a.shape
-    a, d = _balance(np.asarray(a, float).reshape((-1,) + shape[-2:]))
-    norm = np.abs(a).sum(axis=-2).max(axis=-1)                 # 1-norm of each matrix
-    with np.errstate(divide="ignore"):
-        s = np.maximum(0, np.ceil(np.log2(norm / _THETA13))).astype(int)
+    a = np.asarray(a, float).reshape((-1,) + shape[-2:])
+    s = _squarings(a)
+    d = np.ones(a.shape[:2])
+    skewed = np.flatnonzero(s > _SQUARINGS_UNBALANCED)
+    if skewed.size:
+        a = a.copy()
+        a[skewed], d[skewed] = _balance(a[skewed])
+        s[skewed] = _squarings(a[skewed])
     a = a / (2.0 ** s)[:, None, None]
     eye = np.broadcast_to(np.eye(shape[-1]), a.shape)
-    b = _PADE13
-    a2 = a @ a
-    a4 = a2 @ a2
-    a6 = a4 @ a2
-    u = a @ (a6 @ (b[13] * a6 + b[11] * a4 + b[9] * a2)
-             + b[7] * a6 + b[5] * a4 + b[3] * a2 + b[1] * eye)
-    v = a6 @ (b[12] * a6 + b[10] * a4 + b[8] * a2) + b[6] * a6 + b[4] * a4 + b[2] * a2 \
-        + b[0] * eye
+    largest = float(np.abs(a).sum(axis=-2).max(initial=0.0))
+    low = [(b, degree) for degree, theta, b in _PADE_LOW if largest <= theta]
+    if low:   # the whole stack small (a fine grid): a lower degree, as scipy picks one
+        b, degree = low[0]
+        powers = [eye, a @ a]                                     # I, A², A⁴, … A^(degree−1)
+        while len(powers) < (degree + 1) // 2:
+            powers.append(powers[-1] @ powers[1])
+        u = a @ sum(b[2 * k + 1] * x for k, x in enumerate(powers))
+        v = sum(b[2 * k] * x for k, x in enumerate(powers))
+    else:
+        b = _PADE13
+        a2 = a @ a
+        a4 = a2 @ a2
+        a6 = a4 @ a2
+        u = a @ (a6 @ (b[13] * a6 + b[11] * a4 + b[9] * a2)
+                 + b[7] * a6 + b[5] * a4 + b[3] * a2 + b[1] * eye)
+        v = a6 @ (b[12] * a6 + b[10] * a4 + b[8] * a2) + b[6] * a6 + b[4] * a4 + b[2] * a2 \
+            + b[0] * eye
     e = np.linalg.solve(v - u, v + u)
     with np.errstate(over="ignore", invalid="ignore"):   # a wildly unstable loop: inf, flagged
         for j in range(int(s.max(initial=0))):            # by the caller, as scipy's would be
@@ -86,8 +113,20 @@ def expm_stack(a: np.ndarray) -> np.ndarray:
                 e = e @ e
             else:
                 e[more] = e[more] @ e[more]
-    e *= d[:, :, None] / d[:, None, :]                            # undo the balancing
+    if skewed.size:
+        e *= d[:, :, None] / d[:, None, :]                        # undo the balancing
     return e.reshape(shape)
+
+
+def _squarings(a: np.ndarray) -> np.ndarray:
+    """How many times each matrix must be halved for the degree-13 Padé approximant
+    (its 1-norm at most θ₁₃)."""
+    norm = np.abs(a).sum(axis=-2).max(axis=-1)                 # 1-norm of each matrix
+    with np.errstate(divide="ignore"):
+        return np.maximum(0, np.ceil(np.log2(norm / _THETA13))).astype(int)
+
+
+_SQUARINGS_UNBALANCED = 4   # up to this many squarings a matrix is not balanced first
 
 
 def _balance(a: np.ndarray, sweeps: int = 20) -> tuple[np.ndarray, np.ndarray]:
@@ -104,12 +143,14 @@ def _balance(a: np.ndarray, sweeps: int = 20) -> tuple[np.ndarray, np.ndarray]:
     a = a.copy()
     n, m, _ = a.shape
     d = np.ones((n, m))
-    off = ~np.eye(m, dtype=bool)
+    others = [np.flatnonzero(np.arange(m) != i) for i in range(m)]
+    # A row that is zero in every matrix (zoh's input rows) is never scaled: skip it.
+    scalable = np.flatnonzero(np.any(a != 0, axis=(0, 2)))
     for _ in range(sweeps):
         changed = False
-        for i in range(m):
-            c = np.abs(a[:, :, i])[:, off[i]].sum(axis=1)       # column i without a_ii
-            r = np.abs(a[:, i, :])[:, off[i]].sum(axis=1)       # row i without a_ii
+        for i in scalable:
+            c = np.abs(a[:, others[i], i]).sum(axis=1)          # column i without a_ii
+            r = np.abs(a[:, i, others[i]]).sum(axis=1)          # row i without a_ii
             ok = (c > 0) & (r > 0)
             with np.errstate(divide="ignore", invalid="ignore"):
                 f = np.where(ok, 2.0 ** np.round(0.5 * np.log2(r / c)), 1.0)
@@ -124,8 +165,8 @@ def _balance(a: np.ndarray, sweeps: int = 20) -> tuple[np.ndarray, np.ndarray]:
     return a, d
 
 
-_FEW = 32   # up to this many matrices, Python floats beat numpy's per-call cost (11×11: 16 ms
-           # for a stack of 10 against 0.4 ms a matrix)
+_FEW = 16   # up to this many matrices, Python floats beat numpy's per-call cost (a sweep is
+           # some 200 numpy calls; a 6×6 matrix in Python floats, some 30 µs)
 
 
 def _balance_one(a: list[list[float]], sweeps: int) -> tuple[list[list[float]], list[float]]:

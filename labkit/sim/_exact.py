@@ -13,7 +13,7 @@ import numpy as np
 from .._base.linalg import zoh
 from ..controllers import PID
 from ._plant import LoopPlant, mask_diverged
-from ._stability import stability_from_poles
+from ._stability import continuous_verdicts, stability_from_poles
 
 __all__: list[str] = []
 
@@ -54,11 +54,32 @@ def exact_closed_loops(loop: LoopPlant, pid: PID, gains: np.ndarray, dt: float, 
     ValueError
         If the plant has direct feedthrough (D != 0).
     """
-    n = gains.shape[0]
-    a, b, c, dp = loop.a, loop.b, loop.c, loop.d
-    if dp != 0:
+    if loop.d != 0:
         raise ValueError("the exact method needs a strictly proper plant (no direct "
                          "feedthrough D); use method='sampled'")
+    n, m = gains.shape[0], loop.a.shape[0] + 2
+    phi, gam = np.empty((n, m, m)), np.empty((n, m, 2))
+    C, D = np.empty((n, 2, m)), np.empty((n, 2, 2))
+    stable, msgs = np.empty(n, bool), []
+    # The loops' matrices a group at a time: the batched exponential's and the stability
+    # test's work arrays (a dozen (m+2)² matrices a loop) stay within the budget, whatever
+    # the batch; the discretised loops (36 floats each for the motor) are kept for all.
+    group = max(1, _working_floats(n) // (16 * (m + 2) ** 2))
+    for first in range(0, n, group):
+        rows = slice(first, min(n, first + group))
+        A, B, C[rows], D[rows], A_modes = _closed_loop_matrices(loop, pid, gains[rows])
+        stable[rows], why = continuous_verdicts(A_modes)
+        msgs += why
+        phi[rows], gam[rows] = zoh(A, B, dt)
+    out = lti_response(phi, gam, C, D, np.stack([r, dist]))
+    return mask_diverged(out[:, 0], out[:, 1], r, stable, msgs)
+
+
+def _closed_loop_matrices(loop: LoopPlant, pid: PID, gains: np.ndarray):
+    """The stacked closed loops' (A, B, C, D) for inputs (r, d) and outputs (y, u), and A
+    with the unused integrator's pole moved off the axis (for the stability verdict)."""
+    n = gains.shape[0]
+    a, b, c = loop.a, loop.b, loop.c
     nx = a.shape[0]
     kp, ki, kd = gains.T
     big_n = pid.N if pid.N is not None else 1.0  # unused when kd == 0
@@ -71,7 +92,6 @@ def exact_closed_loops(loop: LoopPlant, pid: PID, gains: np.ndarray, dt: float, 
     A[:, nx, :nx] = -c[0]
     A[:, nx + 1, :nx] = -big_n * c[0]
     A[:, nx + 1, nx + 1] = -big_n
-    # Inputs (r, d); outputs (y, u).
     B = np.zeros((n, m, 2))
     B[:, :nx, 0] = b[:, 0] * ke[:, None]
     B[:, :nx, 1] = b[:, 0]
@@ -84,18 +104,14 @@ def exact_closed_loops(loop: LoopPlant, pid: PID, gains: np.ndarray, dt: float, 
     C[:, 1, nx + 1] = -kd * big_n
     D = np.zeros((n, 2, 2))
     D[:, 1, 0] = ke
-
     # With ki = 0 the integrator state ξ feeds nothing (zero column): its pole at 0 is not
     # a mode of the loop, so move it off the axis for the stability test.
     A_modes = A.copy()
     A_modes[ki == 0, nx, nx] = -1.0
-    stable, msgs = stability_from_poles(np.linalg.eigvals(A_modes), continuous=True)
-    phi, gam = zoh(A, B, dt)
-    out = lti_response(phi, gam, C, D, np.stack([r, dist]))
-    return mask_diverged(out[:, 0], out[:, 1], r, stable, msgs)
+    return A, B, C, D, A_modes
 
 
-def lti_response(phi, gam, C, D, u) -> np.ndarray:
+def lti_response(phi, gam, C, D, u, out=None, floats=None) -> np.ndarray:
     """Outputs of stacked discrete systems x⁺ = Φx + Γu, y = Cx + Du from rest, input shared.
 
     Parameters
@@ -104,107 +120,226 @@ def lti_response(phi, gam, C, D, u) -> np.ndarray:
         One system per row.
     u : numpy.ndarray, shape (m, K)
         Inputs, the same for every row.
+    out : numpy.ndarray, shape (n, p, K), optional
+        Where to write the outputs (a caller working a batch a group of rows at a time).
+    floats : int, optional
+        The working arrays' budget in floats (default :func:`_working_floats` of ``n``).
 
     Returns
     -------
     numpy.ndarray, shape (n, p, K)
+        ``out`` if given.
 
     Notes
     -----
-    Time is cut into blocks of L samples. Within a block the outputs are the free
-    response C Φ^j x₀ plus a Toeplitz product of the Markov parameters C Φ^j Γ with the
-    block's inputs, and the state at the next block is Φ^L x₀ plus the block's inputs
-    through Φ^(L−1−i) Γ. Because the inputs are shared, the input terms of *every* block
-    are two matrix products over all rows at once; only the block states x₀ need a Python
-    loop, K/L steps long. This is exact (to rounding) and, with L chosen from the batch size,
-    faster than the sample-by-sample recursion at every batch size (see
-    ``benchmarks/bench_engine_scaling.py``).
+    Time is cut into blocks of L samples (a power of two). A block's outputs are its free
+    response C Φ^j x₀ (j < L) plus its forced response from rest to its own inputs, and the
+    next block starts from Φ^L x₀ plus the forced response's end state. Only the block
+    states x₀ need a Python loop (K/L steps, the whole batch in each); the rest are batched
+    products, the free responses written straight into the output by one matrix product per
+    row and output.
+
+    Blocks whose inputs equal their predecessor's (a step's, after the step) share one
+    forced response: it is computed once and joins the free response as one more column
+    of the same product, so a step response costs the free part alone. Where the inputs
+    change from block to block (a sine, a PRBS) each block's forced response is computed,
+    a window of blocks at a time, by a prefix scan over the block (log₂ L products).
+
+    Rows are worked a group at a time and time a window at a time, so that the working
+    arrays stay within a budget whatever the horizon: the peak memory is the output's plus
+    that (see :func:`_working_floats` and ``benchmarks/bench_engine_scaling.py``).
     """
     n, nx, _ = gam.shape
     p, K = C.shape[1], u.shape[1]
+    if out is None:
+        out = np.empty((n, p, K))
     used = [j for j in range(u.shape[0]) if np.any(u[j])]
     if not used:
-        return np.zeros((n, p, K))
+        out[...] = 0.0
+        return out
     gam, D, u = gam[:, :, used], D[:, :, used], u[used]
     m = len(used)
     L = _block_length(n, K)
     blocks = -(-K // L)
     padded = np.zeros((m, blocks * L))
     padded[:, :K] = u
-    U = padded.reshape(m, blocks, L).transpose(2, 0, 1).reshape(L * m, blocks)
-    out = np.empty((n, p, blocks, L))
+    U = padded.reshape(m, blocks, L).transpose(1, 2, 0)          # (blocks, L, m)
+    starts = np.flatnonzero(np.r_[True, np.any(U[1:] != U[:-1], axis=(1, 2))])
+    floats = _working_floats(n) if floats is None else floats
+    if starts.size <= max(4, blocks // 16):                       # runs of equal blocks
+        respond, per_row = _respond_runs, L * (2 * p * nx + p + (p + 2 * nx) * starts.size)
+    elif n >= _RECURSION_ROWS:   # changing inputs, a large batch: fewer operations a sample
+        with np.errstate(all="ignore"):
+            _respond_by_recursion(phi, gam, C, D, u, out, floats)
+        return out
+    else:
+        respond, per_row = _respond_each, L * (p * nx + 3 * (nx + p))
+    group = max(1, min(n, floats // (per_row + 4 * nx * nx * L.bit_length())))
     with np.errstate(all="ignore"):   # an unstable row may overflow; masked by the caller
-        Obs = np.empty((n, L, p, nx))               # C Φ^j
-        Obs[:, 0] = C
-        for j in range(1, L):
-            Obs[:, j] = Obs[:, j - 1] @ phi
-        H = Obs @ gam[:, None]                      # Markov parameters C Φ^j Γ, (n, L, p, m)
-        R = np.empty((n, L, nx, m))                 # Φ^(L−1−i) Γ
-        R[:, L - 1] = gam
-        for i in range(L - 2, -1, -1):
-            R[:, i] = phi @ R[:, i + 1]
-        phi_L = _power(phi, L)
-        # A group of rows at a time: each group's block states X and their drive, then its
-        # outputs a chunk of rows at a time. The Toeplitz matrix, the two parts of the output
-        # and the states exist for one group or chunk only, so the peak is the output itself
-        # plus a few MB (whole-batch temporaries were three times the output: 2.6 GB for 5000
-        # loops × 10 s); a group is large enough that the loop over blocks stays short.
-        group = max(1, _CHUNK_ELEMENTS // (nx * blocks))
-        chunk = max(1, _CHUNK_ELEMENTS // (L * p * (blocks + L * m)))
         for first in range(0, n, group):
             rows = slice(first, min(n, first + group))
-            X = _block_states(phi_L[rows], R[rows], U)
-            for lo in range(rows.start, rows.stop, chunk):
-                part = slice(lo, min(rows.stop, lo + chunk))
-                _block_outputs(H[part], D[part], Obs[part], X[lo - first:part.stop - first], U,
-                               out[part])
-    return out.reshape(n, p, blocks * L)[:, :, :K]
+            respond(phi[rows], gam[rows], C[rows], D[rows], U, starts, out[rows], K, floats)
+    return out
 
 
-_CHUNK_ELEMENTS = 1 << 20   # floats in each of a group's or chunk's temporaries (8 MB)
+_RECURSION_ROWS = 128   # from this many rows, inputs that change from block to block are run
+                        # sample by sample (measured: the prefix scan 3× faster at 50 rows,
+                        # the recursion 2× at 500)
 
 
-def _block_states(phi_L, R, U) -> np.ndarray:
-    """The state at the start of every block, (rows, nx, blocks), from rest: x ← Φ^L x plus
-    the block's inputs through Φ^(L−1−i) Γ (``R``), one step per block."""
-    n, L, nx, m = R.shape
-    blocks = U.shape[1]
-    drive = (R.transpose(0, 2, 1, 3).reshape(n * nx, L * m) @ U).reshape(n, nx, blocks)
-    X = np.empty((n, nx, blocks))
-    x = np.zeros((n, nx))
-    for k in range(blocks):
-        X[:, :, k] = x
-        x = np.einsum("nij,nj->ni", phi_L, x) + drive[:, :, k]
-    return X
+def _respond_by_recursion(phi, gam, C, D, u, out, floats) -> None:
+    """:func:`lti_response` sample by sample, the batch as the last (contiguous) axis: for a
+    large batch under inputs that change all the time, the block method's prefix scans cost
+    more operations than the recursion's per-call overhead. The state carries the sample's
+    inputs as extra rows, so that [Φ Γ] and [C D] are one product each, three numpy calls a
+    sample. The outputs are gathered a few samples at a time, time first, and written into
+    ``out`` (rows first) in one copy each."""
+    n, nx, m = gam.shape
+    p, K = C.shape[1], u.shape[1]
+    step = np.ascontiguousarray(np.concatenate([phi, gam], axis=2).transpose(1, 2, 0))
+    output = np.ascontiguousarray(np.concatenate([C, D], axis=2).transpose(1, 2, 0))
+    chunk = max(1, min(K, floats // (n * p) - 1))
+    Y = np.empty((chunk, p, n))
+    now, after = np.zeros((nx + m, n)), np.zeros((nx + m, n))  # (x, u_k) of every row
+    for k0 in range(0, K, chunk):
+        k1 = min(K, k0 + chunk)
+        for k in range(k0, k1):
+            now[nx:] = u[:, k, None]
+            np.einsum("ijn,jn->in", output, now, out=Y[k - k0])
+            np.einsum("ijn,jn->in", step, now, out=after[:nx])
+            now, after = after, now
+        out[:, :, k0:k1] = Y[:k1 - k0].transpose(2, 1, 0)
 
 
-def _block_outputs(H, D, Obs, X, U, out) -> None:
-    """Outputs of a chunk of rows into ``out`` (rows, p, blocks, L): the forced response,
-    a block Toeplitz product of the Markov parameters ``H`` with every block's inputs ``U``,
-    plus the free response ``Obs`` of each block's state ``X``, summed straight into the
-    output's layout (no second pass to reorder it)."""
-    n, L, p, m = H.shape
-    blocks = U.shape[1]
-    T = np.zeros((n, L, p, L, m))                   # y[j] = Σ_{i<j} H[j−1−i] u[i] + D u[j]
-    for j in range(L):
-        T[:, j, :, j, :] = D
-        if j:
-            T[:, j, :, :j, :] = H[:, j - 1::-1].transpose(0, 2, 1, 3)
-    forced = (T.reshape(n * L * p, L * m) @ U).reshape(n, L, p, blocks)
-    del T
-    free = (Obs.reshape(n, L * p, -1) @ X).reshape(n, L, p, blocks)
-    np.add(forced.transpose(0, 2, 3, 1), free.transpose(0, 2, 3, 1), out=out)
+def _working_floats(n: int) -> int:
+    """The budget, in floats, of a group's or a window's working arrays for a batch of n rows:
+    64 a row (a sample-by-sample recursion holds about 90 a row: its state, its matrices and
+    a product's temporary), at least 256 kB (below that the calls, not the memory, count)
+    and at most 2 MB (beyond that the caches, not the calls)."""
+    return min(1 << 18, max(1 << 17, 64 * n))
+
+
+def _powers(phi, C, L):
+    """Φ^(2^k) for 2^k ≤ L (the last is Φ^L) and C Φ^j for j < L, as (rows, p, nx, L),
+    by doubling: log₂ L products instead of L."""
+    n, p, nx = C.shape
+    obs = np.empty((n, L, p, nx))
+    obs[:, 0] = C
+    powers, filled = [phi], 1
+    while filled < L:
+        head = obs[:, :filled].reshape(n, filled * p, nx)   # one product a row, not a block
+        obs[:, filled:2 * filled] = (head @ powers[-1]).reshape(n, filled, p, nx)
+        filled *= 2
+        powers.append(powers[-1] @ powers[-1])
+    return powers, obs.transpose(0, 2, 3, 1)
+
+
+def _forced(powers, gam, C, D, blocks):
+    """Response from rest of every row to each input block: outputs (rows, p, B, L) and the
+    states after the block (rows, nx, B), by a prefix scan (x_{j+1} = Σ_{i≤j} Φ^(j−i) Γ u_i
+    in log₂ L passes, each adding Φ^d times the sums d samples earlier)."""
+    B, L, m = blocks.shape
+    n, nx, _ = gam.shape
+    inputs = blocks.reshape(B * L, m).T                          # (m, B·L)
+    s = (gam @ inputs).reshape(n, nx, B, L)                      # Γ u_j
+    d = 1
+    for power in powers[:-1]:                                     # Φ, Φ², Φ⁴, … Φ^(L/2)
+        s[..., d:] += (power @ s.reshape(n, nx, B * L)).reshape(n, nx, B, L)[..., :-d]
+        d *= 2
+    y = (D @ inputs).reshape(n, -1, B, L)
+    y[..., 1:] += (C @ s.reshape(n, nx, B * L)).reshape(n, -1, B, L)[..., :-1]  # x_j = s_{j−1}
+    return y, s[..., -1]
+
+
+def _state_steps(phi_L, x, drive, X):
+    """Block states from ``x`` (nx, rows): X[k] = x, then x ← Φ^L x + drive[k], over the
+    window (X, drive: (blocks, nx, rows)); returns the state after the window. The batch is
+    the last axis, so each step is two numpy calls over contiguous rows."""
+    for k in range(X.shape[0]):
+        X[k] = x
+        x = (phi_L * x).sum(axis=1) + drive[k]
+    return x
+
+
+def _respond_runs(phi, gam, C, D, U, starts, out, K, floats):
+    """:func:`lti_response` of a group of rows for inputs made of a few runs of equal blocks
+    (``starts``: each run's first block): one forced response per run, folded into the free
+    response's product as a column of ones against the forced outputs."""
+    n, nx, _ = gam.shape
+    blocks, L, _ = U.shape
+    powers, obs = _powers(phi, C, L)
+    forced, ends = _forced(powers, gam, C, D, U[starts])         # (n, p, runs, L), (n, nx, runs)
+    stops = np.r_[starts[1:], blocks]
+    run_of = np.repeat(np.arange(starts.size), stops - starts)
+    phi_L = np.ascontiguousarray(powers[-1].transpose(1, 2, 0))  # (nx, nx, n): batch last
+    drive = np.ascontiguousarray(ends.transpose(2, 1, 0))        # (runs, nx, n)
+    window = max(1, min(blocks, floats // (n * (3 * nx + 1))))
+    full = K // L                                                # whole blocks in the record
+    x = np.zeros((nx, n))
+    for w0 in range(0, blocks, window):
+        w1 = min(blocks, w0 + window)
+        X = np.empty((w1 - w0, nx, n))
+        x = _state_steps(phi_L, x, drive[run_of[w0:w1]], X)
+        Xw = np.ones((n, 1, w1 - w0, nx + 1))                   # states, then a 1 for the run
+        Xw[:, 0, :, :nx] = X.transpose(2, 0, 1)
+        for r in np.unique(run_of[w0:w1]):
+            b0, b1 = max(w0, starts[r]), min(w1, stops[r])
+            operator = np.concatenate([obs, forced[:, :, r, None, :]], axis=2)
+            whole = min(b1, full)
+            if whole > b0:
+                view = np.reshape(out[:, :, b0 * L:whole * L], (n, -1, whole - b0, L),
+                                  copy=False)
+                _product(Xw[:, :, b0 - w0:whole - w0], operator, view)
+            if b1 > full:                                        # the record's partial block
+                last = np.empty((n, out.shape[1], 1, L))
+                _product(Xw[:, :, full - w0:full - w0 + 1], operator, last)
+                out[:, :, full * L:] = last[:, :, 0, :K - full * L]
+
+
+def _product(a, b, out) -> None:
+    """``out[...] = a @ b`` for stacks whose matrices ``a`` have one row or more, each row's
+    result the same bits whatever the number of rows: BLAS computes a one-row product as a
+    matrix-vector product, which sums in another order, so one row is computed as two (a
+    row's bits must not depend on how a batch was cut into windows)."""
+    if a.shape[-2] == 1:
+        twice = np.empty(out.shape[:-2] + (2, out.shape[-1]))
+        np.matmul(np.concatenate([a, a], axis=-2), b, out=twice)
+        out[...] = twice[..., :1, :]
+    else:
+        np.matmul(a, b, out=out)
+
+
+def _respond_each(phi, gam, C, D, U, starts, out, K, floats):
+    """:func:`lti_response` of a group of rows for inputs that change from block to block:
+    each window's forced responses by :func:`_forced`, written into the output, then the
+    free responses added."""
+    n, nx, _ = gam.shape
+    blocks, L, _ = U.shape
+    p = C.shape[1]
+    powers, obs = _powers(phi, C, L)
+    phi_L = np.ascontiguousarray(powers[-1].transpose(1, 2, 0))
+    window = max(1, min(blocks, floats // (n * L * (3 * nx + 3 * p))))
+    x = np.zeros((nx, n))
+    for w0 in range(0, blocks, window):
+        w1 = min(blocks, w0 + window)
+        forced, ends = _forced(powers, gam, C, D, U[w0:w1])
+        X = np.empty((w1 - w0, nx, n))
+        x = _state_steps(phi_L, x, np.ascontiguousarray(ends.transpose(2, 1, 0)), X)
+        free = np.empty_like(forced)
+        _product(X.transpose(2, 0, 1)[:, None], obs, free)
+        forced += free
+        lo, hi = w0 * L, min(K, w1 * L)
+        out[:, :, lo:hi] = forced.reshape(n, p, -1)[:, :, :hi - lo]
 
 
 def _block_length(n: int, K: int) -> int:
-    """Block length L of :func:`lti_response`: long blocks for a small batch (the Python loop
-    over blocks dominates), short ones for a large batch (the Toeplitz products, which grow
-    as n·L per sample, dominate). Measured on 1 → 5000 rows and 10³ → 10⁵ samples."""
-    if n <= 4:
-        L = 128 if K >= 50_000 else 32
-    else:
-        L = 16
-    return max(1, min(L, K))
+    """Block length L of :func:`lti_response`, a power of two: long blocks for a small batch
+    (the Python loop over blocks dominates), shorter ones for a large batch (the products,
+    which grow as log₂ L or, for changing inputs, as L per sample), and at most an eighth of
+    the record (a block's set-up costs as much as its samples). Measured on 1 → 5000 rows
+    and 10² → 10⁵ samples."""
+    L = 64 if n <= 64 else 32
+    return min(L, 1 << max(0, (K // 8).bit_length() - 1))
 
 
 def _power(a: np.ndarray, k: int) -> np.ndarray:

@@ -210,19 +210,26 @@ def test_no_sandbox_says_so_in_every_row_and_leaves_no_process_behind(tmp_path, 
     _without_bwrap(tmp_path, monkeypatch)
     monkeypatch.setattr(os, "geteuid", lambda: 1000)     # an instructor's own account
     escaped = [tmp_path / "escaped-popen.txt", tmp_path / "escaped-fork.txt"]
+    out, over = tmp_path / "gradebook.csv", tmp_path / "grading-over"
+    # Each detached process writes its file once the test says the grading is over (or after
+    # 60 s): one that outlived its submission's grading always leaves a file, however slowly
+    # a busy machine grades (a fixed 3 s sleep raced the grading itself).
+    wait = f"for i in $(seq 600); do [ -e {over} ] && break; sleep 0.1; done"
     daemon = ("import os, subprocess, time\n"
-              f"subprocess.Popen(['sh', '-c', 'sleep 3; echo late > {escaped[0]}'], "
+              f"subprocess.Popen(['sh', '-c', '{wait}; echo late > {escaped[0]}'], "
               "start_new_session=True, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, "
               "stderr=subprocess.DEVNULL)\n"
               "if os.fork() == 0:\n"
               "    os.setsid()\n"
               "    if os.fork() == 0:\n"
-              "        time.sleep(3)\n"
+              "        for _ in range(600):\n"
+              f"            if os.path.exists({str(over)!r}):\n"
+              "                break\n"
+              "            time.sleep(0.1)\n"
               f"        open({str(escaped[1])!r}, 'w').write('late')\n"
               "    os._exit(0)\n"
               "time.sleep(0.5)\n")
     subs = [_submission(tmp_path, "daemon", {"setup": daemon}), _submission(tmp_path, "honest")]
-    out = tmp_path / "gradebook.csv"
     assert main(["grade", *map(str, subs), "--solutions", str(SOLUTION), "--out", str(out),
                  "--no-sandbox", "--cpu", "60", "--cell-cpu", "20"]) == 0
     said = capsys.readouterr().out
@@ -232,7 +239,8 @@ def test_no_sandbox_says_so_in_every_row_and_leaves_no_process_behind(tmp_path, 
         rows = {row["student"]: row for row in csv.DictReader(f)}
     assert {row["protection"] for row in rows.values()} == {"NO SANDBOX: rlimits only"}
     _assert_points(rows["honest"], (1, 1, 1, 3))
-    time.sleep(5)   # the detached processes would have written after 3 s
+    over.touch()
+    time.sleep(2)   # a detached process left alive would write within 0.1 s
     assert not [p.name for p in escaped if p.exists()]
 
 

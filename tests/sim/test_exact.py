@@ -34,7 +34,7 @@ def _recursion(phi, gam, C, D, u):
     return out
 
 
-@pytest.mark.parametrize("L", [1, 3, 7, 16, 50])
+@pytest.mark.parametrize("L", [1, 2, 8, 16, 64])
 def test_block_recursion_equals_the_sample_by_sample_recursion(monkeypatch, L):
     A, B, C, D = _stable_stack(6, 4, 2, 3)
     phi, gam = zoh(A, B, 1e-2)
@@ -45,20 +45,43 @@ def test_block_recursion_equals_the_sample_by_sample_recursion(monkeypatch, L):
     np.testing.assert_allclose(got, _recursion(phi, gam, C, D, u), rtol=1e-11, atol=1e-12)
 
 
-@pytest.mark.parametrize("elements", [1, 500, 5_000])
-def test_the_rows_in_groups_and_chunks_give_the_same_bits(monkeypatch, elements):
-    """A batch is worked a group (states) and a chunk (outputs) of rows at a time, to bound
-    the working memory; down to one row per group and chunk, the result is bit for bit that
+@pytest.mark.parametrize("floats", [1, 500, 5_000])
+def test_the_rows_in_groups_and_time_in_windows_give_the_same_bits(monkeypatch, floats):
+    """A batch is worked a group of rows and a window of blocks at a time, to bound the
+    working memory; down to one row and one block at a time, the result is bit for bit that
     of the whole batch at once, and the sample-by-sample recursion's to rounding."""
     A, B, C, D = _stable_stack(37, 4, 2, 2)
     phi, gam = zoh(A, B, 1e-2)
     u = np.stack([np.ones(301), np.where(np.arange(301) > 90, -0.5, 0.0)])
     whole = exact.lti_response(phi, gam, C, D, u)
-    monkeypatch.setattr(exact, "_CHUNK_ELEMENTS", elements)
+    monkeypatch.setattr(exact, "_working_floats", lambda n: floats)
     got = exact.lti_response(phi, gam, C, D, u)
     assert got.shape == (37, 2, 301)
     np.testing.assert_array_equal(got, whole)
     np.testing.assert_allclose(got, _recursion(phi, gam, C, D, u), rtol=1e-10, atol=1e-11)
+
+
+@pytest.mark.parametrize("floats", [1, 64, 1 << 17])
+def test_a_large_batch_under_changing_inputs_runs_sample_by_sample(monkeypatch, floats):
+    """Past ``_RECURSION_ROWS`` rows a sine's response is the recursion's own, gathered a few
+    samples at a time (down to one) into the rows-first output; a step's stays blocked."""
+    A, B, C, D = _stable_stack(9, 3, 2, 2)
+    phi, gam = zoh(A, B, 1e-2)
+    u = np.stack([np.sin(np.arange(211) / 5.0), np.where(np.arange(211) > 60, 0.3, 0.0)])
+    calls = []
+    monkeypatch.setattr(exact, "_RECURSION_ROWS", 4)
+    monkeypatch.setattr(exact, "_working_floats", lambda n: floats)
+    monkeypatch.setattr(exact, "_respond_by_recursion", lambda *a: calls.append(1) or
+                        _by_recursion(*a))
+    got = exact.lti_response(phi, gam, C, D, u)
+    assert calls and got.shape == (9, 2, 211)
+    np.testing.assert_allclose(got, _recursion(phi, gam, C, D, u), rtol=1e-11, atol=1e-12)
+    calls.clear()
+    exact.lti_response(phi, gam, C, D, np.ones((2, 211)))
+    assert not calls
+
+
+_by_recursion = exact._respond_by_recursion
 
 
 def test_block_recursion_skips_zero_inputs_and_keeps_the_shape():
@@ -119,10 +142,12 @@ def test_the_stacked_matrix_power_is_numpys(k):
                                atol=1e-15)
 
 
-def test_the_block_length_follows_the_batch_size_and_never_exceeds_the_record():
-    assert exact._block_length(1, 10_000) == 32 and exact._block_length(4, 50_000) == 128
-    assert exact._block_length(5, 100_000) == 16 and exact._block_length(5000, 1000) == 16
-    assert exact._block_length(1, 7) == 7 and exact._block_length(100, 1) == 1
+def test_the_block_length_follows_the_batch_size_and_is_at_most_an_eighth_of_the_record():
+    lengths = {(n, K): exact._block_length(n, K) for n in (1, 64, 65, 5000)
+               for K in (1, 2, 7, 100, 100_000)}
+    assert all(L & (L - 1) == 0 for L in lengths.values())           # powers of two
+    assert lengths[1, 100_000] == 64 and lengths[5000, 100_000] == 32
+    assert lengths[1, 100] == 8 and lengths[1, 7] == 1 and lengths[5000, 1] == 1
 
 
 def test_lsim_of_a_transfer_function_keeps_a_derivative_only_when_asked():

@@ -7,7 +7,7 @@ import control as ct
 import numpy as np
 import pytest
 
-from labkit.sim._stability import _fmt_pole, stability_from_poles
+from labkit.sim._stability import _fmt_pole, _routh_hurwitz, continuous_verdicts, stability_from_poles
 
 
 def test_continuous_rows_are_stable_only_with_every_pole_left_of_the_axis():
@@ -57,3 +57,51 @@ def test_the_verdict_is_python_controls_on_random_loops():
                                         (3.0 + 1e-14j, "3"), (1234567.0, "1.235e+06")])
 def test_a_pole_is_written_to_four_significant_digits(pole, text):
     assert _fmt_pole(complex(pole)) == text
+
+
+def _with_poles(poles, rng):
+    """A real matrix with the given (conjugate-closed) poles, in scrambled coordinates."""
+    m = len(poles)
+    D = np.zeros((m, m))
+    i = 0
+    while i < m:
+        p = poles[i]
+        if abs(p.imag) > 0:
+            D[i:i + 2, i:i + 2] = [[p.real, p.imag], [-p.imag, p.real]]
+            i += 2
+        else:
+            D[i, i] = p.real
+            i += 1
+    T = rng.normal(size=(m, m)) + 3 * np.eye(m)
+    return T @ D @ np.linalg.inv(T)
+
+
+def test_the_routh_screen_gives_the_poles_verdicts_and_messages_on_random_batches():
+    """Every order 1–8, stable and unstable rows mixed: the same flags and messages as the
+    poles' test, and Routh–Hurwitz alone agrees with the poles on every row."""
+    rng = np.random.default_rng(31)
+    for m in range(1, 9):
+        A = rng.normal(size=(3000, m, m)) - rng.uniform(0, 2, size=(3000, 1, 1)) * np.eye(m)
+        poles = np.linalg.eigvals(A)
+        assert np.array_equal(_routh_hurwitz(A), poles.real.max(axis=1) < 0)
+        flags, msgs = continuous_verdicts(A)
+        want_flags, want_msgs = stability_from_poles(poles, continuous=True)
+        assert flags.tolist() == want_flags.tolist() and msgs == want_msgs
+        assert 0 < flags.sum() < len(flags)
+
+
+@pytest.mark.parametrize("poles", [[-1e-12, -4.0, -5.0], [1e-7, -1.0], [1j, -1j, -2.0],
+                                   [-1e-6 + 2j, -1e-6 - 2j, -1e4], [-2.0, -2.0, -2.0, -2.0],
+                                   [0.0, -3.0], [-1.0 + 1e3j, -1.0 - 1e3j]])
+def test_loops_near_the_axis_are_judged_by_their_poles(poles):
+    """Within the screen's margin of the axis (or a repeated pole, whose coefficients are
+    sensitive) the verdict is the poles' own, message and all."""
+    A = _with_poles(np.array(poles, complex), np.random.default_rng(5))[None]
+    flags, msgs = continuous_verdicts(A)
+    want = stability_from_poles(np.linalg.eigvals(A), continuous=True)
+    assert flags.tolist() == want[0].tolist() and msgs == want[1]
+
+
+def test_overflowing_or_nan_coefficients_are_not_proven_stable():
+    A = np.array([[[-1e200, 1e200], [-1e200, -1e200]], [[np.nan, 0.0], [0.0, -1.0]]])
+    assert not _routh_hurwitz(A).any()
