@@ -273,6 +273,26 @@ def kernel_drawn_copy(notebook: str, folder: Path) -> Path:
     return path
 
 
+# The ES module a test gives the in-browser dashboards instead of labkit's: it throws on import.
+BROKEN_MODULE = "throw new Error('labkit browser test: this module fails on import');"
+
+
+def broken_widget_copy(notebook: str, folder: Path) -> Path:
+    """A copy of lesson ``notebook`` in ``folder`` whose first cell gives the in-browser
+    dashboards :data:`BROKEN_MODULE` for their ES module (read when the first is displayed),
+    so the page cannot draw them and the kernel's fallback must (``with_fallback``). The
+    test's own cell: labkit has no switch for it."""
+    import nbformat
+
+    nb = nbformat.read(NOTEBOOKS / notebook, as_version=4)
+    nb.cells.insert(0, nbformat.v4.new_code_cell(
+        "import labkit.widgets._inbrowser as _inbrowser\n"
+        f"_inbrowser.MODULE = {BROKEN_MODULE!r}"))
+    path = folder / notebook.replace(".ipynb", "_broken_widget.ipynb")
+    nbformat.write(nb, path)
+    return path
+
+
 def open_notebook(page: Page, lab: Lab, name: str) -> None:
     """Open a served notebook in a fresh workspace and wait until its kernel is idle."""
     workspace = "w" + secrets.token_hex(4)

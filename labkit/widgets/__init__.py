@@ -8,8 +8,8 @@
 * :mod:`~labkit.widgets._static` — a dashboard as a few precomputed frames, for the course
   website (``make book`` sets ``LABKIT_STATIC_FRAMES``; a live kernel computes none).
 * :mod:`~labkit.widgets._inbrowser` — notebook 01's and 01a's dashboards drawn in the browser
-  (an anywidget evaluates the loop on each slider move); ``LABKIT_DASHBOARD=kernel``, or no
-  anywidget, draws them in the kernel.
+  (an anywidget evaluates the loop on each slider move); ``LABKIT_DASHBOARD=kernel``, no
+  anywidget, or a page that does not draw the widget (``with_fallback``) draws them in the kernel.
 """
 
 from ._dashboards import Dashboard, LivePlot, MotorDashboard, ResponseDashboard

@@ -29,7 +29,7 @@ from ..errors import MetricsError
 from ..models import DCMotor
 from ..plots import UNSTABLE_COLOR, figure, pole_map
 from ..sim import Response, closed_loop, open_loop
-from ._inbrowser import browser_widget, kernel_note, motor_spec, why_kernel_drawn
+from ._inbrowser import browser_widget, kernel_note, motor_spec, why_kernel_drawn, with_fallback
 from ._static import FramedBox, frame_count, with_frames
 
 __all__ = ["Dashboard", "MotorDashboard", "ResponseDashboard", "LivePlot"]
@@ -290,7 +290,8 @@ class Dashboard(ABC):
         spec = self.browser_spec()
         reason = None if spec is None else why_kernel_drawn()
         if spec is not None and reason is None:
-            display(browser_widget(self, spec))  # slider → plot without the kernel
+            # slider → plot without the kernel; the kernel draws it if the page cannot
+            display(with_fallback(browser_widget(self, spec), self))
         elif spec is not None:
             display(w.VBox([w.HTML(kernel_note(reason)), self.widget]))
         else:

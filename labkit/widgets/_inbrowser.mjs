@@ -582,7 +582,7 @@ function control(spec, values, changed, setters) {
   return row;
 }
 
-function render({ model, el }) {
+function build({ model, el }) {   // the dashboard in el, drawn once
   const spec = model.get("spec");
   const values = { ...model.get("values") };
   const root = document.createElement("div");
@@ -601,6 +601,7 @@ function render({ model, el }) {
   root.append(controls, canvas, status, footer);
   el.append(root);
   const ctx = canvas.getContext("2d");
+  if (!ctx) throw new Error("this browser gives the canvas no 2D context");
   const views = {};
   let frame = 0;
   const draw = () => {
@@ -643,6 +644,19 @@ function render({ model, el }) {
   model.on("change:status", showStatus);
   showStatus();
   draw();
+}
+
+// The kernel draws the dashboard itself unless it hears "drawn" (labkit/widgets/_inbrowser.py,
+// with_fallback); an error is sent at once, so the student does not wait for its timeout.
+function render({ model, el }) {
+  try {
+    build({ model, el });
+    model.send({ labkit: "drawn" });
+  } catch (error) {
+    console.error("labkit: the in-browser dashboard failed", error);
+    el.textContent = "The in-browser plot failed; the kernel draws it instead.";
+    model.send({ labkit: "failed", message: String(error) });
+  }
 }
 
 export default { render };

@@ -13,12 +13,23 @@ prints), which arrives a round trip later without holding the redraw up.
 Where anywidget is not installed or ``LABKIT_DASHBOARD=kernel`` is set, the dashboard is
 drawn in the kernel as before, under a one-line note that says so; a book build's frames
 (``labkit.widgets._static``) are always drawn in the kernel.
+
+The page may still fail to run the widget (a front-end without anywidget's extension, a module
+that throws, a browser with no 2D canvas): :func:`with_fallback` shows it in a box that the
+kernel fills with the kernel-drawn dashboard unless the browser says, within
+:data:`DRAWN_WITHIN_S` of showing the box, that it drew the plot (or at once when the module
+reports an error). The wait starts only when a front-end shows the box, so where none does
+(nbval, plain Python) nothing is scheduled and the outputs stay as they were.
 """
 
 from __future__ import annotations
 
+import asyncio
 import functools
+import html
 import os
+import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -31,6 +42,14 @@ __all__: list[str] = []   # private: the dashboards use it, nothing else does
 #: ``LABKIT_DASHBOARD=kernel`` draws every dashboard in the kernel (the fallback path).
 MODE_VARIABLE = "LABKIT_DASHBOARD"
 MODULE = Path(__file__).with_name("_inbrowser.mjs")
+#: Seconds from the page showing the dashboard's box to the kernel hearing "drawn" before the
+#: kernel draws it instead. The module arrives with the widget (no fetch) and the first draw
+#: takes milliseconds, so a healthy page answers in well under a second even on a loaded
+#: 2-core machine; past 3 s the widget is not coming, and a student has waited long enough.
+DRAWN_WITHIN_S = 3.0
+#: A wait that ends this much later than due means the kernel was busy meanwhile (a cell ran):
+#: the browser's "drawn" may be queued behind, so the kernel waits this long once more.
+LATE_S = 0.5
 
 
 def why_kernel_drawn() -> str | None:
@@ -145,3 +164,93 @@ def browser_widget(dash, spec: dict):
     for c in dash.controls.values():
         c.observe(set_in_the_kernel, names="value")
     return widget
+
+
+def _call_later(delay: float, callback: Callable[[], None]):
+    """Run ``callback`` after ``delay`` s on the kernel's event loop (ipykernel runs one).
+
+    Parameters
+    ----------
+    delay : float
+        Seconds from now.
+    callback : callable
+        Called with no arguments.
+
+    Returns
+    -------
+    asyncio.TimerHandle or None
+        None where no event loop runs (no kernel): nothing is scheduled.
+    """
+    try:
+        loop = asyncio.get_running_loop()
+    except RuntimeError:
+        return None
+    return loop.call_later(delay, callback)
+
+
+def with_fallback(widget, dash):
+    """A box showing ``widget`` that switches to ``dash``'s kernel-drawn dashboard if the page
+    does not draw it.
+
+    The wait starts when a front-end shows the box (ipywidgets counts the box's views, which
+    any widget manager does, anywidget or not): if ``widget`` has not sent ``{"labkit":
+    "drawn"}`` within :data:`DRAWN_WITHIN_S` s, or as soon as it sends ``{"labkit": "failed"}``,
+    the box holds a one-line note and ``dash.widget`` instead, for good.
+
+    Parameters
+    ----------
+    widget : anywidget.AnyWidget
+        The in-browser dashboard (:func:`browser_widget`).
+    dash : labkit.widgets.Dashboard
+        The dashboard it draws.
+
+    Returns
+    -------
+    ipywidgets.VBox
+    """
+    import ipywidgets as w
+
+    box = w.VBox([widget], _view_count=0)   # 0, not None: the front-end counts views
+    state = {"drawn": False, "timer": None, "due": 0.0}
+
+    def cancel() -> None:
+        if state["timer"] is not None:
+            state["timer"].cancel()
+            state["timer"] = None
+
+    def fall_back(reason: str) -> None:
+        cancel()
+        if state["drawn"] or widget not in box.children:
+            return
+        dash.update()   # the kernel's picture at the current values (nothing drew it yet)
+        box.children = [w.HTML(kernel_note(reason)), dash.widget]
+
+    def wait(delay: float) -> None:
+        state["due"] = time.monotonic() + delay
+        state["timer"] = _call_later(delay, waited)
+
+    def waited() -> None:
+        state["timer"] = None
+        if time.monotonic() - state["due"] > LATE_S:
+            wait(LATE_S)    # the kernel was busy: read the messages queued meanwhile first
+        else:
+            fall_back(f"the in-browser plot did not load within {DRAWN_WITHIN_S:g} s")
+
+    def heard(_widget, content, _buffers) -> None:
+        if not isinstance(content, dict):
+            return
+        if content.get("labkit") == "drawn":
+            state["drawn"] = True
+            cancel()
+        elif content.get("labkit") == "failed":
+            message = html.escape(str(content.get("message", ""))[:200])
+            fall_back(f"the in-browser plot failed: {message}")
+
+    def shown(change) -> None:
+        if change["new"] and not state["drawn"] and state["timer"] is None \
+                and widget in box.children:
+            wait(DRAWN_WITHIN_S)
+
+    widget.on_msg(heard)
+    box.observe(shown, names="_view_count")
+    return box

@@ -12,6 +12,7 @@ even where everything is installed.
 from __future__ import annotations
 
 import os
+import shutil
 import sys
 from dataclasses import replace
 from pathlib import Path
@@ -115,13 +116,16 @@ def test_the_harness_sees_a_cell_that_raises(page, lab, tmp_path):
     assert len(errors) == 1 and "on purpose" in errors[0]
 
 
-def _one_slider_step_redraws(page, lab, source: Path, label: str, words: tuple) -> None:
-    """Run ``source``, press ArrowRight once on its dashboard's ``label`` slider, and check
-    that the plot, the status line (which holds every one of ``words``) and the readout move."""
+def _one_slider_step_redraws(page, lab, source: Path, label: str, words: tuple,
+                             note: str = "Drawn in the kernel (LABKIT_DASHBOARD=kernel)") -> None:
+    """Run ``source``, wait for its kernel-drawn dashboard under ``note``, press ArrowRight once
+    on its ``label`` slider, and check that the plot, the status line (which holds every one of
+    ``words``) and the readout move."""
     _run_notebook(page, lab, source)
-    assert "Drawn in the kernel (LABKIT_DASHBOARD=kernel)" in page.locator(
-        ".jp-OutputArea-output").filter(has=page.locator(".labkit-dashboard")).inner_text()
-    dashboard = page.locator(".labkit-dashboard")
+    output = page.locator(".jp-OutputArea-output").filter(has_text=note)
+    _within_answer_time(lambda: output.locator("img.widget-image").wait_for(
+        timeout=WIDGET_ANSWER_MS), f"no kernel-drawn dashboard under {note!r}")
+    dashboard = output.locator(".labkit-dashboard")
     assert dashboard.count() == 1
     dashboard.scroll_into_view_if_needed()
     image = dashboard.locator("img.widget-image")
@@ -153,6 +157,37 @@ def test_notebook_01a_kernel_drawn_kp_slider_reshapes_bode_nyquist_and_margins(p
     _one_slider_step_redraws(page, lab,
                              browser.kernel_drawn_copy("01a_frequency_response.ipynb", tmp_path),
                              "kp (V·s/rad)", ("PM", "GM", "Ms"))
+
+
+def test_notebook_01_whose_widget_module_fails_falls_back_to_the_kernel(page, lab, tmp_path):
+    # The page cannot run the in-browser widget (its module throws on import, as a front-end
+    # without anywidget's extension cannot load it): within DRAWN_WITHIN_S the kernel draws
+    # the dashboard in the same output, says why, and its sliders work.
+    _one_slider_step_redraws(page, lab,
+                             browser.broken_widget_copy("01_first_principles.ipynb", tmp_path),
+                             "J (kg·m²)", ("rise", "overshoot"),
+                             note="Drawn in the kernel (the in-browser plot did not load within")
+    assert page.locator(".labkit-inbrowser").count() == 0
+
+
+def test_notebook_01a_without_a_2d_canvas_falls_back_to_the_kernel_at_once(page, lab,
+                                                                          tmp_path):
+    # A browser whose canvas gives no 2D context: the widget's render fails and says so to the
+    # kernel (the note quotes its error: no timeout involved), and the kernel-drawn dashboard
+    # replaces it. Its own page (the init script), and its own copy (a notebook is opened once).
+    no_canvas = page.context.new_page()
+    no_canvas.set_default_timeout(60_000)
+    no_canvas.on("dialog", lambda dialog: dialog.accept())
+    no_canvas.add_init_script("HTMLCanvasElement.prototype.getContext = () => null;")
+    source = tmp_path / "01a_frequency_response_no_canvas.ipynb"
+    shutil.copy(browser.NOTEBOOKS / "01a_frequency_response.ipynb", source)
+    try:
+        _one_slider_step_redraws(no_canvas, lab, source,
+                                 "kp (V·s/rad)", ("PM", "GM", "Ms"),
+                                 note="Drawn in the kernel (the in-browser plot failed: Error: "
+                                      "this browser gives the canvas no 2D context)")
+    finally:
+        no_canvas.close()
 
 
 # What the in-browser dashboard drew last: its model, slider values and curves (plain arrays).
@@ -193,6 +228,10 @@ def _in_browser_step(page, lab, notebook: str, label: str, words: tuple) -> tupl
     assert after["values"][name] == pytest.approx(before["values"][name] * 10 ** 0.02)
     new_status = _wait_for_text_change(status, old_status, after=f"the {label} slider step")
     assert all(word in new_status for word in words)
+    # The kernel has read "drawn" (sent before the move): the fallback can no longer come, and
+    # had it come, its swap would have arrived before this status line.
+    assert dashboard.count() == 1 and page.locator("img.widget-image").count() == 0
+    assert page.get_by_text("Drawn in the kernel").count() == 0
     return before, after
 
 

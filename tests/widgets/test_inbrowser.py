@@ -10,13 +10,15 @@ from __future__ import annotations
 import json
 import shutil
 import subprocess
+from types import SimpleNamespace
+from unittest.mock import Mock
 
 import numpy as np
 import pytest
 
 from labkit.models import DCMotor
 from labkit.rig.virtual import VirtualRig
-from labkit.widgets import LoopShapingDashboard, MotorDashboard
+from labkit.widgets import LoopShapingDashboard, MotorDashboard, _inbrowser
 from labkit.widgets._inbrowser import MODULE, why_kernel_drawn
 
 NODE = shutil.which("node")
@@ -141,7 +143,7 @@ def test_with_anywidget_the_browser_widget_keeps_the_kernels_controls_and_text(m
     monkeypatch.setattr("labkit.widgets._dashboards.display", shown.append)
     dash = MotorDashboard(DCMotor.preset("datadriven_pmdc"))
     dash._ipython_display_()
-    (widget,) = shown
+    ((widget,),) = (box.children for box in shown)   # in its box (with_fallback)
     assert widget.spec["kind"] == "motor" and len(widget.spec["controls"]) == 8
     old = widget.status
     widget.values = dict(widget.values, J=0.02)      # what a slider move in the browser sends
@@ -154,7 +156,7 @@ def test_a_control_moved_in_the_kernel_is_sent_to_the_browser(monkeypatch):
     monkeypatch.setattr("labkit.widgets._dashboards.display", shown.append)
     dash = LoopShapingDashboard(VirtualRig().continuous_model())
     dash._ipython_display_()
-    (widget,) = shown
+    ((widget,),) = (box.children for box in shown)
     dash.update(kp=0.05, kind="PID")      # a cell (or a button) moves the controls
     assert widget.values["kp"] == 0.05 and widget.values["kind"] == "PID"
     assert widget.status == dash.status.value
@@ -179,3 +181,125 @@ process.stdout.write(JSON.stringify([s.wGain, s.wPhase]));
     # the browser reads them off the 500-point grid (0.9 % apart): within a grid step
     assert w_gain == pytest.approx(w_gc, rel=0.01)
     assert w_phase == pytest.approx(w_pc, rel=0.01)
+
+
+# ---- the fallback: the kernel draws the dashboard when the page does not -------------------
+
+class Timers:
+    """Stands in for the kernel's event loop: what ``_call_later`` was asked to run."""
+
+    def __init__(self):
+        self.pending = []
+
+    def call_later(self, delay, callback):
+        handle = Mock()
+        self.pending.append((delay, callback, handle))
+        return handle
+
+    def run(self):
+        """Run what is due and not cancelled (as the loop would, on time)."""
+        due, self.pending = self.pending, []
+        for _delay, callback, handle in due:
+            if not handle.cancel.called:
+                callback()
+
+
+@pytest.fixture
+def shown_box(monkeypatch):
+    """A motor dashboard displayed with anywidget (its box, widget, dashboard and timers)."""
+    timers = Timers()
+    monkeypatch.setattr(_inbrowser, "_call_later", timers.call_later)
+    shown = []
+    monkeypatch.setattr("labkit.widgets._dashboards.display", shown.append)
+    dash = MotorDashboard(DCMotor.preset("datadriven_pmdc"))
+    dash._ipython_display_()
+    (box,) = shown
+    (widget,) = box.children
+    return box, widget, dash, timers
+
+
+def _browser_says(widget, content):
+    widget._handle_custom_msg(content, [])   # what the page's model.send(content) arrives as
+
+
+def test_where_no_front_end_shows_the_box_nothing_is_scheduled(shown_box):
+    box, widget, _dash, timers = shown_box   # nbval, plain Python: no view, no timer
+    assert box._view_count == 0 and timers.pending == [] and box.children == (widget,)
+
+
+def test_a_page_that_draws_the_widget_keeps_it(shown_box):
+    box, widget, _dash, timers = shown_box
+    box._view_count = 1                       # the front-end showed the box
+    ((delay, _, _),) = timers.pending
+    assert delay == _inbrowser.DRAWN_WITHIN_S
+    _browser_says(widget, {"labkit": "drawn"})
+    timers.run()
+    assert box.children == (widget,)
+    box._view_count = 2                       # shown again (a reload): no new wait
+    assert timers.pending == []
+
+
+def test_a_page_that_never_draws_it_gets_the_kernel_drawn_dashboard(shown_box):
+    box, widget, dash, timers = shown_box
+    box._view_count = 1
+    timers.run()                              # DRAWN_WITHIN_S later, nothing heard
+    note, kernel = box.children
+    assert kernel is dash.widget and dash.image.value
+    assert "Drawn in the kernel (the in-browser plot did not load within 3 s)" in note.value
+    dash.controls["J"].value = 0.02           # the kernel-drawn sliders work
+    assert "rise" in dash.status.value
+    _browser_says(widget, {"labkit": "drawn"})   # too late: stays kernel-drawn
+    assert box.children[1] is dash.widget
+
+
+def test_an_error_in_the_page_falls_back_at_once(shown_box):
+    box, widget, dash, timers = shown_box
+    box._view_count = 1
+    _browser_says(widget, {"labkit": "failed", "message": "TypeError: <ctx> is null"})
+    note, kernel = box.children
+    assert kernel is dash.widget
+    assert "the in-browser plot failed: TypeError: &lt;ctx&gt; is null" in note.value
+    assert all(handle.cancel.called for _, _, handle in timers.pending)
+
+
+def test_a_wait_that_ends_late_waits_once_more_for_queued_messages(shown_box, monkeypatch):
+    box, widget, _dash, timers = shown_box
+    box._view_count = 1
+    ((_, waited, _),) = timers.pending
+    timers.pending.clear()
+    later = _inbrowser.time.monotonic() + _inbrowser.DRAWN_WITHIN_S + 5   # a 5 s cell ran
+    monkeypatch.setattr(_inbrowser, "time", SimpleNamespace(monotonic=lambda: later))
+    waited()
+    ((delay, _, _),) = timers.pending
+    assert delay == _inbrowser.LATE_S and box.children == (widget,)
+    _browser_says(widget, {"labkit": "drawn"})   # it was queued behind the cell
+    timers.run()
+    assert box.children == (widget,)
+
+
+def test_without_an_event_loop_no_timer_is_made():
+    assert _inbrowser._call_later(0.0, lambda: None) is None
+
+
+def test_a_kernel_with_no_front_end_never_falls_back(tmp_path):
+    # nbval, nbclient, a book build: a real kernel, but no page shows the box, so no wait is
+    # started and nothing arrives later (the wait is shortened: were one started, it would end
+    # during the sleep). The display is the one output; the box still holds the widget.
+    import nbformat
+    from nbclient import NotebookClient
+
+    cells = ["import asyncio\n"
+             "import labkit.widgets._dashboards as dashboards, labkit.widgets._inbrowser as ib\n"
+             "from labkit.models import DCMotor\nfrom labkit.widgets import MotorDashboard\n"
+             "ib.DRAWN_WITHIN_S, shown, show = 0.05, [], dashboards.display\n"
+             "dashboards.display = lambda box: (shown.append(box), show(box))",
+             "MotorDashboard(DCMotor.preset('datadriven_pmdc'))",
+             "await asyncio.sleep(1.0)",
+             "(box,) = shown\nprint(box._view_count, [type(c).__name__ for c in box.children])"]
+    nb = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell(c) for c in cells])
+    NotebookClient(nb, timeout=120, kernel_name="python3",
+                   resources={"metadata": {"path": str(tmp_path)}}).execute()
+    outputs = [cell.outputs for cell in nb.cells]
+    assert [len(o) for o in outputs] == [0, 1, 0, 1], outputs
+    assert "application/vnd.jupyter.widget-view+json" in outputs[1][0]["data"]
+    assert outputs[3][0]["text"] == "0 ['InBrowserDashboard']\n"
