@@ -172,6 +172,14 @@ def _stop(process: subprocess.Popen) -> None:
             return
 
 
+def disable_lab_extension(work_dir: Path, name: str) -> None:
+    """Make the JupyterLab that :func:`lab_session` starts in ``work_dir`` load without the
+    front-end extension ``name`` (``labconfig/page_config.json`` in its isolated config)."""
+    labconfig = work_dir / "jupyter-home" / "config" / "labconfig"
+    labconfig.mkdir(parents=True, exist_ok=True)
+    (labconfig / "page_config.json").write_text(json.dumps({"disabledExtensions": {name: True}}))
+
+
 @contextmanager
 def lab_session(work_dir: Path) -> Iterator[Lab]:
     """Start JupyterLab from this environment on 127.0.0.1, stop it (and its kernels) after."""

@@ -170,6 +170,21 @@ def test_notebook_01_whose_widget_module_fails_falls_back_to_the_kernel(page, la
     assert page.locator(".labkit-inbrowser").count() == 0
 
 
+def test_notebook_01_in_a_lab_without_anywidgets_extension_falls_back_to_the_kernel(page,
+                                                                                   tmp_path):
+    # A JupyterLab whose front-end lacks anywidget (the kernel has it): the widget manager
+    # shows an error in the widget's place, and the kernel's fallback replaces it.
+    browser.disable_lab_extension(tmp_path, "anywidget")
+    with browser.lab_session(tmp_path) as other:
+        _one_slider_step_redraws(page, other, browser.NOTEBOOKS / "01_first_principles.ipynb",
+                                 "J (kg·m²)", ("rise", "overshoot"),
+                                 note="Drawn in the kernel (the in-browser plot did not load "
+                                      "within")
+        config = page.evaluate("() => JSON.parse(document.getElementById("
+                               "'jupyter-config-data').textContent).disabledExtensions")
+        assert "anywidget" in config   # the premise: this page had no anywidget
+
+
 def test_notebook_01a_without_a_2d_canvas_falls_back_to_the_kernel_at_once(page, lab,
                                                                           tmp_path):
     # A browser whose canvas gives no 2D context: the widget's render fails and says so to the
