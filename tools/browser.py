@@ -172,6 +172,14 @@ def _stop(process: subprocess.Popen) -> None:
             return
 
 
+def disable_lab_extension(work_dir: Path, name: str) -> None:
+    """Make the JupyterLab that :func:`lab_session` starts in ``work_dir`` load without the
+    front-end extension ``name`` (``labconfig/page_config.json`` in its isolated config)."""
+    labconfig = work_dir / "jupyter-home" / "config" / "labconfig"
+    labconfig.mkdir(parents=True, exist_ok=True)
+    (labconfig / "page_config.json").write_text(json.dumps({"disabledExtensions": {name: True}}))
+
+
 @contextmanager
 def lab_session(work_dir: Path) -> Iterator[Lab]:
     """Start JupyterLab from this environment on 127.0.0.1, stop it (and its kernels) after."""
@@ -269,6 +277,26 @@ def kernel_drawn_copy(notebook: str, folder: Path) -> Path:
     nb.cells.insert(0, nbformat.v4.new_code_cell(
         "import os\nos.environ['LABKIT_DASHBOARD'] = 'kernel'"))
     path = folder / notebook.replace(".ipynb", "_kernel_drawn.ipynb")
+    nbformat.write(nb, path)
+    return path
+
+
+# The ES module a test gives the in-browser dashboards instead of labkit's: it throws on import.
+BROKEN_MODULE = "throw new Error('labkit browser test: this module fails on import');"
+
+
+def broken_widget_copy(notebook: str, folder: Path) -> Path:
+    """A copy of lesson ``notebook`` in ``folder`` whose first cell gives the in-browser
+    dashboards :data:`BROKEN_MODULE` for their ES module (read when the first is displayed),
+    so the page cannot draw them and the kernel's fallback must (``with_fallback``). The
+    test's own cell: labkit has no switch for it."""
+    import nbformat
+
+    nb = nbformat.read(NOTEBOOKS / notebook, as_version=4)
+    nb.cells.insert(0, nbformat.v4.new_code_cell(
+        "import labkit.widgets._inbrowser as _inbrowser\n"
+        f"_inbrowser.MODULE = {BROKEN_MODULE!r}"))
+    path = folder / notebook.replace(".ipynb", "_broken_widget.ipynb")
     nbformat.write(nb, path)
     return path
 
