@@ -33,7 +33,7 @@ RUNS = {
         "y = closed_loop(DCMotor.preset('lab_pmdc_12v').linear(), PID(0.02, 1.0), t, r=100.0).y\n"
         "assert 'control' not in __import__('sys').modules\n"
         "print(float(y[-1]))\n"),
-    "labkit, friction": (   # the preset itself: dead zone, friction, 12 V limit (scipy's expm)
+    "labkit, friction": (   # the preset itself: dead zone, friction, 12 V limit (no scipy)
         "import numpy as np\n"
         "from labkit.sim import closed_loop\n"
         "from labkit.models import DCMotor\n"

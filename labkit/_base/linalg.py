@@ -41,22 +41,36 @@ def zoh(a: np.ndarray, b: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]
 
     scipy's ``cont2discrete`` does the same for one system; this form also takes
     stacked (batch, n, n) matrices, which the batched simulator needs.
+
+    Parameters
+    ----------
+    a : numpy.ndarray, shape (..., n, n)
+        State matrix (1/s), one system or a stack.
+    b : numpy.ndarray, shape (..., n, m)
+        Input matrix (state units per input unit per s).
+    h : float
+        Hold (sample) time (s).
+
+    Returns
+    -------
+    phi : numpy.ndarray, shape (..., n, n)
+        e^(A·h), the state transition over one hold.
+    gam : numpy.ndarray, shape (..., n, m)
+        ∫₀ʰ e^(A·s) ds · B, the response to an input held over it.
     """
     n, m = a.shape[-1], b.shape[-1]
     big = np.zeros(a.shape[:-2] + (n + m, n + m))
     big[..., :n, :n] = a * h
     big[..., :n, n:] = b * h
-    if big.ndim == 2:
-        from scipy.linalg import expm  # here: a batch's loops need no scipy (0.2 s to import)
-
-        e = expm(big)
-    else:
-        e = expm_stack(big)
+    # One system too takes the stack's exponential (numpy only; scipy.linalg.expm's values to
+    # double rounding, tests/_base/test_linalg.py): importing scipy.linalg was 0.26 s of a
+    # first friction simulation's 0.58 s (tests/system/test_first_run.py).
+    e = expm_stack(big)
     return e[..., :n, :n], e[..., :n, n:]
 
 
 def expm_stack(a: np.ndarray) -> np.ndarray:
-    """The matrix exponential of every matrix of a stack (..., n, n), in one set of products.
+    """The matrix exponential of one matrix (n, n) or of each of a stack (..., n, n), batched.
 
     Higham's scaling and squaring with a degree-13 Padé approximant (the algorithm of
     :func:`scipy.linalg.expm`), each matrix scaled by its own power of two. Written here

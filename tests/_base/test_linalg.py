@@ -22,7 +22,7 @@ from labkit._base.linalg import (
     zoh,
     zoh_filter,
 )
-from labkit.models import DCMotor
+from labkit.models import PRESETS, DCMotor
 from labkit.sim import open_loop
 
 RNG = np.random.default_rng(20261219)
@@ -42,6 +42,24 @@ def test_the_batched_exponential_scales_each_matrix_by_its_own_norm():
     both = expm_stack(np.stack([small, large]))
     np.testing.assert_allclose(both[0], expm(small), rtol=1e-15, atol=0)
     np.testing.assert_allclose(both[1], expm(large), rtol=1e-12, atol=1e-300)
+
+
+@pytest.mark.parametrize("preset", sorted(PRESETS))
+def test_one_motor_matrix_is_exponentiated_as_scipy_does(preset):
+    """zoh of one system (a DCMotor's step, friction or not: the rig, data/, the notebooks)
+    takes the stack's exponential, not scipy's (whose import a first simulation would pay):
+    on each motor's ZOH matrix, from the rig's substeps to a slow 10 ms grid, the two agree to
+    double rounding: 4.4e-16 of the largest entry at most here, 2e-15 allowed (other CPUs)."""
+    a, b, _ = PRESETS[preset]._abc(with_position=True, output="speed")
+    n = a.shape[0]
+    for h in (1e-4, 1e-3 / 8, 1e-3, 1e-2):
+        big = np.zeros((n + b.shape[1],) * 2)
+        big[:n, :n], big[:n, n:] = a * h, b * h
+        ours, ref = expm_stack(big), expm(big)
+        assert ours.shape == big.shape
+        assert np.max(np.abs(ours - ref)) <= 2e-15 * np.max(np.abs(ref)), (preset, h)
+        phi, gam = zoh(a, b, h)
+        assert np.array_equal(phi, ours[:n, :n]) and np.array_equal(gam, ours[:n, n:])
 
 
 def test_a_few_matrices_are_balanced_and_exponentiated_as_in_a_stack_bit_for_bit():

@@ -47,7 +47,11 @@ def test_a_first_closed_loop_simulation_loads_no_heavy_module():
     """A loop of a DCMotor, one at a time, as a batch of gain sets or with an NPID, and its
     step metrics, need no control object: python-control (about 1 s to import, scipy.signal
     and matplotlib with it) is imported only where a transfer function is built. Before: 1.6 s
-    for ``from labkit.sim import closed_loop_batch``, all of it python-control's import."""
+    for ``from labkit.sim import closed_loop_batch``, all of it python-control's import.
+
+    Nor any scipy: the preset's own loop (dead zone, friction, 12 V limit; the "labkit,
+    friction" row of benchmarks/bench_first_use.py) steps the motor by the ZOH of one matrix,
+    numpy's exponential as a batch's. scipy.linalg's import alone was 0.26 s of its 0.58 s."""
     code = ("import numpy as np\nfrom labkit.sim import closed_loop, closed_loop_batch\n"
             "from labkit.models import DCMotor\nfrom labkit.controllers import NPID, PID\n"
             "m = DCMotor.preset('lab_pmdc_12v')\nt = np.arange(0.0, 0.5, 1e-3)\n"
@@ -57,9 +61,9 @@ def test_a_first_closed_loop_simulation_loads_no_heavy_module():
             "assert b.y.shape == (2, t.size) and np.isfinite(b.y).all()\n"
             "closed_loop_batch(m, NPID(0.02, 1.0, 0.0, e_max=100.0, Ts=1e-3),\n"
             "                  [[0.02, 1.0, 0.0]], t)")
-    assert _heavy_modules_after(code) == []
-    # A linear loop needs no scipy at all (its batched exponential is numpy's): 0.26 s from
-    # interpreter start to the response here, against 0.45 s with scipy.linalg's import.
+    assert _heavy_modules_after(code, HEAVY + ("scipy",)) == []
+    # The linear loop of the continuous PID (the exact path) needs no scipy either: 0.26 s
+    # from interpreter start to the response here, against 0.45 s with scipy.linalg's import.
     linear = ("import numpy as np\nfrom labkit.sim import closed_loop\n"
               "from labkit.models import DCMotor\nfrom labkit.controllers import PID\n"
               "closed_loop(DCMotor.preset('lab_pmdc_12v').linear(), PID(0.02, 1.0),\n"
