@@ -1,9 +1,10 @@
 """The exact path: a linear plant under a continuous, unlimited PID, solved on the time grid.
 
-The closed loops of a whole batch of gain sets are built as one stacked state space,
-discretised with one batched matrix exponential (zero-order hold: the reference and the
-disturbance are held between samples, exact for steps) and run by :func:`lti_response`,
-a block recursion that is exact to rounding and faster than stepping sample by sample.
+The closed loops of a whole batch of gain sets are built as stacked state spaces, a group
+at a time, discretised with batched matrix exponentials (zero-order hold: the reference and
+the disturbance are held between samples, exact for steps) and run by :func:`lti_response`:
+by blocks of samples (exact to rounding, faster than stepping sample by sample) or, for a
+large batch under an input that changes every sample, by the recursion itself.
 """
 
 from __future__ import annotations

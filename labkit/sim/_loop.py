@@ -233,8 +233,8 @@ def closed_loop_batch(plant, controller: PID | NPID, gains, t, r=1.0, *, disturb
     """Simulate the same loop for many (kp, ki, kd) gain sets at once.
 
     This is the tuners' hot path: the exact method builds all closed loops as
-    one stacked array, discretises them with one batched matrix exponential and
-    runs them by block recursion (:func:`labkit.sim._exact.lti_response`), so 50
+    stacked array, discretises them with batched matrix exponentials and runs
+    them by blocks of samples (:func:`labkit.sim._exact.lti_response`), so 50
     gain sets × 1000 samples take a few milliseconds; the sampled method runs one
     time loop with every candidate in each numpy operation.
 

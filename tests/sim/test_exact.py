@@ -164,3 +164,25 @@ def test_lsim_of_a_transfer_function_keeps_a_derivative_only_when_asked():
     dropped = exact._lsim_tf(np.array([1.0, 0.0, 0.0]), np.array([1.0, 1.0]), t, step,
                              drop_impulse=True)
     np.testing.assert_allclose(dropped, -1 + (1 - np.exp(-t)), atol=1e-12)
+
+
+@pytest.mark.parametrize("r", ["step", "sine"])
+def test_a_large_batch_holds_its_output_and_a_bounded_working_budget(r):
+    """1000 loops × 2000 samples (a 32 MB output): at its peak the call holds the output and
+    at most 3 MB more (the working budget is 2 MB), for a step and for a changing input."""
+    import tracemalloc
+
+    t = np.arange(2000) * 1e-3
+    ref = np.ones_like(t) if r == "step" else np.sin(2 * np.pi * 3 * t)
+    gains = np.random.default_rng(3).uniform([1.0, 1.0, 0.0], [100.0, 120.0, 1.0], (1000, 3))
+    loop = LoopPlant.of(G)
+    tracemalloc.start()
+    try:
+        y, u, stable, _ = exact.exact_closed_loops(loop, PID(0.0, N=100.0), gains, 1e-3, ref,
+                                                   np.zeros_like(t))
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    output = y.nbytes + u.nbytes
+    assert y.shape == (1000, 2000) and stable.any()
+    assert output <= peak <= output + 3e6, (peak - output) / 1e6
