@@ -157,7 +157,7 @@ def measure(gains: np.ndarray, K: int, dt: float, r: np.ndarray | None = None) -
     y_lab, _ = fns["labkit"]()
     y_soa, _ = fns["soa"]()
     ok = np.isfinite(y_lab).all(axis=1)
-    return {"lab": lab, "soa": soa, "einsum": seconds.get("einsum"),
+    return {"n": n, "lab": lab, "soa": soa, "einsum": seconds.get("einsum"),
             "min": soa.min() / lab.min(), "median": np.median(soa) / np.median(lab),
             "mem_lab": memory["labkit"], "mem_soa": memory["soa"],
             "diff": float(np.max(np.abs(y_lab[ok] - y_soa[ok]))) if ok.any() else np.nan}
@@ -210,18 +210,19 @@ def main() -> None:
     slowest_median = min(c["median"] for c in cells)
     above = [c for c in cells if c["mem_lab"] > c["mem_soa"]]
     excess = max((c["mem_lab"] - c["mem_soa"] for c in above), default=0.0)
-    smallest_strict = min((c["mem_soa"] for c in cells if all(
-        d["mem_lab"] <= d["mem_soa"] for d in cells if d["mem_soa"] >= c["mem_soa"])),
-        default=np.inf)
+    batches = sorted({c["n"] for c in cells})
+    holding = [n for n in batches if all(c["mem_lab"] <= c["mem_soa"] for c in cells
+                                         if c["n"] == n)]
     speed = "holds" if slowest_median >= 1 else "MISSED"
     print(f"over both tables: smallest SoA/labkit ratio {slowest_min:.2f}× (min) and "
           f"{slowest_median:.2f}× (median) — goal (median ≥ 1 in every cell): {speed}")
     print(f"peak memory: labkit's no larger than the SoA recursion's in "
-          f"{len(cells) - len(above)} of {len(cells)} cells (every cell whose recursion peaks "
-          f"at {smallest_strict / 1e6:.1f} MB or more); elsewhere at most {excess / 1e6:.2f} MB "
-          f"more (the engine's fixed working budget, {_exact._working_floats(1) * 8 / 1e6:.1f}"
-          f" MB) — goal (no larger in every cell): "
-          f"{'holds' if not above else 'MISSED below ' + format(smallest_strict / 1e6, '.1f') + ' MB'}")
+          f"{len(cells) - len(above)} of {len(cells)} cells (every cell of "
+          f"{', '.join(map(str, holding)) or 'no'} loops); in the others at most "
+          f"{excess / 1e6:.2f} MB more (the engine's working budget, "
+          f"{_exact._working_floats(1) * 8 / 2**20:.0f} MiB, and the time and reference arrays "
+          f"labkit returns with the responses) — goal (no larger in every cell): "
+          f"{'holds' if not above else 'MISSED'}")
 
 
 if __name__ == "__main__":

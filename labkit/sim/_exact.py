@@ -72,7 +72,7 @@ def exact_closed_loops(loop: LoopPlant, pid: PID, gains: np.ndarray, dt: float, 
         stable[rows], why = continuous_verdicts(A_modes)
         msgs += why
         phi[rows], gam[rows] = zoh(A, B, dt)
-    out = lti_response(phi, gam, C, D, np.stack([r, dist]))
+    out = lti_response(phi, gam, C, D, (r, dist))
     return mask_diverged(out[:, 0], out[:, 1], r, stable, msgs)
 
 
@@ -119,7 +119,7 @@ def lti_response(phi, gam, C, D, u, out=None, floats=None) -> np.ndarray:
     ----------
     phi, gam, C, D : numpy.ndarray, shapes (n, nx, nx), (n, nx, m), (n, p, nx), (n, p, m)
         One system per row.
-    u : numpy.ndarray, shape (m, K)
+    u : numpy.ndarray, shape (m, K), or a sequence of m arrays of shape (K,)
         Inputs, the same for every row.
     out : numpy.ndarray, shape (n, p, K), optional
         Where to write the outputs (a caller working a batch a group of rows at a time).
@@ -151,19 +151,21 @@ def lti_response(phi, gam, C, D, u, out=None, floats=None) -> np.ndarray:
     that (see :func:`_working_floats` and ``benchmarks/bench_engine_scaling.py``).
     """
     n, nx, _ = gam.shape
-    p, K = C.shape[1], u.shape[1]
+    p, K = C.shape[1], len(u[0])
     if out is None:
         out = np.empty((n, p, K))
-    used = [j for j in range(u.shape[0]) if np.any(u[j])]
+    used = [j for j in range(len(u)) if np.any(u[j])]
     if not used:
         out[...] = 0.0
         return out
-    gam, D, u = gam[:, :, used], D[:, :, used], u[used]
+    gam, D = gam[:, :, used], D[:, :, used]
     m = len(used)
     L = _block_length(n, K)
     blocks = -(-K // L)
-    padded = np.zeros((m, blocks * L))
-    padded[:, :K] = u
+    padded = np.zeros((m, blocks * L))                            # the inputs used, in blocks
+    for i, j in enumerate(used):
+        padded[i, :K] = u[j]
+    u = padded[:, :K]
     U = padded.reshape(m, blocks, L).transpose(1, 2, 0)          # (blocks, L, m)
     starts = np.flatnonzero(np.r_[True, np.any(U[1:] != U[:-1], axis=(1, 2))])
     floats = _working_floats(n) if floats is None else floats
@@ -175,17 +177,19 @@ def lti_response(phi, gam, C, D, u, out=None, floats=None) -> np.ndarray:
         return out
     else:
         respond, per_row = _respond_each, L * (p * nx + 3 * (nx + p))
-    group = max(1, min(n, floats // (per_row + 4 * nx * nx * L.bit_length())))
+    # Half the budget for a group's own arrays, half for its window's.
+    group = max(1, min(n, floats // 2 // (per_row + 4 * nx * nx * L.bit_length())))
     with np.errstate(all="ignore"):   # an unstable row may overflow; masked by the caller
         for first in range(0, n, group):
             rows = slice(first, min(n, first + group))
-            respond(phi[rows], gam[rows], C[rows], D[rows], U, starts, out[rows], K, floats)
+            respond(phi[rows], gam[rows], C[rows], D[rows], U, starts, out[rows], K,
+                    floats // 2)
     return out
 
 
 _RECURSION_ROWS = 128   # from this many rows, inputs that change from block to block are run
-                        # sample by sample (measured: the prefix scan 3× faster at 50 rows,
-                        # the recursion 2× at 500)
+                        # sample by sample (measured on a sine, 1000 samples: the prefix scan
+                        # 1.1× faster at 100 rows, the recursion 1.4× at 200, 1.7× at 300)
 
 
 def _respond_by_recursion(phi, gam, C, D, u, out, floats) -> None:
@@ -214,10 +218,10 @@ def _respond_by_recursion(phi, gam, C, D, u, out, floats) -> None:
 
 def _working_floats(n: int) -> int:
     """The budget, in floats, of a group's or a window's working arrays for a batch of n rows:
-    64 a row (a sample-by-sample recursion holds about 90 a row: its state, its matrices and
-    a product's temporary), at least 256 kB (below that the calls, not the memory, count)
-    and at most 2 MB (beyond that the caches, not the calls)."""
-    return min(1 << 18, max(1 << 17, 64 * n))
+    1 MB, whatever the batch. Smaller groups cost more numpy calls than the memory is worth (a
+    sample-by-sample recursion holds some 90 floats a row: 3.4 MB for 5000 loops); larger ones
+    gain nothing once the products are as long as the cache."""
+    return 1 << 17
 
 
 def _powers(phi, C, L):

@@ -496,12 +496,15 @@ def mask_diverged(y, u, r, stable, msgs):
     """
     scale = DIVERGED * max(1.0, float(np.max(np.abs(r))))
     bad_rows = np.flatnonzero(~np.asarray(stable))
-    if bad_rows.size:
+    # A few unstable rows at a time: their copies stay small beside the batch's outputs.
+    group = max(1, (1 << 16) // max(1, y.shape[1]))
+    for first in range(0, bad_rows.size, group):
+        rows = bad_rows[first:first + group]
         with np.errstate(invalid="ignore"):
-            blown = ~(np.abs(y[bad_rows]) < scale)
+            blown = ~(np.abs(y[rows]) < scale)
         blown = np.maximum.accumulate(blown, axis=1)   # once diverged, the rest is meaningless
         for out in (y, u):
-            rows = out[bad_rows]
-            rows[blown] = np.nan
-            out[bad_rows] = rows
+            part = out[rows]
+            part[blown] = np.nan
+            out[rows] = part
     return y, u, np.asarray(stable, bool), list(msgs)

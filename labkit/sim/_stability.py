@@ -60,9 +60,12 @@ def continuous_verdicts(A: np.ndarray) -> tuple[np.ndarray, list[str]]:
     the Routh–Hurwitz test of A + σI (σ = 10⁻⁶·max(1, ‖A‖₁), so every pole's real part is
     below −σ, a thousand times the margin the poles' test asks for) proves most loops of a
     batch stable with a few array operations. The others, and any whose coefficients
-    overflow, get their poles and the poles' verdict and message.
+    overflow, get their poles and the poles' verdict and message; so does every row of a
+    batch smaller than :data:`_ROUTH_FROM`.
     """
     n, m, _ = A.shape
+    if n < _ROUTH_FROM:
+        return stability_from_poles(np.linalg.eigvals(A), continuous=True)
     stable = np.zeros(n, bool)
     msgs = [""] * n
     with np.errstate(all="ignore"):
@@ -76,6 +79,9 @@ def continuous_verdicts(A: np.ndarray) -> tuple[np.ndarray, list[str]]:
         for i, text in zip(rest, why):
             msgs[i] = text
     return stable, msgs
+
+
+_ROUTH_FROM = 32   # rows; below, the test's fixed cost (some 0.15 ms) is more than the poles'
 
 
 def _routh_hurwitz(A: np.ndarray) -> np.ndarray:
