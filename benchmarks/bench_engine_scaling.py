@@ -143,7 +143,8 @@ def interleaved(fns: dict, repeats: int) -> dict[str, np.ndarray]:
     return seconds
 
 
-def measure(gains: np.ndarray, K: int, dt: float, r: np.ndarray | None = None) -> dict:
+def measure(gains: np.ndarray, K: int, dt: float, r: np.ndarray | None = None,
+            name: str = "") -> dict:
     """One cell: interleaved seconds of labkit and the SoA recursion (and, for small cells
     under the step, the einsum one), their peak memory and the largest difference."""
     fns = {"labkit": lambda: labkit_loops(gains, K, dt, 1.0 if r is None else r),
@@ -157,7 +158,7 @@ def measure(gains: np.ndarray, K: int, dt: float, r: np.ndarray | None = None) -
     y_lab, _ = fns["labkit"]()
     y_soa, _ = fns["soa"]()
     ok = np.isfinite(y_lab).all(axis=1)
-    return {"n": n, "lab": lab, "soa": soa, "einsum": seconds.get("einsum"),
+    return {"name": name, "lab": lab, "soa": soa, "einsum": seconds.get("einsum"),
             "min": soa.min() / lab.min(), "median": np.median(soa) / np.median(lab),
             "mem_lab": memory["labkit"], "mem_soa": memory["soa"],
             "diff": float(np.max(np.abs(y_lab[ok] - y_soa[ok]))) if ok.any() else np.nan}
@@ -195,7 +196,7 @@ def main() -> None:
                           f"{n * K:.1e} samples per array is more than {MAX_SAMPLES:.0e}")
                     continue
                 gains = rng.uniform([1.0, 1.0, 0.0], [100.0, 120.0, 1.0], size=(n, 3))
-                cells.append(measure(gains, K, dt))
+                cells.append(measure(gains, K, dt, name=f"{n}×{horizon:g} s@{dt * 1e3:g} ms"))
                 print(row(dt, n, horizon, K, cells[-1]))
     print("a 3 Hz sine reference (inputs that change every sample: the method switches to "
           f"the recursion from {_exact._RECURSION_ROWS} loops):")
@@ -204,21 +205,18 @@ def main() -> None:
         K = int(round(horizon / 1e-3))
         gains = rng.uniform([1.0, 1.0, 0.0], [100.0, 120.0, 1.0], size=(n, 3))
         r = np.sin(2 * np.pi * 3.0 * np.arange(K) * 1e-3)
-        cells.append(measure(gains, K, 1e-3, r))
+        cells.append(measure(gains, K, 1e-3, r, name=f"sine {n}×{horizon:g} s"))
         print(row(1e-3, n, horizon, K, cells[-1]))
     slowest_min = min(c["min"] for c in cells)
     slowest_median = min(c["median"] for c in cells)
     above = [c for c in cells if c["mem_lab"] > c["mem_soa"]]
     excess = max((c["mem_lab"] - c["mem_soa"] for c in above), default=0.0)
-    batches = sorted({c["n"] for c in cells})
-    holding = [n for n in batches if all(c["mem_lab"] <= c["mem_soa"] for c in cells
-                                         if c["n"] == n)]
+    holding = [c["name"] for c in cells if c["mem_lab"] <= c["mem_soa"]]
     speed = "holds" if slowest_median >= 1 else "MISSED"
     print(f"over both tables: smallest SoA/labkit ratio {slowest_min:.2f}× (min) and "
           f"{slowest_median:.2f}× (median) — goal (median ≥ 1 in every cell): {speed}")
-    print(f"peak memory: labkit's no larger than the SoA recursion's in "
-          f"{len(cells) - len(above)} of {len(cells)} cells (every cell of "
-          f"{', '.join(map(str, holding)) or 'no'} loops); in the others at most "
+    print(f"peak memory: labkit's no larger than the SoA recursion's in {len(holding)} of "
+          f"{len(cells)} cells ({', '.join(holding) or 'none'}); in the others at most "
           f"{excess / 1e6:.2f} MB more (the engine's working budget, "
           f"{_exact._working_floats(1) * 8 / 2**20:.0f} MiB, and the time and reference arrays "
           f"labkit returns with the responses) — goal (no larger in every cell): "

@@ -76,7 +76,7 @@ def continuous_verdicts(A: np.ndarray) -> tuple[np.ndarray, list[str]]:
     if rest.size:
         verdicts, why = stability_from_poles(np.linalg.eigvals(A[rest]), continuous=True)
         stable[rest] = verdicts
-        for i, text in zip(rest, why):
+        for i, text in zip(rest, why, strict=True):
             msgs[i] = text
     return stable, msgs
 

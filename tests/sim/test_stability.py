@@ -7,7 +7,12 @@ import control as ct
 import numpy as np
 import pytest
 
-from labkit.sim._stability import _fmt_pole, _routh_hurwitz, continuous_verdicts, stability_from_poles
+from labkit.sim._stability import (
+    _fmt_pole,
+    _routh_hurwitz,
+    continuous_verdicts,
+    stability_from_poles,
+)
 
 
 def test_continuous_rows_are_stable_only_with_every_pole_left_of_the_axis():
@@ -95,11 +100,13 @@ def test_the_routh_screen_gives_the_poles_verdicts_and_messages_on_random_batche
                                    [0.0, -3.0], [-1.0 + 1e3j, -1.0 - 1e3j]])
 def test_loops_near_the_axis_are_judged_by_their_poles(poles):
     """Within the screen's margin of the axis (or a repeated pole, whose coefficients are
-    sensitive) the verdict is the poles' own, message and all."""
-    A = _with_poles(np.array(poles, complex), np.random.default_rng(5))[None]
+    sensitive) the verdict is the poles' own, message and all; so is a small batch's."""
+    one = _with_poles(np.array(poles, complex), np.random.default_rng(5))
+    A = np.stack([one] + [-np.eye(len(poles))] * 39)          # a batch large enough to screen
     flags, msgs = continuous_verdicts(A)
     want = stability_from_poles(np.linalg.eigvals(A), continuous=True)
     assert flags.tolist() == want[0].tolist() and msgs == want[1]
+    assert continuous_verdicts(A[:1])[1] == want[1][:1]
 
 
 def test_overflowing_or_nan_coefficients_are_not_proven_stable():
