@@ -29,7 +29,6 @@ import zipfile
 from pathlib import Path
 
 import numpy as np
-from scipy.io import loadmat
 
 from .._base import validate as check
 from ._format import DATA_DIR, Dataset, DatasetError
@@ -136,6 +135,8 @@ def load_emps(part: str = "estimation", *, folder=None, download: bool = True) -
     if not isinstance(part, str) or part not in _EMPS_FILES:
         raise ValueError(f"part must be 'estimation' or 'validation', got {part!r}")
     path = emps_folder(folder, download=download) / _EMPS_FILES[part]
+    from scipy.io import loadmat  # here: loading a CSV recording needs no scipy.io (0.13 s)
+
     try:
         mat = loadmat(path)
     except Exception as exc:  # a damaged file makes scipy raise MatReadError,

@@ -423,6 +423,19 @@ def test_constructor_time_order_and_uniformity():
         Dataset(t=[0.0], u=[0.0], y=[0.0])
 
 
+@pytest.mark.parametrize("k", [1, 65_535, 65_536, 65_537, 131_072, 199_998])
+def test_a_long_recording_is_checked_step_by_step_across_its_chunks(k):
+    """The steps' range is worked a 65 536-step chunk at a time: a record of 200 000 samples
+    loads, and one bad step anywhere (either side of a chunk's edge, the last) is named."""
+    t = np.arange(200_000) * 1e-3
+    assert len(Dataset(t=t, u=np.zeros(t.size), y=np.zeros(t.size))) == t.size
+    for bad, match in ((t[k - 1], "time must increase"), (t[k] + 4e-4, "uniform")):
+        times = t.copy()
+        times[k] = bad
+        with pytest.raises(DatasetError, match=match):
+            Dataset(t=times, u=np.zeros(t.size), y=np.zeros(t.size))
+
+
 # ---------------------------------------------------------- slicing and splitting
 def test_slice_is_contiguous_and_keeps_everything():
     d = _full_dataset()
