@@ -421,7 +421,16 @@ def main() -> int:
     shaping = ratio("01a LoopShapingDashboard (kp), kernel-drawn",
                     "01a LoopShapingDashboard (kp), in the browser")
     print(f"  in-browser 01a is {shaping} faster than kernel-drawn 01a")
+    in_browser = {name: np.median(seconds[:, 0]) * 1e3 for name, seconds in results.items()
+                  if "in the browser" in name}
+    slowest = max(in_browser, key=in_browser.get)
+    print(f"  goal (issue 31: ≤ {FRAME_MS:g} ms median key press → redrawn plot, notebooks 01 and "
+          f"01a and their demo pages): slowest {slowest}, {in_browser[slowest]:.1f} ms — "
+          f"{'holds' if in_browser[slowest] <= FRAME_MS else 'MISSED'}")
     return 0
+
+
+FRAME_MS = 16.0   # one frame at 60 Hz
 
 
 if __name__ == "__main__":
