@@ -582,7 +582,7 @@ function control(spec, values, changed, setters) {
   return row;
 }
 
-function build({ model, el }) {   // the dashboard in el, drawn once
+function build({ model, el }, failed) {   // the dashboard in el; failed(error): a redraw threw
   const spec = model.get("spec");
   const values = { ...model.get("values") };
   const root = document.createElement("div");
@@ -604,6 +604,9 @@ function build({ model, el }) {   // the dashboard in el, drawn once
   if (!ctx) throw new Error("this browser gives the canvas no 2D context");
   const views = {};
   let frame = 0;
+  const redraw = () => {             // after a move: an error hands the plot to the kernel
+    try { draw(); } catch (error) { failed(error); }
+  };
   const draw = () => {
     ctx.setTransform(scale, 0, 0, scale, 0, 0);
     const shown = (spec.kind === "motor" ? drawMotor : drawLoop)(ctx, spec, values, views);
@@ -615,7 +618,7 @@ function build({ model, el }) {   // the dashboard in el, drawn once
   let pending = false;
   const changed = (name, value) => {
     values[name] = value;
-    draw();                       // first: the plot does not wait for the kernel
+    redraw();                     // first: the plot does not wait for the kernel
     // Then tell the kernel (it writes the metrics when it has them), once the frame that
     // shows the plot has started: sending costs the page's main thread milliseconds that
     // would otherwise delay that frame. Moves within one frame are sent as one.
@@ -638,7 +641,7 @@ function build({ model, el }) {   // the dashboard in el, drawn once
     const moved = Object.keys(now).filter((k) => now[k] !== values[k]);
     if (!moved.length) return;         // our own change coming back
     for (const k of moved) { values[k] = now[k]; setters[k](now[k]); }
-    draw();
+    redraw();
   });
   const showStatus = () => { status.innerHTML = model.get("status"); };
   model.on("change:status", showStatus);
@@ -649,13 +652,16 @@ function build({ model, el }) {   // the dashboard in el, drawn once
 // The kernel draws the dashboard itself unless it hears "drawn" (labkit/widgets/_inbrowser.py,
 // with_fallback); an error is sent at once, so the student does not wait for its timeout.
 function render({ model, el }) {
-  try {
-    build({ model, el });
-    model.send({ labkit: "drawn" });
-  } catch (error) {
+  const failed = (error) => {
     console.error("labkit: the in-browser dashboard failed", error);
     el.textContent = "The in-browser plot failed; the kernel draws it instead.";
     model.send({ labkit: "failed", message: String(error) });
+  };
+  try {
+    build({ model, el }, failed);
+    model.send({ labkit: "drawn" });
+  } catch (error) {
+    failed(error);
   }
 }
 

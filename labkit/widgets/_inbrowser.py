@@ -194,8 +194,9 @@ def with_fallback(widget, dash):
 
     The wait starts when a front-end shows the box (ipywidgets counts the box's views, which
     any widget manager does, anywidget or not): if ``widget`` has not sent ``{"labkit":
-    "drawn"}`` within :data:`DRAWN_WITHIN_S` s, or as soon as it sends ``{"labkit": "failed"}``,
-    the box holds a one-line note and ``dash.widget`` instead, for good.
+    "drawn"}`` within :data:`DRAWN_WITHIN_S` s, or as soon as it sends ``{"labkit": "failed"}``
+    (its first draw or a later one threw), the box holds a one-line note and ``dash.widget``
+    instead, for good.
 
     Parameters
     ----------
@@ -218,9 +219,9 @@ def with_fallback(widget, dash):
             state["timer"].cancel()
             state["timer"] = None
 
-    def fall_back(reason: str) -> None:
+    def fall_back(reason: str, drawn_or_not: bool = False) -> None:
         cancel()
-        if state["drawn"] or widget not in box.children:
+        if (state["drawn"] and not drawn_or_not) or widget not in box.children:
             return
         dash.update()   # the kernel's picture at the current values (nothing drew it yet)
         box.children = [w.HTML(kernel_note(reason)), dash.widget]
@@ -242,9 +243,9 @@ def with_fallback(widget, dash):
         if content.get("labkit") == "drawn":
             state["drawn"] = True
             cancel()
-        elif content.get("labkit") == "failed":
+        elif content.get("labkit") == "failed":   # in the first draw or a later one
             message = html.escape(str(content.get("message", ""))[:200])
-            fall_back(f"the in-browser plot failed: {message}")
+            fall_back(f"the in-browser plot failed: {message}", drawn_or_not=True)
 
     def shown(change) -> None:
         if change["new"] and not state["drawn"] and state["timer"] is None \

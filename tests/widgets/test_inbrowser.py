@@ -303,3 +303,15 @@ def test_a_kernel_with_no_front_end_never_falls_back(tmp_path):
     assert [len(o) for o in outputs] == [0, 1, 0, 1], outputs
     assert "application/vnd.jupyter.widget-view+json" in outputs[1][0]["data"]
     assert outputs[3][0]["text"] == "0 ['InBrowserDashboard']\n"
+
+
+def test_an_error_in_a_later_redraw_falls_back_too(shown_box):
+    """The page drew the plot, then a slider move threw: the kernel takes over all the same."""
+    box, widget, dash, timers = shown_box
+    box._view_count = 1
+    _browser_says(widget, {"labkit": "drawn"})
+    timers.run()
+    assert box.children == (widget,)
+    _browser_says(widget, {"labkit": "failed", "message": "RangeError: bad scale"})
+    note, kernel = box.children
+    assert kernel is dash.widget and "the in-browser plot failed: RangeError" in note.value
