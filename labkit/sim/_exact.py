@@ -146,8 +146,9 @@ def lti_response(phi, gam, C, D, u, out=None, floats=None) -> np.ndarray:
     change from block to block (a sine, a PRBS) each block's forced response is computed,
     a window of blocks at a time, by a prefix scan over the block (log₂ L products).
 
-    Rows are worked a group at a time and time a window at a time, so that the working
-    arrays stay within a budget whatever the horizon: the peak memory is the output's plus
+    Rows are worked a group at a time and time a window of blocks at a time (its length
+    fixed, so a row's bits do not depend on the group it is in), so that the working arrays
+    stay within a budget whatever the batch and horizon: the peak memory is the output's plus
     that (see :func:`_working_floats` and ``benchmarks/bench_engine_scaling.py``).
     """
     n, nx, _ = gam.shape
@@ -170,20 +171,20 @@ def lti_response(phi, gam, C, D, u, out=None, floats=None) -> np.ndarray:
     starts = np.flatnonzero(np.r_[True, np.any(U[1:] != U[:-1], axis=(1, 2))])
     floats = _working_floats(n) if floats is None else floats
     if starts.size <= max(4, blocks // 16):                       # runs of equal blocks
-        respond, per_row = _respond_runs, L * (2 * p * nx + p + (p + 2 * nx) * starts.size)
+        respond = _respond_runs
+        per_row = L * (2 * p * nx + p + (p + 2 * nx) * starts.size) + _RUN_WINDOW * (3 * nx + 1)
     elif n >= _RECURSION_ROWS:   # changing inputs, a large batch: fewer operations a sample
         with np.errstate(all="ignore"):
             _respond_by_recursion(phi, gam, C, D, u, out, floats)
         return out
     else:
-        respond, per_row = _respond_each, L * (p * nx + 3 * (nx + p))
-    # Half the budget for a group's own arrays, half for its window's.
-    group = max(1, min(n, floats // 2 // (per_row + 4 * nx * nx * L.bit_length())))
+        respond = _respond_each
+        per_row = L * (p * nx + 3 * (nx + p) * (1 + _EACH_WINDOW))
+    group = max(1, min(n, floats // (per_row + 4 * nx * nx * L.bit_length())))
     with np.errstate(all="ignore"):   # an unstable row may overflow; masked by the caller
         for first in range(0, n, group):
             rows = slice(first, min(n, first + group))
-            respond(phi[rows], gam[rows], C[rows], D[rows], U, starts, out[rows], K,
-                    floats // 2)
+            respond(phi[rows], gam[rows], C[rows], D[rows], U, starts, out[rows], K)
     return out
 
 
@@ -214,6 +215,13 @@ def _respond_by_recursion(phi, gam, C, D, u, out, floats) -> None:
             np.einsum("ijn,jn->in", step, now, out=after[:nx])
             now, after = after, now
         out[:, :, k0:k1] = Y[:k1 - k0].transpose(2, 1, 0)
+
+
+# Blocks in a window of time, the same whatever the batch: the block products' shapes, and so
+# the bits BLAS gives each row (its kernels' order of summation depends on a product's rows on
+# some CPUs: OPENBLAS_CORETYPE=Nehalem), do not depend on how many rows share a group.
+_RUN_WINDOW = 64    # for inputs in runs of equal blocks (a step)
+_EACH_WINDOW = 8    # for inputs that change from block to block
 
 
 def _working_floats(n: int) -> int:
@@ -266,7 +274,7 @@ def _state_steps(phi_L, x, drive, X):
     return x
 
 
-def _respond_runs(phi, gam, C, D, U, starts, out, K, floats):
+def _respond_runs(phi, gam, C, D, U, starts, out, K):
     """:func:`lti_response` of a group of rows for inputs made of a few runs of equal blocks
     (``starts``: each run's first block): one forced response per run, folded into the free
     response's product as a column of ones against the forced outputs."""
@@ -278,18 +286,20 @@ def _respond_runs(phi, gam, C, D, U, starts, out, K, floats):
     run_of = np.repeat(np.arange(starts.size), stops - starts)
     phi_L = np.ascontiguousarray(powers[-1].transpose(1, 2, 0))  # (nx, nx, n): batch last
     drive = np.ascontiguousarray(ends.transpose(2, 1, 0))        # (runs, nx, n)
-    window = max(1, min(blocks, floats // (n * (3 * nx + 1))))
     full = K // L                                                # whole blocks in the record
     x = np.zeros((nx, n))
-    for w0 in range(0, blocks, window):
-        w1 = min(blocks, w0 + window)
+    operators = {}   # the current run's [C Φ^j; forced] (a run spans windows)
+    for w0 in range(0, blocks, _RUN_WINDOW):
+        w1 = min(blocks, w0 + _RUN_WINDOW)
         X = np.empty((w1 - w0, nx, n))
         x = _state_steps(phi_L, x, drive[run_of[w0:w1]], X)
         Xw = np.ones((n, 1, w1 - w0, nx + 1))                   # states, then a 1 for the run
         Xw[:, 0, :, :nx] = X.transpose(2, 0, 1)
         for r in np.unique(run_of[w0:w1]):
             b0, b1 = max(w0, starts[r]), min(w1, stops[r])
-            operator = np.concatenate([obs, forced[:, :, r, None, :]], axis=2)
+            if r not in operators:
+                operators = {r: np.concatenate([obs, forced[:, :, r, None, :]], axis=2)}
+            operator = operators[r]
             whole = min(b1, full)
             if whole > b0:
                 view = np.reshape(out[:, :, b0 * L:whole * L], (n, -1, whole - b0, L),
@@ -314,7 +324,7 @@ def _product(a, b, out) -> None:
         np.matmul(a, b, out=out)
 
 
-def _respond_each(phi, gam, C, D, U, starts, out, K, floats):
+def _respond_each(phi, gam, C, D, U, starts, out, K):
     """:func:`lti_response` of a group of rows for inputs that change from block to block:
     each window's forced responses by :func:`_forced`, written into the output, then the
     free responses added."""
@@ -323,10 +333,9 @@ def _respond_each(phi, gam, C, D, U, starts, out, K, floats):
     p = C.shape[1]
     powers, obs = _powers(phi, C, L)
     phi_L = np.ascontiguousarray(powers[-1].transpose(1, 2, 0))
-    window = max(1, min(blocks, floats // (n * L * (3 * nx + 3 * p))))
     x = np.zeros((nx, n))
-    for w0 in range(0, blocks, window):
-        w1 = min(blocks, w0 + window)
+    for w0 in range(0, blocks, _EACH_WINDOW):
+        w1 = min(blocks, w0 + _EACH_WINDOW)
         forced, ends = _forced(powers, gam, C, D, U[w0:w1])
         X = np.empty((w1 - w0, nx, n))
         x = _state_steps(phi_L, x, np.ascontiguousarray(ends.transpose(2, 1, 0)), X)

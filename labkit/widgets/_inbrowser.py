@@ -219,9 +219,9 @@ def with_fallback(widget, dash):
             state["timer"].cancel()
             state["timer"] = None
 
-    def fall_back(reason: str, drawn_or_not: bool = False) -> None:
+    def fall_back(reason: str, even_if_drawn: bool = False) -> None:
         cancel()
-        if (state["drawn"] and not drawn_or_not) or widget not in box.children:
+        if (state["drawn"] and not even_if_drawn) or widget not in box.children:
             return
         dash.update()   # the kernel's picture at the current values (nothing drew it yet)
         box.children = [w.HTML(kernel_note(reason)), dash.widget]
@@ -245,7 +245,7 @@ def with_fallback(widget, dash):
             cancel()
         elif content.get("labkit") == "failed":   # in the first draw or a later one
             message = html.escape(str(content.get("message", ""))[:200])
-            fall_back(f"the in-browser plot failed: {message}", drawn_or_not=True)
+            fall_back(f"the in-browser plot failed: {message}", even_if_drawn=True)
 
     def shown(change) -> None:
         if change["new"] and not state["drawn"] and state["timer"] is None \
