@@ -186,3 +186,30 @@ def test_a_large_batch_holds_its_output_and_a_bounded_working_budget(r):
     output = y.nbytes + u.nbytes
     assert y.shape == (1000, 2000) and stable.any()
     assert output <= peak <= output + 3e6, (peak - output) / 1e6
+
+
+def test_the_group_does_not_change_a_rows_bits_with_another_cpus_kernels():
+    """As on an SSE4.2 CPU (numpy's dispatch turned down, OpenBLAS's Nehalem kernels, whose
+    sums depend on a product's rows): one row at a time or the whole batch, the same bits."""
+    import os
+    import subprocess
+    import sys
+
+    script = (
+        "import numpy as np\n"
+        "import labkit.sim._exact as ex\n"
+        "from labkit._base.linalg import zoh\n"
+        "rng = np.random.default_rng(1)\n"
+        "A = rng.normal(size=(37, 4, 4)) - 12 * np.eye(4)\n"
+        "phi, gam = zoh(A, rng.normal(size=(37, 4, 2)), 1e-2)\n"
+        "C, D = rng.normal(size=(37, 2, 4)), rng.normal(size=(37, 2, 2))\n"
+        "for u in (np.stack([np.ones(301), np.where(np.arange(301) > 90, -0.5, 0.0)]),\n"
+        "          np.stack([np.sin(np.arange(301) / 7.0), np.zeros(301)])):\n"
+        "    whole = ex.lti_response(phi, gam, C, D, u)\n"
+        "    assert np.array_equal(ex.lti_response(phi, gam, C, D, u, floats=1), whole)\n"
+        "print('same bits')\n")
+    env = {**os.environ, "OPENBLAS_CORETYPE": "Nehalem", "OMP_NUM_THREADS": "1",
+           "NPY_DISABLE_CPU_FEATURES": "X86_V3 X86_V4 AVX512_ICL AVX512_SPR"}
+    run = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True,
+                         text=True, timeout=120)
+    assert run.returncode == 0 and "same bits" in run.stdout, run.stderr[-2000:]
