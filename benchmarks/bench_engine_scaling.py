@@ -21,10 +21,12 @@ engine switches to its own sample-by-sample recursion for large batches).
 
 Prints, per cell, seconds per call (min and median of the interleaved repeats), the ratios
 peer / labkit (min and median; ≥ 1 means labkit is at least as fast) and the peak memory each
-allocates in the call (tracemalloc: numpy reports its arrays), with their ratio. Cells whose
-output would exceed 5·10⁷ samples per array (400 MB) are not run and are printed as such. The
-largest difference between labkit's and the peer's responses is printed (they must agree to
-rounding).
+allocates in the call (tracemalloc: numpy reports its arrays), with their ratio; the time
+vector labkit takes is built before the call, as the reference is (the recursion takes a
+sample count). Cells whose output would exceed 5·10⁷ samples per array (400 MB) are not run
+and are printed as such. The largest difference between labkit's and the peer's responses is
+printed (they must agree to rounding). A last table measures what a working budget as small
+as the recursion's would cost the block method.
 
 Run: ``.venv/bin/python benchmarks/bench_engine_scaling.py [--quick]`` (about 5 minutes).
 """
@@ -114,9 +116,9 @@ def einsum_recursion(gains: np.ndarray, K: int, dt: float) -> tuple[np.ndarray, 
     return out[:, 0], out[:, 1]
 
 
-def labkit_loops(gains: np.ndarray, K: int, dt: float,
+def labkit_loops(gains: np.ndarray, t: np.ndarray,
                  r: np.ndarray | float = 1.0) -> tuple[np.ndarray, np.ndarray]:
-    batch = closed_loop_batch(MOTOR, TEMPLATE, gains, np.arange(K) * dt, r=r)
+    batch = closed_loop_batch(MOTOR, TEMPLATE, gains, t, r=r)
     return batch.y, batch.u
 
 
@@ -147,7 +149,8 @@ def measure(gains: np.ndarray, K: int, dt: float, r: np.ndarray | None = None,
             name: str = "") -> dict:
     """One cell: interleaved seconds of labkit and the SoA recursion (and, for small cells
     under the step, the einsum one), their peak memory and the largest difference."""
-    fns = {"labkit": lambda: labkit_loops(gains, K, dt, 1.0 if r is None else r),
+    t = np.arange(K) * dt                 # the caller's time grid, as the reference is
+    fns = {"labkit": lambda: labkit_loops(gains, t, 1.0 if r is None else r),
            "soa": lambda: soa_recursion(gains, K, dt, r)}
     n = gains.shape[0]
     if n * K <= 5e6 and r is None:
@@ -212,15 +215,43 @@ def main() -> None:
     above = [c for c in cells if c["mem_lab"] > c["mem_soa"]]
     excess = max((c["mem_lab"] - c["mem_soa"] for c in above), default=0.0)
     holding = [c["name"] for c in cells if c["mem_lab"] <= c["mem_soa"]]
+    budget = _exact._working_floats(1) * 8
     speed = "holds" if slowest_median >= 1 else "MISSED"
     print(f"over both tables: smallest SoA/labkit ratio {slowest_min:.2f}× (min) and "
           f"{slowest_median:.2f}× (median) — goal (median ≥ 1 in every cell): {speed}")
     print(f"peak memory: labkit's no larger than the SoA recursion's in {len(holding)} of "
           f"{len(cells)} cells ({', '.join(holding) or 'none'}); in the others at most "
-          f"{excess / 1e6:.2f} MB more (the engine's working budget, "
-          f"{_exact._working_floats(1) * 8 / 2**20:.0f} MiB, and the time and reference arrays "
-          f"labkit returns with the responses) — goal (no larger in every cell): "
-          f"{'holds' if not above else 'MISSED'}")
+          f"{excess / 1e6:.2f} MB more, the engine's working arrays — within its fixed budget "
+          f"({budget / 2**20:.0f} MiB) in every cell: {'holds' if excess <= budget else 'MISSED'}; "
+          f"no larger in every cell: {'holds' if not above else 'MISSED'} (the table below)")
+    lean_budget(rng)
+
+
+LEAN_FLOATS = 60   # a row: the recursion's own peak (~96 floats a loop) less the 36 labkit keeps
+
+
+def lean_budget(rng: np.random.Generator) -> None:
+    """The cost of a working budget as small as the recursion's (60 floats a row, 300 at
+    least), against labkit's 1 MiB, in the cells where the recursion's working memory is a few
+    kB: the block method's groups become a few rows, and its Python calls multiply."""
+    print(f"the same cells with the engine's budget cut to the recursion's ({LEAN_FLOATS} "
+          "floats a row): ratios SoA/labkit (median) and peak memory over the output, kB")
+    print(f"{'cell':>16}  {'1 MiB: SoA/labkit':>17} {'kB':>7}   {'lean: SoA/labkit':>16} "
+          f"{'kB':>7}   {'SoA kB':>7}")
+    original = _exact._working_floats
+    for n, K, dt in ((1, 1000, 1e-3), (10, 100, 1e-2), (25, 1000, 1e-3), (50, 100, 1e-2),
+                     (500, 1000, 1e-3)):
+        gains = rng.uniform([1.0, 1.0, 0.0], [100.0, 120.0, 1.0], size=(n, 3))
+        output = 2 * 8 * n * K
+        default = measure(gains, K, dt)
+        _exact._working_floats = lambda rows: LEAN_FLOATS * rows + 300
+        try:
+            lean = measure(gains, K, dt)
+        finally:
+            _exact._working_floats = original
+        print(f"{n:5d} × {K:5d} @{dt * 1e3:2.0f}ms  {default['median']:16.2f}× "
+              f"{(default['mem_lab'] - output) / 1e3:7.1f}   {lean['median']:15.2f}× "
+              f"{(lean['mem_lab'] - output) / 1e3:7.1f}   {(default['mem_soa'] - output) / 1e3:7.1f}")
 
 
 if __name__ == "__main__":

@@ -13,7 +13,7 @@ import numbers
 import numpy as np
 
 __all__ = ["positive", "finite", "nonnegative", "pair", "flag", "count", "frequencies",
-           "time_vector", "uniform_step", "signal", "rows"]
+           "time_vector", "uniform_step", "step_range", "signal", "rows"]
 
 
 def finite(name: str, value, *, where: str = "") -> float:
@@ -107,19 +107,18 @@ def frequencies(name: str, value, *, where: str = "", signed: bool = False,
 
 
 def time_vector(t, *, name: str = "t", min_len: int = 2) -> np.ndarray:
-    """Check a time vector: 1-D, finite, strictly increasing, long enough."""
+    """Check a time vector: 1-D, finite, strictly increasing, long enough. Checked without
+    a copy of ``t`` (a long record's steps as one array would cost as much as ``t``)."""
     t = np.asarray(t, dtype=float)
     if t.ndim != 1:
         raise ValueError(f"{name} must be a 1-D array of times (s), got shape {t.shape}")
     if t.size < min_len:
         raise ValueError(f"{name} needs at least {min_len} samples, got {t.size}")
-    bad = np.flatnonzero(~np.isfinite(t))
-    if bad.size:
-        raise ValueError(f"{name}[{bad[0]}] is {t[bad[0]]}: times must be finite")
-    steps = np.diff(t)
-    bad = np.flatnonzero(steps <= 0)
-    if bad.size:
-        k = bad[0]
+    if not (np.isfinite(t.min()) and np.isfinite(t.max())):    # NaN and ±inf reach both
+        bad = np.flatnonzero(~np.isfinite(t))[0]
+        raise ValueError(f"{name}[{bad}] is {t[bad]}: times must be finite")
+    if t.size > 1 and step_range(t)[0] <= 0:
+        k = np.flatnonzero(np.diff(t) <= 0)[0]
         raise ValueError(
             f"{name} must be strictly increasing, but {name}[{k + 1}] = {t[k + 1]:g} s "
             f"follows {name}[{k}] = {t[k]:g} s"
@@ -129,10 +128,11 @@ def time_vector(t, *, name: str = "t", min_len: int = 2) -> np.ndarray:
 
 def uniform_step(t: np.ndarray, *, name: str = "t", rtol: float = 1e-6) -> float:
     """Return the sample time of a uniformly sampled time vector, or raise."""
-    steps = np.diff(t)
     dt = (t[-1] - t[0]) / (t.size - 1)
-    worst = int(np.argmax(np.abs(steps - dt)))
-    if abs(steps[worst] - dt) > rtol * dt:
+    shortest, longest = step_range(t)
+    if max(dt - shortest, longest - dt) > rtol * dt:
+        steps = np.diff(t)
+        worst = int(np.argmax(np.abs(steps - dt)))
         raise ValueError(
             f"{name} must be uniformly sampled: step {worst} is {steps[worst]:g} s "
             f"but the mean step is {dt:g} s"
@@ -140,9 +140,23 @@ def uniform_step(t: np.ndarray, *, name: str = "t", rtol: float = 1e-6) -> float
     return float(dt)
 
 
+def step_range(t: np.ndarray) -> tuple[float, float]:
+    """The shortest and the longest step of ``t`` (at least 2 samples), worked through one
+    small buffer: the steps of a 7.6-million-sample recording as one array cost 0.2 s here,
+    most of it the kernel handing out the 60 MB's pages, for two numbers."""
+    buffer = np.empty(min(t.size - 1, 1 << 16))
+    shortest, longest = np.inf, -np.inf
+    for k in range(0, t.size - 1, buffer.size):
+        m = min(buffer.size, t.size - 1 - k)
+        steps = np.subtract(t[k + 1:k + 1 + m], t[k:k + m], out=buffer[:m])
+        shortest, longest = min(shortest, steps.min()), max(longest, steps.max())
+    return float(shortest), float(longest)
+
+
 def signal(name: str, value, n: int) -> np.ndarray:
     """Broadcast a scalar or check a length-``n`` finite 1-D signal (numbers: not a string,
-    nor a lone bool)."""
+    nor a lone bool). A scalar becomes a read-only broadcast view: a constant signal costs no
+    memory, whatever its length."""
     try:
         if isinstance(value, bool | np.bool_) or np.asarray(value).dtype.kind in "SUV":
             raise TypeError
@@ -150,7 +164,9 @@ def signal(name: str, value, n: int) -> np.ndarray:
     except (TypeError, ValueError):
         raise ValueError(f"{name} must be a number or an array of numbers, got {value!r}") from None
     if x.ndim == 0:
-        x = np.full(n, float(x))
+        if not np.isfinite(x):
+            raise ValueError(f"{name} is {float(x)}: signals must be finite")
+        return np.broadcast_to(x, (n,))
     if x.shape != (n,):
         raise ValueError(f"{name} must be a scalar or have one value per time sample ({n}), "
                          f"got shape {x.shape}")

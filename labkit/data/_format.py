@@ -902,19 +902,6 @@ def _check_names(names: list[str], path, line: int) -> None:
                            path=path, line=line)
 
 
-def _step_range(t: np.ndarray) -> tuple[float, float]:
-    """The shortest and the longest step of ``t``, worked through one small buffer: the steps
-    of a 7.6-million-sample recording as one array cost 0.2 s here, most of it the kernel
-    handing out the 60 MB's pages, for two numbers."""
-    buffer = np.empty(min(t.size - 1, 1 << 16))
-    shortest, longest = np.inf, -np.inf
-    for k in range(0, t.size - 1, buffer.size):
-        m = min(buffer.size, t.size - 1 - k)
-        steps = np.subtract(t[k + 1:k + 1 + m], t[k:k + m], out=buffer[:m])
-        shortest, longest = min(shortest, steps.min()), max(longest, steps.max())
-    return float(shortest), float(longest)
-
-
 def _check_columns(columns: dict, units, *, path, first_line) -> dict[str, np.ndarray]:
     """Lengths, finiteness, time order and uniformity, units. Returns float arrays."""
     if not isinstance(units, dict):
@@ -953,7 +940,7 @@ def _check_columns(columns: dict, units, *, path, first_line) -> dict[str, np.nd
     if n is None or n < 2:
         raise DatasetError(f"needs at least 2 samples, got {n or 0}", path=path)
     t = arrays["t"]
-    shortest, longest = _step_range(t)
+    shortest, longest = check.step_range(t)
     if longest <= shortest * (1.0 + _TIME_RTOL) and shortest > 0:
         return arrays   # every step is then within _TIME_RTOL of the median, whatever it is
     steps = np.diff(t)   # only for a recording that breaks a rule: find where

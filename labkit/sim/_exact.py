@@ -120,7 +120,8 @@ def lti_response(phi, gam, C, D, u, out=None, floats=None) -> np.ndarray:
     phi, gam, C, D : numpy.ndarray, shapes (n, nx, nx), (n, nx, m), (n, p, nx), (n, p, m)
         One system per row.
     u : numpy.ndarray, shape (m, K), or a sequence of m arrays of shape (K,)
-        Inputs, the same for every row.
+        Inputs, the same for every row (read a window at a time, never copied whole: a
+        constant may be a broadcast view).
     out : numpy.ndarray, shape (n, p, K), optional
         Where to write the outputs (a caller working a batch a group of rows at a time).
     floats : int, optional
@@ -160,22 +161,16 @@ def lti_response(phi, gam, C, D, u, out=None, floats=None) -> np.ndarray:
         out[...] = 0.0
         return out
     gam, D = gam[:, :, used], D[:, :, used]
-    m = len(used)
+    inputs = [u[j] for j in used]                               # not copied: blocked as needed
     L = _block_length(n, K)
-    blocks = -(-K // L)
-    padded = np.zeros((m, blocks * L))                            # the inputs used, in blocks
-    for i, j in enumerate(used):
-        padded[i, :K] = u[j]
-    u = padded[:, :K]
-    U = padded.reshape(m, blocks, L).transpose(1, 2, 0)          # (blocks, L, m)
-    starts = np.flatnonzero(np.r_[True, np.any(U[1:] != U[:-1], axis=(1, 2))])
+    starts = _run_starts(inputs, L, K)
     floats = _working_floats(n) if floats is None else floats
-    if starts.size <= max(4, blocks // 16):                       # runs of equal blocks
+    if starts.size <= max(4, -(-K // L) // 16):                   # runs of equal blocks
         respond = _respond_runs
         per_row = L * (2 * p * nx + p + (p + 2 * nx) * starts.size) + _RUN_WINDOW * (3 * nx + 1)
     elif n >= _RECURSION_ROWS:   # changing inputs, a large batch: fewer operations a sample
         with np.errstate(all="ignore"):
-            _respond_by_recursion(phi, gam, C, D, u, out, floats)
+            _respond_by_recursion(phi, gam, C, D, inputs, out, floats)
         return out
     else:
         respond = _respond_each
@@ -184,8 +179,38 @@ def lti_response(phi, gam, C, D, u, out=None, floats=None) -> np.ndarray:
     with np.errstate(all="ignore"):   # an unstable row may overflow; masked by the caller
         for first in range(0, n, group):
             rows = slice(first, min(n, first + group))
-            respond(phi[rows], gam[rows], C[rows], D[rows], U, starts, out[rows], K)
+            respond(phi[rows], gam[rows], C[rows], D[rows], inputs, L, starts, out[rows])
     return out
+
+
+def _input_blocks(inputs, L: int, b0: int, b1: int) -> np.ndarray:
+    """Blocks b0 … b1 − 1 of the inputs (each of shape (K,)) as (b1 − b0, L, m), zeros past
+    the record's end: a window's worth at a time, never the whole record."""
+    K = len(inputs[0])
+    U = np.zeros((b1 - b0, L, len(inputs)))
+    flat = U.reshape(-1, len(inputs))
+    lo, hi = b0 * L, min(K, b1 * L)
+    for i, x in enumerate(inputs):
+        flat[:hi - lo, i] = x[lo:hi]
+    return U
+
+
+def _run_starts(inputs, L: int, K: int) -> np.ndarray:
+    """The blocks (of L samples) whose inputs differ from the block before, block 0 first;
+    the record's partial last block counts as padded with zeros. Compared a few thousand
+    samples at a time, without copying the inputs."""
+    full, chunk = K // L, max(1, 4096 // L)
+    changed = np.zeros(-(-K // L), bool)
+    changed[0] = True
+    for x in inputs:
+        for c0 in range(1, full, chunk):
+            c1 = min(full, c0 + chunk)
+            differ = x[c0 * L:c1 * L] != x[(c0 - 1) * L:(c1 - 1) * L]
+            changed[c0:c1] |= differ.reshape(c1 - c0, L).any(axis=1)
+        if 0 < full < changed.size:
+            changed[full] |= bool(np.any(_input_blocks([x], L, full, full + 1)[0, :, 0]
+                                         != x[(full - 1) * L:full * L]))
+    return np.flatnonzero(changed)
 
 
 _RECURSION_ROWS = 128   # from this many rows, inputs that change from block to block are run
@@ -201,7 +226,7 @@ def _respond_by_recursion(phi, gam, C, D, u, out, floats) -> None:
     sample. The outputs are gathered a few samples at a time, time first, and written into
     ``out`` (rows first) in one copy each."""
     n, nx, m = gam.shape
-    p, K = C.shape[1], u.shape[1]
+    p, K = C.shape[1], len(u[0])
     step = np.ascontiguousarray(np.concatenate([phi, gam], axis=2).transpose(1, 2, 0))
     output = np.ascontiguousarray(np.concatenate([C, D], axis=2).transpose(1, 2, 0))
     chunk = max(1, min(K, floats // (n * p) - 1))
@@ -209,8 +234,9 @@ def _respond_by_recursion(phi, gam, C, D, u, out, floats) -> None:
     now, after = np.zeros((nx + m, n)), np.zeros((nx + m, n))  # (x, u_k) of every row
     for k0 in range(0, K, chunk):
         k1 = min(K, k0 + chunk)
+        window = np.array([x[k0:k1] for x in u])                 # (m, k1 − k0)
         for k in range(k0, k1):
-            now[nx:] = u[:, k, None]
+            now[nx:] = window[:, k - k0, None]
             np.einsum("ijn,jn->in", output, now, out=Y[k - k0])
             np.einsum("ijn,jn->in", step, now, out=after[:nx])
             now, after = after, now
@@ -274,14 +300,16 @@ def _state_steps(phi_L, x, drive, X):
     return x
 
 
-def _respond_runs(phi, gam, C, D, U, starts, out, K):
+def _respond_runs(phi, gam, C, D, inputs, L, starts, out):
     """:func:`lti_response` of a group of rows for inputs made of a few runs of equal blocks
     (``starts``: each run's first block): one forced response per run, folded into the free
     response's product as a column of ones against the forced outputs."""
     n, nx, _ = gam.shape
-    blocks, L, _ = U.shape
+    K = out.shape[-1]
+    blocks = -(-K // L)
     powers, obs = _powers(phi, C, L)
-    forced, ends = _forced(powers, gam, C, D, U[starts])         # (n, p, runs, L), (n, nx, runs)
+    run_inputs = np.concatenate([_input_blocks(inputs, L, b, b + 1) for b in starts])
+    forced, ends = _forced(powers, gam, C, D, run_inputs)         # (n, p, runs, L), (n, nx, runs)
     stops = np.r_[starts[1:], blocks]
     run_of = np.repeat(np.arange(starts.size), stops - starts)
     phi_L = np.ascontiguousarray(powers[-1].transpose(1, 2, 0))  # (nx, nx, n): batch last
@@ -324,19 +352,19 @@ def _product(a, b, out) -> None:
         np.matmul(a, b, out=out)
 
 
-def _respond_each(phi, gam, C, D, U, starts, out, K):
+def _respond_each(phi, gam, C, D, inputs, L, starts, out):
     """:func:`lti_response` of a group of rows for inputs that change from block to block:
     each window's forced responses by :func:`_forced`, written into the output, then the
     free responses added."""
     n, nx, _ = gam.shape
-    blocks, L, _ = U.shape
-    p = C.shape[1]
+    p, K = out.shape[1:]
+    blocks = -(-K // L)
     powers, obs = _powers(phi, C, L)
     phi_L = np.ascontiguousarray(powers[-1].transpose(1, 2, 0))
     x = np.zeros((nx, n))
     for w0 in range(0, blocks, _EACH_WINDOW):
         w1 = min(blocks, w0 + _EACH_WINDOW)
-        forced, ends = _forced(powers, gam, C, D, U[w0:w1])
+        forced, ends = _forced(powers, gam, C, D, _input_blocks(inputs, L, w0, w1))
         X = np.empty((w1 - w0, nx, n))
         x = _state_steps(phi_L, x, np.ascontiguousarray(ends.transpose(2, 1, 0)), X)
         free = np.empty_like(forced)

@@ -494,7 +494,7 @@ def mask_diverged(y, u, r, stable, msgs):
         (y, u, stable, msgs) with the divergent samples NaN: ``y`` and ``u`` themselves,
         changed in place in the unstable rows only (3 unstable loops of 5000 cost 3 rows).
     """
-    scale = DIVERGED * max(1.0, float(np.max(np.abs(r))))
+    scale = DIVERGED * max(1.0, abs(float(np.max(r))), abs(float(np.min(r))))  # no |r| copy
     bad_rows = np.flatnonzero(~np.asarray(stable))
     # A few unstable rows at a time: their copies stay small beside the batch's outputs.
     group = max(1, (1 << 16) // max(1, y.shape[1]))

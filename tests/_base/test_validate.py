@@ -107,6 +107,35 @@ def test_a_signal_is_a_scalar_broadcast_or_one_finite_value_per_sample():
             check.signal("r", value, 3)
 
 
+def test_a_constant_signal_costs_no_memory_and_a_non_finite_one_is_refused():
+    r = check.signal("r", 2.5, 1_000_000)
+    assert r.shape == (1_000_000,) and r.strides == (0,) and not r.flags.writeable
+    assert r[-1] == 2.5
+    for value in (math.nan, math.inf, np.float64(-math.inf)):
+        with pytest.raises(ValueError, match=rf"^disturbance is {float(value)}: signals must be "
+                                             r"finite$"):
+            check.signal("disturbance", value, 10)
+
+
+def test_a_long_time_vectors_bad_sample_is_named_past_the_first_buffer_of_steps():
+    """The steps are checked through a 65 536-sample buffer: a fault in a later one is found
+    and named as before."""
+    t = np.arange(200_000) * 1e-3
+    late = t.copy()
+    late[150_001] = late[150_000]
+    with pytest.raises(ValueError, match=r"t\[150001\] = 150 s follows t\[150000\]"):
+        check.time_vector(late)
+    late = t.copy()
+    late[-1] = math.inf
+    with pytest.raises(ValueError, match=r"^t\[199999\] is inf: times must be finite$"):
+        check.time_vector(late)
+    uneven = t.copy()
+    uneven[140_000:] += 1e-4
+    with pytest.raises(ValueError, match=r"^t must be uniformly sampled: step 139999 is "):
+        check.uniform_step(uneven)
+    assert check.uniform_step(check.time_vector(t)) == pytest.approx(1e-3)
+
+
 def test_rows_are_a_two_dimensional_table_and_a_non_finite_entry_is_named_by_row_and_column():
     columns = ("kp", "ki", "kd")
     assert check.rows("gains", [1.0, 2.0, 3.0], columns).shape == (1, 3)

@@ -188,6 +188,46 @@ def test_a_large_batch_holds_its_output_and_a_bounded_working_budget(r):
     assert output <= peak <= output + 3e6, (peak - output) / 1e6
 
 
+def _padded_run_starts(inputs, L):
+    """The blocks whose inputs differ from the block before, from a zero-padded copy."""
+    K = len(inputs[0])
+    padded = np.zeros((len(inputs), -(-K // L) * L))
+    padded[:, :K] = inputs
+    U = padded.reshape(len(inputs), -1, L).transpose(1, 2, 0)
+    return np.flatnonzero(np.r_[True, np.any(U[1:] != U[:-1], axis=(1, 2))])
+
+
+@pytest.mark.parametrize("K, L", [(5, 1), (100, 8), (128, 16), (1000, 64), (20_000, 64)])
+def test_the_runs_of_equal_blocks_are_found_without_copying_the_inputs(K, L):
+    k = np.arange(K)
+    cases = [[np.ones(K)], [np.broadcast_to(2.0, (K,))], [np.where(k >= K // 3, 1.0, 0.0)],
+             [np.where(k >= 2 * L, 1.0, 0.5), np.where(k >= K - L // 2, -1.0, 0.0)],
+             [np.sin(k / 7.0)], [np.ones(K), np.zeros(K)], [np.ones(2 * K)[::2]]]
+    for inputs in cases:
+        np.testing.assert_array_equal(exact._run_starts(inputs, L, K),
+                                      _padded_run_starts(np.array(inputs), L))
+
+
+def test_a_long_record_of_one_loop_holds_its_output_and_a_few_kb_more():
+    """One loop × 100 000 samples under a step: the reference, the disturbance, the time
+    checks and the blocked inputs copy nothing of the record's length (each such copy
+    would be 0.8 MB)."""
+    import tracemalloc
+
+    from labkit.sim import closed_loop_batch
+
+    t = np.arange(100_000) * 1e-3
+    tracemalloc.start()
+    try:
+        batch = closed_loop_batch(G, PID(0.0, N=100.0), [[20.0, 30.0, 0.1]], t)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    output = batch.y.nbytes + batch.u.nbytes
+    assert batch.stable[0] and np.isfinite(batch.y).all()
+    assert output <= peak <= output + 0.25e6, (peak - output) / 1e6
+
+
 def test_the_group_does_not_change_a_rows_bits_with_another_cpus_kernels():
     """As on an SSE4.2 CPU (numpy's dispatch turned down, OpenBLAS's Nehalem kernels, whose
     sums depend on a product's rows): one row at a time or the whole batch, the same bits."""
