@@ -249,9 +249,10 @@ def lean_budget(rng: np.random.Generator) -> None:
             lean = measure(gains, K, dt)
         finally:
             _exact._working_floats = original
-        print(f"{n:5d} × {K:5d} @{dt * 1e3:2.0f}ms  {default['median']:16.2f}× "
-              f"{(default['mem_lab'] - output) / 1e3:7.1f}   {lean['median']:15.2f}× "
-              f"{(lean['mem_lab'] - output) / 1e3:7.1f}   {(default['mem_soa'] - output) / 1e3:7.1f}")
+        kb = [(cell[key] - output) / 1e3 for cell, key in
+              ((default, "mem_lab"), (lean, "mem_lab"), (default, "mem_soa"))]
+        print(f"{n:5d} × {K:5d} @{dt * 1e3:2.0f}ms  {default['median']:16.2f}× {kb[0]:7.1f}   "
+              f"{lean['median']:15.2f}× {kb[1]:7.1f}   {kb[2]:7.1f}")
 
 
 if __name__ == "__main__":

@@ -66,9 +66,10 @@ same batch do not learn from each other. ``batch=1`` *is* classic HS.
 The batch sets how many objective calls the budget takes, and with a batched
 simulator each call has a fixed cost: 1250 PID loops take 125 calls at the
 default batch of 10 (the memory size), 50 at a batch of 25, and the second is
-some 40 % faster (60 ms against 99 ms on the 2-core machine, ``benchmarks/bench_tuners.py``). A batch larger than the
-memory improvises more harmonies from one memory than it holds, so the memory
-learns in fewer, larger steps. On that benchmark's PID ITAE problem, over seeds
+some 40 % faster (60 ms against 99 ms on the 2-core machine,
+``benchmarks/bench_tuners.py``). A batch larger than the memory improvises more
+harmonies from one memory than it holds, so the memory learns in fewer, larger
+steps. On that benchmark's PID ITAE problem, over seeds
 0–19 with the improved rates above, the median best ITAE is the same at both
 batches (0.994× and 0.995× scipy DE's median, worst seeds 1.043× and 1.042×);
 the smaller batch finds the narrow best basin more often (5 seeds of 20, 1).
