@@ -155,7 +155,7 @@ def measure(gains: np.ndarray, K: int, dt: float, r: np.ndarray | None = None,
     n = gains.shape[0]
     if n * K <= 5e6 and r is None:
         fns["einsum"] = lambda: einsum_recursion(gains, K, dt)
-    seconds = interleaved(fns, 3 if n * K >= 5e6 else 7)
+    seconds = interleaved(fns, 5 if n * K >= 5e6 else 7)  # 0.8 GB cells: page faults vary
     lab, soa = seconds["labkit"], seconds["soa"]
     memory = {name: peak_bytes(fns[name]) for name in ("labkit", "soa")}
     y_lab, _ = fns["labkit"]()
