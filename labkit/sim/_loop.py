@@ -61,7 +61,8 @@ class Response:
     ----------
     t, r, y, u : numpy.ndarray
         Time (s), reference (``None`` for an open-loop run), output and plant
-        input (the controller output after limits).
+        input (the controller output after limits). A constant reference is a
+        read-only broadcast view (no memory; ``r.copy()`` to change it).
     stable : bool
         False when the loop diverged; then ``message`` says why and samples
         after the divergence are NaN.
@@ -132,7 +133,8 @@ class BatchResponse:
     Attributes
     ----------
     t, r : numpy.ndarray, shape (n_t,)
-        Time (s) and reference, shared by all rows.
+        Time (s) and reference, shared by all rows; a constant reference is a
+        read-only broadcast view (no memory; ``r.copy()`` to change it).
     gains : numpy.ndarray, shape (n, 3)
         The (kp, ki, kd) of each row.
     y, u : numpy.ndarray, shape (n, n_t)
