@@ -207,9 +207,10 @@ def _run_starts(inputs, L: int, K: int) -> np.ndarray:
             c1 = min(full, c0 + chunk)
             differ = x[c0 * L:c1 * L] != x[(c0 - 1) * L:(c1 - 1) * L]
             changed[c0:c1] |= differ.reshape(c1 - c0, L).any(axis=1)
-        if 0 < full < changed.size:
-            changed[full] |= bool(np.any(_input_blocks([x], L, full, full + 1)[0, :, 0]
-                                         != x[(full - 1) * L:full * L]))
+        if 0 < full < changed.size:                               # the partial last block
+            tail = np.zeros(L)
+            tail[:K - full * L] = x[full * L:]
+            changed[full] |= bool(np.any(tail != x[(full - 1) * L:full * L]))
     return np.flatnonzero(changed)
 
 
