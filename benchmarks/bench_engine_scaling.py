@@ -34,6 +34,7 @@ Run: ``.venv/bin/python benchmarks/bench_engine_scaling.py [--quick]`` (about 5 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import time
 import tracemalloc
 
@@ -230,29 +231,46 @@ def main() -> None:
 LEAN_FLOATS = 60   # a row: the recursion's own peak (~96 floats a loop) less the 36 labkit keeps
 
 
+@contextlib.contextmanager
+def engine_set(**attributes):
+    """The engine's module attributes replaced for the duration (restored whatever happens)."""
+    saved = {name: getattr(_exact, name) for name in attributes}
+    for name, value in attributes.items():
+        setattr(_exact, name, value)
+    try:
+        yield
+    finally:
+        for name, value in saved.items():
+            setattr(_exact, name, value)
+
+
 def lean_budget(rng: np.random.Generator) -> None:
-    """The cost of a working budget as small as the recursion's (60 floats a row, 300 at
-    least), against labkit's 1 MiB, in the cells where the recursion's working memory is a few
-    kB: the block method's groups become a few rows, and its Python calls multiply."""
+    """What "no more memory than the recursion" would cost, in the cells where the
+    recursion's working memory is a few kB, against labkit's 1 MiB budget: (a) the block
+    method in a budget as small as the recursion's (60 floats a row, 300 at least) — its
+    groups become a few rows and its Python calls multiply; (b) labkit's own sample-by-sample
+    recursion for every input, in that budget."""
+    def lean(rows: int) -> int:
+        return LEAN_FLOATS * rows + 300
+
+    variants = {"lean blocks": dict(_working_floats=lean),
+                "lean recursion": dict(_working_floats=lean, _RECURSION_ROWS=0,
+                                       _run_starts=lambda inputs, L, K: np.arange(-(-K // L)))}
     print(f"the same cells with the engine's budget cut to the recursion's ({LEAN_FLOATS} "
-          "floats a row): ratios SoA/labkit (median) and peak memory over the output, kB")
-    print(f"{'cell':>16}  {'1 MiB: SoA/labkit':>17} {'kB':>7}   {'lean: SoA/labkit':>16} "
-          f"{'kB':>7}   {'SoA kB':>7}")
-    original = _exact._working_floats
+          "floats a row): SoA/labkit (median) and peak memory over the output, kB")
+    print(f"{'cell':>16}  {'1 MiB blocks':>19}   " + "   ".join(f"{v:>19}" for v in variants)
+          + f"   {'SoA kB':>7}")
     for n, K, dt in ((1, 1000, 1e-3), (10, 100, 1e-2), (25, 1000, 1e-3), (50, 100, 1e-2),
                      (500, 1000, 1e-3)):
         gains = rng.uniform([1.0, 1.0, 0.0], [100.0, 120.0, 1.0], size=(n, 3))
         output = 2 * 8 * n * K
-        default = measure(gains, K, dt)
-        _exact._working_floats = lambda rows: LEAN_FLOATS * rows + 300
-        try:
-            lean = measure(gains, K, dt)
-        finally:
-            _exact._working_floats = original
-        kb = [(cell[key] - output) / 1e3 for cell, key in
-              ((default, "mem_lab"), (lean, "mem_lab"), (default, "mem_soa"))]
-        print(f"{n:5d} × {K:5d} @{dt * 1e3:2.0f}ms  {default['median']:16.2f}× {kb[0]:7.1f}   "
-              f"{lean['median']:15.2f}× {kb[1]:7.1f}   {kb[2]:7.1f}")
+        cells = [measure(gains, K, dt)]
+        for attributes in variants.values():
+            with engine_set(**attributes):
+                cells.append(measure(gains, K, dt))
+        print(f"{n:5d} × {K:5d} @{dt * 1e3:2.0f}ms  " + "   ".join(
+            f"{c['median']:9.2f}× {(c['mem_lab'] - output) / 1e3:7.1f} kB" for c in cells)
+            + f"   {(cells[0]['mem_soa'] - output) / 1e3:7.1f}")
 
 
 if __name__ == "__main__":
