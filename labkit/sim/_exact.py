@@ -253,7 +253,7 @@ _EACH_WINDOW = 8    # for inputs that change from block to block
 
 def _working_floats(n: int) -> int:
     """The budget, in floats, of a group's or a window's working arrays for a batch of n rows:
-    1 MB, whatever the batch. Smaller groups cost more numpy calls than the memory is worth (a
+    1 MiB, whatever the batch. Smaller groups cost more numpy calls than the memory is worth (a
     sample-by-sample recursion holds some 90 floats a row: 3.4 MB for 5000 loops); larger ones
     gain nothing once the products are as long as the cache."""
     return 1 << 17

@@ -84,15 +84,11 @@ def continuous_verdicts(A: np.ndarray) -> tuple[np.ndarray, list[str]]:
 _ROUTH_FROM = 32   # rows; below, the test's fixed cost (some 0.15 ms) is more than the poles'
 
 
+@np.errstate(all="ignore")   # an overflow gives inf or nan, which fail the test
 def _routh_hurwitz(A: np.ndarray) -> np.ndarray:
     """Rows whose characteristic polynomial passes the Routh–Hurwitz test (every pole in the
     open left half-plane). The coefficients by Faddeev–LeVerrier (m products), the Routh
     array's first column by its recurrence; a zero, negative or non-finite entry fails."""
-    with np.errstate(all="ignore"):   # an overflow gives inf or nan, which fail the test
-        return _routh_hurwitz_unchecked(A)
-
-
-def _routh_hurwitz_unchecked(A: np.ndarray) -> np.ndarray:
     n, m, _ = A.shape
     eye = np.eye(m)
     coeffs = np.empty((n, m + 1))                    # s^m + c₁ s^(m−1) + … + c_m

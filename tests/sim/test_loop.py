@@ -234,6 +234,21 @@ def test_batch_integral_errors():
         assert costs[key][1] == math.inf
 
 
+def test_a_constant_reference_is_a_read_only_view_and_a_given_one_is_kept_as_given():
+    """As documented on Response and BatchResponse: a scalar reference costs no memory and
+    cannot be changed by accident in place; an array reference is the caller's own."""
+    t = _grid(1.0)
+    for res in (closed_loop(DD, PID(1.0, 0.5, N=50.0), t, r=2.0),
+                closed_loop_batch(DD, PID(0.0, N=50.0), [[1.0, 0.5, 0.0]], t, r=2.0)):
+        assert res.r.strides == (0,) and np.all(res.r == 2.0)
+        with pytest.raises(ValueError, match="read-only"):
+            res.r[0] = 0.0
+        changed = res.r.copy()
+        changed[0] = 0.0                                  # the way the docstring gives
+    ramp = np.linspace(0.0, 1.0, t.size)
+    assert closed_loop_batch(DD, PID(0.0, N=50.0), [[1.0, 0.5, 0.0]], t, r=ramp).r is ramp
+
+
 @pytest.mark.parametrize("gains, match", [
     (np.ones(3), r"shape \(n, 3\)"),
     (np.ones((2, 2)), r"shape \(n, 3\)"),
